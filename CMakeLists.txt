@@ -1,0 +1,48 @@
+cmake_minimum_required(VERSION 3.25)
+project(rams VERSION 0.1.0 LANGUAGES C CXX)
+
+# Three kinds of build share this tree (see CMakePresets.json):
+#   host      everything that runs on a PC: core on the host, simulator, services, tests, benchmarks
+#   firmware  the STM32F411 / QEMU images (cross, selected by the toolchain file)
+#   fuzz      clang + libFuzzer targets only (RAMS_FUZZ=ON)
+option(RAMS_FUZZ "Build only the libFuzzer targets (needs clang)" OFF)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(RamsTargets)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+enable_testing()
+
+if(CMAKE_CROSSCOMPILING)
+  add_subdirectory(proto)
+  add_subdirectory(device)
+  return()
+endif()
+
+find_package(GTest REQUIRED)
+find_package(nlohmann_json 3.11 REQUIRED)
+
+if(RAMS_FUZZ)
+  add_subdirectory(proto)
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
+
+find_package(Threads REQUIRED)
+find_package(Boost 1.81 REQUIRED CONFIG)
+find_package(SQLite3 REQUIRED)
+find_package(OpenSSL REQUIRED)
+find_package(benchmark REQUIRED)
+
+add_subdirectory(proto)
+add_subdirectory(device)
+add_subdirectory(gateway)
+add_subdirectory(server)
+add_subdirectory(ramsctl)
+add_subdirectory(tests)
+add_subdirectory(bench)

@@ -1,0 +1,8 @@
+# bench/: figures (accuracy, speed, memory). One folder per benchmark; bench/run runs them.
+file(GLOB rams_bench_dirs LIST_DIRECTORIES true RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/*)
+list(SORT rams_bench_dirs)
+foreach(dir IN LISTS rams_bench_dirs)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()
