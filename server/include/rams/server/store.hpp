@@ -1,0 +1,104 @@
+// The SQLite schema and every statement the server runs against it. Writes happen only on the writer thread
+// (see writer.hpp); reads run on reader connections of their own, so queries never stall ingest (WAL mode).
+#pragma once
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "rams/proto/json/messages.hpp"
+#include "rams/server/sqlite.hpp"
+
+namespace rams::server {
+
+// Current schema version (PRAGMA user_version) after migrate().
+inline constexpr int kSchemaVersion = 1;
+
+// Width of the two summary levels that make long-range history queries cheap (UTC nanoseconds).
+inline constexpr int64_t kSummaryFineNs = 100'000'000;     // 100 ms
+inline constexpr int64_t kSummaryCoarseNs = 10'000'000'000;  // 10 s
+
+// Opens (creating if needed) the database file with the pragmas the server relies on and applies migrations.
+void configureConnection(Database& db, bool writer);
+void migrate(Database& db);
+
+// Columnar measurements exactly as they arrive in a measurement_batch (one row per sample).
+using MeasurementColumns = proto::json::MeasurementColumns;
+
+struct BatchOutcome {
+  int64_t inserted = 0;     // rows written
+  int64_t duplicates = 0;   // rows whose (device, t_ns) already existed
+  bool duplicate_batch = false;  // the batch sequence number was already committed: nothing written
+  int64_t committed_seq = -1;    // highest batch sequence number committed for the device afterwards
+};
+
+enum class Role { viewer = 0, operator_ = 1, admin = 2, gateway = 3 };
+std::optional<Role> parseRole(std::string_view text);
+std::string roleName(Role role);
+// Role ranking for user tokens: admin ⊇ operator ⊇ viewer. Gateway tokens grant no user rights.
+bool roleAllows(Role have, Role need);
+
+struct TokenInfo {
+  int64_t id;
+  std::string name;
+  Role role;
+};
+
+// A random 256-bit token, hex encoded, and its SHA-256 (what is stored).
+std::string newToken();
+std::string hashToken(std::string_view token);
+
+namespace store {
+
+// ---- writer side ----
+int64_t ensureDevice(Database& db, const std::string& serial, int64_t now_ns);
+BatchOutcome writeBatch(Database& db, const std::string& serial, int64_t seq, const MeasurementColumns& columns,
+                        int64_t now_ns);
+void deviceHello(Database& db, const std::string& serial, const std::string& firmware, const nlohmann::json& info,
+                 const std::string& gateway_id, int64_t now_ns);
+void deviceSeen(Database& db, const std::string& serial, const std::string& gateway_id, int64_t now_ns);
+bool renameDevice(Database& db, const std::string& serial, const std::string& name);
+int64_t insertEvent(Database& db, const std::optional<std::string>& serial, const std::string& kind,
+                    const nlohmann::json& detail, int64_t t_ns);
+int64_t insertCommand(Database& db, const std::string& serial, const std::string& kind, const nlohmann::json& args,
+                      const std::string& requested_by, int64_t timeout_ms, int64_t now_ns);
+void updateCommand(Database& db, int64_t id, const std::string& state, const std::string& code,
+                   const std::string& message, int64_t now_ns);
+int64_t insertCalibration(Database& db, const std::string& serial, std::optional<int64_t> command_id,
+                          const std::string& triggered_by, const nlohmann::json& result, int64_t t_ns);
+int64_t createTest(Database& db, const nlohmann::json& body, int64_t now_ns);
+bool stopTest(Database& db, int64_t id, int64_t now_ns);
+bool deleteTest(Database& db, int64_t id);
+// Deletes measurements, summaries and events older than cutoff; returns measurement rows removed.
+int64_t applyRetention(Database& db, int64_t cutoff_ns);
+int64_t addToken(Database& db, const std::string& name, Role role, const std::string& hash, int64_t now_ns);
+bool revokeToken(Database& db, int64_t id);
+
+// ---- reader side ----
+// Highest committed batch sequence number per device serial (to seed the ingest deduplication).
+std::vector<std::pair<std::string, int64_t>> committedSequences(Database& db);
+std::optional<TokenInfo> findToken(Database& db, const std::string& hash);
+nlohmann::json listTokens(Database& db);
+nlohmann::json listDevices(Database& db);
+std::optional<nlohmann::json> device(Database& db, const std::string& serial);
+std::optional<int64_t> deviceId(Database& db, const std::string& serial);
+struct TestFilter {
+  std::optional<std::string> aircraft, operator_name, device, state;  // state: running|stopped
+  std::optional<int64_t> from_ns, to_ns;  // tests overlapping this window
+  int64_t limit = 100, offset = 0;
+};
+nlohmann::json listTests(Database& db, const TestFilter& filter);
+std::optional<nlohmann::json> test(Database& db, int64_t id);
+std::optional<nlohmann::json> command(Database& db, int64_t id);
+nlohmann::json listCommands(Database& db, const std::optional<std::string>& serial, int64_t limit);
+nlohmann::json listCalibrations(Database& db, const std::string& serial, int64_t limit);
+nlohmann::json listEvents(Database& db, const std::optional<std::string>& serial, int64_t limit);
+
+// Measurements of one device in [from_ns, to_ns]. When more than max_points rows exist, returns min and max of
+// each time bucket (exact, from the raw rows or the summary tables), at most max_points points in time order.
+nlohmann::json measurements(Database& db, int64_t device_id, int64_t from_ns, int64_t to_ns, int64_t max_points);
+
+}  // namespace store
+}  // namespace rams::server

@@ -1,0 +1,140 @@
+#include <array>
+#include <string>
+
+#include "rams/server/store.hpp"
+
+namespace rams::server {
+
+namespace {
+// Migration N takes the schema from user_version N to N+1. Append only; never edit a released migration.
+constexpr std::array<const char*, kSchemaVersion> kMigrations = {
+    R"sql(
+CREATE TABLE devices (
+  id INTEGER PRIMARY KEY,
+  serial TEXT NOT NULL UNIQUE,
+  name TEXT NOT NULL DEFAULT '',
+  firmware TEXT NOT NULL DEFAULT '',
+  info TEXT NOT NULL DEFAULT '{}',          -- last device_hello (chips, rates, axis, zero) as JSON
+  gateway_id TEXT NOT NULL DEFAULT '',
+  first_seen_ns INTEGER NOT NULL,
+  last_seen_ns INTEGER NOT NULL,
+  last_batch_seq INTEGER NOT NULL DEFAULT -1  -- highest batch sequence committed (exactly-once ingest)
+);
+CREATE TABLE measurements (
+  device_id INTEGER NOT NULL,
+  t_ns INTEGER NOT NULL,
+  angle_rad REAL NOT NULL,
+  sigma_rad REAL NOT NULL,
+  stationary INTEGER NOT NULL,
+  bias_radps REAL NOT NULL,
+  status INTEGER NOT NULL,
+  PRIMARY KEY (device_id, t_ns)
+) WITHOUT ROWID;
+-- min/max of the angle per device and time bucket, two levels (100 ms and 10 s), for downsampled history.
+CREATE TABLE measurement_summary (
+  device_id INTEGER NOT NULL,
+  level_ns INTEGER NOT NULL,
+  bucket_ns INTEGER NOT NULL,
+  n INTEGER NOT NULL,
+  min_angle REAL NOT NULL,
+  min_t_ns INTEGER NOT NULL,
+  max_angle REAL NOT NULL,
+  max_t_ns INTEGER NOT NULL,
+  PRIMARY KEY (device_id, level_ns, bucket_ns)
+) WITHOUT ROWID;
+CREATE TABLE tests (
+  id INTEGER PRIMARY KEY,
+  name TEXT NOT NULL,
+  aircraft TEXT NOT NULL DEFAULT '',
+  operator TEXT NOT NULL DEFAULT '',
+  notes TEXT NOT NULL DEFAULT '',
+  start_ns INTEGER NOT NULL,
+  stop_ns INTEGER,
+  created_ns INTEGER NOT NULL
+);
+CREATE TABLE test_surfaces (
+  test_id INTEGER NOT NULL REFERENCES tests(id) ON DELETE CASCADE,
+  device_serial TEXT NOT NULL,
+  surface TEXT NOT NULL DEFAULT '',
+  PRIMARY KEY (test_id, device_serial)
+) WITHOUT ROWID;
+CREATE INDEX test_surfaces_device ON test_surfaces(device_serial);
+CREATE TABLE calibrations (
+  id INTEGER PRIMARY KEY,
+  device_id INTEGER NOT NULL,
+  command_id INTEGER,
+  triggered_by TEXT NOT NULL,
+  t_ns INTEGER NOT NULL,
+  ok INTEGER NOT NULL,
+  quality REAL,
+  axis TEXT,                -- JSON [x, y, z], unit vector v in the IMU frame B
+  result TEXT NOT NULL      -- the full calibration_result message as JSON
+);
+CREATE INDEX calibrations_device ON calibrations(device_id, t_ns);
+CREATE TABLE commands (
+  id INTEGER PRIMARY KEY,
+  device_serial TEXT NOT NULL,
+  kind TEXT NOT NULL,
+  args TEXT NOT NULL,
+  requested_by TEXT NOT NULL,
+  timeout_ms INTEGER NOT NULL,
+  state TEXT NOT NULL,      -- pending, sent, acknowledged, done, failed, timed_out
+  code TEXT NOT NULL DEFAULT '',
+  message TEXT NOT NULL DEFAULT '',
+  created_ns INTEGER NOT NULL,
+  updated_ns INTEGER NOT NULL
+);
+CREATE INDEX commands_device ON commands(device_serial, id);
+CREATE TABLE events (
+  id INTEGER PRIMARY KEY,
+  device_serial TEXT,
+  kind TEXT NOT NULL,
+  detail TEXT NOT NULL,
+  t_ns INTEGER NOT NULL
+);
+CREATE INDEX events_device ON events(device_serial, t_ns);
+CREATE INDEX events_time ON events(t_ns);
+CREATE TABLE tokens (
+  id INTEGER PRIMARY KEY,
+  name TEXT NOT NULL,
+  role TEXT NOT NULL,       -- viewer, operator, admin, gateway
+  sha256 TEXT NOT NULL UNIQUE,
+  created_ns INTEGER NOT NULL,
+  revoked INTEGER NOT NULL DEFAULT 0
+);
+)sql",
+};
+}  // namespace
+
+void configureConnection(Database& db, bool writer) {
+  if (writer) {
+    db.exec("PRAGMA journal_mode=WAL");
+    // NORMAL in WAL mode: a commit survives a process crash; only an OS crash/power loss can lose the last commits.
+    db.exec("PRAGMA synchronous=NORMAL");
+    db.exec("PRAGMA foreign_keys=ON");
+    db.exec("PRAGMA wal_autocheckpoint=4000");
+  } else {
+    db.exec("PRAGMA query_only=ON");
+  }
+  db.exec("PRAGMA cache_size=-16000");
+}
+
+void migrate(Database& db) {
+  auto& version_query = db.cached("PRAGMA user_version");
+  version_query.step();
+  const int64_t version = version_query.columnInt(0);
+  version_query.reset();
+  if (version > kSchemaVersion) {
+    throw SqliteError(SQLITE_ERROR, "database schema version " + std::to_string(version) +
+                                        " is newer than this server understands (" + std::to_string(kSchemaVersion) +
+                                        ")");
+  }
+  for (int64_t step = version; step < kSchemaVersion; ++step) {
+    Transaction transaction(db);
+    db.exec(kMigrations[static_cast<size_t>(step)]);
+    db.exec("PRAGMA user_version=" + std::to_string(step + 1));
+    transaction.commit();
+  }
+}
+
+}  // namespace rams::server

@@ -1,0 +1,346 @@
+#include <algorithm>
+#include <limits>
+
+#include "rams/server/store.hpp"
+
+namespace rams::server::store {
+
+using nlohmann::json;
+
+namespace {
+json parseOr(const std::string& text, json fallback) {
+  json value = json::parse(text, nullptr, false);
+  return value.is_discarded() ? fallback : value;
+}
+
+json deviceRow(Statement& row) {
+  return json{{"serial", row.columnText(0)},
+              {"name", row.columnText(1)},
+              {"firmware", row.columnText(2)},
+              {"info", parseOr(row.columnText(3), json::object())},
+              {"gateway_id", row.columnText(4)},
+              {"first_seen_ns", row.columnInt(5)},
+              {"last_seen_ns", row.columnInt(6)},
+              {"last_batch_seq", row.columnInt(7)}};
+}
+constexpr const char* kDeviceColumns =
+    "SELECT serial, name, firmware, info, gateway_id, first_seen_ns, last_seen_ns, last_batch_seq FROM devices ";
+
+json commandRow(Statement& row) {
+  return json{{"id", row.columnInt(0)},         {"device", row.columnText(1)},
+              {"kind", row.columnText(2)},      {"args", parseOr(row.columnText(3), json::object())},
+              {"requested_by", row.columnText(4)}, {"timeout_ms", row.columnInt(5)},
+              {"state", row.columnText(6)},     {"code", row.columnText(7)},
+              {"message", row.columnText(8)},   {"created_ns", row.columnInt(9)},
+              {"updated_ns", row.columnInt(10)}};
+}
+constexpr const char* kCommandColumns =
+    "SELECT id, device_serial, kind, args, requested_by, timeout_ms, state, code, message, created_ns, updated_ns "
+    "FROM commands ";
+}  // namespace
+
+std::vector<std::pair<std::string, int64_t>> committedSequences(Database& db) {
+  std::vector<std::pair<std::string, int64_t>> out;
+  auto& query = db.cached("SELECT serial, last_batch_seq FROM devices");
+  while (query.step()) out.emplace_back(query.columnText(0), query.columnInt(1));
+  query.reset();
+  return out;
+}
+
+std::optional<TokenInfo> findToken(Database& db, const std::string& hash) {
+  auto& query = db.cached("SELECT id, name, role FROM tokens WHERE sha256=? AND revoked=0");
+  query.bind(1, hash);
+  std::optional<TokenInfo> out;
+  if (query.step()) {
+    if (auto role = parseRole(query.columnText(2))) out = TokenInfo{query.columnInt(0), query.columnText(1), *role};
+  }
+  query.reset();
+  return out;
+}
+
+json listTokens(Database& db) {
+  json out = json::array();
+  auto& query = db.cached("SELECT id, name, role, created_ns, revoked FROM tokens ORDER BY id");
+  while (query.step()) {
+    out.push_back({{"id", query.columnInt(0)}, {"name", query.columnText(1)}, {"role", query.columnText(2)},
+                   {"created_ns", query.columnInt(3)}, {"revoked", query.columnInt(4) != 0}});
+  }
+  query.reset();
+  return out;
+}
+
+json listDevices(Database& db) {
+  json out = json::array();
+  auto& query = db.cached(std::string(kDeviceColumns) + "ORDER BY serial");
+  while (query.step()) out.push_back(deviceRow(query));
+  query.reset();
+  return out;
+}
+
+std::optional<json> device(Database& db, const std::string& serial) {
+  auto& query = db.cached(std::string(kDeviceColumns) + "WHERE serial=?");
+  query.bind(1, serial);
+  std::optional<json> out;
+  if (query.step()) out = deviceRow(query);
+  query.reset();
+  if (!out) return out;
+  // The newest calibration is part of what an operator wants on the detail page.
+  json calibrations = listCalibrations(db, serial, 1);
+  (*out)["last_calibration"] = calibrations.empty() ? json() : calibrations[0];
+  return out;
+}
+
+std::optional<int64_t> deviceId(Database& db, const std::string& serial) {
+  auto& query = db.cached("SELECT id FROM devices WHERE serial=?");
+  query.bind(1, serial);
+  std::optional<int64_t> out;
+  if (query.step()) out = query.columnInt(0);
+  query.reset();
+  return out;
+}
+
+namespace {
+json testSurfaces(Database& db, int64_t id) {
+  json out = json::array();
+  auto& query = db.cached("SELECT device_serial, surface FROM test_surfaces WHERE test_id=? ORDER BY device_serial");
+  query.bind(1, id);
+  while (query.step()) out.push_back({{"device", query.columnText(0)}, {"surface", query.columnText(1)}});
+  query.reset();
+  return out;
+}
+
+json testRow(Statement& row) {
+  json out{{"id", row.columnInt(0)},      {"name", row.columnText(1)},  {"aircraft", row.columnText(2)},
+           {"operator", row.columnText(3)}, {"notes", row.columnText(4)}, {"start_ns", row.columnInt(5)},
+           {"stop_ns", row.columnIsNull(6) ? json() : json(row.columnInt(6))},
+           {"state", row.columnIsNull(6) ? "running" : "stopped"}, {"created_ns", row.columnInt(7)}};
+  return out;
+}
+constexpr const char* kTestColumns = "SELECT id, name, aircraft, operator, notes, start_ns, stop_ns, created_ns FROM tests ";
+}  // namespace
+
+json listTests(Database& db, const TestFilter& filter) {
+  // Every filter is bound; a NULL parameter disables its condition, so one prepared statement serves all queries.
+  auto& query = db.cached(std::string(kTestColumns) +
+                          "WHERE (?1 IS NULL OR aircraft=?1) AND (?2 IS NULL OR operator=?2) "
+                          "AND (?3 IS NULL OR id IN (SELECT test_id FROM test_surfaces WHERE device_serial=?3)) "
+                          "AND (?4 IS NULL OR (?4='running' AND stop_ns IS NULL) OR (?4='stopped' AND stop_ns IS NOT NULL)) "
+                          "AND (?5 IS NULL OR stop_ns IS NULL OR stop_ns>=?5) AND (?6 IS NULL OR start_ns<=?6) "
+                          "ORDER BY start_ns DESC, id DESC LIMIT ?7 OFFSET ?8");
+  query.bind(1, filter.aircraft).bind(2, filter.operator_name).bind(3, filter.device).bind(4, filter.state);
+  query.bind(5, filter.from_ns).bind(6, filter.to_ns).bind(7, filter.limit).bind(8, filter.offset);
+  std::vector<json> rows;
+  while (query.step()) rows.push_back(testRow(query));
+  query.reset();
+  json out = json::array();
+  for (auto& row : rows) {
+    row["surfaces"] = testSurfaces(db, row["id"].get<int64_t>());
+    out.push_back(std::move(row));
+  }
+  return out;
+}
+
+std::optional<json> test(Database& db, int64_t id) {
+  auto& query = db.cached(std::string(kTestColumns) + "WHERE id=?");
+  query.bind(1, id);
+  std::optional<json> out;
+  if (query.step()) out = testRow(query);
+  query.reset();
+  if (out) (*out)["surfaces"] = testSurfaces(db, id);
+  return out;
+}
+
+std::optional<json> command(Database& db, int64_t id) {
+  auto& query = db.cached(std::string(kCommandColumns) + "WHERE id=?");
+  query.bind(1, id);
+  std::optional<json> out;
+  if (query.step()) out = commandRow(query);
+  query.reset();
+  return out;
+}
+
+json listCommands(Database& db, const std::optional<std::string>& serial, int64_t limit) {
+  auto& query = db.cached(std::string(kCommandColumns) + "WHERE (?1 IS NULL OR device_serial=?1) ORDER BY id DESC LIMIT ?2");
+  query.bind(1, serial).bind(2, limit);
+  json out = json::array();
+  while (query.step()) out.push_back(commandRow(query));
+  query.reset();
+  return out;
+}
+
+json listCalibrations(Database& db, const std::string& serial, int64_t limit) {
+  auto& query = db.cached(
+      "SELECT c.id, c.command_id, c.triggered_by, c.t_ns, c.ok, c.quality, c.axis, c.result FROM calibrations c "
+      "JOIN devices d ON d.id=c.device_id WHERE d.serial=? ORDER BY c.t_ns DESC, c.id DESC LIMIT ?");
+  query.bind(1, serial).bind(2, limit);
+  json out = json::array();
+  while (query.step()) {
+    out.push_back({{"id", query.columnInt(0)},
+                   {"command_id", query.columnIsNull(1) ? json() : json(query.columnInt(1))},
+                   {"triggered_by", query.columnText(2)},
+                   {"t_ns", query.columnInt(3)},
+                   {"ok", query.columnInt(4) != 0},
+                   {"quality", query.columnIsNull(5) ? json() : json(query.columnDouble(5))},
+                   {"axis", query.columnIsNull(6) ? json() : parseOr(query.columnText(6), json())},
+                   {"result", parseOr(query.columnText(7), json::object())}});
+  }
+  query.reset();
+  return out;
+}
+
+json listEvents(Database& db, const std::optional<std::string>& serial, int64_t limit) {
+  auto& query = db.cached(
+      "SELECT id, device_serial, kind, detail, t_ns FROM events WHERE (?1 IS NULL OR device_serial=?1) "
+      "ORDER BY t_ns DESC, id DESC LIMIT ?2");
+  query.bind(1, serial).bind(2, limit);
+  json out = json::array();
+  while (query.step()) {
+    out.push_back({{"id", query.columnInt(0)},
+                   {"device", query.columnIsNull(1) ? json() : json(query.columnText(1))},
+                   {"kind", query.columnText(2)},
+                   {"detail", parseOr(query.columnText(3), json::object())},
+                   {"t_ns", query.columnInt(4)}});
+  }
+  query.reset();
+  return out;
+}
+
+namespace {
+constexpr const char* kRawRange =
+    "SELECT t_ns, angle_rad, sigma_rad, stationary, bias_radps, status FROM measurements "
+    "WHERE device_id=? AND t_ns>=? AND t_ns<=? ORDER BY t_ns";
+
+int64_t floorTo(int64_t value, int64_t step) {
+  const int64_t q = value / step;
+  return (value % step != 0 && value < 0 ? q - 1 : q) * step;
+}
+
+struct Bucket {
+  bool used = false;
+  double min_angle = 0, max_angle = 0;
+  int64_t min_t = 0, max_t = 0;
+  void add(int64_t t_min, double a_min, int64_t t_max, double a_max) {
+    if (!used || a_min < min_angle || (a_min == min_angle && t_min < min_t)) {
+      min_angle = a_min;
+      min_t = t_min;
+    }
+    if (!used || a_max > max_angle || (a_max == max_angle && t_max < max_t)) {
+      max_angle = a_max;
+      max_t = t_max;
+    }
+    used = true;
+  }
+};
+
+int64_t estimateRows(Database& db, int64_t device_id, int64_t from_ns, int64_t to_ns) {
+  auto& query = db.cached(
+      "SELECT coalesce(sum(n),0) FROM measurement_summary WHERE device_id=? AND level_ns=? AND bucket_ns>=? AND "
+      "bucket_ns<=?");
+  query.bind(1, device_id).bind(2, kSummaryCoarseNs).bind(3, floorTo(from_ns, kSummaryCoarseNs)).bind(4, to_ns);
+  query.step();
+  const int64_t n = query.columnInt(0);
+  query.reset();
+  return n;
+}
+}  // namespace
+
+json measurements(Database& db, int64_t device_id, int64_t from_ns, int64_t to_ns, int64_t max_points) {
+  json out{{"from_ns", from_ns}, {"to_ns", to_ns}, {"max_points", max_points}};
+  if (estimateRows(db, device_id, from_ns, to_ns) <= max_points) {
+    json t = json::array(), angle = json::array(), sigma = json::array(), stationary = json::array(),
+         bias = json::array(), status = json::array();
+    auto& query = db.cached(kRawRange);
+    query.bind(1, device_id).bind(2, from_ns).bind(3, to_ns);
+    while (query.step()) {
+      t.push_back(query.columnInt(0));
+      angle.push_back(query.columnDouble(1));
+      sigma.push_back(query.columnDouble(2));
+      stationary.push_back(query.columnInt(3));
+      bias.push_back(query.columnDouble(4));
+      status.push_back(query.columnInt(5));
+    }
+    query.reset();
+    out["downsampled"] = false;
+    out["bucket_ns"] = 0;
+    out["count"] = t.size();
+    out["t_ns"] = std::move(t);
+    out["angle_rad"] = std::move(angle);
+    out["sigma_rad"] = std::move(sigma);
+    out["stationary"] = std::move(stationary);
+    out["bias_radps"] = std::move(bias);
+    out["status"] = std::move(status);
+    return out;
+  }
+
+  // Each bucket contributes its minimum and its maximum, so there are max_points/2 - 1 buckets (the alignment of
+  // the first bucket to the summary grid can add one).
+  const int64_t bucket_count = std::max<int64_t>(1, max_points / 2 - 1);
+  const int64_t span = to_ns - from_ns + 1;
+  int64_t width = std::max<int64_t>(1, (span + bucket_count - 1) / bucket_count);
+  int64_t level = 0;
+  if (width >= kSummaryCoarseNs) {
+    level = kSummaryCoarseNs;
+  } else if (width >= kSummaryFineNs) {
+    level = kSummaryFineNs;
+  }
+  int64_t origin = from_ns;
+  if (level > 0) {
+    width = (width + level - 1) / level * level;  // whole summary buckets per output bucket: extrema stay exact
+    origin = floorTo(from_ns, level);
+  }
+  const auto buckets_needed = static_cast<size_t>((to_ns - origin) / width + 1);
+  std::vector<Bucket> buckets(buckets_needed);
+  auto addRaw = [&](int64_t lo, int64_t hi) {
+    if (lo > hi) return;
+    auto& query = db.cached(kRawRange);
+    query.bind(1, device_id).bind(2, lo).bind(3, hi);
+    while (query.step()) {
+      const int64_t t = query.columnInt(0);
+      const double a = query.columnDouble(1);
+      buckets[static_cast<size_t>((t - origin) / width)].add(t, a, t, a);
+    }
+    query.reset();
+  };
+  if (level == 0) {
+    addRaw(from_ns, to_ns);
+  } else {
+    // Summary buckets fully inside [from, to]; the partial ones at both ends come from the raw rows.
+    const int64_t first_full = floorTo(from_ns, level) == from_ns ? from_ns : floorTo(from_ns, level) + level;
+    const int64_t end_full = floorTo(to_ns + 1, level);  // exclusive
+    if (first_full >= end_full) {
+      addRaw(from_ns, to_ns);
+    } else {
+      addRaw(from_ns, first_full - 1);
+      auto& query = db.cached(
+          "SELECT min_t_ns, min_angle, max_t_ns, max_angle FROM measurement_summary "
+          "WHERE device_id=? AND level_ns=? AND bucket_ns>=? AND bucket_ns<? ORDER BY bucket_ns");
+      query.bind(1, device_id).bind(2, level).bind(3, first_full).bind(4, end_full);
+      while (query.step()) {
+        const int64_t t_min = query.columnInt(0);
+        buckets[static_cast<size_t>((t_min - origin) / width)].add(t_min, query.columnDouble(1), query.columnInt(2),
+                                                                   query.columnDouble(3));
+      }
+      query.reset();
+      addRaw(end_full, to_ns);
+    }
+  }
+  json t = json::array(), angle = json::array();
+  for (const auto& bucket : buckets) {
+    if (!bucket.used) continue;
+    const bool min_first = bucket.min_t <= bucket.max_t;
+    t.push_back(min_first ? bucket.min_t : bucket.max_t);
+    angle.push_back(min_first ? bucket.min_angle : bucket.max_angle);
+    if (bucket.min_t != bucket.max_t) {
+      t.push_back(min_first ? bucket.max_t : bucket.min_t);
+      angle.push_back(min_first ? bucket.max_angle : bucket.min_angle);
+    }
+  }
+  out["downsampled"] = true;
+  out["bucket_ns"] = width;
+  out["count"] = t.size();
+  out["t_ns"] = std::move(t);
+  out["angle_rad"] = std::move(angle);
+  return out;
+}
+
+}  // namespace rams::server::store

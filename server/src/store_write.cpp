@@ -1,0 +1,310 @@
+#include <openssl/evp.h>
+#include <openssl/rand.h>
+
+#include <algorithm>
+#include <map>
+#include <stdexcept>
+
+#include "rams/server/store.hpp"
+
+namespace rams::server {
+
+std::optional<Role> parseRole(std::string_view text) {
+  if (text == "viewer") return Role::viewer;
+  if (text == "operator") return Role::operator_;
+  if (text == "admin") return Role::admin;
+  if (text == "gateway") return Role::gateway;
+  return std::nullopt;
+}
+
+std::string roleName(Role role) {
+  switch (role) {
+    case Role::viewer: return "viewer";
+    case Role::operator_: return "operator";
+    case Role::admin: return "admin";
+    case Role::gateway: return "gateway";
+  }
+  return "viewer";
+}
+
+bool roleAllows(Role have, Role need) {
+  if (have == Role::gateway || need == Role::gateway) return have == need;
+  return static_cast<int>(have) >= static_cast<int>(need);
+}
+
+namespace {
+std::string hex(const unsigned char* data, size_t size) {
+  static constexpr char kDigits[] = "0123456789abcdef";
+  std::string out;
+  out.reserve(size * 2);
+  for (size_t i = 0; i < size; ++i) {
+    out.push_back(kDigits[data[i] >> 4]);
+    out.push_back(kDigits[data[i] & 0x0f]);
+  }
+  return out;
+}
+}  // namespace
+
+std::string newToken() {
+  unsigned char bytes[32];
+  if (RAND_bytes(bytes, sizeof bytes) != 1) throw std::runtime_error("RAND_bytes failed: no entropy for a token");
+  return "rams_" + hex(bytes, sizeof bytes);
+}
+
+std::string hashToken(std::string_view token) {
+  // Tokens are 256 random bits, so a plain SHA-256 cannot be brute-forced; a slow password hash buys nothing here.
+  unsigned char digest[EVP_MAX_MD_SIZE];
+  unsigned int length = 0;
+  EVP_Digest(token.data(), token.size(), digest, &length, EVP_sha256(), nullptr);
+  return hex(digest, length);
+}
+
+namespace store {
+
+int64_t ensureDevice(Database& db, const std::string& serial, int64_t now_ns) {
+  auto& find = db.cached("SELECT id FROM devices WHERE serial=?");
+  find.bind(1, serial);
+  if (find.step()) {
+    const int64_t id = find.columnInt(0);
+    find.reset();
+    return id;
+  }
+  find.reset();
+  auto& insert = db.cached("INSERT INTO devices(serial, first_seen_ns, last_seen_ns) VALUES(?,?,?)");
+  insert.bind(1, serial).bind(2, now_ns).bind(3, now_ns).run();
+  return db.lastInsertId();
+}
+
+namespace {
+struct SummaryBucket {
+  int64_t n = 0;
+  double min_angle = 0, max_angle = 0;
+  int64_t min_t = 0, max_t = 0;
+};
+
+void addToSummary(std::map<std::pair<int64_t, int64_t>, SummaryBucket>& buckets, int64_t level, int64_t t,
+                  double angle) {
+  const int64_t start = t >= 0 ? t / level * level : -((-t + level - 1) / level) * level;
+  auto& bucket = buckets[{level, start}];
+  if (bucket.n == 0 || angle < bucket.min_angle) {
+    bucket.min_angle = angle;
+    bucket.min_t = t;
+  }
+  if (bucket.n == 0 || angle > bucket.max_angle) {
+    bucket.max_angle = angle;
+    bucket.max_t = t;
+  }
+  ++bucket.n;
+}
+}  // namespace
+
+BatchOutcome writeBatch(Database& db, const std::string& serial, int64_t seq, const MeasurementColumns& columns,
+                        int64_t now_ns) {
+  BatchOutcome outcome;
+  const int64_t device_id = ensureDevice(db, serial, now_ns);
+  auto& last = db.cached("SELECT last_batch_seq FROM devices WHERE id=?");
+  last.bind(1, device_id);
+  last.step();
+  const int64_t committed = last.columnInt(0);
+  last.reset();
+  if (seq <= committed) {
+    outcome.duplicate_batch = true;
+    outcome.committed_seq = committed;
+    return outcome;
+  }
+  auto& insert = db.cached(
+      "INSERT OR IGNORE INTO measurements(device_id, t_ns, angle_rad, sigma_rad, stationary, bias_radps, status) "
+      "VALUES(?,?,?,?,?,?,?)");
+  std::map<std::pair<int64_t, int64_t>, SummaryBucket> buckets;
+  for (size_t i = 0; i < columns.size(); ++i) {
+    insert.bind(1, device_id)
+        .bind(2, columns.t_ns[i])
+        .bind(3, columns.angle_rad[i])
+        .bind(4, columns.sigma_rad[i])
+        .bind(5, static_cast<int64_t>(columns.stationary[i]))
+        .bind(6, columns.bias_radps[i])
+        .bind(7, static_cast<int64_t>(columns.status[i]));
+    insert.step();
+    insert.reset();
+    if (db.changes() == 1) {
+      ++outcome.inserted;
+      addToSummary(buckets, kSummaryFineNs, columns.t_ns[i], columns.angle_rad[i]);
+      addToSummary(buckets, kSummaryCoarseNs, columns.t_ns[i], columns.angle_rad[i]);
+    } else {
+      ++outcome.duplicates;
+    }
+  }
+  // In an upsert's SET clause every column reference is the row's old value, so the CASEs compare old vs new.
+  auto& summary = db.cached(
+      "INSERT INTO measurement_summary(device_id, level_ns, bucket_ns, n, min_angle, min_t_ns, max_angle, max_t_ns) "
+      "VALUES(?1,?2,?3,?4,?5,?6,?7,?8) ON CONFLICT(device_id, level_ns, bucket_ns) DO UPDATE SET "
+      "n = n + excluded.n, "
+      "min_t_ns = CASE WHEN excluded.min_angle < min_angle THEN excluded.min_t_ns ELSE min_t_ns END, "
+      "min_angle = min(min_angle, excluded.min_angle), "
+      "max_t_ns = CASE WHEN excluded.max_angle > max_angle THEN excluded.max_t_ns ELSE max_t_ns END, "
+      "max_angle = max(max_angle, excluded.max_angle)");
+  for (const auto& [key, bucket] : buckets) {
+    summary.bind(1, device_id)
+        .bind(2, key.first)
+        .bind(3, key.second)
+        .bind(4, bucket.n)
+        .bind(5, bucket.min_angle)
+        .bind(6, bucket.min_t)
+        .bind(7, bucket.max_angle)
+        .bind(8, bucket.max_t)
+        .run();
+  }
+  auto& update = db.cached("UPDATE devices SET last_batch_seq=?, last_seen_ns=max(last_seen_ns, ?) WHERE id=?");
+  update.bind(1, seq).bind(2, now_ns).bind(3, device_id).run();
+  outcome.committed_seq = seq;
+  return outcome;
+}
+
+void deviceHello(Database& db, const std::string& serial, const std::string& firmware, const nlohmann::json& info,
+                 const std::string& gateway_id, int64_t now_ns) {
+  const int64_t id = ensureDevice(db, serial, now_ns);
+  db.cached("UPDATE devices SET firmware=?, info=?, gateway_id=?, last_seen_ns=? WHERE id=?")
+      .bind(1, firmware)
+      .bind(2, info.dump())
+      .bind(3, gateway_id)
+      .bind(4, now_ns)
+      .bind(5, id)
+      .run();
+}
+
+void deviceSeen(Database& db, const std::string& serial, const std::string& gateway_id, int64_t now_ns) {
+  const int64_t id = ensureDevice(db, serial, now_ns);
+  db.cached("UPDATE devices SET gateway_id=?, last_seen_ns=max(last_seen_ns, ?) WHERE id=?")
+      .bind(1, gateway_id)
+      .bind(2, now_ns)
+      .bind(3, id)
+      .run();
+}
+
+bool renameDevice(Database& db, const std::string& serial, const std::string& name) {
+  db.cached("UPDATE devices SET name=? WHERE serial=?").bind(1, name).bind(2, serial).run();
+  return db.changes() == 1;
+}
+
+int64_t insertEvent(Database& db, const std::optional<std::string>& serial, const std::string& kind,
+                    const nlohmann::json& detail, int64_t t_ns) {
+  db.cached("INSERT INTO events(device_serial, kind, detail, t_ns) VALUES(?,?,?,?)")
+      .bind(1, serial)
+      .bind(2, kind)
+      .bind(3, detail.dump())
+      .bind(4, t_ns)
+      .run();
+  return db.lastInsertId();
+}
+
+int64_t insertCommand(Database& db, const std::string& serial, const std::string& kind, const nlohmann::json& args,
+                      const std::string& requested_by, int64_t timeout_ms, int64_t now_ns) {
+  db.cached(
+        "INSERT INTO commands(device_serial, kind, args, requested_by, timeout_ms, state, created_ns, updated_ns) "
+        "VALUES(?,?,?,?,?,'pending',?,?)")
+      .bind(1, serial)
+      .bind(2, kind)
+      .bind(3, args.dump())
+      .bind(4, requested_by)
+      .bind(5, timeout_ms)
+      .bind(6, now_ns)
+      .bind(7, now_ns)
+      .run();
+  return db.lastInsertId();
+}
+
+void updateCommand(Database& db, int64_t id, const std::string& state, const std::string& code,
+                   const std::string& message, int64_t now_ns) {
+  db.cached("UPDATE commands SET state=?, code=?, message=?, updated_ns=? WHERE id=?")
+      .bind(1, state)
+      .bind(2, code)
+      .bind(3, message)
+      .bind(4, now_ns)
+      .bind(5, id)
+      .run();
+}
+
+int64_t insertCalibration(Database& db, const std::string& serial, std::optional<int64_t> command_id,
+                          const std::string& triggered_by, const nlohmann::json& result, int64_t t_ns) {
+  const int64_t device_id = ensureDevice(db, serial, t_ns);
+  std::optional<std::string> axis;
+  if (result.contains("axis")) axis = result["axis"].dump();
+  auto& insert = db.cached(
+      "INSERT INTO calibrations(device_id, command_id, triggered_by, t_ns, ok, quality, axis, result) "
+      "VALUES(?,?,?,?,?,?,?,?)");
+  insert.bind(1, device_id).bind(2, command_id).bind(3, triggered_by).bind(4, t_ns);
+  insert.bind(5, static_cast<int64_t>(result.value("ok", false) ? 1 : 0));
+  if (result.contains("quality") && result["quality"].is_number()) {
+    insert.bind(6, result["quality"].get<double>());
+  } else {
+    insert.bindNull(6);
+  }
+  insert.bind(7, axis).bind(8, result.dump()).run();
+  return db.lastInsertId();
+}
+
+int64_t createTest(Database& db, const nlohmann::json& body, int64_t now_ns) {
+  const int64_t start = body.value("start_ns", now_ns);
+  db.cached("INSERT INTO tests(name, aircraft, operator, notes, start_ns, created_ns) VALUES(?,?,?,?,?,?)")
+      .bind(1, body.value("name", std::string()))
+      .bind(2, body.value("aircraft", std::string()))
+      .bind(3, body.value("operator", std::string()))
+      .bind(4, body.value("notes", std::string()))
+      .bind(5, start)
+      .bind(6, now_ns)
+      .run();
+  const int64_t id = db.lastInsertId();
+  auto& surface = db.cached("INSERT OR IGNORE INTO test_surfaces(test_id, device_serial, surface) VALUES(?,?,?)");
+  for (const auto& entry : body.value("surfaces", nlohmann::json::array())) {
+    surface.bind(1, id).bind(2, entry.value("device", std::string())).bind(3, entry.value("surface", std::string()));
+    surface.run();
+  }
+  return id;
+}
+
+bool stopTest(Database& db, int64_t id, int64_t now_ns) {
+  db.cached("UPDATE tests SET stop_ns=? WHERE id=? AND stop_ns IS NULL").bind(1, now_ns).bind(2, id).run();
+  return db.changes() == 1;
+}
+
+bool deleteTest(Database& db, int64_t id) {
+  db.cached("DELETE FROM test_surfaces WHERE test_id=?").bind(1, id).run();
+  db.cached("DELETE FROM tests WHERE id=?").bind(1, id).run();
+  return db.changes() == 1;
+}
+
+int64_t applyRetention(Database& db, int64_t cutoff_ns) {
+  auto& devices = db.cached("SELECT id FROM devices");
+  std::vector<int64_t> ids;
+  while (devices.step()) ids.push_back(devices.columnInt(0));
+  devices.reset();
+  int64_t removed = 0;
+  for (const int64_t id : ids) {
+    db.cached("DELETE FROM measurements WHERE device_id=? AND t_ns<?").bind(1, id).bind(2, cutoff_ns).run();
+    removed += db.changes();
+    db.cached("DELETE FROM measurement_summary WHERE device_id=? AND level_ns=? AND bucket_ns+level_ns<=?")
+        .bind(1, id).bind(2, kSummaryFineNs).bind(3, cutoff_ns).run();
+    db.cached("DELETE FROM measurement_summary WHERE device_id=? AND level_ns=? AND bucket_ns+level_ns<=?")
+        .bind(1, id).bind(2, kSummaryCoarseNs).bind(3, cutoff_ns).run();
+  }
+  db.cached("DELETE FROM events WHERE t_ns<?").bind(1, cutoff_ns).run();
+  return removed;
+}
+
+int64_t addToken(Database& db, const std::string& name, Role role, const std::string& hash, int64_t now_ns) {
+  db.cached("INSERT INTO tokens(name, role, sha256, created_ns) VALUES(?,?,?,?)")
+      .bind(1, name)
+      .bind(2, roleName(role))
+      .bind(3, hash)
+      .bind(4, now_ns)
+      .run();
+  return db.lastInsertId();
+}
+
+bool revokeToken(Database& db, int64_t id) {
+  db.cached("UPDATE tokens SET revoked=1 WHERE id=? AND revoked=0").bind(1, id).run();
+  return db.changes() == 1;
+}
+
+}  // namespace store
+}  // namespace rams::server

@@ -1,0 +1,113 @@
+#include "rams/server/writer.hpp"
+
+#include <chrono>
+#include <vector>
+
+#include "rams/server/store.hpp"
+
+namespace rams::server {
+
+namespace {
+// Upper bound of jobs per transaction: keeps a commit short enough that acks and REST writes stay prompt.
+constexpr size_t kMaxJobsPerTransaction = 512;
+}  // namespace
+
+Writer::Writer(const std::string& path, size_t capacity)
+    : db_(path, Database::Mode::read_write), capacity_(capacity == 0 ? 1 : capacity) {
+  configureConnection(db_, true);
+  thread_ = std::thread([this] { run(); });
+}
+
+Writer::~Writer() { stop(); }
+
+bool Writer::tryPush(Job job) {
+  {
+    std::lock_guard lock(mutex_);
+    if (stopping_ || queue_.size() >= capacity_) return false;
+    queue_.push_back(std::move(job));
+    stats_.queue_depth = queue_.size();
+  }
+  not_empty_.notify_one();
+  return true;
+}
+
+bool Writer::push(Job job, std::chrono::milliseconds timeout) {
+  {
+    std::unique_lock lock(mutex_);
+    if (!not_full_.wait_for(lock, timeout, [&] { return stopping_ || queue_.size() < capacity_; })) return false;
+    if (stopping_) return false;
+    queue_.push_back(std::move(job));
+    stats_.queue_depth = queue_.size();
+  }
+  not_empty_.notify_one();
+  return true;
+}
+
+void Writer::stop() {
+  {
+    std::lock_guard lock(mutex_);
+    stopping_ = true;
+  }
+  not_empty_.notify_all();
+  not_full_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+void Writer::run() {
+  std::vector<Job> jobs;
+  std::vector<std::string> errors;
+  for (;;) {
+    jobs.clear();
+    {
+      std::unique_lock lock(mutex_);
+      not_empty_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
+      if (queue_.empty() && stopping_) return;
+      while (!queue_.empty() && jobs.size() < kMaxJobsPerTransaction) {
+        jobs.push_back(std::move(queue_.front()));
+        queue_.pop_front();
+      }
+      stats_.queue_depth = queue_.size();
+    }
+    not_full_.notify_all();
+
+    const auto started = std::chrono::steady_clock::now();
+    errors.assign(jobs.size(), std::string());
+    bool committed = false;
+    std::string commit_error;
+    try {
+      Transaction transaction(db_);
+      for (size_t i = 0; i < jobs.size(); ++i) {
+        db_.exec("SAVEPOINT job");
+        try {
+          jobs[i].apply(db_);
+          db_.exec("RELEASE job");
+        } catch (const std::exception& error) {
+          errors[i] = error.what();
+          if (errors[i].empty()) errors[i] = "unknown error";
+          db_.exec("ROLLBACK TO job");
+          db_.exec("RELEASE job");
+        }
+      }
+      transaction.commit();
+      committed = true;
+    } catch (const std::exception& error) {
+      commit_error = std::string("transaction failed: ") + error.what();
+    }
+    const auto elapsed =
+        std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - started).count();
+    stats_.last_commit_ns = static_cast<uint64_t>(elapsed);
+    stats_.commit_ns_total += static_cast<uint64_t>(elapsed);
+    if (committed) ++stats_.transactions;
+    for (size_t i = 0; i < jobs.size(); ++i) {
+      const bool ok = committed && errors[i].empty();
+      if (ok) {
+        ++stats_.jobs;
+      } else {
+        ++stats_.failed_jobs;
+      }
+      if (jobs[i].done) jobs[i].done(ok, committed ? errors[i] : commit_error);
+    }
+  }
+}
+
+}  // namespace rams::server
