@@ -1,4 +1,13 @@
 # device/: the sensor's software. core/ is the portable angle engine; sim/ simulates the IMU on a hinge
-# (and, on the host, the whole device); the rest is the STM32F411 firmware and its drivers.
+# (and, on the host, the whole device); drivers/ and app/ are the portable firmware (host-testable);
+# firmware/ and board/ are the STM32F411 and QEMU images (cross builds only).
 add_subdirectory(core)
 add_subdirectory(sim)
+add_subdirectory(drivers)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/app/CMakeLists.txt)
+  add_subdirectory(app)
+endif()
+if(CMAKE_CROSSCOMPILING)
+  add_subdirectory(firmware)
+  add_subdirectory(${PROJECT_SOURCE_DIR}/tests/qemu ${PROJECT_BINARY_DIR}/tests/qemu)
+endif()

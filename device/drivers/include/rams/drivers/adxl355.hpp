@@ -1,0 +1,41 @@
+// ADXL355 low-noise accelerometer over SPI (mode 0). Register facts: ADI no-OS driver and datasheet
+// rev. B: read command (register << 1) | 1, write (register << 1); IDs 0xAD 0x1D 0xED at 0x00-0x02;
+// data at 0x08 (X, Y, Z: 3 bytes each, big-endian, 20-bit left-justified); range and filter may only
+// be changed in standby.
+#pragma once
+#include "rams/drivers/sensor_status.hpp"
+#include "rams/drivers/spi_bus.hpp"
+
+namespace rams::drivers {
+
+struct Adxl355Config {
+  uint8_t range_code = 1;   // RANGE bits 1:0: 1 = ±2 g, 2 = ±4 g, 3 = ±8 g (default ±2 g: a hinge sees ≤ 1 g)
+  uint8_t filter_code = 2;  // FILTER ODR_LPF: 0 = 4000 Hz … 2 = 1000 Hz (LPF 250 Hz, default) … 10 = 3.906 Hz
+};
+
+class Adxl355 {
+ public:
+  static constexpr uint8_t kRegDeviceIdAd = 0x00, kRegStatus = 0x04, kRegTemperature = 0x06, kRegXData = 0x08,
+                           kRegFilter = 0x28, kRegRange = 0x2C, kRegPowerControl = 0x2D, kRegReset = 0x2F;
+  static constexpr uint8_t kDeviceIdAd = 0xAD, kDeviceIdMems = 0x1D, kPartId = 0xED, kResetCode = 0x52;
+  static constexpr float kGravity = 9.80665f;           // m/s² per g
+  static constexpr float kScaleAt2g = 3.9e-6f;// g per LSB at ±2 g (doubles per range step)
+
+  explicit Adxl355(SpiBus& bus) : bus_(bus) {}
+  // Reset, check the identity, set range and filter in standby, read them back, start measuring.
+  SensorStatus init(const Adxl355Config& config = {});
+  // Specific force in the chip frame, m/s²; `raw` (optional) receives the 20-bit counts.
+  SensorStatus read(Triple& acceleration, int32_t* raw = nullptr);
+  // Identity re-check (a chip that stops answering reads 0x00 or 0xFF).
+  SensorStatus checkAlive();
+  float metresPerSecondSquaredPerCount() const { return scale_; }
+
+ private:
+  bool readRegisters(uint8_t first, uint8_t* data, size_t size);
+  bool writeRegister(uint8_t address, uint8_t value);
+  SpiBus& bus_;
+  float scale_ = 0;
+  bool initialised_ = false;
+};
+
+}  // namespace rams::drivers
