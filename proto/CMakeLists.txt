@@ -1,1 +1,20 @@
-# Filled in by the component's owner.
+# proto/: the wire protocols. rams::proto is the binary device codec (host and firmware: no heap, no
+# exceptions); rams::proto_host wraps it in host types; proto/json (rams::proto_json) is the framed JSON.
+add_library(rams_proto STATIC
+  src/cobs.cpp
+  src/crc32c.cpp
+  src/frame_codec.cpp
+  src/payload_codec.cpp)
+add_library(rams::proto ALIAS rams_proto)
+target_include_directories(rams_proto PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_compile_features(rams_proto PUBLIC cxx_std_20)
+rams_project_target(rams_proto)
+
+if(NOT CMAKE_CROSSCOMPILING)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/host/CMakeLists.txt)
+    add_subdirectory(host)
+  endif()
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/json/CMakeLists.txt)
+    add_subdirectory(json)
+  endif()
+endif()

@@ -1,0 +1,200 @@
+#include "rams/proto/host_codec.hpp"
+
+#include <algorithm>
+#include <sstream>
+#include <stdexcept>
+
+namespace rams::proto::host {
+namespace {
+
+template <class Fixed, class Sample>
+Fixed toFixed(std::span<const Sample> samples) {
+  Fixed fixed{};
+  fixed.count = static_cast<uint8_t>(samples.size());
+  std::copy(samples.begin(), samples.end(), fixed.samples.begin());
+  return fixed;
+}
+
+template <class Message>
+std::vector<uint8_t> encodeFixed(const FrameHeader& header, const Message& message) {
+  std::vector<uint8_t> bytes(kMaxFrameSize);
+  const size_t size = proto::encodeFrame(header, message, bytes.data(), bytes.size());
+  if (size == 0) {
+    throw std::invalid_argument(std::string("cannot encode ") + messageTypeName(Message::kType) +
+                                ": a field is out of range (non-finite float, text not printable ASCII, "
+                                "bad count, ok in a nack or not in an ack, wrong reboot magic)");
+  }
+  bytes.resize(size);
+  return bytes;
+}
+
+template <class Fixed, class Sample>
+std::vector<uint8_t> encodeBatch(const FrameHeader& header, const std::vector<Sample>& samples, size_t max) {
+  if (samples.empty() || samples.size() > max) {
+    throw std::invalid_argument(std::string(messageTypeName(Fixed::kType)) + " needs 1.." + std::to_string(max) +
+                                " samples per frame, got " + std::to_string(samples.size()) +
+                                " (use encodeFrames to split)");
+  }
+  return encodeFixed(header, toFixed<Fixed>(std::span<const Sample>(samples)));
+}
+
+template <class Fixed, class Sample>
+uint16_t appendBatch(FrameHeader header, const std::vector<Sample>& samples, size_t max, std::vector<uint8_t>& out) {
+  if (samples.empty()) throw std::invalid_argument(std::string(messageTypeName(Fixed::kType)) + " has no samples");
+  for (size_t start = 0; start < samples.size(); start += max) {
+    const size_t n = std::min(max, samples.size() - start);
+    std::vector<Sample> chunk(samples.begin() + static_cast<std::ptrdiff_t>(start),
+                              samples.begin() + static_cast<std::ptrdiff_t>(start + n));
+    const uint32_t rebase = chunk.front().time_offset_us;
+    for (Sample& sample : chunk) sample.time_offset_us -= rebase;
+    FrameHeader chunk_header = header;
+    chunk_header.device_time_us += rebase;
+    const std::vector<uint8_t> frame = encodeBatch<Fixed>(chunk_header, chunk, max);
+    out.insert(out.end(), frame.begin(), frame.end());
+    ++header.sequence;
+  }
+  return header.sequence;
+}
+
+template <class Fixed>
+auto toVector(const Fixed& fixed) {
+  return std::vector(fixed.samples.begin(), fixed.samples.begin() + fixed.count);
+}
+
+}  // namespace
+
+MessageType typeOf(const Message& message) {
+  return std::visit([](const auto& m) { return std::decay_t<decltype(m)>::kType; }, message);
+}
+
+std::vector<uint8_t> encodeFrame(const FrameHeader& header, const Message& message) {
+  return std::visit(
+      [&](const auto& m) -> std::vector<uint8_t> {
+        using M = std::decay_t<decltype(m)>;
+        if constexpr (std::is_same_v<M, Measurement>) {
+          return encodeBatch<proto::Measurement>(header, m.samples, kMaxMeasurementSamples);
+        } else if constexpr (std::is_same_v<M, RawImu>) {
+          return encodeBatch<proto::RawImu>(header, m.samples, kMaxRawImuSamples);
+        } else {
+          return encodeFixed(header, m);
+        }
+      },
+      message);
+}
+
+uint16_t encodeFrames(const FrameHeader& first, const Message& message, std::vector<uint8_t>& out) {
+  if (const auto* batch = std::get_if<Measurement>(&message)) {
+    return appendBatch<proto::Measurement>(first, batch->samples, kMaxMeasurementSamples, out);
+  }
+  if (const auto* batch = std::get_if<RawImu>(&message)) {
+    return appendBatch<proto::RawImu>(first, batch->samples, kMaxRawImuSamples, out);
+  }
+  const std::vector<uint8_t> frame = encodeFrame(first, message);
+  out.insert(out.end(), frame.begin(), frame.end());
+  return static_cast<uint16_t>(first.sequence + 1);
+}
+
+Frame toFrame(const DecodedFrame& decoded) {
+  Frame frame{decoded.header, Ping{}};
+  bool ok = false;
+  switch (decoded.header.type) {
+    case MessageType::measurement: {
+      proto::Measurement fixed;
+      ok = decodePayload(decoded, fixed);
+      frame.message = Measurement{toVector(fixed)};
+      break;
+    }
+    case MessageType::raw_imu: {
+      proto::RawImu fixed;
+      ok = decodePayload(decoded, fixed);
+      frame.message = RawImu{toVector(fixed)};
+      break;
+    }
+#define RAMS_PROTO_HOST_CASE(M)              \
+  case M::kType: {                           \
+    M message;                               \
+    ok = decodePayload(decoded, message);    \
+    frame.message = message;                 \
+    break;                                   \
+  }
+      RAMS_PROTO_HOST_CASE(Hello)
+      RAMS_PROTO_HOST_CASE(CalibrationProgress)
+      RAMS_PROTO_HOST_CASE(CalibrationResult)
+      RAMS_PROTO_HOST_CASE(Ack)
+      RAMS_PROTO_HOST_CASE(Nack)
+      RAMS_PROTO_HOST_CASE(Fault)
+      RAMS_PROTO_HOST_CASE(Pong)
+      RAMS_PROTO_HOST_CASE(StartCalibration)
+      RAMS_PROTO_HOST_CASE(CancelCalibration)
+      RAMS_PROTO_HOST_CASE(SetZero)
+      RAMS_PROTO_HOST_CASE(SetAxis)
+      RAMS_PROTO_HOST_CASE(SetConfig)
+      RAMS_PROTO_HOST_CASE(GetInfo)
+      RAMS_PROTO_HOST_CASE(Reboot)
+      RAMS_PROTO_HOST_CASE(Ping)
+#undef RAMS_PROTO_HOST_CASE
+  }
+  if (!ok) {
+    throw std::invalid_argument(std::string("frame payload does not parse as ") +
+                                messageTypeName(decoded.header.type));
+  }
+  return frame;
+}
+
+void StreamDecoder::feed(std::span<const uint8_t> bytes, const std::function<void(const Frame&)>& onFrame) {
+  decoder_.feed(bytes.data(), bytes.size(), [&](const DecodedFrame& decoded) { onFrame(toFrame(decoded)); });
+}
+
+std::vector<Frame> StreamDecoder::feed(std::span<const uint8_t> bytes) {
+  std::vector<Frame> frames;
+  feed(bytes, [&](const Frame& frame) { frames.push_back(frame); });
+  return frames;
+}
+
+std::string toString(const TextField& text) {
+  const auto end = std::find(text.begin(), text.end(), '\0');
+  return std::string(text.begin(), end);
+}
+
+TextField toTextField(std::string_view text) {
+  if (text.size() > kTextFieldSize) {
+    throw std::invalid_argument("text field '" + std::string(text) + "' is longer than " +
+                                std::to_string(kTextFieldSize) + " characters");
+  }
+  TextField field{};
+  for (size_t i = 0; i < text.size(); ++i) {
+    if (text[i] < 0x20 || text[i] > 0x7E) {
+      throw std::invalid_argument("text field '" + std::string(text) + "' has a non-printable character");
+    }
+    field[i] = text[i];
+  }
+  return field;
+}
+
+std::string describe(const Frame& frame) {
+  std::ostringstream line;
+  line << "seq " << frame.header.sequence << " t " << frame.header.device_time_us << "us v"
+       << int{frame.header.version} << ' ' << messageTypeName(typeOf(frame.message));
+  std::visit(
+      [&](const auto& m) {
+        using M = std::decay_t<decltype(m)>;
+        if constexpr (std::is_same_v<M, Measurement> || std::is_same_v<M, RawImu>) {
+          line << " n=" << m.samples.size();
+        } else if constexpr (std::is_same_v<M, Hello>) {
+          line << " serial=" << toString(m.serial_number) << " firmware=" << toString(m.firmware_version);
+        } else if constexpr (std::is_same_v<M, Ack> || std::is_same_v<M, Nack>) {
+          line << " command_seq=" << m.command_sequence << " command=" << messageTypeName(m.command_type)
+               << " result=" << proto::describe(m.result);
+        } else if constexpr (std::is_same_v<M, Fault>) {
+          line << ' ' << proto::describe(m.code) << (m.active ? " raised" : " cleared") << " count=" << m.count;
+        } else if constexpr (std::is_same_v<M, CalibrationResult>) {
+          line << (m.accepted ? " accepted" : " rejected: ") << (m.accepted ? "" : proto::describe(m.reason));
+        } else if constexpr (std::is_same_v<M, CalibrationProgress>) {
+          line << ' ' << int{m.positions_captured} << '/' << int{m.positions_needed};
+        }
+      },
+      frame.message);
+  return line.str();
+}
+
+}  // namespace rams::proto::host
