@@ -150,6 +150,8 @@ const char* describe(CalibrationRejectionCode code) {
     case CalibrationRejectionCode::inconsistent_positions: return "positions do not lie on one rotation about an axis";
     case CalibrationRejectionCode::gyro_disagrees: return "gyroscope axis disagrees with the accelerometer axis";
     case CalibrationRejectionCode::cancelled: return "calibration cancelled";
+    case CalibrationRejectionCode::too_few_positions: return "fewer than three distinct positions captured";
+    case CalibrationRejectionCode::not_finished: return "calibration has not finished";
   }
   return "unknown calibration rejection code";
 }

@@ -202,10 +202,11 @@ template <class Io> void layout(Io& io, Field<Io, CalibrationResult>& m) {
   io.u16(m.warnings);
   io.f32x3(m.axis);
   io.f32x3(m.centre);
-  io.f32(m.plane_fit_residual_mps2);
-  io.f32(m.position_spread_rad);
-  io.f32(m.axis_elevation_rad);
-  io.f32(m.gyro_axis_disagreement_rad);
+  io.f32(m.plane_residual_mps2);
+  io.f32(m.spread_rad);
+  io.f32(m.elevation_rad);
+  io.f32(m.gyro_axis_angle_rad);
+  io.f32(m.axis_sigma_rad);
   if (m.accepted > 1) io.fail();
 }
 template <class Io> void layout(Io& io, Field<Io, Ack>& m) {
@@ -239,8 +240,8 @@ template <class Io> void layout(Io& io, Field<Io, SetConfig>& m) {
   io.u8(m.fields);
   io.f32(m.output_rate_hz);
   io.u8(m.raw_streaming);
-  io.f32(m.stationary_gyro_threshold_radps);
-  io.f32(m.stationary_accel_threshold_mps2);
+  io.f32(m.stationary_rate_threshold_radps);
+  io.f32(m.stationary_accel_variance_m2ps4);
   io.f32(m.min_position_separation_rad);
   if (m.raw_streaming > 1) io.fail();
 }

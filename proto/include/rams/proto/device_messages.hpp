@@ -55,6 +55,8 @@ enum class CalibrationRejectionCode : uint8_t {
   inconsistent_positions = 4,
   gyro_disagrees = 5,
   cancelled = 6,
+  too_few_positions = 7,
+  not_finished = 8,
 };
 const char* describe(CalibrationRejectionCode code);
 
@@ -165,13 +167,14 @@ struct CalibrationResult {
   uint8_t accepted = 0;                            // 1 accepted (axis stored), 0 rejected
   CalibrationRejectionCode reason = CalibrationRejectionCode::none;  // none when accepted
   uint8_t positions_used = 0;                      // stationary positions in the fit
-  uint16_t warnings = 0;                           // rams::core calibration warning bits, passed through
+  uint16_t warnings = 0;                           // rams::core CalibrationWarning bits, passed through
   std::array<float, 3> axis{};                     // unit vector in B, estimated hinge axis v
   std::array<float, 3> centre{};                   // m/s², centre of the gravity circle in B
-  float plane_fit_residual_mps2 = 0;               // m/s², RMS residual of the plane / circle fit
-  float position_spread_rad = 0;                   // rad, largest angle between captured positions
-  float axis_elevation_rad = 0;                    // rad, elevation of v above the horizontal plane
-  float gyro_axis_disagreement_rad = 0;            // rad, angle between gyro- and accel-derived axis
+  float plane_residual_mps2 = 0;                   // m/s², RMS distance of the position means from the plane
+  float spread_rad = 0;                            // rad, largest rotation between captured positions about v
+  float elevation_rad = 0;                         // rad, angle of v above the horizontal
+  float gyro_axis_angle_rad = -1;                  // rad, angle between gyro axis and v; negative = not available
+  float axis_sigma_rad = 0;                        // rad, predicted 1-sigma direction error of v
   bool operator==(const CalibrationResult&) const = default;
 };
 
@@ -241,16 +244,16 @@ struct SetConfig {
   uint8_t fields = 0;                          // which fields apply, config_fields bits
   float output_rate_hz = 0;                    // Hz, measurement output rate (device decimates the sample rate)
   uint8_t raw_streaming = 0;                   // 1 = send raw_imu frames at the full sample rate
-  float stationary_gyro_threshold_radps = 0;   // rad/s, ZVD threshold on |ω|
-  float stationary_accel_threshold_mps2 = 0;   // m/s², ZVD threshold on | |a| - g |
+  float stationary_rate_threshold_radps = 0;   // rad/s, ZVD threshold on the windowed |ω - bias| (core rate_threshold)
+  float stationary_accel_variance_m2ps4 = 0;   // m²/s⁴, ZVD threshold on the windowed accel covariance trace
   float min_position_separation_rad = 0;       // rad, minimum angle between calibration positions
   bool operator==(const SetConfig&) const = default;
 };
 namespace config_fields {
 inline constexpr uint8_t output_rate = 1u << 0;
 inline constexpr uint8_t raw_streaming = 1u << 1;
-inline constexpr uint8_t stationary_gyro_threshold = 1u << 2;
-inline constexpr uint8_t stationary_accel_threshold = 1u << 3;
+inline constexpr uint8_t stationary_rate_threshold = 1u << 2;
+inline constexpr uint8_t stationary_accel_variance = 1u << 3;
 inline constexpr uint8_t min_position_separation = 1u << 4;
 }  // namespace config_fields
 
