@@ -1,0 +1,7 @@
+# Framed JSON protocol: golden vectors, schemas, README examples, hostile input.
+rams_gtest(NAME proto_json_tests
+  SOURCES golden_vectors_test.cpp
+  LIBS rams::proto_json
+  LABELS proto_json
+  TIMEOUT 60)
+target_compile_definitions(proto_json_tests PRIVATE RAMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
