@@ -25,10 +25,12 @@ std::map<std::string, Message> expectedMessages() {
   expected["gateway_hello"] =
       GatewayHello{"hangar-3-gw1", "k7Qx2vR9pLm4sT8wYz1bN6cF", "rams-gateway 0.1.0", 1, 1};
   expected["welcome"] = Welcome{1, 1, 1, kT0 + 123456789, {{"RAMS-0001A7", 41}, {"RAMS-0001B2", 7}}};
-  expected["device_hello"] = DeviceHello{
-      "RAMS-0001A7", "0.1.0+g1a2b3c4", 237, 15, 1000.0, 100.0, std::array<double, 3>{0.6, 0.0, 0.8}, 0.0125, kT0};
-  expected["device_hello_uncalibrated"] =
-      DeviceHello{"RAMS-0001B2", "0.1.0", 237, 15, 1000.0, 1000.0, std::nullopt, 0.0, kT0 + 5};
+  using Vector = std::array<double, 3>;
+  expected["device_hello"] = DeviceHello{"RAMS-0001A7",        "0.1.0+g1a2b3c4",        237, 15, 1000.0, 100.0, false,
+                                         Vector{0.6, 0.0, 0.8}, Vector{0.01, -0.02, 0.3}, Vector{1.2, -0.35, 9.72},
+                                         kT0};
+  expected["device_hello_uncalibrated"] = DeviceHello{
+      "RAMS-0001B2", "0.1.0", 237, 15, 1000.0, 1000.0, true, std::nullopt, std::nullopt, std::nullopt, kT0 + 5};
   MeasurementBatch batch{"RAMS-0001A7", 42, {}};
   batch.samples.push(kT0, 0.1745329, 0.00012, true, -0.00021, 3);
   batch.samples.push(kT0 + 10000000, 0.1745412, 0.00012, true, -0.00021, 3);
@@ -38,17 +40,18 @@ std::map<std::string, Message> expectedMessages() {
   expected["measurement_batch_empty"] = MeasurementBatch{"RAMS-0001A7", 1, {}};
   expected["ack"] = Ack{"RAMS-0001A7", 42};
   expected["device_status"] =
-      DeviceStatus{"RAMS-0001A7", LinkState::up, LinkStats{120034, 2, 0, 1, 0, 37}, kT0 + 60000000000};
+      DeviceStatus{"RAMS-0001A7", LinkState::up, LinkStats{120034, 2, 0, 1, 0, 0, 3, 1, 37}, kT0 + 60000000000};
   expected["calibration_progress"] = CalibrationProgress{"RAMS-0001A7", "cmd-17", 2, 3, true, true, kT0 + 1000};
   expected["calibration_result"] =
-      CalibrationResult{"RAMS-0001A7", "cmd-17", true, "none", {0.6, 0.0, 0.8}, {0.01, -0.02, 0.3},
-                        AxisQuality{0.0021, 0.61, 0.9273, 0.0035, 3}, kT0 + 2000};
+      CalibrationResult{"RAMS-0001A7", "cmd-17", true, "none", 8, {0.6, 0.0, 0.8}, {0.01, -0.02, 0.3},
+                        AxisQuality{0.0021, 0.61, 0.9273, 0.0035, 0.00087, 3}, kT0 + 2000};
   expected["event_dropped"] =
-      Event{"RAMS-0001A7", EventKind::measurements_dropped, "outbox_full", 12000,
+      Event{"RAMS-0001A7", EventKind::measurements_dropped, "outbox_full", true, 12000,
             "outbox reached 1073741824 bytes; oldest measurements dropped", kT0 + 5000};
   expected["command_set_axis"] =
       Command{"cmd-18", "RAMS-0001A7", CommandKind::set_axis,
               nlohmann::json{{"axis", {0.6, 0, 0.8}}, {"centre_mps2", {0, 0, 0}}}, 5000};
+  expected["command_zero"] = Command{"cmd-20", "RAMS-0001A7", CommandKind::zero, nlohmann::json::object(), 1000};
   expected["command_result_timed_out"] = CommandResult{"cmd-19", "RAMS-0001A7", CommandState::timed_out,
                                                        "no_response", "device did not answer within 5000 ms"};
   expected["error"] = Error{ErrorCode::count_mismatch, "angle_rad: has 3 entries but count is 4", "angle_rad",

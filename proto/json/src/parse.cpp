@@ -258,6 +258,12 @@ bool readAxis(Reader& r, const char* key, bool required, std::optional<std::arra
   return true;
 }
 
+void readOptionalVector(Reader& r, const char* key, double bound, std::optional<std::array<double, 3>>& out) {
+  bool present = false;
+  const auto v = r.vector<3>(key, false, bound, present);
+  if (present) out = v;
+}
+
 template <class T, class Check>
 void readColumn(Reader& r, const json& value, const char* key, std::size_t count, std::vector<T>& out,
                 Check&& check) {
@@ -362,8 +368,10 @@ void read(Reader& r, const json&, DeviceHello& m) {
   m.gyro_chip_id = r.integer<std::uint32_t>("gyro_chip_id", true);
   m.sample_rate_hz = r.number("sample_rate_hz", true, 0, kMaxRateHz);
   m.output_rate_hz = r.number("output_rate_hz", true, 0, kMaxRateHz);
+  m.raw_streaming = r.boolean("raw_streaming", false);
   readAxis(r, "axis", false, m.axis);
-  m.zero_rad = r.number("zero_rad", false, -kMaxAngleRad, kMaxAngleRad);
+  readOptionalVector(r, "centre_mps2", kMaxAccelerationMps2, m.centre_mps2);
+  readOptionalVector(r, "zero_reference_mps2", kMaxAccelerationMps2, m.zero_reference_mps2);
   m.t_ns = r.integer<std::int64_t>("t_ns", true, 0, kMaxTime);
 }
 
@@ -383,6 +391,9 @@ void read(Reader& r, const json&, DeviceStatus& m) {
     m.stats.oversize = s.integer<std::uint64_t>("oversize", true);
     m.stats.unknown_type = s.integer<std::uint64_t>("unknown_type", true);
     m.stats.malformed = s.integer<std::uint64_t>("malformed", true);
+    m.stats.bad_version = s.integer<std::uint64_t>("bad_version", false);
+    m.stats.cobs_errors = s.integer<std::uint64_t>("cobs_errors", false);
+    m.stats.runts = s.integer<std::uint64_t>("runts", false);
     m.stats.dropped_bytes = s.integer<std::uint64_t>("dropped_bytes", true);
   }
   m.t_ns = r.integer<std::int64_t>("t_ns", true, 0, kMaxTime);
@@ -406,6 +417,7 @@ void read(Reader& r, const json&, CalibrationResult& m) {
   if (r.ok() && m.accepted != (m.reason == "none")) {
     r.fail(ErrorCode::invalid_value, "reason", "must be \"none\" exactly when accepted is true");
   }
+  m.warnings = r.integer<std::uint32_t>("warnings", false, 0, 0xFFFF);
   bool present = false;
   m.axis = r.vector<3>("axis", true, 1.0 + kUnitTolerance, present);
   if (r.ok() && m.accepted) {
@@ -415,10 +427,11 @@ void read(Reader& r, const json&, CalibrationResult& m) {
   m.centre_mps2 = r.vector<3>("centre_mps2", true, kMaxAccelerationMps2, present);
   if (const json* quality = r.object("quality", true)) {
     Reader q(*quality, r.limits(), r.error(), "quality.");
-    m.quality.residual_mps2 = q.number("residual_mps2", true, 0, kMaxAccelerationMps2);
+    m.quality.plane_residual_mps2 = q.number("plane_residual_mps2", true, 0, kMaxAccelerationMps2);
     m.quality.spread_rad = q.number("spread_rad", true, 0, 2 * std::numbers::pi);
     m.quality.elevation_rad = q.number("elevation_rad", true, -std::numbers::pi / 2, std::numbers::pi / 2);
-    m.quality.gyro_axis_angle_rad = q.number("gyro_axis_angle_rad", true, 0, std::numbers::pi);
+    m.quality.gyro_axis_angle_rad = q.number("gyro_axis_angle_rad", true, -1, std::numbers::pi);
+    m.quality.axis_sigma_rad = q.number("axis_sigma_rad", false, 0, std::numbers::pi);
     m.quality.positions_used = q.integer<std::uint32_t>("positions_used", true, 0, 1000);
   }
   m.t_ns = r.integer<std::int64_t>("t_ns", true, 0, kMaxTime);
@@ -428,6 +441,8 @@ void read(Reader& r, const json&, Event& m) {
   m.device = r.id("device");
   m.kind = r.enumeration("kind", EventKind::fault);
   m.code = r.text("code", false, r.limits().max_id_length, false);
+  const json* active = r.find("active", false);
+  m.active = active == nullptr || r.boolean("active", true);
   m.count = r.integer<std::uint64_t>("count", false);
   m.message = r.note("message");
   m.t_ns = r.integer<std::int64_t>("t_ns", true, 0, kMaxTime);
@@ -484,11 +499,17 @@ void readCommandArgs(Reader& r, const json& args, CommandKind kind) {
     readAxis(a, "axis", true, axis);
     bool centre_present = false;
     a.vector<3>("centre_mps2", false, kMaxAccelerationMps2, centre_present);
-  } else if (kind == CommandKind::set_config) {
+  } else if (kind == CommandKind::set_config) {  // fields of the binary set_config; absent = unchanged
     a.number("output_rate_hz", false, 0, kMaxRateHz);
     a.boolean("raw_streaming", false);
-    a.number("stationary_threshold_radps", false, 0, kMaxRateRadps);
-    a.number("stationary_threshold_mps2", false, 0, kMaxAccelerationMps2);
+    a.number("stationary_rate_threshold_radps", false, 0, kMaxRateRadps);
+    a.number("stationary_accel_variance_m2ps4", false, 0, kMaxAccelerationMps2 * kMaxAccelerationMps2);
+    a.number("min_position_separation_rad", false, 0, std::numbers::pi);
+  } else if (kind == CommandKind::calibrate) {
+    const auto needed = a.integer<std::uint32_t>("positions_needed", false, 0, 255);
+    if (a.ok() && needed != 0 && needed < 3) {
+      a.fail(ErrorCode::out_of_range, a.path("positions_needed"), "must be 0 (device default) or at least 3");
+    }
   }
 }
 

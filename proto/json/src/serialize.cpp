@@ -225,8 +225,10 @@ void write(Writer& w, const DeviceHello& m) {
   w.key("gyro_chip_id"); w.integer(m.gyro_chip_id);
   w.key("sample_rate_hz"); w.number(m.sample_rate_hz);
   w.key("output_rate_hz"); w.number(m.output_rate_hz);
+  w.key("raw_streaming"); w.boolean(m.raw_streaming);
   if (m.axis) { w.key("axis"); w.numbers(*m.axis); }
-  w.key("zero_rad"); w.number(m.zero_rad);
+  if (m.centre_mps2) { w.key("centre_mps2"); w.numbers(*m.centre_mps2); }
+  if (m.zero_reference_mps2) { w.key("zero_reference_mps2"); w.numbers(*m.zero_reference_mps2); }
   w.key("t_ns"); w.integer(m.t_ns);
 }
 
@@ -246,6 +248,9 @@ void write(Writer& w, const DeviceStatus& m) {
   w.key("oversize"); w.integer(m.stats.oversize);
   w.key("unknown_type"); w.integer(m.stats.unknown_type);
   w.key("malformed"); w.integer(m.stats.malformed);
+  w.key("bad_version"); w.integer(m.stats.bad_version);
+  w.key("cobs_errors"); w.integer(m.stats.cobs_errors);
+  w.key("runts"); w.integer(m.stats.runts);
   w.key("dropped_bytes"); w.integer(m.stats.dropped_bytes);
   w.closeObject();
   w.key("t_ns"); w.integer(m.t_ns);
@@ -266,14 +271,16 @@ void write(Writer& w, const CalibrationResult& m) {
   w.key("command_id"); w.string(m.command_id);
   w.key("accepted"); w.boolean(m.accepted);
   w.key("reason"); w.string(m.reason);
+  w.key("warnings"); w.integer(m.warnings);
   w.key("axis"); w.numbers(m.axis);
   w.key("centre_mps2"); w.numbers(m.centre_mps2);
   w.key("quality");
   w.openObject();
-  w.key("residual_mps2"); w.number(m.quality.residual_mps2);
+  w.key("plane_residual_mps2"); w.number(m.quality.plane_residual_mps2);
   w.key("spread_rad"); w.number(m.quality.spread_rad);
   w.key("elevation_rad"); w.number(m.quality.elevation_rad);
   w.key("gyro_axis_angle_rad"); w.number(m.quality.gyro_axis_angle_rad);
+  w.key("axis_sigma_rad"); w.number(m.quality.axis_sigma_rad);
   w.key("positions_used"); w.integer(m.quality.positions_used);
   w.closeObject();
   w.key("t_ns"); w.integer(m.t_ns);
@@ -283,6 +290,7 @@ void write(Writer& w, const Event& m) {
   w.key("device"); w.string(m.device);
   w.key("kind"); w.string(name(m.kind));
   w.key("code"); w.string(m.code);
+  w.key("active"); w.boolean(m.active);
   w.key("count"); w.integer(m.count);
   w.key("message"); w.string(m.message);
   w.key("t_ns"); w.integer(m.t_ns);

@@ -93,18 +93,22 @@ struct LinkStats {
   std::uint64_t crc_errors = 0;     // frames dropped for a bad CRC
   std::uint64_t oversize = 0;       // frames longer than the maximum frame size
   std::uint64_t unknown_type = 0;   // frames of a message type the gateway does not know
-  std::uint64_t malformed = 0;      // frames with a bad header or payload length
-  std::uint64_t dropped_bytes = 0;  // bytes discarded while resynchronising
+  std::uint64_t malformed = 0;      // frames of a known type with a bad payload
+  std::uint64_t bad_version = 0;    // frames with a protocol version below the supported range
+  std::uint64_t cobs_errors = 0;    // COBS blocks cut short (line noise, truncated frame)
+  std::uint64_t runts = 0;          // frames shorter than header + CRC
+  std::uint64_t dropped_bytes = 0;  // wire bytes of all discarded frames
   bool operator==(const LinkStats&) const = default;
 };
 
-// Quality figures of an axis estimate (see rams::core::AxisEstimate).
+// Quality figures of an axis estimate (see rams::core::AxisEstimate and the binary calibration_result).
 struct AxisQuality {
-  double residual_mps2 = 0;       // RMS residual of the plane / circle fit, m/s², >= 0
-  double spread_rad = 0;          // largest angle between captured positions, rad, >= 0
-  double elevation_rad = 0;       // angle of the axis above the horizontal plane, rad, [-pi/2, pi/2]
-  double gyro_axis_angle_rad = 0; // angle between accelerometer and gyro axis estimates, rad, >= 0
-  std::uint32_t positions_used = 0;
+  double plane_residual_mps2 = 0;  // RMS distance of the position means from the fitted plane, m/s², >= 0
+  double spread_rad = 0;           // largest rotation between captured positions about v, rad, [0, 2pi]
+  double elevation_rad = 0;        // angle of v above the horizontal plane, rad, [-pi/2, pi/2]
+  double gyro_axis_angle_rad = -1; // angle between gyro axis and v, rad, [0, pi]; -1 = not available
+  double axis_sigma_rad = 0;       // predicted 1-sigma direction error of v, rad, >= 0
+  std::uint32_t positions_used = 0;  // stationary positions in the fit
   bool operator==(const AxisQuality&) const = default;
 };
 
@@ -123,12 +127,15 @@ struct GatewayHello {  // first message on a gateway connection
 struct DeviceHello {  // a device appeared on the gateway (binary hello relayed)
   std::string device;            // device serial number
   std::string firmware_version;
-  std::uint32_t accel_chip_id = 0;  // ADXL355 DEVID register value(s)
-  std::uint32_t gyro_chip_id = 0;   // BMI088 gyro CHIP_ID register value
-  double sample_rate_hz = 0;        // IMU sample rate, Hz, > 0
-  double output_rate_hz = 0;        // measurement output rate, Hz, > 0
-  std::optional<std::array<double, 3>> axis;  // stored unit hinge axis v in B (absent: not calibrated)
-  double zero_rad = 0;              // stored zero (tare) offset, rad
+  std::uint32_t accel_chip_id = 0;  // ADXL355 PARTID register (0xED = 237 expected)
+  std::uint32_t gyro_chip_id = 0;   // BMI088 GYRO_CHIP_ID register (0x0F = 15 expected)
+  double sample_rate_hz = 0;        // IMU sample rate the estimator runs at, Hz, >= 0
+  double output_rate_hz = 0;        // measurement output rate, Hz, >= 0
+  bool raw_streaming = false;       // device sends raw IMU data at the full sample rate
+  std::optional<std::array<double, 3>> axis;         // stored unit hinge axis v in B (absent: not calibrated)
+  std::optional<std::array<double, 3>> centre_mps2;  // stored gravity-circle centre in B, m/s² (with axis)
+  std::optional<std::array<double, 3>> zero_reference_mps2;  // mean accel at the zero position in B, m/s²
+                                                              // (absent: no zero set)
   std::int64_t t_ns = 0;            // UTC ns when the gateway received the hello
   bool operator==(const DeviceHello&) const = default;
 };
@@ -163,7 +170,8 @@ struct CalibrationResult {  // gateway -> server, and server -> browser (same me
   std::string device;
   std::string command_id;
   bool accepted = false;
-  std::string reason;             // rams::core::CalibrationRejection name: "none", "positions_too_close", ...
+  std::string reason;             // rams::proto::CalibrationRejectionCode name: "none", "positions_too_close", ...
+  std::uint32_t warnings = 0;     // rams::core::CalibrationWarning bits, 0..65535
   std::array<double, 3> axis{};   // unit hinge axis v in B (meaningful when accepted)
   std::array<double, 3> centre_mps2{};  // centre of the gravity circle in B, m/s²
   AxisQuality quality;
@@ -174,8 +182,9 @@ struct CalibrationResult {  // gateway -> server, and server -> browser (same me
 struct Event {
   std::string device;
   EventKind kind = EventKind::fault;
-  std::string code;         // fault name for kind fault (e.g. "sensor_lost"), else "" or a sub-reason
-  std::uint64_t count = 0;  // measurements_dropped: exact number of measurements lost; else 0
+  std::string code;         // fault: rams::proto::FaultCode name (e.g. "gyro_lost"); else "" or a sub-reason
+  bool active = true;       // fault raised (true) or cleared (false); true for other kinds
+  std::uint64_t count = 0;  // measurements_dropped: exact number lost (> 0); fault: device's count; else 0
   std::string message;      // human explanation
   std::int64_t t_ns = 0;
   bool operator==(const Event&) const = default;
@@ -185,7 +194,8 @@ struct CommandResult {
   std::string id;       // command id from the server's command
   std::string device;
   CommandState state = CommandState::acknowledged;
-  std::string code;     // result code: "ok" or a reason (e.g. "busy", "invalid_argument", "no_response")
+  std::string code;     // "ok", a rams::proto::ResultCode name from the device's nack ("busy", "invalid_argument",
+                        // ...), or a gateway reason ("no_response", "device_offline")
   std::string message;  // human explanation
   bool operator==(const CommandResult&) const = default;
 };
