@@ -1,0 +1,510 @@
+// The angle engine: samples in, one angle estimate per sample out (no I/O, no heap).
+//   ZVD -> calibration (positions, axis) -> switching EKF (paper / improved) or the accelerometer-only baseline.
+#pragma once
+
+#include <array>
+#include <cmath>
+
+#include "rams/core/angle_ekf.hpp"
+#include "rams/core/calibration.hpp"
+#include "rams/core/cao_baseline.hpp"
+#include "rams/core/rotation.hpp"
+#include "rams/core/types.hpp"
+#include "rams/core/zero_velocity.hpp"
+
+namespace rams::core {
+
+template <class S> struct SensorParams {
+  S sample_rate = S(1000);  // Hz, nominal rate; converts windows given in seconds into samples (1000)
+  S accel_noise_density = S(22.5e-6) * standard_gravity<S>;  // m/s²/√Hz (ADXL355: 22.5 µg/√Hz)
+  S gyro_noise_density = degrees(S(0.014));                  // rad/s/√Hz (BMI088: 0.014 °/s/√Hz)
+  S gyro_bias_walk = degrees(S(0.002));                      // rad/s/√s, gyro bias random walk (0.002 °/s/√s)
+  S accel_range = S(8) * standard_gravity<S>;                // m/s², a channel at this magnitude is saturated (8 g)
+  S gyro_range = degrees(S(2000));                           // rad/s, likewise (2000 °/s)
+};
+
+template <class S> struct EkfParams {
+  S initial_bias_sigma = degrees(S(1));  // rad/s, 1-sigma of the gyro bias when the filter starts (1 °/s)
+  S motion_accel_sigma = S(2);           // m/s², paper mode: accelerometer noise V while moving (2)
+  S max_time_step = S(0.05);             // s, longer steps are gaps: integration clipped, sigma inflated (0.05)
+  S gap_rate_sigma = degrees(S(30));     // rad/s, angle uncertainty growth rate over a gap (30 °/s)
+};
+
+template <class S> struct ImprovedParams {
+  bool zero_rate_update = true;   // full 3-axis gyro bias update while stationary (true)
+  S zero_rate_delay = S(0.1);     // s, ZARU uses samples this old, so a motion onset the ZVD sees late is left out
+  bool trapezoidal_rate = true;   // integrate the mean of consecutive gyro samples (true)
+  S model_gate = S(0.05);         // m/s², stationary reading this far off the gravity circle is not used (0.05)
+};
+
+template <class S> struct AngleEngineParams {
+  EstimatorMode mode = EstimatorMode::improved;
+  SensorParams<S> sensor{};
+  PaperZvdParams<S> paper_zvd{};     // used in paper mode
+  RobustZvdParams<S> robust_zvd{};   // used in improved and cao modes
+  CalibrationParams<S> calibration{};
+  EkfParams<S> ekf{};
+  ImprovedParams<S> improved{};
+};
+
+template <class S> struct AngleOutput {
+  S theta{};            // rad, wrapped to (-pi, pi]
+  S theta_unwrapped{};  // rad, total since zero
+  S sigma{};            // rad, 1-sigma of theta
+  bool stationary = false;  // ZVD result for this sample
+  S bias_along_axis{};  // rad/s, gyro bias component along v
+  uint16_t status = 0;  // AngleStatus bits
+};
+
+// Everything that changes while the engine runs; copy it to save, setState() to restore (VQF style).
+template <class S> struct AngleEngineState {
+  static constexpr int delay_capacity = 128;
+  PaperZeroVelocityDetector<S> paper_zvd;
+  RobustZeroVelocityDetector<S> robust_zvd;
+  AngleEkf<S> ekf;
+  bool ekf_running = false;
+  // Axis and calibration.
+  AxisEstimate<S> axis{};
+  bool axis_valid = false;
+  bool calibrating = false;
+  int short_segments = 0;
+  CalibrationResult<S> result{};
+  Positions<S> positions{};
+  GyroAxisAccumulator<S> calibration_gyro{}, motion_gyro{};
+  // Zero reference ā₀.
+  Vector3<S> zero_accel = Vector3<S>::Zero();
+  bool zero_set = false, zero_capturing = false, zero_pending = false;
+  // Current stationary segment.
+  bool was_stationary = false;
+  Vector3<S> segment_reference = Vector3<S>::Zero();  // first reading, sums are relative to it (float precision)
+  Vector3<S> segment_accel_sum = Vector3<S>::Zero(), segment_gyro_sum = Vector3<S>::Zero();
+  Vector3<S> segment_integral_sum = Vector3<S>::Zero();
+  S segment_samples{}, segment_start{}, segment_theta_sum{}, segment_theta_samples{};
+  Vector3<S> rate_integral = Vector3<S>::Zero();  // ∫(ω - b)dt since the segment started (calibration handover)
+  Vector3<S> bias_hint = Vector3<S>::Zero();      // gyro mean of the last stationary segment
+  bool has_bias_hint = false;
+  // Time and delayed zero-rate samples.
+  bool has_last = false;
+  S last_t{};
+  Vector3<S> last_gyro = Vector3<S>::Zero();
+  std::array<Vector3<S>, delay_capacity> gyro_delay{};
+  int delay_head = 0, stationary_run = 0;
+  // Accelerometer-only baseline unwrapping.
+  S cao_previous{};
+  int32_t cao_turns = 0;
+  bool slip = false;
+  AngleOutput<S> output{};
+};
+
+template <class S> class AngleEngine {
+ public:
+  explicit AngleEngine(const AngleEngineParams<S>& params = {}) : params_(params) { resetState(); }
+
+  const AngleEngineParams<S>& params() const { return params_; }
+  const AngleEngineState<S>& state() const { return state_; }
+  void setState(const AngleEngineState<S>& s) { state_ = s; }
+
+  // Known axis (stored calibration, or --axis). Ends a running calibration. A zero centre means the paper model;
+  // axis_sigma / centre_sigma tell online refinement how much better a refit must be to replace it
+  // (0 = exact, never replaced).
+  void setAxis(const AxisEstimate<S>& axis) {
+    state_.calibrating = false;
+    state_.positions.clear();
+    state_.slip = false;
+    acceptAxis(axis);
+    state_.ekf_running = false;
+    state_.zero_set = false;
+    state_.zero_capturing = false;
+  }
+
+  // Algorithm A1 and beyond: capture stationary positions until positions_needed, or until finishCalibration().
+  void startCalibration() {
+    state_.calibrating = true;
+    state_.axis_valid = false;
+    state_.ekf_running = false;
+    state_.zero_set = false;
+    state_.zero_capturing = false;
+    state_.slip = false;
+    state_.short_segments = 0;
+    state_.positions.clear();
+    state_.calibration_gyro.reset();
+    state_.result = CalibrationResult<S>{};
+  }
+  void cancelCalibration() {
+    if (!state_.calibrating) return;
+    state_.calibrating = false;
+    state_.result = CalibrationResult<S>{};
+    state_.result.reason = CalibrationRejection::cancelled;
+  }
+  // Ends the calibration with every position captured so far (offline use: feed a whole file, then finish).
+  // A stationary segment still open counts if long enough.
+  const CalibrationResult<S>& finishCalibration() {
+    if (!state_.calibrating) return state_.result;
+    if (state_.was_stationary) closeSegment();
+    if (state_.calibrating) decideCalibration();
+    return state_.result;
+  }
+  CalibrationProgress<S> calibrationProgress() const {
+    CalibrationProgress<S> p;
+    p.positions_captured = static_cast<uint8_t>(state_.positions.count);
+    p.positions_needed = params_.calibration.positions_needed;
+    p.stationary = state_.was_stationary;
+    p.active = state_.calibrating;
+    return p;
+  }
+  const CalibrationResult<S>& calibrationResult() const { return state_.result; }
+  const AxisEstimate<S>& axis() const { return state_.axis; }
+  bool axisValid() const { return state_.axis_valid; }
+
+  // Tare: theta := 0 at the current stationary position, or the next one if moving.
+  void setZero() { state_.zero_pending = true; }
+
+  AngleOutput<S> update(const ImuSample<S>& sample) {
+    AngleEngineState<S>& st = state_;
+    if (!sample.accel.allFinite() || !sample.gyro.allFinite() || !std::isfinite(sample.t) ||
+        (st.has_last && !(sample.t > st.last_t))) {
+      AngleOutput<S> rejected = st.output;
+      rejected.status |= input_rejected;
+      return rejected;
+    }
+    uint16_t status = 0;
+    const S nominal_step = S(1) / params_.sensor.sample_rate;
+    const S dt = st.has_last ? sample.t - st.last_t : nominal_step;
+    const Vector3<S> previous_gyro = st.has_last ? st.last_gyro : sample.gyro;
+    st.has_last = true;
+    st.last_t = sample.t;
+    st.last_gyro = sample.gyro;
+    const S step = std::min(dt, params_.ekf.max_time_step);
+    if (dt > params_.ekf.max_time_step) status |= gap;
+    const bool saturated_now = (sample.accel.cwiseAbs().maxCoeff() >= params_.sensor.accel_range) ||
+                               (sample.gyro.cwiseAbs().maxCoeff() >= params_.sensor.gyro_range);
+    if (saturated_now) status |= saturated;
+
+    const bool stationary =
+        (params_.mode == EstimatorMode::paper ? st.paper_zvd.update(sample) : st.robust_zvd.update(sample)) &&
+        !saturated_now;
+    const Vector3<S> bias = helperBias();
+    if (!stationary && st.was_stationary) closeSegment();  // before this sample: the stop ended one sample ago
+    if (stationary && !st.was_stationary) openSegment(sample);
+    st.was_stationary = stationary;
+    st.stationary_run = stationary ? st.stationary_run + 1 : 0;
+
+    const Vector3<S> rate = (sample.gyro - bias);
+    st.rate_integral += rate * step;
+    if (stationary) {
+      st.segment_accel_sum += sample.accel - st.segment_reference;
+      st.segment_gyro_sum += sample.gyro;
+      st.segment_integral_sum += st.rate_integral;
+      st.segment_samples += S(1);
+    } else {
+      if (st.calibrating && st.has_bias_hint) st.calibration_gyro.add(rate, step, params_.calibration.gyro_min_rate);
+      if (st.axis_valid) st.motion_gyro.add(rate, step, params_.calibration.gyro_min_rate);
+    }
+    if (stationary && st.zero_pending && st.axis_valid) beginZero();
+    if (st.zero_capturing) st.zero_accel = segmentMean();
+
+    AngleOutput<S> out;
+    out.stationary = stationary;
+    if (st.axis_valid) {
+      if (!st.ekf_running && stationary && params_.mode != EstimatorMode::cao) beginZero();
+      if (!st.zero_set && stationary && params_.mode == EstimatorMode::cao) beginZero();
+      if (params_.mode == EstimatorMode::cao) {
+        runBaseline(sample, out);
+      } else if (st.ekf_running) {
+        runFilter(sample, previous_gyro, dt, step, stationary, saturated_now, out);
+        if (stationary) {
+          st.segment_theta_sum += st.ekf.thetaUnwrapped();
+          st.segment_theta_samples += S(1);
+        }
+      }
+    }
+    status |= statusBits();
+    out.status = status;
+    st.output = out;
+    return out;
+  }
+
+ private:
+  // ---- state helpers ----
+  void resetState() {
+    state_ = AngleEngineState<S>();
+    state_.paper_zvd = PaperZeroVelocityDetector<S>(params_.paper_zvd, params_.sensor.sample_rate);
+    state_.robust_zvd = RobustZeroVelocityDetector<S>(params_.robust_zvd, params_.sensor.sample_rate);
+  }
+  S accelSampleSigma() const { return params_.sensor.accel_noise_density * std::sqrt(params_.sensor.sample_rate); }
+  bool improved() const { return params_.mode == EstimatorMode::improved; }
+
+  // Bias for the helpers that run without the filter (gyro axis, calibration handover).
+  Vector3<S> helperBias() const {
+    if (state_.ekf_running) return state_.ekf.bias();
+    if (state_.has_bias_hint) return state_.bias_hint;
+    return params_.mode == EstimatorMode::paper ? Vector3<S>::Zero() : state_.robust_zvd.gyroBias();
+  }
+
+  uint16_t statusBits() const {
+    uint16_t s = 0;
+    if (state_.axis_valid) s |= axis_valid;
+    if (state_.zero_set) s |= zero_set;
+    if (state_.calibrating) s |= calibrating;
+    if (state_.slip) s |= slip_suspected;
+    if (state_.axis_valid && state_.axis.elevation > params_.calibration.warn_elevation) s |= axis_steep;
+    if (state_.axis_valid && state_.axis.from_gyro) s |= gyro_axis_used;
+    if (state_.axis_valid && state_.axis.centre_estimated) s |= centre_estimated;
+    return s;
+  }
+
+  void openSegment(const ImuSample<S>& sample) {
+    AngleEngineState<S>& st = state_;
+    st.segment_reference = sample.accel;
+    st.segment_accel_sum.setZero();
+    st.segment_gyro_sum.setZero();
+    st.segment_integral_sum.setZero();
+    st.segment_samples = S(0);
+    st.segment_theta_sum = S(0);
+    st.segment_theta_samples = S(0);
+    st.segment_start = sample.t;
+    st.rate_integral.setZero();
+    checkMotionAxis();
+  }
+  Vector3<S> segmentMean() const {
+    const S n = std::max(state_.segment_samples, S(1));
+    return state_.segment_reference + state_.segment_accel_sum / n;
+  }
+
+  // A stop has ended: it becomes a calibration position, or refines the axis while measuring.
+  void closeSegment() {
+    AngleEngineState<S>& st = state_;
+    st.was_stationary = false;
+    st.zero_capturing = false;
+    const S n = st.segment_samples;
+    if (n < S(1)) return;
+    st.bias_hint = st.segment_gyro_sum / n;
+    st.has_bias_hint = true;
+    const S duration = n / params_.sensor.sample_rate;
+    const bool long_enough = duration >= params_.calibration.min_position_duration;
+    PositionMean<S> position;
+    position.accel = segmentMean();
+    position.samples = n;
+    if (st.calibrating) {
+      if (!long_enough) {
+        ++st.short_segments;
+        return;
+      }
+      st.positions.add(position);
+      const uint8_t needed = params_.calibration.positions_needed;
+      if ((needed > 0 && st.positions.count >= needed) || st.positions.full()) decideCalibration();
+      return;
+    }
+    if (!st.axis_valid || !long_enough) return;
+    checkStopHeight(position.accel);
+    if (improved() && params_.calibration.online_refinement && st.ekf_running && st.segment_theta_samples > S(0)) {
+      position.theta = st.segment_theta_sum / st.segment_theta_samples;
+      refine(position);
+    }
+  }
+
+  void decideCalibration() {
+    AngleEngineState<S>& st = state_;
+    st.calibrating = false;
+    CalibrationParams<S> p = params_.calibration;
+    if (!improved()) {
+      p.fit_centre = false;
+      p.gyro_fallback = false;
+    }
+    st.result = evaluateCalibration(st.positions, st.calibration_gyro, p, accelSampleSigma(), st.short_segments,
+                                    params_.mode == EstimatorMode::paper && st.positions.count == 3);
+    if (!st.result.accepted) return;
+    acceptAxis(st.result.axis);
+    // Zero at the first calibration position; the angle now is that of the last position plus the gyro since.
+    st.zero_accel = st.positions.items[0].accel;
+    st.zero_set = true;
+    st.zero_capturing = false;
+    const PositionMean<S>& last = st.positions.items[static_cast<std::size_t>(st.positions.count - 1)];
+    const Vector3<S> c = modelCentre();
+    S theta = angleAbout<S>(st.axis.v, st.zero_accel - c, last.accel - c);
+    const S n = std::max(st.segment_samples, S(1));
+    if (!st.was_stationary) theta += st.axis.v.dot(st.rate_integral - st.segment_integral_sum / n);
+    for (int i = 0; i < st.positions.count; ++i) {
+      PositionMean<S>& q = st.positions.items[static_cast<std::size_t>(i)];
+      q.theta = angleAbout<S>(st.axis.v, st.zero_accel - c, q.accel - c);
+    }
+    if (params_.mode == EstimatorMode::cao) return;
+    st.ekf.reset(theta, st.bias_hint, accelSampleSigma() / std::max(radius(), S(1e-3)) / std::sqrt(n),
+                 params_.ekf.initial_bias_sigma);
+    st.ekf_running = true;
+    if (!improved()) st.positions.clear();
+  }
+
+  void acceptAxis(const AxisEstimate<S>& axis) {
+    state_.axis = axis;
+    state_.axis.v = canonicalAxis<S>(axis.v.normalized());
+    state_.axis_valid = true;
+    state_.motion_gyro.reset();
+  }
+
+  // Starts the zero capture at the current stop: theta := 0 here.
+  void beginZero() {
+    AngleEngineState<S>& st = state_;
+    st.zero_pending = false;
+    st.zero_set = true;
+    st.zero_capturing = true;
+    st.zero_accel = segmentMean();
+    st.cao_previous = S(0);
+    st.cao_turns = 0;
+    const bool running = st.ekf_running;
+    const S previous_theta = running ? st.ekf.thetaUnwrapped() : S(0);
+    const Vector3<S> bias = running ? st.ekf.bias() : st.has_bias_hint ? st.bias_hint : helperBias();
+    const S bias_sigma = running ? std::sqrt(st.ekf.covariance().template bottomRightCorner<3, 3>().trace() / S(3))
+                                 : params_.ekf.initial_bias_sigma;
+    st.ekf.reset(S(0), bias, S(1e-6), bias_sigma);
+    st.ekf_running = true;
+    // Stored stops keep their place relative to the new zero (online refinement merges by angle).
+    for (int i = 0; i < st.positions.count; ++i) st.positions.items[static_cast<std::size_t>(i)].theta -= previous_theta;
+  }
+
+  Vector3<S> modelCentre() const {
+    if (state_.axis.centre_estimated) return state_.axis.centre;
+    return state_.axis.v.dot(state_.zero_accel) * state_.axis.v;  // paper model: R(θ)ᵀ ā₀
+  }
+  S radius() const { return perpendicularPart<S>(state_.zero_accel - modelCentre(), state_.axis.v).norm(); }
+
+  // ---- measurement ----
+  void runBaseline(const ImuSample<S>& sample, AngleOutput<S>& out) {
+    AngleEngineState<S>& st = state_;
+    if (!st.zero_set) return;
+    const S theta = caoAngle<S>(st.axis.v, st.zero_accel, sample.accel);
+    const S jump = theta - st.cao_previous;
+    if (jump > pi<S>) --st.cao_turns;
+    if (jump < -pi<S>) ++st.cao_turns;
+    st.cao_previous = theta;
+    out.theta = theta;
+    out.theta_unwrapped = theta + S(2) * pi<S> * S(st.cao_turns);
+    out.sigma = accelSampleSigma() / std::max(radius(), S(1e-3));
+  }
+
+  void runFilter(const ImuSample<S>& sample, const Vector3<S>& previous_gyro, S dt, S step, bool stationary,
+                 bool saturated_now, AngleOutput<S>& out) {
+    AngleEngineState<S>& st = state_;
+    const SensorParams<S>& sensor = params_.sensor;
+    const Vector3<S>& v = st.axis.v;
+    const Vector3<S> rate =
+        improved() && params_.improved.trapezoidal_rate ? Vector3<S>(S(0.5) * (sample.gyro + previous_gyro)) : sample.gyro;
+    st.ekf.predict(rate, v, step, sensor.gyro_noise_density, sensor.gyro_bias_walk);
+    if (dt > step) {
+      const S lost = (dt - step) * params_.ekf.gap_rate_sigma;
+      st.ekf.inflateAngleVariance(lost * lost);
+    }
+    const S accel_variance = sensor.accel_noise_density * sensor.accel_noise_density / step;
+    // Delayed zero-rate samples.
+    const int delay = std::clamp(static_cast<int>(std::lround(params_.improved.zero_rate_delay * sensor.sample_rate)), 0,
+                                 AngleEngineState<S>::delay_capacity - 1);
+    const Vector3<S> delayed = st.gyro_delay[static_cast<std::size_t>((st.delay_head + AngleEngineState<S>::delay_capacity - delay) %
+                                                                       AngleEngineState<S>::delay_capacity)];
+    st.delay_head = (st.delay_head + 1) % AngleEngineState<S>::delay_capacity;
+    st.gyro_delay[static_cast<std::size_t>(st.delay_head)] = sample.gyro;
+
+    if (params_.mode == EstimatorMode::paper) {
+      // Eqs. 29-33 with the switching of §3.3.3: V_z while stationary, V while moving (P carries over).
+      const S sigma2 = stationary ? accel_variance : params_.ekf.motion_accel_sigma * params_.ekf.motion_accel_sigma;
+      const Vector3<S> h = rotateBack<S>(st.ekf.theta(), v, st.zero_accel);
+      const Vector3<S> dh = h.cross(v);
+      const S dh2 = dh.squaredNorm();
+      if (dh2 > S(1e-12) && !saturated_now)
+        st.ekf.updateAngle(dh.dot(sample.accel - h) / dh2, sigma2 / dh2);
+    } else if (stationary) {
+      if (params_.improved.zero_rate_update && st.stationary_run > delay) {
+        const S gyro_variance = sensor.gyro_noise_density * sensor.gyro_noise_density / step;
+        for (int i = 0; i < 3; ++i) st.ekf.updateBias(i, delayed(i) - st.ekf.bias()(i), gyro_variance);
+      }
+      const Vector3<S> c = modelCentre();
+      const Vector3<S> reading = sample.accel - c;
+      const Vector3<S> reference = st.zero_accel - c;
+      const Vector3<S> in_plane = perpendicularPart<S>(reading, v);
+      const S r = in_plane.norm();
+      const S radial = r - perpendicularPart<S>(reference, v).norm();
+      const S axial = v.dot(reading - reference);
+      const S gate = std::max(params_.improved.model_gate, S(6) * std::sqrt(accel_variance));
+      if (r > S(1e-3) && radial * radial + axial * axial < gate * gate) {
+        const S measured = angleAbout<S>(v, reference, reading);
+        st.ekf.updateAngle(wrapAngle(measured - st.ekf.theta()), accel_variance / (r * r));
+      }
+    }
+    out.theta = st.ekf.theta();
+    out.theta_unwrapped = st.ekf.thetaUnwrapped();
+    out.sigma = st.ekf.thetaSigma();
+    out.bias_along_axis = v.dot(st.ekf.bias());
+  }
+
+  // ---- online refinement and slip ----
+  void refine(PositionMean<S> position) {
+    AngleEngineState<S>& st = state_;
+    Positions<S>& set = st.positions;
+    int nearest = -1;
+    S nearest_distance = std::numeric_limits<S>::infinity();
+    for (int i = 0; i < set.count; ++i) {
+      const S d = std::abs(wrapAngle(set.items[static_cast<std::size_t>(i)].theta - position.theta));
+      if (d < nearest_distance) {
+        nearest_distance = d;
+        nearest = i;
+      }
+    }
+    if (nearest >= 0 && (nearest_distance < params_.calibration.merge_separation || set.full()))
+      set.merge(nearest, position);
+    else
+      set.add(position);
+    if (set.count < 3) return;
+    const CalibrationParams<S>& p = params_.calibration;
+    const S sigma = accelSampleSigma();
+    const PlaneFit<S> plane = fitPlane(set, sigma);
+    if (!plane.valid) return;
+    AxisEstimate<S> next = st.axis;
+    if (plane.axis_sigma < st.axis.axis_sigma && !st.axis.from_gyro) {
+      next.v = plane.normal;
+      next.axis_sigma = plane.axis_sigma;
+      next.plane_residual = plane.residual_rms;
+      next.positions_used = static_cast<uint8_t>(set.count);
+    }
+    if (p.fit_centre) {
+      const CircleFit<S> circle = fitCircleCentre(set, next.v, sigma, p.centre_prior_sigma);
+      const S current = st.axis.centre_estimated ? st.axis.centre_sigma : std::numeric_limits<S>::infinity();
+      if (circle.valid && (circle.centre_sigma < current || next.v != st.axis.v)) {
+        next.centre = circle.centre;
+        next.centre_sigma = circle.centre_sigma;
+        next.centre_estimated = true;
+      }
+    }
+    if (next.v == st.axis.v && next.centre == st.axis.centre) return;
+    // Re-reference: the current stop keeps the angle the new model gives it.
+    const Vector3<S> old_c = modelCentre();
+    const S old_theta = angleAbout<S>(st.axis.v, st.zero_accel - old_c, position.accel - old_c);
+    st.axis.v = next.v;
+    st.axis.centre = next.centre;
+    st.axis.centre_sigma = next.centre_sigma;
+    st.axis.centre_estimated = next.centre_estimated;
+    st.axis.axis_sigma = next.axis_sigma;
+    st.axis.plane_residual = next.plane_residual;
+    st.axis.positions_used = next.positions_used;
+    const Vector3<S> new_c = modelCentre();
+    const S new_theta = angleAbout<S>(st.axis.v, st.zero_accel - new_c, position.accel - new_c);
+    st.ekf.shiftTheta(wrapAngle(new_theta - old_theta));
+  }
+
+  void checkMotionAxis() {
+    AngleEngineState<S>& st = state_;
+    if (!st.axis_valid) return;
+    if (st.motion_gyro.rotation() >= params_.calibration.gyro_min_rotation &&
+        axisAngleBetween<S>(st.motion_gyro.axis(), st.axis.v) > params_.calibration.slip_gyro_tolerance)
+      st.slip = true;
+    st.motion_gyro.reset();
+  }
+  void checkStopHeight(const Vector3<S>& stop) {
+    if (!state_.zero_set) return;
+    if (std::abs(state_.axis.v.dot(stop - state_.zero_accel)) > params_.calibration.slip_height_tolerance)
+      state_.slip = true;
+  }
+
+  AngleEngineParams<S> params_;
+  AngleEngineState<S> state_;
+};
+
+}  // namespace rams::core
