@@ -1,0 +1,31 @@
+// The wire enum must keep the numbers of rams::core::CalibrationRejection (README §1.4).
+#include <gtest/gtest.h>
+
+#include "rams/core/calibration_types.hpp"
+#include "rams/proto/device_messages.hpp"
+
+namespace core = rams::core;
+namespace proto = rams::proto;
+
+#define RAMS_SAME(name) \
+  static_assert(static_cast<int>(core::CalibrationRejection::name) == static_cast<int>(proto::CalibrationRejectionCode::name))
+RAMS_SAME(none);
+RAMS_SAME(positions_too_close);
+RAMS_SAME(too_few_stationary_samples);
+RAMS_SAME(axis_too_steep);
+RAMS_SAME(inconsistent_positions);
+RAMS_SAME(gyro_disagrees);
+RAMS_SAME(cancelled);
+RAMS_SAME(too_few_positions);
+RAMS_SAME(not_finished);
+#undef RAMS_SAME
+
+TEST(ProtoCoreMirror, EveryCoreRejectionHasAWireName) {
+  for (int code = 0; code < 256; ++code) {
+    const auto core_text = std::string(core::describe(static_cast<core::CalibrationRejection>(code)));
+    const auto wire_text = std::string(proto::describe(static_cast<proto::CalibrationRejectionCode>(code)));
+    const bool core_knows = core_text != "unknown calibration result";
+    const bool wire_knows = wire_text != "unknown calibration rejection code";
+    EXPECT_EQ(core_knows, wire_knows) << "code " << code << ": core says '" << core_text << "'";
+  }
+}
