@@ -1,5 +1,10 @@
 # proto/: the wire protocols. rams::proto is the binary device codec (host and firmware: no heap, no
 # exceptions); rams::proto_host wraps it in host types; proto/json (rams::proto_json) is the framed JSON.
+if(RAMS_FUZZ)
+  # Coverage instrumentation for libFuzzer (tests/fuzz), here and in host/ and json/.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined)
+endif()
+
 add_library(rams_proto STATIC
   src/cobs.cpp
   src/crc32c.cpp

@@ -1,6 +1,5 @@
 #include "golden_cases.hpp"
 
-#include <cctype>
 #include <cstdio>
 #include <sstream>
 #include <stdexcept>
@@ -147,25 +146,6 @@ std::vector<GoldenCase> makeCases() {
 const std::vector<GoldenCase>& goldenCases() {
   static const std::vector<GoldenCase> cases = makeCases();
   return cases;
-}
-
-std::vector<uint8_t> parseHex(const std::string& text) {
-  std::vector<uint8_t> bytes;
-  std::istringstream lines(text);
-  std::string line;
-  while (std::getline(lines, line)) {
-    if (!line.empty() && line[0] == '#') continue;
-    std::istringstream words(line);
-    std::string word;
-    while (words >> word) {
-      if (word.size() != 2 || !std::isxdigit(static_cast<unsigned char>(word[0])) ||
-          !std::isxdigit(static_cast<unsigned char>(word[1]))) {
-        throw std::invalid_argument("not a hex byte: '" + word + "'");
-      }
-      bytes.push_back(static_cast<uint8_t>(std::stoul(word, nullptr, 16)));
-    }
-  }
-  return bytes;
 }
 
 std::string formatHex(const std::vector<uint8_t>& bytes, const GoldenCase& golden) {

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "hex_text.hpp"
 #include "rams/proto/host_codec.hpp"
 
 namespace rams::proto::golden {
@@ -19,8 +20,7 @@ struct GoldenCase {
 const std::vector<GoldenCase>& goldenCases();
 inline void PrintTo(const GoldenCase& golden, std::ostream* out) { *out << golden.name; }  // for gtest
 
-// Hex file text: '#' lines are comments, the rest whitespace-separated byte pairs.
-std::vector<uint8_t> parseHex(const std::string& text);
+// Hex file text (parseHex() in hex_text.hpp): '#' comment lines naming the fields, then the bytes.
 std::string formatHex(const std::vector<uint8_t>& bytes, const GoldenCase& golden);
 std::string vectorPath(const std::string& name);   // proto/vectors/frames/<name>.hex in the source tree
 
