@@ -19,6 +19,10 @@ template <class S> struct PaperZvdParams {
   S variance_threshold = S(0.001);  // th_zeta_a, m²/s⁴, on var(|a|) over the window (Table 1: 0.001)
   S window = S(0.01);               // t_w, s (Table 1: 0.01)
   S min_duration = S(0.01);         // th_t, s: both conditions must hold longer than this (Table 1: 0.01)
+  // rad/s, on |mean ω_m| over t_w; 0 disables it (Table 1 exactly). §3.1 names ||ω_m|| = 0 as a stationarity
+  // condition but Table 1 gives it no threshold; without it a turntable move with the sensor on the axis keeps
+  // |a| = g and low variance and is never seen as motion. Default 2°/s (above a 0.7°/s raw bias plus noise).
+  S gyro_threshold = degrees(S(2));
 };
 
 template <class S> class PaperZeroVelocityDetector {
@@ -31,6 +35,7 @@ template <class S> class PaperZeroVelocityDetector {
   }
   void reset() {
     window_.reset(static_cast<int>(std::lround(params_.window * sample_rate_)));
+    gyro_.reset(window_.length());
     conditions_since_ = S(0);
     conditions_held_ = false;
     stationary_ = false;
@@ -39,8 +44,13 @@ template <class S> class PaperZeroVelocityDetector {
   bool update(const ImuSample<S>& s) {
     const S magnitude = s.accel.norm();
     window_.push(Eigen::Matrix<S, 1, 1>(magnitude));
-    const bool band = magnitude > params_.accel_magnitude_min && magnitude < params_.accel_magnitude_max;
-    const bool quiet = window_.full() && window_.variance()(0) < params_.variance_threshold;
+    gyro_.push(s.gyro);
+    // §3.1 decides over an epoch of N samples (ref. [20]); eq. 21 is applied to the epoch's mean |a|, which is
+    // what keeps a 1 kHz, 50 µg/√Hz accelerometer (σ ≈ 0.016 m/s² per sample) inside the ±0.04 m/s² band.
+    const S epoch_magnitude = window_.mean()(0);
+    const bool band = epoch_magnitude > params_.accel_magnitude_min && epoch_magnitude < params_.accel_magnitude_max;
+    const bool still = !(params_.gyro_threshold > S(0)) || gyro_.mean().norm() < params_.gyro_threshold;
+    const bool quiet = window_.full() && window_.variance()(0) < params_.variance_threshold && still;
     if (band && quiet) {
       if (!conditions_held_) conditions_since_ = s.t;
       conditions_held_ = true;
@@ -57,6 +67,7 @@ template <class S> class PaperZeroVelocityDetector {
   PaperZvdParams<S> params_;
   S sample_rate_;
   WindowStatistics<S, 1, max_window> window_;
+  WindowStatistics<S, 3, max_window> gyro_;
   S conditions_since_{};
   bool conditions_held_ = false, stationary_ = false;
 };
