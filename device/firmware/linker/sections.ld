@@ -40,6 +40,9 @@ SECTIONS
     _ebss = .;
   } > RAM
 
+  /* Not cleared at reset: survives a software reboot (QEMU's RAM-backed settings). */
+  .noinit (NOLOAD) : { . = ALIGN(4); *(.noinit*) . = ALIGN(4); } > RAM
+
   .stack (NOLOAD) : {
     . = ALIGN(8);
     . = . + _stack_size;

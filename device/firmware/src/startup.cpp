@@ -9,7 +9,7 @@ extern "C" {
 extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _estack;
 extern void (*__init_array_start[])();
 extern void (*__init_array_end[])();
-int main();
+void rams_call_main();  // syscalls.c: C may call main(), ISO C++ may not
 
 void Reset_Handler();
 void Default_Handler();
@@ -57,7 +57,7 @@ extern "C" __attribute__((noreturn)) void Reset_Handler() {
   for (uint32_t *source = &_sidata, *destination = &_sdata; destination < &_edata;) *destination++ = *source++;
   for (uint32_t* destination = &_sbss; destination < &_ebss;) *destination++ = 0;
   for (auto* constructor = __init_array_start; constructor < __init_array_end; ++constructor) (*constructor)();
-  main();
+  rams_call_main();
   for (;;) asm volatile("wfi");
 }
 

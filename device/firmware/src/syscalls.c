@@ -8,3 +8,6 @@ void* _sbrk(ptrdiff_t increment) {
   errno = ENOMEM;
   return (void*)-1;
 }
+
+int main(void);
+void rams_call_main(void) { (void)main(); }

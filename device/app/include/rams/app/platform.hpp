@@ -43,7 +43,9 @@ class Platform {
   // Monotonic time since boot, µs.
   virtual uint64_t nowMicroseconds() = 0;
   virtual void kickWatchdog() = 0;
-  [[noreturn]] virtual void reboot() = 0;
+  // On the target this resets the chip and never returns; on the host the caller sees
+  // Application::rebootRequested() and starts a fresh application.
+  virtual void reboot() = 0;
   virtual ResetCause resetCause() const = 0;
 
  protected:

@@ -24,8 +24,9 @@ struct Settings {
   std::array<float, 3> zero_reference{};       // m/s², mean accelerometer reading ā0 at θ = 0, in B
   float output_rate_hz = 100;                  // Hz, measurement output rate (decimated from 1 kHz), default 100
   uint32_t raw_streaming = 0;                  // 1 = raw_imu frames at the full sample rate, default off
-  float stationary_gyro_threshold_radps = 0;   // rad/s, ZVD threshold on |ω|; 0 = angle engine default
-  float stationary_accel_threshold_mps2 = 0;   // m/s², ZVD threshold on ||a| − g|; 0 = angle engine default
+  float stationary_rate_threshold_radps = 0;   // rad/s, ZVD threshold on windowed |ω − bias|; 0 = engine default
+  float stationary_accel_variance_m2ps4 = 0;   // m²/s⁴, ZVD threshold on the windowed accel covariance trace;
+                                               //   0 = engine default
   float min_position_separation_rad = 0;       // rad, calibration position separation; 0 = engine default
   SensorCalibration accel;                     // ADXL355
   SensorCalibration gyro;                      // BMI088 gyroscope

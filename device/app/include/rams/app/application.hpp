@@ -1,0 +1,109 @@
+// The device application, identical on the target (STM32F411, QEMU) and the host simulated device:
+// boot self-test, the 1 kHz sample step (sensors -> calibration -> frame B -> angle engine), output
+// decimation, raw streaming, calibration progress and results, every protocol command with ack/nack,
+// settings persistence, faults. No heap, no I/O other than the interfaces it is given.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+
+#include "rams/app/platform.hpp"
+#include "rams/app/sensor_front_end.hpp"
+#include "rams/app/settings.hpp"
+#include "rams/app/settings_store.hpp"
+#include "rams/core/angle_engine.hpp"
+#include "rams/proto/frame_codec.hpp"
+
+namespace rams::app {
+
+struct DeviceIdentity {
+  const char* serial_number = "RAMS-0000";  // ASCII, at most 16 characters are sent
+  const char* firmware_version = "0.1.0";   // ASCII semantic version
+};
+
+// Instruction (QEMU) or timer-tick cost of the algorithm per sample (correction + angle engine).
+struct AlgorithmCost {
+  uint32_t samples = 0;
+  uint32_t last = 0;
+  uint32_t max = 0;
+  uint64_t total = 0;
+  uint32_t mean() const { return samples ? static_cast<uint32_t>(total / samples) : 0; }
+};
+
+class Application {
+ public:
+  static constexpr float kSampleRateHz = 1000;
+  static constexpr uint32_t kSamplePeriodUs = 1000;
+  // Headroom kept free in the transmit buffer for acks, results and faults: measurements yield first.
+  static constexpr size_t kControlReserve = 2 * proto::kMaxFrameSize;
+
+  using CycleCounter = uint32_t (*)();
+  Application(Platform& platform, ByteLink& link, drivers::SpiBus& bus, SettingsFlash& flash,
+              const DeviceIdentity& identity, CycleCounter cycle_counter = nullptr);
+
+  // Loads settings, runs the sensor self-test, reports faults and says hello.
+  void boot();
+  // One 1 kHz sample step at device time now_us.
+  void sample(uint64_t now_us);
+  // Reads and executes commands from the link (bounded work per call).
+  void poll();
+
+  bool rebootRequested() const { return reboot_requested_; }
+  const Settings& settings() const { return settings_; }
+  const AlgorithmCost& algorithmCost() const { return cost_; }
+  const core::AngleOutput<float>& lastOutput() const { return last_output_; }
+  uint32_t droppedFrames() const { return dropped_frames_; }
+  const proto::DecoderStats& decoderStats() const { return decoder_.stats(); }
+
+ private:
+  template <class Message>
+  bool send(const Message& message, uint64_t time_us, size_t reserve = 0);
+  void sendHello();
+  void sendFault(proto::FaultCode code, bool active, uint32_t count, uint32_t detail);
+  void handleFrame(const proto::DecodedFrame& frame);
+  void ack(const proto::DecodedFrame& frame);
+  void nack(const proto::DecodedFrame& frame, proto::ResultCode result);
+  void applySettings();
+  void resetEngine(const core::AngleEngineParams<float>& params);
+  bool persist();
+  void reportSensorHealth();
+  void reportCalibration(const core::AngleOutput<float>& output);
+  void addMeasurement(const core::AngleOutput<float>& output, uint64_t now_us);
+  void addRaw(const CorrectedSample& sample, uint64_t now_us);
+  uint32_t decimation() const;
+  uint8_t batchSize() const;
+
+  Platform& platform_;
+  ByteLink& link_;
+  SettingsStore store_;
+  SensorFrontEnd sensors_;
+  DeviceIdentity identity_;
+  CycleCounter cycle_counter_;
+  Settings settings_{};
+  core::AngleEngine<float> engine_;
+  core::AngleOutput<float> last_output_{};
+  proto::FrameDecoder decoder_;
+  uint16_t sequence_ = 0;
+  uint64_t now_us_ = 0;
+  uint64_t boot_us_ = 0;
+  bool have_time_origin_ = false;
+  uint64_t time_origin_us_ = 0;
+
+  proto::Measurement measurement_{};
+  uint64_t measurement_time_us_ = 0;
+  uint32_t decimation_counter_ = 0;
+  proto::RawImu raw_{};
+  uint64_t raw_time_us_ = 0;
+
+  bool calibration_active_ = false;
+  proto::CalibrationProgress last_progress_{};
+  uint64_t last_progress_us_ = 0;
+
+  SensorHealth reported_accel_ = SensorHealth::ok, reported_gyro_ = SensorHealth::ok;
+  uint32_t dropped_frames_ = 0, reported_dropped_frames_ = 0;
+  uint64_t last_overrun_report_us_ = 0;
+  bool reboot_pending_ = false, reboot_requested_ = false;
+  uint64_t reboot_at_us_ = 0;
+  AlgorithmCost cost_{};
+};
+
+}  // namespace rams::app

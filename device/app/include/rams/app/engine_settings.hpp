@@ -1,0 +1,32 @@
+// How the stored settings and the sensor configuration become angle engine parameters.
+#pragma once
+#include <cstdint>
+
+#include "rams/app/settings.hpp"
+#include "rams/core/angle_engine.hpp"
+
+namespace rams::app {
+
+inline core::AngleEngineParams<float> engineParams(const Settings& settings, uint8_t positions_needed = 0) {
+  core::AngleEngineParams<float> params;
+  params.sensor.sample_rate = 1000;
+  // Ranges the drivers configure (Adxl355Config, Bmi088Config defaults): ADXL355 ±2 g, BMI088 ±500 °/s.
+  params.sensor.accel_range = 2.0f * core::standard_gravity<float>;
+  params.sensor.gyro_range = core::degrees(500.0f);
+  if (settings.stationary_rate_threshold_radps > 0)
+    params.robust_zvd.rate_threshold = settings.stationary_rate_threshold_radps;
+  if (settings.stationary_accel_variance_m2ps4 > 0)
+    params.robust_zvd.accel_variance_threshold = settings.stationary_accel_variance_m2ps4;
+  if (settings.min_position_separation_rad > 0)
+    params.calibration.min_separation = settings.min_position_separation_rad;
+  if (positions_needed >= 3) params.calibration.positions_needed = positions_needed;
+  return params;
+}
+
+// Engine time, s since the first sample. Float: resolution stays below 1 µs·t/8 s, i.e. 1 ms steps
+// are exact to 0.1 % for the first ~2 h (see the firmware README on long runs).
+inline float engineTime(uint64_t microseconds_since_start) {
+  return static_cast<float>(static_cast<double>(microseconds_since_start) * 1e-6);
+}
+
+}  // namespace rams::app

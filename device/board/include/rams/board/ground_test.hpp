@@ -1,0 +1,17 @@
+// The looped ground-test sequence the QEMU image and the host simulated device play by default: a
+// surface stepped between well separated stops, so a calibration started at any time finds three
+// stationary positions within one loop (~20 s), followed by measuring stops.
+#pragma once
+#include "rams/sim/motion_profile.hpp"
+
+namespace rams::board {
+
+inline sim::MotionProfile groundTestProfile(double hold_s = 2.0, double rate_radps = 60 * sim::degree) {
+  sim::MotionProfile profile;
+  profile.loop = true;
+  const double stops_deg[] = {0, 40, -40, 15, 60, -25, 5};
+  for (double angle : stops_deg) profile.add({angle * sim::degree, hold_s, rate_radps, false});
+  return profile;
+}
+
+}  // namespace rams::board

@@ -1,0 +1,51 @@
+# Cross builds only: the STM32F411 image and the QEMU netduinoplus2 images.
+#   rams-f411.elf       the sensor board (100 MHz, SPI sensors, USART1 link, flash settings)
+#   rams-qemu.elf       QEMU, paced by TIM2 in (virtual) real time, sensors simulated
+#   rams-qemu-test.elf  QEMU test build: samples back to back, algorithm cost on USART2, semihosting
+#                       exit on the reboot command (never flash this one: BKPT faults without a debugger)
+add_library(rams_firmware_startup OBJECT src/startup.cpp)
+target_include_directories(rams_firmware_startup PUBLIC include)
+rams_project_target(rams_firmware_startup)
+# The C part (calls main(), which ISO C++ may not): the project's warnings minus the C++-only one.
+add_library(rams_firmware_syscalls OBJECT src/syscalls.c)
+target_compile_options(rams_firmware_syscalls PRIVATE -Wall -Wextra -Wpedantic -Wshadow)
+set_target_properties(rams_firmware_syscalls PROPERTIES COMPILE_WARNING_AS_ERROR ON)
+
+set(RAMS_FIRMWARE_FLASH_BUDGET 98304 CACHE STRING "bytes of flash the F411 image may use (96 KiB)")
+set(RAMS_FIRMWARE_RAM_BUDGET 49152 CACHE STRING "bytes of static RAM incl. stack the F411 image may use (48 KiB)")
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+set(RAMS_BUDGET_SCRIPT ${PROJECT_SOURCE_DIR}/tests/qemu/check_budget.py)
+
+function(rams_firmware_image name)
+  cmake_parse_arguments(I "" "LINKER_SCRIPT" "SOURCES;LIBS;DEFINITIONS" ${ARGN})
+  add_executable(${name} ${I_SOURCES} $<TARGET_OBJECTS:rams_firmware_startup>
+                         $<TARGET_OBJECTS:rams_firmware_syscalls>)
+  set_target_properties(${name} PROPERTIES SUFFIX ".elf")
+  target_include_directories(${name} PRIVATE include ${CMAKE_CURRENT_SOURCE_DIR}/../board/include)
+  target_compile_definitions(${name} PRIVATE ${I_DEFINITIONS})
+  target_compile_options(${name} PRIVATE -O2)
+  target_link_libraries(${name} PRIVATE rams::app ${I_LIBS} m)
+  target_link_options(${name} PRIVATE -T${I_LINKER_SCRIPT} -L${CMAKE_CURRENT_SOURCE_DIR}/linker
+                      -Wl,-Map=$<TARGET_FILE_DIR:${name}>/${name}.map)
+  set_property(TARGET ${name} APPEND PROPERTY LINK_DEPENDS ${I_LINKER_SCRIPT}
+                                                          ${CMAKE_CURRENT_SOURCE_DIR}/linker/sections.ld)
+  rams_project_target(${name})
+  add_custom_command(TARGET ${name} POST_BUILD
+    COMMAND ${CMAKE_OBJCOPY} -O binary $<TARGET_FILE:${name}> $<TARGET_FILE_DIR:${name}>/${name}.bin
+    COMMAND ${Python3_EXECUTABLE} ${RAMS_BUDGET_SCRIPT} --size ${CMAKE_SIZE} --report-only $<TARGET_FILE:${name}>
+    VERBATIM)
+endfunction()
+
+set(board_dir ${CMAKE_CURRENT_SOURCE_DIR}/../board)
+rams_firmware_image(rams-f411
+  LINKER_SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/linker/stm32f411.ld
+  SOURCES src/main.cpp ${board_dir}/stm32f411/board.cpp ${board_dir}/stm32f4/usart_link.cpp)
+
+set(qemu_sources src/main.cpp ${board_dir}/qemu-netduinoplus2/board.cpp ${board_dir}/stm32f4/usart_link.cpp)
+rams_firmware_image(rams-qemu
+  LINKER_SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/linker/qemu-netduinoplus2.ld
+  SOURCES ${qemu_sources} LIBS rams::sim rams::drivers_models DEFINITIONS RAMS_SERIAL_NUMBER="RAMS-QEMU-0001")
+rams_firmware_image(rams-qemu-test
+  LINKER_SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/linker/qemu-netduinoplus2.ld
+  SOURCES ${qemu_sources} LIBS rams::sim rams::drivers_models
+  DEFINITIONS RAMS_SERIAL_NUMBER="RAMS-QEMU-TEST" RAMS_FREE_RUNNING RAMS_SEMIHOSTING)

@@ -1,0 +1,76 @@
+// Firmware entry for every board: the portable application paced at 1 kHz by TIM2, the link served
+// while waiting. RAMS_FREE_RUNNING (QEMU test image only) runs the samples back to back on a device
+// clock of n ms, so a simulated minute passes in seconds of emulation.
+#include "rams/app/application.hpp"
+#include "rams/board/board.hpp"
+
+#ifndef RAMS_SERIAL_NUMBER
+#define RAMS_SERIAL_NUMBER "RAMS-0001"
+#endif
+
+namespace {
+uint32_t cycleCounter() { return rams::board::timerCount(); }
+
+#ifdef RAMS_FREE_RUNNING
+// "<label><n>" into text without printf (which would add kilobytes).
+char* appendNumber(char* out, const char* label, uint64_t value) {
+  while (*label) *out++ = *label++;
+  char digits[20];
+  int count = 0;
+  do {
+    digits[count++] = static_cast<char>('0' + value % 10);
+    value /= 10;
+  } while (value != 0 && count < 20);
+  while (count > 0) *out++ = digits[--count];
+  return out;
+}
+
+void reportCost(const rams::app::AlgorithmCost& cost) {
+  char line[96];
+  char* end = appendNumber(line, "cost samples=", cost.samples);
+  end = appendNumber(end, " mean=", cost.mean());
+  end = appendNumber(end, " max=", cost.max);
+  end = appendNumber(end, " last=", cost.last);
+  *end++ = '\r';
+  *end++ = '\n';
+  *end = '\0';
+  rams::board::debugWrite(line);
+}
+#endif
+}  // namespace
+
+int main() {
+  rams::board::init();
+  rams::app::Platform& platform = rams::board::platform();
+  static rams::app::Application application(platform, rams::board::link(), rams::board::spiBus(),
+                                            rams::board::settingsFlash(),
+                                            rams::app::DeviceIdentity{RAMS_SERIAL_NUMBER, "0.1.0"}, cycleCounter);
+  rams::board::debugWrite("rams: boot\r\n");
+  application.boot();
+#ifdef RAMS_FREE_RUNNING
+  for (uint64_t now_us = 0;; now_us += rams::app::Application::kSamplePeriodUs) {
+    platform.nowMicroseconds();  // keeps the 64-bit extension of TIM2 current
+    rams::board::beforeSample(now_us);
+    application.sample(now_us);
+    application.poll();
+    rams::board::pollTransmit();
+    if (now_us % 5000000 == 0 && now_us > 0) reportCost(application.algorithmCost());
+  }
+#else
+  uint64_t next_us = platform.nowMicroseconds();
+  for (;;) {
+    uint64_t now_us = platform.nowMicroseconds();
+    // Bounded wait for the next tick; the link is served meanwhile.
+    while (now_us < next_us) {
+      application.poll();
+      rams::board::pollTransmit();
+      rams::board::idle();
+      now_us = platform.nowMicroseconds();
+    }
+    // After a stall (debugger, flash erase) skip the missed ticks instead of bursting to catch up.
+    next_us = (now_us - next_us > 10 * rams::app::Application::kSamplePeriodUs) ? now_us + 1000 : next_us + 1000;
+    rams::board::beforeSample(now_us);
+    application.sample(now_us);
+  }
+#endif
+}
