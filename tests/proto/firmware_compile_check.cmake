@@ -1,6 +1,6 @@
 # cmake -DCXX=arm-none-eabi-g++ -DNM=arm-none-eabi-nm -DINCLUDE=... -DOUT=... -DSOURCES="a.cpp|b.cpp" -P this
 # Compiles the codec for the Cortex-M4F without exceptions or RTTI, warnings as errors, and fails if the
-# objects need anything from outside but memcpy/memset (no heap, no exception runtime, no libstdc++).
+# objects need anything from outside but memcpy/memset/memchr (no heap, no exception runtime, no libstdc++).
 string(REPLACE "|" ";" SOURCES "${SOURCES}")
 file(MAKE_DIRECTORY ${OUT})
 set(flags -std=c++20 -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -O2 -ffunction-sections
@@ -26,7 +26,7 @@ set(bad "")
 foreach(entry IN LISTS undefined)
   string(REGEX REPLACE ".*U " "" symbol "${entry}")
   string(FIND "${defined_text}" " ${symbol}\n" found)
-  if(found EQUAL -1 AND NOT symbol MATCHES "^(memcpy|memset|memmove|__aeabi_[a-z0-9_]+)$")
+  if(found EQUAL -1 AND NOT symbol MATCHES "^(memcpy|memset|memmove|memchr|__aeabi_[a-z0-9_]+)$")
     list(APPEND bad ${symbol})
   endif()
 endforeach()
@@ -34,4 +34,4 @@ if(bad)
   list(REMOVE_DUPLICATES bad)
   message(FATAL_ERROR "codec needs symbols a heap-free, exception-free firmware cannot provide: ${bad}")
 endif()
-message(STATUS "codec compiles for the Cortex-M4F; external symbols only memcpy/memset")
+message(STATUS "codec compiles for the Cortex-M4F; external symbols only memcpy/memset/memchr")

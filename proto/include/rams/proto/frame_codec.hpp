@@ -4,6 +4,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 
 #include "rams/proto/device_messages.hpp"
 
@@ -87,8 +88,13 @@ class FrameDecoder {
  public:
   template <class Handler>
   void feed(const uint8_t* data, size_t size, Handler&& onFrame) {
-    for (size_t i = 0; i < size; ++i) {
-      const uint8_t byte = data[i];
+    size_t i = 0;
+    while (i < size) {
+      if (block_remaining_ != 0 && !overflow_ && data[i] != 0) {  // consumes >= 1 byte
+        i += copyBlockData(data + i, size - i);
+        continue;
+      }
+      const uint8_t byte = data[i++];
       if (byte == 0) {
         DecodedFrame frame;
         if (finishFrame(frame)) onFrame(static_cast<const DecodedFrame&>(frame));
@@ -103,17 +109,13 @@ class FrameDecoder {
   const DecoderStats& stats() const { return stats_; }
 
  private:
+  // A code byte, or any byte of a frame already too long.
   void pushStuffed(uint8_t byte) {
     ++wire_bytes_;
     if (overflow_) return;
-    if (block_remaining_ == 0) {  // a COBS code byte
-      if (block_ends_with_zero_) pushRaw(0);  // the zero the previous block stood for
-      block_ends_with_zero_ = byte != 0xFF;
-      block_remaining_ = static_cast<uint8_t>(byte - 1);
-    } else {
-      pushRaw(byte);
-      --block_remaining_;
-    }
+    if (block_ends_with_zero_) pushRaw(0);  // the zero the previous block stood for
+    block_ends_with_zero_ = byte != 0xFF;
+    block_remaining_ = static_cast<uint8_t>(byte - 1);
   }
   void pushRaw(uint8_t byte) {
     if (size_ == kMaxRawFrameSize) {
@@ -121,6 +123,21 @@ class FrameDecoder {
       return;
     }
     buffer_[size_++] = byte;
+  }
+  // Copies the data bytes of the current COBS block in one go, stopping before a delimiter (which then ends
+  // the frame with the block cut short). Returns the bytes consumed.
+  size_t copyBlockData(const uint8_t* data, size_t available) {
+    size_t n = block_remaining_ < available ? block_remaining_ : available;
+    if (const void* zero = std::memchr(data, 0, n)) n = static_cast<size_t>(static_cast<const uint8_t*>(zero) - data);
+    wire_bytes_ += n;
+    block_remaining_ = static_cast<uint8_t>(block_remaining_ - n);
+    if (n > kMaxRawFrameSize - size_) {
+      overflow_ = true;
+    } else {
+      std::memcpy(buffer_ + size_, data, n);
+      size_ += n;
+    }
+    return n;
   }
   bool finishFrame(DecodedFrame& frame);
   void startFrame();
