@@ -1,1 +1,23 @@
-# Filled in by the component's owner.
+# gateway/: rams_gateway_lib (device link, time mapping, outbox, uplink, status) and the rams-gateway program.
+add_library(rams_gateway_lib STATIC
+  src/config.cpp
+  src/device_link.cpp
+  src/gateway.cpp
+  src/log.cpp
+  src/outbox.cpp
+  src/status_server.cpp
+  src/time_mapper.cpp
+  src/uplink.cpp)
+add_library(rams::gateway ALIAS rams_gateway_lib)
+target_include_directories(rams_gateway_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(rams_gateway_lib PUBLIC
+  rams::proto rams::proto_json Boost::headers OpenSSL::SSL OpenSSL::Crypto SQLite::SQLite3 Threads::Threads
+  nlohmann_json::nlohmann_json)
+target_compile_definitions(rams_gateway_lib PUBLIC BOOST_ASIO_NO_DEPRECATED)
+rams_project_target(rams_gateway_lib)
+# GCC 12 false positive on Asio coroutine frames (operator new/delete of awaitable_frame_base).
+target_compile_options(rams_gateway_lib PUBLIC -Wno-mismatched-new-delete)
+
+add_executable(rams-gateway src/main.cpp)
+target_link_libraries(rams-gateway PRIVATE rams_gateway_lib)
+rams_project_target(rams-gateway)

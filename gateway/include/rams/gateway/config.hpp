@@ -1,0 +1,48 @@
+#pragma once
+// rams-gateway configuration: a key=value file (--config FILE; '#' starts a comment) and the same keys as
+// command-line flags (--key=value or --key value); flags given later override earlier ones and the file.
+// `device` may repeat. Every key is documented in kOptionHelp (printed by --help).
+#include <chrono>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace rams::gateway {
+
+struct GatewayConfig {
+  std::string gateway_id;                 ///< stable gateway name sent in gateway_hello (default: host name)
+  std::string token;                      ///< per-gateway secret sent in gateway_hello
+  std::string server_url;                 ///< ws://host:port/path or wss://host:port/path; empty = no uplink
+  std::string ca_file;                    ///< PEM CA bundle for wss:// (default: system store)
+  bool insecure = false;                  ///< wss:// without certificate verification (logged loudly)
+  std::vector<std::string> devices;       ///< serial device path, pty path, or tcp:HOST:PORT (repeatable)
+  unsigned baud = 115200;                 ///< serial baud rate, bit/s (ignored by USB CDC and pty)
+  std::string outbox_path = "rams-gateway-outbox.sqlite";  ///< outbox database file
+  std::uint64_t outbox_max_bytes = 1ull << 30;             ///< outbox payload limit, bytes (default 1 GiB)
+  bool outbox_sync_full = true;           ///< fsync each commit (full) or only survive process death (normal)
+  std::string status_listen;              ///< HOST:PORT of the HTTP /status and /metrics endpoint; empty = off
+  std::size_t inflight_batches = 64;      ///< batches sent per device but not yet acknowledged, at most
+  std::size_t max_batch_measurements = 1000;  ///< measurements per batch, at most
+  std::chrono::milliseconds connect_timeout{5000};    ///< TCP connect (and TLS handshake) timeout
+  std::chrono::milliseconds handshake_timeout{5000};  ///< WebSocket handshake + welcome timeout
+  std::chrono::milliseconds write_timeout{10000};     ///< one WebSocket write, at most
+  std::chrono::milliseconds idle_timeout{20000};      ///< silence from the server before the link is declared dead; pings at half
+  std::chrono::milliseconds ack_timeout{30000};       ///< oldest unacknowledged batch waits at most this, then reconnect
+  std::chrono::milliseconds reconnect_min{500};       ///< first reconnect delay (exponential backoff, full jitter)
+  std::chrono::milliseconds reconnect_max{30000};     ///< largest reconnect delay
+  std::chrono::milliseconds device_retry_min{200};    ///< first device reopen delay
+  std::chrono::milliseconds device_retry_max{5000};   ///< largest device reopen delay
+  std::chrono::milliseconds command_timeout{10000};   ///< device answer timeout when the command carries none
+  std::chrono::milliseconds status_interval{5000};    ///< device_status report period
+};
+
+extern const char* const kOptionHelp;
+
+/// Parses argv (argv[0] skipped). Returns an error sentence naming the bad option, or nullopt.
+/// Sets `help` when --help/-h is given.
+std::optional<std::string> parseConfig(int argc, const char* const* argv, GatewayConfig& config, bool& help);
+/// Applies one key=value (file line or flag). Returns an error sentence or nullopt.
+std::optional<std::string> applyOption(const std::string& key, const std::string& value, GatewayConfig& config);
+
+}  // namespace rams::gateway

@@ -1,0 +1,104 @@
+#pragma once
+// The gateway proper: device links in, durable outbox, uplink out, commands down and their results back up.
+// Measurements become outbox batches (UTC-stamped) before anything is sent; device faults, resets and drops
+// become durable events; device hello, status, calibration progress and command results go as control messages.
+#include <boost/asio/awaitable.hpp>
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <chrono>
+#include <list>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "rams/gateway/config.hpp"
+#include "rams/gateway/device_link.hpp"
+#include "rams/gateway/outbox.hpp"
+#include "rams/gateway/time_mapper.hpp"
+#include "rams/gateway/uplink.hpp"
+#include "rams/proto/json/messages.hpp"
+
+namespace rams::gateway {
+
+/// Longest wait for a calibration result after the device acknowledged start_calibration (an operator moves
+/// the surface through three positions meanwhile).
+inline constexpr std::chrono::minutes kCalibrationResultTimeout{15};
+/// Measurements are committed to the outbox at least this often (and whenever a batch is full).
+inline constexpr std::chrono::milliseconds kBatchInterval{20};
+/// Measurements held while a device's serial number is unknown (before its hello), at most.
+inline constexpr std::size_t kMaxSamplesBeforeHello = 4096;
+
+class Gateway final : public DeviceLinkHandler, public UplinkHandler {
+ public:
+  Gateway(boost::asio::io_context& io, GatewayConfig config);
+  ~Gateway();
+
+  /// Spawns the device links, the uplink and the housekeeping ticker on the io_context.
+  void start();
+  /// Flushes pending measurements, checkpoints the outbox, closes the uplink and stops all loops.
+  void stop();
+
+  /// JSON snapshot for GET /status.
+  std::string statusJson() const;
+  /// Prometheus text for GET /metrics.
+  std::string metricsText() const;
+
+  Outbox& outbox() { return outbox_; }
+
+ private:
+  struct Device {
+    std::unique_ptr<DeviceLink> link;
+    std::string serial;  // empty until the first hello
+    std::optional<proto::json::DeviceHello> hello;
+    TimeMapper time;
+    proto::json::MeasurementColumns pending;  // not yet in the outbox
+    std::uint64_t dropped_before_hello = 0;
+    std::uint64_t measurements = 0;
+    std::uint64_t raw_imu_frames = 0;
+    std::uint64_t resets = 0;
+    std::int64_t last_frame_utc_ns = 0;
+    std::chrono::steady_clock::time_point oldest_pending{};
+  };
+  struct PendingCommand {
+    std::string id;
+    Device* device;
+    proto::json::CommandKind kind;
+    std::uint16_t sequence;
+    bool acknowledged = false;
+    std::chrono::steady_clock::time_point deadline;
+  };
+
+  void onLinkUp(DeviceLink& link) override;
+  void onLinkDown(DeviceLink& link, const std::string& reason) override;
+  void onFrame(DeviceLink& link, const proto::DecodedFrame& frame) override;
+  void onChunkDecoded(DeviceLink& link) override;
+  void onUplinkConnected() override;
+  void onUplinkDisconnected(const std::string& reason) override;
+  void onCommand(const proto::json::Command& command) override;
+
+  Device& deviceOf(const DeviceLink& link);
+  void handleHello(Device& device, const proto::DecodedFrame& frame);
+  void handleMeasurement(Device& device, const proto::DecodedFrame& frame);
+  void handleCommandAnswer(Device& device, std::uint16_t sequence, bool ok, std::uint8_t result);
+  void flush(Device& device);
+  void durableEvent(Device& device, proto::json::EventKind kind, std::string code, std::uint64_t count,
+                    std::string message);
+  void commandResult(const std::string& id, const std::string& device, proto::json::CommandState state,
+                     std::string code, std::string message);
+  void sendStatus(const Device& device);
+  PendingCommand* activeCalibration(Device& device);
+  boost::asio::awaitable<void> housekeeping();
+
+  boost::asio::io_context& io_;
+  GatewayConfig config_;
+  Outbox outbox_;
+  std::list<Device> devices_;
+  std::optional<Uplink> uplink_;
+  std::list<PendingCommand> commands_;
+  boost::asio::steady_timer ticker_;
+  bool stopped_ = false;
+  std::uint64_t commands_received_ = 0;
+  std::uint64_t commands_timed_out_ = 0;
+};
+
+}  // namespace rams::gateway

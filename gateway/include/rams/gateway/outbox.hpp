@@ -1,0 +1,98 @@
+#pragma once
+// Durable store-and-forward outbox (SQLite, WAL). Every measurement batch is committed here before it is sent;
+// rows leave only when the server acknowledges them cumulatively. Batch sequence numbers are per device,
+// start at 1, never reused (the next number is persisted with each append, so it survives restarts and acks).
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+struct sqlite3;
+struct sqlite3_stmt;
+
+namespace rams::gateway {
+
+struct OutboxOptions {
+  std::filesystem::path path;                    ///< database file; created if missing
+  std::uint64_t max_bytes = 1ull << 30;          ///< limit on stored batch payload bytes (default 1 GiB); oldest dropped
+  bool synchronous_full = true;                  ///< fsync every commit (survives power loss); false = NORMAL (survives kill -9)
+  /// Payload of an empty batch with the given device and seq. When set, a dropped batch is replaced by this
+  /// placeholder instead of deleted, so the server (which acks the highest seq up to which it has every
+  /// batch) never waits for a seq that will not come. When empty, dropped batches are deleted.
+  std::function<std::string(const std::string& device, std::uint64_t seq)> empty_batch;
+};
+
+struct OutboxBatch {
+  std::string device;            ///< device serial
+  std::uint64_t seq = 0;         ///< per-device batch sequence number (1, 2, ...)
+  std::uint32_t measurements = 0;///< number of measurements in the batch
+  std::string payload;           ///< the message exactly as it goes on the wire
+};
+
+struct OutboxEvent {
+  std::int64_t id = 0;
+  std::string device;
+  std::string payload;  ///< the message exactly as it goes on the wire
+};
+
+/// Measurements dropped because the outbox was full and not yet reported to the server.
+struct UnreportedDrop {
+  std::string device;
+  std::uint64_t measurements = 0;
+  std::uint64_t batches = 0;
+};
+
+class Outbox {
+ public:
+  explicit Outbox(OutboxOptions options);
+  ~Outbox();
+  Outbox(const Outbox&) = delete;
+  Outbox& operator=(const Outbox&) = delete;
+
+  /// Assigns the device's next sequence number, builds the payload for it and commits both in one transaction.
+  /// Drops the oldest batches (any device) first if the limit would be exceeded; the drop is counted atomically.
+  /// Returns the sequence number assigned.
+  std::uint64_t append(const std::string& device, std::uint32_t measurements,
+                       const std::function<std::string(std::uint64_t seq)>& makePayload);
+
+  /// Up to `limit` batches of `device` with seq > afterSeq, in seq order.
+  std::vector<OutboxBatch> batchesAfter(const std::string& device, std::uint64_t afterSeq, std::size_t limit);
+  /// Devices that have at least one stored batch.
+  std::vector<std::string> devicesWithBacklog();
+  /// Cumulative acknowledgement: deletes the device's batches with seq <= seq. Returns measurements deleted.
+  std::uint64_t acknowledge(const std::string& device, std::uint64_t seq);
+
+  void appendEvent(const std::string& device, const std::string& payload);
+  std::vector<OutboxEvent> pendingEvents(std::size_t limit);
+  void removeEvent(std::int64_t id);
+
+  std::vector<UnreportedDrop> unreportedDrops();
+  /// Subtracts what was reported (drops that happened in between stay counted).
+  void markDropsReported(const UnreportedDrop& reported);
+
+  std::uint64_t storedBatches() const { return stored_batches_; }
+  std::uint64_t storedMeasurements() const { return stored_measurements_; }
+  std::uint64_t storedBytes() const { return stored_bytes_; }
+  std::uint64_t droppedMeasurementsTotal() const { return dropped_measurements_total_; }
+  /// Last sequence number assigned to the device (0 if none).
+  std::uint64_t lastSeq(const std::string& device);
+
+  /// Moves the WAL into the database file (clean shutdown).
+  void checkpoint();
+
+ private:
+  class Statement;
+  void exec(const char* sql);
+  void dropOldestUntilFits(std::uint64_t incoming);
+  void recount();
+
+  sqlite3* db_ = nullptr;
+  OutboxOptions options_;
+  std::uint64_t stored_batches_ = 0;
+  std::uint64_t stored_measurements_ = 0;
+  std::uint64_t stored_bytes_ = 0;
+  std::uint64_t dropped_measurements_total_ = 0;
+};
+
+}  // namespace rams::gateway

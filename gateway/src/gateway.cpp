@@ -1,0 +1,658 @@
+#include "rams/gateway/gateway.hpp"
+
+#include <boost/asio/as_tuple.hpp>
+#include <boost/asio/co_spawn.hpp>
+#include <boost/asio/detached.hpp>
+#include <boost/asio/use_awaitable.hpp>
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "rams/gateway/log.hpp"
+#include "rams/proto/json/codec.hpp"
+
+namespace rams::gateway {
+
+namespace asio = boost::asio;
+namespace json = proto::json;
+
+namespace {
+constexpr const char* kLog = "gateway";
+
+const char* resultName(std::uint8_t code) {
+  static constexpr const char* names[] = {"ok",   "unknown_command", "malformed",     "invalid_argument",
+                                          "busy", "not_calibrated",  "storage_error", "not_supported"};
+  return code < std::size(names) ? names[code] : "device_error";
+}
+
+const char* rejectionName(proto::CalibrationRejectionCode code) {
+  static constexpr const char* names[] = {"none",          "positions_too_close",    "too_few_stationary_samples",
+                                          "axis_too_steep", "inconsistent_positions", "gyro_disagrees",
+                                          "cancelled"};
+  const auto index = static_cast<std::size_t>(code);
+  return index < std::size(names) ? names[index] : "unknown";
+}
+
+const char* faultName(proto::FaultCode code) {
+  static constexpr const char* names[] = {"unknown",          "accel_lost",     "gyro_lost",
+                                          "sample_overrun",   "output_overrun", "watchdog_reset",
+                                          "brownout_reset",   "settings_corrupt", "sensor_saturated",
+                                          "clock_fault"};
+  const auto index = static_cast<std::size_t>(code);
+  return index < std::size(names) ? names[index] : "unknown";
+}
+
+std::string text(const proto::TextField& field) {
+  std::string out;
+  for (char c : field) {
+    if (c == 0) break;
+    out.push_back(c);
+  }
+  return out;
+}
+
+template <std::size_t N>
+std::array<double, N> toDouble(const std::array<float, N>& in) {
+  std::array<double, N> out{};
+  for (std::size_t i = 0; i < N; ++i) out[i] = in[i];
+  return out;
+}
+
+// Reads an optional finite number from command args; error sentence if present but wrong.
+std::optional<std::string> number(const nlohmann::json& args, const char* key, std::optional<double>& out) {
+  const auto found = args.find(key);
+  if (found == args.end()) return std::nullopt;
+  if (!found->is_number() || !std::isfinite(found->get<double>())) return std::string(key) + ": expected a finite number";
+  out = found->get<double>();
+  return std::nullopt;
+}
+
+std::optional<std::string> vector3(const nlohmann::json& args, const char* key, std::optional<std::array<float, 3>>& out) {
+  const auto found = args.find(key);
+  if (found == args.end()) return std::nullopt;
+  if (!found->is_array() || found->size() != 3) return std::string(key) + ": expected an array of 3 numbers";
+  std::array<float, 3> value{};
+  for (std::size_t i = 0; i < 3; ++i) {
+    if (!(*found)[i].is_number() || !std::isfinite((*found)[i].get<double>()))
+      return std::string(key) + "[" + std::to_string(i) + "]: expected a finite number";
+    value[i] = static_cast<float>((*found)[i].get<double>());
+  }
+  out = value;
+  return std::nullopt;
+}
+}  // namespace
+
+Gateway::Gateway(asio::io_context& io, GatewayConfig config)
+    : io_(io),
+      config_(std::move(config)),
+      outbox_(OutboxOptions{config_.outbox_path, config_.outbox_max_bytes, config_.outbox_sync_full,
+                            [](const std::string& device, std::uint64_t seq) {
+                              return json::serialize(json::MeasurementBatch{device, seq, {}});
+                            }}),
+      ticker_(io) {
+  for (const auto& path : config_.devices) {
+    auto& device = devices_.emplace_back();
+    DeviceLinkOptions options;
+    options.path = path;
+    options.baud = config_.baud;
+    options.retry_min = config_.device_retry_min;
+    options.retry_max = config_.device_retry_max;
+    options.connect_timeout = config_.connect_timeout;
+    device.link = std::make_unique<DeviceLink>(io_, options, *this);
+  }
+  if (!config_.server_url.empty()) {
+    UplinkOptions options;
+    options.url = config_.server_url;
+    options.gateway_id = config_.gateway_id;
+    options.token = config_.token;
+    options.ca_file = config_.ca_file;
+    options.insecure = config_.insecure;
+    options.inflight_batches = config_.inflight_batches;
+    options.connect_timeout = config_.connect_timeout;
+    options.handshake_timeout = config_.handshake_timeout;
+    options.write_timeout = config_.write_timeout;
+    options.idle_timeout = config_.idle_timeout;
+    options.ack_timeout = config_.ack_timeout;
+    options.reconnect_min = config_.reconnect_min;
+    options.reconnect_max = config_.reconnect_max;
+    uplink_.emplace(io_, options, outbox_, *this);
+  }
+  logInfo(kLog, "outbox " + config_.outbox_path + " holds " + std::to_string(outbox_.storedMeasurements()) +
+                    " measurements in " + std::to_string(outbox_.storedBatches()) + " batches (" +
+                    std::to_string(outbox_.storedBytes()) + " of " + std::to_string(config_.outbox_max_bytes) +
+                    " bytes)");
+}
+
+Gateway::~Gateway() = default;
+
+void Gateway::start() {
+  for (auto& device : devices_) asio::co_spawn(io_, device.link->run(), asio::detached);
+  if (uplink_) {
+    asio::co_spawn(io_, uplink_->run(), asio::detached);
+  } else {
+    logWarning(kLog, "no --server given: measurements only accumulate in the outbox");
+  }
+  asio::co_spawn(io_, housekeeping(), asio::detached);
+}
+
+void Gateway::stop() {
+  if (stopped_) return;
+  stopped_ = true;
+  for (auto& device : devices_) {
+    flush(device);
+    device.link->stop();
+  }
+  for (const auto& command : commands_) {
+    commandResult(command.id, command.device->serial, json::CommandState::failed, "gateway_stopping",
+                  "the gateway shut down before the device answered");
+  }
+  commands_.clear();
+  if (uplink_) uplink_->stop();
+  ticker_.cancel();
+  logInfo(kLog, "stopping; outbox holds " + std::to_string(outbox_.storedMeasurements()) + " measurements");
+}
+
+Gateway::Device& Gateway::deviceOf(const DeviceLink& link) {
+  for (auto& device : devices_) {
+    if (device.link.get() == &link) return device;
+  }
+  throw std::logic_error("unknown device link");
+}
+
+void Gateway::onLinkUp(DeviceLink& link) {
+  auto& device = deviceOf(link);
+  link.send(proto::GetInfo{});  // the hello names the device
+  if (!device.serial.empty()) sendStatus(device);
+}
+
+void Gateway::onLinkDown(DeviceLink& link, const std::string& reason) {
+  auto& device = deviceOf(link);
+  flush(device);
+  for (auto it = commands_.begin(); it != commands_.end();) {
+    if (it->device == &device) {
+      commandResult(it->id, device.serial, json::CommandState::failed, "device_disconnected",
+                    "device link went down before the device answered: " + reason);
+      it = commands_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  if (!device.serial.empty()) sendStatus(device);
+}
+
+void Gateway::onFrame(DeviceLink& link, const proto::DecodedFrame& frame) {
+  auto& device = deviceOf(link);
+  device.last_frame_utc_ns = utcNowNs();
+  switch (frame.header.type) {
+    case proto::MessageType::hello:
+      handleHello(device, frame);
+      break;
+    case proto::MessageType::measurement:
+      handleMeasurement(device, frame);
+      break;
+    case proto::MessageType::raw_imu:
+      ++device.raw_imu_frames;  // raw IMU data is for local recording (ramsctl), not relayed
+      break;
+    case proto::MessageType::calibration_progress: {
+      proto::CalibrationProgress progress;
+      if (device.serial.empty() || !proto::decodePayload(frame, progress) || !uplink_) break;
+      json::CalibrationProgress out;
+      out.device = device.serial;
+      if (auto* calibration = activeCalibration(device)) out.command_id = calibration->id;
+      out.positions_captured = progress.positions_captured;
+      out.positions_needed = std::max<std::uint32_t>(1, progress.positions_needed);
+      out.stationary = (progress.flags & proto::progress_flags::stationary) != 0;
+      out.active = (progress.flags & proto::progress_flags::active) != 0;
+      out.t_ns = utcNowNs();
+      uplink_->sendControl(json::serialize(out), false);
+      break;
+    }
+    case proto::MessageType::calibration_result: {
+      proto::CalibrationResult result;
+      if (device.serial.empty() || !proto::decodePayload(frame, result)) break;
+      json::CalibrationResult out;
+      out.device = device.serial;
+      auto* calibration = activeCalibration(device);
+      if (calibration) out.command_id = calibration->id;
+      out.accepted = result.accepted != 0;
+      out.reason = rejectionName(result.reason);
+      out.axis = toDouble(result.axis);
+      out.centre_mps2 = toDouble(result.centre);
+      out.warnings = result.warnings;
+      out.quality.plane_residual_mps2 = result.plane_residual_mps2;
+      out.quality.spread_rad = result.spread_rad;
+      out.quality.elevation_rad = result.elevation_rad;
+      out.quality.gyro_axis_angle_rad = result.gyro_axis_angle_rad < 0 ? -1.0 : result.gyro_axis_angle_rad;
+      out.quality.axis_sigma_rad = result.axis_sigma_rad;
+      out.quality.positions_used = result.positions_used;
+      out.t_ns = utcNowNs();
+      logInfo("device " + device.serial, std::string("calibration ") + (out.accepted ? "accepted" : "rejected: ") +
+                                             (out.accepted ? "" : out.reason));
+      if (uplink_) uplink_->sendControl(json::serialize(out), true);
+      if (calibration) {
+        commandResult(calibration->id, device.serial, json::CommandState::done, out.accepted ? "ok" : out.reason,
+                      out.accepted ? "axis found and stored" : proto::describe(result.reason));
+        commands_.remove_if([&](const PendingCommand& command) { return &command == calibration; });
+      }
+      break;
+    }
+    case proto::MessageType::ack: {
+      proto::Ack ack;
+      if (proto::decodePayload(frame, ack)) handleCommandAnswer(device, ack.command_sequence, true, 0);
+      break;
+    }
+    case proto::MessageType::nack: {
+      proto::Nack nack;
+      if (proto::decodePayload(frame, nack))
+        handleCommandAnswer(device, nack.command_sequence, false, static_cast<std::uint8_t>(nack.result));
+      break;
+    }
+    case proto::MessageType::fault: {
+      proto::Fault fault;
+      if (!proto::decodePayload(frame, fault)) break;
+      std::ostringstream message;
+      message << proto::describe(fault.code) << (fault.active ? " (raised)" : " (cleared)") << ", count "
+              << fault.count << ", detail 0x" << std::hex << fault.detail;
+      logWarning("device " + (device.serial.empty() ? link.path() : device.serial), "fault: " + message.str());
+      if (!device.serial.empty())
+        durableEvent(device, json::EventKind::fault, faultName(fault.code), 0, message.str());
+      break;
+    }
+    default:
+      break;  // pong and commands echoed back carry nothing for the server
+  }
+}
+
+void Gateway::handleHello(Device& device, const proto::DecodedFrame& frame) {
+  proto::Hello hello;
+  if (!proto::decodePayload(frame, hello)) return;
+  const std::string serial = text(hello.serial_number);
+  if (serial.empty()) {
+    logWarning("device " + device.link->path(), "hello without a serial number ignored");
+    return;
+  }
+  if (!device.serial.empty() && device.serial != serial) {
+    logWarning("device " + device.link->path(), "serial changed from " + device.serial + " to " + serial +
+                                                    " (another device on this port)");
+    flush(device);
+    device.time.reset();
+  }
+  const bool first = device.serial.empty();
+  device.serial = serial;
+  if (device.time.observe(frame.header.device_time_us, utcNowNs())) {
+    ++device.resets;
+    durableEvent(device, json::EventKind::device_reset, "time_went_back", 0,
+                 "device clock went back at hello: the device restarted");
+  }
+  json::DeviceHello out;
+  out.device = serial;
+  out.firmware_version = text(hello.firmware_version);
+  out.accel_chip_id = hello.accel_chip_id;
+  out.gyro_chip_id = hello.gyro_chip_id;
+  out.sample_rate_hz = hello.sample_rate_hz > 0 ? hello.sample_rate_hz : 1;
+  out.output_rate_hz = hello.output_rate_hz > 0 ? hello.output_rate_hz : 1;
+  if (hello.flags & proto::hello_flags::axis_valid) out.axis = toDouble(hello.axis);
+  out.t_ns = utcNowNs();
+  device.hello = out;
+  if (first) {
+    logInfo("device " + device.link->path(), "is " + serial + " firmware " + out.firmware_version);
+    if (device.dropped_before_hello > 0) {
+      durableEvent(device, json::EventKind::measurements_dropped, "before_hello", device.dropped_before_hello,
+                   std::to_string(device.dropped_before_hello) +
+                       " measurements arrived before the device said who it is and did not fit the buffer");
+      device.dropped_before_hello = 0;
+    }
+    flush(device);
+  }
+  if (uplink_) {
+    uplink_->sendControl(json::serialize(out), false);
+    sendStatus(device);
+  }
+}
+
+void Gateway::handleMeasurement(Device& device, const proto::DecodedFrame& frame) {
+  proto::Measurement measurement;
+  if (!proto::decodePayload(frame, measurement) || measurement.count == 0) return;
+  const std::uint64_t base = frame.header.device_time_us;
+  const std::uint64_t last = base + measurement.samples[measurement.count - 1].time_offset_us;
+  if (device.time.observe(last, utcNowNs())) {
+    ++device.resets;
+    flush(device);
+    if (!device.serial.empty())
+      durableEvent(device, json::EventKind::device_reset, "time_went_back",
+                   0, "device clock went back: the device restarted");
+  }
+  if (device.pending.size() == 0) device.oldest_pending = std::chrono::steady_clock::now();
+  for (std::size_t i = 0; i < measurement.count; ++i) {
+    const auto& sample = measurement.samples[i];
+    const std::int64_t t = device.time.toUtcNs(base + sample.time_offset_us);
+    if (device.serial.empty() && device.pending.size() >= kMaxSamplesBeforeHello) {
+      ++device.dropped_before_hello;
+      continue;
+    }
+    device.pending.push(t, sample.angle_rad, std::max(0.0f, sample.sigma_rad),
+                        (sample.flags & proto::kMeasurementStationary) != 0, sample.bias_radps, sample.status);
+    ++device.measurements;
+  }
+  if (!device.serial.empty() && device.pending.size() >= config_.max_batch_measurements) flush(device);
+}
+
+void Gateway::onChunkDecoded(DeviceLink&) {}
+
+void Gateway::flush(Device& device) {
+  if (device.serial.empty() || device.pending.size() == 0) return;
+  const std::size_t total = device.pending.size();
+  std::size_t start = 0;
+  while (start < total) {
+    const std::size_t count = std::min(config_.max_batch_measurements, total - start);
+    json::MeasurementBatch batch;
+    batch.device = device.serial;
+    auto& columns = batch.samples;
+    const auto& pending = device.pending;
+    auto slice = [&](const auto& column) {
+      using Column = std::decay_t<decltype(column)>;
+      return Column(column.begin() + static_cast<std::ptrdiff_t>(start),
+                    column.begin() + static_cast<std::ptrdiff_t>(start + count));
+    };
+    columns.t_ns = slice(pending.t_ns);
+    columns.angle_rad = slice(pending.angle_rad);
+    columns.sigma_rad = slice(pending.sigma_rad);
+    columns.stationary = slice(pending.stationary);
+    columns.bias_radps = slice(pending.bias_radps);
+    columns.status = slice(pending.status);
+    try {
+      outbox_.append(device.serial, static_cast<std::uint32_t>(count), [&](std::uint64_t seq) {
+        batch.seq = seq;
+        std::string payload;
+        json::serializeTo(payload, batch);
+        return payload;
+      });
+    } catch (const std::exception& error) {
+      // Disk full or I/O error: nothing to do but say so loudly; the samples are lost.
+      logError(kLog, std::string("outbox append failed, ") + std::to_string(count) + " measurements of " +
+                         device.serial + " lost: " + error.what());
+    }
+    start += count;
+  }
+  device.pending.clear();
+  if (uplink_) uplink_->notify();
+}
+
+void Gateway::durableEvent(Device& device, json::EventKind kind, std::string code, std::uint64_t count,
+                           std::string message) {
+  json::Event event;
+  event.device = device.serial;
+  event.kind = kind;
+  event.code = std::move(code);
+  event.count = count;
+  event.message = std::move(message);
+  event.t_ns = utcNowNs();
+  try {
+    outbox_.appendEvent(device.serial, json::serialize(event));
+  } catch (const std::exception& error) {
+    logError(kLog, std::string("outbox event append failed: ") + error.what());
+  }
+  if (uplink_) uplink_->notify();
+}
+
+void Gateway::commandResult(const std::string& id, const std::string& device, json::CommandState state,
+                            std::string code, std::string message) {
+  logInfo("command " + id, std::string(json::name(state)) + " " + code + (message.empty() ? "" : ": " + message));
+  if (!uplink_) return;
+  json::CommandResult result;
+  result.id = id;
+  result.device = device;
+  result.state = state;
+  result.code = std::move(code);
+  result.message = std::move(message);
+  uplink_->sendControl(json::serialize(result), true);
+}
+
+Gateway::PendingCommand* Gateway::activeCalibration(Device& device) {
+  for (auto& command : commands_) {
+    if (command.device == &device && command.kind == json::CommandKind::calibrate) return &command;
+  }
+  return nullptr;
+}
+
+void Gateway::handleCommandAnswer(Device& device, std::uint16_t sequence, bool ok, std::uint8_t result) {
+  for (auto it = commands_.begin(); it != commands_.end(); ++it) {
+    if (it->device != &device || it->sequence != sequence || it->acknowledged) continue;
+    if (!ok) {
+      commandResult(it->id, device.serial, json::CommandState::failed, resultName(result),
+                    proto::describe(static_cast<proto::ResultCode>(result)));
+      commands_.erase(it);
+    } else if (it->kind == json::CommandKind::calibrate) {
+      it->acknowledged = true;
+      it->deadline = std::chrono::steady_clock::now() + kCalibrationResultTimeout;
+      commandResult(it->id, device.serial, json::CommandState::acknowledged, "ok", "calibration started");
+    } else {
+      commandResult(it->id, device.serial, json::CommandState::done, "ok", "");
+      commands_.erase(it);
+    }
+    return;
+  }
+}
+
+void Gateway::onCommand(const json::Command& command) {
+  ++commands_received_;
+  Device* target = nullptr;
+  for (auto& device : devices_) {
+    if (device.serial == command.device) target = &device;
+  }
+  auto fail = [&](const char* code, const std::string& message) {
+    commandResult(command.id, command.device, json::CommandState::failed, code, message);
+  };
+  if (!target) return fail("unknown_device", "no device " + command.device + " on this gateway");
+  if (!target->link->isUp()) return fail("device_offline", "device " + command.device + " is not connected");
+  if (command.kind == json::CommandKind::calibrate && activeCalibration(*target))
+    return fail("busy", "a calibration is already running on " + command.device);
+  const auto& args = command.args;
+  std::optional<std::uint16_t> sequence;
+  std::optional<std::string> error;
+  switch (command.kind) {
+    case json::CommandKind::calibrate: {
+      std::optional<double> positions;
+      if ((error = number(args, "positions_needed", positions))) break;
+      if (positions && (*positions < 0 || *positions > 255)) {
+        error = "positions_needed: expected 0..255";
+        break;
+      }
+      proto::StartCalibration start;
+      start.positions_needed = static_cast<std::uint8_t>(positions.value_or(0));
+      sequence = target->link->send(start);
+      break;
+    }
+    case json::CommandKind::cancel_calibration:
+      sequence = target->link->send(proto::CancelCalibration{});
+      break;
+    case json::CommandKind::zero:
+      sequence = target->link->send(proto::SetZero{});
+      break;
+    case json::CommandKind::reboot:
+      sequence = target->link->send(proto::Reboot{});
+      break;
+    case json::CommandKind::set_axis: {
+      std::optional<std::array<float, 3>> axis, centre;
+      if ((error = vector3(args, "axis", axis)) || (error = vector3(args, "centre_mps2", centre))) break;
+      if (!axis) {
+        error = "axis: required";
+        break;
+      }
+      proto::SetAxis set;
+      set.axis = *axis;
+      set.centre = centre.value_or(std::array<float, 3>{});
+      sequence = target->link->send(set);
+      break;
+    }
+    case json::CommandKind::set_config: {
+      proto::SetConfig set;
+      std::optional<double> rate, raw, gyro, accel, separation;
+      if ((error = number(args, "output_rate_hz", rate)) || (error = number(args, "raw_streaming", raw)) ||
+          (error = number(args, "stationary_rate_threshold_radps", gyro)) ||
+          (error = number(args, "stationary_accel_variance_m2ps4", accel)) ||
+          (error = number(args, "min_position_separation_rad", separation)))
+        break;
+      if (const auto found = args.find("raw_streaming"); found != args.end() && found->is_boolean())
+        raw = found->get<bool>() ? 1.0 : 0.0;
+      if (rate) set.fields |= proto::config_fields::output_rate, set.output_rate_hz = static_cast<float>(*rate);
+      if (raw) set.fields |= proto::config_fields::raw_streaming, set.raw_streaming = *raw != 0 ? 1 : 0;
+      if (gyro)
+        set.fields |= proto::config_fields::stationary_rate_threshold,
+            set.stationary_rate_threshold_radps = static_cast<float>(*gyro);
+      if (accel)
+        set.fields |= proto::config_fields::stationary_accel_variance,
+            set.stationary_accel_variance_m2ps4 = static_cast<float>(*accel);
+      if (separation)
+        set.fields |= proto::config_fields::min_position_separation,
+            set.min_position_separation_rad = static_cast<float>(*separation);
+      if (set.fields == 0) {
+        error = "args: no known configuration field given";
+        break;
+      }
+      sequence = target->link->send(set);
+      break;
+    }
+  }
+  if (error) return fail("invalid_argument", *error);
+  if (!sequence) return fail("busy", "device write queue full or command not encodable");
+  const auto timeout = command.timeout_ms > 0 ? std::chrono::milliseconds(command.timeout_ms) : config_.command_timeout;
+  commands_.push_back(PendingCommand{command.id, target, command.kind, *sequence, false,
+                                     std::chrono::steady_clock::now() + timeout});
+  logInfo("command " + command.id, std::string("sent ") + json::name(command.kind) + " to " + command.device);
+}
+
+void Gateway::sendStatus(const Device& device) {
+  if (!uplink_ || device.serial.empty()) return;
+  json::DeviceStatus status;
+  status.device = device.serial;
+  status.link = device.link->isUp() ? json::LinkState::up : json::LinkState::down;
+  const auto& stats = device.link->stats();
+  status.stats.frames = stats.frames;
+  status.stats.crc_errors = stats.crc_errors;
+  status.stats.oversize = stats.oversize;
+  status.stats.unknown_type = stats.unknown_type;
+  status.stats.malformed = stats.malformed + stats.bad_version + stats.cobs_errors + stats.runts;
+  status.stats.dropped_bytes = stats.dropped_bytes;
+  status.t_ns = utcNowNs();
+  uplink_->sendControl(json::serialize(status), false);
+}
+
+void Gateway::onUplinkConnected() {
+  for (auto& device : devices_) {
+    if (device.hello) uplink_->sendControl(json::serialize(*device.hello), false);
+    sendStatus(device);
+  }
+}
+
+void Gateway::onUplinkDisconnected(const std::string&) {}
+
+asio::awaitable<void> Gateway::housekeeping() {
+  auto next_status = std::chrono::steady_clock::now() + config_.status_interval;
+  while (!stopped_) {
+    ticker_.expires_after(std::chrono::milliseconds(10));
+    co_await ticker_.async_wait(asio::as_tuple(asio::use_awaitable));
+    if (stopped_) break;
+    const auto now = std::chrono::steady_clock::now();
+    for (auto& device : devices_) {
+      if (device.pending.size() > 0 && now - device.oldest_pending >= kBatchInterval) flush(device);
+    }
+    for (auto it = commands_.begin(); it != commands_.end();) {
+      if (now < it->deadline) {
+        ++it;
+        continue;
+      }
+      ++commands_timed_out_;
+      commandResult(it->id, it->device->serial, json::CommandState::timed_out, "no_response",
+                    it->acknowledged ? "no calibration result in time" : "the device did not answer in time");
+      it = commands_.erase(it);
+    }
+    if (now >= next_status) {
+      next_status = now + config_.status_interval;
+      for (const auto& device : devices_) sendStatus(device);
+    }
+  }
+}
+
+std::string Gateway::statusJson() const {
+  nlohmann::json status;
+  status["gateway_id"] = config_.gateway_id;
+  status["utc_ns"] = utcNowNs();
+  nlohmann::json uplink;
+  uplink["url"] = config_.server_url;
+  if (uplink_) {
+    uplink["state"] = name(uplink_->state());
+    uplink["connects"] = uplink_->connects();
+    uplink["batches_sent"] = uplink_->batchesSent();
+    uplink["last_ack_utc_ns"] = uplink_->lastAckUtcNs();
+    uplink["last_error"] = uplink_->lastError();
+    uplink["control_messages_dropped"] = uplink_->controlDropped();
+  } else {
+    uplink["state"] = "off";
+  }
+  status["uplink"] = uplink;
+  status["outbox"] = {{"path", config_.outbox_path},
+                      {"batches", outbox_.storedBatches()},
+                      {"measurements", outbox_.storedMeasurements()},
+                      {"bytes", outbox_.storedBytes()},
+                      {"max_bytes", config_.outbox_max_bytes},
+                      {"dropped_measurements", outbox_.droppedMeasurementsTotal()}};
+  status["devices"] = nlohmann::json::array();
+  for (const auto& device : devices_) {
+    const auto& stats = device.link->stats();
+    status["devices"].push_back({{"path", device.link->path()},
+                                 {"serial", device.serial},
+                                 {"link", device.link->isUp() ? "up" : "down"},
+                                 {"opens", device.link->reopenCount()},
+                                 {"bytes", device.link->bytesReceived()},
+                                 {"frames", stats.frames},
+                                 {"crc_errors", stats.crc_errors},
+                                 {"oversize", stats.oversize},
+                                 {"unknown_type", stats.unknown_type},
+                                 {"malformed", stats.malformed + stats.bad_version + stats.cobs_errors + stats.runts},
+                                 {"dropped_bytes", stats.dropped_bytes},
+                                 {"measurements", device.measurements},
+                                 {"raw_imu_frames", device.raw_imu_frames},
+                                 {"resets", device.resets},
+                                 {"time_synchronised", device.time.synchronised()},
+                                 {"clock_drift_ppm", device.time.drift() * 1e6},
+                                 {"last_ack_seq", uplink_ ? uplink_->lastAckSeq(device.serial) : 0},
+                                 {"last_frame_utc_ns", device.last_frame_utc_ns}});
+  }
+  status["commands_pending"] = commands_.size();
+  status["commands_received"] = commands_received_;
+  status["commands_timed_out"] = commands_timed_out_;
+  return status.dump();
+}
+
+std::string Gateway::metricsText() const {
+  std::ostringstream out;
+  auto metric = [&](const char* name, const char* type, const char* help) {
+    out << "# HELP " << name << ' ' << help << "\n# TYPE " << name << ' ' << type << '\n';
+  };
+  metric("rams_gateway_uplink_connected", "gauge", "1 when the WebSocket link to the server is up");
+  out << "rams_gateway_uplink_connected " << (uplink_ && uplink_->state() == UplinkState::connected ? 1 : 0) << '\n';
+  metric("rams_gateway_outbox_measurements", "gauge", "measurements stored and not yet acknowledged");
+  out << "rams_gateway_outbox_measurements " << outbox_.storedMeasurements() << '\n';
+  metric("rams_gateway_outbox_bytes", "gauge", "payload bytes stored in the outbox");
+  out << "rams_gateway_outbox_bytes " << outbox_.storedBytes() << '\n';
+  metric("rams_gateway_outbox_dropped_measurements_total", "counter", "measurements dropped because the outbox was full");
+  out << "rams_gateway_outbox_dropped_measurements_total " << outbox_.droppedMeasurementsTotal() << '\n';
+  metric("rams_gateway_last_ack_utc_seconds", "gauge", "time of the last acknowledgement from the server");
+  out << "rams_gateway_last_ack_utc_seconds " << (uplink_ ? uplink_->lastAckUtcNs() / 1e9 : 0) << '\n';
+  metric("rams_gateway_device_link_up", "gauge", "1 when the device link is open");
+  for (const auto& device : devices_)
+    out << "rams_gateway_device_link_up{path=\"" << device.link->path() << "\"} " << (device.link->isUp() ? 1 : 0) << '\n';
+  metric("rams_gateway_device_frames_total", "counter", "valid frames decoded");
+  for (const auto& device : devices_)
+    out << "rams_gateway_device_frames_total{path=\"" << device.link->path() << "\"} " << device.link->stats().frames << '\n';
+  metric("rams_gateway_device_crc_errors_total", "counter", "frames dropped for a bad CRC");
+  for (const auto& device : devices_)
+    out << "rams_gateway_device_crc_errors_total{path=\"" << device.link->path() << "\"} " << device.link->stats().crc_errors << '\n';
+  metric("rams_gateway_device_measurements_total", "counter", "measurements received");
+  for (const auto& device : devices_)
+    out << "rams_gateway_device_measurements_total{path=\"" << device.link->path() << "\"} " << device.measurements << '\n';
+  return out.str();
+}
+
+}  // namespace rams::gateway

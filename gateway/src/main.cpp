@@ -1,0 +1,64 @@
+// rams-gateway: relays RAMS devices to the server through a durable outbox. See --help and gateway/README.md.
+#include <csignal>
+#include <cstdio>
+#include <exception>
+#include <boost/asio/co_spawn.hpp>
+#include <boost/asio/detached.hpp>
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/signal_set.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <optional>
+
+#include "rams/gateway/config.hpp"
+#include "rams/gateway/gateway.hpp"
+#include "rams/gateway/log.hpp"
+#include "rams/gateway/status_server.hpp"
+
+int main(int argc, char** argv) {
+  using namespace rams::gateway;
+  GatewayConfig config;
+  bool help = false;
+  if (auto error = parseConfig(argc, argv, config, help)) {
+    std::fprintf(stderr, "rams-gateway: %s\n", error->c_str());
+    return 2;
+  }
+  if (help) {
+    std::fputs(kOptionHelp, stdout);
+    return 0;
+  }
+  std::signal(SIGPIPE, SIG_IGN);
+  try {
+    boost::asio::io_context io(1);
+    Gateway gateway(io, config);
+    std::optional<StatusServer> status;
+    if (!config.status_listen.empty()) {
+      status.emplace(io, config.status_listen, [&] { return gateway.statusJson(); },
+                     [&] { return gateway.metricsText(); });
+      boost::asio::co_spawn(io, status->run(), boost::asio::detached);
+    }
+    boost::asio::signal_set signals(io, SIGINT, SIGTERM);
+    boost::asio::steady_timer shutdown_deadline(io);
+    signals.async_wait([&](const boost::system::error_code& error, int signal) {
+      if (error) return;
+      logInfo("main", std::string("signal ") + (signal == SIGINT ? "SIGINT" : "SIGTERM") + ": shutting down");
+      gateway.stop();
+      if (status) status->stop();
+      // Whatever has not finished closing by then (a stuck server close handshake) is abandoned.
+      shutdown_deadline.expires_after(std::chrono::seconds(5));
+      shutdown_deadline.async_wait([&](const boost::system::error_code& timer_error) {
+        if (!timer_error) io.stop();
+      });
+    });
+    logInfo("main", "rams-gateway " + config.gateway_id + " starting with " + std::to_string(config.devices.size()) +
+                        " device(s)");
+    gateway.start();
+    io.run();
+    gateway.outbox().checkpoint();
+    logInfo("main", "outbox checkpointed with " + std::to_string(gateway.outbox().storedMeasurements()) +
+                        " measurements awaiting acknowledgement; bye");
+    return 0;
+  } catch (const std::exception& error) {
+    logError("main", error.what());
+    return 1;
+  }
+}

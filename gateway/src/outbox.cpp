@@ -1,0 +1,256 @@
+#include "rams/gateway/outbox.hpp"
+
+#include <sqlite3.h>
+
+#include <stdexcept>
+
+namespace rams::gateway {
+
+namespace {
+[[noreturn]] void fail(sqlite3* db, const std::string& what) {
+  throw std::runtime_error("outbox: " + what + ": " + (db ? sqlite3_errmsg(db) : "out of memory"));
+}
+}  // namespace
+
+class Outbox::Statement {
+ public:
+  Statement(sqlite3* db, const char* sql) : db_(db) {
+    if (sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr) != SQLITE_OK) fail(db, std::string("prepare ") + sql);
+  }
+  ~Statement() { sqlite3_finalize(stmt_); }
+  Statement(const Statement&) = delete;
+  Statement& operator=(const Statement&) = delete;
+
+  Statement& bind(int index, std::int64_t value) {
+    check(sqlite3_bind_int64(stmt_, index, value));
+    return *this;
+  }
+  Statement& bind(int index, const std::string& value) {
+    check(sqlite3_bind_text(stmt_, index, value.data(), static_cast<int>(value.size()), SQLITE_TRANSIENT));
+    return *this;
+  }
+  /// True while there is a row.
+  bool step() {
+    const int rc = sqlite3_step(stmt_);
+    if (rc == SQLITE_ROW) return true;
+    if (rc == SQLITE_DONE) return false;
+    fail(db_, "step");
+  }
+  std::int64_t integer(int column) const { return sqlite3_column_int64(stmt_, column); }
+  std::string text(int column) const {
+    const auto* data = reinterpret_cast<const char*>(sqlite3_column_text(stmt_, column));
+    return data ? std::string(data, static_cast<std::size_t>(sqlite3_column_bytes(stmt_, column))) : std::string();
+  }
+
+ private:
+  void check(int rc) {
+    if (rc != SQLITE_OK) fail(db_, "bind");
+  }
+  sqlite3* db_;
+  sqlite3_stmt* stmt_ = nullptr;
+};
+
+namespace {
+/// Rolls back unless committed, so an exception never leaves a transaction open.
+class Transaction {
+ public:
+  explicit Transaction(sqlite3* db) : db_(db) {
+    if (sqlite3_exec(db_, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr) != SQLITE_OK) fail(db_, "begin");
+  }
+  ~Transaction() {
+    if (!committed_) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+  }
+  void commit() {
+    if (sqlite3_exec(db_, "COMMIT", nullptr, nullptr, nullptr) != SQLITE_OK) fail(db_, "commit");
+    committed_ = true;
+  }
+
+ private:
+  sqlite3* db_;
+  bool committed_ = false;
+};
+}  // namespace
+
+Outbox::Outbox(OutboxOptions options) : options_(std::move(options)) {
+  if (sqlite3_open_v2(options_.path.c_str(), &db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX,
+                      nullptr) != SQLITE_OK) {
+    const std::string message = db_ ? sqlite3_errmsg(db_) : "out of memory";
+    sqlite3_close(db_);
+    throw std::runtime_error("outbox: cannot open " + options_.path.string() + ": " + message);
+  }
+  sqlite3_busy_timeout(db_, 5000);
+  exec("PRAGMA journal_mode=WAL");
+  exec(options_.synchronous_full ? "PRAGMA synchronous=FULL" : "PRAGMA synchronous=NORMAL");
+  exec("CREATE TABLE IF NOT EXISTS devices(device TEXT PRIMARY KEY, last_seq INTEGER NOT NULL,"
+       " dropped_measurements INTEGER NOT NULL DEFAULT 0, dropped_batches INTEGER NOT NULL DEFAULT 0)");
+  exec("CREATE TABLE IF NOT EXISTS batches(id INTEGER PRIMARY KEY, device TEXT NOT NULL, seq INTEGER NOT NULL,"
+       " measurements INTEGER NOT NULL, payload TEXT NOT NULL, UNIQUE(device, seq))");
+  // Finds the oldest batch that still holds data without stepping over dropped placeholders.
+  exec("CREATE INDEX IF NOT EXISTS batches_with_data ON batches(id) WHERE measurements>0");
+  exec("CREATE TABLE IF NOT EXISTS events(id INTEGER PRIMARY KEY, device TEXT NOT NULL, payload TEXT NOT NULL)");
+  recount();
+}
+
+Outbox::~Outbox() { sqlite3_close(db_); }
+
+void Outbox::exec(const char* sql) {
+  char* error = nullptr;
+  if (sqlite3_exec(db_, sql, nullptr, nullptr, &error) != SQLITE_OK) {
+    const std::string message = error ? error : "unknown error";
+    sqlite3_free(error);
+    throw std::runtime_error(std::string("outbox: ") + sql + ": " + message);
+  }
+}
+
+void Outbox::recount() {
+  Statement count(db_, "SELECT count(*), coalesce(sum(measurements),0), coalesce(sum(length(payload)),0) FROM batches");
+  count.step();
+  stored_batches_ = static_cast<std::uint64_t>(count.integer(0));
+  stored_measurements_ = static_cast<std::uint64_t>(count.integer(1));
+  stored_bytes_ = static_cast<std::uint64_t>(count.integer(2));
+}
+
+std::uint64_t Outbox::lastSeq(const std::string& device) {
+  Statement query(db_, "SELECT last_seq FROM devices WHERE device=?");
+  query.bind(1, device);
+  return query.step() ? static_cast<std::uint64_t>(query.integer(0)) : 0;
+}
+
+void Outbox::dropOldestUntilFits(std::uint64_t incoming) {
+  while (stored_measurements_ > 0 && stored_bytes_ + incoming > options_.max_bytes) {
+    Statement oldest(db_,
+                     "SELECT id, device, seq, measurements, length(payload) FROM batches WHERE measurements>0"
+                     " ORDER BY id LIMIT 1");
+    if (!oldest.step()) break;
+    const std::int64_t id = oldest.integer(0);
+    const std::string device = oldest.text(1);
+    const auto seq = static_cast<std::uint64_t>(oldest.integer(2));
+    const auto measurements = static_cast<std::uint64_t>(oldest.integer(3));
+    const auto bytes = static_cast<std::uint64_t>(oldest.integer(4));
+    if (options_.empty_batch) {
+      const std::string placeholder = options_.empty_batch(device, seq);
+      Statement replace(db_, "UPDATE batches SET measurements=0, payload=? WHERE id=?");
+      replace.bind(1, placeholder).bind(2, id).step();
+      stored_bytes_ = stored_bytes_ - bytes + placeholder.size();
+    } else {
+      Statement remove(db_, "DELETE FROM batches WHERE id=?");
+      remove.bind(1, id).step();
+      stored_batches_ -= 1;
+      stored_bytes_ -= bytes;
+    }
+    Statement count(db_,
+                    "UPDATE devices SET dropped_measurements=dropped_measurements+?, dropped_batches=dropped_batches+1"
+                    " WHERE device=?");
+    count.bind(1, static_cast<std::int64_t>(measurements)).bind(2, device).step();
+    stored_measurements_ -= measurements;
+    dropped_measurements_total_ += measurements;
+  }
+}
+
+std::uint64_t Outbox::append(const std::string& device, std::uint32_t measurements,
+                             const std::function<std::string(std::uint64_t)>& makePayload) {
+  const auto before = std::tuple(stored_batches_, stored_measurements_, stored_bytes_, dropped_measurements_total_);
+  try {
+    Transaction transaction(db_);
+    const std::uint64_t seq = lastSeq(device) + 1;
+    const std::string payload = makePayload(seq);
+    dropOldestUntilFits(payload.size());
+    Statement upsert(db_,
+                     "INSERT INTO devices(device, last_seq) VALUES(?, ?)"
+                     " ON CONFLICT(device) DO UPDATE SET last_seq=excluded.last_seq");
+    upsert.bind(1, device).bind(2, static_cast<std::int64_t>(seq)).step();
+    Statement insert(db_, "INSERT INTO batches(device, seq, measurements, payload) VALUES(?, ?, ?, ?)");
+    insert.bind(1, device).bind(2, static_cast<std::int64_t>(seq)).bind(3, measurements).bind(4, payload).step();
+    transaction.commit();
+    stored_batches_ += 1;
+    stored_measurements_ += measurements;
+    stored_bytes_ += payload.size();
+    return seq;
+  } catch (...) {
+    std::tie(stored_batches_, stored_measurements_, stored_bytes_, dropped_measurements_total_) = before;
+    throw;
+  }
+}
+
+std::vector<OutboxBatch> Outbox::batchesAfter(const std::string& device, std::uint64_t afterSeq, std::size_t limit) {
+  Statement query(db_,
+                  "SELECT seq, measurements, payload FROM batches WHERE device=? AND seq>? ORDER BY seq LIMIT ?");
+  query.bind(1, device).bind(2, static_cast<std::int64_t>(afterSeq)).bind(3, static_cast<std::int64_t>(limit));
+  std::vector<OutboxBatch> batches;
+  while (query.step()) {
+    batches.push_back(OutboxBatch{device, static_cast<std::uint64_t>(query.integer(0)),
+                                  static_cast<std::uint32_t>(query.integer(1)), query.text(2)});
+  }
+  return batches;
+}
+
+std::vector<std::string> Outbox::devicesWithBacklog() {
+  Statement query(db_,
+                  "SELECT device FROM devices d WHERE EXISTS(SELECT 1 FROM batches b WHERE b.device=d.device)"
+                  " ORDER BY device");
+  std::vector<std::string> devices;
+  while (query.step()) devices.push_back(query.text(0));
+  return devices;
+}
+
+std::uint64_t Outbox::acknowledge(const std::string& device, std::uint64_t seq) {
+  Transaction transaction(db_);
+  Statement sum(db_,
+                "SELECT count(*), coalesce(sum(measurements),0), coalesce(sum(length(payload)),0) FROM batches"
+                " WHERE device=? AND seq<=?");
+  sum.bind(1, device).bind(2, static_cast<std::int64_t>(seq)).step();
+  const auto batches = static_cast<std::uint64_t>(sum.integer(0));
+  const auto measurements = static_cast<std::uint64_t>(sum.integer(1));
+  const auto bytes = static_cast<std::uint64_t>(sum.integer(2));
+  Statement remove(db_, "DELETE FROM batches WHERE device=? AND seq<=?");
+  remove.bind(1, device).bind(2, static_cast<std::int64_t>(seq)).step();
+  transaction.commit();
+  stored_batches_ -= batches;
+  stored_measurements_ -= measurements;
+  stored_bytes_ -= bytes;
+  return measurements;
+}
+
+void Outbox::appendEvent(const std::string& device, const std::string& payload) {
+  Statement insert(db_, "INSERT INTO events(device, payload) VALUES(?, ?)");
+  insert.bind(1, device).bind(2, payload).step();
+}
+
+std::vector<OutboxEvent> Outbox::pendingEvents(std::size_t limit) {
+  Statement query(db_, "SELECT id, device, payload FROM events ORDER BY id LIMIT ?");
+  query.bind(1, static_cast<std::int64_t>(limit));
+  std::vector<OutboxEvent> events;
+  while (query.step()) events.push_back(OutboxEvent{query.integer(0), query.text(1), query.text(2)});
+  return events;
+}
+
+void Outbox::removeEvent(std::int64_t id) {
+  Statement remove(db_, "DELETE FROM events WHERE id=?");
+  remove.bind(1, id).step();
+}
+
+std::vector<UnreportedDrop> Outbox::unreportedDrops() {
+  Statement query(db_,
+                  "SELECT device, dropped_measurements, dropped_batches FROM devices WHERE dropped_batches>0"
+                  " ORDER BY device");
+  std::vector<UnreportedDrop> drops;
+  while (query.step()) {
+    drops.push_back(UnreportedDrop{query.text(0), static_cast<std::uint64_t>(query.integer(1)),
+                                   static_cast<std::uint64_t>(query.integer(2))});
+  }
+  return drops;
+}
+
+void Outbox::markDropsReported(const UnreportedDrop& reported) {
+  Statement update(db_,
+                   "UPDATE devices SET dropped_measurements=max(0, dropped_measurements-?),"
+                   " dropped_batches=max(0, dropped_batches-?) WHERE device=?");
+  update.bind(1, static_cast<std::int64_t>(reported.measurements))
+      .bind(2, static_cast<std::int64_t>(reported.batches))
+      .bind(3, reported.device)
+      .step();
+}
+
+void Outbox::checkpoint() { exec("PRAGMA wal_checkpoint(TRUNCATE)"); }
+
+}  // namespace rams::gateway

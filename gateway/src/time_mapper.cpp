@@ -1,0 +1,90 @@
+#include "rams/gateway/time_mapper.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace rams::gateway {
+
+void TimeMapper::reset() {
+  have_observation_ = false;
+  minima_.clear();
+  slope_ns_per_us_ = 0;
+  drift_ = 0;
+  // last_output_ns_ is kept: UTC output stays increasing across a device restart.
+}
+
+bool TimeMapper::observe(std::uint64_t device_us, std::int64_t host_utc_ns) {
+  bool went_back = false;
+  if (have_observation_ &&
+      device_us + static_cast<std::uint64_t>(options_.backwards_tolerance_us) < last_device_us_) {
+    went_back = true;
+    ++resets_;
+    reset();
+  }
+  const double offset = static_cast<double>(host_utc_ns) - static_cast<double>(device_us) * 1000.0;
+  if (!have_observation_) {
+    have_observation_ = true;
+    window_start_us_ = static_cast<std::int64_t>(device_us);
+    current_ = {static_cast<double>(device_us), offset};
+    anchor_device_us_ = current_.device_us;
+    anchor_offset_ns_ = offset;
+  } else if (static_cast<std::int64_t>(device_us) - window_start_us_ >= options_.window_us) {
+    minima_.push_back(current_);
+    if (minima_.size() > options_.windows) minima_.pop_front();
+    window_start_us_ = static_cast<std::int64_t>(device_us);
+    current_ = {static_cast<double>(device_us), offset};
+    refit();
+  } else if (offset < current_.offset_ns) {
+    current_ = {static_cast<double>(device_us), offset};
+  }
+  last_device_us_ = went_back ? device_us : std::max(last_device_us_, device_us);
+  // An observation below the line means the latency floor is lower than estimated: lower the line at once.
+  const double predicted = anchor_offset_ns_ + slope_ns_per_us_ * (static_cast<double>(device_us) - anchor_device_us_);
+  if (offset < predicted) anchor_offset_ns_ -= predicted - offset;
+  return went_back;
+}
+
+void TimeMapper::refit() {
+  const double n = static_cast<double>(minima_.size());
+  if (minima_.size() < 2) {
+    anchor_device_us_ = minima_.back().device_us;
+    anchor_offset_ns_ = minima_.back().offset_ns;
+    return;
+  }
+  double mean_d = 0, mean_o = 0;
+  for (const auto& m : minima_) {
+    mean_d += m.device_us;
+    mean_o += m.offset_ns;
+  }
+  mean_d /= n;
+  mean_o /= n;
+  double sdd = 0, sdo = 0;
+  for (const auto& m : minima_) {
+    sdd += (m.device_us - mean_d) * (m.device_us - mean_d);
+    sdo += (m.device_us - mean_d) * (m.offset_ns - mean_o);
+  }
+  // offset slope in ns per device µs; host/device rate ratio - 1 = slope / 1000.
+  const double limit = options_.max_drift * 1000.0;
+  slope_ns_per_us_ = sdd > 0 ? std::clamp(sdo / sdd, -limit, limit) : 0.0;
+  drift_ = -slope_ns_per_us_ / 1000.0;
+  anchor_device_us_ = mean_d;
+  anchor_offset_ns_ = mean_o;
+  // Keep the line on the lower envelope: no window minimum lies below it.
+  double lowest = 0;
+  for (const auto& m : minima_) {
+    lowest = std::min(lowest, m.offset_ns - (anchor_offset_ns_ + slope_ns_per_us_ * (m.device_us - anchor_device_us_)));
+  }
+  anchor_offset_ns_ += lowest;
+}
+
+std::int64_t TimeMapper::toUtcNs(std::uint64_t device_us) {
+  if (!have_observation_) return 0;
+  const double d = static_cast<double>(device_us);
+  const double utc = d * 1000.0 + anchor_offset_ns_ + slope_ns_per_us_ * (d - anchor_device_us_);
+  auto result = static_cast<std::int64_t>(std::llround(utc));
+  result = std::max(result, last_output_ns_ + 1);
+  last_output_ns_ = result;
+  return result;
+}
+
+}  // namespace rams::gateway

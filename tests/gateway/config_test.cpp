@@ -1,0 +1,74 @@
+#include "rams/gateway/config.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+namespace rams::gateway {
+namespace {
+
+std::optional<std::string> parse(std::vector<const char*> args, GatewayConfig& config) {
+  args.insert(args.begin(), "rams-gateway");
+  bool help = false;
+  return parseConfig(static_cast<int>(args.size()), args.data(), config, help);
+}
+
+TEST(GatewayConfig, FlagsInBothFormsAndRepeatedDevices) {
+  GatewayConfig config;
+  const auto error = parse({"--server", "ws://127.0.0.1:9000/gateway", "--token=abc", "--device", "/dev/ttyACM0",
+                            "--device=tcp:127.0.0.1:4000", "--outbox_max_bytes", "2048", "--ack_timeout=1500"},
+                           config);
+  ASSERT_FALSE(error) << *error;
+  EXPECT_EQ(config.server_url, "ws://127.0.0.1:9000/gateway");
+  EXPECT_EQ(config.token, "abc");
+  EXPECT_EQ(config.devices, (std::vector<std::string>{"/dev/ttyACM0", "tcp:127.0.0.1:4000"}));
+  EXPECT_EQ(config.outbox_max_bytes, 2048u);
+  EXPECT_EQ(config.ack_timeout, std::chrono::milliseconds(1500));
+}
+
+TEST(GatewayConfig, FileThenFlagsOverride) {
+  const auto path = std::filesystem::temp_directory_path() / ("rams-gateway-config-" + std::to_string(::getpid()));
+  {
+    std::ofstream out(path);
+    out << "# comment\nserver = wss://example.org/gw\ntoken=from-file  # trailing comment\ndevice=/dev/a\n";
+  }
+  GatewayConfig config;
+  const std::string config_arg = "--config=" + path.string();
+  const auto error = parse({config_arg.c_str(), "--token", "from-flag"}, config);
+  std::filesystem::remove(path);
+  ASSERT_FALSE(error) << *error;
+  EXPECT_EQ(config.server_url, "wss://example.org/gw");
+  EXPECT_EQ(config.token, "from-flag");
+  EXPECT_EQ(config.devices, std::vector<std::string>{"/dev/a"});
+}
+
+TEST(GatewayConfig, BadValuesAreNamed) {
+  GatewayConfig config;
+  auto error = parse({"--write_timeout", "soon"}, config);
+  ASSERT_TRUE(error);
+  EXPECT_NE(error->find("write_timeout"), std::string::npos);
+  error = parse({"--server", "http://x"}, config);
+  ASSERT_TRUE(error);
+  EXPECT_NE(error->find("server"), std::string::npos);
+  error = parse({"--colour", "red"}, config);
+  ASSERT_TRUE(error);
+  EXPECT_NE(error->find("colour"), std::string::npos);
+  GatewayConfig fresh;
+  error = parse({"--server", "ws://127.0.0.1:1/"}, fresh);
+  ASSERT_TRUE(error);
+  EXPECT_NE(error->find("token"), std::string::npos);
+}
+
+TEST(GatewayConfig, HelpMentionsEveryOption) {
+  for (const char* key : {"config", "gateway_id", "token", "token_file", "server", "ca_file", "insecure", "device",
+                          "baud", "outbox", "outbox_max_bytes", "outbox_sync", "status_listen", "inflight_batches",
+                          "max_batch_measurements", "connect_timeout", "handshake_timeout", "write_timeout",
+                          "idle_timeout", "ack_timeout", "reconnect_min", "reconnect_max", "device_retry_min",
+                          "device_retry_max", "command_timeout", "status_interval"}) {
+    EXPECT_NE(std::string(kOptionHelp).find(std::string("--") + key + " "), std::string::npos) << key;
+  }
+}
+
+}  // namespace
+}  // namespace rams::gateway

@@ -1,0 +1,123 @@
+#include "rams/gateway/outbox.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+namespace rams::gateway {
+namespace {
+
+class OutboxTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    directory_ = std::filesystem::temp_directory_path() /
+                 ("rams-outbox-" + std::to_string(::getpid()) + "-" +
+                  ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::remove_all(directory_);
+    std::filesystem::create_directories(directory_);
+  }
+  void TearDown() override { std::filesystem::remove_all(directory_); }
+  OutboxOptions options(std::uint64_t max_bytes = 1ull << 30) {
+    return OutboxOptions{directory_ / "outbox.sqlite", max_bytes, false,
+                         [](const std::string& device, std::uint64_t seq) {
+                           return "empty " + device + " " + std::to_string(seq);
+                         }};
+  }
+  static std::string payload(std::uint64_t seq, std::size_t size = 100) {
+    std::string text = "batch " + std::to_string(seq);
+    text.resize(size, '.');
+    return text;
+  }
+  std::filesystem::path directory_;
+};
+
+TEST_F(OutboxTest, SequenceNumbersArePerDeviceAndSurviveReopenAndAck) {
+  {
+    Outbox outbox(options());
+    EXPECT_EQ(outbox.append("A", 10, [](std::uint64_t seq) { return payload(seq); }), 1u);
+    EXPECT_EQ(outbox.append("A", 10, [](std::uint64_t seq) { return payload(seq); }), 2u);
+    EXPECT_EQ(outbox.append("B", 5, [](std::uint64_t seq) { return payload(seq); }), 1u);
+    EXPECT_EQ(outbox.acknowledge("A", 2), 20u);
+    EXPECT_EQ(outbox.storedMeasurements(), 5u);
+  }
+  Outbox reopened(options());
+  EXPECT_EQ(reopened.storedBatches(), 1u);
+  EXPECT_EQ(reopened.storedMeasurements(), 5u);
+  // All of A's batches were acknowledged and deleted: the next seq must still not be reused.
+  EXPECT_EQ(reopened.append("A", 1, [](std::uint64_t seq) { return payload(seq); }), 3u);
+  EXPECT_EQ(reopened.lastSeq("B"), 1u);
+}
+
+TEST_F(OutboxTest, BatchesComeBackInSeqOrderAndAckIsCumulative) {
+  Outbox outbox(options());
+  for (int i = 0; i < 10; ++i) outbox.append("A", 3, [](std::uint64_t seq) { return payload(seq); });
+  const auto first = outbox.batchesAfter("A", 0, 4);
+  ASSERT_EQ(first.size(), 4u);
+  for (std::size_t i = 0; i < first.size(); ++i) {
+    EXPECT_EQ(first[i].seq, i + 1);
+    EXPECT_EQ(first[i].payload, payload(i + 1));
+  }
+  EXPECT_EQ(outbox.batchesAfter("A", 8, 100).size(), 2u);
+  EXPECT_EQ(outbox.acknowledge("A", 7), 21u);
+  EXPECT_EQ(outbox.acknowledge("A", 7), 0u);  // repeated ack deletes nothing more
+  EXPECT_EQ(outbox.batchesAfter("A", 0, 100).front().seq, 8u);
+  EXPECT_EQ(outbox.devicesWithBacklog(), std::vector<std::string>{"A"});
+}
+
+TEST_F(OutboxTest, FullOutboxDropsOldestAndCountsExactly) {
+  // Each payload is 1000 bytes; room for 10.
+  Outbox outbox(options(10'000));
+  for (int i = 0; i < 25; ++i) outbox.append("A", 7, [](std::uint64_t seq) { return payload(seq, 1000); });
+  EXPECT_LE(outbox.storedBytes(), 10'000u);
+  const std::uint64_t stored = outbox.storedMeasurements();
+  EXPECT_EQ(outbox.droppedMeasurementsTotal() + stored, 25u * 7);
+  const auto drops = outbox.unreportedDrops();
+  ASSERT_EQ(drops.size(), 1u);
+  EXPECT_EQ(drops[0].measurements, outbox.droppedMeasurementsTotal());
+  // Dropped batches stay as empty placeholders so the seq sequence has no gap; the newest keep their data.
+  const auto batches = outbox.batchesAfter("A", 0, 100);
+  ASSERT_EQ(batches.size(), 25u);
+  for (std::size_t i = 0; i < batches.size(); ++i) EXPECT_EQ(batches[i].seq, i + 1);
+  EXPECT_EQ(batches.back().payload, payload(25, 1000));
+  EXPECT_EQ(batches.front().payload, "empty A 1");
+  outbox.markDropsReported(drops[0]);
+  EXPECT_TRUE(outbox.unreportedDrops().empty());
+}
+
+TEST_F(OutboxTest, DropCountersSurviveReopen) {
+  {
+    Outbox outbox(options(3'000));
+    for (int i = 0; i < 6; ++i) outbox.append("A", 2, [](std::uint64_t seq) { return payload(seq, 1000); });
+  }
+  Outbox reopened(options(3'000));
+  const auto drops = reopened.unreportedDrops();
+  ASSERT_EQ(drops.size(), 1u);
+  EXPECT_EQ(drops[0].measurements + reopened.storedMeasurements(), 12u);
+}
+
+TEST_F(OutboxTest, EventsAreDurableUntilRemoved) {
+  {
+    Outbox outbox(options());
+    outbox.appendEvent("A", "first");
+    outbox.appendEvent("A", "second");
+  }
+  Outbox reopened(options());
+  auto events = reopened.pendingEvents(10);
+  ASSERT_EQ(events.size(), 2u);
+  EXPECT_EQ(events[0].payload, "first");
+  reopened.removeEvent(events[0].id);
+  events = reopened.pendingEvents(10);
+  ASSERT_EQ(events.size(), 1u);
+  EXPECT_EQ(events[0].payload, "second");
+}
+
+TEST_F(OutboxTest, FailedPayloadBuilderLeavesNothingBehind) {
+  Outbox outbox(options());
+  EXPECT_THROW(outbox.append("A", 1, [](std::uint64_t) -> std::string { throw std::runtime_error("no"); }),
+               std::runtime_error);
+  EXPECT_EQ(outbox.storedBatches(), 0u);
+  EXPECT_EQ(outbox.append("A", 1, [](std::uint64_t seq) { return payload(seq); }), 1u);
+}
+
+}  // namespace
+}  // namespace rams::gateway

@@ -1,0 +1,55 @@
+#include "rams/gateway/time_mapper.hpp"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+namespace rams::gateway {
+namespace {
+
+constexpr std::int64_t kEpochNs = 1'800'000'000'000'000'000;
+
+TEST(TimeMapper, FollowsLowerEnvelopeAndDrift) {
+  TimeMapper mapper;
+  std::mt19937 random(1);
+  std::exponential_distribution<double> latency_us(1.0 / 800.0);  // mean 0.8 ms, always positive
+  const double drift = 50e-6;  // device clock runs 50 ppm fast
+  const std::uint64_t start_us = 5'000'000;
+  for (std::uint64_t k = 0; k < 60'000; ++k) {  // 60 s at 1 kHz
+    const std::uint64_t device_us = start_us + k * 1000;
+    const double true_ns = kEpochNs + static_cast<double>(k) * 1e6 / (1.0 + drift);
+    const auto host_ns = static_cast<std::int64_t>(true_ns + 200'000 + latency_us(random) * 1000);  // 0.2 ms floor
+    EXPECT_FALSE(mapper.observe(device_us, host_ns));
+  }
+  EXPECT_NEAR(mapper.drift(), drift, 5e-6);
+  // The mapping of the last sample is within the latency floor plus ~0.2 ms of the truth.
+  const double truth = kEpochNs + 59'999.0 * 1e6 / (1.0 + drift);
+  const auto mapped = static_cast<double>(mapper.toUtcNs(start_us + 59'999 * 1000));
+  EXPECT_NEAR(mapped - truth, 200'000, 300'000);
+}
+
+TEST(TimeMapper, OutputIsStrictlyIncreasing) {
+  TimeMapper mapper;
+  mapper.observe(1000, kEpochNs);
+  std::int64_t last = mapper.toUtcNs(1000);
+  for (std::uint64_t d = 1000; d < 2000; d += 1) {
+    mapper.observe(d, kEpochNs + static_cast<std::int64_t>(d - 1000) * 1000 - 500 * static_cast<std::int64_t>(d % 3));
+    const std::int64_t now = mapper.toUtcNs(d);
+    EXPECT_GT(now, last);
+    last = now;
+  }
+}
+
+TEST(TimeMapper, DeviceClockGoingBackIsAReset) {
+  TimeMapper mapper;
+  EXPECT_FALSE(mapper.observe(10'000'000, kEpochNs));
+  EXPECT_FALSE(mapper.observe(10'001'000, kEpochNs + 1'000'000));
+  EXPECT_FALSE(mapper.observe(10'000'500, kEpochNs + 1'100'000));  // within tolerance: reordering, not a reset
+  EXPECT_TRUE(mapper.observe(2'000, kEpochNs + 2'000'000));          // rebooted
+  EXPECT_EQ(mapper.resets(), 1u);
+  const std::int64_t after = mapper.toUtcNs(2'000);
+  EXPECT_NEAR(static_cast<double>(after), static_cast<double>(kEpochNs + 2'000'000), 1000.0);
+}
+
+}  // namespace
+}  // namespace rams::gateway
