@@ -212,3 +212,22 @@ TEST(RoundTrip, HeaderTypeComesFromTheMessage) {
   ASSERT_EQ(frames.size(), 1u);
   EXPECT_EQ(frames[0].header.type, MessageType::ping);
 }
+
+TEST(RoundTrip, RelayedPayloadsKeepTheirBytes) {
+  // encodeFrameFromPayload carries a payload as is (e.g. a relay); over-long payloads are refused.
+  std::vector<uint8_t> payload(kMaxPayloadSize, 0x5A);
+  FrameHeader header;
+  header.type = MessageType::ping;
+  uint8_t wire[kMaxFrameSize];
+  EXPECT_EQ(encodeFrameFromPayload(header, payload.data(), payload.size() + 1, wire, sizeof wire), 0u);
+  const size_t size = encodeFrameFromPayload(header, payload.data(), 4, wire, sizeof wire);
+  ASSERT_GT(size, 0u);
+  FrameDecoder decoder;
+  decoder.feed(wire, size, [&](const DecodedFrame& frame) {
+    EXPECT_EQ(frame.payload_size, 4u);
+    Ping ping;
+    ASSERT_TRUE(decodePayload(frame, ping));
+    EXPECT_EQ(ping.nonce, 0x5A5A5A5Au);
+  });
+  EXPECT_EQ(decoder.stats().frames, 1u);
+}
