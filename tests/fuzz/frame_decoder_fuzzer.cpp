@@ -1,8 +1,11 @@
 // libFuzzer target: arbitrary bytes into the frame decoder, in chunk sizes chosen by the input.
+// First input byte: bits 0..5 chunk size - 1; bit 7 set = the rest is the content of one raw frame (header +
+// payload), which gets a valid CRC and COBS here, so payload parsing is fuzzed behind the CRC as well.
 // Checks beyond "no crash": every delimited segment is accounted for by exactly one counter, every delivered
 // frame's payload decodes, and re-encoding a decoded message decodes to the same message.
 #include <cstddef>
 #include <cstdint>
+#include <vector>
 
 #include "rams/proto/host_codec.hpp"
 
@@ -17,9 +20,22 @@ void require(bool condition) {
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace rams::proto;
   if (size == 0) return 0;
-  const size_t chunk = 1 + data[0] % 64;
+  const size_t chunk = 1 + (data[0] & 0x3Fu);
+  const bool raw_frame = (data[0] & 0x80u) != 0;
   ++data;
   --size;
+  std::vector<uint8_t> framed;
+  if (raw_frame) {
+    if (size + kCrcSize > kMaxRawFrameSize) return 0;
+    std::vector<uint8_t> raw(data, data + size);
+    const uint32_t crc = crc32c(raw.data(), raw.size());
+    for (size_t i = 0; i < kCrcSize; ++i) raw.push_back(static_cast<uint8_t>(crc >> (8 * i)));
+    framed.resize(kMaxFrameSize);
+    framed.resize(cobsEncode(raw.data(), raw.size(), framed.data(), framed.size()));
+    framed.push_back(0);
+    data = framed.data();
+    size = framed.size();
+  }
 
   FrameDecoder decoder;
   uint64_t delivered = 0;
