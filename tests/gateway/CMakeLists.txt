@@ -5,3 +5,9 @@ rams_gtest(NAME gateway_unit_tests
   LIBS rams_gateway_lib
   LABELS gateway TIMEOUT 60)
 
+rams_gtest(NAME gateway_system_tests
+  SOURCES gateway_system_test.cpp fixtures.cpp
+  LIBS rams_gateway_lib util
+  LABELS gateway TIMEOUT 60)
+target_compile_definitions(gateway_system_tests PRIVATE RAMS_GATEWAY_BINARY="$<TARGET_FILE:rams-gateway>")
+add_dependencies(gateway_system_tests rams-gateway)

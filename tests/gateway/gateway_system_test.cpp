@@ -1,0 +1,320 @@
+// The real rams-gateway process between a fake device on a pseudo-terminal and a scripted WebSocket server.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <fstream>
+#include <numeric>
+
+#include "fixtures.hpp"
+
+namespace rams::gateway::test {
+namespace {
+
+using namespace std::chrono_literals;
+namespace json = proto::json;
+constexpr const char* kSerial = "RAMS-TEST-0001";
+
+class GatewaySystem : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    directory_ = std::filesystem::temp_directory_path() /
+                 ("rams-gateway-" + std::to_string(::getpid()) + "-" +
+                  ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::remove_all(directory_);
+    std::filesystem::create_directories(directory_);
+    status_port_ = freePort();
+  }
+  void TearDown() override {
+    if (::testing::Test::HasFailure() && gateway_) std::fprintf(stderr, "gateway log:\n%s\n", gateway_->logText().c_str());
+    gateway_.reset();
+    std::filesystem::remove_all(directory_);
+  }
+  std::filesystem::path devicePath() const { return directory_ / "ttyRAMS0"; }
+  void startGateway(const std::string& url, std::vector<std::string> extra = {}) {
+    std::vector<std::string> args = {"--server", url,
+                                     "--token", "secret",
+                                     "--gateway_id", "test-gateway",
+                                     "--device", devicePath().string(),
+                                     "--outbox", (directory_ / "outbox.sqlite").string(),
+                                     "--outbox_sync", "normal",
+                                     "--status_listen", "127.0.0.1:" + std::to_string(status_port_),
+                                     "--reconnect_min", "50",
+                                     "--reconnect_max", "300",
+                                     "--device_retry_min", "50",
+                                     "--device_retry_max", "200",
+                                     "--ack_timeout", "3000",
+                                     "--status_interval", "500"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    gateway_ = std::make_unique<GatewayProcess>(args, directory_ / "gateway.log");
+  }
+  nlohmann::json status() {
+    const std::string body = httpGet(status_port_, "/status");
+    auto parsed = nlohmann::json::parse(body, nullptr, false);
+    return parsed.is_discarded() ? nlohmann::json::object() : parsed;
+  }
+  std::int64_t outboxValue(const std::string& key) {
+    const auto s = status();
+    if (!s.contains("outbox") || !s["outbox"].contains(key) || !s["outbox"][key].is_number()) return -1;
+    return s["outbox"][key].get<std::int64_t>();
+  }
+  std::int64_t deviceValue(const std::string& key) {
+    const auto s = status();
+    if (!s.contains("devices") || s["devices"].empty() || !s["devices"][0].contains(key) ||
+        !s["devices"][0][key].is_number())
+      return -1;
+    return s["devices"][0][key].get<std::int64_t>();
+  }
+  std::string uplinkState() {
+    const auto s = status();
+    return s.contains("uplink") ? s["uplink"].value("state", "") : "";
+  }
+  bool deviceLink(const std::string& state) {
+    const auto s = status();
+    return s.contains("devices") && !s["devices"].empty() && s["devices"][0].value("link", "") == state;
+  }
+  // Every sample 0..n-1 exactly once, in order, and the batch seqs 1..k first arrived in increasing order.
+  static void expectExactly(ScriptedServer& server, std::uint64_t n) {
+    const auto indices = server.sampleIndices(kSerial);
+    std::vector<std::uint64_t> expected(n);
+    std::iota(expected.begin(), expected.end(), 0);
+    EXPECT_EQ(indices, expected);
+    const auto seqs = server.seqsInFirstArrivalOrder(kSerial);
+    for (std::size_t i = 0; i < seqs.size(); ++i) ASSERT_EQ(seqs[i], i + 1) << "seq order broken at " << i;
+  }
+
+  std::filesystem::path directory_;
+  unsigned short status_port_ = 0;
+  std::unique_ptr<GatewayProcess> gateway_;
+};
+
+TEST_F(GatewaySystem, ExactCountsThroughServerOutage) {
+  ScriptedServer server;
+  FakeDevice device(devicePath(), kSerial);
+  startGateway(server.url());
+  ASSERT_TRUE(waitUntil([&] { return server.deviceHellos() > 0; }, 10s)) << "no device_hello reached the server";
+  device.sendMeasurements(500);
+  ASSERT_TRUE(waitUntil([&] { return server.uniqueSamples(kSerial) == 500; }, 10s));
+  ASSERT_TRUE(waitUntil([&] { return outboxValue("measurements") == 0; }, 5s)) << status().dump();
+  server.stop();
+  for (int i = 0; i < 10; ++i) {
+    device.sendMeasurements(100);
+    std::this_thread::sleep_for(50ms);
+  }
+  ASSERT_TRUE(waitUntil([&] { return outboxValue("measurements") == 1000; }, 5s))
+      << status().dump();
+  server.start();
+  device.sendMeasurements(500);
+  ASSERT_TRUE(waitUntil([&] { return server.uniqueSamples(kSerial) == 2000; }, 15s)) << server.uniqueSamples(kSerial);
+  expectExactly(server, 2000);
+  ASSERT_TRUE(waitUntil([&] { return outboxValue("measurements") == 0; }, 5s)) << "acked rows stay";
+  EXPECT_GE(server.helloCount(), 2u);
+  EXPECT_EQ(gateway_->terminate(), 0);
+}
+
+TEST_F(GatewaySystem, ServerUnreachableAtStart) {
+  FakeDevice device(devicePath(), kSerial);
+  ScriptedServer server;
+  server.stop();  // the port is known but nobody listens: connection refused
+  startGateway(server.url());
+  ASSERT_TRUE(waitUntil([&] { return deviceLink("up"); }, 10s));
+  std::this_thread::sleep_for(300ms);
+  device.sendMeasurements(400);
+  ASSERT_TRUE(waitUntil([&] { return outboxValue("measurements") == 400; }, 5s)) << status().dump();
+  EXPECT_NE(uplinkState(), "connected");
+  server.start();
+  ASSERT_TRUE(waitUntil([&] { return server.uniqueSamples(kSerial) == 400; }, 10s)) << server.uniqueSamples(kSerial);
+  expectExactly(server, 400);
+}
+
+TEST_F(GatewaySystem, GarbageAndBitErrorsAreCountedAndSkipped) {
+  ScriptedServer server;
+  FakeDevice device(devicePath(), kSerial);
+  startGateway(server.url());
+  ASSERT_TRUE(waitUntil([&] { return server.deviceHellos() > 0; }, 10s));
+  for (int round = 0; round < 20; ++round) {
+    device.sendMeasurements(40);
+    device.sendGarbage(97 + static_cast<std::size_t>(round));
+    device.sendCorruptedFrame();
+  }
+  device.sendMeasurements(40);
+  ASSERT_TRUE(waitUntil([&] { return server.uniqueSamples(kSerial) == 840; }, 10s)) << server.uniqueSamples(kSerial);
+  expectExactly(server, 840);
+  EXPECT_GE(deviceValue("crc_errors"), 20) << status().dump();
+  EXPECT_GT(deviceValue("dropped_bytes"), 20 * 97) << status().dump();
+  EXPECT_TRUE(gateway_->running());
+}
+
+TEST_F(GatewaySystem, DeviceUnplugAndReplug) {
+  ScriptedServer server;
+  FakeDevice device(devicePath(), kSerial);
+  startGateway(server.url());
+  ASSERT_TRUE(waitUntil([&] { return server.deviceHellos() > 0; }, 10s));
+  device.sendMeasurements(300);
+  ASSERT_TRUE(waitUntil([&] { return server.uniqueSamples(kSerial) == 300; }, 10s));
+  device.unplug();
+  ASSERT_TRUE(waitUntil([&] { return deviceLink("down"); }, 5s)) << status().dump();
+  std::this_thread::sleep_for(300ms);  // retries against a missing path
+  device.plug();
+  ASSERT_TRUE(waitUntil([&] { return deviceLink("up"); }, 5s)) << status().dump();
+  std::this_thread::sleep_for(200ms);
+  device.sendMeasurements(300);
+  ASSERT_TRUE(waitUntil([&] { return server.uniqueSamples(kSerial) == 600; }, 10s)) << server.uniqueSamples(kSerial);
+  expectExactly(server, 600);
+  EXPECT_GE(deviceValue("opens"), 2);
+}
+
+TEST_F(GatewaySystem, KillNineWithBacklogLosesNothing) {
+  ScriptedServer server;
+  server.stop();
+  FakeDevice device(devicePath(), kSerial);
+  startGateway(server.url());
+  ASSERT_TRUE(waitUntil([&] { return deviceLink("up"); }, 10s));
+  std::this_thread::sleep_for(300ms);
+  device.sendMeasurements(1000);
+  ASSERT_TRUE(waitUntil([&] { return outboxValue("measurements") == 1000; }, 5s)) << status().dump();
+  gateway_->kill9();
+  server.start();
+  startGateway(server.url());
+  ASSERT_TRUE(waitUntil([&] { return server.uniqueSamples(kSerial) == 1000; }, 10s)) << server.uniqueSamples(kSerial);
+  device.sendMeasurements(200);
+  ASSERT_TRUE(waitUntil([&] { return server.uniqueSamples(kSerial) == 1200; }, 10s)) << server.uniqueSamples(kSerial);
+  expectExactly(server, 1200);
+}
+
+TEST_F(GatewaySystem, KillNineMidStreamNeverDuplicatesOrReusesSeq) {
+  ScriptedServer server;
+  FakeDevice device(devicePath(), kSerial);
+  startGateway(server.url());
+  ASSERT_TRUE(waitUntil([&] { return server.deviceHellos() > 0; }, 10s));
+  std::atomic<bool> streaming{true};
+  std::thread stream([&] {
+    while (streaming) {
+      device.sendMeasurements(16);
+      std::this_thread::sleep_for(5ms);
+    }
+  });
+  std::this_thread::sleep_for(700ms);
+  gateway_->kill9();
+  std::this_thread::sleep_for(200ms);
+  startGateway(server.url());
+  std::this_thread::sleep_for(800ms);
+  streaming = false;
+  stream.join();
+  const std::uint64_t sent = device.nextSample();
+  // Whatever the gateway read after its last commit is gone with the process, but every stored sample arrives
+  // exactly once, in order, and everything sent after the restart arrives.
+  ASSERT_TRUE(waitUntil([&] {
+    const auto indices = server.sampleIndices(kSerial);
+    return !indices.empty() && indices.back() == sent - 1;
+  }, 10s));
+  const auto indices = server.sampleIndices(kSerial);
+  for (std::size_t i = 1; i < indices.size(); ++i) ASSERT_LT(indices[i - 1], indices[i]) << "duplicate or reorder at " << i;
+  const auto seqs = server.seqsInFirstArrivalOrder(kSerial);
+  for (std::size_t i = 0; i < seqs.size(); ++i) ASSERT_EQ(seqs[i], i + 1);
+  EXPECT_GT(indices.size(), sent * 8 / 10) << "lost more than the in-memory tail of one process";
+}
+
+TEST_F(GatewaySystem, OutboxFullDropsOldestWithExactCount) {
+  ScriptedServer server;
+  server.stop();
+  FakeDevice device(devicePath(), kSerial);
+  startGateway(server.url(), {"--outbox_max_bytes", "40000", "--max_batch_measurements", "50"});
+  ASSERT_TRUE(waitUntil([&] { return deviceLink("up"); }, 10s));
+  std::this_thread::sleep_for(300ms);
+  for (int i = 0; i < 60; ++i) {
+    device.sendMeasurements(50);
+    std::this_thread::sleep_for(10ms);
+  }
+  ASSERT_TRUE(waitUntil([&] {
+    return outboxValue("measurements") + outboxValue("dropped_measurements") == 3000;
+  }, 5s)) << status().dump();
+  const auto dropped = static_cast<std::uint64_t>(outboxValue("dropped_measurements"));
+  ASSERT_GT(dropped, 0u);
+  server.start();
+  ASSERT_TRUE(waitUntil([&] { return server.uniqueSamples(kSerial) + server.droppedReported(kSerial) == 3000; }, 10s))
+      << server.uniqueSamples(kSerial) << " + " << server.droppedReported(kSerial);
+  EXPECT_EQ(server.droppedReported(kSerial), dropped);
+  // The newest survive, contiguous up to the last sample sent.
+  const auto indices = server.sampleIndices(kSerial);
+  ASSERT_FALSE(indices.empty());
+  for (std::size_t i = 0; i < indices.size(); ++i) ASSERT_EQ(indices[i], dropped + i);
+  const auto seqs = server.seqsInFirstArrivalOrder(kSerial);
+  for (std::size_t i = 0; i < seqs.size(); ++i) ASSERT_EQ(seqs[i], i + 1) << "a dropped seq left a gap";
+}
+
+TEST_F(GatewaySystem, CommandsAreAnsweredOrTimedOut) {
+  ScriptedServer server;
+  FakeDevice device(devicePath(), kSerial);
+  startGateway(server.url());
+  ASSERT_TRUE(waitUntil([&] { return server.deviceHellos() > 0; }, 10s));
+  auto resultOf = [&](const std::string& id) -> std::optional<ReceivedCommandResult> {
+    std::optional<ReceivedCommandResult> last;
+    for (const auto& result : server.commandResults())
+      if (result.id == id) last = result;
+    return last;
+  };
+  auto command = [&](const std::string& id, json::CommandKind kind, std::uint32_t timeout_ms) {
+    json::Command c;
+    c.id = id;
+    c.device = kSerial;
+    c.kind = kind;
+    c.timeout_ms = timeout_ms;
+    server.sendCommand(c);
+  };
+  command("zero-1", json::CommandKind::zero, 2000);
+  ASSERT_TRUE(waitUntil([&] { return resultOf("zero-1").has_value(); }, 5s));
+  EXPECT_EQ(resultOf("zero-1")->state, json::CommandState::done);
+
+  device.setAnswer(CommandAnswer::nack_busy);
+  command("zero-2", json::CommandKind::zero, 2000);
+  ASSERT_TRUE(waitUntil([&] { return resultOf("zero-2").has_value(); }, 5s));
+  EXPECT_EQ(resultOf("zero-2")->state, json::CommandState::failed);
+  EXPECT_EQ(resultOf("zero-2")->code, "busy");
+
+  device.setAnswer(CommandAnswer::silent);
+  const auto sent_at = std::chrono::steady_clock::now();
+  command("zero-3", json::CommandKind::zero, 300);
+  ASSERT_TRUE(waitUntil([&] { return resultOf("zero-3").has_value(); }, 5s));
+  EXPECT_EQ(resultOf("zero-3")->state, json::CommandState::timed_out);
+  EXPECT_GE(std::chrono::steady_clock::now() - sent_at, 300ms);
+
+  device.setAnswer(CommandAnswer::ack);
+  command("cal-1", json::CommandKind::calibrate, 2000);
+  ASSERT_TRUE(waitUntil([&] { return resultOf("cal-1").has_value(); }, 5s));
+  EXPECT_EQ(resultOf("cal-1")->state, json::CommandState::acknowledged);
+  device.sendCalibrationResult(true);
+  ASSERT_TRUE(waitUntil([&] { return resultOf("cal-1")->state == json::CommandState::done; }, 5s));
+
+  json::Command unknown;
+  unknown.id = "nobody-1";
+  unknown.device = "NO-SUCH-DEVICE";
+  unknown.kind = json::CommandKind::zero;
+  unknown.timeout_ms = 1000;
+  server.sendCommand(unknown);
+  ASSERT_TRUE(waitUntil([&] { return resultOf("nobody-1").has_value(); }, 5s));
+  EXPECT_EQ(resultOf("nobody-1")->code, "unknown_device");
+}
+
+TEST_F(GatewaySystem, WrongTokenIsRetriedNotFatal) {
+  ScriptedServer server("other-secret");
+  FakeDevice device(devicePath(), kSerial);
+  startGateway(server.url());
+  ASSERT_TRUE(waitUntil([&] { return server.rejectedHellos() >= 2; }, 10s));
+  EXPECT_TRUE(gateway_->running());
+  EXPECT_EQ(server.helloCount(), 0u);
+  EXPECT_NE(gateway_->logText().find("unauthorized"), std::string::npos);
+}
+
+TEST_F(GatewaySystem, HelpAndBadFlags) {
+  GatewayProcess help({"--help"}, directory_ / "help.log");
+  EXPECT_EQ(help.waitExit(5s), 0);
+  std::ifstream in(directory_ / "help.log");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("--outbox_max_bytes"), std::string::npos);
+  GatewayProcess bad({"--outbox_sync", "sometimes"}, directory_ / "bad.log");
+  EXPECT_EQ(bad.waitExit(5s), 2);
+  EXPECT_NE(bad.logText().find("outbox_sync"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace rams::gateway::test
