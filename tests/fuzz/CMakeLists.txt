@@ -39,3 +39,4 @@ endfunction()
 
 rams_fuzzer(NAME frame_decoder_fuzzer SOURCES frame_decoder_fuzzer.cpp LIBS rams::proto_host
             CORPUS ${PROJECT_SOURCE_DIR}/proto/vectors/frames HEX_CORPUS)
+rams_fuzzer(NAME json_message_fuzzer SOURCES json_message_fuzzer.cpp LIBS rams::proto_json CORPUS ${PROJECT_SOURCE_DIR}/proto/vectors/json)

@@ -517,10 +517,11 @@ void read(Reader& r, const json&, Command& m) {
   m.id = r.id("id");
   m.device = r.id("device");
   m.kind = r.enumeration("kind", CommandKind::zero);
-  if (const json* args = r.object("args", false)) {
-    readCommandArgs(r, *args, m.kind);
-    if (r.ok()) m.args = *args;
-  }
+  // absent args are an empty object, and must still satisfy the kind (set_axis needs an axis)
+  static const json kNoArguments = json::object();
+  const json* args = r.object("args", false);
+  if (r.ok()) readCommandArgs(r, args != nullptr ? *args : kNoArguments, m.kind);
+  if (r.ok() && args != nullptr) m.args = *args;
   m.timeout_ms = r.integer<std::uint32_t>("timeout_ms", true, 1, 24u * 3600u * 1000u);
 }
 
@@ -580,7 +581,7 @@ using ReadFunction = ParseResult (*)(const json&, const Limits&, ParseError&);
 template <class... T>
 ReadFunction findReader(std::string_view type, std::variant<T...>*) {
   ReadFunction found = nullptr;
-  ((type == MessageTraits<T>::type ? (found = &readAs<T>, true) : false) || ...);
+  (void)((type == MessageTraits<T>::type ? (found = &readAs<T>, true) : false) || ...);
   return found;
 }
 

@@ -173,14 +173,14 @@ class Writer {
 
   template <class T>
   void integers(const T& items) {
-    array(items, [this](auto value) { integer(value); });
+    array(items, [this](auto value) { this->integer(value); });
   }
   template <class T>
   void numbers(const T& items) {
-    array(items, [this](double value) { number(value); });
+    array(items, [this](double value) { this->number(value); });
   }
   void strings(const std::vector<std::string>& items) {
-    array(items, [this](const std::string& value) { string(value); });
+    array(items, [this](const std::string& value) { this->string(value); });
   }
 
   void columns(const MeasurementColumns& samples) {
@@ -193,11 +193,11 @@ class Writer {
     key("sigma_rad");
     numbers(samples.sigma_rad);
     key("stationary");
-    array(samples.stationary, [this](std::uint8_t value) { integer(static_cast<unsigned>(value)); });
+    array(samples.stationary, [this](std::uint8_t value) { this->integer(static_cast<unsigned>(value)); });
     key("bias_radps");
     numbers(samples.bias_radps);
     key("status");
-    array(samples.status, [this](std::uint16_t value) { integer(static_cast<unsigned>(value)); });
+    array(samples.status, [this](std::uint16_t value) { this->integer(static_cast<unsigned>(value)); });
   }
 
   // JSON that came in through nlohmann (command args): its own dump, with invalid UTF-8 replaced.
