@@ -1,6 +1,8 @@
 #pragma once
 // Error models of the accelerometer and gyroscope triads, with presets for the paper's Table 3 and for the
 // ADXL355 + BMI088 pair of its section 4. SI units throughout (m/s², rad/s, s).
+#include <string_view>
+
 namespace rams::sim {
 
 inline constexpr double standard_gravity = 9.80665;       // m/s²
@@ -63,6 +65,16 @@ struct SensorErrorModel {
 
   // No errors at all: the readings are the physics.
   static SensorErrorModel ideal() { return {}; }
+
+  // A preset by the name tools use: "adxl355-bmi088", "table3", "table3-calibrated", "ideal".
+  static bool byName(std::string_view name, SensorErrorModel& model) {
+    if (name == "adxl355-bmi088") model = adxl355Bmi088();
+    else if (name == "table3") model = table3();
+    else if (name == "table3-calibrated") model = table3Calibrated();
+    else if (name == "ideal") model = ideal();
+    else return false;
+    return true;
+  }
 };
 
 }  // namespace rams::sim

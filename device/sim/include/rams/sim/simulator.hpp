@@ -7,6 +7,7 @@
 // then each triad gets scale error, bias (+ random walk), white noise, saturation and quantisation.
 // No heap, no exceptions: compiles for the Cortex-M4F with Scalar = float.
 #include <Eigen/Core>
+#include <Eigen/Geometry>  // cross products
 #include <cmath>
 #include <cstdint>
 

@@ -1,0 +1,194 @@
+// `ramsctl replay`: angles from a recorded raw IMU file (issue 2 §3).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "atomic_output.hpp"
+#include "command.hpp"
+#include "csv_format.hpp"
+#include "imu_csv.hpp"
+#include "options.hpp"
+#include "replay.hpp"
+
+namespace rams::ramsctl {
+namespace {
+
+constexpr const char* replay_help = R"(usage: ramsctl replay --input raw.csv --output angles.csv [--mode improved|paper|cao]
+                      [--axis VX,VY,VZ]
+
+Estimates the rotation angle of a hinged surface from a recorded IMU file.
+
+input:   CSV with header t,ax,ay,az,gx,gy,gz (any column order, extra columns ignored): time in s (strictly
+         increasing; jitter and gaps are fine), specific force in m/s², angular rate in rad/s, IMU frame B.
+output:  CSV t,angle_deg,stationary,angle_unwrapped_deg,sigma_deg,bias_along_axis_deg_s,status with one row per
+         input row. angle_deg is wrapped to (-180, 180], zero at the first stationary position in the file,
+         positive right-handed about the axis v (v_x >= 0). status holds the engine's AngleStatus bits.
+         The file is written whole or not at all.
+
+options:
+  --input PATH      raw IMU CSV
+  --output PATH     angle CSV to write
+  --mode M          improved (default), paper (Wang et al. 2022 as written) or cao (accelerometer only, ref. [16])
+  --axis VX,VY,VZ   hinge axis in B if known (normalised; flipped to v_x >= 0). Without it the axis is first
+                    estimated from every stationary position in the file, then the file is processed.
+  --help            this text
+
+A JSON summary (axis, its quality figures, positions used, warnings) goes to stderr.
+Exit status: 0 done, 2 bad usage or bad input (nothing written), 1 output could not be written.
+)";
+
+constexpr OptionSpec replay_options[] = {
+    {"input", true}, {"output", true}, {"mode", true}, {"axis", true}, {"help", false}};
+
+int fail(const std::string& message) {
+  std::fprintf(stderr, "ramsctl replay: %s\n", message.c_str());
+  return exit_bad_input;
+}
+
+double degreesOf(double radians) { return radians * 180.0 / 3.14159265358979323846; }
+
+// The nominal rate the engine converts its time windows with: the median sample interval of the file.
+double estimateSampleRate(const std::vector<Sample>& samples) {
+  if (samples.size() < 2) return 1000;
+  std::vector<double> steps;
+  const std::size_t stride = std::max<std::size_t>(1, samples.size() / 10000);
+  for (std::size_t k = stride; k < samples.size(); k += stride) steps.push_back(samples[k].t - samples[k - 1].t);
+  std::nth_element(steps.begin(), steps.begin() + static_cast<long>(steps.size() / 2), steps.end());
+  return 1.0 / steps[steps.size() / 2];
+}
+
+nlohmann::json warningsOf(uint16_t warnings) {
+  nlohmann::json list = nlohmann::json::array();
+  if (warnings & core::warning_axis_steep)
+    list.push_back("hinge axis steeper than 60° above the horizontal: accuracy is reduced (§6)");
+  if (warnings & core::warning_gyro_axis_used)
+    list.push_back("the axis comes from the gyroscope because the stationary positions could not give it");
+  if (warnings & core::warning_centre_poor)
+    list.push_back("positions too clustered to fit the gravity-circle centre: accelerometer bias not estimated");
+  if (warnings & core::warning_gyro_unchecked)
+    list.push_back("too little motion to cross-check the axis with the gyroscope");
+  if (warnings & core::warning_positions_merged) list.push_back("some stops were at the same position and were merged");
+  return list;
+}
+
+}  // namespace
+
+int runReplay(std::span<const std::string_view> arguments) {
+  const auto started = std::chrono::steady_clock::now();
+  const Options options(arguments, replay_options);
+  if (!options.ok()) return fail(options.error() + " (see ramsctl replay --help)");
+  if (options.has("help")) {
+    std::fputs(replay_help, stdout);
+    return exit_ok;
+  }
+  const auto input = options.value("input");
+  const auto output_path = options.value("output");
+  if (!input || input->empty()) return fail("--input is required (see ramsctl replay --help)");
+  if (!output_path || output_path->empty()) return fail("--output is required (see ramsctl replay --help)");
+
+  core::AngleEngineParams<double> params;
+  const std::string mode(options.value("mode").value_or("improved"));
+  if (mode == "improved") params.mode = core::EstimatorMode::improved;
+  else if (mode == "paper") params.mode = core::EstimatorMode::paper;
+  else if (mode == "cao") params.mode = core::EstimatorMode::cao;
+  else return fail("unknown --mode '" + mode + "' (improved, paper or cao)");
+
+  std::optional<Eigen::Vector3d> given_axis;
+  if (const auto text = options.value("axis")) {
+    given_axis = parseVector3(*text);
+    if (!given_axis || given_axis->norm() < 1e-9) return fail("--axis needs three numbers vx,vy,vz, not all zero");
+  }
+
+  std::vector<Sample> samples;
+  std::string error;
+  if (!readImuCsvFile(std::string(*input), samples, error)) return fail(error);
+  params.sensor.sample_rate = estimateSampleRate(samples);
+
+  nlohmann::json summary;
+  summary["input"] = std::string(*input);
+  summary["samples"] = samples.size();
+  summary["duration_s"] = samples.back().t - samples.front().t;
+  summary["sample_rate_hz"] = params.sensor.sample_rate;
+  summary["mode"] = mode;
+  nlohmann::json warnings = nlohmann::json::array();
+
+  core::AxisEstimate<double> axis;
+  if (given_axis) {
+    axis = axisFromVector(*given_axis);
+    summary["axis"] = {{"source", "--axis"}, {"v", {axis.v.x(), axis.v.y(), axis.v.z()}}};
+    if (given_axis->dot(axis.v) < 0) warnings.push_back("--axis was flipped to the sign convention v_x >= 0");
+  } else {
+    const auto calibration = calibrateOffline(samples, params);
+    if (!calibration.accepted) {
+      return fail(std::string(*input) + ": cannot estimate the hinge axis from the file: " +
+                  core::describe(calibration.reason) + " (or give the axis with --axis vx,vy,vz)");
+    }
+    axis = calibration.axis;
+    summary["axis"] = {{"source", "estimated from the file"},
+                       {"v", {axis.v.x(), axis.v.y(), axis.v.z()}},
+                       {"positions_used", axis.positions_used},
+                       {"plane_residual_m_s2", axis.plane_residual},
+                       {"spread_deg", degreesOf(axis.spread)},
+                       {"elevation_deg", degreesOf(axis.elevation)},
+                       {"axis_sigma_deg", degreesOf(axis.axis_sigma)},
+                       {"gyro_axis_angle_deg", axis.gyro_axis_angle < 0 ? nlohmann::json(nullptr)
+                                                                         : nlohmann::json(degreesOf(axis.gyro_axis_angle))},
+                       {"centre_estimated", axis.centre_estimated},
+                       {"centre_m_s2", {axis.centre.x(), axis.centre.y(), axis.centre.z()}},
+                       {"from_gyro", axis.from_gyro}};
+    for (const auto& warning : warningsOf(calibration.warnings)) warnings.push_back(warning);
+  }
+
+  AtomicOutputFile output{std::string(*output_path)};
+  if (!output.isOpen()) {
+    std::fprintf(stderr, "ramsctl replay: cannot create %s\n", output.path().c_str());
+    return exit_failure;
+  }
+  std::string text = "t,angle_deg,stationary,angle_unwrapped_deg,sigma_deg,bias_along_axis_deg_s,status\n";
+  std::size_t stationary = 0, gaps = 0, rejected = 0, saturated = 0;
+  bool zero_set = false;
+  runWithAxis(samples, params, axis, [&](const Sample& sample, const core::AngleOutput<double>& out) {
+    appendNumber(text, sample.t, 12);
+    text.push_back(',');
+    appendNumber(text, degreesOf(out.theta), 9);
+    text += out.stationary ? ",1," : ",0,";
+    appendNumber(text, degreesOf(out.theta_unwrapped), 9);
+    text.push_back(',');
+    appendNumber(text, degreesOf(out.sigma), 4);
+    text.push_back(',');
+    appendNumber(text, degreesOf(out.bias_along_axis), 5);
+    text.push_back(',');
+    appendInteger(text, out.status);
+    text.push_back('\n');
+    if (text.size() > (1 << 16)) {
+      output.write(text);
+      text.clear();
+    }
+    stationary += out.stationary;
+    gaps += (out.status & core::gap) != 0;
+    rejected += (out.status & core::input_rejected) != 0;
+    saturated += (out.status & core::saturated) != 0;
+    zero_set = zero_set || (out.status & core::zero_set) != 0;
+  });
+  output.write(text);
+  if (!output.commit()) {
+    std::fprintf(stderr, "ramsctl replay: writing %s failed (nothing written)\n", output.path().c_str());
+    return exit_failure;
+  }
+  if (!zero_set) warnings.push_back("the surface was never stationary with a valid axis: no angle zero, angles are 0");
+  if (gaps > 0) warnings.push_back(std::to_string(gaps) + " time steps longer than the engine's max_time_step (gaps)");
+  if (saturated > 0) warnings.push_back(std::to_string(saturated) + " samples with a saturated sensor channel");
+  summary["output"] = output.path();
+  summary["stationary_samples"] = stationary;
+  summary["rejected_samples"] = rejected;
+  summary["warnings"] = warnings;
+  summary["elapsed_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  std::fprintf(stderr, "%s\n", summary.dump().c_str());
+  return exit_ok;
+}
+
+}  // namespace rams::ramsctl

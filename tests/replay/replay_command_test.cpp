@@ -1,0 +1,182 @@
+// `ramsctl replay` and `ramsctl simulate` as a user runs them: exit status, message, no half-written output,
+// and a simulate -> replay round trip within accuracy bounds.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Outcome {
+  int status;
+  std::string err;
+};
+
+class ReplayCommand : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    directory_ = fs::path(::testing::TempDir()) / ("rams-replay-" + std::string(info->name()));
+    fs::remove_all(directory_);
+    fs::create_directories(directory_);
+  }
+  void TearDown() override { fs::remove_all(directory_); }
+
+  std::string path(const std::string& name) const { return (directory_ / name).string(); }
+
+  std::string write(const std::string& name, const std::string& text) const {
+    std::ofstream(path(name), std::ios::binary) << text;
+    return path(name);
+  }
+
+  Outcome ramsctl(const std::string& arguments) const {
+    const std::string err = path("stderr.txt");
+    const std::string command = std::string(RAMSCTL_PATH) + " " + arguments + " >/dev/null 2>" + err;
+    const int raw = std::system(command.c_str());
+    std::ifstream in(err);
+    std::stringstream text;
+    text << in.rdbuf();
+    return {WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, text.str()};
+  }
+
+  // Only the given files remain in the directory: no temporary or partial output.
+  void expectOnly(std::vector<std::string> names) const {
+    names.push_back("stderr.txt");
+    for (const auto& entry : fs::directory_iterator(directory_)) {
+      const std::string name = entry.path().filename().string();
+      EXPECT_NE(std::find(names.begin(), names.end(), name), names.end()) << "unexpected file " << name;
+    }
+  }
+
+  void expectRejected(const std::string& text, const std::string& message) {
+    const std::string input = write("raw.csv", text);
+    const Outcome run = ramsctl("replay --input " + input + " --output " + path("angles.csv"));
+    EXPECT_EQ(run.status, 2);
+    EXPECT_NE(run.err.find(message), std::string::npos) << "stderr was: " << run.err;
+    expectOnly({"raw.csv"});
+  }
+
+  fs::path directory_;
+};
+
+const std::string header = "t,ax,ay,az,gx,gy,gz\n";
+
+TEST_F(ReplayCommand, GivenMalformedFilesThenExit2WithLineNumberAndNothingWritten) {
+  expectRejected("", "raw.csv: input is empty");
+  expectRejected("t,ax,ay,az,gx,gy\n0,0,0,9.8,0,0\n", "raw.csv: line 1: missing column 'gz'");
+  expectRejected(header + "0,0,0,9.8,0,0,0\n0.001,0,zero,9.8,0,0,0\n", "line 3: column 'ay': 'zero' is not a number");
+  expectRejected(header + "0,0,0,9.8,0,0,0\n0.001,0,0,9.8,0,0,0\n0.001,0,0,9.8,0,0,0\n", "line 4: time 0.001 s is not after");
+  expectRejected(header + "0,0,0,9.8,0,0,0\n0.001,0,0,NaN,0,0,0\n", "line 3: column 'az': 'NaN' is not a finite number");
+}
+
+TEST_F(ReplayCommand, GivenBadUsageThenExit2WithReason) {
+  const std::string input = write("raw.csv", header + "0,0,0,9.8,0,0,0\n");
+  EXPECT_EQ(ramsctl("replay --output " + path("a.csv")).status, 2);
+  Outcome run = ramsctl("replay --input " + input + " --output " + path("a.csv") + " --mode fancy");
+  EXPECT_EQ(run.status, 2);
+  EXPECT_NE(run.err.find("unknown --mode 'fancy'"), std::string::npos) << run.err;
+  run = ramsctl("replay --input " + input + " --output " + path("a.csv") + " --axis 1,2");
+  EXPECT_EQ(run.status, 2);
+  EXPECT_NE(run.err.find("--axis needs three numbers"), std::string::npos) << run.err;
+  run = ramsctl("replay --input " + path("missing.csv") + " --output " + path("a.csv"));
+  EXPECT_EQ(run.status, 2);
+  EXPECT_NE(run.err.find("missing.csv: cannot open"), std::string::npos) << run.err;
+  run = ramsctl("replay --input " + input + " --output " + path("a.csv") + " --bogus");
+  EXPECT_EQ(run.status, 2);
+  EXPECT_NE(run.err.find("unknown option '--bogus'"), std::string::npos) << run.err;
+  expectOnly({"raw.csv"});
+  EXPECT_EQ(ramsctl("replay --help").status, 0);
+  EXPECT_EQ(ramsctl("--help").status, 0);
+  EXPECT_EQ(ramsctl("frobnicate").status, 2);
+}
+
+TEST_F(ReplayCommand, GivenNoStationaryPositionsThenAxisCannotBeEstimated) {
+  std::string text = header;
+  for (int k = 0; k < 2000; ++k) {  // spinning steadily at 1 rad/s about z: never still
+    const double t = k * 1e-3;
+    text += std::to_string(t) + "," + std::to_string(9.8 * std::cos(t)) + "," + std::to_string(9.8 * std::sin(t)) +
+            ",0,0,0,1\n";
+  }
+  expectRejected(text, "cannot estimate the hinge axis");
+}
+
+struct Table {
+  std::vector<std::string> columns;
+  std::vector<std::vector<double>> rows;
+  int column(const std::string& name) const {
+    for (std::size_t i = 0; i < columns.size(); ++i)
+      if (columns[i] == name) return static_cast<int>(i);
+    return -1;
+  }
+};
+
+Table readTable(const std::string& file) {
+  Table table;
+  std::ifstream in(file);
+  std::string line;
+  std::getline(in, line);
+  std::stringstream head(line);
+  for (std::string cell; std::getline(head, cell, ',');) table.columns.push_back(cell);
+  while (std::getline(in, line)) {
+    std::vector<double> row;
+    std::stringstream cells(line);
+    for (std::string cell; std::getline(cells, cell, ',');) row.push_back(std::stod(cell));
+    table.rows.push_back(row);
+  }
+  return table;
+}
+
+// Static RMSE (°) of replay against the simulator's truth, over stationary rows from 0.2 s into each stop.
+double staticRmse(const Table& raw, const Table& angles) {
+  const int truth = raw.column("theta_true_deg"), still = raw.column("stationary_true");
+  const int angle = angles.column("angle_deg");
+  double sum = 0, start = 0;
+  std::size_t count = 0;
+  for (std::size_t k = 0; k < raw.rows.size(); ++k) {
+    if (raw.rows[k][still] == 0) continue;
+    if (k == 0 || raw.rows[k - 1][still] == 0) start = raw.rows[k][0];
+    if (raw.rows[k][0] - start < 0.2) continue;
+    double error = std::fmod(angles.rows[k][angle] - raw.rows[k][truth] + 540.0, 360.0) - 180.0;
+    sum += error * error;
+    ++count;
+  }
+  return count ? std::sqrt(sum / count) : INFINITY;
+}
+
+TEST_F(ReplayCommand, GivenSimulatedRecordingThenReplayFollowsTheTruth) {
+  const std::string raw = path("raw.csv");
+  Outcome run = ramsctl("simulate --output " + raw + " --seed 3 --axis 0.8070,-0.5864,0.0698 --rate-deg-s 60");
+  ASSERT_EQ(run.status, 0) << run.err;
+  const Table recording = readTable(raw);
+  ASSERT_GT(recording.rows.size(), 40000u);
+  for (const std::string mode : {"improved", "paper", "cao"}) {
+    const std::string out = path("angles-" + mode + ".csv");
+    run = ramsctl("replay --input " + raw + " --output " + out + " --mode " + mode);
+    ASSERT_EQ(run.status, 0) << mode << ": " << run.err;
+    EXPECT_NE(run.err.find("\"positions_used\""), std::string::npos) << run.err;
+    const Table angles = readTable(out);
+    ASSERT_EQ(angles.rows.size(), recording.rows.size());
+    ASSERT_EQ(angles.columns[0], "t");
+    ASSERT_EQ(angles.columns[1], "angle_deg");
+    ASSERT_EQ(angles.columns[2], "stationary");
+    const double rmse = staticRmse(recording, angles);
+    // Bounds three times looser than the §7 targets (0.01° improved, 0.02° paper) and the paper's cao figure.
+    const double bound = mode == "improved" ? 0.03 : (mode == "paper" ? 0.06 : 0.3);
+    EXPECT_LT(rmse, bound) << mode;
+  }
+  // A known axis skips the estimation and gives the same accuracy.
+  run = ramsctl("replay --input " + raw + " --output " + path("given.csv") + " --axis 0.8070,-0.5864,0.0698");
+  ASSERT_EQ(run.status, 0) << run.err;
+  EXPECT_NE(run.err.find("\"source\":\"--axis\""), std::string::npos) << run.err;
+  EXPECT_LT(staticRmse(recording, readTable(path("given.csv"))), 0.03);
+}
+
+}  // namespace
