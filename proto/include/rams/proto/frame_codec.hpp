@@ -67,8 +67,8 @@ size_t encodeFrame(const FrameHeader& header, const Message& message, uint8_t* o
 size_t encodeFrameFromPayload(const FrameHeader& header, const uint8_t* payload, size_t payload_size,
                               uint8_t* out, size_t capacity);
 
-// Counters since construction. Every wire byte other than a 0x00 delimiter ends up either in a delivered
-// frame or in dropped_bytes, and every discarded frame increments exactly one of the error counters.
+// Counters since construction. Once its frame has ended, every wire byte other than a 0x00 delimiter is either
+// in a delivered frame or in dropped_bytes, and every discarded frame increments exactly one error counter.
 struct DecoderStats {
   uint64_t frames = 0;          // valid frames delivered to the handler
   uint64_t crc_errors = 0;      // CRC-32C mismatch
@@ -83,7 +83,8 @@ struct DecoderStats {
 
 // Incremental decoder: feed any chunks of the byte stream; calls onFrame(const DecodedFrame&) per valid frame.
 // Resynchronises at the next 0x00 after any garbage. Empty frames (two delimiters in a row) are ignored,
-// so a sender may start with 0x00 to flush a partial frame in the receiver.
+// so a sender may start with 0x00 to flush a partial frame in the receiver. The handler must not feed() the
+// same decoder (the payload it is given lives in the decoder's buffer).
 class FrameDecoder {
  public:
   template <class Handler>
