@@ -2,3 +2,12 @@
 # persistence with power cuts, the application's command handling.
 rams_gtest(NAME firmware_drivers_test SOURCES drivers_test.cpp LIBS rams::drivers_models LABELS firmware)
 rams_gtest(NAME firmware_settings_test SOURCES settings_store_test.cpp LIBS rams::app LABELS firmware)
+
+# The simulated device from the gateway's side (python3 client speaking the device framing).
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+foreach(scenario link calibration faults noise)
+  add_test(NAME firmware.device_sim.${scenario}
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/device_sim_test.py
+            --binary $<TARGET_FILE:rams-device-sim> --scenario ${scenario})
+  set_tests_properties(firmware.device_sim.${scenario} PROPERTIES TIMEOUT 120 LABELS firmware)
+endforeach()

@@ -24,6 +24,7 @@ import tempfile
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.dont_write_bytecode = True  # keep the source tree clean
 import rams_frames  # noqa: E402
 
 TRUE_AXIS = (0.1734, 0.9835, -0.0523)  # rams::sim::Mounting default (paper Fig. 11)

@@ -46,10 +46,13 @@ bool Application::send(const Message& message, uint64_t time_us, size_t reserve)
   header.device_time_us = time_us;
   const size_t size = proto::encodeFrame(header, message, frame, sizeof frame);
   if (size == 0) return false;  // our own message out of range: a bug, never sent half-valid
-  if (link_.writeSpace() < size + reserve) {
+  if (link_.writeSpace() < size + 1 + reserve) {
     ++dropped_frames_;
     return false;
   }
+  // A leading delimiter ends whatever line noise came before, so one bad byte costs at most one frame.
+  const uint8_t delimiter = 0;
+  link_.write(&delimiter, 1);
   link_.write(frame, size);
   ++sequence_;
   return true;

@@ -46,6 +46,8 @@ class Application {
   void sample(uint64_t now_us);
   // Reads and executes commands from the link (bounded work per call).
   void poll();
+  // The host (re)opened the link (USB DTR raised, TCP client accepted): says hello again.
+  void onLinkConnected() { sendHello(); }
 
   bool rebootRequested() const { return reboot_requested_; }
   const Settings& settings() const { return settings_; }
