@@ -125,19 +125,34 @@ Gateway::Gateway(asio::io_context& io, GatewayConfig config)
 
 Gateway::~Gateway() = default;
 
+void Gateway::spawn(asio::awaitable<void> loop, std::string name) {
+  ++running_loops_;
+  asio::co_spawn(io_, std::move(loop), [this, name = std::move(name)](std::exception_ptr error) {
+    if (error) {
+      try {
+        std::rethrow_exception(error);
+      } catch (const std::exception& exception) {
+        logError(kLog, name + " ended with an error: " + exception.what());
+      }
+    }
+    if (--running_loops_ == 0 && finished_) finished_();
+  });
+}
+
 void Gateway::start() {
-  for (auto& device : devices_) asio::co_spawn(io_, device.link->run(), asio::detached);
+  for (auto& device : devices_) spawn(device.link->run(), "device " + device.link->path());
   if (uplink_) {
-    asio::co_spawn(io_, uplink_->run(), asio::detached);
+    spawn(uplink_->run(), "uplink");
   } else {
     logWarning(kLog, "no --server given: measurements only accumulate in the outbox");
   }
-  asio::co_spawn(io_, housekeeping(), asio::detached);
+  spawn(housekeeping(), "housekeeping");
 }
 
-void Gateway::stop() {
+void Gateway::stop(std::function<void()> finished) {
   if (stopped_) return;
   stopped_ = true;
+  finished_ = std::move(finished);
   for (auto& device : devices_) {
     flush(device);
     device.link->stop();

@@ -41,12 +41,16 @@ int main(int argc, char** argv) {
     signals.async_wait([&](const boost::system::error_code& error, int signal) {
       if (error) return;
       logInfo("main", std::string("signal ") + (signal == SIGINT ? "SIGINT" : "SIGTERM") + ": shutting down");
-      gateway.stop();
-      if (status) status->stop();
+      gateway.stop([&] {
+        shutdown_deadline.cancel();
+        if (status) status->stop();
+      });
       // Whatever has not finished closing by then (a stuck server close handshake) is abandoned.
       shutdown_deadline.expires_after(std::chrono::seconds(5));
       shutdown_deadline.async_wait([&](const boost::system::error_code& timer_error) {
-        if (!timer_error) io.stop();
+        if (timer_error) return;
+        logWarning("main", "shutdown took longer than 5 s; abandoning what is still open");
+        io.stop();
       });
     });
     logInfo("main", "rams-gateway " + config.gateway_id + " starting with " + std::to_string(config.devices.size()) +

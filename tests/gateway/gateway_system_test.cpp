@@ -2,10 +2,17 @@
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
+#include <cstring>
 #include <fstream>
 #include <numeric>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include "fixtures.hpp"
+#include "rams/proto/frame_codec.hpp"
 
 namespace rams::gateway::test {
 namespace {
@@ -140,6 +147,9 @@ TEST_F(GatewaySystem, GarbageAndBitErrorsAreCountedAndSkipped) {
   ASSERT_TRUE(waitUntil([&] { return server.uniqueSamples(kSerial) == 840; }, 10s)) << server.uniqueSamples(kSerial);
   expectExactly(server, 840);
   EXPECT_GE(deviceValue("crc_errors"), 20) << status().dump();
+  const std::string metrics = httpGet(status_port_, "/metrics");
+  EXPECT_NE(metrics.find("rams_gateway_device_crc_errors_total"), std::string::npos) << metrics;
+  EXPECT_NE(metrics.find("rams_gateway_uplink_connected 1"), std::string::npos) << metrics;
   EXPECT_GT(deviceValue("dropped_bytes"), 20 * 97) << status().dump();
   EXPECT_TRUE(gateway_->running());
 }
@@ -314,6 +324,65 @@ TEST_F(GatewaySystem, HelpAndBadFlags) {
   GatewayProcess bad({"--outbox_sync", "sometimes"}, directory_ / "bad.log");
   EXPECT_EQ(bad.waitExit(5s), 2);
   EXPECT_NE(bad.logText().find("outbox_sync"), std::string::npos);
+}
+
+TEST_F(GatewaySystem, TlsToAPlainServerFailsClosedAndRetries) {
+  ScriptedServer server;  // speaks plain ws://; a wss:// client must not fall back to it
+  FakeDevice device(devicePath(), kSerial);
+  startGateway("wss://127.0.0.1:" + std::to_string(server.port()) + "/gateway", {"--connect_timeout", "1000"});
+  ASSERT_TRUE(waitUntil([&] { return gateway_->logText().find("TLS handshake") != std::string::npos; }, 10s))
+      << gateway_->logText();
+  EXPECT_EQ(server.helloCount(), 0u);
+  EXPECT_TRUE(gateway_->running());
+}
+
+// QEMU's -serial tcp:HOST:PORT,server=on: the device is a TCP server and the gateway connects to it.
+TEST_F(GatewaySystem, TcpByteStreamDevice) {
+  ScriptedServer server;
+  const int listener = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(::bind(listener, reinterpret_cast<sockaddr*>(&address), sizeof address), 0);
+  socklen_t length = sizeof address;
+  ::getsockname(listener, reinterpret_cast<sockaddr*>(&address), &length);
+  ::listen(listener, 1);
+  std::vector<std::string> args = {"--server", server.url(), "--token", "secret", "--device",
+                                   "tcp:127.0.0.1:" + std::to_string(ntohs(address.sin_port)), "--outbox",
+                                   (directory_ / "outbox.sqlite").string(), "--outbox_sync", "normal",
+                                   "--reconnect_min", "50", "--device_retry_min", "50"};
+  gateway_ = std::make_unique<GatewayProcess>(args, directory_ / "gateway.log");
+  timeval timeout{10, 0};
+  ::setsockopt(listener, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
+  const int connection = ::accept(listener, nullptr, nullptr);
+  ASSERT_GE(connection, 0);
+  std::vector<std::uint8_t> bytes;
+  auto append = [&](const auto& message, std::uint16_t sequence, std::uint64_t time_us) {
+    std::uint8_t frame[proto::kMaxFrameSize];
+    const std::size_t size = proto::encodeFrame(proto::FrameHeader{1, message.kType, sequence, time_us}, message,
+                                                frame, sizeof frame);
+    ASSERT_GT(size, 0u);
+    bytes.insert(bytes.end(), frame, frame + size);
+  };
+  proto::Hello hello;
+  std::memcpy(hello.serial_number.data(), kSerial, std::strlen(kSerial));
+  hello.sample_rate_hz = hello.output_rate_hz = 1000;
+  append(hello, 0, 1000);
+  for (std::uint16_t frame = 0; frame < 25; ++frame) {
+    proto::Measurement measurement;
+    measurement.count = 8;
+    for (std::size_t i = 0; i < 8; ++i) {
+      measurement.samples[i].time_offset_us = static_cast<std::uint32_t>(i * 1000);
+      measurement.samples[i].angle_rad = angleOf(frame * 8u + i);
+    }
+    append(measurement, static_cast<std::uint16_t>(frame + 1), 2000 + frame * 8000u);
+  }
+  ASSERT_EQ(::send(connection, bytes.data(), bytes.size(), MSG_NOSIGNAL), static_cast<ssize_t>(bytes.size()));
+  const bool arrived = waitUntil([&] { return server.uniqueSamples(kSerial) == 200; }, 10s);
+  ::close(connection);
+  ::close(listener);
+  ASSERT_TRUE(arrived) << server.uniqueSamples(kSerial);
+  expectExactly(server, 200);
 }
 
 }  // namespace

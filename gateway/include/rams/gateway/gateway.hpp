@@ -6,6 +6,7 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <chrono>
+#include <functional>
 #include <list>
 #include <memory>
 #include <optional>
@@ -35,8 +36,9 @@ class Gateway final : public DeviceLinkHandler, public UplinkHandler {
 
   /// Spawns the device links, the uplink and the housekeeping ticker on the io_context.
   void start();
-  /// Flushes pending measurements, checkpoints the outbox, closes the uplink and stops all loops.
-  void stop();
+  /// Flushes pending measurements, reports pending commands failed, closes the uplink and stops all loops;
+  /// `finished` runs once every loop has ended (then io_context::run() can return).
+  void stop(std::function<void()> finished = {});
 
   /// JSON snapshot for GET /status.
   std::string statusJson() const;
@@ -88,6 +90,7 @@ class Gateway final : public DeviceLinkHandler, public UplinkHandler {
   void sendStatus(const Device& device);
   PendingCommand* activeCalibration(Device& device);
   boost::asio::awaitable<void> housekeeping();
+  void spawn(boost::asio::awaitable<void> loop, std::string name);
 
   boost::asio::io_context& io_;
   GatewayConfig config_;
@@ -97,6 +100,8 @@ class Gateway final : public DeviceLinkHandler, public UplinkHandler {
   std::list<PendingCommand> commands_;
   boost::asio::steady_timer ticker_;
   bool stopped_ = false;
+  std::size_t running_loops_ = 0;
+  std::function<void()> finished_;
   std::uint64_t commands_received_ = 0;
   std::uint64_t commands_timed_out_ = 0;
 };
