@@ -11,3 +11,6 @@ foreach(scenario link calibration faults noise)
             --binary $<TARGET_FILE:rams-device-sim> --scenario ${scenario})
   set_tests_properties(firmware.device_sim.${scenario} PROPERTIES TIMEOUT 120 LABELS firmware)
 endforeach()
+rams_gtest(NAME firmware_application_test SOURCES application_test.cpp
+           LIBS rams::app rams::sim rams::drivers_models LABELS firmware TIMEOUT 120)
+target_include_directories(firmware_application_test PRIVATE ${PROJECT_SOURCE_DIR}/device/board/include)

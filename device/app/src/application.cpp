@@ -144,9 +144,9 @@ uint8_t Application::batchSize() const {
 void Application::sample(uint64_t now_us) {
   now_us_ = now_us;
   if (reboot_pending_) {
-    if (now_us_ >= reboot_at_us_) {
+    if (now_us_ >= reboot_at_us_ && !reboot_requested_) {
       reboot_requested_ = true;
-      platform_.reboot();
+      platform_.reboot();  // the target resets here; the host restarts the application itself
     }
     return;
   }
