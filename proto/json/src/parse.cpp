@@ -37,6 +37,13 @@ bool nestingWithin(std::string_view text, std::size_t limit) {
   return true;
 }
 
+// A field or an element of an array field, named (as a path) only when an error needs it: building the
+// path for every sample of a batch would cost more than checking the sample.
+struct Field {
+  const char* key;
+  std::size_t index = static_cast<std::size_t>(-1);
+};
+
 // Reads the fields of one JSON object; remembers the first error and then returns defaults.
 class Reader {
  public:
@@ -96,12 +103,12 @@ class Reader {
     const json* value = find(key, required);
     if (value == nullptr) return fallback;
     Int result = fallback;
-    integerValue(*value, path(key), minimum, maximum, result);
+    integerValue(*value, Field{key}, minimum, maximum, result);
     return result;
   }
 
   template <class Int>
-  bool integerValue(const json& value, const std::string& field, Int minimum, Int maximum, Int& result) {
+  bool integerValue(const json& value, const Field& field, Int minimum, Int maximum, Int& result) {
     if (!value.is_number_integer()) {
       fail(ErrorCode::wrong_type, field, "must be an integer");
       return false;
@@ -127,11 +134,11 @@ class Reader {
     const json* value = find(key, required);
     if (value == nullptr) return 0;
     double result = 0;
-    numberValue(*value, path(key), minimum, maximum, result);
+    numberValue(*value, Field{key}, minimum, maximum, result);
     return result;
   }
 
-  bool numberValue(const json& value, const std::string& field, double minimum, double maximum,
+  bool numberValue(const json& value, const Field& field, double minimum, double maximum,
                    double& result) {
     if (!value.is_number()) {
       fail(ErrorCode::wrong_type, field, "must be a number");
@@ -213,10 +220,17 @@ class Reader {
       return result;
     }
     for (std::size_t i = 0; i < N; ++i) {
-      if (!numberValue((*value)[i], indexed(key, i), -bound, bound, result[i])) return result;
+      if (!numberValue((*value)[i], Field{key, i}, -bound, bound, result[i])) return result;
     }
     present = true;
     return result;
+  }
+
+  std::string name(const Field& field) const {
+    return field.index == static_cast<std::size_t>(-1) ? path(field.key) : indexed(field.key, field.index);
+  }
+  void fail(ErrorCode code, const Field& field, const std::string& why) {
+    if (ok()) fail(code, name(field), why);
   }
 
   std::string indexed(const char* key, std::size_t i) const {
@@ -279,7 +293,7 @@ void readColumn(Reader& r, const json& value, const char* key, std::size_t count
   }
   out.resize(count);
   for (std::size_t i = 0; i < count; ++i) {
-    if (!check(value[i], r.indexed(key, i), out[i])) return;
+    if (!check(value[i], Field{key, i}, out[i])) return;
   }
 }
 
@@ -301,23 +315,23 @@ void readColumns(Reader& r, const json& object, MeasurementColumns& samples) {
     columns[i] = &*it;
   }
   const auto n = static_cast<std::size_t>(count);
-  readColumn(r, *columns[0], keys[0], n, samples.t_ns, [&](const json& v, const std::string& f, std::int64_t& x) {
+  readColumn(r, *columns[0], keys[0], n, samples.t_ns, [&](const json& v, const Field& f, std::int64_t& x) {
     return r.integerValue<std::int64_t>(v, f, 0, std::numeric_limits<std::int64_t>::max(), x);
   });
-  readColumn(r, *columns[1], keys[1], n, samples.angle_rad, [&](const json& v, const std::string& f, double& x) {
+  readColumn(r, *columns[1], keys[1], n, samples.angle_rad, [&](const json& v, const Field& f, double& x) {
     return r.numberValue(v, f, -kMaxAngleRad, kMaxAngleRad, x);
   });
-  readColumn(r, *columns[2], keys[2], n, samples.sigma_rad, [&](const json& v, const std::string& f, double& x) {
+  readColumn(r, *columns[2], keys[2], n, samples.sigma_rad, [&](const json& v, const Field& f, double& x) {
     return r.numberValue(v, f, 0, kMaxAngleRad, x);
   });
   readColumn(r, *columns[3], keys[3], n, samples.stationary,
-             [&](const json& v, const std::string& f, std::uint8_t& x) {
+             [&](const json& v, const Field& f, std::uint8_t& x) {
                return r.integerValue<std::uint8_t>(v, f, 0, 1, x);
              });
-  readColumn(r, *columns[4], keys[4], n, samples.bias_radps, [&](const json& v, const std::string& f, double& x) {
+  readColumn(r, *columns[4], keys[4], n, samples.bias_radps, [&](const json& v, const Field& f, double& x) {
     return r.numberValue(v, f, -kMaxRateRadps, kMaxRateRadps, x);
   });
-  readColumn(r, *columns[5], keys[5], n, samples.status, [&](const json& v, const std::string& f, std::uint16_t& x) {
+  readColumn(r, *columns[5], keys[5], n, samples.status, [&](const json& v, const Field& f, std::uint16_t& x) {
     return r.integerValue<std::uint16_t>(v, f, 0, 0xFFFF, x);
   });
 }
