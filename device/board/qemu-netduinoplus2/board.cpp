@@ -35,9 +35,15 @@ class QemuPlatform final : public app::Platform {
   app::ResetCause resetCause() const override { return app::ResetCause::power_on; }
 };
 
+// Survive a SYSRESETREQ reboot: outside .bss, so the startup code does not clear them. Only plain
+// bytes live there; an object with a vtable would lose its vtable pointer (.noinit is never loaded).
+constexpr size_t kRamSlotSize = 1024;
+__attribute__((section(".noinit"))) uint8_t g_slots[app::SettingsFlash::kSlots][kRamSlotSize];
+__attribute__((section(".noinit"))) uint32_t g_slots_formatted;
+
 class RamFlash final : public app::SettingsFlash {
  public:
-  static constexpr size_t kSlotSize = 1024;
+  static constexpr size_t kSlotSize = kRamSlotSize;
   size_t slotSize() const override { return kSlotSize; }
   bool erase(int slot) override {
     if (slot < 0 || slot >= kSlots) return false;
@@ -51,10 +57,10 @@ class RamFlash final : public app::SettingsFlash {
   }
   // QEMU starts with RAM zeroed: erase both slots once per power-on (not after a reboot command).
   void formatAfterPowerOn() {
-    if (formatted_ == kFormattedMagic) return;
+    if (g_slots_formatted == kFormattedMagic) return;
     erase(0);
     erase(1);
-    formatted_ = kFormattedMagic;
+    g_slots_formatted = kFormattedMagic;
   }
   bool read(int slot, size_t offset, uint8_t* data, size_t size) const override {
     if (slot < 0 || slot >= kSlots || offset > kSlotSize || size > kSlotSize - offset) return false;
@@ -63,16 +69,14 @@ class RamFlash final : public app::SettingsFlash {
   }
 
  private:
-  // Survives a SYSRESETREQ reboot: placed outside .bss so the startup code does not clear it.
   static constexpr uint32_t kFormattedMagic = 0x464D5452;
-  uint32_t formatted_;
-  uint8_t slots_[kSlots][kSlotSize];
+  uint8_t (&slots_)[kSlots][kSlotSize] = g_slots;
 };
 
 UsartLink g_link(usart::usart1);
 UsartLink g_debug(usart::usart2);
 QemuPlatform g_platform;
-__attribute__((section(".noinit"))) RamFlash g_flash;
+RamFlash g_flash;
 drivers::models::SimulatedSpiBus g_bus;
 SensorFeed g_feed(g_bus, groundTestProfile());
 }  // namespace
@@ -84,10 +88,14 @@ void init() {
   g_link.start(16000000, 115200, true);
   g_debug.start(16000000, 115200, false);
   enableIrq(usart::irq_usart1);
-  // 10 kHz wake-up tick for the idle loop (QEMU's SysTick runs at the F405's 168 MHz).
-  systick::load() = 168000000 / 10000 - 1;
+#ifndef RAMS_FREE_RUNNING
+  // 4 kHz wake-up tick for the idle loop (QEMU's SysTick runs at the F405's 168 MHz). Not in the
+  // free-running test image, which never idles: without -icount a loaded host can otherwise spend
+  // all its time delivering ticks (seen as an endless SysTick tail-chain).
+  systick::load() = 168000000 / 4000 - 1;
   systick::val() = 0;
   systick::ctrl() = systick::ctrl_enable | systick::ctrl_tickint | systick::ctrl_cpu_clock;
+#endif
   g_flash.formatAfterPowerOn();
 }
 
