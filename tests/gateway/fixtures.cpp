@@ -6,6 +6,7 @@
 #include <poll.h>
 #include <pty.h>
 #include <signal.h>
+#include <sys/ioctl.h>
 #include <sys/prctl.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
@@ -173,6 +174,11 @@ void FakeDevice::sendGarbage(std::size_t bytes) {
   for (auto& byte : noise) byte = static_cast<std::uint8_t>(random());
   noise.push_back(0);  // garbage ends at a delimiter at worst; the next real frame must be intact
   writeAll(noise.data(), noise.size());
+}
+
+void FakeDevice::releaseExclusive() {
+  std::lock_guard lock(mutex_);
+  if (slave_ >= 0) ::ioctl(slave_, TIOCNXCL);
 }
 
 void FakeDevice::sendCalibrationResult(bool accepted) {

@@ -42,6 +42,9 @@ class FakeDevice {
   /// as not expected.
   void sendCorruptedFrame();
   void sendGarbage(std::size_t bytes);
+  /// What the kernel does when the last holder of a real serial port dies: clear the gateway's TIOCEXCL.
+  /// (The fixture itself keeps the pty slave open, so a killed gateway is not the last holder here.)
+  void releaseExclusive();
   void sendCalibrationResult(bool accepted);
   void setAnswer(CommandAnswer answer) { answer_ = answer; }
   std::uint64_t nextSample() const { return next_sample_; }

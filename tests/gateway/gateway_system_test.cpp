@@ -183,6 +183,7 @@ TEST_F(GatewaySystem, KillNineWithBacklogLosesNothing) {
   device.sendMeasurements(1000);
   ASSERT_TRUE(waitUntil([&] { return outboxValue("measurements") == 1000; }, 5s)) << status().dump();
   gateway_->kill9();
+  device.releaseExclusive();
   server.start();
   startGateway(server.url());
   ASSERT_TRUE(waitUntil([&] { return server.uniqueSamples(kSerial) == 1000; }, 10s)) << server.uniqueSamples(kSerial);
@@ -205,6 +206,7 @@ TEST_F(GatewaySystem, KillNineMidStreamNeverDuplicatesOrReusesSeq) {
   });
   std::this_thread::sleep_for(700ms);
   gateway_->kill9();
+  device.releaseExclusive();
   std::this_thread::sleep_for(200ms);
   startGateway(server.url());
   std::this_thread::sleep_for(800ms);
