@@ -16,9 +16,10 @@ namespace rams::core {
 
 template <class S> struct SensorParams {
   S sample_rate = S(1000);  // Hz, nominal rate; converts windows given in seconds into samples (1000)
+  // One-sided white-noise densities as in datasheets; per-sample sigma = density * sqrt(rate / 2).
   S accel_noise_density = S(22.5e-6) * standard_gravity<S>;  // m/s²/√Hz (ADXL355: 22.5 µg/√Hz)
   S gyro_noise_density = degrees(S(0.014));                  // rad/s/√Hz (BMI088: 0.014 °/s/√Hz)
-  S gyro_bias_walk = degrees(S(0.002));                      // rad/s/√s, gyro bias random walk (0.002 °/s/√s)
+  S gyro_bias_walk = degrees(S(0.005));                      // rad/s/√s, gyro bias random walk (0.005 °/s/√s)
   S accel_range = S(8) * standard_gravity<S>;                // m/s², a channel at this magnitude is saturated (8 g)
   S gyro_range = degrees(S(2000));                           // rad/s, likewise (2000 °/s)
 };
@@ -32,7 +33,8 @@ template <class S> struct EkfParams {
 
 template <class S> struct ImprovedParams {
   bool zero_rate_update = true;   // full 3-axis gyro bias update while stationary (true)
-  S zero_rate_delay = S(0.1);     // s, ZARU uses samples this old, so a motion onset the ZVD sees late is left out
+  S zero_rate_delay = S(0.25);    // s, ZARU uses samples this old, so a motion onset the ZVD sees late is left out
+  S zero_rate_settle = S(0.2);    // s, nor the first samples of a stop (the slow tail of a long move looks still)
   bool trapezoidal_rate = true;   // integrate the mean of consecutive gyro samples (true)
   S model_gate = S(0.05);         // m/s², stationary reading this far off the gravity circle is not used (0.05)
 };
@@ -58,7 +60,7 @@ template <class S> struct AngleOutput {
 
 // Everything that changes while the engine runs; copy it to save, setState() to restore (VQF style).
 template <class S> struct AngleEngineState {
-  static constexpr int delay_capacity = 128;
+  static constexpr int delay_capacity = 256;
   PaperZeroVelocityDetector<S> paper_zvd;
   RobustZeroVelocityDetector<S> robust_zvd;
   AngleEkf<S> ekf;
@@ -175,7 +177,13 @@ template <class S> class AngleEngine {
     st.last_t = sample.t;
     st.last_gyro = sample.gyro;
     const S step = std::min(dt, params_.ekf.max_time_step);
-    if (dt > params_.ekf.max_time_step) status |= gap;
+    if (dt > params_.ekf.max_time_step) {
+      // Nothing is known about the gap: the stop (if any) ends and stationarity must be seen afresh.
+      status |= gap;
+      if (st.was_stationary) closeSegment();
+      st.paper_zvd.reset();
+      st.robust_zvd.restart();
+    }
     const bool saturated_now = (sample.accel.cwiseAbs().maxCoeff() >= params_.sensor.accel_range) ||
                                (sample.gyro.cwiseAbs().maxCoeff() >= params_.sensor.gyro_range);
     if (saturated_now) status |= saturated;
@@ -231,7 +239,10 @@ template <class S> class AngleEngine {
     state_.paper_zvd = PaperZeroVelocityDetector<S>(params_.paper_zvd, params_.sensor.sample_rate);
     state_.robust_zvd = RobustZeroVelocityDetector<S>(params_.robust_zvd, params_.sensor.sample_rate);
   }
-  S accelSampleSigma() const { return params_.sensor.accel_noise_density * std::sqrt(params_.sensor.sample_rate); }
+  // Per-sample noise of a white density over the Nyquist band: sigma = density * sqrt(rate / 2).
+  S accelSampleSigma() const {
+    return params_.sensor.accel_noise_density * std::sqrt(S(0.5) * params_.sensor.sample_rate);
+  }
   bool improved() const { return params_.mode == EstimatorMode::improved; }
 
   // Bias for the helpers that run without the filter (gyro axis, calibration handover).
@@ -389,12 +400,12 @@ template <class S> class AngleEngine {
     const Vector3<S>& v = st.axis.v;
     const Vector3<S> rate =
         improved() && params_.improved.trapezoidal_rate ? Vector3<S>(S(0.5) * (sample.gyro + previous_gyro)) : sample.gyro;
-    st.ekf.predict(rate, v, step, sensor.gyro_noise_density, sensor.gyro_bias_walk);
+    st.ekf.predict(rate, v, step, sensor.gyro_noise_density * std::sqrt(S(0.5)), sensor.gyro_bias_walk);
     if (dt > step) {
       const S lost = (dt - step) * params_.ekf.gap_rate_sigma;
       st.ekf.inflateAngleVariance(lost * lost);
     }
-    const S accel_variance = sensor.accel_noise_density * sensor.accel_noise_density / step;
+    const S accel_variance = sensor.accel_noise_density * sensor.accel_noise_density / (S(2) * step);
     // Delayed zero-rate samples.
     const int delay = std::clamp(static_cast<int>(std::lround(params_.improved.zero_rate_delay * sensor.sample_rate)), 0,
                                  AngleEngineState<S>::delay_capacity - 1);
@@ -412,8 +423,9 @@ template <class S> class AngleEngine {
       if (dh2 > S(1e-12) && !saturated_now)
         st.ekf.updateAngle(dh.dot(sample.accel - h) / dh2, sigma2 / dh2);
     } else if (stationary) {
-      if (params_.improved.zero_rate_update && st.stationary_run > delay) {
-        const S gyro_variance = sensor.gyro_noise_density * sensor.gyro_noise_density / step;
+      const int settle = static_cast<int>(std::lround(params_.improved.zero_rate_settle * sensor.sample_rate));
+      if (params_.improved.zero_rate_update && st.stationary_run > delay + settle) {
+        const S gyro_variance = sensor.gyro_noise_density * sensor.gyro_noise_density / (S(2) * step);
         for (int i = 0; i < 3; ++i) st.ekf.updateBias(i, delayed(i) - st.ekf.bias()(i), gyro_variance);
       }
       const Vector3<S> c = modelCentre();
@@ -448,10 +460,12 @@ template <class S> class AngleEngine {
         nearest = i;
       }
     }
-    if (nearest >= 0 && (nearest_distance < params_.calibration.merge_separation || set.full()))
+    if (nearest >= 0 && nearest_distance < params_.calibration.merge_separation)
       set.merge(nearest, position);
-    else
+    else if (!set.full())
       set.add(position);
+    else
+      return;  // merging distinct stops would pull the circle inwards; max_positions is plenty for the fit
     if (set.count < 3) return;
     const CalibrationParams<S>& p = params_.calibration;
     const S sigma = accelSampleSigma();

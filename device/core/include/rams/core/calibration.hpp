@@ -29,7 +29,7 @@ template <class S> struct CalibrationParams {
   S slip_height_tolerance = S(0.05);   // m/s², stop off the calibrated gravity plane by this flags slip (0.05)
 };
 
-inline constexpr int max_positions = 48;
+inline constexpr int max_positions = 80;
 template <class S> using Positions = PositionSet<S, max_positions>;
 
 // exact_three: paper mode, eq. 23 on exactly the first three positions; otherwise the least-squares plane.
@@ -76,6 +76,16 @@ CalibrationResult<S> evaluateCalibration(const Positions<S>& positions, const Gy
   if (positions.count < 3)
     return fallback(short_segments > 0 ? CalibrationRejection::too_few_stationary_samples
                                        : CalibrationRejection::too_few_positions);
+  // Stops whose gravity readings are closer than the chord min_separation spans on the smallest circle we
+  // accept (axis at reject_elevation) cannot give a plane: say "too close" before the fit invents a steep axis.
+  S widest_chord = S(0);
+  for (int i = 0; i < positions.count; ++i)
+    for (int j = i + 1; j < positions.count; ++j)
+      widest_chord = std::max(widest_chord, (positions.items[static_cast<std::size_t>(i)].accel -
+                                             positions.items[static_cast<std::size_t>(j)].accel).norm());
+  const S smallest_chord =
+      S(2) * mean_accel.norm() * std::cos(p.reject_elevation) * std::sin(S(0.5) * p.min_separation);
+  if (widest_chord < smallest_chord) return fallback(CalibrationRejection::positions_too_close);
   PlaneFit<S> plane = fitPlane(positions, sample_sigma);
   if (!plane.valid) return fallback(CalibrationRejection::positions_too_close);
   if (exact_three) {

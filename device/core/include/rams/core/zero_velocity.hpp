@@ -103,6 +103,14 @@ template <class S> class RobustZeroVelocityDetector {
     last_t_ = S(0);
     has_last_ = false;
   }
+  // Forgets the windows and the stationary state but keeps the learned bias (after a gap in the samples).
+  void restart() {
+    accel_.reset(accel_.length());
+    gyro_.reset(gyro_.length());
+    stationary_ = false;
+    conditions_held_ = false;
+    has_last_ = false;
+  }
   bool update(const ImuSample<S>& s) {
     const S dt = has_last_ ? std::clamp(s.t - last_t_, S(0), S(0.1)) : S(0);
     last_t_ = s.t;
