@@ -16,7 +16,9 @@ std::string_view trim(std::string_view text) {
 
 std::string quoted(std::string_view text) {
   constexpr std::size_t longest = 40;
-  std::string out = "'" + std::string(text.substr(0, longest)) + (text.size() > longest ? "...'" : "'");
+  std::string out(1, '\'');  // built by appending: GCC 12 -O3 warns falsely (-Wrestrict) on operator+ here
+  out.append(text.substr(0, longest));
+  out.append(text.size() > longest ? "...'" : "'");
   return out;
 }
 

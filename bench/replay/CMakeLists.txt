@@ -1,0 +1,9 @@
+# Replay speed (Google Benchmark): bench/replay/run for the figures, a loose smoke ctest for CI.
+add_executable(rams-bench-replay replay_benchmark.cpp)
+target_link_libraries(rams-bench-replay PRIVATE rams_replay benchmark::benchmark)
+rams_project_target(rams-bench-replay)
+
+# The ci preset runs with ASan/UBSan (several times slower than release): the bound is far below the
+# 3 million/s release target and only catches gross regressions.
+add_test(NAME bench.replay_smoke COMMAND rams-bench-replay --smoke-min-rate=250000)
+set_tests_properties(bench.replay_smoke PROPERTIES LABELS bench-smoke TIMEOUT 120)
