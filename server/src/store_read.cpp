@@ -236,7 +236,7 @@ int64_t estimateRows(Database& db, int64_t device_id, int64_t from_ns, int64_t t
   auto& query = db.cached(
       "SELECT coalesce(sum(n),0) FROM measurement_summary WHERE device_id=? AND level_ns=? AND bucket_ns>=? AND "
       "bucket_ns<=?");
-  query.bind(1, device_id).bind(2, kSummaryCoarseNs).bind(3, floorTo(from_ns, kSummaryCoarseNs)).bind(4, to_ns);
+  query.bind(1, device_id).bind(2, kSummaryFineNs).bind(3, floorTo(from_ns, kSummaryFineNs)).bind(4, to_ns);
   query.step();
   const int64_t n = query.columnInt(0);
   query.reset();
@@ -337,6 +337,7 @@ json measurements(Database& db, int64_t device_id, int64_t from_ns, int64_t to_n
   }
   out["downsampled"] = true;
   out["bucket_ns"] = width;
+  out["origin_ns"] = origin;  // bucket k covers [origin + k*width, origin + (k+1)*width)
   out["count"] = t.size();
   out["t_ns"] = std::move(t);
   out["angle_rad"] = std::move(angle);

@@ -1,0 +1,40 @@
+// Everything an operator can set, from a JSON config file (--config) and/or command-line flags (flags win).
+#pragma once
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace rams::server {
+
+struct ServerConfig {
+  std::string listen_address = "0.0.0.0";  // address to bind; 127.0.0.1 to keep it local
+  uint16_t port = 8080;                    // TCP port for HTTP and WebSocket; 0 = any free port (tests)
+  // Directory holding rams.db (+ WAL). Default: $RAMS_DATA_DIR, else $XDG_DATA_HOME/rams, else ./data.
+  std::string data_dir;
+  std::string web_root = "web";            // static files (the dashboard); index.html served at /
+  unsigned io_threads = 2;                 // threads running the network event loop
+  unsigned reader_threads = 2;             // threads (each with its own SQLite connection) for REST queries
+  size_t writer_queue_jobs = 2048;         // bounded queue to the writer; full = stop reading from gateways
+  size_t max_connections = 256;            // concurrent TCP connections; more are closed at accept
+  size_t max_body_bytes = 64 * 1024;       // HTTP request body limit, bytes
+  size_t max_message_bytes = 1 << 20;      // WebSocket message limit, bytes
+  unsigned idle_timeout_s = 60;            // HTTP keep-alive idle timeout; WebSocket idle after keep-alive pings
+  size_t live_queue_messages = 256;        // per browser connection; when full the oldest live data is dropped
+  double live_max_rate_hz = 100;           // default live sample rate per device sent to browsers, Hz
+  unsigned command_timeout_ms = 30'000;    // default command timeout when a request gives none, ms
+  unsigned retention_days = 0;             // measurements older than this are deleted hourly; 0 = keep forever
+  bool anonymous_viewer = true;            // GET routes and /ws/live work without a token (viewer role)
+  std::string log_level = "info";          // debug, info, warn, error
+
+  std::string databasePath() const { return data_dir + "/rams.db"; }
+};
+
+// Default data directory as documented on ServerConfig::data_dir.
+std::string defaultDataDir();
+
+// Parses "serve" flags (and --config FILE first). Throws std::invalid_argument naming the bad option.
+ServerConfig parseServeArguments(const std::vector<std::string>& args);
+std::string serveHelp();
+
+}  // namespace rams::server

@@ -1,0 +1,36 @@
+// The rams-server process in one object: opens and migrates the database, binds the port, runs the event loop,
+// the writer and the query threads; stop() closes every WebSocket with going_away and drains the writer.
+#pragma once
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "rams/server/config.hpp"
+
+namespace rams::server {
+
+class Server {
+ public:
+  explicit Server(ServerConfig config);  // throws on a database or bind failure, naming what failed
+  ~Server();
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  uint16_t port() const;  // the bound port (useful with port 0)
+  void start();           // starts the threads and returns
+  void stop();            // graceful: close frames, drain the writer; idempotent
+  void wait();            // blocks until stop() has finished
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+// Every HTTP route the server answers, as (method, path pattern) e.g. ("GET", "/api/v1/devices/{serial}");
+// server/openapi.json documents exactly these (checked by a test).
+std::vector<std::pair<std::string, std::string>> httpRoutes();
+
+}  // namespace rams::server

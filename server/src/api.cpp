@@ -1,0 +1,672 @@
+#include "api.hpp"
+
+#include <charconv>
+#include <chrono>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <map>
+#include <numbers>
+
+#include "hub.hpp"
+#include "rams/server/server.hpp"
+#include "rams/server/log.hpp"
+
+namespace rams::server {
+
+using nlohmann::json;
+
+namespace {
+
+struct ApiError {
+  http::status status;
+  std::string code;
+  std::string message;
+};
+
+struct Call {
+  Context& context;
+  const http::request<http::string_body>& request;
+  Principal who;
+  std::map<std::string, std::string> path;
+  std::map<std::string, std::string> query;
+  ReaderPool::Lease* lease;
+  Database& db;
+};
+
+using Handler = std::function<ApiResult(Call&)>;
+
+struct Route {
+  http::verb method;
+  std::string pattern;
+  Role role;        // minimum role; viewer routes also accept anonymous when configured
+  bool public_;     // no token needed at all (health, metrics)
+  Handler handler;
+};
+
+Response jsonResponse(http::status status, const json& body, const Call& call) {
+  Response response{status, call.request.version()};
+  response.set(http::field::content_type, "application/json");
+  response.set(http::field::cache_control, "no-store");
+  response.keep_alive(call.request.keep_alive());
+  response.body() = body.dump(-1, ' ', false, json::error_handler_t::replace);
+  response.prepare_payload();
+  return response;
+}
+
+ApiResult ok(const json& body, const Call& call, http::status status = http::status::ok) {
+  return {jsonResponse(status, body, call), nullptr};
+}
+
+int64_t parseInteger(const std::string& name, const std::string& text, int64_t minimum, int64_t maximum) {
+  int64_t value = 0;
+  const auto* end = text.data() + text.size();
+  const auto [ptr, ec] = std::from_chars(text.data(), end, value);
+  if (text.empty() || ec != std::errc() || ptr != end || value < minimum || value > maximum) {
+    throw ApiError{http::status::bad_request, "bad_parameter",
+                   name + ": '" + text + "' is not an integer in [" + std::to_string(minimum) + ", " +
+                       std::to_string(maximum) + "]"};
+  }
+  return value;
+}
+
+std::optional<int64_t> queryInteger(const Call& call, const std::string& name, int64_t minimum, int64_t maximum) {
+  const auto it = call.query.find(name);
+  if (it == call.query.end()) return std::nullopt;
+  return parseInteger(name, it->second, minimum, maximum);
+}
+
+std::optional<std::string> queryText(const Call& call, const std::string& name) {
+  const auto it = call.query.find(name);
+  if (it == call.query.end()) return std::nullopt;
+  if (it->second.size() > 256) throw ApiError{http::status::bad_request, "bad_parameter", name + " is too long"};
+  return it->second;
+}
+
+json parseBody(const Call& call) {
+  const json body = json::parse(call.request.body(), nullptr, false);
+  if (body.is_discarded() || !body.is_object()) {
+    throw ApiError{http::status::bad_request, "bad_body", "request body must be a JSON object"};
+  }
+  return body;
+}
+
+std::string textField(const json& body, const std::string& name, bool required, size_t max_length = 256) {
+  if (!body.contains(name)) {
+    if (required) throw ApiError{http::status::bad_request, "bad_body", "field '" + name + "' is required"};
+    return {};
+  }
+  if (!body[name].is_string()) throw ApiError{http::status::bad_request, "bad_body", "field '" + name + "' must be a string"};
+  auto text = body[name].get<std::string>();
+  if (text.size() > max_length) {
+    throw ApiError{http::status::bad_request, "bad_body",
+                   "field '" + name + "' is longer than " + std::to_string(max_length) + " bytes"};
+  }
+  return text;
+}
+
+int64_t testIdFrom(const Call& call) {
+  return parseInteger("test id", call.path.at("id"), 1, std::numeric_limits<int64_t>::max());
+}
+
+json requireTest(Call& call) {
+  auto test = store::test(call.db, testIdFrom(call));
+  if (!test) throw ApiError{http::status::not_found, "not_found", "no test with id " + call.path.at("id")};
+  return *test;
+}
+
+int64_t requireDevice(Call& call, const std::string& serial) {
+  auto id = store::deviceId(call.db, serial);
+  if (!id) throw ApiError{http::status::not_found, "not_found", "no device with serial '" + serial + "'"};
+  return *id;
+}
+
+template <class T>
+T write(Call& call, std::function<T(Database&)> fn) {
+  try {
+    return call.context.writer.call<T>(std::move(fn));
+  } catch (const WriterError& error) {
+    throw ApiError{http::status::service_unavailable, "unavailable", error.what()};
+  }
+}
+
+struct Window {
+  int64_t from_ns, to_ns;
+};
+
+Window timeWindow(const Call& call, int64_t default_from, int64_t default_to) {
+  constexpr int64_t kMax = std::numeric_limits<int64_t>::max() / 2;
+  const int64_t from = queryInteger(call, "from_ns", 0, kMax).value_or(default_from);
+  const int64_t to = queryInteger(call, "to_ns", 0, kMax).value_or(default_to);
+  if (to < from) throw ApiError{http::status::bad_request, "bad_parameter", "to_ns is before from_ns"};
+  return {from, to};
+}
+
+int64_t maxPoints(const Call& call) { return queryInteger(call, "max_points", 4, 1'000'000).value_or(2000); }
+
+// ---- CSV export ----
+struct Segment {
+  std::string serial;
+  int64_t device_id;
+  int64_t from_ns, to_ns;
+};
+
+class StoreCsvCursor : public CsvCursor {
+ public:
+  StoreCsvCursor(ReaderPool::Lease lease, std::vector<Segment> segments)
+      : lease_(std::move(lease)), segments_(std::move(segments)) {}
+
+  bool next(std::string& out, size_t max_bytes) override {
+    if (!header_done_) {
+      out += "device,t_ns,angle_rad,angle_deg,sigma_rad,stationary,bias_radps,status\n";
+      header_done_ = true;
+    }
+    char line[256];
+    while (out.size() < max_bytes) {
+      if (!statement_) {
+        if (index_ >= segments_.size()) return false;
+        statement_ = std::make_unique<Statement>(
+            lease_.db().handle(),
+            "SELECT t_ns, angle_rad, sigma_rad, stationary, bias_radps, status FROM measurements "
+            "WHERE device_id=? AND t_ns>=? AND t_ns<=? ORDER BY t_ns");
+        const auto& segment = segments_[index_];
+        statement_->bind(1, segment.device_id).bind(2, segment.from_ns).bind(3, segment.to_ns);
+      }
+      if (!statement_->step()) {
+        statement_.reset();
+        ++index_;
+        continue;
+      }
+      const double angle = statement_->columnDouble(1);
+      const int n = std::snprintf(line, sizeof line, ",%lld,%.17g,%.15g,%.17g,%lld,%.17g,%lld\n",
+                                  static_cast<long long>(statement_->columnInt(0)), angle, angle * 180.0 / std::numbers::pi,
+                                  statement_->columnDouble(2), static_cast<long long>(statement_->columnInt(3)),
+                                  statement_->columnDouble(4), static_cast<long long>(statement_->columnInt(5)));
+      out += segments_[index_].serial;  // serials are checked at ingest to be printable, without commas
+      out.append(line, static_cast<size_t>(std::max(n, 0)));
+    }
+    return true;
+  }
+
+ private:
+  ReaderPool::Lease lease_;
+  std::vector<Segment> segments_;
+  size_t index_ = 0;
+  bool header_done_ = false;
+  std::unique_ptr<Statement> statement_;  // declared last: finalized before the lease returns the connection
+};
+
+ApiResult csvResult(Call& call, std::vector<Segment> segments, const std::string& filename) {
+  Response response{http::status::ok, call.request.version()};
+  response.set(http::field::content_type, "text/csv; charset=utf-8");
+  response.set(http::field::content_disposition, "attachment; filename=\"" + filename + "\"");
+  response.keep_alive(call.request.keep_alive());
+  // The cursor keeps this request's connection for as long as the download runs.
+  return {std::move(response), std::make_shared<StoreCsvCursor>(std::move(*call.lease), std::move(segments))};
+}
+
+std::vector<Segment> testSegments(Call& call, const json& test) {
+  const int64_t from_default = test["start_ns"].get<int64_t>();
+  const int64_t to_default = test["stop_ns"].is_null() ? nowNs() : test["stop_ns"].get<int64_t>();
+  const Window window = timeWindow(call, from_default, to_default);
+  const auto only = queryText(call, "device");
+  std::vector<Segment> segments;
+  for (const auto& surface : test["surfaces"]) {
+    const auto serial = surface["device"].get<std::string>();
+    if (only && *only != serial) continue;
+    if (auto id = store::deviceId(call.db, serial)) segments.push_back({serial, *id, window.from_ns, window.to_ns});
+  }
+  if (only && segments.empty()) {
+    throw ApiError{http::status::not_found, "not_found", "device '" + *only + "' is not a surface of this test"};
+  }
+  return segments;
+}
+
+json seriesJson(Call& call, const std::vector<Segment>& segments, int64_t max_points) {
+  json series = json::array();
+  for (const auto& segment : segments) {
+    json one = store::measurements(call.db, segment.device_id, segment.from_ns, segment.to_ns, max_points);
+    one["device"] = segment.serial;
+    series.push_back(std::move(one));
+  }
+  return series;
+}
+
+// ---- commands ----
+ApiResult postCommand(Call& call) {
+  const std::string serial = call.path.at("serial");
+  requireDevice(call, serial);
+  pj::CommandKind kind;
+  if (!pj::fromName(call.path.at("kind"), kind)) {
+    throw ApiError{http::status::not_found, "not_found",
+                   "unknown command '" + call.path.at("kind") +
+                       "' (calibrate, cancel_calibration, zero, set_config, set_axis, reboot)"};
+  }
+  json body = call.request.body().empty() ? json::object() : parseBody(call);
+  json args = json::object();
+  if (body.contains("args")) {
+    if (!body["args"].is_object()) throw ApiError{http::status::bad_request, "bad_body", "field 'args' must be an object"};
+    args = body["args"];
+  }
+  if (args.dump().size() > 4096) throw ApiError{http::status::bad_request, "bad_body", "field 'args' is too large"};
+  int64_t timeout_ms = call.context.config.command_timeout_ms;
+  if (body.contains("timeout_ms")) {
+    if (!body["timeout_ms"].is_number_integer() || body["timeout_ms"].get<int64_t>() < 100 ||
+        body["timeout_ms"].get<int64_t>() > 3'600'000) {
+      throw ApiError{http::status::bad_request, "bad_body", "field 'timeout_ms' must be an integer in [100, 3600000]"};
+    }
+    timeout_ms = body["timeout_ms"].get<int64_t>();
+  }
+  const std::string who = call.who.name;
+  const std::string kind_name = pj::name(kind);
+  const int64_t now = nowNs();
+  const int64_t id = write<int64_t>(call, [=](Database& db) {
+    return store::insertCommand(db, serial, kind_name, args, who, timeout_ms, now);
+  });
+  ++call.context.metrics.commands;
+  log(LogLevel::info, "command_submitted", {{"id", id}, {"device", serial}, {"kind", kind_name}, {"by", who}});
+  net::post(call.context.io, [hub = call.context.hub.get(), id, serial, kind, args, timeout_ms, who] {
+    hub->dispatch(id, serial, kind, args, static_cast<uint32_t>(timeout_ms), who);
+  });
+  json out{{"id", id}, {"device", serial}, {"kind", kind_name}, {"args", args}, {"timeout_ms", timeout_ms},
+           {"state", "pending"}, {"requested_by", who}, {"created_ns", now}};
+  return ok(out, call, http::status::accepted);
+}
+
+std::string metricsText(Context& context) {
+  auto& m = context.metrics;
+  const auto& w = context.writer.stats();
+  static std::mutex rate_mutex;
+  static uint64_t last_rows = 0;
+  static auto last_time = std::chrono::steady_clock::now();
+  static double rate = 0;
+  {
+    std::lock_guard lock(rate_mutex);
+    const auto now = std::chrono::steady_clock::now();
+    const double seconds = std::chrono::duration<double>(now - last_time).count();
+    if (seconds >= 1.0) {
+      rate = static_cast<double>(m.rows.load() - last_rows) / seconds;
+      last_rows = m.rows.load();
+      last_time = now;
+    }
+  }
+  std::string out;
+  auto metric = [&](const char* name, const char* type, const char* help, double value) {
+    out += std::string("# HELP ") + name + " " + help + "\n# TYPE " + name + " " + type + "\n" + name + " ";
+    char buffer[64];
+    std::snprintf(buffer, sizeof buffer, "%.17g\n", value);
+    out += buffer;
+  };
+  auto d = [](const std::atomic<uint64_t>& value) { return static_cast<double>(value.load()); };
+  metric("rams_ingest_rows_total", "counter", "Measurement rows committed.", d(m.rows));
+  metric("rams_ingest_batches_total", "counter", "Measurement batches committed.", d(m.batches));
+  metric("rams_ingest_rows_per_second", "gauge", "Rows committed per second, over the last scrape interval (>= 1 s).", rate);
+  metric("rams_ingest_duplicate_batches_total", "counter", "Batches ignored as already received.", d(m.duplicate_batches));
+  metric("rams_ingest_duplicate_rows_total", "counter", "Rows ignored: (device, t_ns) already stored.", d(m.duplicate_rows));
+  metric("rams_ingest_backpressure_waits_total", "counter", "Gateway reads paused: writer queue full.", d(m.backpressure_waits));
+  metric("rams_writer_queue_depth", "gauge", "Jobs waiting for the database writer.", d(w.queue_depth));
+  metric("rams_writer_queue_capacity", "gauge", "Capacity of the writer queue.", static_cast<double>(context.writer.capacity()));
+  metric("rams_writer_transactions_total", "counter", "Write transactions committed.", d(w.transactions));
+  metric("rams_writer_failed_jobs_total", "counter", "Write jobs that failed.", d(w.failed_jobs));
+  metric("rams_db_commit_seconds_last", "gauge", "Duration of the last write transaction.", d(w.last_commit_ns) * 1e-9);
+  metric("rams_db_commit_seconds_total", "counter", "Time spent in write transactions.", d(w.commit_ns_total) * 1e-9);
+  metric("rams_connections", "gauge", "Open TCP connections.", d(m.connections));
+  metric("rams_connections_refused_total", "counter", "Connections closed at accept (limit).", d(m.connections_refused));
+  metric("rams_gateways_connected", "gauge", "Authenticated gateway connections.", d(m.gateways));
+  metric("rams_browsers_connected", "gauge", "Live WebSocket connections.", d(m.browsers));
+  metric("rams_live_messages_total", "counter", "Messages queued to browsers.", d(m.live_messages));
+  metric("rams_live_dropped_total", "counter", "Live messages dropped for slow browsers.", d(m.live_dropped));
+  metric("rams_protocol_errors_total", "counter", "Rejected WebSocket messages.", d(m.protocol_errors));
+  metric("rams_auth_failures_total", "counter", "Rejected tokens.", d(m.auth_failures));
+  metric("rams_http_requests_total", "counter", "HTTP requests.", d(m.http_requests));
+  metric("rams_http_client_errors_total", "counter", "HTTP 4xx responses.", d(m.http_errors_4xx));
+  metric("rams_http_server_errors_total", "counter", "HTTP 5xx responses.", d(m.http_errors_5xx));
+  metric("rams_commands_total", "counter", "Commands submitted.", d(m.commands));
+  metric("rams_commands_timed_out_total", "counter", "Commands the server timed out.", d(m.commands_timed_out));
+  return out;
+}
+
+const std::vector<Route>& routeTable() {
+  using V = http::verb;
+  static const std::vector<Route> table = {
+      {V::get, "/healthz", Role::viewer, true,
+       [](Call& call) {
+         call.db.cached("SELECT 1").step();
+         return ok({{"status", "ok"}, {"schema_version", kSchemaVersion}, {"time_ns", nowNs()}}, call);
+       }},
+      {V::get, "/metrics", Role::viewer, true,
+       [](Call& call) {
+         Response response{http::status::ok, call.request.version()};
+         response.set(http::field::content_type, "text/plain; version=0.0.4");
+         response.keep_alive(call.request.keep_alive());
+         response.body() = metricsText(call.context);
+         response.prepare_payload();
+         return ApiResult{std::move(response), nullptr};
+       }},
+      {V::get, "/api/v1/devices", Role::viewer, false,
+       [](Call& call) {
+         json devices = store::listDevices(call.db);
+         for (auto& device : devices) device["live"] = call.context.hub->liveStatus(device["serial"].get<std::string>());
+         return ok({{"devices", devices}}, call);
+       }},
+      {V::get, "/api/v1/devices/{serial}", Role::viewer, false,
+       [](Call& call) {
+         auto device = store::device(call.db, call.path.at("serial"));
+         if (!device) throw ApiError{http::status::not_found, "not_found", "no device with serial '" + call.path.at("serial") + "'"};
+         (*device)["live"] = call.context.hub->liveStatus(call.path.at("serial"));
+         return ok(*device, call);
+       }},
+      {V::patch, "/api/v1/devices/{serial}", Role::operator_, false,
+       [](Call& call) {
+         const std::string serial = call.path.at("serial");
+         requireDevice(call, serial);
+         const std::string name = textField(parseBody(call), "name", true, 128);
+         write<bool>(call, [=](Database& db) { return store::renameDevice(db, serial, name); });
+         call.context.hub->deviceRenamed(serial, name);
+         auto device = store::device(call.db, serial);
+         return ok(device.value_or(json::object()), call);
+       }},
+      {V::get, "/api/v1/devices/{serial}/measurements", Role::viewer, false,
+       [](Call& call) {
+         const std::string serial = call.path.at("serial");
+         const int64_t id = requireDevice(call, serial);
+         const int64_t now = nowNs();
+         const Window window = timeWindow(call, now - 3'600'000'000'000, now);
+         return ok({{"series", seriesJson(call, {{serial, id, window.from_ns, window.to_ns}}, maxPoints(call))}}, call);
+       }},
+      {V::get, "/api/v1/devices/{serial}/export.csv", Role::viewer, false,
+       [](Call& call) {
+         const std::string serial = call.path.at("serial");
+         const int64_t id = requireDevice(call, serial);
+         const int64_t now = nowNs();
+         const Window window = timeWindow(call, now - 3'600'000'000'000, now);
+         return csvResult(call, {{serial, id, window.from_ns, window.to_ns}}, serial + ".csv");
+       }},
+      {V::get, "/api/v1/devices/{serial}/calibrations", Role::viewer, false,
+       [](Call& call) {
+         requireDevice(call, call.path.at("serial"));
+         const int64_t limit = queryInteger(call, "limit", 1, 1000).value_or(100);
+         return ok({{"calibrations", store::listCalibrations(call.db, call.path.at("serial"), limit)}}, call);
+       }},
+      {V::get, "/api/v1/devices/{serial}/commands", Role::viewer, false,
+       [](Call& call) {
+         requireDevice(call, call.path.at("serial"));
+         const int64_t limit = queryInteger(call, "limit", 1, 1000).value_or(100);
+         return ok({{"commands", store::listCommands(call.db, call.path.at("serial"), limit)}}, call);
+       }},
+      {V::post, "/api/v1/devices/{serial}/commands/{kind}", Role::operator_, false, postCommand},
+      {V::get, "/api/v1/commands", Role::viewer, false,
+       [](Call& call) {
+         const int64_t limit = queryInteger(call, "limit", 1, 1000).value_or(100);
+         return ok({{"commands", store::listCommands(call.db, queryText(call, "device"), limit)}}, call);
+       }},
+      {V::get, "/api/v1/commands/{id}", Role::viewer, false,
+       [](Call& call) {
+         const int64_t id = parseInteger("command id", call.path.at("id"), 1, std::numeric_limits<int64_t>::max());
+         auto command = store::command(call.db, id);
+         if (!command) throw ApiError{http::status::not_found, "not_found", "no command with id " + call.path.at("id")};
+         return ok(*command, call);
+       }},
+      {V::get, "/api/v1/events", Role::viewer, false,
+       [](Call& call) {
+         const int64_t limit = queryInteger(call, "limit", 1, 1000).value_or(100);
+         return ok({{"events", store::listEvents(call.db, queryText(call, "device"), limit)}}, call);
+       }},
+      {V::get, "/api/v1/tests", Role::viewer, false,
+       [](Call& call) {
+         store::TestFilter filter;
+         filter.aircraft = queryText(call, "aircraft");
+         filter.operator_name = queryText(call, "operator");
+         filter.device = queryText(call, "device");
+         filter.state = queryText(call, "state");
+         if (filter.state && *filter.state != "running" && *filter.state != "stopped") {
+           throw ApiError{http::status::bad_request, "bad_parameter", "state must be running or stopped"};
+         }
+         filter.from_ns = queryInteger(call, "from_ns", 0, std::numeric_limits<int64_t>::max());
+         filter.to_ns = queryInteger(call, "to_ns", 0, std::numeric_limits<int64_t>::max());
+         filter.limit = queryInteger(call, "limit", 1, 1000).value_or(100);
+         filter.offset = queryInteger(call, "offset", 0, 1'000'000'000).value_or(0);
+         return ok({{"tests", store::listTests(call.db, filter)}}, call);
+       }},
+      {V::post, "/api/v1/tests", Role::operator_, false,
+       [](Call& call) {
+         json body = parseBody(call);
+         json clean{{"name", textField(body, "name", true)},
+                    {"aircraft", textField(body, "aircraft", false)},
+                    {"operator", textField(body, "operator", false)},
+                    {"notes", textField(body, "notes", false, 8192)},
+                    {"surfaces", json::array()}};
+         if (clean["name"].get<std::string>().empty()) throw ApiError{http::status::bad_request, "bad_body", "field 'name' must not be empty"};
+         if (clean["operator"].get<std::string>().empty()) clean["operator"] = call.who.name;
+         if (body.contains("start_ns")) {
+           if (!body["start_ns"].is_number_integer() || body["start_ns"].get<int64_t>() < 0) {
+             throw ApiError{http::status::bad_request, "bad_body", "field 'start_ns' must be a non-negative integer (UTC ns)"};
+           }
+           clean["start_ns"] = body["start_ns"];
+         }
+         if (body.contains("surfaces")) {
+           if (!body["surfaces"].is_array() || body["surfaces"].size() > 256) {
+             throw ApiError{http::status::bad_request, "bad_body", "field 'surfaces' must be an array of at most 256 entries"};
+           }
+           for (const auto& entry : body["surfaces"]) {
+             json surface;
+             if (entry.is_string()) {
+               surface = {{"device", entry}, {"surface", ""}};
+             } else if (entry.is_object()) {
+               surface = {{"device", textField(entry, "device", true, 128)}, {"surface", textField(entry, "surface", false, 128)}};
+             } else {
+               throw ApiError{http::status::bad_request, "bad_body", "each entry of 'surfaces' must be a serial or {device, surface}"};
+             }
+             if (surface["device"].get<std::string>().empty()) throw ApiError{http::status::bad_request, "bad_body", "empty device serial in 'surfaces'"};
+             clean["surfaces"].push_back(surface);
+           }
+         }
+         const int64_t now = nowNs();
+         const int64_t id = write<int64_t>(call, [=](Database& db) { return store::createTest(db, clean, now); });
+         log(LogLevel::info, "test_started", {{"id", id}, {"name", clean["name"]}, {"by", call.who.name}});
+         return ok(store::test(call.db, id).value_or(json{{"id", id}}), call, http::status::created);
+       }},
+      {V::get, "/api/v1/tests/{id}", Role::viewer, false, [](Call& call) { return ok(requireTest(call), call); }},
+      {V::delete_, "/api/v1/tests/{id}", Role::admin, false,
+       [](Call& call) {
+         const int64_t id = testIdFrom(call);
+         requireTest(call);
+         write<bool>(call, [=](Database& db) { return store::deleteTest(db, id); });
+         log(LogLevel::info, "test_deleted", {{"id", id}, {"by", call.who.name}});
+         return ok({{"deleted", id}}, call);
+       }},
+      {V::post, "/api/v1/tests/{id}/stop", Role::operator_, false,
+       [](Call& call) {
+         const int64_t id = testIdFrom(call);
+         const json test = requireTest(call);
+         if (!test["stop_ns"].is_null()) throw ApiError{http::status::conflict, "conflict", "test " + std::to_string(id) + " is already stopped"};
+         const int64_t now = nowNs();
+         write<bool>(call, [=](Database& db) { return store::stopTest(db, id, now); });
+         return ok(store::test(call.db, id).value_or(test), call);
+       }},
+      {V::get, "/api/v1/tests/{id}/measurements", Role::viewer, false,
+       [](Call& call) {
+         const json test = requireTest(call);
+         return ok({{"test", test}, {"series", seriesJson(call, testSegments(call, test), maxPoints(call))}}, call);
+       }},
+      {V::get, "/api/v1/tests/{id}/export.csv", Role::viewer, false,
+       [](Call& call) {
+         const json test = requireTest(call);
+         return csvResult(call, testSegments(call, test), "test-" + call.path.at("id") + ".csv");
+       }},
+  };
+  return table;
+}
+
+bool matchRoute(const std::string& pattern, const std::string& path, std::map<std::string, std::string>& params) {
+  params.clear();
+  size_t p = 0, q = 0;
+  while (p < pattern.size() && q <= path.size()) {
+    if (pattern[p] == '{') {
+      const size_t close = pattern.find('}', p);
+      const size_t end = path.find('/', q);
+      const std::string value = path.substr(q, end == std::string::npos ? std::string::npos : end - q);
+      if (value.empty()) return false;
+      params[pattern.substr(p + 1, close - p - 1)] = value;
+      p = close + 1;
+      q = end == std::string::npos ? path.size() : end;
+      continue;
+    }
+    if (q >= path.size() || pattern[p] != path[q]) return false;
+    ++p;
+    ++q;
+  }
+  return p == pattern.size() && q == path.size();
+}
+
+int hexValue(char c) {
+  if (c >= '0' && c <= '9') return c - '0';
+  if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+  if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+  return -1;
+}
+
+bool percentDecode(std::string_view in, std::string& out, bool plus_is_space) {
+  out.clear();
+  for (size_t i = 0; i < in.size(); ++i) {
+    if (in[i] == '%') {
+      if (i + 2 >= in.size()) return false;
+      const int hi = hexValue(in[i + 1]), lo = hexValue(in[i + 2]);
+      if (hi < 0 || lo < 0) return false;
+      const char c = static_cast<char>(hi * 16 + lo);
+      if (c == '\0') return false;
+      out.push_back(c);
+      i += 2;
+    } else if (in[i] == '+' && plus_is_space) {
+      out.push_back(' ');
+    } else {
+      out.push_back(in[i]);
+    }
+  }
+  return true;
+}
+
+}  // namespace
+
+bool splitTarget(std::string_view target, std::string& path, std::vector<std::pair<std::string, std::string>>& query) {
+  query.clear();
+  const size_t mark = target.find('?');
+  if (!percentDecode(target.substr(0, mark), path, false)) return false;
+  if (path.empty() || path[0] != '/') return false;
+  if (mark == std::string_view::npos) return true;
+  std::string_view rest = target.substr(mark + 1);
+  while (!rest.empty()) {
+    const size_t amp = rest.find('&');
+    const std::string_view part = rest.substr(0, amp);
+    rest = amp == std::string_view::npos ? std::string_view() : rest.substr(amp + 1);
+    if (part.empty()) continue;
+    const size_t eq = part.find('=');
+    std::string key, value;
+    if (!percentDecode(part.substr(0, eq), key, true)) return false;
+    if (eq != std::string_view::npos && !percentDecode(part.substr(eq + 1), value, true)) return false;
+    query.emplace_back(std::move(key), std::move(value));
+  }
+  return true;
+}
+
+Response errorResponse(http::status status, const std::string& code, const std::string& message, unsigned version,
+                       bool keep_alive) {
+  Response response{status, version};
+  response.set(http::field::content_type, "application/json");
+  response.keep_alive(keep_alive);
+  response.body() = json{{"code", code}, {"message", message}}.dump(-1, ' ', false, json::error_handler_t::replace);
+  response.prepare_payload();
+  return response;
+}
+
+std::vector<std::pair<std::string, std::string>> httpRoutes() {
+  std::vector<std::pair<std::string, std::string>> out;
+  for (const auto& route : routeTable()) out.emplace_back(std::string(http::to_string(route.method)), route.pattern);
+  return out;
+}
+
+std::optional<Principal> Api::authenticate(const http::request<http::string_body>& request) {
+  std::string token;
+  const auto header = request[http::field::authorization];
+  if (header.starts_with("Bearer ")) token = std::string(header.substr(7));
+  if (token.empty()) {
+    std::string path;
+    std::vector<std::pair<std::string, std::string>> query;
+    if (splitTarget(request.target(), path, query)) {
+      for (const auto& [key, value] : query) {
+        if (key == "token") token = value;
+      }
+    }
+  }
+  if (token.empty()) {
+    if (context_.config.anonymous_viewer) return Principal{"anonymous", Role::viewer};
+    return std::nullopt;
+  }
+  if (token.size() > 256) return std::nullopt;
+  auto lease = context_.readers.acquire();
+  auto info = store::findToken(lease.db(), hashToken(token));
+  if (!info || info->role == Role::gateway) {
+    ++context_.metrics.auth_failures;
+    return std::nullopt;
+  }
+  return Principal{info->name, info->role};
+}
+
+ApiResult Api::handle(const http::request<http::string_body>& request) {
+  const unsigned version = request.version();
+  const bool keep_alive = request.keep_alive();
+  std::string path;
+  std::vector<std::pair<std::string, std::string>> query_list;
+  if (!splitTarget(request.target(), path, query_list)) {
+    return {errorResponse(http::status::bad_request, "bad_target", "the request target is malformed", version, keep_alive), nullptr};
+  }
+  std::map<std::string, std::string> params;
+  const Route* route = nullptr;
+  bool path_known = false;
+  for (const auto& candidate : routeTable()) {
+    if (!matchRoute(candidate.pattern, path, params)) continue;
+    path_known = true;
+    if (candidate.method == request.method()) {
+      route = &candidate;
+      break;
+    }
+  }
+  if (!route) {
+    if (path_known) {
+      return {errorResponse(http::status::method_not_allowed, "method_not_allowed",
+                            std::string(request.method_string()) + " is not allowed on " + path, version, keep_alive),
+              nullptr};
+    }
+    return {errorResponse(http::status::not_found, "no_route", "no API route " + path, version, keep_alive), nullptr};
+  }
+  matchRoute(route->pattern, path, params);
+  try {
+    Principal who{"anonymous", Role::viewer};
+    if (!route->public_) {
+      auto principal = authenticate(request);
+      if (!principal) {
+        return {errorResponse(http::status::unauthorized, "unauthorized", "a valid API token is required", version, keep_alive), nullptr};
+      }
+      if (!roleAllows(principal->role, route->role)) {
+        return {errorResponse(http::status::forbidden, "forbidden",
+                              "this needs the " + roleName(route->role) + " role; the token has " + roleName(principal->role),
+                              version, keep_alive),
+                nullptr};
+      }
+      who = *principal;
+    }
+    auto lease = context_.readers.acquire();
+    Call call{context_, request, who, params, {}, &lease, lease.db()};
+    for (auto& [key, value] : query_list) call.query[key] = value;
+    return route->handler(call);
+  } catch (const ApiError& error) {
+    return {errorResponse(error.status, error.code, error.message, version, keep_alive), nullptr};
+  } catch (const WriterError& error) {
+    return {errorResponse(http::status::service_unavailable, "unavailable", error.what(), version, keep_alive), nullptr};
+  } catch (const std::exception& error) {
+    log(LogLevel::error, "api_internal_error", {{"path", path}, {"reason", error.what()}});
+    return {errorResponse(http::status::internal_server_error, "internal", "internal error; see the server log", version, keep_alive), nullptr};
+  }
+}
+
+}  // namespace rams::server

@@ -1,0 +1,137 @@
+#include "rams/server/config.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <cstdlib>
+#include <fstream>
+#include <limits>
+#include <stdexcept>
+
+namespace rams::server {
+
+std::string defaultDataDir() {
+  if (const char* dir = std::getenv("RAMS_DATA_DIR"); dir && *dir) return dir;
+  if (const char* dir = std::getenv("XDG_DATA_HOME"); dir && *dir) return std::string(dir) + "/rams";
+  return "data";
+}
+
+namespace {
+template <class T>
+T toNumber(const std::string& name, const std::string& text, T minimum, T maximum) {
+  try {
+    size_t used = 0;
+    const long double value = std::stold(text, &used);
+    if (used != text.size() || value < static_cast<long double>(minimum) ||
+        value > static_cast<long double>(maximum)) {
+      throw std::invalid_argument("");
+    }
+    return static_cast<T>(value);
+  } catch (const std::exception&) {
+    throw std::invalid_argument("option " + name + ": '" + text + "' is not a number in [" +
+                                std::to_string(minimum) + ", " + std::to_string(maximum) + "]");
+  }
+}
+
+bool toBool(const std::string& name, const std::string& text) {
+  if (text == "true" || text == "1" || text == "yes") return true;
+  if (text == "false" || text == "0" || text == "no") return false;
+  throw std::invalid_argument("option " + name + ": '" + text + "' is not true/false");
+}
+
+// One table drives the config file keys and the flags, so they cannot drift apart.
+void apply(ServerConfig& c, const std::string& key, const std::string& value) {
+  if (key == "listen") c.listen_address = value;
+  else if (key == "port") c.port = toNumber<uint16_t>(key, value, 0, 65535);
+  else if (key == "data-dir") c.data_dir = value;
+  else if (key == "web-root") c.web_root = value;
+  else if (key == "io-threads") c.io_threads = toNumber<unsigned>(key, value, 1, 64);
+  else if (key == "reader-threads") c.reader_threads = toNumber<unsigned>(key, value, 1, 64);
+  else if (key == "writer-queue") c.writer_queue_jobs = toNumber<size_t>(key, value, 1, 1'000'000);
+  else if (key == "max-connections") c.max_connections = toNumber<size_t>(key, value, 1, 100'000);
+  else if (key == "max-body-bytes") c.max_body_bytes = toNumber<size_t>(key, value, 1024, 64 << 20);
+  else if (key == "max-message-bytes") c.max_message_bytes = toNumber<size_t>(key, value, 1024, 64 << 20);
+  else if (key == "idle-timeout") c.idle_timeout_s = toNumber<unsigned>(key, value, 1, 86400);
+  else if (key == "live-queue") c.live_queue_messages = toNumber<size_t>(key, value, 2, 100'000);
+  else if (key == "live-max-rate") c.live_max_rate_hz = toNumber<double>(key, value, 0.1, 10'000);
+  else if (key == "command-timeout") c.command_timeout_ms = toNumber<unsigned>(key, value, 100, 3'600'000);
+  else if (key == "retention-days") c.retention_days = toNumber<unsigned>(key, value, 0, 100'000);
+  else if (key == "anonymous-viewer") c.anonymous_viewer = toBool(key, value);
+  else if (key == "log-level") {
+    if (value != "debug" && value != "info" && value != "warn" && value != "error") {
+      throw std::invalid_argument("option log-level: '" + value + "' is not debug, info, warn or error");
+    }
+    c.log_level = value;
+  } else {
+    throw std::invalid_argument("unknown option '" + key + "' (see --help)");
+  }
+}
+
+void applyFile(ServerConfig& c, const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::invalid_argument("config file " + path + " cannot be read");
+  const auto doc = nlohmann::json::parse(in, nullptr, false);
+  if (doc.is_discarded() || !doc.is_object()) {
+    throw std::invalid_argument("config file " + path + " is not a JSON object");
+  }
+  for (const auto& [key, value] : doc.items()) {
+    apply(c, key, value.is_string() ? value.get<std::string>() : value.dump());
+  }
+}
+}  // namespace
+
+ServerConfig parseServeArguments(const std::vector<std::string>& args) {
+  ServerConfig config;
+  for (size_t i = 0; i + 1 < args.size(); ++i) {
+    if (args[i] == "--config") applyFile(config, args[i + 1]);
+  }
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& arg = args[i];
+    if (arg.rfind("--", 0) != 0) throw std::invalid_argument("unexpected argument '" + arg + "' (see --help)");
+    std::string key = arg.substr(2), value;
+    if (const auto eq = key.find('='); eq != std::string::npos) {
+      value = key.substr(eq + 1);
+      key = key.substr(0, eq);
+    } else {
+      if (i + 1 >= args.size()) throw std::invalid_argument("option --" + key + " needs a value");
+      value = args[++i];
+    }
+    if (key != "config") apply(config, key, value);
+  }
+  if (config.data_dir.empty()) config.data_dir = defaultDataDir();
+  return config;
+}
+
+std::string serveHelp() {
+  return R"(usage: rams-server [serve] [options]
+       rams-server token add --role viewer|operator|admin|gateway [--name NAME] [--data-dir DIR | --db FILE]
+       rams-server token list|revoke ID [--data-dir DIR | --db FILE]
+       rams-server backup --to FILE [--data-dir DIR | --db FILE]
+       rams-server migrate [--data-dir DIR | --db FILE]
+
+Serves HTTP + WebSocket on one port: REST under /api/v1 (server/openapi.json), gateway ingest on /ws/gateway,
+live data for browsers on /ws/live, /healthz, /metrics (Prometheus), the dashboard from --web-root.
+
+options (also keys of a JSON config file given with --config FILE; flags override the file):
+  --listen ADDR            bind address (default 0.0.0.0)
+  --port N                 TCP port, 0 = any free port (default 8080)
+  --data-dir DIR           database directory, holds rams.db (default $RAMS_DATA_DIR, else $XDG_DATA_HOME/rams,
+                           else ./data)
+  --web-root DIR           static files of the dashboard (default web)
+  --io-threads N           network threads (default 2)
+  --reader-threads N       REST query threads, one SQLite connection each (default 2)
+  --writer-queue N         jobs queued to the database writer; when full, gateways are not read (default 2048)
+  --max-connections N      concurrent TCP connections (default 256)
+  --max-body-bytes N       HTTP body limit (default 65536)
+  --max-message-bytes N    WebSocket message limit (default 1048576)
+  --idle-timeout S         HTTP idle timeout, seconds (default 60)
+  --live-queue N           messages queued per browser; oldest live data dropped when full (default 256)
+  --live-max-rate HZ       default live samples per second per device to browsers (default 100)
+  --command-timeout MS     default command timeout (default 30000)
+  --retention-days N       delete measurements older than N days, hourly; 0 = keep (default 0)
+  --anonymous-viewer BOOL  allow read-only access without a token (default true)
+  --log-level LEVEL        debug, info, warn, error (default info)
+  --help                   this text
+)";
+}
+
+}  // namespace rams::server

@@ -1,0 +1,80 @@
+// Shared state of one running server, visible to the sessions, the REST handlers and the hub.
+#pragma once
+#include <boost/asio.hpp>
+
+#include <atomic>
+#include <condition_variable>
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include "rams/server/config.hpp"
+#include "rams/server/sqlite.hpp"
+#include "rams/server/writer.hpp"
+
+namespace rams::server {
+
+namespace net = boost::asio;
+
+class Hub;
+
+// Read-only SQLite connections for queries, one per concurrent reader; a Lease hands one out exclusively.
+class ReaderPool {
+ public:
+  ReaderPool(const std::string& path, size_t count);
+  class Lease {
+   public:
+    Lease(ReaderPool& pool, std::unique_ptr<Database> db) : pool_(&pool), db_(std::move(db)) {}
+    Lease(Lease&&) = default;
+    Lease& operator=(Lease&&) = default;
+    ~Lease();
+    Database& db() { return *db_; }
+
+   private:
+    ReaderPool* pool_;
+    std::unique_ptr<Database> db_;
+  };
+  Lease acquire();  // waits up to 10 s, then throws WriterError("database busy")
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable available_;
+  std::vector<std::unique_ptr<Database>> idle_;
+};
+
+struct Metrics {
+  std::atomic<uint64_t> http_requests{0};
+  std::atomic<uint64_t> http_errors_4xx{0};
+  std::atomic<uint64_t> http_errors_5xx{0};
+  std::atomic<uint64_t> connections{0};          // open TCP connections (all kinds)
+  std::atomic<uint64_t> connections_refused{0};  // closed at accept: over max_connections
+  std::atomic<uint64_t> gateways{0};             // authenticated gateway connections
+  std::atomic<uint64_t> browsers{0};             // live WebSocket connections
+  std::atomic<uint64_t> batches{0};              // measurement batches committed
+  std::atomic<uint64_t> rows{0};                 // measurement rows committed
+  std::atomic<uint64_t> duplicate_batches{0};    // batches ignored as already received
+  std::atomic<uint64_t> duplicate_rows{0};       // rows ignored: (device, t_ns) already stored
+  std::atomic<uint64_t> backpressure_waits{0};   // times a gateway read paused because the writer queue was full
+  std::atomic<uint64_t> protocol_errors{0};      // rejected WebSocket messages
+  std::atomic<uint64_t> auth_failures{0};
+  std::atomic<uint64_t> live_messages{0};        // messages queued to browsers
+  std::atomic<uint64_t> live_dropped{0};         // live messages dropped for slow browsers
+  std::atomic<uint64_t> commands{0};             // commands submitted
+  std::atomic<uint64_t> commands_timed_out{0};
+};
+
+struct Context {
+  ServerConfig config;
+  net::io_context io{static_cast<int>(config.io_threads)};
+  Writer writer;
+  ReaderPool readers;
+  net::thread_pool query_pool;  // REST handlers and CSV export run here, never on the network threads
+  Metrics metrics;
+  std::unique_ptr<Hub> hub;
+  std::atomic<bool> stopping{false};
+
+  explicit Context(ServerConfig c);
+  ~Context();
+};
+
+}  // namespace rams::server

@@ -1,0 +1,357 @@
+// Gateway ingest: gateway_hello (token) -> welcome, then batches, status, events and command results. A batch is
+// handed to the writer and its ack is sent only after commit; when the writer queue is full the session stops
+// reading (TCP backpressure reaches the gateway) instead of buffering.
+#include <chrono>
+
+#include "hub.hpp"
+#include "rams/server/log.hpp"
+#include "rams/server/store.hpp"
+#include "sessions.hpp"
+
+namespace rams::server {
+
+namespace {
+
+// Gateways are trusted peers, but a connection that cannot keep up with its acks is closed rather than buffered.
+constexpr size_t kMaxGatewayQueue = 8192;
+constexpr auto kBackpressureRetry = std::chrono::milliseconds(2);
+
+class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this<GatewaySession> {
+ public:
+  GatewaySession(Context& context, beast::tcp_stream stream, ConnectionSlot slot)
+      : context_(context), ws_(std::move(stream)), slot_(std::move(slot)), retry_(ws_.get_executor()) {}
+
+  ~GatewaySession() override {
+    if (!gateway_id_.empty()) {
+      --context_.metrics.gateways;
+      log(LogLevel::info, "gateway_disconnected", {{"gateway", gateway_id_}});
+    }
+  }
+
+  void run(Request request) {
+    beast::get_lowest_layer(ws_).expires_never();
+    ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::server));
+    ws_.read_message_max(context_.config.max_message_bytes);
+    ws_.text(true);
+    ws_.async_accept(request, [self = shared_from_this()](beast::error_code error) {
+      if (error) return;
+      self->read();
+    });
+  }
+
+  void send(std::shared_ptr<const std::string> text, bool /*droppable*/) override {
+    net::post(ws_.get_executor(), [self = shared_from_this(), text = std::move(text)] {
+      if (self->closing_) return;
+      if (self->queue_.size() >= kMaxGatewayQueue) {
+        log(LogLevel::warn, "gateway_slow", {{"gateway", self->gateway_id_}, {"queued", self->queue_.size()}});
+        self->closeWith(websocket::close_code::policy_error);
+        return;
+      }
+      self->queue_.push_back(text);
+      if (self->queue_.size() == 1) self->writeNext();
+    });
+  }
+
+  void closeGoingAway() override {
+    net::post(ws_.get_executor(),
+              [self = shared_from_this()] { self->closeNow(websocket::close_code::going_away); });
+  }
+
+ private:
+  // Posted, so that an error message queued just before still goes out ahead of the close frame.
+  void closeWith(websocket::close_code code) {
+    net::post(ws_.get_executor(), [self = shared_from_this(), code] { self->closeNow(code); });
+  }
+
+  void closeNow(websocket::close_code code) {
+    if (closing_) return;
+    closing_ = true;
+    retry_.cancel();
+    ws_.async_close(code, [self = shared_from_this()](beast::error_code) {});
+  }
+
+  void writeNext() {
+    ws_.async_write(net::buffer(*queue_.front()), [self = shared_from_this()](beast::error_code error, size_t) {
+      if (error) {
+        self->queue_.clear();
+        return;
+      }
+      self->queue_.pop_front();
+      if (!self->queue_.empty()) self->writeNext();
+    });
+  }
+
+  void read() {
+    buffer_.clear();
+    ws_.async_read(buffer_, [self = shared_from_this()](beast::error_code error, size_t) {
+      if (error) {
+        self->onClosed(error);
+        return;
+      }
+      self->onMessage();
+    });
+  }
+
+  void onClosed(const beast::error_code& error) {
+    if (error == websocket::error::message_too_big) {
+      ++context_.metrics.protocol_errors;
+      log(LogLevel::warn, "gateway_message_too_big", {{"gateway", gateway_id_}, {"limit", context_.config.max_message_bytes}});
+    }
+    if (!gateway_id_.empty()) context_.hub->gatewayDisconnected(gateway_id_, this);
+  }
+
+  void sendError(pj::ErrorCode code, const std::string& message, const std::string& field = "",
+                 const std::string& ref = "") {
+    pj::Error error;
+    error.code = code;
+    error.message = message;
+    error.field = field;
+    error.ref = ref;
+    send(std::make_shared<const std::string>(pj::serialize(error)), false);
+  }
+
+  void onMessage() {
+    if (!ws_.got_text()) {
+      ++context_.metrics.protocol_errors;
+      sendError(pj::ErrorCode::not_allowed, "binary WebSocket messages are not part of the protocol");
+      read();
+      return;
+    }
+    const std::string_view text(static_cast<const char*>(buffer_.cdata().data()), buffer_.size());
+    auto parsed = pj::parseMessage(text);
+    if (auto* error = std::get_if<pj::ParseError>(&parsed)) {
+      ++context_.metrics.protocol_errors;
+      log(LogLevel::warn, "gateway_bad_message", {{"gateway", gateway_id_}, {"code", pj::name(error->code)}, {"detail", error->message}});
+      send(std::make_shared<const std::string>(pj::serialize(pj::toError(*error))), false);
+      if (gateway_id_.empty()) {
+        closeWith(websocket::close_code::policy_error);
+        return;
+      }
+      read();
+      return;
+    }
+    auto& message = std::get<pj::Message>(parsed);
+    if (gateway_id_.empty()) {
+      onHello(message);
+      return;
+    }
+    std::visit([this](auto& m) { handle(m); }, message);
+  }
+
+  void onHello(pj::Message& message) {
+    auto* hello = std::get_if<pj::GatewayHello>(&message);
+    if (!hello) {
+      ++context_.metrics.protocol_errors;
+      sendError(pj::ErrorCode::not_allowed, "the first message must be gateway_hello");
+      closeWith(websocket::close_code::policy_error);
+      return;
+    }
+    std::optional<TokenInfo> token;
+    try {
+      auto lease = context_.readers.acquire();
+      token = store::findToken(lease.db(), hashToken(hello->token));
+    } catch (const std::exception& error) {
+      log(LogLevel::error, "gateway_auth_failed", {{"reason", error.what()}});
+    }
+    if (!token || token->role != Role::gateway) {
+      ++context_.metrics.auth_failures;
+      log(LogLevel::warn, "gateway_rejected", {{"gateway", hello->gateway_id}, {"reason", "bad token"}});
+      sendError(pj::ErrorCode::unauthorized, "token is not a valid gateway token", "token");
+      closeWith(websocket::close_code::policy_error);
+      return;
+    }
+    if (hello->max_version < pj::kMinProtocolVersion || hello->min_version > pj::kProtocolVersion) {
+      sendError(pj::ErrorCode::unsupported_version, "no protocol version in common", "max_version");
+      closeWith(websocket::close_code::policy_error);
+      return;
+    }
+    gateway_id_ = hello->gateway_id;
+    ++context_.metrics.gateways;
+    context_.hub->gatewayConnected(gateway_id_, shared_from_this());
+    pj::Welcome welcome;
+    welcome.version = std::min(hello->max_version, pj::kProtocolVersion);
+    welcome.server_time_ns = nowNs();
+    try {
+      welcome.committed = context_.hub->committedFor(gateway_id_);
+    } catch (const std::exception& error) {
+      log(LogLevel::error, "gateway_welcome_failed", {{"reason", error.what()}});
+    }
+    send(std::make_shared<const std::string>(pj::serialize(welcome)), false);
+    log(LogLevel::info, "gateway_connected",
+        {{"gateway", gateway_id_}, {"token", token->name}, {"software", hello->software_version}});
+    read();
+  }
+
+  // Hands a job to the writer; while the queue is full, retries without reading the next message.
+  void enqueue(Writer::Job job) {
+    if (context_.writer.tryPush(job)) {
+      read();
+      return;
+    }
+    ++context_.metrics.backpressure_waits;
+    retry_.expires_after(kBackpressureRetry);
+    retry_.async_wait([self = shared_from_this(), job = std::move(job)](beast::error_code error) mutable {
+      if (error || self->closing_) {
+        if (job.done) job.done(false, "gateway connection closed while the writer queue was full");
+        return;
+      }
+      self->enqueue(std::move(job));
+    });
+  }
+
+  void handle(pj::MeasurementBatch& batch) {
+    context_.hub->deviceOnGateway(batch.device, gateway_id_);
+    uint64_t committed = 0;
+    switch (context_.hub->admit(batch.device, batch.seq, committed)) {
+      case Hub::Admission::already_committed:
+        ++context_.metrics.duplicate_batches;
+        send(std::make_shared<const std::string>(pj::serialize(pj::Ack{batch.device, committed})), false);
+        read();
+        return;
+      case Hub::Admission::in_flight:
+        ++context_.metrics.duplicate_batches;  // its ack follows the commit already under way
+        read();
+        return;
+      case Hub::Admission::accept:
+        break;
+    }
+    context_.hub->publishBatch(batch);
+    auto shared = std::make_shared<pj::MeasurementBatch>(std::move(batch));
+    auto outcome = std::make_shared<BatchOutcome>();
+    Context* context = &context_;
+    const std::string gateway = gateway_id_;
+    enqueue({[shared, outcome, gateway](Database& db) {
+               *outcome = store::writeBatch(db, shared->device, static_cast<int64_t>(shared->seq), shared->samples,
+                                            nowNs());
+               store::deviceSeen(db, shared->device, gateway, nowNs());
+             },
+             [context, shared, outcome](bool ok, const std::string& error) {
+               if (!ok) {
+                 log(LogLevel::error, "batch_write_failed",
+                     {{"device", shared->device}, {"seq", shared->seq}, {"reason", error}});
+                 context->hub->failed(shared->device, shared->seq);
+                 return;
+               }
+               if (outcome->duplicate_batch) {
+                 ++context->metrics.duplicate_batches;
+               } else {
+                 ++context->metrics.batches;
+               }
+               context->metrics.rows += static_cast<uint64_t>(outcome->inserted);
+               context->metrics.duplicate_rows += static_cast<uint64_t>(outcome->duplicates);
+               context->hub->committed(shared->device, shared->seq);
+             }});
+  }
+
+  void handle(pj::DeviceHello& hello) {
+    context_.hub->deviceHello(hello, gateway_id_);
+    nlohmann::json info{{"accel_chip_id", hello.accel_chip_id}, {"gyro_chip_id", hello.gyro_chip_id},
+                        {"sample_rate_hz", hello.sample_rate_hz}, {"output_rate_hz", hello.output_rate_hz},
+                        {"raw_streaming", hello.raw_streaming},
+                        {"axis", hello.axis ? nlohmann::json(*hello.axis) : nlohmann::json()},
+                        {"centre_mps2", hello.centre_mps2 ? nlohmann::json(*hello.centre_mps2) : nlohmann::json()},
+                        {"zero_reference_mps2",
+                         hello.zero_reference_mps2 ? nlohmann::json(*hello.zero_reference_mps2) : nlohmann::json()}};
+    const std::string gateway = gateway_id_;
+    log(LogLevel::info, "device_hello", {{"gateway", gateway}, {"device", hello.device}, {"firmware", hello.firmware_version}});
+    enqueue({[hello, info, gateway](Database& db) {
+               store::deviceHello(db, hello.device, hello.firmware_version, info, gateway, nowNs());
+             },
+             nullptr});
+  }
+
+  void handle(pj::DeviceStatus& status) {
+    context_.hub->deviceStatus(status, gateway_id_);
+    if (status.link == pj::LinkState::down) {
+      const auto t = status.t_ns;
+      const auto device = status.device;
+      enqueue({[device, t](Database& db) { store::insertEvent(db, device, "link_down", nlohmann::json::object(), t); },
+               nullptr});
+      return;
+    }
+    read();
+  }
+
+  void handle(pj::CalibrationProgress& progress) {
+    context_.hub->publish(progress.device, progress, false);
+    read();
+  }
+
+  void handle(pj::CalibrationResult& result) {
+    context_.hub->publish(result.device, result, false);
+    nlohmann::json record{{"ok", result.accepted}, {"reason", result.reason}, {"axis", result.axis},
+                          {"centre_mps2", result.centre_mps2},
+                          {"warnings", result.warnings},
+                          // The one-number quality: predicted 1-sigma direction error of the axis, rad.
+                          {"quality", result.quality.axis_sigma_rad},
+                          {"quality_figures",
+                           {{"plane_residual_mps2", result.quality.plane_residual_mps2},
+                            {"spread_rad", result.quality.spread_rad},
+                            {"axis_sigma_rad", result.quality.axis_sigma_rad},
+                            {"elevation_rad", result.quality.elevation_rad},
+                            {"gyro_axis_angle_rad", result.quality.gyro_axis_angle_rad},
+                            {"positions_used", result.quality.positions_used}}}};
+    const auto device = result.device;
+    const auto command_id = result.command_id;
+    const auto t = result.t_ns;
+    const std::string gateway = gateway_id_;
+    log(LogLevel::info, "calibration_result", {{"device", device}, {"accepted", result.accepted}, {"reason", result.reason}});
+    enqueue({[device, command_id, t, record, gateway](Database& db) {
+               std::optional<int64_t> id;
+               std::string who = "gateway " + gateway + " (local)";
+               if (!command_id.empty()) {
+                 try {
+                   id = std::stoll(command_id);
+                 } catch (const std::exception&) {
+                 }
+               }
+               if (id) {
+                 auto& query = db.cached("SELECT requested_by FROM commands WHERE id=?");
+                 query.bind(1, *id);
+                 if (query.step()) who = query.columnText(0);
+                 else id.reset();
+                 query.reset();
+               }
+               store::insertCalibration(db, device, id, who, record, t);
+             },
+             nullptr});
+  }
+
+  void handle(pj::Event& event) {
+    nlohmann::json detail{{"code", event.code}, {"count", event.count}, {"message", event.message}};
+    const std::string kind = pj::name(event.kind);
+    const auto device = event.device;
+    const auto t = event.t_ns;
+    log(LogLevel::info, "device_event", {{"device", device}, {"kind", kind}, {"code", event.code}, {"count", event.count}});
+    enqueue({[device, kind, detail, t](Database& db) { store::insertEvent(db, device, kind, detail, t); }, nullptr});
+  }
+
+  void handle(pj::CommandResult& result) {
+    context_.hub->commandResult(result);
+    read();
+  }
+
+  template <class Other>
+  void handle(Other&) {
+    ++context_.metrics.protocol_errors;
+    sendError(pj::ErrorCode::not_allowed, "this message type is not sent by a gateway");
+    read();
+  }
+
+  Context& context_;
+  websocket::stream<beast::tcp_stream> ws_;
+  ConnectionSlot slot_;
+  net::steady_timer retry_;
+  beast::flat_buffer buffer_;
+  std::deque<std::shared_ptr<const std::string>> queue_;
+  std::string gateway_id_;
+  bool closing_ = false;
+};
+
+}  // namespace
+
+void startGatewaySession(Context& context, beast::tcp_stream stream, Request request, ConnectionSlot slot) {
+  std::make_shared<GatewaySession>(context, std::move(stream), std::move(slot))->run(std::move(request));
+}
+
+}  // namespace rams::server

@@ -1,0 +1,394 @@
+#include "hub.hpp"
+
+#include <cmath>
+
+#include "rams/server/log.hpp"
+#include "rams/server/store.hpp"
+
+namespace rams::server {
+
+Hub::Hub(Context& context) : context_(context) {
+  auto lease = context_.readers.acquire();
+  for (const auto& [serial, seq] : store::committedSequences(lease.db())) {
+    const uint64_t value = seq > 0 ? static_cast<uint64_t>(seq) : 0;
+    sequences_[serial] = SequenceState{value, value};
+  }
+  for (const auto& device : store::listDevices(lease.db())) {
+    auto& live = liveDevice(device["serial"].get<std::string>());
+    live.update.name = device["name"].get<std::string>();
+    live.update.firmware_version = device["firmware"].get<std::string>();
+    live.update.last_seen_ns = device["last_seen_ns"].get<int64_t>();
+  }
+}
+
+Hub::LiveDevice& Hub::liveDevice(const std::string& serial) {
+  auto [it, inserted] = devices_.try_emplace(serial);
+  if (inserted) it->second.update.device = serial;
+  return it->second;
+}
+
+void Hub::gatewayConnected(const std::string& gateway_id, const std::shared_ptr<WebSocketPeer>& peer) {
+  std::shared_ptr<WebSocketPeer> previous;
+  {
+    std::lock_guard lock(mutex_);
+    previous = gateways_[gateway_id].lock();
+    gateways_[gateway_id] = peer;
+  }
+  // A gateway that reconnects before its old connection timed out: the new connection wins.
+  if (previous && previous != peer) previous->closeGoingAway();
+}
+
+void Hub::gatewayDisconnected(const std::string& gateway_id, const WebSocketPeer* peer) {
+  std::vector<std::string> lost;
+  {
+    std::lock_guard lock(mutex_);
+    auto it = gateways_.find(gateway_id);
+    if (it == gateways_.end() || (it->second.lock().get() != peer && !it->second.expired())) return;
+    gateways_.erase(it);
+    for (auto& [serial, gateway] : device_gateway_) {
+      if (gateway == gateway_id) {
+        lost.push_back(serial);
+        auto& live = liveDevice(serial);
+        live.update.link = pj::LinkState::down;
+        live.update.gateway_id.clear();
+      }
+    }
+    for (const auto& serial : lost) device_gateway_.erase(serial);
+  }
+  for (const auto& serial : lost) pushDeviceUpdate(serial);
+}
+
+void Hub::deviceOnGateway(const std::string& serial, const std::string& gateway_id) {
+  bool changed = false;
+  {
+    std::lock_guard lock(mutex_);
+    auto& holder = device_gateway_[serial];
+    if (holder != gateway_id) {
+      holder = gateway_id;
+      auto& live = liveDevice(serial);
+      live.update.gateway_id = gateway_id;
+      live.update.link = pj::LinkState::up;
+      changed = true;
+    }
+  }
+  if (changed) pushDeviceUpdate(serial);
+}
+
+void Hub::deviceHello(const pj::DeviceHello& hello, const std::string& gateway_id) {
+  {
+    std::lock_guard lock(mutex_);
+    device_gateway_[hello.device] = gateway_id;
+    auto& live = liveDevice(hello.device);
+    live.update.gateway_id = gateway_id;
+    live.update.link = pj::LinkState::up;
+    live.update.firmware_version = hello.firmware_version;
+    live.update.axis = hello.axis;
+    live.update.last_seen_ns = std::max(live.update.last_seen_ns, hello.t_ns);
+  }
+  pushDeviceUpdate(hello.device);
+}
+
+void Hub::deviceStatus(const pj::DeviceStatus& status, const std::string& gateway_id) {
+  {
+    std::lock_guard lock(mutex_);
+    device_gateway_[status.device] = gateway_id;
+    auto& live = liveDevice(status.device);
+    live.update.gateway_id = gateway_id;
+    live.update.link = status.link;
+    live.stats = status.stats;
+  }
+  pushDeviceUpdate(status.device);
+}
+
+void Hub::deviceRenamed(const std::string& serial, const std::string& name) {
+  {
+    std::lock_guard lock(mutex_);
+    liveDevice(serial).update.name = name;
+  }
+  pushDeviceUpdate(serial);
+}
+
+void Hub::pushDeviceUpdate(const std::string& serial) {
+  pj::DeviceUpdate update;
+  {
+    std::lock_guard lock(mutex_);
+    update = liveDevice(serial).update;
+  }
+  publish(serial, update, false);
+}
+
+nlohmann::json Hub::liveStatus(const std::string& serial) {
+  std::lock_guard lock(mutex_);
+  const auto it = devices_.find(serial);
+  if (it == devices_.end()) return {{"link", "down"}, {"connected", false}};
+  const auto& live = it->second;
+  const bool connected = device_gateway_.count(serial) != 0;
+  return {{"link", connected ? pj::name(live.update.link) : "down"},
+          {"connected", connected},
+          {"gateway_id", live.update.gateway_id},
+          {"last_seen_ns", live.update.last_seen_ns},
+          {"last_t_ns", live.last_t_ns},
+          {"last_angle_rad", live.last_angle_rad},
+          {"stationary", live.stationary},
+          {"link_stats",
+           {{"frames", live.stats.frames}, {"crc_errors", live.stats.crc_errors}, {"oversize", live.stats.oversize},
+            {"unknown_type", live.stats.unknown_type}, {"malformed", live.stats.malformed},
+            {"bad_version", live.stats.bad_version}, {"cobs_errors", live.stats.cobs_errors},
+            {"runts", live.stats.runts}, {"dropped_bytes", live.stats.dropped_bytes}}}};
+}
+
+std::vector<pj::CommittedSeq> Hub::committedFor(const std::string& gateway_id) {
+  // The gateway learns what the server already has for every device it last held, so it can trim its outbox.
+  auto lease = context_.readers.acquire();
+  std::vector<pj::CommittedSeq> out;
+  for (const auto& device : store::listDevices(lease.db())) {
+    if (device["gateway_id"] == gateway_id && device["last_batch_seq"].get<int64_t>() > 0) {
+      out.push_back({device["serial"].get<std::string>(), device["last_batch_seq"].get<uint64_t>()});
+    }
+  }
+  return out;
+}
+
+Hub::Admission Hub::admit(const std::string& serial, uint64_t seq, uint64_t& committed_seq) {
+  std::lock_guard lock(mutex_);
+  auto& state = sequences_[serial];
+  committed_seq = state.committed;
+  if (seq <= state.committed) return Admission::already_committed;
+  if (seq <= state.accepted) return Admission::in_flight;
+  state.accepted = seq;
+  return Admission::accept;
+}
+
+void Hub::committed(const std::string& serial, uint64_t seq) {
+  std::string gateway;
+  uint64_t ack = 0;
+  {
+    std::lock_guard lock(mutex_);
+    auto& state = sequences_[serial];
+    state.committed = std::max(state.committed, seq);
+    ack = state.committed;
+    const auto it = device_gateway_.find(serial);
+    if (it != device_gateway_.end()) gateway = it->second;
+  }
+  if (!gateway.empty()) sendTo(gateway, pj::Ack{serial, ack});
+}
+
+void Hub::failed(const std::string& serial, uint64_t seq) {
+  std::lock_guard lock(mutex_);
+  auto& state = sequences_[serial];
+  // Release the reservation so that the gateway's resend is accepted.
+  if (state.accepted >= seq) state.accepted = std::max(state.committed, seq - 1);
+}
+
+void Hub::sendTo(const std::string& gateway_id, const pj::Message& message) {
+  std::shared_ptr<WebSocketPeer> peer;
+  {
+    std::lock_guard lock(mutex_);
+    const auto it = gateways_.find(gateway_id);
+    if (it != gateways_.end()) peer = it->second.lock();
+  }
+  if (peer) peer->send(std::make_shared<const std::string>(pj::serialize(message)), false);
+}
+
+void Hub::publishBatch(const pj::MeasurementBatch& batch) {
+  const auto& in = batch.samples;
+  if (in.size() == 0) return;
+  pj::LiveBatch live;
+  live.device = batch.device;
+  {
+    std::lock_guard lock(mutex_);
+    auto& device = liveDevice(batch.device);
+    const size_t last = in.size() - 1;
+    device.last_angle_rad = in.angle_rad[last];
+    device.last_t_ns = in.t_ns[last];
+    device.stationary = in.stationary[last] != 0;
+    device.update.last_seen_ns = std::max(device.update.last_seen_ns, in.t_ns[last]);
+    double rate_hz = 0;
+    if (in.size() >= 2 && in.t_ns[last] > in.t_ns[0]) {
+      rate_hz = static_cast<double>(last) * 1e9 / static_cast<double>(in.t_ns[last] - in.t_ns[0]);
+    }
+    const double wanted = context_.config.live_max_rate_hz;
+    const auto decimation = static_cast<uint32_t>(std::max(1.0, std::round(rate_hz / wanted)));
+    live.decimation = decimation;
+    live.samples.reserve(in.size() / decimation + 1);
+    for (size_t i = 0; i < in.size(); ++i) {
+      if ((device.decimation_phase + i) % decimation == 0) {
+        live.samples.push(in.t_ns[i], in.angle_rad[i], in.sigma_rad[i], in.stationary[i] != 0, in.bias_radps[i],
+                          in.status[i]);
+      }
+    }
+    device.decimation_phase += in.size();
+    bool anyone = false;
+    for (const auto& [peer, browser] : browsers_) {
+      if (browser.all || browser.devices.count(batch.device)) {
+        anyone = true;
+        break;
+      }
+    }
+    if (!anyone || live.samples.size() == 0) return;
+  }
+  publish(batch.device, live, true);
+}
+
+void Hub::addBrowser(const std::shared_ptr<WebSocketPeer>& peer) {
+  std::lock_guard lock(mutex_);
+  browsers_[peer.get()].peer = peer;
+}
+
+void Hub::removeBrowser(const WebSocketPeer* peer) {
+  std::lock_guard lock(mutex_);
+  browsers_.erase(peer);
+}
+
+void Hub::subscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices) {
+  std::vector<pj::DeviceUpdate> snapshot;
+  std::shared_ptr<WebSocketPeer> target;
+  {
+    std::lock_guard lock(mutex_);
+    const auto it = browsers_.find(peer);
+    if (it == browsers_.end()) return;
+    target = it->second.peer.lock();
+    for (const auto& device : devices) {
+      if (device == "*") {
+        it->second.all = true;
+        for (const auto& [serial, live] : devices_) snapshot.push_back(live.update);
+      } else {
+        it->second.devices.insert(device);
+        if (const auto found = devices_.find(device); found != devices_.end()) snapshot.push_back(found->second.update);
+      }
+    }
+  }
+  // The current status of every subscribed device first, so a fresh page does not wait for a change.
+  if (target) {
+    for (const auto& update : snapshot) target->send(std::make_shared<const std::string>(pj::serialize(update)), false);
+  }
+}
+
+void Hub::unsubscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices) {
+  std::lock_guard lock(mutex_);
+  const auto it = browsers_.find(peer);
+  if (it == browsers_.end()) return;
+  for (const auto& device : devices) {
+    if (device == "*") {
+      it->second.all = false;
+      it->second.devices.clear();
+    } else {
+      it->second.devices.erase(device);
+    }
+  }
+}
+
+void Hub::publish(const std::string& serial, const pj::Message& message, bool droppable) {
+  std::vector<std::shared_ptr<WebSocketPeer>> targets;
+  {
+    std::lock_guard lock(mutex_);
+    for (const auto& [key, browser] : browsers_) {
+      if (browser.all || browser.devices.count(serial)) {
+        if (auto peer = browser.peer.lock()) targets.push_back(std::move(peer));
+      }
+    }
+  }
+  if (targets.empty()) return;
+  auto text = std::make_shared<const std::string>(pj::serialize(message));
+  for (const auto& peer : targets) peer->send(text, droppable);
+}
+
+void Hub::dispatch(int64_t id, const std::string& serial, pj::CommandKind kind, const nlohmann::json& args,
+                   uint32_t timeout_ms, const std::string& requested_by) {
+  std::shared_ptr<WebSocketPeer> gateway;
+  auto timer = std::make_shared<net::steady_timer>(context_.io);
+  {
+    std::lock_guard lock(mutex_);
+    commands_[id] = Pending{serial, kind, pj::CommandPhase::pending, requested_by, timer};
+    if (const auto holder = device_gateway_.find(serial); holder != device_gateway_.end()) {
+      if (const auto it = gateways_.find(holder->second); it != gateways_.end()) gateway = it->second.lock();
+    }
+  }
+  setPhase(id, pj::CommandPhase::pending, "", "");
+  if (!gateway) {
+    setPhase(id, pj::CommandPhase::failed, "device_offline", "no connected gateway holds device " + serial);
+    return;
+  }
+  pj::Command command;
+  command.id = std::to_string(id);
+  command.device = serial;
+  command.kind = kind;
+  command.args = args;
+  command.timeout_ms = timeout_ms;
+  gateway->send(std::make_shared<const std::string>(pj::serialize(command)), false);
+  setPhase(id, pj::CommandPhase::sent, "", "");
+  // The gateway reports timed_out itself after timeout_ms; the server's own deadline adds a grace period for the
+  // round trip, so a command is never left hanging if the gateway vanishes.
+  timer->expires_after(std::chrono::milliseconds(timeout_ms) + std::chrono::seconds(2));
+  timer->async_wait([this, id](const boost::system::error_code& error) {
+    if (error) return;
+    ++context_.metrics.commands_timed_out;
+    setPhase(id, pj::CommandPhase::timed_out, "no_response", "no final result from the gateway in time");
+  });
+}
+
+void Hub::commandResult(const pj::CommandResult& result) {
+  int64_t id = 0;
+  try {
+    size_t used = 0;
+    id = std::stoll(result.id, &used);
+    if (used != result.id.size()) return;
+  } catch (const std::exception&) {
+    return;
+  }
+  pj::CommandPhase phase = pj::CommandPhase::acknowledged;
+  switch (result.state) {
+    case pj::CommandState::acknowledged: phase = pj::CommandPhase::acknowledged; break;
+    case pj::CommandState::done: phase = pj::CommandPhase::done; break;
+    case pj::CommandState::failed: phase = pj::CommandPhase::failed; break;
+    case pj::CommandState::timed_out: phase = pj::CommandPhase::timed_out; break;
+  }
+  setPhase(id, phase, result.code, result.message);
+}
+
+void Hub::setPhase(int64_t id, pj::CommandPhase phase, const std::string& code, const std::string& message) {
+  pj::CommandUpdate update;
+  {
+    std::lock_guard lock(mutex_);
+    const auto it = commands_.find(id);
+    if (it == commands_.end()) return;  // already final (e.g. a late result after timed_out)
+    it->second.phase = phase;
+    update.id = std::to_string(id);
+    update.device = it->second.serial;
+    update.kind = it->second.kind;
+    update.phase = phase;
+    update.code = code;
+    update.message = message;
+    update.t_ns = nowNs();
+    const bool final = phase == pj::CommandPhase::done || phase == pj::CommandPhase::failed ||
+                       phase == pj::CommandPhase::timed_out;
+    if (final) {
+      it->second.timer->cancel();
+      commands_.erase(it);
+    }
+  }
+  const std::string state = pj::name(phase);
+  const int64_t t = update.t_ns;
+  context_.writer.push({[id, state, code, message, t](Database& db) { store::updateCommand(db, id, state, code, message, t); },
+                        nullptr},
+                       std::chrono::seconds(5));
+  log(LogLevel::info, "command_state", {{"id", id}, {"device", update.device}, {"state", state}, {"code", code}});
+  publish(update.device, update, false);
+}
+
+void Hub::closeAll() {
+  std::vector<std::shared_ptr<WebSocketPeer>> peers;
+  {
+    std::lock_guard lock(mutex_);
+    for (auto& [id, gateway] : gateways_) {
+      if (auto peer = gateway.lock()) peers.push_back(peer);
+    }
+    for (auto& [key, browser] : browsers_) {
+      if (auto peer = browser.peer.lock()) peers.push_back(peer);
+    }
+    for (auto& [id, command] : commands_) command.timer->cancel();
+  }
+  for (const auto& peer : peers) peer->closeGoingAway();
+}
+
+}  // namespace rams::server

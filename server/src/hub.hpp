@@ -1,0 +1,102 @@
+// Who is connected and what flows between them: which gateway holds which device, the exactly-once sequence
+// bookkeeping of ingest, browser subscriptions and live fan-out, and the life cycle of commands.
+#pragma once
+#include <boost/asio.hpp>
+
+#include <map>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <set>
+#include <string>
+
+#include "context.hpp"
+#include "rams/proto/json/messages.hpp"
+#include "sessions.hpp"
+
+namespace rams::server {
+
+namespace pj = rams::proto::json;
+
+class Hub {
+ public:
+  explicit Hub(Context& context);
+
+  // ---- gateways and devices ----
+  void gatewayConnected(const std::string& gateway_id, const std::shared_ptr<WebSocketPeer>& peer);
+  void gatewayDisconnected(const std::string& gateway_id, const WebSocketPeer* peer);
+  void deviceOnGateway(const std::string& serial, const std::string& gateway_id);
+  // Updates the live status of a device and pushes a device_update to its subscribers.
+  void deviceHello(const pj::DeviceHello& hello, const std::string& gateway_id);
+  void deviceStatus(const pj::DeviceStatus& status, const std::string& gateway_id);
+  void deviceRenamed(const std::string& serial, const std::string& name);
+  nlohmann::json liveStatus(const std::string& serial);
+  std::vector<pj::CommittedSeq> committedFor(const std::string& gateway_id);
+
+  // ---- ingest (exactly once) ----
+  enum class Admission { accept, already_committed, in_flight };
+  // Decides what to do with a batch; "accept" reserves its sequence number until committed() or failed().
+  Admission admit(const std::string& serial, uint64_t seq, uint64_t& committed_seq);
+  void committed(const std::string& serial, uint64_t seq);  // acks to the gateway now holding the device
+  void failed(const std::string& serial, uint64_t seq);
+  void publishBatch(const pj::MeasurementBatch& batch);
+
+  // ---- browsers ----
+  void addBrowser(const std::shared_ptr<WebSocketPeer>& peer);
+  void removeBrowser(const WebSocketPeer* peer);
+  void subscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices);
+  void unsubscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices);
+  // Sends to every browser subscribed to the device.
+  void publish(const std::string& serial, const pj::Message& message, bool droppable);
+
+  // ---- commands ----
+  // Sends a stored (pending) command to the gateway holding the device and tracks it to a final state.
+  void dispatch(int64_t id, const std::string& serial, pj::CommandKind kind, const nlohmann::json& args,
+                uint32_t timeout_ms, const std::string& requested_by);
+  void commandResult(const pj::CommandResult& result);
+
+  void closeAll();
+
+ private:
+  struct SequenceState {
+    uint64_t accepted = 0;
+    uint64_t committed = 0;
+  };
+  struct LiveDevice {
+    pj::DeviceUpdate update;
+    pj::LinkStats stats;
+    double last_angle_rad = 0;
+    int64_t last_t_ns = 0;
+    bool stationary = false;
+    uint64_t decimation_phase = 0;
+  };
+  struct Browser {
+    std::weak_ptr<WebSocketPeer> peer;
+    bool all = false;
+    std::set<std::string> devices;
+  };
+  struct Pending {
+    std::string serial;
+    pj::CommandKind kind;
+    pj::CommandPhase phase;
+    std::string requested_by;
+    std::shared_ptr<net::steady_timer> timer;
+  };
+
+  void setPhase(int64_t id, pj::CommandPhase phase, const std::string& code, const std::string& message);
+  void sendTo(const std::string& gateway_id, const pj::Message& message);
+  LiveDevice& liveDevice(const std::string& serial);  // mutex_ held
+  void pushDeviceUpdate(const std::string& serial);    // mutex_ must NOT be held
+
+  Context& context_;
+  std::mutex mutex_;
+  std::map<std::string, std::weak_ptr<WebSocketPeer>> gateways_;
+  std::map<std::string, std::string> device_gateway_;
+  std::map<std::string, SequenceState> sequences_;
+  std::map<std::string, LiveDevice> devices_;
+  std::map<const WebSocketPeer*, Browser> browsers_;
+  std::map<int64_t, Pending> commands_;
+};
+
+}  // namespace rams::server

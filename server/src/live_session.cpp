@@ -1,0 +1,145 @@
+// Browser live WebSocket: subscribe/unsubscribe in, live_batch / device_update / command_update / calibration
+// messages out. The send queue is bounded: when a browser is slow, the oldest live data is dropped (status and
+// command messages are kept), so one slow tablet costs at most live_queue_messages and never stalls ingest.
+#include <algorithm>
+
+#include "hub.hpp"
+#include "rams/server/log.hpp"
+#include "sessions.hpp"
+
+namespace rams::server {
+
+namespace {
+
+class LiveSession : public WebSocketPeer, public std::enable_shared_from_this<LiveSession> {
+ public:
+  LiveSession(Context& context, beast::tcp_stream stream, ConnectionSlot slot, std::string principal)
+      : context_(context), ws_(std::move(stream)), slot_(std::move(slot)), principal_(std::move(principal)) {}
+
+  ~LiveSession() override {
+    if (accepted_) --context_.metrics.browsers;
+  }
+
+  void run(Request request) {
+    beast::get_lowest_layer(ws_).expires_never();
+    ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::server));
+    // Browsers only send small subscribe messages.
+    ws_.read_message_max(64 * 1024);
+    ws_.text(true);
+    ws_.async_accept(request, [self = shared_from_this()](beast::error_code error) {
+      if (error) return;
+      self->accepted_ = true;
+      ++self->context_.metrics.browsers;
+      self->context_.hub->addBrowser(self);
+      self->read();
+    });
+  }
+
+  void send(std::shared_ptr<const std::string> text, bool droppable) override {
+    net::post(ws_.get_executor(), [self = shared_from_this(), text = std::move(text), droppable] {
+      self->enqueue(text, droppable);
+    });
+  }
+
+  void closeGoingAway() override {
+    net::post(ws_.get_executor(), [self = shared_from_this()] { self->closeWith(websocket::close_code::going_away); });
+  }
+
+ private:
+  struct Item {
+    std::shared_ptr<const std::string> text;
+    bool droppable;
+  };
+
+  void enqueue(std::shared_ptr<const std::string> text, bool droppable) {
+    if (closing_) return;
+    const size_t limit = context_.config.live_queue_messages;
+    if (queue_.size() >= limit) {
+      // The front is being written; drop the oldest droppable item behind it.
+      auto victim = std::find_if(queue_.begin() + 1, queue_.end(), [](const Item& item) { return item.droppable; });
+      if (victim == queue_.end()) {
+        if (droppable) {
+          ++context_.metrics.live_dropped;
+          return;
+        }
+        log(LogLevel::warn, "browser_too_slow", {{"principal", principal_}});
+        closeWith(websocket::close_code::policy_error);
+        return;
+      }
+      queue_.erase(victim);
+      ++context_.metrics.live_dropped;
+    }
+    ++context_.metrics.live_messages;
+    queue_.push_back({std::move(text), droppable});
+    if (queue_.size() == 1) writeNext();
+  }
+
+  void writeNext() {
+    ws_.async_write(net::buffer(*queue_.front().text), [self = shared_from_this()](beast::error_code error, size_t) {
+      if (error) {
+        self->queue_.clear();
+        return;
+      }
+      self->queue_.pop_front();
+      if (!self->queue_.empty()) self->writeNext();
+    });
+  }
+
+  void closeWith(websocket::close_code code) {
+    if (closing_ || !accepted_) return;
+    closing_ = true;
+    ws_.async_close(code, [self = shared_from_this()](beast::error_code) {});
+  }
+
+  void read() {
+    buffer_.clear();
+    ws_.async_read(buffer_, [self = shared_from_this()](beast::error_code error, size_t) {
+      if (error) {
+        self->context_.hub->removeBrowser(self.get());
+        return;
+      }
+      self->onMessage();
+    });
+  }
+
+  void sendError(const pj::Error& error) { enqueue(std::make_shared<const std::string>(pj::serialize(error)), false); }
+
+  void onMessage() {
+    const std::string_view text(static_cast<const char*>(buffer_.cdata().data()), buffer_.size());
+    auto parsed = pj::parseMessage(text);
+    if (auto* error = std::get_if<pj::ParseError>(&parsed)) {
+      ++context_.metrics.protocol_errors;
+      sendError(pj::toError(*error));
+    } else if (auto* subscribe = std::get_if<pj::Subscribe>(&std::get<pj::Message>(parsed))) {
+      context_.hub->subscribe(this, subscribe->devices);
+    } else if (auto* unsubscribe = std::get_if<pj::Unsubscribe>(&std::get<pj::Message>(parsed))) {
+      context_.hub->unsubscribe(this, unsubscribe->devices);
+    } else {
+      ++context_.metrics.protocol_errors;
+      pj::Error refusal;
+      refusal.code = pj::ErrorCode::not_allowed;
+      refusal.message = "browsers may send only subscribe and unsubscribe";
+      sendError(refusal);
+    }
+    read();
+  }
+
+  Context& context_;
+  websocket::stream<beast::tcp_stream> ws_;
+  ConnectionSlot slot_;
+  std::string principal_;
+  beast::flat_buffer buffer_;
+  std::deque<Item> queue_;
+  bool accepted_ = false;
+  bool closing_ = false;
+};
+
+}  // namespace
+
+void startLiveSession(Context& context, beast::tcp_stream stream, Request request, ConnectionSlot slot,
+                      std::string principal) {
+  std::make_shared<LiveSession>(context, std::move(stream), std::move(slot), std::move(principal))
+      ->run(std::move(request));
+}
+
+}  // namespace rams::server

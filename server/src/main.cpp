@@ -1,0 +1,164 @@
+// rams-server: serve (default), token add|list|revoke, backup, migrate. See --help.
+#include <sqlite3.h>
+
+#include <csignal>
+#include <cstring>
+#include <filesystem>
+#include <iostream>
+#include <thread>
+
+#include "rams/server/config.hpp"
+#include "rams/server/log.hpp"
+#include "rams/server/server.hpp"
+#include "rams/server/store.hpp"
+
+using namespace rams::server;
+
+namespace {
+
+// --db FILE or --data-dir DIR (default data directory) for the maintenance subcommands.
+std::string databaseArgument(std::vector<std::string>& args) {
+  std::string db, dir;
+  std::vector<std::string> rest;
+  for (size_t i = 0; i < args.size(); ++i) {
+    if ((args[i] == "--db" || args[i] == "--data-dir") && i + 1 < args.size()) {
+      (args[i] == "--db" ? db : dir) = args[i + 1];
+      ++i;
+    } else {
+      rest.push_back(args[i]);
+    }
+  }
+  args = rest;
+  if (!db.empty()) return db;
+  ServerConfig config;
+  config.data_dir = dir.empty() ? defaultDataDir() : dir;
+  std::filesystem::create_directories(config.data_dir);
+  return config.databasePath();
+}
+
+std::string option(std::vector<std::string>& args, const std::string& name, const std::string& fallback) {
+  for (size_t i = 0; i + 1 < args.size(); ++i) {
+    if (args[i] == name) {
+      std::string value = args[i + 1];
+      args.erase(args.begin() + static_cast<long>(i), args.begin() + static_cast<long>(i) + 2);
+      return value;
+    }
+  }
+  return fallback;
+}
+
+std::unique_ptr<Database> openMigrated(const std::string& path) {
+  auto db = std::make_unique<Database>(path, Database::Mode::read_write);
+  configureConnection(*db, true);
+  migrate(*db);
+  return db;
+}
+
+int tokenCommand(std::vector<std::string> args) {
+  if (args.empty()) throw std::invalid_argument("token: expected add, list or revoke");
+  const std::string action = args[0];
+  args.erase(args.begin());
+  const std::string path = databaseArgument(args);
+  if (action == "add") {
+    const std::string role_text = option(args, "--role", "");
+    const auto role = parseRole(role_text);
+    if (!role) throw std::invalid_argument("token add: --role must be viewer, operator, admin or gateway");
+    const std::string name = option(args, "--name", role_text);
+    if (!args.empty()) throw std::invalid_argument("token add: unexpected argument '" + args[0] + "'");
+    auto db = openMigrated(path);
+    const std::string token = newToken();
+    const int64_t id = store::addToken(*db, name, *role, hashToken(token), nowNs());
+    std::cerr << "token " << id << " (" << name << ", " << role_text
+              << ") created; it is shown only now, the server stores its SHA-256:\n";
+    std::cout << token << "\n";
+    return 0;
+  }
+  if (action == "list") {
+    auto db = openMigrated(path);
+    std::cout << store::listTokens(*db).dump(2) << "\n";
+    return 0;
+  }
+  if (action == "revoke") {
+    if (args.size() != 1) throw std::invalid_argument("token revoke: expected one token id");
+    auto db = openMigrated(path);
+    if (!store::revokeToken(*db, std::stoll(args[0]))) {
+      std::cerr << "no active token with id " << args[0] << "\n";
+      return 1;
+    }
+    std::cerr << "token " << args[0] << " revoked\n";
+    return 0;
+  }
+  throw std::invalid_argument("token: unknown action '" + action + "'");
+}
+
+// SQLite's online backup copies pages in steps and restarts if the writer changes the source meanwhile, so it
+// is safe while the server runs and yields a consistent snapshot.
+int backupCommand(std::vector<std::string> args) {
+  const std::string target = option(args, "--to", "");
+  const std::string path = databaseArgument(args);
+  if (target.empty()) throw std::invalid_argument("backup: --to FILE is required");
+  if (!args.empty()) throw std::invalid_argument("backup: unexpected argument '" + args[0] + "'");
+  Database source(path, Database::Mode::read_only);
+  Database destination(target, Database::Mode::read_write);
+  sqlite3_backup* backup = sqlite3_backup_init(destination.handle(), "main", source.handle(), "main");
+  if (!backup) throw SqliteError(sqlite3_errcode(destination.handle()), sqlite3_errmsg(destination.handle()));
+  int rc = SQLITE_OK;
+  do {
+    rc = sqlite3_backup_step(backup, 1024);
+    if (rc == SQLITE_BUSY || rc == SQLITE_LOCKED) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  } while (rc == SQLITE_OK || rc == SQLITE_BUSY || rc == SQLITE_LOCKED);
+  sqlite3_backup_finish(backup);
+  if (rc != SQLITE_DONE) throw SqliteError(rc, std::string("backup failed: ") + sqlite3_errstr(rc));
+  std::cerr << "backup of " << path << " written to " << target << "\n";
+  return 0;
+}
+
+Server* g_server = nullptr;
+
+int serve(const std::vector<std::string>& args) {
+  const ServerConfig config = parseServeArguments(args);
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);  // every thread inherits this; one thread waits for the signal
+  Server server(config);
+  g_server = &server;
+  server.start();
+  std::cout << "rams-server listening on " << config.listen_address << ":" << server.port() << std::endl;
+  int signal = 0;
+  sigwait(&signals, &signal);
+  log(LogLevel::info, "shutdown", {{"signal", signal == SIGTERM ? "SIGTERM" : "SIGINT"}});
+  server.stop();
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<std::string> args(argv + 1, argv + argc);
+  for (const auto& arg : args) {
+    if (arg == "--help" || arg == "-h" || arg == "help") {
+      std::cout << serveHelp();
+      return 0;
+    }
+  }
+  try {
+    if (!args.empty() && args[0] == "token") return tokenCommand({args.begin() + 1, args.end()});
+    if (!args.empty() && args[0] == "backup") return backupCommand({args.begin() + 1, args.end()});
+    if (!args.empty() && args[0] == "migrate") {
+      std::vector<std::string> rest(args.begin() + 1, args.end());
+      openMigrated(databaseArgument(rest));
+      std::cerr << "schema at version " << kSchemaVersion << "\n";
+      return 0;
+    }
+    if (!args.empty() && args[0] == "serve") args.erase(args.begin());
+    return serve(args);
+  } catch (const std::invalid_argument& error) {
+    std::cerr << "rams-server: " << error.what() << "\n";
+    return 2;
+  } catch (const std::exception& error) {
+    std::cerr << "rams-server: " << error.what() << "\n";
+    return 1;
+  }
+}
