@@ -2,9 +2,6 @@
 add_executable(rams-bench-replay replay_benchmark.cpp)
 target_link_libraries(rams-bench-replay PRIVATE rams_replay benchmark::benchmark)
 rams_project_target(rams-bench-replay)
-# GCC 12 with ASan (ci preset) reports -Wuninitialized inside rams::core's PaperZeroVelocityDetector window
-# buffers when the engine is constructed here; reported to core, not silenced in their code.
-target_compile_options(rams-bench-replay PRIVATE -Wno-error=uninitialized -Wno-error=maybe-uninitialized)
 
 # The ci preset runs with ASan/UBSan (several times slower than release): the bound is far below the
 # 3 million/s release target and only catches gross regressions.

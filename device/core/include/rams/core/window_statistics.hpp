@@ -13,7 +13,12 @@ template <class S, int D, int Capacity> class WindowStatistics {
   using Vec = Eigen::Matrix<S, D, 1>;
   static_assert(Capacity >= 2, "a window needs at least two samples");
 
-  explicit WindowStatistics(int length = Capacity) { reset(length); }
+  // Eigen leaves fixed-size vectors uninitialised: zero the ring once so that a copied engine never copies
+  // indeterminate values (GCC 12 rightly warns about that).
+  explicit WindowStatistics(int length = Capacity) {
+    for (Vec& b : buffer_) b.setZero();
+    reset(length);
+  }
 
   // Empties the window; `length` samples (clamped to [2, Capacity]) form a full window.
   void reset(int length) {
@@ -68,7 +73,7 @@ template <class S, int D, int Capacity> class WindowStatistics {
     }
   }
 
-  std::array<Vec, Capacity> buffer_{};
+  std::array<Vec, Capacity> buffer_;
   Vec reference_, sum_, sum_squares_;
   int length_ = Capacity, count_ = 0, head_ = 0;
 };
