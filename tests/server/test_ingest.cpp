@@ -89,7 +89,9 @@ TEST_F(IngestTest, MalformedMessagesGetErrorsAndTheConnectionKeepsWorking) {
 
 TEST_F(IngestTest, OversizedMessageClosesOnlyThatConnection) {
   auto gateway = connectGateway();
-  ASSERT_TRUE(gateway->write(std::string(2u << 20, ' ')));
+  // The server may close while the 2 MiB frame is still being written, so the write itself can fail either way;
+  // what matters is that this connection is closed and the others keep working.
+  (void)gateway->write(std::string(2u << 20, ' '));
   EXPECT_FALSE(gateway->read(std::chrono::milliseconds(5000)));
   auto other = connectGateway("gw-2");
   ASSERT_TRUE(other->send(makeBatch("dev-C", 1, kT0, 10)));
