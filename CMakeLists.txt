@@ -44,5 +44,8 @@ add_subdirectory(device)
 add_subdirectory(gateway)
 add_subdirectory(server)
 add_subdirectory(ramsctl)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/web/CMakeLists.txt)
+  add_subdirectory(web)  # the dashboard, built with npm into web/dist
+endif()
 add_subdirectory(tests)
 add_subdirectory(bench)
