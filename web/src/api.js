@@ -1,0 +1,82 @@
+// REST client of rams-server /api/v1 (server/openapi.json). The token lives in localStorage.
+
+const TOKEN_KEY = 'rams.token';
+
+export function token() {
+  return localStorage.getItem(TOKEN_KEY) ?? '';
+}
+
+export function setToken(value) {
+  if (value) localStorage.setItem(TOKEN_KEY, value);
+  else localStorage.removeItem(TOKEN_KEY);
+}
+
+// "#token=..." in the address (a demo prints such a link): keep it, then drop it from the address bar.
+export function takeTokenFromUrl() {
+  const match = /(?:^#|&)token=([^&]+)/.exec(location.hash);
+  if (!match) return;
+  setToken(decodeURIComponent(match[1]));
+  history.replaceState(null, '', location.pathname + location.search);
+}
+
+export class ApiError extends Error {
+  constructor(status, code, message) {
+    super(message);
+    this.status = status;
+    this.code = code;
+  }
+}
+
+const TIMEOUT_MS = 10000;
+
+export async function request(method, path, body) {
+  const headers = { Accept: 'application/json' };
+  if (token()) headers.Authorization = `Bearer ${token()}`;
+  if (body !== undefined) headers['Content-Type'] = 'application/json';
+  let response;
+  try {
+    response = await fetch(`api/v1${path}`, {
+      method, headers, body: body === undefined ? undefined : JSON.stringify(body), signal: AbortSignal.timeout(TIMEOUT_MS),
+    });
+  } catch (error) {
+    throw new ApiError(0, 'network', `The server did not answer (${error.name === 'TimeoutError' ? 'timeout' : 'no connection'}).`);
+  }
+  const text = await response.text();
+  let data = null;
+  try { data = text ? JSON.parse(text) : null; } catch { /* not JSON: reported below */ }
+  if (!response.ok) {
+    if (response.status === 401) throw new ApiError(401, 'unauthorized', 'This needs a valid token: use the Token button.');
+    if (response.status === 403) throw new ApiError(403, 'forbidden', data?.message ?? 'Your token may not do this: an operator token is needed.');
+    throw new ApiError(response.status, data?.code ?? 'http', data?.message ?? `Server answered ${response.status}.`);
+  }
+  if (data === null && text) throw new ApiError(response.status, 'bad_json', 'The server sent something that is not JSON.');
+  return data;
+}
+
+export const api = {
+  devices: () => request('GET', '/devices'),
+  device: (serial) => request('GET', `/devices/${encodeURIComponent(serial)}`),
+  recent: (serial, seconds, maxPoints) => {
+    const from = BigInt(Date.now() - seconds * 1000) * 1000000n;
+    return request('GET', `/devices/${encodeURIComponent(serial)}/measurements?from_ns=${from}&max_points=${maxPoints}`);
+  },
+  rename: (serial, name) => request('PATCH', `/devices/${encodeURIComponent(serial)}`, { name }),
+  command: (serial, kind, args = {}, timeoutMs) =>
+    request('POST', `/devices/${encodeURIComponent(serial)}/commands/${kind}`, timeoutMs ? { args, timeout_ms: timeoutMs } : { args }),
+  commandState: (id) => request('GET', `/commands/${encodeURIComponent(id)}`),
+  tests: () => request('GET', '/tests?limit=200'),
+  createTest: (test) => request('POST', '/tests', test),
+  stopTest: (id) => request('POST', `/tests/${id}/stop`),
+  testMeasurements: (id, fromNs, toNs, maxPoints) => {
+    const query = new URLSearchParams({ max_points: String(maxPoints) });
+    if (fromNs !== undefined) query.set('from_ns', BigInt(Math.round(fromNs)).toString());
+    if (toNs !== undefined) query.set('to_ns', BigInt(Math.round(toNs)).toString());
+    return request('GET', `/tests/${id}/measurements?${query}`);
+  },
+};
+
+// A plain link cannot send a header, so downloads carry the token in the query (the server accepts ?token=).
+export function exportUrl(testId) {
+  const query = token() ? `?token=${encodeURIComponent(token())}` : '';
+  return `api/v1/tests/${testId}/export.csv${query}`;
+}

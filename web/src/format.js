@@ -1,0 +1,83 @@
+// Display helpers: SI inside, degrees and local time only here, at the edge.
+
+export const RAD_TO_DEG = 180 / Math.PI;
+
+export function degrees(rad, digits = 2) {
+  if (rad === null || rad === undefined || !Number.isFinite(rad)) return '—';
+  return (rad * RAD_TO_DEG).toFixed(digits);
+}
+
+// JSON.parse gives t_ns as a double (~0.25 µs resolution today), plenty for display.
+export function localTime(t_ns, withDate = false) {
+  if (!t_ns) return '—';
+  const date = new Date(t_ns / 1e6);
+  return withDate ? date.toLocaleString() : date.toLocaleTimeString();
+}
+
+export function age(t_ns, now_ms = Date.now()) {
+  if (!t_ns) return 'never';
+  const seconds = Math.max(0, now_ms / 1000 - t_ns / 1e9);
+  if (seconds < 1) return `${Math.round(seconds * 1000)} ms`;
+  if (seconds < 120) return `${seconds.toFixed(1)} s`;
+  if (seconds < 7200) return `${Math.round(seconds / 60)} min`;
+  return `${Math.round(seconds / 3600)} h`;
+}
+
+export function duration(from_ns, to_ns) {
+  const s = Math.max(0, (to_ns - from_ns) / 1e9);
+  if (s < 60) return `${s.toFixed(1)} s`;
+  const m = Math.floor(s / 60);
+  return m < 60 ? `${m} min ${Math.round(s % 60)} s` : `${Math.floor(m / 60)} h ${m % 60} min`;
+}
+
+export function vector(v, digits = 4) {
+  return Array.isArray(v) ? `(${v.map((x) => Number(x).toFixed(digits)).join(', ')})` : '—';
+}
+
+// rams::proto::CalibrationRejectionCode names, in words an operator can act on.
+const REJECTIONS = {
+  positions_too_close: 'The positions were too close together. Move the surface further between the stops (at least a few degrees apart) and try again.',
+  too_few_stationary_samples: 'The surface did not stay still long enough at a position. Hold it still for about two seconds at each stop.',
+  axis_too_steep: 'The hinge axis is too close to vertical for gravity to show the rotation. This mounting cannot be calibrated with gravity alone.',
+  inconsistent_positions: 'The captured positions do not lie on one rotation about a single hinge. Check that the sensor clamp is tight and did not slip.',
+  gyro_disagrees: 'The gyroscope saw a rotation about a different axis than gravity did. Check the clamp and move only the surface.',
+  cancelled: 'The calibration was cancelled.',
+  too_few_positions: 'Not enough distinct positions were captured before the calibration ended.',
+  not_finished: 'The calibration did not finish in time.',
+};
+
+export function rejectionText(reason) {
+  return REJECTIONS[reason] ?? `Rejected by the device (${reason}).`;
+}
+
+// rams::core::CalibrationWarning bits.
+const WARNINGS = [
+  [1 << 0, 'axis is steep: lower accuracy'],
+  [1 << 1, 'gyroscope axis used instead of gravity'],
+  [1 << 2, 'positions clustered: default circle centre used'],
+  [1 << 3, 'too little motion to cross-check with the gyroscope'],
+  [1 << 4, 'some stops were at the same position and were merged'],
+];
+
+export function warningTexts(bits) {
+  return WARNINGS.filter(([bit]) => (bits ?? 0) & bit).map(([, text]) => text);
+}
+
+// rams::core::AngleStatus bits the operator must see on a card.
+export const STATUS = { axisValid: 1 << 0, zeroSet: 1 << 1, calibrating: 1 << 2, slipSuspected: 1 << 3, saturated: 1 << 4 };
+
+export function element(tag, attributes = {}, ...children) {
+  const node = document.createElement(tag);
+  for (const [key, value] of Object.entries(attributes)) {
+    if (value === undefined || value === null || value === false) continue;
+    if (key === 'class') node.className = value;
+    else if (key.startsWith('on')) node.addEventListener(key.slice(2), value);
+    else if (key === 'text') node.textContent = value;
+    else node.setAttribute(key, value === true ? '' : value);
+  }
+  for (const child of children.flat()) {
+    if (child === null || child === undefined || child === false) continue;
+    node.append(child instanceof Node ? child : document.createTextNode(String(child)));
+  }
+  return node;
+}

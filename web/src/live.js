@@ -1,0 +1,68 @@
+// /ws/live with automatic reconnect (exponential backoff with jitter), and a REST refresh after each reconnect.
+import { token } from './api.js';
+
+const MIN_DELAY_MS = 500;
+const MAX_DELAY_MS = 10000;
+export const LIVE_RATE_HZ = 50;  // per device: enough for 60 fps drawing, far less than the 1 kHz source
+
+export class LiveConnection {
+  constructor({ onMessage, onState, onOpen }) {
+    this.onMessage = onMessage;
+    this.onState = onState;
+    this.onOpen = onOpen;
+    this.attempt = 0;
+    this.socket = null;
+  }
+
+  url() {
+    const scheme = location.protocol === 'https:' ? 'wss:' : 'ws:';
+    const base = new URL('ws/live', location.href);
+    const query = token() ? `?token=${encodeURIComponent(token())}` : '';
+    return `${scheme}//${base.host}${base.pathname}${query}`;
+  }
+
+  connect() {
+    clearTimeout(this.retryTimer);
+    this.onState({ state: 'connecting', attempt: this.attempt });
+    let socket;
+    try {
+      socket = new WebSocket(this.url());
+    } catch (error) {
+      this.retry(`cannot open: ${error.message}`);
+      return;
+    }
+    this.socket = socket;
+    socket.onopen = () => {
+      this.attempt = 0;
+      socket.send(JSON.stringify({ v: 1, type: 'subscribe', devices: ['*'], max_rate_hz: LIVE_RATE_HZ }));
+      this.onState({ state: 'connected' });
+      this.onOpen();
+    };
+    socket.onmessage = (event) => {
+      let message;
+      try { message = JSON.parse(event.data); } catch { return; }
+      if (message && typeof message === 'object') this.onMessage(message);
+    };
+    socket.onclose = (event) => {
+      if (this.socket !== socket) return;
+      this.socket = null;
+      this.retry(event.code === 1008 || event.code === 4401 ? 'token refused' : 'connection lost');
+    };
+  }
+
+  retry(reason) {
+    this.attempt += 1;
+    const delay = Math.min(MAX_DELAY_MS, MIN_DELAY_MS * 2 ** (this.attempt - 1)) * (0.75 + Math.random() * 0.5);
+    this.onState({ state: 'offline', reason, retryAt: Date.now() + delay, attempt: this.attempt });
+    this.retryTimer = setTimeout(() => this.connect(), delay);
+  }
+
+  // A new token: reconnect with it.
+  restart() {
+    const socket = this.socket;
+    this.socket = null;
+    socket?.close();
+    this.attempt = 0;
+    this.connect();
+  }
+}
