@@ -5,7 +5,7 @@ rams_gtest(NAME firmware_settings_test SOURCES settings_store_test.cpp LIBS rams
 
 # The simulated device from the gateway's side (python3 client speaking the device framing).
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
-foreach(scenario link calibration faults noise)
+foreach(scenario link calibration faults noise summary corrupt replug)
   add_test(NAME firmware.device_sim.${scenario}
     COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/device_sim_test.py
             --binary $<TARGET_FILE:rams-device-sim> --scenario ${scenario})

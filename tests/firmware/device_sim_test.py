@@ -6,6 +6,12 @@
                stored axis; a new process with the same --settings file still has it
   faults       --stop-sensor accel@T: fault accel_lost raised and no measurement after it; --reboot-at
   noise        --noise-bytes: the line carries garbage, yet pings are answered and measurements flow
+  summary      the summary line at SIGTERM and at --duration: measurements_sent equals, exactly, the measurement
+               frames (and samples) a reader decoded from the pty, across a --reboot-at
+  corrupt      --corrupt-bytes 0.01: about 1 % of the bytes carry a flipped bit, the frames they hit fail their
+               check, the summary counts them; --corrupt-bytes 0 changes nothing
+  replug       --pty-link: the symlink points at the pty, a stale one (kill -9) is replaced by the next start,
+               a clean stop removes it, a regular file in its place is refused
 """
 import argparse
 import math
@@ -14,6 +20,7 @@ import socket
 import struct
 import subprocess
 import sys
+import signal
 import tempfile
 import time
 import tty
@@ -52,6 +59,32 @@ class Sim:
             self.sock = None
             self.fd = os.open(self.where, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
             tty.setraw(self.fd)
+
+    def stop_and_drain(self, stop_signal=signal.SIGTERM):
+        """Signals the sim (None: it stops by itself), reads the line until it exits; returns (frames, summary)."""
+        if stop_signal is not None:
+            self.process.send_signal(stop_signal)
+        frames = list(self.pending)
+        self.pending = []
+        deadline = time.monotonic() + 60
+        while self.process.poll() is None and time.monotonic() < deadline:
+            frames += self.receive()
+        expect(self.process.poll() is not None, "rams-device-sim did not stop within 60 s")
+        if self.fd is not None:
+            while True:  # what was still on its way when the process exited
+                try:
+                    data = os.read(self.fd, 65536)
+                except (BlockingIOError, OSError):
+                    break
+                if not data:
+                    break
+                frames += self.decoder.feed(data)
+        lines = self.process.stdout.read().decode().splitlines()
+        summaries = [line for line in lines if line.startswith("summary ")]
+        expect(len(summaries) == 1, f"expected one summary line on stdout, got {lines}")
+        summary = dict(item.split("=", 1) for item in summaries[0].split()[1:])
+        expect(self.process.returncode == 0, f"exit status {self.process.returncode}")
+        return frames, {key: float(value) for key, value in summary.items()}
 
     def close(self):
         if self.sock:
@@ -201,8 +234,115 @@ def scenario_noise(binary, workdir):
     print(f"noise: {sim.decoder.errors} damaged frames discarded, pings answered, {measurements} measurements")
 
 
+def measurement_counts(frames):
+    measurements = [f for f in frames if f.type == "measurement"]
+    return len(measurements), sum(len(f.fields()["samples"]) for f in measurements)
+
+
+def scenario_summary(binary, workdir):
+    sim = Sim(binary, "--speed", "0")
+    try:
+        time.sleep(1.0)
+        frames, summary = sim.stop_and_drain(signal.SIGTERM)
+    finally:
+        sim.close()
+    frame_count, sample_count = measurement_counts(frames)
+    expect(frame_count > 100, f"only {frame_count} measurement frames in 1 s at --speed 0")
+    expect(summary["measurements_sent"] == frame_count,
+           f"summary says {summary['measurements_sent']:.0f} measurement frames, the reader decoded {frame_count}")
+    expect(summary["measurement_samples_sent"] == sample_count,
+           f"summary says {summary['measurement_samples_sent']:.0f} samples, the reader decoded {sample_count}")
+    expect(summary["bytes_unsent"] == 0 and summary["corrupted_bytes"] == 0, f"summary {summary}")
+    expect(sim.decoder.errors == 0, f"{sim.decoder.errors} damaged frames on a clean line")
+    sigterm_frames = frame_count
+
+    sim = Sim(binary, "--speed", "0", "--duration", "6", "--reboot-at", "3")
+    try:
+        frames, summary = sim.stop_and_drain(None)
+    finally:
+        sim.close()
+    frame_count, sample_count = measurement_counts(frames)
+    expect(summary["reboots"] == 1, f"reboots {summary['reboots']}")
+    expect(abs(summary["device_seconds"] - 6.0) < 0.01, f"device_seconds {summary['device_seconds']}")
+    expect(summary["measurements_sent"] == frame_count and summary["measurement_samples_sent"] == sample_count,
+           f"summary {summary} vs decoded {frame_count} frames / {sample_count} samples")
+    expect(sum(1 for f in frames if f.type == "hello") >= 2, "no hello after the reboot")
+    print(f"summary: SIGTERM {sigterm_frames} frames, --duration 6 with a reboot {frame_count} frames "
+          f"({sample_count} samples), counts exact")
+
+
+def scenario_corrupt(binary, workdir):
+    sim = Sim(binary, "--speed", "0", "--duration", "20", "--corrupt-bytes", "0.01", "--seed", "7")
+    total_bytes = 0
+    try:
+        original_feed = sim.decoder.feed
+
+        def counting_feed(data):
+            nonlocal total_bytes
+            total_bytes += len(data)
+            return original_feed(data)
+
+        sim.decoder.feed = counting_feed
+        frames, summary = sim.stop_and_drain(None)
+    finally:
+        sim.close()
+    corrupted = summary["corrupted_bytes"]
+    expect(total_bytes > 30000, f"only {total_bytes} bytes on the line")
+    fraction = corrupted / total_bytes
+    expect(0.007 < fraction < 0.013, f"{corrupted:.0f} of {total_bytes} bytes corrupted ({fraction:.4f}), want ~0.01")
+    frame_count, _ = measurement_counts(frames)
+    lost = summary["measurements_sent"] - frame_count
+    expect(lost > 0 and sim.decoder.errors > 0, f"corruption lost no frames ({lost}, errors {sim.decoder.errors})")
+    expect(lost <= corrupted, f"{lost:.0f} frames lost to {corrupted:.0f} corrupted bytes")
+
+    clean = Sim(binary, "--speed", "0", "--duration", "2", "--corrupt-bytes", "0")
+    try:
+        frames, summary = clean.stop_and_drain(None)
+    finally:
+        clean.close()
+    expect(summary["corrupted_bytes"] == 0 and clean.decoder.errors == 0, "--corrupt-bytes 0 corrupted something")
+    expect(summary["measurements_sent"] == measurement_counts(frames)[0], "clean line lost frames")
+    print(f"corrupt: {corrupted:.0f} of {total_bytes} bytes ({100 * fraction:.2f} %), {lost:.0f} measurement frames "
+          f"and {sim.decoder.errors} frames in all rejected by their check")
+
+
+def scenario_replug(binary, workdir):
+    link = os.path.join(workdir, "rams-by-id")
+    os.symlink("/dev/pts/does-not-exist", link)  # what a crashed simulator leaves behind
+    sim = Sim(binary, "--speed", "0", "--pty-link", link)
+    try:
+        expect(os.readlink(link) == sim.where, f"{link} -> {os.readlink(link)}, the pty is {sim.where}")
+        sim.process.kill()  # unplugged: the link stays, pointing at a pty that is gone
+        sim.process.wait(timeout=10)
+    finally:
+        sim.close()
+    expect(os.path.islink(link), "kill -9 cannot have removed the link")
+    sim = Sim(binary, "--speed", "0", "--pty-link", link)
+    try:
+        expect(os.readlink(link) == sim.where, "a restarted simulator did not take the link over")
+        os.close(sim.fd)
+        sim.fd = os.open(link, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)  # the gateway opens the stable name
+        tty.setraw(sim.fd)
+        expect(sim.command("get_info")[0] == "ack", "get_info through the stable link")
+        sim.stop_and_drain(signal.SIGINT)
+    finally:
+        sim.close()
+    expect(not os.path.lexists(link), "a clean stop left the link behind")
+
+    with open(link, "w") as regular:
+        regular.write("not a link\n")
+    refused = subprocess.run([binary, "--pty-link", link], capture_output=True, timeout=30)
+    expect(refused.returncode == 1 and b"not a symlink" in refused.stderr, f"regular file: {refused}")
+    with open(link) as regular:
+        expect(regular.read() == "not a link\n", "the regular file was touched")
+    bad = subprocess.run([binary, "--tcp", "0", "--pty-link", link], capture_output=True, timeout=30)
+    expect(bad.returncode == 2, "--pty-link with --tcp accepted")
+    print("replug: stale link replaced, works through the link, removed at a clean stop, files left alone")
+
+
 SCENARIOS = {"link": scenario_link, "calibration": scenario_calibration, "faults": scenario_faults,
-             "noise": scenario_noise}
+             "noise": scenario_noise, "summary": scenario_summary, "corrupt": scenario_corrupt,
+             "replug": scenario_replug}
 
 
 def main():

@@ -202,7 +202,10 @@ void Application::addMeasurement(const core::AngleOutput<float>& output, uint64_
   sample.status = output.status;
   sample.flags = output.stationary ? proto::kMeasurementStationary : 0;
   if (measurement_.count >= batchSize()) {
-    send(measurement_, measurement_time_us_, kControlReserve);
+    if (send(measurement_, measurement_time_us_, kControlReserve)) {
+      ++output_counts_.measurement_frames;
+      output_counts_.measurement_samples += measurement_.count;
+    }
     measurement_.count = 0;
   }
 }

@@ -8,18 +8,6 @@ void UsartLink::start(uint32_t clock_hz, uint32_t baud, bool receive_interrupt) 
   port_.cr1() = usart::cr1_ue | usart::cr1_te | usart::cr1_re | (receive_interrupt ? usart::cr1_rxneie : 0u);
 }
 
-size_t UsartLink::write(const uint8_t* data, size_t size) {
-  size_t written = 0;
-  while (written < size && transmit_.push(data[written])) ++written;
-  return written;
-}
-
-size_t UsartLink::read(uint8_t* data, size_t capacity) {
-  size_t count = 0;
-  while (count < capacity && receive_.pop(data[count])) ++count;
-  return count;
-}
-
 void UsartLink::pollTransmit() {
   uint8_t byte;
   // Bounded: at most the ring's content per call.

@@ -12,9 +12,9 @@ class UsartLink final : public app::ByteLink {
   explicit UsartLink(firmware::usart::Port port) : port_(port) {}
   // 8N1 at `baud` from a peripheral clock of `clock_hz`; enables the receive interrupt when asked.
   void start(uint32_t clock_hz, uint32_t baud, bool receive_interrupt);
-  size_t write(const uint8_t* data, size_t size) override;
+  size_t write(const uint8_t* data, size_t size) override { return transmit_.write(data, size); }
   size_t writeSpace() const override { return transmit_.space(); }
-  size_t read(uint8_t* data, size_t capacity) override;
+  size_t read(uint8_t* data, size_t capacity) override { return receive_.read(data, capacity); }
   void pollTransmit();
   void onInterrupt();
   uint32_t overruns() const { return overruns_; }

@@ -3,7 +3,9 @@
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
+#include <sys/ioctl.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <termios.h>
 #include <unistd.h>
 
@@ -23,14 +25,21 @@ HostLink::~HostLink() {
   if (client_fd_ >= 0) close(client_fd_);
   if (pty_slave_fd_ >= 0) close(pty_slave_fd_);
   if (listen_fd_ >= 0) close(listen_fd_);
+  if (!stable_link_.empty()) {
+    // Another simulator may have taken the name over since: only remove our own link.
+    char target[4096];
+    const ssize_t length = readlink(stable_link_.c_str(), target, sizeof target - 1);
+    if (length >= 0 && std::string(target, static_cast<size_t>(length)) == path_) unlink(stable_link_.c_str());
+  }
 }
 
-bool HostLink::openPty(std::string& error) {
+bool HostLink::openPty(const std::string& stable_link, std::string& error) {
   const int master = posix_openpt(O_RDWR | O_NOCTTY);
   if (master < 0 || grantpt(master) != 0 || unlockpt(master) != 0) {
     error = systemError("cannot create a pseudo-terminal");
     return false;
   }
+  client_fd_ = master;
   const char* name = ptsname(master);
   if (!name) {
     error = systemError("ptsname");
@@ -48,7 +57,22 @@ bool HostLink::openPty(std::string& error) {
   cfmakeraw(&settings);
   tcsetattr(pty_slave_fd_, TCSANOW, &settings);
   setNonBlocking(master);
-  client_fd_ = master;
+  if (!stable_link.empty()) {
+    struct stat existing{};
+    if (lstat(stable_link.c_str(), &existing) == 0 && !S_ISLNK(existing.st_mode)) {
+      error = "--pty-link " + stable_link + " exists and is not a symlink: not replacing it";
+      return false;
+    }
+    // Made under a temporary name and renamed over the old one, so the path never points nowhere.
+    const std::string temporary = stable_link + ".new-" + std::to_string(getpid());
+    unlink(temporary.c_str());
+    if (symlink(path_.c_str(), temporary.c_str()) != 0 || std::rename(temporary.c_str(), stable_link.c_str()) != 0) {
+      error = systemError(("cannot create the symlink " + stable_link).c_str());
+      unlink(temporary.c_str());
+      return false;
+    }
+    stable_link_ = stable_link;
+  }
   return true;
 }
 
@@ -89,31 +113,57 @@ void HostLink::closeClient() {
   std::fprintf(stderr, "rams-device-sim: gateway disconnected from %s\n", path_.c_str());
 }
 
-size_t HostLink::write(const uint8_t* data, size_t size) {
-  size_t written = 0;
-  while (written < size && transmit_.push(data[written])) ++written;
-  return written;
+void HostLink::corruptBytes(double fraction, uint64_t seed) {
+  corrupt_fraction_ = fraction;
+  corrupt_random_.seed(seed);
 }
 
-size_t HostLink::read(uint8_t* data, size_t capacity) {
-  size_t count = 0;
-  while (count < capacity && receive_.pop(data[count])) ++count;
-  return count;
+void HostLink::noteMeasurements(uint32_t frames, uint32_t samples) {
+  if (frames == 0) return;
+  markers_.push_back({accepted_, frames, samples});
+}
+
+void HostLink::settle(size_t count, bool sent) {
+  settled_ += count;
+  while (!markers_.empty() && markers_.front().end <= settled_) {
+    if (sent) {
+      delivery_.measurement_frames += markers_.front().frames;
+      delivery_.measurement_samples += markers_.front().samples;
+    }
+    markers_.pop_front();
+  }
+}
+
+void HostLink::moveToPending() {
+  std::uniform_real_distribution<double> chance(0.0, 1.0);
+  std::uniform_int_distribution<int> bit(0, 7);
+  uint8_t byte;
+  while (transmit_.pop(byte)) {
+    if (corrupt_fraction_ > 0 && chance(corrupt_random_) < corrupt_fraction_) {
+      byte = static_cast<uint8_t>(byte ^ (1u << bit(corrupt_random_)));
+      ++delivery_.corrupted_bytes;
+    }
+    pending_.push_back(byte);
+  }
 }
 
 void HostLink::pump(const std::vector<uint8_t>& noise) {
   if (tcp_ && client_fd_ < 0) acceptClient();
   if (client_fd_ < 0) {
     // Nobody listens: a USB device with no host drops what it cannot send.
+    const size_t lost = transmit_.size();
     uint8_t byte;
-    while (transmit_.pop(byte)) ++dropped_;
+    while (transmit_.pop(byte)) {
+    }
+    dropped_ += lost;
+    settle(lost, false);
     return;
   }
   uint8_t buffer[4096];
   for (int round = 0; round < 4; ++round) {
     const ssize_t got = ::read(client_fd_, buffer, sizeof buffer);
     if (got > 0) {
-      for (ssize_t i = 0; i < got; ++i) receive_.push(buffer[i]);
+      receive_.write(buffer, static_cast<size_t>(got));
       continue;
     }
     if (got == 0 && tcp_) closeClient();
@@ -125,17 +175,29 @@ void HostLink::pump(const std::vector<uint8_t>& noise) {
   }
   // Send what the OS takes. The rest stays queued and the ring is only refilled from the application
   // once it is sent, so a stalled reader makes writeSpace() shrink (flow control) instead of losing bytes.
-  if (pending_.empty()) {
-    uint8_t byte;
-    while (transmit_.pop(byte)) pending_.push_back(byte);
-  }
+  if (pending_.empty()) moveToPending();
   if (pending_.empty()) return;
   const ssize_t sent = ::write(client_fd_, pending_.data(), pending_.size());
   if (sent > 0) {
     pending_.erase(pending_.begin(), pending_.begin() + sent);
+    settle(static_cast<size_t>(sent), true);
   } else if (sent < 0 && errno != EAGAIN && errno != EWOULDBLOCK && tcp_) {
+    dropped_ += pending_.size();
+    settle(pending_.size(), false);
     pending_.clear();
     closeClient();
+  }
+}
+
+size_t HostLink::flush(int timeout_ms) {
+  for (int waited = 0;; ++waited) {
+    pump({});
+    // A pty loses what its reader has not read yet when the master closes: wait for that too.
+    int unread = 0;
+    if (pty_slave_fd_ >= 0 && ioctl(pty_slave_fd_, FIONREAD, &unread) != 0) unread = 0;
+    const size_t left = pending_.size() + transmit_.size() + static_cast<size_t>(unread);
+    if (left == 0 || waited >= timeout_ms) return left;
+    usleep(1000);
   }
 }
 

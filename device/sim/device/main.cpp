@@ -34,6 +34,8 @@ device protocol (proto/README.md section 1) on a pseudo-terminal (its path is pr
 
 Link:
   --tcp PORT              listen on 127.0.0.1:PORT instead of a pty (0 = any free port)
+  --pty-link PATH         also make PATH a symlink to the pty (a stale one is replaced, removed at exit),
+                          so a restarted simulator ("unplugged and replugged") reappears at the same path
   --serial TEXT           serial number in hello (default RAMS-SIM-0001, at most 16 characters)
   --settings FILE         keep the settings flash in FILE (default: in memory, lost at exit)
 Motion and mounting:
@@ -48,15 +50,29 @@ Time:
   --duration S            stop after S device seconds (default 0 = run until SIGTERM/SIGINT)
 Fault injection (times in device seconds since start):
   --noise-bytes RATE      random bytes per second written onto the line between/into frames (default 0)
+  --corrupt-bytes FRACTION  flip one random bit in this fraction (0..1) of the bytes the device sends
+                          (seeded by --seed; the count is in the summary line)
   --stop-sensor accel|gyro@T   the chip stops answering at T (MISO floats high)
   --freeze-sensor accel|gyro@T the chip keeps answering but its data freezes at T
   --reboot-at T           the device reboots at T (like a power cut: the settings flash survives)
   --help                  this text
+
+Output: stdout's first line is the link ("pty /dev/pts/N" or "tcp 127.0.0.1:PORT"). On SIGTERM/SIGINT or at
+--duration the device stops, flushes what it queued (up to 2 s; on a pty until the reader has read it)
+and prints on stdout one line
+  summary measurements_sent=N measurement_samples_sent=N frames_dropped=N corrupted_bytes=N bytes_unsent=N
+          reboots=N device_seconds=S
+measurements_sent counts measurement frames whose last byte reached the pty/socket (all boots together);
+a batch not yet full at the stop is never sent. frames_dropped: frames not queued for want of buffer space.
+bytes_unsent: bytes still queued (or, on a pty, unread) when the flush gave up.
+Logs go to stderr. Exit status 0 after a clean stop, 1 if the link cannot be opened, 2 for bad options.
 )";
 
 struct Options {
   bool tcp = false;
   uint16_t port = 0;
+  std::string pty_link;
+  double corrupt_fraction = 0;
   std::string serial = "RAMS-SIM-0001";
   std::string settings_path;
   std::string scenario = "ground-test";
@@ -113,6 +129,12 @@ std::string parse(int argc, char** argv, Options& options) {
       if (!parseNumber(text, number) || number < 0 || number > 65535) return "--tcp needs a port 0..65535";
       options.tcp = true;
       options.port = static_cast<uint16_t>(number);
+    } else if (flag == "--pty-link") {
+      options.pty_link = text;
+      if (options.pty_link.empty()) return "--pty-link needs a path";
+    } else if (flag == "--corrupt-bytes") {
+      if (!parseNumber(text, options.corrupt_fraction) || options.corrupt_fraction < 0 || options.corrupt_fraction > 1)
+        return "--corrupt-bytes needs a fraction 0..1";
     } else if (flag == "--serial") {
       options.serial = text;
       if (options.serial.empty() || options.serial.size() > 16) return "--serial must be 1..16 characters";
@@ -154,6 +176,7 @@ std::string parse(int argc, char** argv, Options& options) {
       return "unknown option: " + flag;
     }
   }
+  if (options.tcp && !options.pty_link.empty()) return "--pty-link is for the pty, not with --tcp";
   return {};
 }
 
@@ -194,12 +217,16 @@ int main(int argc, char** argv) {
 
   device_sim::HostLink link;
   std::string error;
-  if (!(options.tcp ? link.listenTcp(options.port, error) : link.openPty(error))) {
+  if (!(options.tcp ? link.listenTcp(options.port, error) : link.openPty(options.pty_link, error))) {
     std::fprintf(stderr, "rams-device-sim: %s\n", error.c_str());
     return 1;
   }
   std::printf("%s %s\n", options.tcp ? "tcp" : "pty", link.path().c_str());
   std::fflush(stdout);
+  if (!options.pty_link.empty())
+    std::fprintf(stderr, "rams-device-sim: %s -> %s\n", options.pty_link.c_str(), link.path().c_str());
+  // Its own stream (seed + 1): adding corruption leaves the sensor errors and the noise as they were.
+  link.corruptBytes(options.corrupt_fraction, options.seed + 1);
 
   device_sim::FileFlash flash(options.settings_path);
   drivers::models::SimulatedSpiBus bus;
@@ -222,6 +249,8 @@ int main(int argc, char** argv) {
   uint64_t sim_us = 0;      // simulated time since start (continues across reboots)
   uint64_t boot_sim_us = 0; // sim_us at the last boot
   std::vector<uint8_t> noise;
+  app::OutputCounts noted{};  // the current boot's counts already passed to the link
+  uint32_t reboots = 0, dropped_frames = 0;
   while (!g_stop) {
     sim_us += app::Application::kSamplePeriodUs;
     const double t = static_cast<double>(sim_us) * 1e-6;
@@ -245,6 +274,9 @@ int main(int argc, char** argv) {
       platform.cause = power_cut ? app::ResetCause::power_on : app::ResetCause::software;
       boot_sim_us = sim_us;
       platform.now_us = 0;
+      ++reboots;
+      dropped_frames += application->droppedFrames();
+      noted = {};
       application.emplace(platform, link, bus, flash, identity);
       application->boot();
     }
@@ -252,6 +284,10 @@ int main(int argc, char** argv) {
     feed.step(sim_us);
     application->sample(platform.now_us);
     application->poll();
+    const app::OutputCounts& counts = application->outputCounts();
+    link.noteMeasurements(counts.measurement_frames - noted.measurement_frames,
+                          counts.measurement_samples - noted.measurement_samples);
+    noted = counts;
 
     noise.clear();
     noise_credit += options.noise_rate * 1e-3;
@@ -267,9 +303,17 @@ int main(int argc, char** argv) {
       std::this_thread::sleep_until(due);
     }
   }
-  link.pump({});
+  const size_t unsent = link.flush(2000);
+  dropped_frames += application->droppedFrames();
+  const double device_seconds = static_cast<double>(sim_us) * 1e-6;
   std::fprintf(stderr, "rams-device-sim: stopped at t=%.3f s (frames dropped %u, bytes nobody read %llu)\n",
-               static_cast<double>(sim_us) * 1e-6, application->droppedFrames(),
-               static_cast<unsigned long long>(link.droppedBytes()));
+               device_seconds, dropped_frames, static_cast<unsigned long long>(link.droppedBytes() + unsent));
+  const device_sim::HostLink::Delivery& delivery = link.delivery();
+  std::printf("summary measurements_sent=%llu measurement_samples_sent=%llu frames_dropped=%u corrupted_bytes=%llu "
+              "bytes_unsent=%zu reboots=%u device_seconds=%.3f\n",
+              static_cast<unsigned long long>(delivery.measurement_frames),
+              static_cast<unsigned long long>(delivery.measurement_samples), dropped_frames,
+              static_cast<unsigned long long>(delivery.corrupted_bytes), unsent, reboots, device_seconds);
+  std::fflush(stdout);
   return 0;
 }

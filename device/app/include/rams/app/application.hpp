@@ -29,6 +29,12 @@ struct AlgorithmCost {
   uint32_t mean() const { return samples ? static_cast<uint32_t>(total / samples) : 0; }
 };
 
+// Measurement output queued on the link since boot (frames dropped for want of space not included).
+struct OutputCounts {
+  uint32_t measurement_frames = 0;
+  uint32_t measurement_samples = 0;
+};
+
 class Application {
  public:
   static constexpr float kSampleRateHz = 1000;
@@ -54,6 +60,7 @@ class Application {
   const AlgorithmCost& algorithmCost() const { return cost_; }
   const core::AngleOutput<float>& lastOutput() const { return last_output_; }
   uint32_t droppedFrames() const { return dropped_frames_; }
+  const OutputCounts& outputCounts() const { return output_counts_; }
   const proto::DecoderStats& decoderStats() const { return decoder_.stats(); }
 
  private:
@@ -106,6 +113,7 @@ class Application {
   bool reboot_pending_ = false, reboot_requested_ = false;
   uint64_t reboot_at_us_ = 0;
   AlgorithmCost cost_{};
+  OutputCounts output_counts_{};
 };
 
 }  // namespace rams::app

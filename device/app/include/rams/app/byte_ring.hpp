@@ -27,6 +27,18 @@ class ByteRing {
     tail_ = tail + 1;
     return true;
   }
+  // Pushes bytes until the ring is full; returns how many were taken.
+  size_t write(const uint8_t* data, size_t count) {
+    size_t written = 0;
+    while (written < count && push(data[written])) ++written;
+    return written;
+  }
+  // Pops up to `capacity` bytes; returns how many.
+  size_t read(uint8_t* data, size_t capacity) {
+    size_t count = 0;
+    while (count < capacity && pop(data[count])) ++count;
+    return count;
+  }
   size_t size() const { return head_ - tail_; }
   size_t space() const { return Capacity - size(); }
 
