@@ -90,7 +90,7 @@ export class CalibrationView {
     parts.calibrate.textContent = result && !result.accepted ? 'Try again' : 'Calibrate';
 
     const needed = progress?.positions_needed ?? 3;
-    const captured = progress?.positions_captured ?? 0;
+    const captured = result?.accepted ? needed : progress?.positions_captured ?? 0;
     parts.steps.hidden = !progress;
     parts.steps.replaceChildren(...Array.from({ length: needed }, (_, i) => {
       const state = i < captured ? 'done' : i === captured && active ? 'current' : '';
@@ -105,7 +105,8 @@ export class CalibrationView {
       instruction = progress.stationary
         ? `Hold still: capturing position ${Math.min(captured + 1, needed)} of ${needed}.`
         : `Move the surface to position ${Math.min(captured + 1, needed)} of ${needed}, then hold it still.`;
-    } else if (commandFailed && !result) instruction = `The calibration command ${phase === 'timed_out' ? 'timed out' : 'failed'}: ${command.message || command.code || 'no answer from the device'}.`;
+    } else if (result?.accepted) instruction = 'Calibration finished: the device found the hinge axis and uses it now.';
+    else if (commandFailed && !result) instruction = `The calibration command ${phase === 'timed_out' ? 'timed out' : 'failed'}: ${command.message || command.code || 'no answer from the device'}.`;
     parts.instruction.textContent = instruction;
     parts.instruction.className = `instruction ${active && progress.stationary ? 'hold' : ''} ${commandFailed ? 'bad' : ''}`;
     parts.command.textContent = command ? `Command ${calibration.commandId}: ${phaseText(phase)}` : '';
@@ -141,7 +142,7 @@ export class CalibrationView {
     parts.result.replaceChildren(
       element('h3', { text: 'Axis found' }),
       element('dl', { class: 'figures' }, rows.map(([k, v]) => [element('dt', { text: k }), element('dd', { text: v })])),
-      warnings.length ? element('p', { class: 'warn-text', text: `Note: ${warnings.join('; ')}.` }) : null,
+      ...(warnings.length ? [element('p', { class: 'warn-text', text: `Note: ${warnings.join('; ')}.` })] : []),
       element('div', { class: 'row' },
         element('button', { 'data-testid': 'accept', text: 'Accept', onclick: () => { entry.accepted = result; this.render(serial); notify(`Axis of ${this.store.label(serial)} accepted.`, 'ok'); } })));
   }

@@ -33,7 +33,12 @@ export class LiveView {
         this.legend, this.chartBox),
     );
     this.drawnVersion = -1;
-    store.onChange((what, serial) => { if (what === 'device') this.ensureCard(serial); });
+    store.onChange((what, serial) => {
+      if (what !== 'device') return;
+      this.ensureCard(serial);
+      const index = this.plotSerials?.indexOf(serial) ?? -1;
+      if (index >= 0 && this.plot.series[index + 1].label !== store.label(serial)) this.rebuildPlot();
+    });
     setInterval(() => this.refreshText(), 200);
     new ResizeObserver(() => this.plot?.setSize(this.chartSize())).observe(this.chartBox);
     const frame = () => { this.drawChart(); this.moveNeedles(); requestAnimationFrame(frame); };

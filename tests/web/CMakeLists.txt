@@ -1,0 +1,18 @@
+# tests/web: the dashboard in Debian's chromium (playwright-core) against the real rams-server fed by
+# rams-device-sim through rams-gateway, on loopback with ephemeral ports and temp data dirs.
+# Screenshots and the exported CSV go to <build>/test-artifacts/web/.
+find_program(RAMS_CHROMIUM NAMES chromium chromium-browser)
+if(NOT TARGET rams-web OR NOT RAMS_CHROMIUM)
+  message(STATUS "tests/web: no dashboard build (node/npm) or no chromium: browser tests skipped")
+  return()
+endif()
+
+set(web_artifacts ${CMAKE_BINARY_DIR}/test-artifacts/web)
+foreach(name live calibration tests reconnect)
+  add_test(NAME web_${name}
+    COMMAND ${RAMS_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/${name}.test.mjs
+      --server $<TARGET_FILE:rams-server> --gateway $<TARGET_FILE:rams-gateway> --sim $<TARGET_FILE:rams-device-sim>
+      --web-root ${RAMS_WEB_DIST} --playwright-core ${CMAKE_SOURCE_DIR}/web/node_modules/playwright-core
+      --chromium ${RAMS_CHROMIUM} --artifacts ${web_artifacts} --timeout 100)
+  set_tests_properties(web_${name} PROPERTIES LABELS browser TIMEOUT 110)
+endforeach()
