@@ -6,10 +6,17 @@ if(NOT RAMS_NPM OR NOT RAMS_NODE)
   message(STATUS "web: node/npm not found, the dashboard (web/dist) is not built and the browser tests are skipped")
   return()
 endif()
+execute_process(COMMAND ${RAMS_NODE} --version OUTPUT_VARIABLE node_version OUTPUT_STRIP_TRAILING_WHITESPACE)
+string(REGEX REPLACE "^v" "" node_version "${node_version}")
+if(node_version VERSION_LESS "18")
+  message(STATUS "web: node ${node_version} is older than 18 (Vite 5 needs 18+), the dashboard is not built")
+  return()
+endif()
 
 set(RAMS_WEB_DIR ${CMAKE_CURRENT_SOURCE_DIR})
 set(RAMS_WEB_DIST ${RAMS_WEB_DIR}/dist CACHE INTERNAL "built dashboard served by rams-server")
-set(npm_stamp ${CMAKE_CURRENT_BINARY_DIR}/npm-ci.stamp)
+# node_modules/ is shared by every build dir, so its stamp lives there too: npm ci runs once per lock change.
+set(npm_stamp ${RAMS_WEB_DIR}/node_modules/.rams-npm-ci.stamp)
 add_custom_command(
   OUTPUT ${npm_stamp}
   COMMAND ${RAMS_NPM} ci --no-audit --no-fund --prefer-offline

@@ -24,6 +24,7 @@ await run('calibration', async () => {
 
   const steps = panel.locator('.step');
   await waitFor('"hold still" shown', async () => /Hold still/.test(await instruction.textContent()), 20000, 50);
+  check(/running on the device/.test(await panel.locator('[data-testid=command-phase]').textContent()), 'command phase shown while running');
   await waitFor('position 1 captured', async () => (await steps.nth(0).getAttribute('data-state')) === 'done', 20000, 50);
   await page.screenshot({ path: artifact('calibration-progress.png') });
   await waitFor('position 2 captured', async () => (await steps.nth(1).getAttribute('data-state')) === 'done', 20000, 50);
@@ -33,7 +34,6 @@ await run('calibration', async () => {
   check(text.includes('Axis found'), 'axis found');
   check(/Axis v in B\(0\.17\d\d, 0\.98\d\d, -0\.05\d\d\)/.test(text), `axis vector matches the simulated hinge (${text.slice(0, 80)})`);
   check(text.includes('Axis direction 1σ') && text.includes('Positions used3'), 'quality figures shown');
-  await waitFor('command done shown', async () => /done/.test(await panel.locator('[data-testid=command-phase]').textContent()));
   await page.screenshot({ path: artifact('calibration-result.png') });
   const stored = (await rest(chain, `/devices/${SERIAL}/calibrations`)).calibrations;
   check(stored.length >= 1 && stored[0].ok, 'calibration stored on the server');

@@ -4,7 +4,8 @@ import { artifact, check, log, openBrowser, rest, run, startChain, waitFor } fro
 const SERIAL = 'RAMS-SIM-0001';
 
 await run('live', async () => {
-  const chain = await startChain({ simArgs: ['--speed', '3', '--hold', '3'] });
+  // 10x speed of a 100 Hz device: 1000 samples per wall second reach the server, as from a 1 kHz source.
+  const chain = await startChain({ simArgs: ['--speed', '10', '--hold', '10'] });
   await waitFor('device known to the server', async () => (await rest(chain, '/devices')).devices?.length);
   const command = await rest(chain, `/devices/${SERIAL}/commands/calibrate`, { method: 'POST', body: '{}' });
   await waitFor('calibration done (REST)', async () => (await rest(chain, `/commands/${command.id}`)).state === 'done', 30000, 300);
@@ -50,7 +51,8 @@ await run('live', async () => {
     const tick = () => { frames += 1; if (performance.now() - start < 2000) requestAnimationFrame(tick); else resolve(frames / 2); };
     requestAnimationFrame(tick);
   }));
-  log(`animation frames per second with the live chart: ${fps.toFixed(1)}`);
+  const decimation = await page.evaluate(() => window.ramsStore?.devices.get('RAMS-SIM-0001')?.decimation);
+  log(`animation frames per second with the live chart: ${fps.toFixed(1)} (server decimation ${decimation} of ~1000 samples/s)`);
   check(fps > 20, 'strip chart keeps animating (> 20 fps even on a loaded CI machine)');
   await page.screenshot({ path: artifact('live.png') });
 

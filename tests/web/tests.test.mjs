@@ -45,7 +45,9 @@ await run('stored-tests', async () => {
   check(from > BigInt(stored.start_ns) && to < BigInt(stored.stop_ns) && from < to, 'zoom asks for the selected span');
   check(Number(url.searchParams.get('max_points')) >= 300, 'zoom asks for max_points = plot width');
   await waitFor('plot shows the zoomed span', async () => (await info.textContent()) !== before);
-  await page.screenshot({ path: artifact('tests.png'), fullPage: true });
+  await page.setViewportSize({ width: 1280, height: 1100 });
+  await page.locator('#test-detail').scrollIntoViewIfNeeded();
+  await page.screenshot({ path: artifact('tests.png') });
 
   const downloadEvent = page.waitForEvent('download');
   await page.getByRole('link', { name: 'Download CSV' }).click();

@@ -109,7 +109,7 @@ export class CalibrationView {
     else if (commandFailed && !result) instruction = `The calibration command ${phase === 'timed_out' ? 'timed out' : 'failed'}: ${command.message || command.code || 'no answer from the device'}.`;
     parts.instruction.textContent = instruction;
     parts.instruction.className = `instruction ${active && progress.stationary ? 'hold' : ''} ${commandFailed ? 'bad' : ''}`;
-    parts.command.textContent = command ? `Command ${calibration.commandId}: ${phaseText(phase)}` : '';
+    parts.command.textContent = command && !result ? `Command ${calibration.commandId}: ${phaseText(phase)}` : '';
 
     this.renderResult(serial, entry, result);
     this.trackZero(serial, calibration);

@@ -13,6 +13,7 @@ const HISTORY_SECONDS = 120;  // the strip chart starts filled: the last two min
 
 takeTokenFromUrl();
 const store = new Store();
+window.ramsStore = store;  // for the browser tests and for a look from the console
 const views = {
   live: new LiveView(document.getElementById('view-live'), store),
   calibration: new CalibrationView(document.getElementById('view-calibration'), store),
