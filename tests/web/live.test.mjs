@@ -56,8 +56,10 @@ await run('live', async () => {
   check(fps > 20, 'strip chart keeps animating (> 20 fps even on a loaded CI machine)');
   await page.screenshot({ path: artifact('live.png') });
 
-  page.once('dialog', (dialog) => dialog.accept('left elevator'));
   await card.getByRole('button', { name: `Rename ${SERIAL}` }).click();
+  await page.getByLabel(`Name of ${SERIAL}`, { exact: true }).fill('left elevator');
+  await page.screenshot({ path: artifact('rename.png') });
+  await page.keyboard.press('Enter');
   await waitFor('card shows the new name', async () => (await card.locator('.card-name').textContent()) === 'left elevator');
   check((await rest(chain, `/devices/${SERIAL}`)).name === 'left elevator', 'rename stored on the server');
 

@@ -11,11 +11,19 @@ await run('reconnect', async () => {
   const card = page.locator('.card[data-serial="RAMS-SIM-0001"]');
   await card.waitFor();
 
+  // Without a token the page still shows everything, and a command says in words what is missing.
+  await page.getByRole('tab', { name: 'Calibration' }).click();
+  await page.locator('.calibration[data-serial="RAMS-SIM-0001"]').getByRole('button', { name: 'Calibrate' }).click();
+  await waitFor('anonymous command refused in words', async () => /token/.test(await page.locator('#notice').textContent()));
+  check((await rest(chain, '/commands')).commands.length === 0, 'no command reached the server without a token');
+  await page.getByRole('tab', { name: 'Live' }).click();
+
   const startAgain = await chain.restartServer();
   await page.locator('#connection[data-state="offline"]').waitFor({ timeout: 10000 });
   check(/Offline .*retry in \d+ s/.test(await pill.textContent()), `loss shown (${await pill.textContent()})`);
   await page.waitForTimeout(1500);
-  await waitFor('card shows the data getting old', async () => (await card.getAttribute('class')).includes('stale'), 10000);
+  await waitFor('card shows the data getting old', async () => (await card.getAttribute('class')).includes('card-stale'), 10000);
+  check(await card.locator('[data-testid=link]').textContent() === 'Server unreachable', 'card says the server is unreachable');
   await page.screenshot({ path: artifact('connection-lost.png') });
 
   await startAgain();

@@ -46,7 +46,10 @@ export async function request(method, path, body) {
   try { data = text ? JSON.parse(text) : null; } catch { /* not JSON: reported below */ }
   if (!response.ok) {
     if (response.status === 401) throw new ApiError(401, 'unauthorized', 'This needs a valid token: use the Token button.');
-    if (response.status === 403) throw new ApiError(403, 'forbidden', data?.message ?? 'Your token may not do this: an operator token is needed.');
+    if (response.status === 403) {
+      throw new ApiError(403, 'forbidden', token() ? `Your token may not do this (${data?.message ?? 'role too low'}).`
+        : 'This needs an operator token: use the Token button.');
+    }
     throw new ApiError(response.status, data?.code ?? 'http', data?.message ?? `Server answered ${response.status}.`);
   }
   if (data === null && text) throw new ApiError(response.status, 'bad_json', 'The server sent something that is not JSON.');

@@ -3,7 +3,7 @@ import uPlot from 'uplot';
 import { api } from './api.js';
 import { createDial } from './dial.js';
 import { age, degrees, element, STATUS } from './format.js';
-import { notify, operatorAction } from './ui.js';
+import { askName, notify, operatorAction } from './ui.js';
 
 const COLOURS = ['#4cc9f0', '#f9c74f', '#f28482', '#90be6d', '#c77dff', '#f8961e', '#43aa8b', '#ff70a6'];
 const STALE_DATA_S = 3;  // data older than this is shown as stale
@@ -81,13 +81,13 @@ export class LiveView {
   }
 
   async rename(serial) {
-    const current = this.store.label(serial);
-    const name = window.prompt(`New name for ${serial} (e.g. left elevator):`, this.store.devices.get(serial)?.name || '');
-    if (name === null || name.trim() === current) return;
+    const current = this.store.devices.get(serial)?.name || '';
+    const name = await askName(serial, current);
+    if (name === null || name === current) return;
     await operatorAction(async () => {
-      await api.rename(serial, name.trim());
+      await api.rename(serial, name);
       this.store.applyRest(await api.device(serial));
-      notify(`${serial} is now called “${name.trim() || serial}”.`, 'ok');
+      notify(`${serial} is now called “${name || serial}”.`, 'ok');
     });
   }
 
@@ -104,7 +104,8 @@ export class LiveView {
       const stale = ageSeconds > STALE_DATA_S;
       setBadge(parts.motion, device.stationary === undefined || stale ? ['—', ''] : device.stationary ? ['Stationary', 'ok'] : ['Moving', 'warn']);
       const linkUp = device.connected && device.link === 'up';
-      setBadge(parts.link, linkUp ? [`Link up${device.gateway_id ? ` · ${device.gateway_id}` : ''}`, 'ok'] : ['Link down', 'bad']);
+      setBadge(parts.link, !this.store.serverOnline ? ['Server unreachable', 'bad']
+        : linkUp ? [`Link up${device.gateway_id ? ` · ${device.gateway_id}` : ''}`, 'ok'] : ['Link down', 'bad']);
       parts.dataAge.textContent = `data ${age(device.last_seen_ns, now)} old`;
       parts.dataAge.classList.toggle('stale', stale);
       const sigma = device.last_calibration?.result?.quality_figures?.axis_sigma_rad;
@@ -117,7 +118,7 @@ export class LiveView {
       if (status & STATUS.saturated) flags.push('Sensor saturated');
       if (calibrated && !(status & STATUS.zeroSet) && device.status !== undefined) flags.push('No zero set');
       parts.flags.textContent = flags.join(' · ');
-      this.cards.get(serial).card.classList.toggle('stale', stale);
+      this.cards.get(serial).card.classList.toggle('card-stale', stale);
     }
   }
 

@@ -50,6 +50,7 @@ let pillTimer;
 function showConnection(state) {
   clearInterval(pillTimer);
   pill.dataset.state = state.state;
+  store.serverOnline = state.state === 'connected';
   if (state.state === 'connected') pill.textContent = 'Live: connected';
   else if (state.state === 'connecting') pill.textContent = state.attempt ? 'Reconnecting…' : 'Connecting…';
   else {

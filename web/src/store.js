@@ -42,6 +42,7 @@ export class Store {
     this.commands = new Map();   // command id (string) -> latest command_update / REST command
     this.calibrations = new Map();  // serial -> {progress, result, commandId}
     this.listeners = new Set();
+    this.serverOnline = false;  // the live WebSocket is open
     this.liveVersion = 0;  // bumps on every live sample, the strip chart redraws when it changed
   }
 
