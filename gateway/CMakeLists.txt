@@ -7,7 +7,9 @@ add_library(rams_gateway_lib STATIC
   src/outbox.cpp
   src/status_server.cpp
   src/time_mapper.cpp
-  src/uplink.cpp)
+  src/uplink.cpp
+  src/uplink_plain.cpp
+  src/uplink_tls.cpp)
 add_library(rams::gateway ALIAS rams_gateway_lib)
 target_include_directories(rams_gateway_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(rams_gateway_lib PUBLIC

@@ -244,6 +244,7 @@ void Gateway::onFrame(DeviceLink& link, const proto::DecodedFrame& frame) {
       logInfo("device " + device.serial, std::string("calibration ") + (out.accepted ? "accepted" : "rejected: ") +
                                              (out.accepted ? "" : out.reason));
       if (uplink_) uplink_->sendControl(json::serialize(out), true);
+      if (out.accepted) device.link->send(proto::GetInfo{});  // the device's new hello carries the stored axis
       if (calibration) {
         commandResult(calibration->id, device.serial, json::CommandState::done, out.accepted ? "ok" : out.reason,
                       out.accepted ? "axis found and stored" : proto::describe(result.reason));
@@ -306,7 +307,12 @@ void Gateway::handleHello(Device& device, const proto::DecodedFrame& frame) {
   out.gyro_chip_id = hello.gyro_chip_id;
   out.sample_rate_hz = hello.sample_rate_hz > 0 ? hello.sample_rate_hz : 1;
   out.output_rate_hz = hello.output_rate_hz > 0 ? hello.output_rate_hz : 1;
-  if (hello.flags & proto::hello_flags::axis_valid) out.axis = toDouble(hello.axis);
+  out.raw_streaming = (hello.flags & proto::hello_flags::raw_streaming) != 0;
+  if (hello.flags & proto::hello_flags::axis_valid) {
+    out.axis = toDouble(hello.axis);
+    out.centre_mps2 = toDouble(hello.centre);
+  }
+  if (hello.flags & proto::hello_flags::zero_valid) out.zero_reference_mps2 = toDouble(hello.zero_reference);
   out.t_ns = utcNowNs();
   device.hello = out;
   if (first) {
@@ -443,6 +449,10 @@ void Gateway::handleCommandAnswer(Device& device, std::uint16_t sequence, bool o
       commandResult(it->id, device.serial, json::CommandState::acknowledged, "ok", "calibration started");
     } else {
       commandResult(it->id, device.serial, json::CommandState::done, "ok", "");
+      // Axis, zero and configuration live in the hello: ask for a fresh one so the server's view follows.
+      if (it->kind == json::CommandKind::set_axis || it->kind == json::CommandKind::zero ||
+          it->kind == json::CommandKind::set_config)
+        device.link->send(proto::GetInfo{});
       commands_.erase(it);
     }
     return;
@@ -609,6 +619,7 @@ std::string Gateway::statusJson() const {
   status["outbox"] = {{"path", config_.outbox_path},
                       {"batches", outbox_.storedBatches()},
                       {"measurements", outbox_.storedMeasurements()},
+                      {"events", outbox_.storedEvents()},
                       {"bytes", outbox_.storedBytes()},
                       {"max_bytes", config_.outbox_max_bytes},
                       {"dropped_measurements", outbox_.droppedMeasurementsTotal()}};

@@ -87,7 +87,11 @@ Outbox::Outbox(OutboxOptions options) : options_(std::move(options)) {
        " measurements INTEGER NOT NULL, payload TEXT NOT NULL, UNIQUE(device, seq))");
   // Finds the oldest batch that still holds data without stepping over dropped placeholders.
   exec("CREATE INDEX IF NOT EXISTS batches_with_data ON batches(id) WHERE measurements>0");
-  exec("CREATE TABLE IF NOT EXISTS events(id INTEGER PRIMARY KEY, device TEXT NOT NULL, payload TEXT NOT NULL)");
+  exec("CREATE TABLE IF NOT EXISTS events(id INTEGER PRIMARY KEY, device TEXT NOT NULL, payload TEXT NOT NULL,"
+       " fence_seq INTEGER NOT NULL DEFAULT 0)");
+  // Outboxes written before events had fences: their events leave with the device's next acknowledgement.
+  Statement columns(db_, "SELECT count(*) FROM pragma_table_info('events') WHERE name='fence_seq'");
+  if (columns.step() && columns.integer(0) == 0) exec("ALTER TABLE events ADD COLUMN fence_seq INTEGER NOT NULL DEFAULT 0");
   recount();
 }
 
@@ -108,6 +112,9 @@ void Outbox::recount() {
   stored_batches_ = static_cast<std::uint64_t>(count.integer(0));
   stored_measurements_ = static_cast<std::uint64_t>(count.integer(1));
   stored_bytes_ = static_cast<std::uint64_t>(count.integer(2));
+  Statement events(db_, "SELECT count(*) FROM events");
+  events.step();
+  stored_events_ = static_cast<std::uint64_t>(events.integer(0));
 }
 
 std::uint64_t Outbox::lastSeq(const std::string& device) {
@@ -204,29 +211,58 @@ std::uint64_t Outbox::acknowledge(const std::string& device, std::uint64_t seq) 
   const auto bytes = static_cast<std::uint64_t>(sum.integer(2));
   Statement remove(db_, "DELETE FROM batches WHERE device=? AND seq<=?");
   remove.bind(1, device).bind(2, static_cast<std::int64_t>(seq)).step();
+  Statement fenced(db_, "DELETE FROM events WHERE device=? AND fence_seq<=?");
+  fenced.bind(1, device).bind(2, static_cast<std::int64_t>(seq)).step();
+  const auto events = static_cast<std::uint64_t>(sqlite3_changes(db_));
   transaction.commit();
+  stored_events_ -= events;
   stored_batches_ -= batches;
   stored_measurements_ -= measurements;
   stored_bytes_ -= bytes;
   return measurements;
 }
 
-void Outbox::appendEvent(const std::string& device, const std::string& payload) {
-  Statement insert(db_, "INSERT INTO events(device, payload) VALUES(?, ?)");
-  insert.bind(1, device).bind(2, payload).step();
+std::uint64_t Outbox::insertEvent(const std::string& device, const std::string& payload) {
+  const std::uint64_t fence = lastSeq(device) + 1;
+  if (options_.empty_batch) {
+    const std::string placeholder = options_.empty_batch(device, fence);
+    Statement upsert(db_,
+                     "INSERT INTO devices(device, last_seq) VALUES(?, ?)"
+                     " ON CONFLICT(device) DO UPDATE SET last_seq=excluded.last_seq");
+    upsert.bind(1, device).bind(2, static_cast<std::int64_t>(fence)).step();
+    Statement insert(db_, "INSERT INTO batches(device, seq, measurements, payload) VALUES(?, ?, 0, ?)");
+    insert.bind(1, device).bind(2, static_cast<std::int64_t>(fence)).bind(3, placeholder).step();
+    stored_batches_ += 1;
+    stored_bytes_ += placeholder.size();
+  }
+  Statement insert(db_, "INSERT INTO events(device, payload, fence_seq) VALUES(?, ?, ?)");
+  insert.bind(1, device).bind(2, payload).bind(3, static_cast<std::int64_t>(fence)).step();
+  stored_events_ += 1;
+  return fence;
 }
 
-std::vector<OutboxEvent> Outbox::pendingEvents(std::size_t limit) {
-  Statement query(db_, "SELECT id, device, payload FROM events ORDER BY id LIMIT ?");
-  query.bind(1, static_cast<std::int64_t>(limit));
+std::uint64_t Outbox::appendEvent(const std::string& device, const std::string& payload) {
+  const auto before = std::tuple(stored_batches_, stored_bytes_, stored_events_);
+  try {
+    Transaction transaction(db_);
+    const std::uint64_t fence = insertEvent(device, payload);
+    transaction.commit();
+    return fence;
+  } catch (...) {
+    std::tie(stored_batches_, stored_bytes_, stored_events_) = before;
+    throw;
+  }
+}
+
+std::vector<OutboxEvent> Outbox::eventsAfter(std::int64_t afterId, std::size_t limit) {
+  Statement query(db_, "SELECT id, device, fence_seq, payload FROM events WHERE id>? ORDER BY id LIMIT ?");
+  query.bind(1, afterId).bind(2, static_cast<std::int64_t>(limit));
   std::vector<OutboxEvent> events;
-  while (query.step()) events.push_back(OutboxEvent{query.integer(0), query.text(1), query.text(2)});
+  while (query.step()) {
+    events.push_back(OutboxEvent{query.integer(0), query.text(1), static_cast<std::uint64_t>(query.integer(2)),
+                                 query.text(3)});
+  }
   return events;
-}
-
-void Outbox::removeEvent(std::int64_t id) {
-  Statement remove(db_, "DELETE FROM events WHERE id=?");
-  remove.bind(1, id).step();
 }
 
 std::vector<UnreportedDrop> Outbox::unreportedDrops() {
@@ -241,14 +277,22 @@ std::vector<UnreportedDrop> Outbox::unreportedDrops() {
   return drops;
 }
 
-void Outbox::markDropsReported(const UnreportedDrop& reported) {
-  Statement update(db_,
-                   "UPDATE devices SET dropped_measurements=max(0, dropped_measurements-?),"
-                   " dropped_batches=max(0, dropped_batches-?) WHERE device=?");
-  update.bind(1, static_cast<std::int64_t>(reported.measurements))
-      .bind(2, static_cast<std::int64_t>(reported.batches))
-      .bind(3, reported.device)
-      .step();
+std::vector<UnreportedDrop> Outbox::reportDrops(const std::function<std::string(const UnreportedDrop&)>& makePayload) {
+  const auto before = std::tuple(stored_batches_, stored_bytes_, stored_events_);
+  try {
+    Transaction transaction(db_);
+    const auto drops = unreportedDrops();
+    for (const auto& drop : drops) {
+      insertEvent(drop.device, makePayload(drop));
+      Statement clear(db_, "UPDATE devices SET dropped_measurements=0, dropped_batches=0 WHERE device=?");
+      clear.bind(1, drop.device).step();
+    }
+    transaction.commit();
+    return drops;
+  } catch (...) {
+    std::tie(stored_batches_, stored_bytes_, stored_events_) = before;
+    throw;
+  }
 }
 
 void Outbox::checkpoint() { exec("PRAGMA wal_checkpoint(TRUNCATE)"); }

@@ -46,9 +46,18 @@ bool TimeMapper::observe(std::uint64_t device_us, std::int64_t host_utc_ns) {
 
 void TimeMapper::refit() {
   const double n = static_cast<double>(minima_.size());
-  if (minima_.size() < 2) {
-    anchor_device_us_ = minima_.back().device_us;
-    anchor_offset_ns_ = minima_.back().offset_ns;
+  const double span_us = minima_.back().device_us - minima_.front().device_us;
+  if (span_us < static_cast<double>(options_.min_fit_span_us)) {
+    // Offset only, no slope yet: the lowest of the last few window minima (recent, so a real drift of up to
+    // 100 ppm adds at most ~0.6 ms before the fit takes over).
+    const auto recent = minima_.end() - static_cast<std::ptrdiff_t>(std::min<std::size_t>(3, minima_.size()));
+    const auto lowest = std::min_element(recent, minima_.end(), [](const WindowMinimum& a, const WindowMinimum& b) {
+      return a.offset_ns < b.offset_ns;
+    });
+    slope_ns_per_us_ = 0;
+    drift_ = 0;
+    anchor_device_us_ = lowest->device_us;
+    anchor_offset_ns_ = lowest->offset_ns;
     return;
   }
   double mean_d = 0, mean_o = 0;

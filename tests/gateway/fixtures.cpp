@@ -126,7 +126,7 @@ void FakeDevice::sendHello() {
   hello.gyro_chip_id = 0x0F;
   hello.sample_rate_hz = 1000;
   hello.output_rate_hz = 1000;
-  send(hello, boot_us_ + next_sample_ * 1000);
+  send(hello, deviceTimeUs());
 }
 
 void FakeDevice::sendMeasurements(std::size_t count) {
@@ -134,7 +134,7 @@ void FakeDevice::sendMeasurements(std::size_t count) {
   while (count > 0) {
     proto::Measurement measurement;
     measurement.count = static_cast<std::uint8_t>(std::min<std::size_t>(count, proto::kMaxMeasurementSamples));
-    const std::uint64_t first = next_sample_;
+    const std::uint64_t device_time_us = deviceTimeUs();
     for (std::size_t i = 0; i < measurement.count; ++i) {
       auto& sample = measurement.samples[i];
       sample.time_offset_us = static_cast<std::uint32_t>(i * 1000);
@@ -145,7 +145,7 @@ void FakeDevice::sendMeasurements(std::size_t count) {
       sample.flags = (next_sample_ % 2) ? proto::kMeasurementStationary : 0;
       ++next_sample_;
     }
-    send(measurement, boot_us_ + first * 1000);
+    send(measurement, device_time_us);
     count -= measurement.count;
   }
 }
@@ -157,7 +157,7 @@ void FakeDevice::sendCorruptedFrame() {
   for (auto& sample : measurement.samples) sample.angle_rad = 0.5f;
   proto::FrameHeader header;
   header.sequence = sequence_++;
-  header.device_time_us = boot_us_ + next_sample_ * 1000;
+  header.device_time_us = deviceTimeUs();
   std::uint8_t frame[proto::kMaxFrameSize];
   const std::size_t size = proto::encodeFrame(header, measurement, frame, sizeof frame);
   // Flip one bit of a payload byte, never producing a zero (that would be a delimiter, a different test).
@@ -189,7 +189,12 @@ void FakeDevice::sendCalibrationResult(bool accepted) {
   result.positions_used = 3;
   result.axis = {0, 0, 1};
   result.gyro_axis_angle_rad = 0.01f;
-  send(result, boot_us_ + next_sample_ * 1000);
+  send(result, deviceTimeUs());
+}
+
+void FakeDevice::restart() {
+  std::lock_guard lock(mutex_);
+  first_sample_since_boot_ = next_sample_;
 }
 
 void FakeDevice::reader() {
@@ -255,7 +260,7 @@ struct ScriptedServer::Impl {
   std::thread thread;
   std::mutex mutex;  // guards the data below
   std::map<std::string, DeviceData> devices;
-  std::uint64_t duplicates = 0, hellos = 0, rejected = 0, device_hellos = 0;
+  std::uint64_t duplicates = 0, hellos = 0, rejected = 0, device_hellos = 0, repeated_events = 0;
   std::vector<json::Event> events;
   std::vector<ReceivedCommandResult> results;
 
@@ -275,6 +280,8 @@ struct ScriptedServer::Impl {
     session->out.clear();
     session->writing = false;
   }
+
+  const std::atomic<bool>* discarding = nullptr;
 
   asio::awaitable<void> accept(const std::string& token, const std::atomic<bool>& acking) {
     while (acceptor && acceptor->is_open()) {
@@ -322,7 +329,7 @@ struct ScriptedServer::Impl {
       auto incoming = json::parseMessage(beast::buffers_to_string(buffer.data()));
       buffer.consume(buffer.size());
       auto* in = std::get_if<json::Message>(&incoming);
-      if (!in) continue;
+      if (!in || *discarding) continue;
       std::lock_guard lock(mutex);
       if (auto* batch = std::get_if<json::MeasurementBatch>(in)) {
         auto& data = devices[batch->device];
@@ -337,6 +344,10 @@ struct ScriptedServer::Impl {
         }
         if (acking) send(session, json::serialize(json::Ack{batch->device, data.committed}));
       } else if (auto* event = std::get_if<json::Event>(in)) {
+        if (std::find(events.begin(), events.end(), *event) != events.end()) {
+          ++repeated_events;
+          continue;
+        }
         events.push_back(*event);
         if (event->kind == json::EventKind::measurements_dropped) devices[event->device].dropped_reported += event->count;
       } else if (auto* result = std::get_if<json::CommandResult>(in)) {
@@ -350,6 +361,7 @@ struct ScriptedServer::Impl {
 };
 
 ScriptedServer::ScriptedServer(std::string token) : impl_(std::make_unique<Impl>()), token_(std::move(token)) {
+  impl_->discarding = &discarding_;
   impl_->thread = std::thread([this] { impl_->io.run(); });
   start();
 }
@@ -434,6 +446,11 @@ std::uint64_t ScriptedServer::droppedReported(const std::string& device) {
   std::lock_guard lock(impl_->mutex);
   return impl_->devices[device].dropped_reported;
 }
+std::uint64_t ScriptedServer::repeatedEvents() {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->repeated_events;
+}
+
 std::vector<json::Event> ScriptedServer::events() {
   std::lock_guard lock(impl_->mutex);
   return impl_->events;

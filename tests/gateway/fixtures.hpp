@@ -46,6 +46,8 @@ class FakeDevice {
   /// (The fixture itself keeps the pty slave open, so a killed gateway is not the last holder here.)
   void releaseExclusive();
   void sendCalibrationResult(bool accepted);
+  /// The device restarts: its clock starts again from boot time (the gateway must report a device_reset).
+  void restart();
   void setAnswer(CommandAnswer answer) { answer_ = answer; }
   std::uint64_t nextSample() const { return next_sample_; }
   std::uint64_t commandsReceived() const { return commands_received_; }
@@ -66,6 +68,8 @@ class FakeDevice {
   std::thread reader_;
   std::atomic<CommandAnswer> answer_{CommandAnswer::ack};
   std::uint64_t next_sample_ = 0;
+  std::uint64_t first_sample_since_boot_ = 0;
+  std::uint64_t deviceTimeUs() const { return boot_us_ + (next_sample_ - first_sample_since_boot_) * 1000; }
   std::uint16_t sequence_ = 0;
   std::uint64_t boot_us_ = 1'000'000;
   std::atomic<std::uint64_t> commands_received_{0};
@@ -88,6 +92,8 @@ class ScriptedServer {
   unsigned short port() const { return port_; }
   std::string url() const { return "ws://127.0.0.1:" + std::to_string(port_) + "/gateway"; }
   void setAcking(bool acking) { acking_ = acking; }
+  /// Every message that arrives is thrown away unprocessed, as if lost with a connection about to die.
+  void setDiscarding(bool discarding) { discarding_ = discarding; }
   void sendCommand(const proto::json::Command& command);
 
   // Snapshots (thread-safe).
@@ -98,7 +104,9 @@ class ScriptedServer {
   std::uint64_t helloCount();
   std::uint64_t rejectedHellos();
   std::uint64_t droppedReported(const std::string& device);
+  /// Events received, without repeats: a resent event is identical (same t_ns), as the real server must also see.
   std::vector<proto::json::Event> events();
+  std::uint64_t repeatedEvents();
   std::vector<ReceivedCommandResult> commandResults();
   std::uint64_t deviceHellos();
 
@@ -108,6 +116,7 @@ class ScriptedServer {
   std::string token_;
   unsigned short port_ = 0;
   std::atomic<bool> acking_{true};
+  std::atomic<bool> discarding_{false};
 };
 
 class GatewayProcess {

@@ -254,6 +254,45 @@ TEST_F(GatewaySystem, OutboxFullDropsOldestWithExactCount) {
   for (std::size_t i = 0; i < seqs.size(); ++i) ASSERT_EQ(seqs[i], i + 1) << "a dropped seq left a gap";
 }
 
+// Events have no ack of their own: one lost on the way, then a kill -9, still arrives, exactly once after
+// de-duplication, and leaves the outbox only when the batch fencing it is acknowledged.
+TEST_F(GatewaySystem, EventsAreResentUntilTheirFenceIsAcknowledged) {
+  ScriptedServer server;
+  FakeDevice device(devicePath(), kSerial);
+  startGateway(server.url());
+  ASSERT_TRUE(waitUntil([&] { return server.deviceHellos() > 0; }, 10s));
+  device.sendMeasurements(200);
+  ASSERT_TRUE(waitUntil([&] { return server.uniqueSamples(kSerial) == 200; }, 10s));
+  auto resets = [&] {
+    std::size_t count = 0;
+    for (const auto& event : server.events()) count += event.kind == json::EventKind::device_reset;
+    return count;
+  };
+  server.setDiscarding(true);
+  device.restart();
+  device.sendMeasurements(100);
+  ASSERT_TRUE(waitUntil([&] { return outboxValue("events") == 1 && outboxValue("measurements") == 100; }, 5s))
+      << status().dump();
+  std::this_thread::sleep_for(300ms);  // written to the connection, and lost there
+  EXPECT_EQ(resets(), 0u);
+  EXPECT_EQ(server.uniqueSamples(kSerial), 200u);
+  gateway_->kill9();
+  device.releaseExclusive();
+  server.setDiscarding(false);
+  startGateway(server.url());
+  ASSERT_TRUE(waitUntil([&] { return resets() == 1; }, 10s)) << "the stored device_reset never arrived";
+  ASSERT_TRUE(waitUntil([&] { return outboxValue("events") == 0 && outboxValue("measurements") == 0; }, 10s))
+      << status().dump();
+  // Once acknowledged it is gone for good: another reconnect does not bring it back.
+  server.stop();
+  server.start();
+  device.sendMeasurements(50);
+  ASSERT_TRUE(waitUntil([&] { return server.uniqueSamples(kSerial) == 350; }, 10s)) << server.uniqueSamples(kSerial);
+  EXPECT_EQ(resets(), 1u);
+  EXPECT_EQ(server.repeatedEvents(), 0u);
+  expectExactly(server, 350);
+}
+
 TEST_F(GatewaySystem, CommandsAreAnsweredOrTimedOut) {
   ScriptedServer server;
   FakeDevice device(devicePath(), kSerial);

@@ -80,8 +80,6 @@ TEST_F(OutboxTest, FullOutboxDropsOldestAndCountsExactly) {
   for (std::size_t i = 0; i < batches.size(); ++i) EXPECT_EQ(batches[i].seq, i + 1);
   EXPECT_EQ(batches.back().payload, payload(25, 1000));
   EXPECT_EQ(batches.front().payload, "empty A 1");
-  outbox.markDropsReported(drops[0]);
-  EXPECT_TRUE(outbox.unreportedDrops().empty());
 }
 
 TEST_F(OutboxTest, DropCountersSurviveReopen) {
@@ -95,20 +93,57 @@ TEST_F(OutboxTest, DropCountersSurviveReopen) {
   EXPECT_EQ(drops[0].measurements + reopened.storedMeasurements(), 12u);
 }
 
-TEST_F(OutboxTest, EventsAreDurableUntilRemoved) {
+TEST_F(OutboxTest, EventsStayUntilTheirFenceBatchIsAcknowledged) {
   {
     Outbox outbox(options());
-    outbox.appendEvent("A", "first");
-    outbox.appendEvent("A", "second");
+    outbox.append("A", 10, [](std::uint64_t seq) { return payload(seq); });          // seq 1
+    EXPECT_EQ(outbox.appendEvent("A", "first"), 2u);                                // fence seq 2
+    outbox.append("A", 10, [](std::uint64_t seq) { return payload(seq); });          // seq 3
+    EXPECT_EQ(outbox.appendEvent("A", "second"), 4u);
+    EXPECT_EQ(outbox.appendEvent("B", "other device"), 1u);
   }
   Outbox reopened(options());
-  auto events = reopened.pendingEvents(10);
-  ASSERT_EQ(events.size(), 2u);
+  auto events = reopened.eventsAfter(0, 10);
+  ASSERT_EQ(events.size(), 3u);
   EXPECT_EQ(events[0].payload, "first");
-  reopened.removeEvent(events[0].id);
-  events = reopened.pendingEvents(10);
-  ASSERT_EQ(events.size(), 1u);
+  EXPECT_EQ(events[0].fence_seq, 2u);
+  EXPECT_EQ(reopened.eventsAfter(events[0].id, 10).size(), 2u);
+  // The fences are empty batches in the normal sequence: the server sees no gap.
+  const auto batches = reopened.batchesAfter("A", 0, 10);
+  ASSERT_EQ(batches.size(), 4u);
+  EXPECT_EQ(batches[1].measurements, 0u);
+  EXPECT_EQ(batches[1].payload, "empty A 2");
+  EXPECT_EQ(reopened.storedMeasurements(), 20u);
+
+  reopened.acknowledge("A", 1);  // before the fence: the event stays
+  EXPECT_EQ(reopened.storedEvents(), 3u);
+  reopened.acknowledge("A", 3);
+  events = reopened.eventsAfter(0, 10);
+  ASSERT_EQ(events.size(), 2u);
   EXPECT_EQ(events[0].payload, "second");
+  EXPECT_EQ(events[1].payload, "other device");
+  reopened.acknowledge("A", 4);
+  reopened.acknowledge("B", 1);
+  EXPECT_EQ(reopened.storedEvents(), 0u);
+  EXPECT_EQ(reopened.storedBatches(), 0u);
+}
+
+TEST_F(OutboxTest, DropReportsBecomeFencedEventsAtomically) {
+  Outbox outbox(options(1000));
+  for (int i = 0; i < 12; ++i) outbox.append("A", 3, [](std::uint64_t seq) { return payload(seq); });
+  const auto pending = outbox.unreportedDrops();
+  ASSERT_EQ(pending.size(), 1u);
+  const auto reported = outbox.reportDrops([](const UnreportedDrop& drop) {
+    return "dropped " + std::to_string(drop.measurements);
+  });
+  ASSERT_EQ(reported.size(), 1u);
+  EXPECT_EQ(reported[0].measurements, pending[0].measurements);
+  EXPECT_TRUE(outbox.unreportedDrops().empty());
+  const auto events = outbox.eventsAfter(0, 10);
+  ASSERT_EQ(events.size(), 1u);
+  EXPECT_EQ(events[0].payload, "dropped " + std::to_string(pending[0].measurements));
+  EXPECT_EQ(events[0].fence_seq, 13u);
+  EXPECT_TRUE(outbox.reportDrops([](const UnreportedDrop&) { return std::string("x"); }).empty());
 }
 
 TEST_F(OutboxTest, FailedPayloadBuilderLeavesNothingBehind) {

@@ -28,6 +28,25 @@ TEST(TimeMapper, FollowsLowerEnvelopeAndDrift) {
   EXPECT_NEAR(mapped - truth, 200'000, 300'000);
 }
 
+// A loaded host: the latency floor itself wanders by up to 2 ms from one 2 s window to the next. Early on that
+// must not pass for a drift of hundreds of ppm (session 1 showed a clamped 500 ppm from a real device-sim run).
+TEST(TimeMapper, WanderingLatencyFloorIsNotDrift) {
+  TimeMapper mapper;
+  std::mt19937 random(7);
+  std::uniform_real_distribution<double> floor_us(200.0, 2200.0);
+  const double drift = 20e-6;
+  double floor = floor_us(random);
+  double worst_early = 0;
+  for (std::uint64_t k = 0; k < 60'000; ++k) {  // 60 s at 1 kHz, a new floor every 2 s
+    if (k % 2000 == 0) floor = floor_us(random);
+    const double true_ns = kEpochNs + static_cast<double>(k) * 1e6 / (1.0 + drift);
+    mapper.observe(1'000'000 + k * 1000, static_cast<std::int64_t>(true_ns + floor * 1000));
+    if (k < 20'000) worst_early = std::max(worst_early, std::abs(mapper.drift()));
+  }
+  EXPECT_LT(worst_early, 1e-9);               // no fit before 20 s of minima
+  EXPECT_LT(std::abs(mapper.drift()), 150e-6);  // 2 ms of wander over 58 s is at most ~100 ppm of slope
+}
+
 TEST(TimeMapper, OutputIsStrictlyIncreasing) {
   TimeMapper mapper;
   mapper.observe(1000, kEpochNs);

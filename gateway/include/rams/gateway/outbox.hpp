@@ -2,6 +2,11 @@
 // Durable store-and-forward outbox (SQLite, WAL). Every measurement batch is committed here before it is sent;
 // rows leave only when the server acknowledges them cumulatively. Batch sequence numbers are per device,
 // start at 1, never reused (the next number is persisted with each append, so it survives restarts and acks).
+// Events (faults, resets, drop reports) have no acknowledgement of their own on the wire: each is stored with a
+// fence, an empty batch of its device appended in the same transaction, and leaves when that batch is
+// acknowledged. The uplink sends an event before its fence on the same connection and the server handles a
+// connection's messages in order, so an acknowledged fence means the event arrived (at least once: an event
+// sent on a connection that broke before the fence was acknowledged is sent again).
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -31,9 +36,10 @@ struct OutboxBatch {
 };
 
 struct OutboxEvent {
-  std::int64_t id = 0;
-  std::string device;
-  std::string payload;  ///< the message exactly as it goes on the wire
+  std::int64_t id = 0;         ///< increasing in order of appending
+  std::string device;          ///< device serial
+  std::uint64_t fence_seq = 0; ///< the event leaves when the device's batches up to this seq are acknowledged
+  std::string payload;         ///< the message exactly as it goes on the wire
 };
 
 /// Measurements dropped because the outbox was full and not yet reported to the server.
@@ -60,20 +66,26 @@ class Outbox {
   std::vector<OutboxBatch> batchesAfter(const std::string& device, std::uint64_t afterSeq, std::size_t limit);
   /// Devices that have at least one stored batch.
   std::vector<std::string> devicesWithBacklog();
-  /// Cumulative acknowledgement: deletes the device's batches with seq <= seq. Returns measurements deleted.
+  /// Cumulative acknowledgement: deletes the device's batches with seq <= seq and the events they fence.
+  /// Returns measurements deleted.
   std::uint64_t acknowledge(const std::string& device, std::uint64_t seq);
 
-  void appendEvent(const std::string& device, const std::string& payload);
-  std::vector<OutboxEvent> pendingEvents(std::size_t limit);
-  void removeEvent(std::int64_t id);
+  /// Stores an event and its fence batch in one transaction; returns the fence seq. Without `empty_batch` in
+  /// the options the fence is the device's next real batch.
+  std::uint64_t appendEvent(const std::string& device, const std::string& payload);
+  /// Up to `limit` stored events with id > afterId, in id order.
+  std::vector<OutboxEvent> eventsAfter(std::int64_t afterId, std::size_t limit);
 
+  /// Drops not yet reported (counted in the same transaction as each drop, so they survive a crash).
   std::vector<UnreportedDrop> unreportedDrops();
-  /// Subtracts what was reported (drops that happened in between stay counted).
-  void markDropsReported(const UnreportedDrop& reported);
+  /// Turns every unreported drop into a durable event (payload from `makePayload`) and clears the counters,
+  /// in one transaction. Returns what was turned into events.
+  std::vector<UnreportedDrop> reportDrops(const std::function<std::string(const UnreportedDrop&)>& makePayload);
 
   std::uint64_t storedBatches() const { return stored_batches_; }
   std::uint64_t storedMeasurements() const { return stored_measurements_; }
   std::uint64_t storedBytes() const { return stored_bytes_; }
+  std::uint64_t storedEvents() const { return stored_events_; }
   std::uint64_t droppedMeasurementsTotal() const { return dropped_measurements_total_; }
   /// Last sequence number assigned to the device (0 if none).
   std::uint64_t lastSeq(const std::string& device);
@@ -85,6 +97,7 @@ class Outbox {
   class Statement;
   void exec(const char* sql);
   void dropOldestUntilFits(std::uint64_t incoming);
+  std::uint64_t insertEvent(const std::string& device, const std::string& payload);  // inside a transaction
   void recount();
 
   sqlite3* db_ = nullptr;
@@ -92,6 +105,7 @@ class Outbox {
   std::uint64_t stored_batches_ = 0;
   std::uint64_t stored_measurements_ = 0;
   std::uint64_t stored_bytes_ = 0;
+  std::uint64_t stored_events_ = 0;
   std::uint64_t dropped_measurements_total_ = 0;
 };
 

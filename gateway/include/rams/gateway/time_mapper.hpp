@@ -15,6 +15,10 @@ struct TimeMapperOptions {
   std::size_t windows = 30;                    ///< window minima kept for the drift fit (default 30, i.e. 60 s)
   std::int64_t backwards_tolerance_us = 1000;  ///< device time may step back this much before it counts as a reset, µs
   double max_drift = 500e-6;                   ///< largest plausible clock rate error, dimensionless (default 500 ppm)
+  /// Device time the window minima must span before a drift is fitted, µs (default 20 s). Over a shorter span
+  /// the latency jitter of a loaded host (a millisecond over 2 s is 500 ppm) would pass for drift; until then
+  /// the drift is taken as 0 and only the offset is followed.
+  std::int64_t min_fit_span_us = 20'000'000;
 };
 
 class TimeMapper {

@@ -6,11 +6,13 @@
 // backoff and full jitter. Single-threaded.
 #include <boost/asio/awaitable.hpp>
 #include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <chrono>
 #include <cstdint>
 #include <deque>
 #include <map>
+#include <optional>
 #include <string>
 
 #include "rams/gateway/backoff.hpp"
@@ -84,12 +86,36 @@ class Uplink {
     std::string text;
     bool durable;
   };
+  using Endpoints = boost::asio::ip::tcp::resolver::results_type;
+  struct ServerAddress {
+    bool tls = false;
+    std::string host;
+    std::string port;
+    std::string target;
+  };
+  static std::optional<ServerAddress> parseUrl(const std::string& url);
+
+  // Stream-type dependent parts, one translation unit per stream type (uplink_plain.cpp, uplink_tls.cpp).
+  boost::asio::awaitable<void> servePlain(const Endpoints& endpoints, const ServerAddress& address);
+  boost::asio::awaitable<void> serveTls(const Endpoints& endpoints, const ServerAddress& address);
+  /// TCP connect, `secure` (the TLS handshake, or nothing), WebSocket handshake, then serve(), each with its deadline.
+  template <class Ws, class SecureStep>
+  boost::asio::awaitable<void> connectAndServe(Ws& ws, const Endpoints& endpoints, const ServerAddress& address,
+                                               SecureStep secure);
   template <class Ws> boost::asio::awaitable<void> serve(Ws& ws);
   template <class Ws> boost::asio::awaitable<void> readLoop(Ws& ws);
   template <class Ws> boost::asio::awaitable<void> writeLoop(Ws& ws);
   template <class Ws> boost::asio::awaitable<void> watchdog(Ws& ws);
   template <class Ws> boost::asio::awaitable<bool> write(Ws& ws, const std::string& text);
-  boost::asio::awaitable<void> connectAndServe();
+
+  // Stream-independent parts (uplink.cpp).
+  boost::asio::awaitable<void> resolveAndServe();
+  /// Resets the per-connection state and returns the gateway_hello to send first.
+  std::string startSession();
+  /// Why the session must end now (welcome, write or ack deadline passed), if it must.
+  std::optional<std::string> expiredDeadline() const;
+  /// Turns outbox drops into durable events (sent like any other event).
+  void reportDrops();
   void handleMessage(const std::string& text);
   void acknowledge(const std::string& device, std::uint64_t seq);
   void endSession(const std::string& reason);
@@ -111,6 +137,7 @@ class Uplink {
   std::chrono::steady_clock::time_point write_started_{};
   bool writing_ = false;
   std::map<std::string, Flight> flights_;
+  std::int64_t last_event_sent_ = 0;  // outbox event id, per connection
   std::map<std::string, std::uint64_t> last_ack_seq_;
   std::deque<Control> control_;
   std::uint64_t connects_ = 0;
