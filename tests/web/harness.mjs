@@ -21,6 +21,7 @@ const { chromium } = await import(join(options['playwright-core'], 'index.mjs'))
 
 const children = new Set();
 let browser = null;
+let lastPage = null;
 const dataDir = mkdtempSync(join(tmpdir(), 'rams-web-test-'));
 mkdirSync(options.artifacts, { recursive: true });
 
@@ -75,14 +76,16 @@ export async function startServer(port = 0) {
   return { child, port: Number(match[1]) };
 }
 
-// The chain; simArgs e.g. ['--speed', '2', '--hold', '1.5'].
-export async function startChain({ simArgs = [] } = {}) {
+// The chain; simArgs e.g. ['--speed', '2', '--hold', '1.5']; extraSims: argument lists of more devices on the same gateway.
+export async function startChain({ simArgs = [], extraSims = [] } = {}) {
   const gatewayToken = addToken('gateway', 'gw-test');
   const operatorToken = addToken('operator', 'op-test');
   const server = await startServer();
-  const sim = await start('rams-device-sim', options.sim, simArgs, /pty (\/dev\/pts\/\d+)/);
+  const sims = [];
+  for (const args of [simArgs, ...extraSims]) sims.push(await start('rams-device-sim', options.sim, args, /pty (\/dev\/pts\/\d+)/));
+  const sim = sims[0];
   const gateway = await start('rams-gateway', options.gateway, ['--token', gatewayToken, '--gateway_id', 'gw-test',
-    '--server', `ws://127.0.0.1:${server.port}/ws/gateway`, '--device', sim.match[1], '--outbox', join(dataDir, 'outbox.sqlite'),
+    '--server', `ws://127.0.0.1:${server.port}/ws/gateway`, ...sims.flatMap((s) => ['--device', s.match[1]]), '--outbox', join(dataDir, 'outbox.sqlite'),
     '--outbox_sync', 'normal', '--reconnect_min', '200', '--reconnect_max', '1000'], null);
   const base = `http://127.0.0.1:${server.port}`;
   const chain = { server, sim, gateway, operatorToken, base, port: server.port };
@@ -119,6 +122,7 @@ export async function openBrowser(viewport = { width: 1280, height: 900 }) {
   const context = await browser.newContext({ viewport, acceptDownloads: true, timezoneId: 'Europe/Berlin' });
   const page = await context.newPage();
   page.setDefaultTimeout(15000);
+  lastPage = page;
   page.on('pageerror', (error) => { log('page error:', error.message); page.errors = (page.errors ?? 0) + 1; });
   return { browser, context, page };
 }
@@ -134,6 +138,7 @@ export async function run(name, body) {
   } catch (error) {
     failed = true;
     console.error(`FAIL ${name}: ${error.stack ?? error}`);
+    try { await lastPage?.screenshot({ path: artifact(`failed-${name}.png`), timeout: 5000 }); } catch { /* browser gone */ }
     for (const child of children) if (child.stderrTail) console.error(`--- ${child.spawnfile} stderr tail:\n${child.stderrTail().slice(-1500)}`);
   } finally {
     try { await browser?.close(); } catch { /* already gone */ }

@@ -5,11 +5,15 @@ const SERIAL = 'RAMS-SIM-0001';
 
 await run('live', async () => {
   // 10x speed of a 100 Hz device: 1000 samples per wall second reach the server, as from a 1 kHz source.
-  const chain = await startChain({ simArgs: ['--speed', '10', '--hold', '10'] });
-  await waitFor('device known to the server', async () => (await rest(chain, '/devices')).devices?.length);
+  // A second surface (other mounting, real-time-ish) shows how several cards and chart lines look.
+  const chain = await startChain({ simArgs: ['--speed', '10', '--hold', '10'],
+    extraSims: [['--serial', 'RAMS-SIM-0002', '--axis', '0.6,0,0.8', '--elevation', '10', '--speed', '2', '--hold', '1.5']] });
+  await waitFor('both devices known to the server', async () => (await rest(chain, '/devices')).devices?.length === 2);
+  const second = await rest(chain, '/devices/RAMS-SIM-0002/commands/calibrate', { method: 'POST', body: '{}' });
   const command = await rest(chain, `/devices/${SERIAL}/commands/calibrate`, { method: 'POST', body: '{}' });
   await waitFor('calibration done (REST)', async () => (await rest(chain, `/commands/${command.id}`)).state === 'done', 30000, 300);
 
+  await waitFor('second calibration done (REST)', async () => (await rest(chain, `/commands/${second.id}`)).state === 'done', 40000, 300);
   const { page } = await openBrowser();
   await page.goto(`${chain.base}/#token=${chain.operatorToken}`);
   const card = page.locator(`.card[data-serial="${SERIAL}"]`);
@@ -44,6 +48,7 @@ await run('live', async () => {
   check((await card.locator('[data-testid=axis-quality]').textContent()).includes('σ'), 'axis quality shown');
   const points = await page.evaluate(() => document.querySelectorAll('#strip-chart canvas').length);
   check(points === 1, 'strip chart drawn');
+  check(await page.locator('.card').count() === 2, 'a card per device');
 
   // Frames per second of the page while 1 kHz source data streams in (decimated by the server).
   const fps = await page.evaluate(() => new Promise((resolve) => {

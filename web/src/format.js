@@ -4,7 +4,8 @@ export const RAD_TO_DEG = 180 / Math.PI;
 
 export function degrees(rad, digits = 2) {
   if (rad === null || rad === undefined || !Number.isFinite(rad)) return '—';
-  return (rad * RAD_TO_DEG).toFixed(digits);
+  const text = (rad * RAD_TO_DEG).toFixed(digits);
+  return Number(text) === 0 ? (0).toFixed(digits) : text;  // no "-0.00"
 }
 
 // JSON.parse gives t_ns as a double (~0.25 µs resolution today), plenty for display.
