@@ -50,5 +50,14 @@ await run('calibration', async () => {
   await waitFor('zero confirmed by the device', async () => /zeroed/.test(await page.locator('#notice').textContent()), 15000, 100);
   const commands = (await rest(chain, `/commands?device=${SERIAL}`)).commands;
   check(commands.some((c) => c.kind === 'zero' && c.state === 'done'), 'zero command done on the server');
+
+  // A second calibration that the operator discards: the device goes back to the first axis.
+  await panel.getByRole('button', { name: 'Calibrate' }).click();
+  const discard = panel.getByRole('button', { name: 'Discard, use the previous axis' });
+  await discard.waitFor({ timeout: 30000 });
+  await discard.click();
+  await waitFor('previous axis restored on the device', async () => /previous axis again/.test(await page.locator('#notice').textContent()), 15000, 100);
+  const restored = (await rest(chain, `/commands?device=${SERIAL}`)).commands.find((c) => c.kind === 'set_axis');
+  check(restored?.state === 'done' && Math.abs(restored.args.axis[0] - stored[0].axis[0]) < 1e-6, 'set_axis with the first axis done');
   check(!page.errors, 'no page errors');
 });

@@ -46,6 +46,9 @@ export class CalibrationView {
     await operatorAction(async () => {
       const command = await api.command(serial, 'calibrate', {}, CALIBRATION_TIMEOUT_MS);
       calibration.commandId = String(command.id);
+      // A new axis replaces the stored one on the device; keep the old one so the operator can go back to it.
+      const last = this.store.devices.get(serial).last_calibration;
+      calibration.previous = last?.ok && last.result?.centre_mps2 ? { axis: last.axis, centre_mps2: last.result.centre_mps2 } : null;
       calibration.progress = { active: true, positions_captured: 0, positions_needed: 3, stationary: false, pending: true };
       calibration.result = null;
       this.store.commands.set(calibration.commandId, { ...command, phase: command.state });
@@ -63,7 +66,7 @@ export class CalibrationView {
     if (!ok) return;
     await operatorAction(async () => {
       const command = await api.command(serial, 'zero');
-      this.store.calibration(serial).zeroCommandId = String(command.id);
+      this.follow(serial, command, `${this.store.label(serial)} is zeroed: it reads 0.00 deg here.`);
       notify(`Zero requested for ${this.store.label(serial)}.`, 'info');
     });
   }
@@ -112,7 +115,7 @@ export class CalibrationView {
     parts.command.textContent = command && !result ? `Command ${calibration.commandId}: ${phaseText(phase)}` : '';
 
     this.renderResult(serial, entry, result);
-    this.trackZero(serial, calibration);
+    this.trackFollowUps(serial, calibration);
   }
 
   renderResult(serial, entry, result) {
@@ -144,16 +147,42 @@ export class CalibrationView {
       element('dl', { class: 'figures' }, rows.map(([k, v]) => [element('dt', { text: k }), element('dd', { text: v })])),
       ...(warnings.length ? [element('p', { class: 'warn-text', text: `Note: ${warnings.join('; ')}.` })] : []),
       element('div', { class: 'row' },
-        element('button', { 'data-testid': 'accept', text: 'Accept', onclick: () => { entry.accepted = result; this.render(serial); notify(`Axis of ${this.store.label(serial)} accepted.`, 'ok'); } })));
+        element('button', { 'data-testid': 'accept', text: 'Accept', onclick: () => { entry.accepted = result; this.render(serial); notify(`Axis of ${this.store.label(serial)} accepted.`, 'ok'); } }),
+        ...(this.store.calibration(serial).previous
+          ? [element('button', { class: 'secondary', text: 'Discard, use the previous axis', onclick: () => this.restorePrevious(serial, entry, result) })] : [])));
   }
 
-  trackZero(serial, calibration) {
-    const command = calibration.zeroCommandId ? this.store.commands.get(calibration.zeroCommandId) : null;
-    const phase = command?.phase;
-    if (!FINAL.has(phase)) return;
-    calibration.zeroCommandId = null;
-    if (phase === 'done') notify(`${this.store.label(serial)} is zeroed: it reads 0.00 deg here.`, 'ok');
-    else notify(`Zero of ${this.store.label(serial)} ${phase === 'timed_out' ? 'timed out' : 'failed'}: ${command.message || command.code}.`, 'error');
+  async restorePrevious(serial, entry, result) {
+    const previous = this.store.calibration(serial).previous;
+    await operatorAction(async () => {
+      const command = await api.command(serial, 'set_axis', previous);
+      entry.accepted = result;
+      this.follow(serial, command, `${this.store.label(serial)} uses its previous axis again.`,
+        () => { this.store.devices.get(serial).axis = previous.axis; });
+      this.render(serial);
+      notify(`Going back to the previous axis of ${this.store.label(serial)}…`, 'info');
+    });
+  }
+
+  // Commands after which only a notice is due (zero, set_axis): report each once it is final.
+  follow(serial, command, doneText, onDone = () => {}) {
+    const calibration = this.store.calibration(serial);
+    calibration.followUps = calibration.followUps ?? new Map();
+    calibration.followUps.set(String(command.id), { kind: command.kind, doneText, onDone });
+  }
+
+  trackFollowUps(serial, calibration) {
+    for (const [id, followUp] of calibration.followUps ?? []) {
+      const command = this.store.commands.get(id);
+      if (!FINAL.has(command?.phase)) continue;
+      calibration.followUps.delete(id);
+      if (command.phase === 'done') {
+        followUp.onDone();
+        notify(followUp.doneText, 'ok');
+      } else {
+        notify(`${followUp.kind} of ${this.store.label(serial)} ${command.phase === 'timed_out' ? 'timed out' : 'failed'}: ${command.message || command.code}.`, 'error');
+      }
+    }
   }
 }
 

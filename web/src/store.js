@@ -110,7 +110,7 @@ export class Store {
         const device = this.device(message.device);
         if (message.accepted) {
           device.axis = message.axis;
-          device.last_calibration = { ok: true, axis: message.axis, result: { quality_figures: message.quality }, t_ns: message.t_ns };
+          device.last_calibration = { ok: true, axis: message.axis, result: { centre_mps2: message.centre_mps2, quality_figures: message.quality }, t_ns: message.t_ns };
         }
         return this.changed('calibration', message.device);
       }
