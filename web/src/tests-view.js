@@ -87,8 +87,15 @@ export class TestsView {
   async refresh() {
     await operatorAction(async () => {
       const answer = await api.tests();
+      const text = JSON.stringify(answer.tests ?? []);
+      const running = (answer.tests ?? []).some((test) => test.state === 'running');
+      if (text === this.testsText && !running) return;  // unchanged: keep the table (and the keyboard focus in it)
+      this.testsText = text;
       this.tests = answer.tests ?? [];
+      const focused = document.activeElement?.closest('tr')?.dataset.testId;
+      const focusedLabel = document.activeElement?.textContent;
       this.renderTable();
+      if (focused) [...this.tableBody.querySelectorAll(`tr[data-test-id="${focused}"] button`)].find((b) => b.textContent === focusedLabel)?.focus();
     });
   }
 
