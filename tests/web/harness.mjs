@@ -26,7 +26,7 @@ const dataDir = mkdtempSync(join(tmpdir(), 'rams-web-test-'));
 mkdirSync(options.artifacts, { recursive: true });
 
 function killAll() {
-  for (const child of children) { try { child.kill('SIGKILL'); } catch { /* gone */ } }
+  for (const child of children) { child.expectedExit = true; try { child.kill('SIGKILL'); } catch { /* gone */ } }
   children.clear();
 }
 process.on('exit', () => { killAll(); rmSync(dataDir, { recursive: true, force: true }); });
@@ -45,8 +45,11 @@ export function check(condition, what) {
 function start(name, file, args, ready, waitMs = 20000) {
   const child = spawn(file, args, { stdio: ['ignore', 'pipe', 'pipe'] });
   children.add(child);
-  child.on('exit', () => children.delete(child));
   let stderrTail = '';
+  child.on('exit', (code, signal) => {
+    children.delete(child);
+    if (!child.expectedExit) log(`${name} exited (${code ?? signal}); stderr tail:\n${stderrTail.slice(-1500)}`);
+  });
   child.stderr.on('data', (chunk) => { stderrTail = (stderrTail + chunk).slice(-4000); });
   child.stderrTail = () => stderrTail;
   if (!ready) return Promise.resolve({ child });
@@ -69,11 +72,16 @@ function addToken(role, name) {
   return token;
 }
 
-export async function startServer(port = 0) {
+export async function startServer(wantedPort = 0) {
   const { child, match } = await start('rams-server', options.server,
-    ['--listen', '127.0.0.1', '--port', String(port), '--data-dir', dataDir, '--web-root', options['web-root']],
+    ['--listen', '127.0.0.1', '--port', String(wantedPort), '--data-dir', dataDir, '--web-root', options['web-root']],
     /listening on 127\.0\.0\.1:(\d+)/);
-  return { child, port: Number(match[1]) };
+  const port = Number(match[1]);
+  // The line can come a moment before connections are accepted: wait for /healthz.
+  await waitFor('rams-server answers /healthz', async () => {
+    try { return (await fetch(`http://127.0.0.1:${port}/healthz`, { signal: AbortSignal.timeout(1000) })).ok; } catch { return false; }
+  }, 15000, 100);
+  return { child, port };
 }
 
 // The chain; simArgs e.g. ['--speed', '2', '--hold', '1.5']; extraSims: argument lists of more devices on the same gateway.
@@ -91,6 +99,7 @@ export async function startChain({ simArgs = [], extraSims = [] } = {}) {
   const chain = { server, sim, gateway, operatorToken, base, port: server.port };
   chain.restartServer = async () => {
     const exited = new Promise((resolve) => chain.server.child.once('exit', resolve));
+    chain.server.child.expectedExit = true;
     chain.server.child.kill('SIGKILL');
     await exited;
     return async () => { chain.server = await startServer(chain.port); };
