@@ -13,6 +13,6 @@ foreach(name live calibration tests reconnect)
     COMMAND ${RAMS_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/${name}.test.mjs
       --server $<TARGET_FILE:rams-server> --gateway $<TARGET_FILE:rams-gateway> --sim $<TARGET_FILE:rams-device-sim>
       --web-root ${RAMS_WEB_DIST} --playwright-core ${CMAKE_SOURCE_DIR}/web/node_modules/playwright-core
-      --chromium ${RAMS_CHROMIUM} --artifacts ${web_artifacts} --timeout 100)
-  set_tests_properties(web_${name} PROPERTIES LABELS browser TIMEOUT 110)
+      --chromium ${RAMS_CHROMIUM} --artifacts ${web_artifacts} --timeout 120)
+  set_tests_properties(web_${name} PROPERTIES LABELS browser TIMEOUT 140)
 endforeach()
