@@ -20,7 +20,7 @@ await run('reconnect', async () => {
 
   const startAgain = await chain.restartServer();
   await page.locator('#connection[data-state="offline"]').waitFor({ timeout: 10000 });
-  check(/Offline .*retry in \d+ s/.test(await pill.textContent()), `loss shown (${await pill.textContent()})`);
+  check(/Offline \(server unreachable\): retry in \d+ s/.test(await pill.textContent()), `loss shown (${await pill.textContent()})`);
   await page.waitForTimeout(1500);
   await waitFor('card shows the data getting old', async () => (await card.getAttribute('class')).includes('card-stale'), 10000);
   check(await card.locator('[data-testid=link]').textContent() === 'Server unreachable', 'card says the server is unreachable');

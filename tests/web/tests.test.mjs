@@ -57,5 +57,9 @@ await run('stored-tests', async () => {
   const lines = readFileSync(file, 'utf8').trim().split('\n');
   check(/t_ns|time/.test(lines[0]) && /angle/.test(lines[0]), `CSV header (${lines[0].slice(0, 80)})`);
   check(lines.length > 100, `CSV has the test's rows (${lines.length - 1})`);
+  await page.setViewportSize({ width: 768, height: 1024 });
+  await page.evaluate(() => window.scrollTo(0, 0));
+  await page.waitForTimeout(300);
+  await page.screenshot({ path: artifact('tests-tablet.png') });
   check(!page.errors, 'no page errors');
 });

@@ -43,11 +43,23 @@ export class LiveConnection {
       try { message = JSON.parse(event.data); } catch { return; }
       if (message && typeof message === 'object') this.onMessage(message);
     };
-    socket.onclose = (event) => {
+    socket.onclose = async () => {
       if (this.socket !== socket) return;
       this.socket = null;
-      this.retry(event.code === 1008 || event.code === 4401 ? 'token refused' : 'connection lost');
+      this.retry(await this.whyClosed());
     };
+  }
+
+  // A refused upgrade looks like any lost connection to the page; the REST answer tells a missing token apart.
+  async whyClosed() {
+    try {
+      const headers = token() ? { Authorization: `Bearer ${token()}` } : {};
+      const response = await fetch('api/v1/devices', { headers, signal: AbortSignal.timeout(3000) });
+      if (response.status === 401 || response.status === 403) return token() ? 'token refused' : 'a token is needed';
+      return 'connection lost';
+    } catch {
+      return 'server unreachable';
+    }
   }
 
   retry(reason) {

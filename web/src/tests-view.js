@@ -109,9 +109,9 @@ export class TestsView {
       element('td', { text: localTime(test.start_ns, true) }),
       element('td', { text: duration(test.start_ns, test.stop_ns ?? now_ns) }),
       element('td', {}, element('span', { class: `badge ${test.state === 'running' ? 'warn' : ''}`, text: test.state === 'running' ? 'Recording' : 'Stopped' })),
-      element('td', { class: 'actions' },
+      element('td', {}, element('div', { class: 'actions' },
         test.state === 'running' ? element('button', { class: 'danger', text: 'Stop', onclick: () => this.stop(test) }) : null,
-        element('button', { class: 'secondary', text: 'Open', onclick: () => this.open(test.id) })))));
+        element('button', { class: 'secondary', text: 'Open', onclick: () => this.open(test.id) }))))));
     if (!this.tests.length) this.tableBody.append(element('tr', {}, element('td', { colspan: 8, class: 'empty', text: 'No tests yet.' })));
   }
 
@@ -168,6 +168,9 @@ export class TestsView {
     }, toPlotData(answer.series), chart);
     this.serials = serials;
     this.describe(answer.series);
+    this.resizer?.disconnect();
+    this.resizer = new ResizeObserver(() => this.plot?.setSize({ width: this.plotWidth(), height: 320 }));
+    this.resizer.observe(this.detail);
   }
 
   async load(from_ns, to_ns) {
