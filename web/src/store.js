@@ -1,5 +1,6 @@
 // What the dashboard knows about devices, fed by REST (snapshots) and /ws/live (changes).
 
+const MAX_COMMANDS = 500;  // command states remembered (a long session must not grow without bound)
 const HISTORY_CAPACITY = 16384;  // samples per device kept for the strip chart (> 60 s at 100 Hz, > 5 min at 50 Hz)
 
 class Ring {
@@ -95,7 +96,9 @@ export class Store {
         return this.changed('device', message.device);
       }
       case 'command_update':
+        this.commands.delete(String(message.id));
         this.commands.set(String(message.id), message);
+        if (this.commands.size > MAX_COMMANDS) this.commands.delete(this.commands.keys().next().value);
         return this.changed('command', message.device);
       case 'calibration_progress': {
         const calibration = this.calibration(message.device);
