@@ -27,6 +27,10 @@ await run('stored-tests', async () => {
   const stored = (await rest(chain, '/tests')).tests.find((t) => t.name === 'elevator sweep 1');
   check(stored?.state === 'stopped' && stored.aircraft === 'D-EABC' && stored.surfaces?.[0]?.surface === 'left elevator', 'test stored with metadata and surfaces');
 
+  // The browser runs in Europe/Berlin (harness): times are shown in that zone, not in UTC.
+  const berlin = new Date(stored.start_ns / 1e6).toLocaleString('en-US', { timeZone: 'Europe/Berlin' });
+  check((await row.locator('td').nth(4).textContent()) === berlin, `start time in the browser's zone (${berlin})`);
+  check((await page.locator('#timezone').textContent()).includes('Europe/Berlin'), 'time zone named on the page');
   await row.getByRole('button', { name: 'Open' }).click();
   const info = page.locator('#series-info');
   await waitFor('history plot loaded', async () => / points/.test(await info.textContent()));
