@@ -1,4 +1,5 @@
 // The angle engine end to end on synthetic data: calibration, switching EKF, bias, centre, baseline, slip, zero.
+#include <cmath>
 #include <limits>
 
 #include <gtest/gtest.h>
@@ -274,6 +275,84 @@ TEST(Engine, GivenSavedState_WhenRestoredIntoAnotherEngine_ThenBothContinueIdent
     ASSERT_EQ(x.theta, y.theta);
     ASSERT_EQ(x.status, y.status);
   }
+}
+
+TEST(Engine, GivenAStoredZero_WhenAFreshEngineRestoresItWithTheAxis_ThenTheNextStopReadsTheSameAngle) {
+  const SyntheticConfig c = adxlBmi();
+  const auto data = generate(c, {{0, 1.5}, {30, 1.5}, {60, 1.5}, {30, 1.5}, {60, 1.5}});
+  AngleEngine<double> before(paramsFor(EstimatorMode::improved));
+  before.startCalibration();
+  const std::size_t zero_at = data.size() - 1500 - 1875 - 500;  // inside the second stop at 30°
+  const std::size_t last_stop = data.size() - 1500;
+  AngleOutput<double> out_before;
+  for (std::size_t i = 0; i < data.size(); ++i) {
+    if (i == zero_at) {
+      before.setZero();
+      EXPECT_FALSE(before.zeroReference().valid) << "a pending zero is not final";
+    }
+    out_before = before.update(data[i].imu);
+    if (i == zero_at + 100) {
+      EXPECT_FALSE(before.zeroReference().valid) << "a zero still being averaged is not final";
+    }
+  }
+  const ZeroReference<double> zero = before.zeroReference();
+  ASSERT_TRUE(zero.valid);
+
+  AngleEngine<double> after(paramsFor(EstimatorMode::improved));
+  EXPECT_FALSE(after.restoreZero(zero)) << "no axis yet";
+  after.setAxis(before.axis());
+  ZeroReference<double> broken = zero;
+  broken.accel.x() = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(after.restoreZero(broken));
+  EXPECT_FALSE(after.restoreZero(ZeroReference<double>{}));
+  ASSERT_TRUE(after.restoreZero(zero));
+  AngleOutput<double> out_after;
+  for (std::size_t i = last_stop; i < data.size(); ++i) out_after = after.update(data[i].imu);
+  EXPECT_NEAR(out_after.theta * 180 / pi<double>, 30.0, 0.02);
+  EXPECT_NEAR(out_after.theta * 180 / pi<double>, out_before.theta * 180 / pi<double>, 0.01);
+  EXPECT_TRUE(out_after.status & zero_set);
+}
+
+TEST(Engine, GivenAClockThirtyDaysFromZero_WhenTheOriginIsRebasedEverySecond_ThenFloatMeasuresAsNearZero) {
+  const SyntheticConfig c = adxlBmi();
+  const auto data = generate(c, {{0, 1.5}, {30, 1.5}, {60, 1.5}, {10, 1.5}, {45, 1.5}});
+  const double start = 30.0 * 86400;  // s
+  const AngleEngineParams<float> params;
+  AngleEngine<float> near_zero(params), rebased(params), raw(params);
+  for (AngleEngine<float>* engine : {&near_zero, &rebased, &raw}) engine->startCalibration();
+  double origin = start;  // what the caller keeps exactly (the device: uint64 µs)
+  int raw_rejected = 0, hold = 0, static_samples = 0;
+  double sum_rebased = 0, sum_near_zero = 0, worst_rebased = 0;
+  for (const auto& sample : data) {
+    ImuSample<float> imu = testing::cast<float>(sample.imu);
+    const AngleOutput<float> reference = near_zero.update(imu);
+    imu.t = static_cast<float>(start + sample.imu.t);
+    raw_rejected += (raw.update(imu).status & input_rejected) != 0;
+    if (start + sample.imu.t - origin >= 2) {
+      const double seconds = std::floor(start + sample.imu.t - origin) - 1;
+      origin += seconds;
+      rebased.rebaseTime(static_cast<float>(seconds));
+    }
+    imu.t = static_cast<float>(start + sample.imu.t - origin);
+    ASSERT_LT(imu.t, 2.0f);
+    const AngleOutput<float> out = rebased.update(imu);
+    ASSERT_FALSE(out.status & (input_rejected | gap));
+    hold = sample.stationary ? hold + 1 : 0;
+    if (!(out.status & zero_set) || !(reference.status & zero_set) || hold <= 200) continue;
+    const double error = wrapAngle(double(out.theta) - sample.theta) * 180 / pi<double>;
+    const double reference_error = wrapAngle(double(reference.theta) - sample.theta) * 180 / pi<double>;
+    sum_rebased += error * error;
+    sum_near_zero += reference_error * reference_error;
+    worst_rebased = std::max(worst_rebased, std::abs(error));
+    ++static_samples;
+  }
+  EXPECT_GT(raw_rejected, static_cast<int>(data.size()) / 2) << "float seconds at 30 days should have failed";
+  ASSERT_TRUE(rebased.axisValid());
+  ASSERT_GT(static_samples, 2000);
+  const double rmse = std::sqrt(sum_rebased / static_samples), reference_rmse = std::sqrt(sum_near_zero / static_samples);
+  EXPECT_LT(rmse, 0.015);  // the float bounds of GivenFloatArithmetic...
+  EXPECT_LT(worst_rebased, 0.04);
+  EXPECT_NEAR(rmse, reference_rmse, 0.003) << "static RMSE " << rmse << " deg vs " << reference_rmse << " near t = 0";
 }
 
 }  // namespace

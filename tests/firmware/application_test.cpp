@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <cmath>
+#include <memory>
 #include <vector>
 
 #include "fake_flash.hpp"
@@ -80,21 +82,32 @@ class ManualPlatform final : public app::Platform {
   app::ResetCause resetCause() const override { return app::ResetCause::power_on; }
 };
 
-class ApplicationTest : public ::testing::Test {
- protected:
+// One simulated device: the application on the chip models, a recording link and a fake flash.
+struct DeviceRig {
   void boot() {
     application.emplace(platform, link, bus, flash, app::DeviceIdentity{"RAMS-UNIT", "0.1.0"});
     application->boot();
   }
-  // Runs `seconds` of 1 kHz samples, serving commands as it goes.
-  void run(double seconds) {
+  // Runs `seconds` of 1 kHz samples, serving commands as it goes; `each` sees every output.
+  template <class Each>
+  void run(double seconds, Each&& each) {
     const int samples = static_cast<int>(seconds * 1000);
     for (int i = 0; i < samples; ++i) {
       platform.now += 1000;
       feed.step(platform.now);
       application->sample(platform.now);
       application->poll();
+      each(application->lastOutput());
     }
+  }
+  void run(double seconds) {
+    run(seconds, [](const core::AngleOutput<float>&) {});
+  }
+  bool calibrate() {
+    link.command(proto::StartCalibration{});
+    run(25);
+    const auto results = link.all<proto::CalibrationResult>();
+    return !results.empty() && results.back().accepted == 1;
   }
   ManualPlatform platform;
   RecordingLink link;
@@ -103,6 +116,8 @@ class ApplicationTest : public ::testing::Test {
   board::SensorFeed feed{bus, board::groundTestProfile()};
   std::optional<app::Application> application;
 };
+
+class ApplicationTest : public ::testing::Test, public DeviceRig {};
 
 TEST_F(ApplicationTest, BootSaysHelloWithChipIdsAndMeasuresAtTheOutputRate) {
   boot();
@@ -241,6 +256,79 @@ TEST_F(ApplicationTest, RawStreamingSendsEverySample) {
   size_t samples = 0;
   for (const auto& frame : link.all<proto::RawImu>()) samples += frame.count;
   EXPECT_NEAR(static_cast<double>(samples), 1000.0, 10.0);
+}
+
+TEST_F(ApplicationTest, ZeroSurvivesARebootAndTheAngleReadsTheSame) {
+  boot();
+  ASSERT_TRUE(calibrate());
+  link.command(proto::SetZero{});
+  for (int i = 0; i < 300 && !application->settings().zero_valid; ++i) run(0.1);
+  ASSERT_TRUE(application->settings().zero_valid) << "set_zero never became a stored zero";
+  // Into a stop well away from the zero, 0.4 s after it was detected.
+  int stationary_run = 0;
+  for (int i = 0; i < 30000 && stationary_run < 400; ++i)
+    run(0.001, [&](const core::AngleOutput<float>& out) {
+      stationary_run = out.stationary && std::fabs(out.theta) > 0.15f ? stationary_run + 1 : 0;
+    });
+  ASSERT_EQ(stationary_run, 400) << "no stationary stop away from the zero";
+  const float before = application->lastOutput().theta;
+
+  boot();  // power cut: the same flash, the surface still at that stop
+  const proto::Hello hello = link.all<proto::Hello>().back();
+  EXPECT_TRUE(hello.flags & proto::hello_flags::zero_valid);
+  for (int i = 0; i < 3; ++i) EXPECT_FLOAT_EQ(hello.zero_reference[i], application->settings().zero_reference[i]);
+  run(0.6);
+  ASSERT_TRUE(application->lastOutput().stationary);
+  EXPECT_NEAR(application->lastOutput().theta, before, 0.01 * M_PI / 180)
+      << "angle " << before * 180 / M_PI << " deg before the reboot";
+}
+
+TEST_F(ApplicationTest, SkippedTicksAreCountedAndReported) {
+  boot();
+  run(1.0);
+  EXPECT_EQ(application->skippedSamples(), 0u);
+  platform.now += 4000;  // the next tick comes 5 ms after the last: 4 never happened
+  run(1.2);
+  EXPECT_EQ(application->skippedSamples(), 4u);
+  std::vector<proto::Fault> overruns;
+  for (const auto& fault : link.all<proto::Fault>())
+    if (fault.code == proto::FaultCode::sample_overrun) overruns.push_back(fault);
+  ASSERT_EQ(overruns.size(), 1u);
+  EXPECT_EQ(overruns[0].count, 4u);
+  EXPECT_EQ(overruns[0].active, 1);
+}
+
+// Engine time stays small (rebased every second), so a device up for 30 days still has 1 ms steps:
+// after a 30-day gap in the ticks it measures like a twin that never had one.
+TEST(ApplicationLongRun, ThirtyDaysOfUptimeKeepMillisecondSteps) {
+  // On the heap: two rigs are more than the test thread's stack holds.
+  const auto steady_rig = std::make_unique<DeviceRig>(), jumped_rig = std::make_unique<DeviceRig>();
+  DeviceRig &steady = *steady_rig, &jumped = *jumped_rig;
+  steady.boot();
+  jumped.boot();
+  ASSERT_TRUE(steady.calibrate());
+  ASSERT_TRUE(jumped.calibrate());
+  constexpr uint64_t kThirtyDaysUs = 30ull * 86400 * 1000000;
+  jumped.platform.now += kThirtyDaysUs;
+  std::vector<core::AngleOutput<float>> steady_out, jumped_out;
+  steady.run(12, [&](const core::AngleOutput<float>& out) { steady_out.push_back(out); });
+  jumped.run(12, [&](const core::AngleOutput<float>& out) { jumped_out.push_back(out); });
+  EXPECT_EQ(jumped.application->skippedSamples(), kThirtyDaysUs / 1000);
+  bool reported = false;
+  for (const auto& fault : jumped.link.all<proto::Fault>())
+    reported |= fault.code == proto::FaultCode::sample_overrun && fault.count == kThirtyDaysUs / 1000;
+  EXPECT_TRUE(reported);
+  int compared = 0, rejected = 0;
+  double worst = 0;
+  for (size_t i = 0; i < jumped_out.size(); ++i) {
+    rejected += (jumped_out[i].status & core::input_rejected) != 0;
+    if (i < 4000 || !steady_out[i].stationary || !jumped_out[i].stationary) continue;
+    worst = std::max(worst, static_cast<double>(std::fabs(jumped_out[i].theta - steady_out[i].theta)));
+    ++compared;
+  }
+  EXPECT_EQ(rejected, 0) << "samples rejected after the clock passed 30 days";
+  EXPECT_GT(compared, 2000);
+  EXPECT_LT(worst, 0.01 * M_PI / 180) << "worst difference " << worst * 180 / M_PI << " deg";
 }
 
 }  // namespace

@@ -22,6 +22,7 @@ import subprocess
 import sys
 import signal
 import tempfile
+import termios
 import time
 import tty
 
@@ -58,7 +59,7 @@ class Sim:
         else:
             self.sock = None
             self.fd = os.open(self.where, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
-            tty.setraw(self.fd)
+            tty.setraw(self.fd, termios.TCSANOW)  # TCSAFLUSH would discard what the sim already sent
 
     def stop_and_drain(self, stop_signal=signal.SIGTERM):
         """Signals the sim (None: it stops by itself), reads the line until it exits; returns (frames, summary)."""
@@ -322,7 +323,7 @@ def scenario_replug(binary, workdir):
         expect(os.readlink(link) == sim.where, "a restarted simulator did not take the link over")
         os.close(sim.fd)
         sim.fd = os.open(link, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)  # the gateway opens the stable name
-        tty.setraw(sim.fd)
+        tty.setraw(sim.fd, termios.TCSANOW)
         expect(sim.command("get_info")[0] == "ack", "get_info through the stable link")
         sim.stop_and_drain(signal.SIGINT)
     finally:

@@ -95,8 +95,56 @@ void Application::resetEngine(const core::AngleEngineParams<float>& params) {
 void Application::applySettings() {
   sensors_.setCalibration(settings_.accel, settings_.gyro);
   resetEngine(engineParams(settings_));
-  if (settings_.axis_valid) engine_.setAxis(axisFromSettings(settings_));
+  zero_save_pending_ = false;
+  if (settings_.axis_valid) {
+    engine_.setAxis(axisFromSettings(settings_));
+    if (settings_.zero_valid) {
+      core::ZeroReference<float> zero;
+      zero.accel = core::Vector3<float>(settings_.zero_reference[0], settings_.zero_reference[1],
+                                        settings_.zero_reference[2]);
+      zero.valid = true;
+      engine_.restoreZero(zero);
+    }
+  }
   decimation_counter_ = 0;
+}
+
+// Ticks that never reached sample() show as a gap in its times; counted and reported at most once a second.
+void Application::countSkippedTicks() {
+  if (have_last_sample_ && now_us_ - last_sample_us_ >= kSamplePeriodUs * 3 / 2) {
+    const uint64_t periods = (now_us_ - last_sample_us_ + kSamplePeriodUs / 2) / kSamplePeriodUs;
+    const uint64_t total = skipped_samples_ + (periods - 1);
+    skipped_samples_ = total > 0xFFFFFFFFu ? 0xFFFFFFFFu : static_cast<uint32_t>(total);
+    // A batch never spans a gap: its 32-bit time offsets could not say how long the gap was.
+    sendMeasurementBatch();
+    sendRawBatch();
+  }
+  have_last_sample_ = true;
+  last_sample_us_ = now_us_;
+  if (skipped_samples_ != reported_skipped_samples_ && now_us_ - last_skip_report_us_ >= 1000000) {
+    last_skip_report_us_ = now_us_;
+    reported_skipped_samples_ = skipped_samples_;
+    sendFault(proto::FaultCode::sample_overrun, true, skipped_samples_, 0);
+  }
+}
+
+void Application::saveZeroWhenFinal() {
+  if (!zero_save_pending_) return;
+  const core::ZeroReference<float> zero = engine_.zeroReference();
+  if (!zero.valid) return;
+  zero_save_pending_ = false;
+  settings_.zero_valid = 1;
+  for (int i = 0; i < 3; ++i) settings_.zero_reference[i] = zero.accel[i];
+  if (!persist()) sendFault(proto::FaultCode::settings_corrupt, true, 1, 2);
+}
+
+// Keeps engine time below 2 s (see engineTime): the origin moves in whole seconds, exact in float.
+void Application::rebaseEngineTime() {
+  const uint64_t since_origin = now_us_ - time_origin_us_;
+  if (since_origin < 2 * kEngineTimeRebaseUs) return;
+  const uint64_t seconds = since_origin / kEngineTimeRebaseUs - 1;
+  time_origin_us_ += seconds * kEngineTimeRebaseUs;
+  engine_.rebaseTime(static_cast<float>(seconds));
 }
 
 bool Application::persist() { return store_.save(settings_); }
@@ -151,21 +199,20 @@ void Application::sample(uint64_t now_us) {
     return;
   }
   platform_.kickWatchdog();
+  countSkippedTicks();
   CorrectedSample corrected;
   const bool valid = sensors_.read(corrected);
   reportSensorHealth();
   if (!valid) {
     // No angle without both sensors: the batch in progress goes out, then silence until they are back.
-    if (measurement_.count > 0) {
-      send(measurement_, measurement_time_us_, kControlReserve);
-      measurement_.count = 0;
-    }
+    sendMeasurementBatch();
     return;
   }
   if (!have_time_origin_) {
     have_time_origin_ = true;
     time_origin_us_ = now_us_;
   }
+  rebaseEngineTime();
   const uint32_t start = cycle_counter_ ? cycle_counter_() : 0;
   core::ImuSample<float> imu;
   imu.t = engineTime(now_us_ - time_origin_us_);
@@ -180,6 +227,7 @@ void Application::sample(uint64_t now_us) {
     ++cost_.samples;
   }
   last_output_ = output;
+  saveZeroWhenFinal();
   reportCalibration(output);
   addMeasurement(output, now_us_);
   if (settings_.raw_streaming) addRaw(corrected, now_us_);
@@ -201,13 +249,22 @@ void Application::addMeasurement(const core::AngleOutput<float>& output, uint64_
   sample.bias_radps = finite(output.bias_along_axis) ? output.bias_along_axis : 0;
   sample.status = output.status;
   sample.flags = output.stationary ? proto::kMeasurementStationary : 0;
-  if (measurement_.count >= batchSize()) {
-    if (send(measurement_, measurement_time_us_, kControlReserve)) {
-      ++output_counts_.measurement_frames;
-      output_counts_.measurement_samples += measurement_.count;
-    }
-    measurement_.count = 0;
+  if (measurement_.count >= batchSize()) sendMeasurementBatch();
+}
+
+void Application::sendMeasurementBatch() {
+  if (measurement_.count == 0) return;
+  if (send(measurement_, measurement_time_us_, kControlReserve)) {
+    ++output_counts_.measurement_frames;
+    output_counts_.measurement_samples += measurement_.count;
   }
+  measurement_.count = 0;
+}
+
+void Application::sendRawBatch() {
+  if (raw_.count == 0) return;
+  send(raw_, raw_time_us_, kControlReserve);
+  raw_.count = 0;
 }
 
 void Application::addRaw(const CorrectedSample& corrected, uint64_t now_us) {
@@ -218,10 +275,7 @@ void Application::addRaw(const CorrectedSample& corrected, uint64_t now_us) {
     sample.accel[i] = corrected.accel[i];
     sample.gyro[i] = corrected.gyro[i];
   }
-  if (raw_.count >= proto::kMaxRawImuSamples) {
-    send(raw_, raw_time_us_, kControlReserve);
-    raw_.count = 0;
-  }
+  if (raw_.count >= proto::kMaxRawImuSamples) sendRawBatch();
 }
 
 void Application::reportCalibration(const core::AngleOutput<float>& output) {
@@ -269,7 +323,10 @@ void Application::reportCalibration(const core::AngleOutput<float>& output) {
       settings_.axis[i] = result.axis.v[i];
       settings_.centre[i] = result.axis.centre[i];
     }
-    settings_.zero_valid = 0;  // a new axis needs a new zero
+    // A new axis comes with its zero at the first calibration position, kept with it.
+    const core::ZeroReference<float> zero = engine_.zeroReference();
+    settings_.zero_valid = zero.valid ? 1 : 0;
+    for (int i = 0; i < 3; ++i) settings_.zero_reference[i] = zero.valid ? zero.accel[i] : 0.0f;
     if (!persist()) sendFault(proto::FaultCode::settings_corrupt, true, 1, 1);
   }
   send(message, now_us_);
@@ -332,6 +389,7 @@ void Application::handleFrame(const proto::DecodedFrame& frame) {
         resetEngine(engineParams(settings_, command.positions_needed));
       }
       engine_.startCalibration();
+      zero_save_pending_ = false;
       last_progress_ = {};
       last_progress_us_ = 0;
       return;
@@ -345,6 +403,7 @@ void Application::handleFrame(const proto::DecodedFrame& frame) {
       if (!settings_.axis_valid) return nack(frame, ResultCode::not_calibrated);
       ack(frame);
       engine_.setZero();
+      zero_save_pending_ = true;
       return;
     case MessageType::set_axis: {
       proto::SetAxis command;
@@ -367,6 +426,7 @@ void Application::handleFrame(const proto::DecodedFrame& frame) {
       }
       ack(frame);
       engine_.setAxis(axisFromSettings(settings_));
+      zero_save_pending_ = false;
       return;
     }
     case MessageType::set_config: {

@@ -67,8 +67,10 @@ int main() {
       rams::board::idle();
       now_us = platform.nowMicroseconds();
     }
-    // After a stall (debugger, flash erase) skip the missed ticks instead of bursting to catch up.
-    next_us = (now_us - next_us > 10 * rams::app::Application::kSamplePeriodUs) ? now_us + 1000 : next_us + 1000;
+    // A tick missed by a whole period (flash erase, debugger) is skipped, not caught up in a burst of
+    // stale sensor reads: the application sees the gap in the sample times and reports sample_overrun.
+    constexpr uint64_t period = rams::app::Application::kSamplePeriodUs;
+    next_us = (now_us - next_us >= period) ? now_us + period : next_us + period;
     rams::board::beforeSample(now_us);
     application.sample(now_us);
   }

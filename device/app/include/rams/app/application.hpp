@@ -60,6 +60,8 @@ class Application {
   const AlgorithmCost& algorithmCost() const { return cost_; }
   const core::AngleOutput<float>& lastOutput() const { return last_output_; }
   uint32_t droppedFrames() const { return dropped_frames_; }
+  // 1 kHz ticks that never reached sample() (CPU stalls, flash erase), since boot.
+  uint32_t skippedSamples() const { return skipped_samples_; }
   const OutputCounts& outputCounts() const { return output_counts_; }
   const proto::DecoderStats& decoderStats() const { return decoder_.stats(); }
 
@@ -75,9 +77,14 @@ class Application {
   void resetEngine(const core::AngleEngineParams<float>& params);
   bool persist();
   void reportSensorHealth();
+  void countSkippedTicks();
+  void saveZeroWhenFinal();
+  void rebaseEngineTime();
   void reportCalibration(const core::AngleOutput<float>& output);
   void addMeasurement(const core::AngleOutput<float>& output, uint64_t now_us);
   void addRaw(const CorrectedSample& sample, uint64_t now_us);
+  void sendMeasurementBatch();
+  void sendRawBatch();
   uint32_t decimation() const;
   uint8_t batchSize() const;
 
@@ -110,6 +117,11 @@ class Application {
   SensorHealth reported_accel_ = SensorHealth::ok, reported_gyro_ = SensorHealth::ok;
   uint32_t dropped_frames_ = 0, reported_dropped_frames_ = 0;
   uint64_t last_overrun_report_us_ = 0;
+  bool have_last_sample_ = false;
+  uint64_t last_sample_us_ = 0;
+  uint32_t skipped_samples_ = 0, reported_skipped_samples_ = 0;
+  uint64_t last_skip_report_us_ = 0;
+  bool zero_save_pending_ = false;  // set_zero accepted: persist ā₀ once the engine's zero is final
   bool reboot_pending_ = false, reboot_requested_ = false;
   uint64_t reboot_at_us_ = 0;
   AlgorithmCost cost_{};

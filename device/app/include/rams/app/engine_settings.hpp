@@ -23,10 +23,12 @@ inline core::AngleEngineParams<float> engineParams(const Settings& settings, uin
   return params;
 }
 
-// Engine time, s since the first sample. Float: resolution stays below 1 µs·t/8 s, i.e. 1 ms steps
-// are exact to 0.1 % for the first ~2 h (see the firmware README on long runs).
-inline float engineTime(uint64_t microseconds_since_start) {
-  return static_cast<float>(static_cast<double>(microseconds_since_start) * 1e-6);
+// Engine time, s since the application's time origin. The application moves the origin forward in whole
+// seconds (AngleEngine::rebaseTime) so the value stays below 2 s: float resolution 0.12 µs, i.e. 1 ms steps
+// exact to 0.01 %, however long the device runs (device time stays uint64 µs outside the engine).
+inline constexpr uint64_t kEngineTimeRebaseUs = 1000000;
+inline float engineTime(uint64_t microseconds_since_origin) {
+  return static_cast<float>(static_cast<double>(microseconds_since_origin) * 1e-6);
 }
 
 }  // namespace rams::app

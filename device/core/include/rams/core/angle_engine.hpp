@@ -58,6 +58,12 @@ template <class S> struct AngleOutput {
   uint16_t status = 0;  // AngleStatus bits
 };
 
+// The zero reference ā₀ (tare): what a device keeps with its axis so θ reads the same after a reboot.
+template <class S> struct ZeroReference {
+  Vector3<S> accel = Vector3<S>::Zero();  // m/s², mean specific force in B at θ = 0 (ā₀), default 0
+  bool valid = false;                      // true once a zero is set and final (its stop has ended), default false
+};
+
 // Everything that changes while the engine runs; copy it to save, setState() to restore (VQF style).
 template <class S> struct AngleEngineState {
   static constexpr int delay_capacity = 256;
@@ -160,6 +166,39 @@ template <class S> class AngleEngine {
 
   // Tare: theta := 0 at the current stationary position, or the next one if moving.
   void setZero() { state_.zero_pending = true; }
+  // The zero to keep: valid once final (not while it is still being averaged at its stop, nor with a
+  // setZero() pending).
+  ZeroReference<S> zeroReference() const {
+    ZeroReference<S> zero;
+    zero.accel = state_.zero_accel;
+    zero.valid = state_.zero_set && !state_.zero_capturing && !state_.zero_pending;
+    return zero;
+  }
+  // After setAxis(): θ is measured from this stored ā₀ again. At the first stop the filter starts from the
+  // angle the accelerometer gives against it, instead of taking a new zero there. Returns false (and changes
+  // nothing) for an invalid or non-finite zero, without an axis, or while calibrating.
+  bool restoreZero(const ZeroReference<S>& zero) {
+    if (!zero.valid || !zero.accel.allFinite() || zero.accel.squaredNorm() <= S(0) || !state_.axis_valid ||
+        state_.calibrating)
+      return false;
+    state_.zero_accel = zero.accel;
+    state_.zero_set = true;
+    state_.zero_capturing = false;
+    state_.zero_pending = false;
+    state_.ekf_running = false;
+    state_.cao_previous = S(0);
+    state_.cao_turns = 0;
+    return true;
+  }
+
+  // Moves the time origin `offset` s later: every stored time moves with it, so a caller can keep sample.t
+  // small (float resolution) on a device that runs for weeks. Samples after the call use the new origin.
+  void rebaseTime(S offset) {
+    state_.last_t -= offset;
+    state_.segment_start -= offset;
+    state_.paper_zvd.rebaseTime(offset);
+    state_.robust_zvd.rebaseTime(offset);
+  }
 
   AngleOutput<S> update(const ImuSample<S>& sample) {
     AngleEngineState<S>& st = state_;
@@ -214,7 +253,12 @@ template <class S> class AngleEngine {
     AngleOutput<S> out;
     out.stationary = stationary;
     if (st.axis_valid) {
-      if (!st.ekf_running && stationary && params_.mode != EstimatorMode::cao) beginZero();
+      if (!st.ekf_running && stationary && params_.mode != EstimatorMode::cao) {
+        if (st.zero_set)
+          resumeFromZero();  // only after restoreZero(): every other path starts the filter with its zero
+        else
+          beginZero();
+      }
       if (!st.zero_set && stationary && params_.mode == EstimatorMode::cao) beginZero();
       if (params_.mode == EstimatorMode::cao) {
         runBaseline(sample, out);
@@ -371,6 +415,16 @@ template <class S> class AngleEngine {
     st.ekf_running = true;
     // Stored stops keep their place relative to the new zero (online refinement merges by angle).
     for (int i = 0; i < st.positions.count; ++i) st.positions.items[static_cast<std::size_t>(i)].theta -= previous_theta;
+  }
+
+  // Starts the filter at a stop against a restored zero: θ from the accelerometer, uncertain by one sample.
+  void resumeFromZero() {
+    AngleEngineState<S>& st = state_;
+    const Vector3<S> c = modelCentre();
+    const S theta = angleAbout<S>(st.axis.v, st.zero_accel - c, segmentMean() - c);
+    const Vector3<S> bias = st.has_bias_hint ? st.bias_hint : helperBias();
+    st.ekf.reset(theta, bias, accelSampleSigma() / std::max(radius(), S(1e-3)), params_.ekf.initial_bias_sigma);
+    st.ekf_running = true;
   }
 
   Vector3<S> modelCentre() const {

@@ -62,6 +62,8 @@ template <class S> class PaperZeroVelocityDetector {
     return stationary_;
   }
   bool stationary() const { return stationary_; }
+  // See AngleEngine::rebaseTime.
+  void rebaseTime(S offset) { conditions_since_ -= offset; }
 
  private:
   PaperZvdParams<S> params_;
@@ -135,6 +137,11 @@ template <class S> class RobustZeroVelocityDetector {
     return stationary_;
   }
   bool stationary() const { return stationary_; }
+  // See AngleEngine::rebaseTime.
+  void rebaseTime(S offset) {
+    conditions_since_ -= offset;
+    last_t_ -= offset;
+  }
   bool biasLearned() const { return bias_weight_ >= params_.bias_learn_duration; }
   const Vector3<S>& gyroBias() const { return bias_; }
 
