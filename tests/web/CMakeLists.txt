@@ -1,12 +1,20 @@
 # tests/web: the dashboard in Debian's chromium (playwright-core) against the real rams-server fed by
 # rams-device-sim through rams-gateway, on loopback with ephemeral ports and temp data dirs.
 # Screenshots and the exported CSV go to <build>/test-artifacts/web/.
-find_program(RAMS_CHROMIUM NAMES chromium chromium-browser)
-if(NOT TARGET rams-web OR NOT RAMS_CHROMIUM)
-  message(STATUS "tests/web: no dashboard build (node/npm) or no chromium: browser tests skipped")
+if(NOT TARGET rams-web)
+  message(STATUS "tests/web: no dashboard build (node/npm missing): web tests skipped")
   return()
 endif()
 
+# The store without a browser (node's own test runner): fast, no processes.
+add_test(NAME web_store COMMAND ${RAMS_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/store.test.mjs)
+set_tests_properties(web_store PROPERTIES LABELS "browser;web" TIMEOUT 30)
+
+find_program(RAMS_CHROMIUM NAMES chromium chromium-browser)
+if(NOT RAMS_CHROMIUM)
+  message(STATUS "tests/web: chromium not found: browser tests skipped")
+  return()
+endif()
 set(web_artifacts ${CMAKE_BINARY_DIR}/test-artifacts/web)
 foreach(name live calibration tests reconnect)
   add_test(NAME web_${name}

@@ -82,6 +82,7 @@ export class Store {
   }
 
   applyLive(message) {
+    if (message.type !== 'live_batch' && typeof message.device !== 'string') return undefined;
     switch (message.type) {
       case 'live_batch': return this.applyBatch(message);
       case 'device_update': {
@@ -143,10 +144,14 @@ export class Store {
   }
 
   applyBatch(batch) {
+    const columns = ['t_ns', 'angle_rad', 'sigma_rad', 'stationary', 'status'];
+    if (typeof batch.device !== 'string' || !columns.every((name) => Array.isArray(batch[name]))) return;  // not a batch
     const device = this.device(batch.device);
-    const count = batch.count;
-    if (!count) return;
-    for (let i = 0; i < count; i += 1) device.history.push(batch.t_ns[i] / 1e9, batch.angle_rad[i]);
+    const count = Math.min(batch.count ?? 0, ...columns.map((name) => batch[name].length));
+    if (!(count > 0)) return;
+    for (let i = 0; i < count; i += 1) {
+      if (Number.isFinite(batch.t_ns[i]) && Number.isFinite(batch.angle_rad[i])) device.history.push(batch.t_ns[i] / 1e9, batch.angle_rad[i]);
+    }
     const last = count - 1;
     device.angle_rad = batch.angle_rad[last];
     device.sigma_rad = batch.sigma_rad[last];

@@ -1,0 +1,62 @@
+// The dashboard's store without a browser: hostile or odd live messages are ignored, history stays ordered
+// and bounded, command states are capped.
+import assert from 'node:assert/strict';
+import { test } from 'node:test';
+import { Store } from '../../web/src/store.js';
+
+const batch = (t0, count, extra = {}) => ({
+  v: 1, type: 'live_batch', device: 'D1', decimation: 1, count,
+  t_ns: Array.from({ length: count }, (_, i) => (t0 + i) * 1e7), angle_rad: Array.from({ length: count }, (_, i) => i * 0.01),
+  sigma_rad: Array(count).fill(1e-4), stationary: Array(count).fill(1), bias_radps: Array(count).fill(0), status: Array(count).fill(3),
+  ...extra,
+});
+
+test('a batch updates the device and its history', () => {
+  const store = new Store();
+  store.applyLive(batch(100, 5));
+  const device = store.devices.get('D1');
+  assert.equal(device.angle_rad, 0.04);
+  assert.equal(device.stationary, true);
+  assert.equal(device.status, 3);
+  assert.deepEqual(device.history.since(-Infinity)[0], [1, 1.01, 1.02, 1.03, 1.04]);
+});
+
+test('hostile messages are ignored or clipped, never thrown on', () => {
+  const store = new Store();
+  for (const message of [{}, { type: 'live_batch' }, { type: 'live_batch', device: 7 }, { type: 'device_update' },
+    batch(0, 3, { angle_rad: 'x' }), { type: 'calibration_result', device: null }, { type: 'something_new', device: 'D9' }]) {
+    assert.doesNotThrow(() => store.applyLive(message));
+  }
+  assert.equal(store.devices.size, 0);
+  store.applyLive(batch(0, 10, { angle_rad: [0.1, NaN, 0.3] }));  // count larger than a column: clipped
+  assert.deepEqual(store.devices.get('D1').history.since(-Infinity)[1], [0.1, 0.3]);  // NaN skipped
+});
+
+test('history keeps time order across a reconnect and is bounded', () => {
+  const store = new Store();
+  store.applyLive(batch(0, 4));
+  store.applyLive(batch(2, 4));  // overlaps after a reconnect: repeated times dropped
+  const [times] = store.devices.get('D1').history.since(-Infinity);
+  assert.deepEqual(times, [0, 0.01, 0.02, 0.03, 0.04, 0.05]);
+  for (let k = 0; k < 40; k += 1) store.applyLive(batch(10 + k * 1000, 1000));
+  const [many] = store.devices.get('D1').history.since(-Infinity);
+  assert.equal(many.length, 16384);
+  assert.ok(many.every((t, i) => i === 0 || t > many[i - 1]));
+});
+
+test('command states are capped', () => {
+  const store = new Store();
+  for (let id = 1; id <= 600; id += 1) store.applyLive({ type: 'command_update', id: String(id), device: 'D1', kind: 'zero', phase: 'done' });
+  assert.equal(store.commands.size, 500);
+  assert.ok(store.commands.has('600') && !store.commands.has('100'));
+});
+
+test('a rejected calibration keeps the axis, an accepted one sets it', () => {
+  const store = new Store();
+  store.applyLive({ type: 'calibration_progress', device: 'D1', positions_captured: 1, positions_needed: 3, active: true, stationary: true });
+  store.applyLive({ type: 'calibration_result', device: 'D1', accepted: false, reason: 'positions_too_close', axis: [1, 0, 0], quality: {} });
+  assert.equal(store.devices.get('D1').axis, undefined);
+  assert.equal(store.calibration('D1').progress.active, false);
+  store.applyLive({ type: 'calibration_result', device: 'D1', accepted: true, reason: 'none', axis: [0, 1, 0], centre_mps2: [0, 0, 0], quality: {} });
+  assert.deepEqual(store.devices.get('D1').axis, [0, 1, 0]);
+});
