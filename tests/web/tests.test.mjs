@@ -35,6 +35,8 @@ await run('stored-tests', async () => {
   const info = page.locator('#series-info');
   await waitFor('history plot loaded', async () => / points/.test(await info.textContent()));
   const before = await info.textContent();
+  await page.locator('#test-detail').scrollIntoViewIfNeeded();
+  await page.screenshot({ path: artifact('tests-whole.png') });
   const over = page.locator('#history-chart .u-over');
   const box = await over.boundingBox();
   const refetch = page.waitForRequest((request) => request.url().includes(`/tests/${stored.id}/measurements`) && request.url().includes('from_ns='));

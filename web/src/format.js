@@ -15,6 +15,11 @@ export function localTime(t_ns, withDate = false) {
   return withDate ? date.toLocaleString() : date.toLocaleTimeString();
 }
 
+// To the millisecond, for zoomed spans of a few seconds.
+export function preciseTime(t_ns) {
+  return new Date(t_ns / 1e6).toLocaleTimeString(undefined, { hour: '2-digit', minute: '2-digit', second: '2-digit', fractionalSecondDigits: 3 });
+}
+
 export function age(t_ns, now_ms = Date.now()) {
   if (!t_ns) return 'never';
   const seconds = Math.max(0, now_ms / 1000 - t_ns / 1e9);

@@ -2,7 +2,7 @@
 // history plot whose zoom refetches detail from the server (max_points = plot width), CSV download.
 import uPlot from 'uplot';
 import { api, exportUrl } from './api.js';
-import { duration, element, localTime } from './format.js';
+import { duration, element, localTime, preciseTime } from './format.js';
 import { colour } from './live-view.js';
 import { notify, operatorAction } from './ui.js';
 
@@ -188,8 +188,10 @@ export class TestsView {
     const points = series.reduce((sum, s) => sum + (s.count ?? s.t_ns.length), 0);
     const first = series[0];
     const detail = first?.downsampled ? `min/max per ${(first.bucket_ns / 1e6).toFixed(first.bucket_ns < 1e7 ? 1 : 0)} ms bucket` : 'every stored sample';
+    const short = first && first.to_ns - first.from_ns < 120e9;
     this.seriesInfo.textContent = first
-      ? `${localTime(first.from_ns, true)} – ${localTime(first.to_ns, true)}: ${points} points, ${detail}.`
+      ? `${short ? preciseTime(first.from_ns) : localTime(first.from_ns, true)} – ${short ? preciseTime(first.to_ns) : localTime(first.to_ns, true)}`
+        + ` (${duration(first.from_ns, first.to_ns)}): ${points} points, ${detail}.`
       : 'No measurements in this test.';
     this.seriesInfo.dataset.from = first?.from_ns ?? '';
   }
