@@ -1,0 +1,25 @@
+# tests/e2e: the real programs (rams-device-sim -> rams-gateway -> rams-server) on loopback, driven by python3
+# asyncio scripts (no compile time). Debian's python3 is used because the scripts need python3-websockets.
+find_program(RAMS_E2E_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT RAMS_E2E_PYTHON)
+  find_program(RAMS_E2E_PYTHON python3 REQUIRED)
+endif()
+
+set(rams_e2e_env
+  RAMS_SERVER=$<TARGET_FILE:rams-server>
+  RAMS_GATEWAY=$<TARGET_FILE:rams-gateway>
+  RAMS_DEVICE_SIM=$<TARGET_FILE:rams-device-sim>
+  PYTHONDONTWRITEBYTECODE=1
+  E2E_TIMEOUT=170)
+
+function(rams_e2e_test name script)
+  add_test(NAME e2e.${name} COMMAND ${RAMS_E2E_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${script} ${ARGN})
+  set_tests_properties(e2e.${name} PROPERTIES LABELS e2e TIMEOUT 180 ENVIRONMENT "${rams_e2e_env}")
+endfunction()
+
+rams_e2e_test(chain test_chain.py)
+rams_e2e_test(bad_input test_bad_input.py)
+foreach(fault server-kill gateway-kill link-cut replug corrupt)
+  rams_e2e_test(fault.${fault} test_faults.py ${fault})
+endforeach()
+rams_e2e_test(deploy test_deploy.py)

@@ -1,0 +1,412 @@
+"""Real RAMS processes on loopback for the end-to-end tests: rams-server, rams-gateway, rams-device-sim, and a
+TCP proxy between gateway and server that a test can cut. Everything lives in a temporary directory; every
+wait has a deadline; every process is killed when the test ends, also on failure.
+
+Binaries come from the environment (set by tests/e2e/CMakeLists.txt): RAMS_SERVER, RAMS_GATEWAY, RAMS_DEVICE_SIM.
+"""
+import asyncio
+import csv
+import io
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import traceback
+import urllib.error
+import urllib.request
+
+
+class TestFailure(Exception):
+    pass
+
+
+def check(condition, message):
+    if not condition:
+        raise TestFailure(message)
+
+
+def log(message):
+    print(f"[{time.strftime('%H:%M:%S')}] {message}", flush=True)
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+async def wait_until(what, timeout, predicate, interval=0.1):
+    """Polls predicate (sync or async) until it returns a true value, which is returned."""
+    deadline = time.monotonic() + timeout
+    last_error = None
+    while time.monotonic() < deadline:
+        try:
+            value = predicate()
+            if asyncio.iscoroutine(value):
+                value = await value
+            if value:
+                return value
+        except (OSError, urllib.error.URLError, ValueError, KeyError) as error:
+            last_error = error
+        await asyncio.sleep(interval)
+    raise TestFailure(f"timed out after {timeout} s waiting for {what}" + (f" (last error: {last_error})" if last_error else ""))
+
+
+class Process:
+    """One child process; stdout and stderr go to files in the test directory."""
+
+    def __init__(self, name, args, directory, env=None):
+        self.name = name
+        self.args = [str(a) for a in args]
+        self.stdout_path = os.path.join(directory, f"{name}.out")
+        self.stderr_path = os.path.join(directory, f"{name}.log")
+        self.env = env
+        self.popen = None
+        self.returncode = None
+
+    def start(self):
+        self.returncode = None
+        with open(self.stdout_path, "ab") as out, open(self.stderr_path, "ab") as err:
+            self.popen = subprocess.Popen(self.args, stdout=out, stderr=err, stdin=subprocess.DEVNULL,
+                                          env=self.env, start_new_session=True)
+        log(f"started {self.name} (pid {self.popen.pid}): {' '.join(self.args)}")
+        return self
+
+    @property
+    def pid(self):
+        return self.popen.pid
+
+    def running(self):
+        return self.popen is not None and self.popen.poll() is None
+
+    def stdout(self):
+        with open(self.stdout_path, errors="replace") as f:
+            return f.read()
+
+    def stderr_tail(self, lines=30):
+        try:
+            with open(self.stderr_path, errors="replace") as f:
+                return "".join(f.readlines()[-lines:])
+        except OSError:
+            return ""
+
+    def signal(self, sig):
+        if self.running():
+            self.popen.send_signal(sig)
+
+    async def stop(self, timeout=20):
+        """SIGTERM, wait; SIGKILL (and fail) if it does not stop in time. Returns the exit status."""
+        if self.popen is None:
+            return None
+        if self.running():
+            self.popen.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + timeout
+        while self.running() and time.monotonic() < deadline:
+            await asyncio.sleep(0.05)
+        if self.running():
+            self.popen.kill()
+            self.popen.wait()
+            raise TestFailure(f"{self.name} did not stop within {timeout} s of SIGTERM")
+        self.returncode = self.popen.wait()
+        log(f"{self.name} exited with status {self.returncode}")
+        return self.returncode
+
+    def kill9(self):
+        if self.running():
+            self.popen.kill()
+            self.popen.wait()
+            log(f"kill -9 {self.name}")
+
+    def rss_kib(self):
+        with open(f"/proc/{self.pid}/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1])
+        raise TestFailure(f"no VmRSS for {self.name}")
+
+
+class Proxy:
+    """TCP proxy 127.0.0.1:port -> target, in this process's event loop. cut() stops forwarding: open
+    connections are held silent (like a dead radio link: no FIN, no RST) and new ones are accepted and held too;
+    restore() drops the held connections and forwards again."""
+
+    def __init__(self):
+        self.target_port = None
+        self.port = None
+        self.cut_now = False
+        self.connections = set()
+        self.server = None
+
+    async def start(self):
+        self.server = await asyncio.start_server(self._serve, "127.0.0.1", 0)
+        self.port = self.server.sockets[0].getsockname()[1]
+        return self
+
+    async def _serve(self, reader, writer):
+        task = asyncio.current_task()
+        self.connections.add(task)
+        upstream_writer = None
+        try:
+            while self.cut_now or self.target_port is None:
+                await asyncio.sleep(3600)
+            up_reader, upstream_writer = await asyncio.open_connection("127.0.0.1", self.target_port)
+
+            async def pump(source, sink):
+                while True:
+                    data = await source.read(65536)
+                    if not data:
+                        break
+                    while self.cut_now:
+                        await asyncio.sleep(3600)
+                    sink.write(data)
+                    await sink.drain()
+                sink.close()
+
+            await asyncio.gather(pump(reader, upstream_writer), pump(up_reader, writer))
+        except (OSError, asyncio.CancelledError):
+            pass
+        finally:
+            self.connections.discard(task)
+            writer.close()
+            if upstream_writer:
+                upstream_writer.close()
+
+    def cut(self):
+        self.cut_now = True
+
+    def restore(self):
+        self.cut_now = False
+        for task in list(self.connections):
+            task.cancel()
+
+    async def close(self):
+        self.server.close()
+        self.restore()
+
+
+class System:
+    """A test's processes and helpers. Use as `async with System("name") as s:`."""
+
+    def __init__(self, name):
+        self.name = name
+        self.binaries = {key: os.environ[key] for key in ("RAMS_SERVER", "RAMS_GATEWAY", "RAMS_DEVICE_SIM")}
+        self.directory = tempfile.mkdtemp(prefix=f"rams-e2e-{name}-")
+        self.processes = []
+        self.proxy = None
+        self.server = None
+        self.server_port = None
+        self.sims = {}
+
+    async def __aenter__(self):
+        log(f"test {self.name} in {self.directory}")
+        return self
+
+    async def __aexit__(self, kind, value, tb):
+        for process in reversed(self.processes):
+            if process.running():
+                process.popen.kill()
+                process.popen.wait()
+        if self.proxy:
+            await self.proxy.close()
+        if kind is None:
+            shutil.rmtree(self.directory, ignore_errors=True)
+        else:
+            for process in self.processes:
+                tail = process.stderr_tail()
+                if tail:
+                    print(f"--- last lines of {process.name}'s log ({process.stderr_path}):\n{tail}", flush=True)
+            print(f"(test directory kept: {self.directory})", flush=True)
+        return False
+
+    def path(self, *parts):
+        return os.path.join(self.directory, *parts)
+
+    def add(self, name, args):
+        process = Process(name, args, self.directory)
+        self.processes.append(process)
+        return process
+
+    # --- server ---
+    def server_args(self, extra=()):
+        return [self.binaries["RAMS_SERVER"], "--listen", "127.0.0.1", "--port", "0", "--data-dir", self.path("server"),
+                "--web-root", self.path("no-web"), "--io-threads", "2", "--reader-threads", "2", *extra]
+
+    def token(self, role, name):
+        result = subprocess.run([self.binaries["RAMS_SERVER"], "token", "add", "--role", role, "--name", name,
+                                 "--data-dir", self.path("server")], capture_output=True, text=True, timeout=60)
+        check(result.returncode == 0, f"token add failed: {result.stderr}")
+        return result.stdout.strip().splitlines()[0]
+
+    async def start_server(self, extra=()):
+        os.makedirs(self.path("server"), exist_ok=True)
+        if self.server is None:
+            self.operator = self.token("operator", "e2e-operator")
+            self.viewer = self.token("viewer", "e2e-viewer")
+            self.gateway_token = self.token("gateway", "e2e-gateway")
+            with open(self.path("gateway.token"), "w") as f:
+                f.write(self.gateway_token + "\n")
+            self.server = self.add("server", self.server_args(extra))
+        # a restart appends to the same stdout file: look only at what this start printed
+        offset = os.path.getsize(self.server.stdout_path) if os.path.exists(self.server.stdout_path) else 0
+        self.server.start()
+
+        def listening():
+            with open(self.server.stdout_path) as f:
+                f.seek(offset)
+                for line in f:
+                    if line.startswith("rams-server listening on"):
+                        return int(line.rsplit(":", 1)[1])
+            check(self.server.running(), f"server exited: {self.server.stderr_tail()}")
+            return None
+
+        self.server_port = await wait_until("the server to listen", 60, listening)
+        if self.proxy:
+            self.proxy.target_port = self.server_port
+        log(f"server on 127.0.0.1:{self.server_port}")
+
+    # --- gateway ---
+    async def start_gateway(self, name, devices, extra=()):
+        if self.proxy is None:
+            self.proxy = await Proxy().start()
+            self.proxy.target_port = self.server_port
+        status_port = free_port()
+        args = [self.binaries["RAMS_GATEWAY"], "--gateway_id", name, "--server",
+                f"ws://127.0.0.1:{self.proxy.port}/ws/gateway", "--token_file", self.path("gateway.token"),
+                "--outbox", self.path(f"{name}.outbox.sqlite"), "--outbox_sync", "normal",
+                "--status_listen", f"127.0.0.1:{status_port}", "--reconnect_min", "100", "--reconnect_max", "1000",
+                "--idle_timeout", "4000", "--ack_timeout", "5000", "--device_retry_max", "500", *extra]
+        for device in devices:
+            args += ["--device", self.path("dev", device)]
+        existing = next((p for p in self.processes if p.name == name), None)
+        process = existing or self.add(name, args)
+        process.status_port = status_port
+        process.args = args
+        process.start()
+        await wait_until(f"{name} /status", 30, lambda: self.gateway_status(process))
+        return process
+
+    def gateway_status(self, gateway):
+        with urllib.request.urlopen(f"http://127.0.0.1:{gateway.status_port}/status", timeout=5) as response:
+            return json.load(response)
+
+    # --- device simulator ---
+    def start_sim(self, serial, extra=(), seed=1, speed=1):
+        os.makedirs(self.path("dev"), exist_ok=True)
+        args = [self.binaries["RAMS_DEVICE_SIM"], "--serial", serial, "--seed", seed, "--speed", speed,
+                "--pty-link", self.path("dev", serial), "--settings", self.path("dev", f"{serial}.settings"), *extra]
+        name = f"sim-{serial}"
+        boots = self.sims.setdefault(serial, [])
+        process = self.add(f"{name}-{len(boots)}", args)
+        boots.append(process)
+        return process.start()
+
+    async def stop_sim(self, process):
+        """Clean stop; returns the summary line's fields as ints/floats."""
+        status = await process.stop(timeout=20)
+        check(status == 0, f"{process.name} exited with {status}: {process.stderr_tail()}")
+        for line in process.stdout().splitlines():
+            if line.startswith("summary "):
+                fields = dict(item.split("=", 1) for item in line.split()[1:])
+                return {k: (float(v) if "." in v else int(v)) for k, v in fields.items()}
+        raise TestFailure(f"{process.name} printed no summary line: {process.stdout()!r}")
+
+    # --- REST ---
+    def http(self, method, path, body=None, token=None, headers=None, timeout=30, port=None):
+        """Returns (status, bytes). Never raises for HTTP error statuses."""
+        url = f"http://127.0.0.1:{port or self.server_port}{path}"
+        data = body if isinstance(body, (bytes, type(None))) else json.dumps(body).encode()
+        request = urllib.request.Request(url, data=data, method=method)
+        if token:
+            request.add_header("Authorization", f"Bearer {token}")
+        if data is not None:
+            request.add_header("Content-Type", "application/json")
+        for key, value in (headers or {}).items():
+            request.add_header(key, value)
+        try:
+            with urllib.request.urlopen(request, timeout=timeout) as response:
+                return response.status, response.read()
+        except urllib.error.HTTPError as error:
+            return error.code, error.read()
+
+    def get_json(self, path, token=None):
+        status, body = self.http("GET", path, token=token or self.operator)
+        check(status == 200, f"GET {path} -> {status} {body[:300]!r}")
+        return json.loads(body)
+
+    def stored_rows(self, serial):
+        """Every stored measurement of a device, from the REST CSV export: list of dict rows."""
+        status, body = self.http("GET", f"/api/v1/devices/{serial}/export.csv?from_ns=0&to_ns=4611686018427387903",
+                                 token=self.operator, timeout=60)
+        if status == 404:
+            return []
+        check(status == 200, f"export.csv of {serial} -> {status} {body[:300]!r}")
+        return list(csv.DictReader(io.StringIO(body.decode())))
+
+    def stored_count(self, serial):
+        return len(self.stored_rows(serial))
+
+    async def wait_stored(self, serial, expected, timeout=60):
+        """Waits until the server holds exactly `expected` rows of the device and still does 1.5 s later."""
+        seen = [None]
+
+        def done():
+            seen[0] = self.stored_count(serial)
+            check(seen[0] <= expected, f"{serial}: server stored {seen[0]} rows, more than the {expected} sent")
+            return seen[0] == expected
+
+        try:
+            await wait_until(f"{expected} rows of {serial}", timeout, done, interval=0.5)
+        except TestFailure as failure:
+            if seen[0] is None:
+                raise
+            raise TestFailure(f"{serial}: server holds {seen[0]} rows, expected exactly {expected} ({failure}); "
+                              f"gateways: {self.gateway_view(serial)}; server: {self.server_ingest_metrics()}")
+        await asyncio.sleep(1.5)
+        again = self.stored_count(serial)
+        check(again == expected, f"{serial}: {again} rows 1.5 s after reaching {expected}")
+        return expected
+
+    def server_ingest_metrics(self):
+        try:
+            status, body = self.http("GET", "/metrics", timeout=5)
+            return [l for l in body.decode().splitlines() if l.startswith(("rams_ingest", "rams_writer_failed"))]
+        except OSError as error:
+            return str(error)
+
+    def gateway_view(self, serial):
+        """What each running gateway says about a device (for failure messages)."""
+        views = []
+        for process in self.processes:
+            if getattr(process, "status_port", None) and process.running():
+                try:
+                    status = self.gateway_status(process)
+                    device = [d for d in status["devices"] if d["serial"] == serial]
+                    views.append({"gateway": process.name, "outbox": status["outbox"], "uplink": status["uplink"],
+                                  "device": device})
+                except (OSError, ValueError) as error:
+                    views.append({"gateway": process.name, "error": str(error)})
+        return views
+
+    def check_rows_unique_and_ordered(self, serial, rows):
+        times = [int(r["t_ns"]) for r in rows]
+        check(all(a < b for a, b in zip(times, times[1:])), f"{serial}: stored t_ns not strictly increasing")
+
+
+def main(test):
+    """Runs `async def test()` with a hard timeout from E2E_TIMEOUT (s); exit status 0 pass, 1 fail, 77 skip."""
+    timeout = float(os.environ.get("E2E_TIMEOUT", "170"))
+    try:
+        asyncio.run(asyncio.wait_for(test(), timeout))
+    except TestFailure as failure:
+        print(f"FAIL: {failure}", flush=True)
+        sys.exit(1)
+    except asyncio.TimeoutError:
+        traceback.print_exc()
+        print(f"FAIL: the test took longer than {timeout} s", flush=True)
+        sys.exit(1)
+    print("PASS", flush=True)

@@ -1,0 +1,106 @@
+"""deploy/: what can be checked on a build machine. Every key of the example configs is an option of the program's
+--help and every option of --help is in the example (so they cannot drift apart); both programs start with the
+example config and stop cleanly on SIGTERM; the systemd units pass `systemd-analyze verify` (when present); the
+nginx example passes `nginx -t` (when nginx is installed)."""
+import json
+import os
+import re
+import shutil
+import subprocess
+
+from harness import System, check, free_port, log, main, wait_until
+
+DEPLOY = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "deploy")
+
+
+def help_options(binary):
+    result = subprocess.run([binary, "--help"], capture_output=True, text=True, timeout=30)
+    check(result.returncode == 0, f"{binary} --help exited {result.returncode}")
+    return set(re.findall(r"^\s+--([a-z][a-z0-9_-]*)", result.stdout, re.M)) - {"help", "config"}
+
+
+def gateway_keys(path):
+    keys = set()
+    for line in open(path):
+        line = line.split("#", 1)[0].strip()
+        if line:
+            keys.add(line.split("=", 1)[0].strip())
+    # commented-out optional keys count as explained
+    for line in open(path):
+        match = re.match(r"#\s*([a-z_]+)\s*=", line)
+        if match:
+            keys.add(match.group(1))
+    return keys
+
+
+async def test():
+    async with System("deploy") as s:
+        server_json = os.path.join(DEPLOY, "config", "rams-server.json")
+        gateway_conf = os.path.join(DEPLOY, "config", "rams-gateway.conf")
+        server_options = help_options(s.binaries["RAMS_SERVER"])
+        server_keys = set(json.load(open(server_json)))
+        check(server_keys == server_options, f"rams-server.json keys vs --help: only in the file "
+              f"{sorted(server_keys - server_options)}, only in --help {sorted(server_options - server_keys)}")
+        gateway_options = help_options(s.binaries["RAMS_GATEWAY"])
+        keys = gateway_keys(gateway_conf)
+        # `token` is the flag form of token_file (visible in the process list): mentioned, not set
+        check(keys - gateway_options == set(), f"rams-gateway.conf keys not in --help: {sorted(keys - gateway_options)}")
+        check(gateway_options - keys <= {"token"}, f"--help options missing from rams-gateway.conf: "
+              f"{sorted(gateway_options - keys - {'token'})}")
+        log(f"config keys match --help: server {len(server_keys)}, gateway {len(keys)}")
+
+        # The server starts from the example file (flags override the deployment paths).
+        await s.start_server(["--config", server_json, "--web-root", s.path("web")])
+        check(s.http("GET", "/healthz")[0] == 200, "healthz with the example config")
+        status, _ = s.http("GET", "/api/v1/devices")
+        check(status == 401, f"anonymous-viewer false in the example: GET /api/v1/devices without token -> {status}")
+        with open(s.path("gateway.token"), "w") as f:
+            f.write(s.gateway_token + "\n")
+        # The example with this machine's paths in place of /etc and /var/lib (the gateway reads token_file while
+        # parsing), every other line as it is.
+        status_port = free_port()
+        local = {"server": f"ws://127.0.0.1:{s.server_port}/ws/gateway", "token_file": s.path("gateway.token"),
+                 "outbox": s.path("outbox.sqlite"), "status_listen": f"127.0.0.1:{status_port}"}
+        lines = []
+        for line in open(gateway_conf):
+            key = line.split("=", 1)[0].strip()
+            if key == "device":
+                line = f"device = {s.path('dev', line.split('/')[-1].strip())}\n"
+            elif key in local and not line.startswith("#"):
+                line = f"{key} = {local[key]}\n"
+            lines.append(line)
+        local_conf = s.path("rams-gateway.conf")
+        open(local_conf, "w").write("".join(lines))
+        gateway = s.add("gateway", [s.binaries["RAMS_GATEWAY"], "--config", local_conf]).start()
+        gateway.status_port = status_port
+        await wait_until("the gateway to connect with the example config", 30,
+                         lambda: s.gateway_status(gateway)["uplink"]["state"] == "connected")
+        check(gateway.running(), f"gateway exited with the example config: {gateway.stderr_tail()}")
+        check(await gateway.stop() == 0, "gateway exit status")
+        check(await s.server.stop() == 0, "server exit status")
+
+        analyze = shutil.which("systemd-analyze")
+        if analyze:
+            for unit in ("rams-server.service", "rams-gateway.service"):
+                text = open(os.path.join(DEPLOY, "systemd", unit)).read()
+                text = text.replace("/usr/local/bin/rams-server", s.binaries["RAMS_SERVER"])
+                text = text.replace("/usr/local/bin/rams-gateway", s.binaries["RAMS_GATEWAY"])
+                path = s.path(unit)
+                open(path, "w").write(text)
+                result = subprocess.run([analyze, "verify", path], capture_output=True, text=True, timeout=60)
+                problems = [l for l in (result.stdout + result.stderr).splitlines() if unit in l]
+                check(result.returncode == 0 and not problems, f"systemd-analyze verify {unit}: {problems or result.stderr}")
+                log(f"systemd-analyze verify {unit}: ok")
+        else:
+            log("SKIPPED part: systemd-analyze not installed")
+        nginx = shutil.which("nginx")
+        if nginx:
+            conf = s.path("nginx.conf")
+            open(conf, "w").write(f"events {{}}\nhttp {{ include {os.path.join(DEPLOY, 'nginx', 'rams.conf')}; }}\n")
+            result = subprocess.run([nginx, "-t", "-c", conf], capture_output=True, text=True, timeout=60)
+            check(result.returncode == 0 or "ssl_certificate" in result.stderr, f"nginx -t: {result.stderr}")
+        else:
+            log("SKIPPED part: nginx not installed, deploy/nginx/rams.conf not checked")
+
+
+main(test)
