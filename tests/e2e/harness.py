@@ -21,6 +21,12 @@ import urllib.error
 import urllib.request
 
 
+# The ci preset's programs run under AddressSanitizer, whose quarantine keeps up to 256 MiB of freed memory
+# resident by design: a smaller one lets the RSS bounds measure the programs, not the sanitizer.
+CHILD_ENVIRONMENT = dict(os.environ)
+CHILD_ENVIRONMENT.setdefault("ASAN_OPTIONS", "quarantine_size_mb=16")
+
+
 class TestFailure(Exception):
     pass
 
@@ -227,7 +233,7 @@ class System:
         return os.path.join(self.directory, *parts)
 
     def add(self, name, args):
-        process = Process(name, args, self.directory)
+        process = Process(name, args, self.directory, env=CHILD_ENVIRONMENT)
         self.processes.append(process)
         return process
 
