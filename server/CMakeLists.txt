@@ -16,10 +16,18 @@ add_library(rams_server_lib
   src/server.cpp
 )
 target_include_directories(rams_server_lib PUBLIC include PRIVATE src)
+# The default --web-root falls back to web/dist of this checkout (see defaultWebRoot()).
+set_source_files_properties(src/config.cpp PROPERTIES COMPILE_DEFINITIONS RAMS_SERVER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(rams_server_lib PUBLIC
   rams::proto_json SQLite::SQLite3 OpenSSL::SSL OpenSSL::Crypto Boost::headers Threads::Threads nlohmann_json::nlohmann_json)
 rams_project_target(rams_server_lib)
 
+# --device: the gateway's library (device link, decoding, outbox) in the server process (local_devices.hpp).
+# Apart from rams_server_lib so the tests and benchmarks do not pull in the gateway.
+add_library(rams_server_local_devices STATIC src/local_devices.cpp)
+target_link_libraries(rams_server_local_devices PUBLIC rams_server_lib rams_gateway_lib)
+rams_project_target(rams_server_local_devices)
+
 add_executable(rams-server src/main.cpp)
-target_link_libraries(rams-server PRIVATE rams_server_lib)
+target_link_libraries(rams-server PRIVATE rams_server_local_devices)
 rams_project_target(rams-server)

@@ -316,6 +316,7 @@ std::string metricsText(Context& context) {
   metric("rams_browsers_connected", "gauge", "Live WebSocket connections.", d(m.browsers));
   metric("rams_live_messages_total", "counter", "Messages queued to browsers.", d(m.live_messages));
   metric("rams_live_dropped_total", "counter", "Live messages dropped for slow browsers.", d(m.live_dropped));
+  metric("rams_live_queued_bytes", "gauge", "Bytes waiting in the browsers' send queues.", d(m.live_queued_bytes));
   metric("rams_protocol_errors_total", "counter", "Rejected WebSocket messages.", d(m.protocol_errors));
   metric("rams_auth_failures_total", "counter", "Rejected tokens.", d(m.auth_failures));
   metric("rams_http_requests_total", "counter", "HTTP requests.", d(m.http_requests));

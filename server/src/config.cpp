@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <stdexcept>
@@ -13,6 +14,16 @@ std::string defaultDataDir() {
   if (const char* dir = std::getenv("RAMS_DATA_DIR"); dir && *dir) return dir;
   if (const char* dir = std::getenv("XDG_DATA_HOME"); dir && *dir) return std::string(dir) + "/rams";
   return "data";
+}
+
+std::string defaultWebRoot() {
+  std::error_code error;
+  if (std::filesystem::is_directory("web/dist", error)) return "web/dist";
+#ifdef RAMS_SERVER_SOURCE_DIR
+  const std::string checkout = std::string(RAMS_SERVER_SOURCE_DIR) + "/web/dist";
+  if (std::filesystem::is_directory(checkout, error)) return checkout;
+#endif
+  return "web/dist";
 }
 
 namespace {
@@ -56,6 +67,10 @@ void apply(ServerConfig& c, const std::string& key, const std::string& value) {
   else if (key == "command-timeout") c.command_timeout_ms = toNumber<unsigned>(key, value, 100, 3'600'000);
   else if (key == "retention-days") c.retention_days = toNumber<unsigned>(key, value, 0, 100'000);
   else if (key == "anonymous-viewer") c.anonymous_viewer = toBool(key, value);
+  else if (key == "device") {
+    if (value.empty()) throw std::invalid_argument("option device: empty path");
+    c.devices.push_back(value);
+  }
   else if (key == "log-level") {
     if (value != "debug" && value != "info" && value != "warn" && value != "error") {
       throw std::invalid_argument("option log-level: '" + value + "' is not debug, info, warn or error");
@@ -74,6 +89,10 @@ void applyFile(ServerConfig& c, const std::string& path) {
     throw std::invalid_argument("config file " + path + " is not a JSON object");
   }
   for (const auto& [key, value] : doc.items()) {
+    if (key == "device" && value.is_array()) {
+      for (const auto& device : value) apply(c, key, device.is_string() ? device.get<std::string>() : device.dump());
+      continue;
+    }
     apply(c, key, value.is_string() ? value.get<std::string>() : value.dump());
   }
 }
@@ -98,6 +117,7 @@ ServerConfig parseServeArguments(const std::vector<std::string>& args) {
     if (key != "config") apply(config, key, value);
   }
   if (config.data_dir.empty()) config.data_dir = defaultDataDir();
+  if (config.web_root.empty()) config.web_root = defaultWebRoot();
   return config;
 }
 
@@ -116,7 +136,8 @@ options (also keys of a JSON config file given with --config FILE; flags overrid
   --port N                 TCP port, 0 = any free port (default 8080)
   --data-dir DIR           database directory, holds rams.db (default $RAMS_DATA_DIR, else $XDG_DATA_HOME/rams,
                            else ./data)
-  --web-root DIR           static files of the dashboard (default web)
+  --web-root DIR           static files of the dashboard (default: ./web/dist if present, else web/dist of
+                           the source checkout the server was built from)
   --io-threads N           network threads (default 2)
   --reader-threads N       REST query threads, one SQLite connection each (default 2)
   --writer-queue N         jobs queued to the database writer; when full, gateways are not read (default 2048)
@@ -125,8 +146,11 @@ options (also keys of a JSON config file given with --config FILE; flags overrid
   --max-message-bytes N    WebSocket message limit (default 1048576)
   --idle-timeout S         HTTP idle timeout, seconds (default 60)
   --live-queue N           messages queued per browser; oldest live data dropped when full (default 256)
-  --live-max-rate HZ       default live samples per second per device to browsers (default 100)
+  --live-max-rate HZ       live samples per second per device to browsers: the default and the cap of a
+                           browser's subscribe.max_rate_hz (default 100)
   --command-timeout MS     default command timeout (default 30000)
+  --device PATH            read a local device (serial port such as /dev/ttyACM0, pty, or tcp:HOST:PORT) in
+                           this process with the gateway's code, as gateway "local"; repeatable (config: a list)
   --retention-days N       delete measurements older than N days, hourly; 0 = keep (default 0)
   --anonymous-viewer BOOL  allow read-only access without a token (default true)
   --log-level LEVEL        debug, info, warn, error (default info)

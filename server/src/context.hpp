@@ -59,6 +59,7 @@ struct Metrics {
   std::atomic<uint64_t> auth_failures{0};
   std::atomic<uint64_t> live_messages{0};        // messages queued to browsers
   std::atomic<uint64_t> live_dropped{0};         // live messages dropped for slow browsers
+  std::atomic<uint64_t> live_queued_bytes{0};    // bytes waiting in every browser's send queue (a shared message counts per browser)
   std::atomic<uint64_t> commands{0};             // commands submitted
   std::atomic<uint64_t> commands_timed_out{0};
 };

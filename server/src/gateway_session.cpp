@@ -279,6 +279,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
 
   void handle(pj::CalibrationResult& result) {
     context_.hub->publish(result.device, result, false);
+    if (result.accepted) context_.hub->deviceCalibrated(result.device, result.axis);
     nlohmann::json record{{"ok", result.accepted}, {"reason", result.reason}, {"axis", result.axis},
                           {"centre_mps2", result.centre_mps2},
                           {"warnings", result.warnings},

@@ -1,6 +1,8 @@
 // One HTTP/1.1 connection: reads a request (bounded header and body), then either upgrades to a WebSocket
 // (/ws/gateway, /ws/live), answers a REST call on the query pool, streams a CSV export chunk by chunk, or serves
 // a static file. Requests on one connection are handled one at a time.
+#include <algorithm>
+#include <cctype>
 #include <filesystem>
 #include <fstream>
 
@@ -28,6 +30,26 @@ std::string contentType(const std::filesystem::path& path) {
   if (ext == ".woff2") return "font/woff2";
   if (ext == ".txt") return "text/plain; charset=utf-8";
   return "application/octet-stream";
+}
+
+// Vite names built assets name-HASH.ext (hash of the content): those never change and may be cached for a year;
+// everything else (index.html above all) is revalidated so a new build shows at once.
+bool isHashedAsset(const std::filesystem::path& path) {
+  const std::string stem = path.stem().string();
+  const auto dash = stem.rfind('-');
+  if (dash == std::string::npos || stem.size() - dash - 1 < 8) return false;
+  return std::all_of(stem.begin() + static_cast<std::ptrdiff_t>(dash) + 1, stem.end(),
+                     [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-'; });
+}
+
+// A plain path without a file extension (/devices/x): a route of the dashboard, not a missing file. Anything
+// odd (empty or dot segments, backslashes) stays a 404.
+bool isDashboardRoute(const std::string& path) {
+  if (path.size() < 2 || path[0] != '/' || path.starts_with("/ws/")) return false;
+  if (path.find("//") != std::string::npos || path.find('\\') != std::string::npos) return false;
+  const auto last = path.rfind('/');
+  if (path.find('.') != std::string::npos && path.find('.') < last) return false;  // dot segments, dotted dirs
+  return path.find('.', last) == std::string::npos;
 }
 
 // Resolves a URL path under the web root; nullopt when it escapes the root or names nothing servable.
@@ -165,7 +187,12 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
                          request.version(), request.keep_alive()));
       return;
     }
-    const auto file = path ? staticPath(context_.config.web_root, *path) : std::nullopt;
+    auto file = path ? staticPath(context_.config.web_root, *path) : std::nullopt;
+    // The dashboard routes in the browser (/devices/..., /tests/...): an extension-less path that names no file
+    // gets index.html, so a reload or a shared link works.
+    if (!file && path && isDashboardRoute(*path)) {
+      file = staticPath(context_.config.web_root, "/");
+    }
     std::error_code error;
     if (!file || std::filesystem::file_size(*file, error) > kMaxStaticFileBytes || error) {
       ++context_.metrics.http_errors_4xx;
@@ -177,6 +204,8 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
     Response response{http::status::ok, request.version()};
     response.set(http::field::content_type, contentType(*file));
     response.set("X-Content-Type-Options", "nosniff");
+    response.set(http::field::cache_control,
+                 isHashedAsset(*file) ? "public, max-age=31536000, immutable" : "no-cache");
     response.keep_alive(request.keep_alive());
     if (request.method() == http::verb::head) {
       response.content_length(body.size());

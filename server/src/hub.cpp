@@ -1,7 +1,10 @@
 #include "hub.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
+#include "rams/proto/json/codec.hpp"
 #include "rams/server/log.hpp"
 #include "rams/server/store.hpp"
 
@@ -18,6 +21,11 @@ Hub::Hub(Context& context) : context_(context) {
     live.update.name = device["name"].get<std::string>();
     live.update.firmware_version = device["firmware"].get<std::string>();
     live.update.last_seen_ns = device["last_seen_ns"].get<int64_t>();
+    const auto& info = device["info"];
+    const auto axis = info.is_object() ? info.value("axis", nlohmann::json()) : nlohmann::json();
+    if (axis.is_array() && axis.size() == 3 && axis[0].is_number() && axis[1].is_number() && axis[2].is_number()) {
+      live.update.axis = std::array<double, 3>{axis[0].get<double>(), axis[1].get<double>(), axis[2].get<double>()};
+    }
   }
 }
 
@@ -108,6 +116,14 @@ void Hub::deviceRenamed(const std::string& serial, const std::string& name) {
   pushDeviceUpdate(serial);
 }
 
+void Hub::deviceCalibrated(const std::string& serial, const std::array<double, 3>& axis) {
+  {
+    std::lock_guard lock(mutex_);
+    liveDevice(serial).update.axis = axis;
+  }
+  pushDeviceUpdate(serial);
+}
+
 void Hub::pushDeviceUpdate(const std::string& serial) {
   pj::DeviceUpdate update;
   {
@@ -190,49 +206,74 @@ void Hub::sendTo(const std::string& gateway_id, const pj::Message& message) {
   if (peer) peer->send(std::make_shared<const std::string>(pj::serialize(message)), false);
 }
 
+int64_t Hub::intervalFor(double max_rate_hz) const {
+  const double cap = context_.config.live_max_rate_hz;
+  const double rate = max_rate_hz > 0 ? std::min(max_rate_hz, cap) : cap;
+  return std::max<int64_t>(1, std::llround(1e9 / rate));
+}
+
 void Hub::publishBatch(const pj::MeasurementBatch& batch) {
   const auto& in = batch.samples;
   if (in.size() == 0) return;
-  pj::LiveBatch live;
-  live.device = batch.device;
+  // Browsers grouped by their live interval: each group gets one decimated message, serialized once.
+  std::map<int64_t, std::vector<std::shared_ptr<WebSocketPeer>>> groups;
+  std::vector<std::pair<std::shared_ptr<const std::string>, const std::vector<std::shared_ptr<WebSocketPeer>>*>> out;
   {
     std::lock_guard lock(mutex_);
     auto& device = liveDevice(batch.device);
     const size_t last = in.size() - 1;
+    if (device.last_t_ns > 0 && in.t_ns[last] > device.last_t_ns) {
+      device.source_rate_hz = static_cast<double>(in.size()) * 1e9 / static_cast<double>(in.t_ns[last] - device.last_t_ns);
+    } else if (in.size() >= 2 && in.t_ns[last] > in.t_ns[0]) {
+      device.source_rate_hz = static_cast<double>(last) * 1e9 / static_cast<double>(in.t_ns[last] - in.t_ns[0]);
+    }
     device.last_angle_rad = in.angle_rad[last];
     device.last_t_ns = in.t_ns[last];
     device.stationary = in.stationary[last] != 0;
     device.update.last_seen_ns = std::max(device.update.last_seen_ns, in.t_ns[last]);
-    double rate_hz = 0;
-    if (in.size() >= 2 && in.t_ns[last] > in.t_ns[0]) {
-      rate_hz = static_cast<double>(last) * 1e9 / static_cast<double>(in.t_ns[last] - in.t_ns[0]);
+    for (const auto& [key, browser] : browsers_) {
+      if (browser.all || browser.devices.count(batch.device)) {
+        if (auto peer = browser.peer.lock()) groups[browser.interval_ns].push_back(std::move(peer));
+      }
     }
-    const double wanted = context_.config.live_max_rate_hz;
-    const auto decimation = static_cast<uint32_t>(std::max(1.0, std::round(rate_hz / wanted)));
-    live.decimation = decimation;
-    live.samples.reserve(in.size() / decimation + 1);
-    for (size_t i = 0; i < in.size(); ++i) {
-      if ((device.decimation_phase + i) % decimation == 0) {
+    for (const auto& [interval_ns, peers] : groups) {
+      // The latest sample of each interval that this batch reaches, so the browser sees the newest value at once;
+      // an interval already served by an earlier batch is skipped. A clock that jumps back restarts the count.
+      int64_t& sent = device.last_interval.try_emplace(interval_ns, std::numeric_limits<int64_t>::min()).first->second;
+      pj::LiveBatch live;
+      live.device = batch.device;
+      const double out_rate = 1e9 / static_cast<double>(interval_ns);
+      live.decimation = static_cast<uint32_t>(std::clamp(std::round(device.source_rate_hz / out_rate), 1.0, 1e6));
+      const int64_t first_interval = in.t_ns[0] / interval_ns;
+      if (sent != std::numeric_limits<int64_t>::min() && first_interval < sent - std::max<int64_t>(1, 1'000'000'000 / interval_ns)) {
+        sent = std::numeric_limits<int64_t>::min();
+      }
+      for (size_t i = 0; i < in.size(); ++i) {
+        const int64_t interval = in.t_ns[i] / interval_ns;
+        if (interval <= sent) continue;
+        if (i + 1 < in.size() && in.t_ns[i + 1] / interval_ns == interval) continue;  // a later one is in this interval
         live.samples.push(in.t_ns[i], in.angle_rad[i], in.sigma_rad[i], in.stationary[i] != 0, in.bias_radps[i],
                           in.status[i]);
+        sent = interval;
       }
+      if (live.samples.size() == 0) continue;
+      std::string text;
+      pj::serializeTo(text, live);
+      out.emplace_back(std::make_shared<const std::string>(std::move(text)), &peers);
     }
-    device.decimation_phase += in.size();
-    bool anyone = false;
-    for (const auto& [peer, browser] : browsers_) {
-      if (browser.all || browser.devices.count(batch.device)) {
-        anyone = true;
-        break;
-      }
-    }
-    if (!anyone || live.samples.size() == 0) return;
+    // Forget intervals no browser uses any more (a browser may change its rate with every subscribe).
+    std::erase_if(device.last_interval, [&](const auto& entry) { return groups.count(entry.first) == 0; });
   }
-  publish(batch.device, live, true);
+  for (const auto& [text, peers] : out) {
+    for (const auto& peer : *peers) peer->send(text, true);
+  }
 }
 
 void Hub::addBrowser(const std::shared_ptr<WebSocketPeer>& peer) {
   std::lock_guard lock(mutex_);
-  browsers_[peer.get()].peer = peer;
+  auto& browser = browsers_[peer.get()];
+  browser.peer = peer;
+  browser.interval_ns = intervalFor(0);
 }
 
 void Hub::removeBrowser(const WebSocketPeer* peer) {
@@ -240,7 +281,7 @@ void Hub::removeBrowser(const WebSocketPeer* peer) {
   browsers_.erase(peer);
 }
 
-void Hub::subscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices) {
+void Hub::subscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices, double max_rate_hz) {
   std::vector<pj::DeviceUpdate> snapshot;
   std::shared_ptr<WebSocketPeer> target;
   {
@@ -248,6 +289,7 @@ void Hub::subscribe(const WebSocketPeer* peer, const std::vector<std::string>& d
     const auto it = browsers_.find(peer);
     if (it == browsers_.end()) return;
     target = it->second.peer.lock();
+    it->second.interval_ns = intervalFor(max_rate_hz);  // the latest subscribe sets the connection's rate
     for (const auto& device : devices) {
       if (device == "*") {
         it->second.all = true;

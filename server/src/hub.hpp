@@ -31,6 +31,8 @@ class Hub {
   void deviceHello(const pj::DeviceHello& hello, const std::string& gateway_id);
   void deviceStatus(const pj::DeviceStatus& status, const std::string& gateway_id);
   void deviceRenamed(const std::string& serial, const std::string& name);
+  // An accepted calibration: the device now measures about this axis.
+  void deviceCalibrated(const std::string& serial, const std::array<double, 3>& axis);
   nlohmann::json liveStatus(const std::string& serial);
   std::vector<pj::CommittedSeq> committedFor(const std::string& gateway_id);
 
@@ -45,7 +47,8 @@ class Hub {
   // ---- browsers ----
   void addBrowser(const std::shared_ptr<WebSocketPeer>& peer);
   void removeBrowser(const WebSocketPeer* peer);
-  void subscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices);
+  // max_rate_hz: live samples per second per device this browser wants (0 = --live-max-rate, which also caps it).
+  void subscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices, double max_rate_hz = 0);
   void unsubscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices);
   // Sends to every browser subscribed to the device.
   void publish(const std::string& serial, const pj::Message& message, bool droppable);
@@ -69,12 +72,15 @@ class Hub {
     double last_angle_rad = 0;
     int64_t last_t_ns = 0;
     bool stationary = false;
-    uint64_t decimation_phase = 0;
+    double source_rate_hz = 0;  // measured from successive batches
+    // Per live interval length (ns): index of the last interval a sample was sent for (t_ns / interval).
+    std::map<int64_t, int64_t> last_interval;
   };
   struct Browser {
     std::weak_ptr<WebSocketPeer> peer;
     bool all = false;
     std::set<std::string> devices;
+    int64_t interval_ns = 0;  // one live sample per device per interval; set at subscribe
   };
   struct Pending {
     std::string serial;
@@ -88,6 +94,7 @@ class Hub {
   void sendTo(const std::string& gateway_id, const pj::Message& message);
   LiveDevice& liveDevice(const std::string& serial);  // mutex_ held
   void pushDeviceUpdate(const std::string& serial);    // mutex_ must NOT be held
+  int64_t intervalFor(double max_rate_hz) const;
 
   Context& context_;
   std::mutex mutex_;

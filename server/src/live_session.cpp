@@ -18,6 +18,7 @@ class LiveSession : public WebSocketPeer, public std::enable_shared_from_this<Li
 
   ~LiveSession() override {
     if (accepted_) --context_.metrics.browsers;
+    context_.metrics.live_queued_bytes -= queued_bytes_;
   }
 
   void run(Request request) {
@@ -66,10 +67,13 @@ class LiveSession : public WebSocketPeer, public std::enable_shared_from_this<Li
         closeWith(websocket::close_code::policy_error);
         return;
       }
+      forget(victim->text->size());
       queue_.erase(victim);
       ++context_.metrics.live_dropped;
     }
     ++context_.metrics.live_messages;
+    queued_bytes_ += text->size();
+    context_.metrics.live_queued_bytes += text->size();
     queue_.push_back({std::move(text), droppable});
     if (queue_.size() == 1) writeNext();
   }
@@ -77,12 +81,19 @@ class LiveSession : public WebSocketPeer, public std::enable_shared_from_this<Li
   void writeNext() {
     ws_.async_write(net::buffer(*queue_.front().text), [self = shared_from_this()](beast::error_code error, size_t) {
       if (error) {
+        self->forget(self->queued_bytes_);
         self->queue_.clear();
         return;
       }
+      self->forget(self->queue_.front().text->size());
       self->queue_.pop_front();
       if (!self->queue_.empty()) self->writeNext();
     });
+  }
+
+  void forget(size_t bytes) {
+    queued_bytes_ -= bytes;
+    context_.metrics.live_queued_bytes -= bytes;
   }
 
   void closeWith(websocket::close_code code) {
@@ -111,7 +122,7 @@ class LiveSession : public WebSocketPeer, public std::enable_shared_from_this<Li
       ++context_.metrics.protocol_errors;
       sendError(pj::toError(*error));
     } else if (auto* subscribe = std::get_if<pj::Subscribe>(&std::get<pj::Message>(parsed))) {
-      context_.hub->subscribe(this, subscribe->devices);
+      context_.hub->subscribe(this, subscribe->devices, subscribe->max_rate_hz);
     } else if (auto* unsubscribe = std::get_if<pj::Unsubscribe>(&std::get<pj::Message>(parsed))) {
       context_.hub->unsubscribe(this, unsubscribe->devices);
     } else {
@@ -130,6 +141,7 @@ class LiveSession : public WebSocketPeer, public std::enable_shared_from_this<Li
   std::string principal_;
   beast::flat_buffer buffer_;
   std::deque<Item> queue_;
+  size_t queued_bytes_ = 0;  // sum of the queued messages' sizes
   bool accepted_ = false;
   bool closing_ = false;
 };

@@ -5,8 +5,10 @@
 #include <cstring>
 #include <filesystem>
 #include <iostream>
+#include <memory>
 #include <thread>
 
+#include "local_devices.hpp"
 #include "rams/server/config.hpp"
 #include "rams/server/log.hpp"
 #include "rams/server/server.hpp"
@@ -122,13 +124,18 @@ int serve(const std::vector<std::string>& args) {
   sigaddset(&signals, SIGINT);
   sigaddset(&signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);  // every thread inherits this; one thread waits for the signal
+  std::filesystem::create_directories(config.data_dir);
+  std::unique_ptr<LocalDevices> local;
+  if (!config.devices.empty()) local = std::make_unique<LocalDevices>(config);
   Server server(config);
   g_server = &server;
   server.start();
   std::cout << "rams-server listening on " << config.listen_address << ":" << server.port() << std::endl;
+  if (local) local->start(server.port());
   int signal = 0;
   sigwait(&signals, &signal);
   log(LogLevel::info, "shutdown", {{"signal", signal == SIGTERM ? "SIGTERM" : "SIGINT"}});
+  if (local) local->stop();  // first, so what the devices sent last reaches the database
   server.stop();
   return 0;
 }

@@ -120,7 +120,15 @@ struct Server::Impl {
   bool started = false;
 };
 
-Server::Server(ServerConfig config) : impl_(std::make_unique<Impl>(std::move(config))) {}
+namespace {
+ServerConfig withDefaults(ServerConfig config) {
+  if (config.data_dir.empty()) config.data_dir = defaultDataDir();
+  if (config.web_root.empty()) config.web_root = defaultWebRoot();
+  return config;
+}
+}  // namespace
+
+Server::Server(ServerConfig config) : impl_(std::make_unique<Impl>(withDefaults(std::move(config)))) {}
 
 Server::~Server() { stop(); }
 

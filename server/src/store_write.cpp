@@ -163,7 +163,11 @@ BatchOutcome writeBatch(Database& db, const std::string& serial, int64_t seq, co
 void deviceHello(Database& db, const std::string& serial, const std::string& firmware, const nlohmann::json& info,
                  const std::string& gateway_id, int64_t now_ns) {
   const int64_t id = ensureDevice(db, serial, now_ns);
-  db.cached("UPDATE devices SET firmware=?, info=?, gateway_id=?, last_seen_ns=? WHERE id=?")
+  // The stored calibration summary survives a hello that still reports an axis (the same one, from the device).
+  db.cached(
+        "UPDATE devices SET firmware=?1, gateway_id=?3, last_seen_ns=?4, info=CASE "
+        "WHEN json_type(?2, '$.axis') = 'array' AND json_valid(info) AND json_type(info, '$.calibration') = 'object' "
+        "THEN json_set(?2, '$.calibration', json_extract(info, '$.calibration')) ELSE ?2 END WHERE id=?5")
       .bind(1, firmware)
       .bind(2, info.dump())
       .bind(3, gateway_id)
@@ -240,7 +244,25 @@ int64_t insertCalibration(Database& db, const std::string& serial, std::optional
     insert.bindNull(6);
   }
   insert.bind(7, axis).bind(8, result.dump()).run();
-  return db.lastInsertId();
+  const int64_t id = db.lastInsertId();
+  // The device now holds the accepted axis: show it (and its quality) in the device's info at once, without
+  // waiting for the next device_hello (which reports the same axis).
+  if (result.value("ok", false) && axis) {
+    const nlohmann::json calibration{{"id", id},
+                                     {"t_ns", t_ns},
+                                     {"quality", result.value("quality", nlohmann::json())},
+                                     {"quality_figures", result.value("quality_figures", nlohmann::json::object())},
+                                     {"triggered_by", triggered_by}};
+    db.cached(
+          "UPDATE devices SET info=json_set(CASE WHEN json_valid(info) THEN info ELSE '{}' END, "
+          "'$.axis', json(?), '$.centre_mps2', json(?), '$.calibration', json(?)) WHERE id=?")
+        .bind(1, *axis)
+        .bind(2, result.value("centre_mps2", nlohmann::json()).dump())
+        .bind(3, calibration.dump())
+        .bind(4, device_id)
+        .run();
+  }
+  return id;
 }
 
 int64_t createTest(Database& db, const nlohmann::json& body, int64_t now_ns) {

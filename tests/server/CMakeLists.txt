@@ -1,6 +1,20 @@
+# The Beast test clients and the server fixture, compiled once (each test file sees only declarations).
+add_library(rams_server_test_support STATIC server_fixture.cpp)
+target_link_libraries(rams_server_test_support PUBLIC rams_server_lib GTest::gtest)
+rams_project_target(rams_server_test_support)
+
 rams_gtest(NAME rams_server_tests
   SOURCES test_store.cpp test_ingest.cpp test_rest.cpp test_live_commands.cpp
-  LIBS rams_server_lib
+  LIBS rams_server_test_support
   LABELS server
   TIMEOUT 120)
-target_compile_definitions(rams_server_tests PRIVATE RAMS_SERVER_OPENAPI="${PROJECT_SOURCE_DIR}/server/openapi.json")
+target_compile_definitions(rams_server_tests PRIVATE RAMS_SERVER_OPENAPI="${PROJECT_SOURCE_DIR}/server/openapi.json"
+  RAMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# rams-server --device against rams-device-sim on a pty (python3, the e2e harness; no compile time).
+find_program(RAMS_SERVER_TEST_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(RAMS_SERVER_TEST_PYTHON)
+  add_test(NAME server.local_device COMMAND ${RAMS_SERVER_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_local_device.py)
+  set_tests_properties(server.local_device PROPERTIES LABELS server TIMEOUT 150 ENVIRONMENT
+    "RAMS_SERVER=$<TARGET_FILE:rams-server>;RAMS_GATEWAY=$<TARGET_FILE:rams-gateway>;RAMS_DEVICE_SIM=$<TARGET_FILE:rams-device-sim>;PYTHONDONTWRITEBYTECODE=1;E2E_TIMEOUT=140")
+endif()

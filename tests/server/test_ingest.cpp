@@ -152,6 +152,27 @@ TEST_F(IngestTest, DeviceHelloStatusEventsAndCalibrationAreStored) {
   const auto calibrations = get(port_, "/api/v1/devices/dev-H/calibrations").parsed()["calibrations"];
   ASSERT_EQ(calibrations.size(), 1u);
   EXPECT_EQ(calibrations[0]["axis"], json::array({0.0, 0.0, 1.0}));
+  // The accepted axis and its quality show in the device list without waiting for a device_hello.
+  auto listed = get(port_, "/api/v1/devices").parsed()["devices"][0];
+  EXPECT_EQ(listed["info"]["axis"], json::array({0.0, 0.0, 1.0}));
+  EXPECT_EQ(listed["info"]["calibration"]["id"], calibrations[0]["id"]);
+  EXPECT_EQ(listed["info"]["calibration"]["quality_figures"]["positions_used"], 3);
+  EXPECT_EQ(listed["info"]["sample_rate_hz"], 1000.0);  // the rest of the hello's info is kept
+  // A later hello that reports the axis keeps the calibration summary; one without an axis (the device lost its
+  // calibration) clears both.
+  hello.axis = std::array<double, 3>{0, 0, 1};
+  ASSERT_TRUE(gateway->send(hello));
+  ASSERT_TRUE(gateway->send(makeBatch("dev-H", 2, kT0 + 20, 1)));
+  ASSERT_TRUE(waitAck(*gateway, "dev-H", 2));
+  listed = get(port_, "/api/v1/devices").parsed()["devices"][0];
+  EXPECT_EQ(listed["info"]["calibration"]["id"], calibrations[0]["id"]);
+  hello.axis.reset();
+  ASSERT_TRUE(gateway->send(hello));
+  ASSERT_TRUE(gateway->send(makeBatch("dev-H", 3, kT0 + 30, 1)));
+  ASSERT_TRUE(waitAck(*gateway, "dev-H", 3));
+  listed = get(port_, "/api/v1/devices").parsed()["devices"][0];
+  EXPECT_TRUE(listed["info"]["axis"].is_null());
+  EXPECT_FALSE(listed["info"].contains("calibration"));
 }
 
 }  // namespace

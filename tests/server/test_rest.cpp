@@ -1,6 +1,7 @@
 // REST: every route, roles, bad input -> 4xx JSON errors, OpenAPI document in step with the routes, CSV, static.
 #include <fstream>
 #include <set>
+#include <tuple>
 
 #include "server_fixture.hpp"
 
@@ -20,7 +21,7 @@ class RestTest : public ServerFixture {
     ASSERT_TRUE(waitAck(*gateway, "dev-1", 10));
   }
   HttpResult post(const std::string& target, const std::string& body, const std::string& token) {
-    return httpRequest(port_, http::verb::post, target, body, token);
+    return httpRequest(port_, "POST", target, body, token);
   }
   int64_t createTest() {
     auto created = post("/api/v1/tests",
@@ -61,7 +62,7 @@ TEST_F(RestTest, OpenApiDocumentsExactlyTheRoutes) {
     for (const auto& [name, value] : {std::pair<std::string, std::string>{"{serial}", "dev-1"}, {"{id}", "1"}, {"{kind}", "zero"}}) {
       if (auto at = target.find(name); at != std::string::npos) target.replace(at, name.size(), value);
     }
-    const auto result = httpRequest(port_, http::string_to_verb(method), target, "{}", admin_token_);
+    const auto result = httpRequest(port_, method, target, "{}", admin_token_);
     EXPECT_NE(result.status, 405u) << method << " " << target;
     EXPECT_FALSE(result.status == 404 && result.parsed().value("code", "") == "no_route") << method << " " << target;
   }
@@ -72,16 +73,16 @@ TEST_F(RestTest, DevicesListDetailRename) {
   ASSERT_EQ(list["devices"].size(), 1u);
   EXPECT_EQ(list["devices"][0]["serial"], "dev-1");
   EXPECT_TRUE(list["devices"][0]["live"]["connected"].is_boolean());
-  auto renamed = httpRequest(port_, http::verb::patch, "/api/v1/devices/dev-1", R"({"name":"left elevator"})", operator_token_);
+  auto renamed = httpRequest(port_, "PATCH", "/api/v1/devices/dev-1", R"({"name":"left elevator"})", operator_token_);
   EXPECT_EQ(renamed.status, 200u) << renamed.body;
   EXPECT_EQ(get(port_, "/api/v1/devices/dev-1").parsed()["name"], "left elevator");
   expectError(get(port_, "/api/v1/devices/nope"), 404, "not_found");
-  expectError(httpRequest(port_, http::verb::patch, "/api/v1/devices/dev-1", R"({"name":"x"})"), 403, "forbidden");
-  expectError(httpRequest(port_, http::verb::patch, "/api/v1/devices/dev-1", R"({"name":"x"})", viewer_token_), 403, "forbidden");
-  expectError(httpRequest(port_, http::verb::patch, "/api/v1/devices/dev-1", R"({"name":"x"})", "rams_bad"), 401, "unauthorized");
-  expectError(httpRequest(port_, http::verb::patch, "/api/v1/devices/dev-1", R"({"name":5})", operator_token_), 400, "bad_body");
-  expectError(httpRequest(port_, http::verb::patch, "/api/v1/devices/dev-1", "not json", operator_token_), 400, "bad_body");
-  expectError(httpRequest(port_, http::verb::patch, "/api/v1/devices/dev-1", R"({"name":")" + std::string(500, 'x') + "\"}", operator_token_), 400, "bad_body");
+  expectError(httpRequest(port_, "PATCH", "/api/v1/devices/dev-1", R"({"name":"x"})"), 403, "forbidden");
+  expectError(httpRequest(port_, "PATCH", "/api/v1/devices/dev-1", R"({"name":"x"})", viewer_token_), 403, "forbidden");
+  expectError(httpRequest(port_, "PATCH", "/api/v1/devices/dev-1", R"({"name":"x"})", "rams_bad"), 401, "unauthorized");
+  expectError(httpRequest(port_, "PATCH", "/api/v1/devices/dev-1", R"({"name":5})", operator_token_), 400, "bad_body");
+  expectError(httpRequest(port_, "PATCH", "/api/v1/devices/dev-1", "not json", operator_token_), 400, "bad_body");
+  expectError(httpRequest(port_, "PATCH", "/api/v1/devices/dev-1", R"({"name":")" + std::string(500, 'x') + "\"}", operator_token_), 400, "bad_body");
 }
 
 TEST_F(RestTest, TestsLifecycleAndFilters) {
@@ -102,8 +103,8 @@ TEST_F(RestTest, TestsLifecycleAndFilters) {
   ASSERT_EQ(data["series"].size(), 1u);
   EXPECT_EQ(data["series"][0]["device"], "dev-1");
   EXPECT_LE(data["series"][0]["count"].get<int64_t>(), 100);
-  expectError(httpRequest(port_, http::verb::delete_, "/api/v1/tests/" + std::to_string(id), "", operator_token_), 403, "forbidden");
-  EXPECT_EQ(httpRequest(port_, http::verb::delete_, "/api/v1/tests/" + std::to_string(id), "", admin_token_).status, 200u);
+  expectError(httpRequest(port_, "DELETE", "/api/v1/tests/" + std::to_string(id), "", operator_token_), 403, "forbidden");
+  EXPECT_EQ(httpRequest(port_, "DELETE", "/api/v1/tests/" + std::to_string(id), "", admin_token_).status, 200u);
   expectError(get(port_, "/api/v1/tests/" + std::to_string(id)), 404, "not_found");
 }
 
@@ -122,7 +123,7 @@ TEST_F(RestTest, BadIdsRangesAndBodiesAre4xx) {
   expectError(get(port_, "/api/v1/commands/77"), 404, "not_found");
   expectError(get(port_, "/api/v1/nothing"), 404, "no_route");
   expectError(get(port_, "/api/v1/devices/%zz"), 400, "bad_target");
-  expectError(httpRequest(port_, http::verb::put, "/api/v1/devices", "", admin_token_), 405, "method_not_allowed");
+  expectError(httpRequest(port_, "PUT", "/api/v1/devices", "", admin_token_), 405, "method_not_allowed");
   expectError(post("/api/v1/tests", "[]", operator_token_), 400, "bad_body");
   expectError(post("/api/v1/tests", R"({"aircraft":"x"})", operator_token_), 400, "bad_body");
   expectError(post("/api/v1/tests", R"({"name":"a","surfaces":"dev-1"})", operator_token_), 400, "bad_body");
@@ -163,11 +164,48 @@ TEST_F(RestTest, StaticFilesAndTraversal) {
   EXPECT_EQ(index.status, 200u);
   EXPECT_EQ(index.body, "<h1>RAMS</h1>");
   EXPECT_EQ(index.content_type, "text/html; charset=utf-8");
+  EXPECT_EQ(index.cache_control, "no-cache");
+  // A Vite build: hashed assets are immutable, the rest revalidates; MIME types the browser insists on.
+  std::filesystem::create_directories(dir_.path() / "web" / "assets");
+  for (const char* name : {"index-4f9a1c2B.js", "index-Dk3_x9aQ.css", "logo.svg", "inter-latin-5b2c7d1e.woff2"}) {
+    std::ofstream(dir_.path() / "web" / "assets" / name) << "x";
+  }
+  const std::vector<std::tuple<std::string, std::string, std::string>> expected{
+      {"/assets/index-4f9a1c2B.js", "text/javascript; charset=utf-8", "public, max-age=31536000, immutable"},
+      {"/assets/index-Dk3_x9aQ.css", "text/css; charset=utf-8", "public, max-age=31536000, immutable"},
+      {"/assets/logo.svg", "image/svg+xml", "no-cache"},
+      {"/assets/inter-latin-5b2c7d1e.woff2", "font/woff2", "public, max-age=31536000, immutable"}};
+  for (const auto& [target, type, cache] : expected) {
+    const auto asset = get(port_, target);
+    EXPECT_EQ(asset.status, 200u) << target;
+    EXPECT_EQ(asset.content_type, type) << target;
+    EXPECT_EQ(asset.cache_control, cache) << target;
+  }
+  // Dashboard routes (no extension) reload into index.html; a missing asset or API path is still a 404.
+  EXPECT_EQ(get(port_, "/devices/dev-1").body, "<h1>RAMS</h1>");
+  expectError(get(port_, "/assets/missing-12345678.js"), 404, "not_found");
+  expectError(get(port_, "/api/v1/nothing"), 404, "no_route");
   for (const std::string& bad : std::vector<std::string>{"/../secret.txt", "/%2e%2e/secret.txt", "/a/../../secret.txt", "/..%2fsecret.txt", "//etc/passwd"}) {
     auto result = get(port_, bad);
     EXPECT_EQ(result.status, 404u) << bad;
     EXPECT_EQ(result.body.find("secret"), std::string::npos) << bad;
   }
+}
+
+TEST(WebRootTest, DefaultIsWebDistOfTheCurrentDirectoryWhenPresent) {
+  TempDir dir;
+  const auto previous = std::filesystem::current_path();
+  std::filesystem::current_path(dir.path());
+  const std::string without = defaultWebRoot();
+  std::filesystem::create_directories(dir.path() / "web" / "dist");
+  const std::string with = defaultWebRoot();
+  std::filesystem::current_path(previous);
+  EXPECT_EQ(with, "web/dist");
+  // Elsewhere: this checkout's web/dist once the dashboard is built, else web/dist relative to the directory.
+  EXPECT_TRUE(without == "web/dist" || without == std::string(RAMS_SOURCE_DIR) + "/web/dist") << without;
+  ServerConfig config = parseServeArguments({});
+  EXPECT_FALSE(config.web_root.empty());
+  EXPECT_EQ(parseServeArguments({"--web-root", "/srv/rams"}).web_root, "/srv/rams");
 }
 
 TEST_F(RestTest, HealthAndMetrics) {

@@ -12,7 +12,8 @@ struct ServerConfig {
   uint16_t port = 8080;                    // TCP port for HTTP and WebSocket; 0 = any free port (tests)
   // Directory holding rams.db (+ WAL). Default: $RAMS_DATA_DIR, else $XDG_DATA_HOME/rams, else ./data.
   std::string data_dir;
-  std::string web_root = "web";            // static files (the dashboard); index.html served at /
+  // Static files (the dashboard built by Vite); index.html served at /. Empty = defaultWebRoot().
+  std::string web_root;
   unsigned io_threads = 2;                 // threads running the network event loop
   unsigned reader_threads = 2;             // threads (each with its own SQLite connection) for REST queries
   size_t writer_queue_jobs = 2048;         // bounded queue to the writer; full = stop reading from gateways
@@ -26,12 +27,18 @@ struct ServerConfig {
   unsigned retention_days = 0;             // measurements older than this are deleted hourly; 0 = keep forever
   bool anonymous_viewer = true;            // GET routes and /ws/live work without a token (viewer role)
   std::string log_level = "info";          // debug, info, warn, error
+  // Local devices read in this process (serial port, pty or tcp:HOST:PORT; --device, repeatable): see
+  // local_devices.hpp. Empty = none.
+  std::vector<std::string> devices;
 
   std::string databasePath() const { return data_dir + "/rams.db"; }
 };
 
 // Default data directory as documented on ServerConfig::data_dir.
 std::string defaultDataDir();
+// Default web root: web/dist under the current directory if it exists, else web/dist in the source checkout this
+// server was built from if that exists, else "web/dist" (relative to the current directory).
+std::string defaultWebRoot();
 
 // Parses "serve" flags (and --config FILE first). Throws std::invalid_argument naming the bad option.
 ServerConfig parseServeArguments(const std::vector<std::string>& args);
