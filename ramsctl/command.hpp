@@ -18,5 +18,11 @@ struct Command {
 
 int runReplay(std::span<const std::string_view> arguments);
 int runSimulate(std::span<const std::string_view> arguments);
+// Field commands over USB (field_commands.cpp).
+int runMonitor(std::span<const std::string_view> arguments);
+int runCalibrate(std::span<const std::string_view> arguments);
+int runZero(std::span<const std::string_view> arguments);
+int runInfo(std::span<const std::string_view> arguments);
+int runRecord(std::span<const std::string_view> arguments);
 
 }  // namespace rams::ramsctl

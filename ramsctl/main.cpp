@@ -11,6 +11,11 @@ namespace {
 constexpr Command commands[] = {
     {"replay", "estimate the rotation angle from a recorded raw IMU CSV file", &runReplay},
     {"simulate", "write a simulated raw IMU CSV file (with the true angle) to try replay on", &runSimulate},
+    {"monitor", "live angle (degrees), stationary flag and status of a device on a port", &runMonitor},
+    {"calibrate", "guided hinge-axis calibration (Algorithm A1) of a device on a port", &runCalibrate},
+    {"zero", "make the current position the angle zero of a device on a port", &runZero},
+    {"info", "what a device on a port says about itself (serial, firmware, axis)", &runInfo},
+    {"record", "record a device's measurements (and raw IMU data) to CSV in the replay format", &runRecord},
 };
 
 void printHelp(std::FILE* out) {

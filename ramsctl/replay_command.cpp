@@ -9,6 +9,7 @@
 
 #include "atomic_output.hpp"
 #include "command.hpp"
+#include "calibration_text.hpp"
 #include "csv_format.hpp"
 #include "imu_csv.hpp"
 #include "options.hpp"
@@ -59,20 +60,6 @@ double estimateSampleRate(const std::vector<Sample>& samples) {
   for (std::size_t k = stride; k < samples.size(); k += stride) steps.push_back(samples[k].t - samples[k - 1].t);
   std::nth_element(steps.begin(), steps.begin() + static_cast<long>(steps.size() / 2), steps.end());
   return 1.0 / steps[steps.size() / 2];
-}
-
-nlohmann::json warningsOf(uint16_t warnings) {
-  nlohmann::json list = nlohmann::json::array();
-  if (warnings & core::warning_axis_steep)
-    list.push_back("hinge axis steeper than 60° above the horizontal: accuracy is reduced (§6)");
-  if (warnings & core::warning_gyro_axis_used)
-    list.push_back("the axis comes from the gyroscope because the stationary positions could not give it");
-  if (warnings & core::warning_centre_poor)
-    list.push_back("positions too clustered to fit the gravity-circle centre: accelerometer bias not estimated");
-  if (warnings & core::warning_gyro_unchecked)
-    list.push_back("too little motion to cross-check the axis with the gyroscope");
-  if (warnings & core::warning_positions_merged) list.push_back("some stops were at the same position and were merged");
-  return list;
 }
 
 }  // namespace
@@ -140,7 +127,7 @@ int runReplay(std::span<const std::string_view> arguments) {
                        {"centre_estimated", axis.centre_estimated},
                        {"centre_m_s2", {axis.centre.x(), axis.centre.y(), axis.centre.z()}},
                        {"from_gyro", axis.from_gyro}};
-    for (const auto& warning : warningsOf(calibration.warnings)) warnings.push_back(warning);
+    for (const auto& warning : calibrationWarningTexts(calibration.warnings)) warnings.push_back(warning);
   }
 
   AtomicOutputFile output{std::string(*output_path)};

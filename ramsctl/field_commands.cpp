@@ -1,0 +1,552 @@
+// Field commands over USB (issue 5 §2): monitor, calibrate, zero, info, record. Each opens the device with
+// DeviceSession (the gateway's DeviceLink) and talks the binary protocol directly; no server involved.
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "atomic_output.hpp"
+#include "calibration_text.hpp"
+#include "command.hpp"
+#include "csv_format.hpp"
+#include "device_session.hpp"
+#include "options.hpp"
+#include "rams/core/types.hpp"
+#include "rams/gateway/device_names.hpp"
+
+namespace rams::ramsctl {
+namespace {
+
+using namespace std::chrono_literals;
+constexpr double kDegPerRad = 180.0 / 3.14159265358979323846;
+constexpr auto kCommandTimeout = 3s;
+
+int fail(const std::string& command, const std::string& message, int status = exit_failure) {
+  std::fprintf(stderr, "ramsctl %s: %s\n", command.c_str(), message.c_str());
+  return status;
+}
+
+// `ramsctl <name> <port> [options]`: the port first, then options. Prints help and returns exit_ok when asked.
+struct FieldArguments {
+  std::string port;
+  std::optional<Options> options;
+  std::optional<int> exit_now;
+};
+
+FieldArguments parseField(const char* name, const char* help, std::span<const std::string_view> arguments,
+                          std::span<const OptionSpec> specs) {
+  FieldArguments parsed;
+  if (!arguments.empty() && (arguments[0] == "--help" || arguments[0] == "-h")) {
+    std::fputs(help, stdout);
+    parsed.exit_now = exit_ok;
+    return parsed;
+  }
+  if (arguments.empty() || arguments[0].substr(0, 2) == "--") {
+    parsed.exit_now = fail(name, std::string("the device port comes first, e.g. ramsctl ") + name +
+                                     " /dev/ttyACM0 (see ramsctl " + name + " --help)", exit_bad_input);
+    return parsed;
+  }
+  parsed.port = std::string(arguments[0]);
+  parsed.options.emplace(arguments.subspan(1), specs);
+  if (!parsed.options->ok()) {
+    parsed.exit_now = fail(name, parsed.options->error() + " (see ramsctl " + name + " --help)", exit_bad_input);
+  } else if (parsed.options->has("help")) {
+    std::fputs(help, stdout);
+    parsed.exit_now = exit_ok;
+  }
+  return parsed;
+}
+
+// A positive number of seconds from an option, or the default; nullopt (and a message) when malformed.
+std::optional<double> seconds(const char* command, const Options& options, const char* name, double fallback) {
+  const auto text = options.value(name);
+  if (!text) return fallback;
+  const auto value = parseNumber(*text);
+  if (!value || *value < 0) {
+    fail(command, std::string("--") + name + " needs a number of seconds >= 0", exit_bad_input);
+    return std::nullopt;
+  }
+  return *value;
+}
+
+std::chrono::milliseconds millis(double s) { return std::chrono::milliseconds(static_cast<long long>(s * 1000)); }
+
+std::string statusText(std::uint16_t status) {
+  static constexpr std::pair<std::uint16_t, const char*> names[] = {
+      {core::axis_valid, "axis"},         {core::zero_set, "zero"},       {core::calibrating, "calibrating"},
+      {core::slip_suspected, "SLIP?"},    {core::saturated, "SATURATED"}, {core::gap, "gap"},
+      {core::input_rejected, "rejected"}, {core::axis_steep, "steep"},    {core::gyro_axis_used, "gyro-axis"},
+      {core::centre_estimated, "centre"}};
+  std::string text;
+  for (const auto& [bit, label] : names) {
+    if (status & bit) text += (text.empty() ? "" : ",") + std::string(label);
+  }
+  return text.empty() ? "-" : text;
+}
+
+std::string vectorText(const std::array<float, 3>& v, int decimals) {
+  char buffer[96];
+  std::snprintf(buffer, sizeof buffer, "[%.*f, %.*f, %.*f]", decimals, v[0], decimals, v[1], decimals, v[2]);
+  return buffer;
+}
+
+nlohmann::json helloJson(const DeviceSession& session) {
+  const auto& hello = session.hello();
+  nlohmann::json info{{"port", session.port()},
+                      {"serial", fieldText(hello.serial_number)},
+                      {"firmware_version", fieldText(hello.firmware_version)},
+                      {"accel_chip_id", hello.accel_chip_id},
+                      {"gyro_chip_id", hello.gyro_chip_id},
+                      {"sample_rate_hz", hello.sample_rate_hz},
+                      {"output_rate_hz", hello.output_rate_hz},
+                      {"raw_streaming", (hello.flags & proto::hello_flags::raw_streaming) != 0},
+                      {"axis", nullptr},
+                      {"centre_mps2", nullptr},
+                      {"zero_reference_mps2", nullptr}};
+  if (hello.flags & proto::hello_flags::axis_valid) {
+    info["axis"] = hello.axis;
+    info["centre_mps2"] = hello.centre;
+  }
+  if (hello.flags & proto::hello_flags::zero_valid) info["zero_reference_mps2"] = hello.zero_reference;
+  return info;
+}
+
+// Opens the device, printing why not. nullopt-like: returns the error status, 0 when open.
+int openOrFail(const char* command, DeviceSession& session, double timeout_s) {
+  const std::string problem = session.open(millis(timeout_s));
+  return problem.empty() ? exit_ok : fail(command, problem);
+}
+
+// ---------------------------------------------------------------------------------------------- info
+constexpr const char* info_help = R"(usage: ramsctl info <port> [--json] [--timeout S]
+
+Prints what the device says about itself: serial number, firmware, sensor chip IDs (ADXL355 237, BMI088 15
+expected), rates, raw streaming, stored hinge axis v in B, circle centre and zero reference.
+<port>: a serial device (/dev/ttyACM0, /dev/serial/by-id/...), a pseudo-terminal, or tcp:HOST:PORT.
+  --json        one JSON object instead of text
+  --timeout S   wait at most S seconds for the device (default 5)
+Exit status: 0 done, 1 device not reachable, 2 bad usage.
+)";
+constexpr OptionSpec info_options[] = {{"json", false}, {"timeout", true}, {"help", false}};
+
+}  // namespace
+
+int runInfo(std::span<const std::string_view> arguments) {
+  auto parsed = parseField("info", info_help, arguments, info_options);
+  if (parsed.exit_now) return *parsed.exit_now;
+  const auto timeout = seconds("info", *parsed.options, "timeout", 5);
+  if (!timeout) return exit_bad_input;
+  DeviceSession session(parsed.port);
+  if (const int status = openOrFail("info", session, *timeout)) return status;
+  const auto info = helloJson(session);
+  if (parsed.options->has("json")) {
+    std::printf("%s\n", info.dump().c_str());
+    return exit_ok;
+  }
+  const auto& hello = session.hello();
+  std::printf("port              %s\n", parsed.port.c_str());
+  std::printf("serial            %s\n", fieldText(hello.serial_number).c_str());
+  std::printf("firmware          %s\n", fieldText(hello.firmware_version).c_str());
+  std::printf("accelerometer     ADXL355 part id %u%s\n", hello.accel_chip_id, hello.accel_chip_id == 0xED ? " (ok)" : " (expected 237)");
+  std::printf("gyroscope         BMI088 chip id %u%s\n", hello.gyro_chip_id, hello.gyro_chip_id == 0x0F ? " (ok)" : " (expected 15)");
+  std::printf("sample rate       %g Hz\n", hello.sample_rate_hz);
+  std::printf("output rate       %g Hz\n", hello.output_rate_hz);
+  std::printf("raw streaming     %s\n", (hello.flags & proto::hello_flags::raw_streaming) ? "on" : "off");
+  if (hello.flags & proto::hello_flags::axis_valid) {
+    std::printf("hinge axis v (B)  %s\n", vectorText(hello.axis, 5).c_str());
+    std::printf("circle centre     %s m/s^2\n", vectorText(hello.centre, 4).c_str());
+  } else {
+    std::printf("hinge axis v (B)  not calibrated (run ramsctl calibrate)\n");
+  }
+  if (hello.flags & proto::hello_flags::zero_valid) {
+    std::printf("zero reference    %s m/s^2\n", vectorText(hello.zero_reference, 4).c_str());
+  } else {
+    std::printf("zero reference    none (first stationary position is zero; ramsctl zero sets one)\n");
+  }
+  return exit_ok;
+}
+
+// ---------------------------------------------------------------------------------------------- zero
+namespace {
+constexpr const char* zero_help = R"(usage: ramsctl zero <port> [--timeout S]
+
+Makes the current position of the surface the zero of the angle (stored on the device). Hold the surface
+still at the reference position first. Needs a calibrated axis.
+  --timeout S   wait at most S seconds for the device (default 5)
+Exit status: 0 zero set, 1 the device refused (reason printed) or is not reachable, 2 bad usage.
+)";
+constexpr OptionSpec zero_options[] = {{"timeout", true}, {"help", false}};
+}  // namespace
+
+int runZero(std::span<const std::string_view> arguments) {
+  auto parsed = parseField("zero", zero_help, arguments, zero_options);
+  if (parsed.exit_now) return *parsed.exit_now;
+  const auto timeout = seconds("zero", *parsed.options, "timeout", 5);
+  if (!timeout) return exit_bad_input;
+  DeviceSession session(parsed.port);
+  if (const int status = openOrFail("zero", session, *timeout)) return status;
+  const auto answer = session.command(proto::SetZero{}, kCommandTimeout);
+  if (!answer.ok) {
+    const bool uncalibrated = answer.answered && answer.result == static_cast<std::uint8_t>(proto::ResultCode::not_calibrated);
+    return fail("zero", "the device did not set the zero: " + answer.describe() +
+                            (uncalibrated ? " (run ramsctl calibrate first)" : ""));
+  }
+  std::printf("zero set on %s: this position is now 0.000 deg\n", fieldText(session.hello().serial_number).c_str());
+  return exit_ok;
+}
+
+// ---------------------------------------------------------------------------------------------- monitor
+namespace {
+constexpr const char* monitor_help = R"(usage: ramsctl monitor <port> [--duration S] [--interval S] [--timeout S]
+
+Shows the live rotation angle about the hinge axis, in degrees, with its 1-sigma, the stationary flag and the
+status bits, one line per interval; faults and calibration progress as they come. Ctrl-C ends it.
+  --duration S  stop after S seconds (default 0 = until Ctrl-C)
+  --interval S  seconds between lines (default 0.2)
+  --timeout S   wait at most S seconds for the device to open (default 5)
+Status bits: axis (calibrated), zero (zero reference set), calibrating, SLIP? (re-calibrate), SATURATED, gap,
+rejected (bad sample), steep (axis > 60 deg), gyro-axis, centre (circle centre estimated).
+Exit status: 0 done, 1 device not reachable, 2 bad usage.
+)";
+constexpr OptionSpec monitor_options[] = {{"duration", true}, {"interval", true}, {"timeout", true}, {"help", false}};
+}  // namespace
+
+int runMonitor(std::span<const std::string_view> arguments) {
+  auto parsed = parseField("monitor", monitor_help, arguments, monitor_options);
+  if (parsed.exit_now) return *parsed.exit_now;
+  const auto duration = seconds("monitor", *parsed.options, "duration", 0);
+  const auto interval = seconds("monitor", *parsed.options, "interval", 0.2);
+  const auto timeout = seconds("monitor", *parsed.options, "timeout", 5);
+  if (!duration || !interval || !timeout) return exit_bad_input;
+  DeviceSession session(parsed.port);
+  if (const int status = openOrFail("monitor", session, *timeout)) return status;
+  std::printf("monitoring %s (%s); Ctrl-C to stop\n", fieldText(session.hello().serial_number).c_str(),
+              parsed.port.c_str());
+  std::optional<proto::MeasurementSample> last;
+  double last_t = 0;
+  std::uint64_t samples = 0;
+  session.onFrame([&](const proto::DecodedFrame& frame) {
+    if (frame.header.type == proto::MessageType::measurement) {
+      proto::Measurement measurement;
+      if (!proto::decodePayload(frame, measurement) || measurement.count == 0) return;
+      last = measurement.samples[measurement.count - 1];
+      last_t = deviceSeconds(frame, last->time_offset_us);
+      samples += measurement.count;
+    } else if (frame.header.type == proto::MessageType::fault) {
+      proto::Fault fault;
+      if (proto::decodePayload(frame, fault))
+        std::printf("FAULT %s %s (count %u)\n", gateway::faultName(fault.code), fault.active ? "raised" : "cleared",
+                    fault.count);
+    } else if (frame.header.type == proto::MessageType::calibration_progress) {
+      proto::CalibrationProgress progress;
+      if (proto::decodePayload(frame, progress))
+        std::printf("calibration: %u of %u positions captured\n", progress.positions_captured, progress.positions_needed);
+    }
+  });
+  const auto end = std::chrono::steady_clock::now() + millis(*duration);
+  while (!session.interrupted() && (*duration == 0 || std::chrono::steady_clock::now() < end)) {
+    session.runUntil(millis(*interval), [] { return false; });
+    if (!session.linkUp()) {
+      std::printf("device link down; waiting for it to come back\n");
+    } else if (last) {
+      std::printf("t=%10.3f s  angle %+9.3f deg  sigma %6.3f deg  %-10s  status %s\n", last_t,
+                  last->angle_rad * kDegPerRad, last->sigma_rad * kDegPerRad,
+                  (last->flags & proto::kMeasurementStationary) ? "stationary" : "moving", statusText(last->status).c_str());
+    } else {
+      std::printf("no measurements yet\n");
+    }
+    std::fflush(stdout);
+  }
+  const auto& stats = session.stats();
+  std::printf("%llu measurements; frames %llu, CRC errors %llu\n", static_cast<unsigned long long>(samples),
+              static_cast<unsigned long long>(stats.frames), static_cast<unsigned long long>(stats.crc_errors));
+  return exit_ok;
+}
+
+// ---------------------------------------------------------------------------------------------- calibrate
+namespace {
+constexpr const char* calibrate_help = R"(usage: ramsctl calibrate <port> [--positions N] [--yes] [--attempts N] [--timeout S]
+
+Guided calibration (Algorithm A1 of Wang et al. 2022): rotate the surface to a position and hold it still
+until the position is captured, then to a new position, until N positions (default: the device's, 3) are in.
+The device then fits the hinge axis and reports it with its quality. Accept keeps it (the device stored it);
+retry starts again; no puts the previous axis back.
+  --positions N  positions to capture (>= 3; default the device's setting)
+  --yes          accept an accepted axis without asking; retry a rejected one up to --attempts times
+  --attempts N   calibrations to try with --yes (default 1)
+  --timeout S    give up a calibration after S seconds (default 600)
+Exit status: 0 axis accepted and kept, 1 rejected / cancelled / device not reachable, 2 bad usage.
+)";
+constexpr OptionSpec calibrate_options[] = {
+    {"positions", true}, {"yes", false}, {"attempts", true}, {"timeout", true}, {"help", false}};
+
+// One calibration run: progress printed as it comes; returns the result, or nullopt (timed out / interrupted).
+std::optional<proto::CalibrationResult> calibrateOnce(DeviceSession& session, std::uint8_t positions, double timeout_s) {
+  std::optional<proto::CalibrationResult> result;
+  proto::CalibrationProgress shown{};
+  bool first = true;
+  session.onFrame([&](const proto::DecodedFrame& frame) {
+    if (frame.header.type == proto::MessageType::calibration_result) {
+      proto::CalibrationResult decoded;
+      if (proto::decodePayload(frame, decoded)) result = decoded;
+      return;
+    }
+    proto::CalibrationProgress progress;
+    if (frame.header.type != proto::MessageType::calibration_progress || !proto::decodePayload(frame, progress)) return;
+    const bool stationary = (progress.flags & proto::progress_flags::stationary) != 0;
+    if (!first && progress.positions_captured == shown.positions_captured && progress.flags == shown.flags) return;
+    if (progress.positions_captured > shown.positions_captured) {
+      std::printf("position %u of %u captured\n", progress.positions_captured, progress.positions_needed);
+      if (progress.positions_captured < progress.positions_needed)
+        std::printf("rotate to a new position and hold still ...\n");
+    } else if (first) {
+      std::printf("rotate to position 1 of %u and hold still ...\n", progress.positions_needed);
+    } else if (stationary && !(shown.flags & proto::progress_flags::stationary)) {
+      std::printf("  holding still, capturing ...\n");
+    }
+    std::fflush(stdout);
+    first = false;
+    shown = progress;
+  });
+  proto::StartCalibration start;
+  start.positions_needed = positions;
+  const auto answer = session.command(start, kCommandTimeout);
+  if (!answer.ok) {
+    fail("calibrate", "the device did not start the calibration: " + answer.describe());
+    return std::nullopt;
+  }
+  session.runUntil(millis(timeout_s), [&] { return result.has_value(); });
+  if (!result) {
+    session.command(proto::CancelCalibration{}, kCommandTimeout);
+    fail("calibrate", session.interrupted() ? "interrupted; calibration cancelled"
+                                            : "no result within " + std::to_string(static_cast<int>(timeout_s)) +
+                                                  " s; calibration cancelled");
+  }
+  session.onFrame({});
+  return result;
+}
+
+void printResult(const proto::CalibrationResult& result) {
+  if (!result.accepted) {
+    std::printf("calibration rejected: %s (%s)\n", gateway::rejectionName(result.reason), proto::describe(result.reason));
+    return;
+  }
+  std::printf("hinge axis v (B)       %s\n", vectorText(result.axis, 5).c_str());
+  std::printf("circle centre          %s m/s^2\n", vectorText(result.centre, 4).c_str());
+  std::printf("axis 1-sigma           %.4f deg\n", result.axis_sigma_rad * kDegPerRad);
+  std::printf("plane residual (RMS)   %.5f m/s^2\n", result.plane_residual_mps2);
+  std::printf("spread of positions    %.2f deg\n", result.spread_rad * kDegPerRad);
+  std::printf("axis elevation         %.2f deg above horizontal\n", result.elevation_rad * kDegPerRad);
+  if (result.gyro_axis_angle_rad >= 0)
+    std::printf("gyro axis agreement    %.3f deg\n", result.gyro_axis_angle_rad * kDegPerRad);
+  else
+    std::printf("gyro axis agreement    not available\n");
+  std::printf("positions used         %u\n", result.positions_used);
+  for (const auto& warning : calibrationWarningTexts(result.warnings)) std::printf("warning: %s\n", warning.c_str());
+}
+
+char ask(const char* question, const char* choices) {
+  for (;;) {
+    std::printf("%s ", question);
+    std::fflush(stdout);
+    std::string line;
+    if (!std::getline(std::cin, line)) return 0;
+    if (!line.empty() && std::string_view(choices).find(static_cast<char>(std::tolower(line[0]))) != std::string_view::npos)
+      return static_cast<char>(std::tolower(line[0]));
+  }
+}
+}  // namespace
+
+int runCalibrate(std::span<const std::string_view> arguments) {
+  auto parsed = parseField("calibrate", calibrate_help, arguments, calibrate_options);
+  if (parsed.exit_now) return *parsed.exit_now;
+  const auto& options = *parsed.options;
+  const auto timeout = seconds("calibrate", options, "timeout", 600);
+  if (!timeout) return exit_bad_input;
+  std::uint8_t positions = 0;
+  if (const auto text = options.value("positions")) {
+    const auto value = parseNumber(*text);
+    if (!value || *value < 3 || *value > 255 || *value != std::floor(*value))
+      return fail("calibrate", "--positions needs a whole number 3..255", exit_bad_input);
+    positions = static_cast<std::uint8_t>(*value);
+  }
+  int attempts = 1;
+  if (const auto text = options.value("attempts")) {
+    const auto value = parseNumber(*text);
+    if (!value || *value < 1 || *value > 100) return fail("calibrate", "--attempts needs 1..100", exit_bad_input);
+    attempts = static_cast<int>(*value);
+  }
+  const bool yes = options.has("yes");
+  DeviceSession session(parsed.port);
+  if (const int status = openOrFail("calibrate", session, 5)) return status;
+  const proto::Hello before = session.hello();
+  std::printf("calibrating %s\n", fieldText(before.serial_number).c_str());
+  for (int attempt = 1; !session.interrupted(); ++attempt) {
+    const auto result = calibrateOnce(session, positions, *timeout);
+    if (!result) return exit_failure;
+    printResult(*result);
+    char choice = 0;
+    if (yes) {
+      choice = result->accepted ? 'a' : (attempt < attempts ? 'r' : 'n');
+    } else if (result->accepted) {
+      choice = ask("[a]ccept, [r]etry, or [n]o (put the previous axis back)?", "arn");
+    } else {
+      choice = ask("[r]etry or [n]o?", "rn");
+    }
+    if (choice == 'a') {
+      session.refreshHello(kCommandTimeout);
+      std::printf("axis accepted and stored on the device\n");
+      return exit_ok;
+    }
+    if (choice == 'r') {
+      std::printf("retrying (attempt %d)\n", attempt + 1);
+      continue;
+    }
+    if (result->accepted) {  // the device stored the new axis already: restore what it had
+      if (before.flags & proto::hello_flags::axis_valid) {
+        proto::SetAxis restore;
+        restore.axis = before.axis;
+        restore.centre = before.centre;
+        const auto answer = session.command(restore, kCommandTimeout);
+        if (!answer.ok) return fail("calibrate", "could not put the previous axis back: " + answer.describe());
+        std::printf("previous axis put back\n");
+      } else {
+        std::printf("note: the device had no axis before; the new one stays stored (run calibrate again to replace it)\n");
+      }
+    }
+    return exit_failure;
+  }
+  return exit_failure;
+}
+
+// ---------------------------------------------------------------------------------------------- record
+namespace {
+constexpr const char* record_help = R"(usage: ramsctl record <port> --csv FILE [--raw] [--duration S] [--timeout S]
+
+Records the device's measurements into FILE, in the format ramsctl replay writes:
+  t,angle_deg,stationary,angle_unwrapped_deg,sigma_deg,bias_along_axis_deg_s,status
+(t = device time in s since boot; angles in degrees, the angle unwrapped across +-180 deg here; bias along the
+axis in deg/s; status = rams::core AngleStatus bits). With --raw the device is switched to raw streaming for
+the recording (and back afterwards) and its raw IMU samples go to FILE with ".raw.csv" in place of ".csv"
+(FILE.raw.csv if FILE does not end in .csv), in the input format of ramsctl replay: t,ax,ay,az,gx,gy,gz
+(s, m/s^2, rad/s in B), so `ramsctl replay --input FILE.raw.csv` replays it. Files are written to temporary
+names and renamed when the recording ends (Ctrl-C, --duration): a file is complete or absent.
+  --csv FILE    measurement file to write (required)
+  --raw         also record raw IMU samples
+  --duration S  stop after S seconds (default 0 = until Ctrl-C)
+  --timeout S   wait at most S seconds for the device to open (default 5)
+Exit status: 0 recorded, 1 device not reachable or a file could not be written, 2 bad usage.
+)";
+constexpr OptionSpec record_options[] = {
+    {"csv", true}, {"raw", false}, {"duration", true}, {"timeout", true}, {"help", false}};
+
+std::string rawPathFor(const std::string& path) {
+  const std::string suffix = ".csv";
+  if (path.size() > suffix.size() && path.compare(path.size() - suffix.size(), suffix.size(), suffix) == 0)
+    return path.substr(0, path.size() - suffix.size()) + ".raw.csv";
+  return path + ".raw.csv";
+}
+}  // namespace
+
+int runRecord(std::span<const std::string_view> arguments) {
+  auto parsed = parseField("record", record_help, arguments, record_options);
+  if (parsed.exit_now) return *parsed.exit_now;
+  const auto& options = *parsed.options;
+  const auto csv = options.value("csv");
+  if (!csv || csv->empty()) return fail("record", "--csv FILE is required (see ramsctl record --help)", exit_bad_input);
+  const auto duration = seconds("record", options, "duration", 0);
+  const auto timeout = seconds("record", options, "timeout", 5);
+  if (!duration || !timeout) return exit_bad_input;
+  const bool raw = options.has("raw");
+
+  AtomicOutputFile measurements{std::string(*csv)};
+  if (!measurements.isOpen()) return fail("record", "cannot create " + std::string(*csv));
+  std::optional<AtomicOutputFile> raw_file;
+  if (raw) {
+    raw_file.emplace(rawPathFor(std::string(*csv)));
+    if (!raw_file->isOpen()) return fail("record", "cannot create " + raw_file->path());
+  }
+  DeviceSession session(parsed.port);
+  if (const int status = openOrFail("record", session, *timeout)) return status;
+  const bool was_streaming = (session.hello().flags & proto::hello_flags::raw_streaming) != 0;
+  if (raw && !was_streaming) {
+    proto::SetConfig config;
+    config.fields = proto::config_fields::raw_streaming;
+    config.raw_streaming = 1;
+    const auto answer = session.command(config, kCommandTimeout);
+    if (!answer.ok) return fail("record", "the device did not turn raw streaming on: " + answer.describe());
+  }
+  measurements.write("t,angle_deg,stationary,angle_unwrapped_deg,sigma_deg,bias_along_axis_deg_s,status\n");
+  if (raw_file) raw_file->write("t,ax,ay,az,gx,gy,gz\n");
+  std::uint64_t measurement_rows = 0, raw_rows = 0;
+  std::optional<double> previous_angle;
+  double unwrapped = 0;
+  std::string line;
+  session.onFrame([&](const proto::DecodedFrame& frame) {
+    if (frame.header.type == proto::MessageType::measurement) {
+      proto::Measurement measurement;
+      if (!proto::decodePayload(frame, measurement)) return;
+      for (std::size_t i = 0; i < measurement.count; ++i) {
+        const auto& sample = measurement.samples[i];
+        const double angle = sample.angle_rad;
+        unwrapped += previous_angle ? std::remainder(angle - *previous_angle, 2 * 3.14159265358979323846) : angle;
+        previous_angle = angle;
+        line.clear();
+        appendNumber(line, deviceSeconds(frame, sample.time_offset_us), 12);
+        line.push_back(',');
+        appendNumber(line, angle * kDegPerRad, 9);
+        line += (sample.flags & proto::kMeasurementStationary) ? ",1," : ",0,";
+        appendNumber(line, unwrapped * kDegPerRad, 9);
+        line.push_back(',');
+        appendNumber(line, sample.sigma_rad * kDegPerRad, 4);
+        line.push_back(',');
+        appendNumber(line, sample.bias_radps * kDegPerRad, 5);
+        line.push_back(',');
+        appendInteger(line, sample.status);
+        line.push_back('\n');
+        measurements.write(line);
+        ++measurement_rows;
+      }
+    } else if (raw_file && frame.header.type == proto::MessageType::raw_imu) {
+      proto::RawImu imu;
+      if (!proto::decodePayload(frame, imu)) return;
+      for (std::size_t i = 0; i < imu.count; ++i) {
+        core::ImuSample<double> sample;
+        sample.t = deviceSeconds(frame, imu.samples[i].time_offset_us);
+        for (int axis = 0; axis < 3; ++axis) {
+          sample.accel[axis] = imu.samples[i].accel[static_cast<std::size_t>(axis)];
+          sample.gyro[axis] = imu.samples[i].gyro[static_cast<std::size_t>(axis)];
+        }
+        line.clear();
+        appendImuFields(line, sample);
+        line.push_back('\n');
+        raw_file->write(line);
+        ++raw_rows;
+      }
+    }
+  });
+  std::fprintf(stderr, "recording %s to %s%s; Ctrl-C to stop\n", fieldText(session.hello().serial_number).c_str(),
+               measurements.path().c_str(), raw_file ? (" and " + raw_file->path()).c_str() : "");
+  const auto end = std::chrono::steady_clock::now() + millis(*duration);
+  while (!session.interrupted() && (*duration == 0 || std::chrono::steady_clock::now() < end)) {
+    session.runUntil(200ms, [] { return false; });
+  }
+  session.onFrame({});
+  if (raw && !was_streaming) {
+    proto::SetConfig config;
+    config.fields = proto::config_fields::raw_streaming;
+    config.raw_streaming = 0;
+    if (!session.command(config, kCommandTimeout).ok)
+      std::fprintf(stderr, "ramsctl record: warning: could not turn raw streaming off again\n");
+  }
+  if (!measurements.commit()) return fail("record", "writing " + measurements.path() + " failed");
+  if (raw_file && !raw_file->commit()) return fail("record", "writing " + raw_file->path() + " failed");
+  std::printf("recorded %llu measurements to %s", static_cast<unsigned long long>(measurement_rows),
+              measurements.path().c_str());
+  if (raw_file) std::printf(" and %llu raw IMU samples to %s", static_cast<unsigned long long>(raw_rows), raw_file->path().c_str());
+  std::printf("\n");
+  return exit_ok;
+}
+
+}  // namespace rams::ramsctl
