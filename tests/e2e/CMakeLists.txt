@@ -14,7 +14,7 @@ set(rams_e2e_env
 
 function(rams_e2e_test name script)
   add_test(NAME e2e.${name} COMMAND ${RAMS_E2E_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${script} ${ARGN})
-  set_tests_properties(e2e.${name} PROPERTIES LABELS e2e TIMEOUT 180 ENVIRONMENT "${rams_e2e_env}")
+  set_tests_properties(e2e.${name} PROPERTIES LABELS e2e TIMEOUT 180 SKIP_RETURN_CODE 77 ENVIRONMENT "${rams_e2e_env}")
 endfunction()
 
 rams_e2e_test(chain test_chain.py)

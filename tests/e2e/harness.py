@@ -31,6 +31,15 @@ class TestFailure(Exception):
     pass
 
 
+class TestSkipped(Exception):
+    pass
+
+
+def skip(reason):
+    """Ends the test as skipped (exit status 77, ctest SKIP_RETURN_CODE): never a silent pass."""
+    raise TestSkipped(reason)
+
+
 def check(condition, message):
     if not condition:
         raise TestFailure(message)
@@ -219,7 +228,7 @@ class System:
                 process.popen.wait()
         if self.proxy:
             await self.proxy.close()
-        if kind is None:
+        if kind is None or issubclass(kind, TestSkipped):
             shutil.rmtree(self.directory, ignore_errors=True)
         else:
             for process in self.processes:
@@ -411,6 +420,9 @@ def main(test):
     except TestFailure as failure:
         print(f"FAIL: {failure}", flush=True)
         sys.exit(1)
+    except TestSkipped as skipped:
+        print(f"SKIPPED: {skipped}", flush=True)
+        sys.exit(77)
     except asyncio.TimeoutError:
         traceback.print_exc()
         print(f"FAIL: the test took longer than {timeout} s", flush=True)
