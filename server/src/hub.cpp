@@ -222,11 +222,18 @@ void Hub::publishBatch(const pj::MeasurementBatch& batch) {
     std::lock_guard lock(mutex_);
     auto& device = liveDevice(batch.device);
     const size_t last = in.size() - 1;
+    // Sample period smoothed over batches (a late, bursty batch must not look like a faster device).
+    double period_ns = 0;
     if (device.last_t_ns > 0 && in.t_ns[last] > device.last_t_ns) {
-      device.source_rate_hz = static_cast<double>(in.size()) * 1e9 / static_cast<double>(in.t_ns[last] - device.last_t_ns);
+      period_ns = static_cast<double>(in.t_ns[last] - device.last_t_ns) / static_cast<double>(in.size());
     } else if (in.size() >= 2 && in.t_ns[last] > in.t_ns[0]) {
-      device.source_rate_hz = static_cast<double>(last) * 1e9 / static_cast<double>(in.t_ns[last] - in.t_ns[0]);
+      period_ns = static_cast<double>(in.t_ns[last] - in.t_ns[0]) / static_cast<double>(last);
     }
+    if (period_ns > 0) {
+      const double smoothed = device.source_rate_hz > 0 ? 0.9 * 1e9 / device.source_rate_hz + 0.1 * period_ns : period_ns;
+      device.source_rate_hz = 1e9 / smoothed;
+    }
+    const double source_rate_hz = device.source_rate_hz;
     device.last_angle_rad = in.angle_rad[last];
     device.last_t_ns = in.t_ns[last];
     device.stationary = in.stationary[last] != 0;
@@ -243,15 +250,20 @@ void Hub::publishBatch(const pj::MeasurementBatch& batch) {
       pj::LiveBatch live;
       live.device = batch.device;
       const double out_rate = 1e9 / static_cast<double>(interval_ns);
-      live.decimation = static_cast<uint32_t>(std::clamp(std::round(device.source_rate_hz / out_rate), 1.0, 1e6));
+      live.decimation = static_cast<uint32_t>(std::clamp(std::round(source_rate_hz / out_rate), 1.0, 1e6));
+      // A device no faster than this browser's rate gets every sample (time jitter would otherwise put two
+      // samples in one interval now and then and drop one).
+      const bool every_sample = source_rate_hz > 0 && source_rate_hz <= 1.25 * out_rate;
       const int64_t first_interval = in.t_ns[0] / interval_ns;
       if (sent != std::numeric_limits<int64_t>::min() && first_interval < sent - std::max<int64_t>(1, 1'000'000'000 / interval_ns)) {
         sent = std::numeric_limits<int64_t>::min();
       }
       for (size_t i = 0; i < in.size(); ++i) {
         const int64_t interval = in.t_ns[i] / interval_ns;
-        if (interval <= sent) continue;
-        if (i + 1 < in.size() && in.t_ns[i + 1] / interval_ns == interval) continue;  // a later one is in this interval
+        if (!every_sample) {
+          if (interval <= sent) continue;
+          if (i + 1 < in.size() && in.t_ns[i + 1] / interval_ns == interval) continue;  // a later one is in this interval
+        }
         live.samples.push(in.t_ns[i], in.angle_rad[i], in.sigma_rad[i], in.stationary[i] != 0, in.bias_radps[i],
                           in.status[i]);
         sent = interval;
