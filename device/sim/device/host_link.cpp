@@ -190,15 +190,21 @@ void HostLink::pump(const std::vector<uint8_t>& noise) {
 }
 
 size_t HostLink::flush(int timeout_ms) {
-  for (int waited = 0;; ++waited) {
+  // A pty loses what its reader has not read yet when the master closes, so wait for that too. FIONREAD sees
+  // only what reached the reader's line discipline, not bytes still in the kernel's flip buffer on their way
+  // there: "nothing left" must hold for kQuietMs in a row.
+  constexpr int kQuietMs = 50;
+  size_t left = 0;
+  for (int waited = 0, quiet = 0; waited <= timeout_ms; ++waited) {
     pump({});
-    // A pty loses what its reader has not read yet when the master closes: wait for that too.
     int unread = 0;
     if (pty_slave_fd_ >= 0 && ioctl(pty_slave_fd_, FIONREAD, &unread) != 0) unread = 0;
-    const size_t left = pending_.size() + transmit_.size() + static_cast<size_t>(unread);
-    if (left == 0 || waited >= timeout_ms) return left;
+    left = pending_.size() + transmit_.size() + static_cast<size_t>(unread);
+    quiet = left == 0 ? quiet + 1 : 0;
+    if (quiet >= (pty_slave_fd_ >= 0 ? kQuietMs : 1)) return 0;
     usleep(1000);
   }
+  return left;
 }
 
 FileFlash::FileFlash(std::string path) : path_(std::move(path)), bytes_(kSlots * kSlotSize, 0xFF) {
