@@ -1,0 +1,21 @@
+# bench/server: ingest rate and memory, live latency, history query (issue 6 §5). bench/server/run for the figures.
+add_executable(rams-server-bench server_bench.cpp)
+target_link_libraries(rams-server-bench PRIVATE rams_server_lib)
+rams_project_target(rams-server-bench)
+# Smoke versions (~10 s together) with loose bounds; sanitizer builds are several times slower than release.
+# Plain bounds are ~3x off what an -O1 build measured on the shared 2-core machine at load average 11-12
+# (213 k measurements/s, live p99 124 ms, query p95 90 ms over 5 min); the ASan bounds are guesses, not measured.
+if(CMAKE_CXX_FLAGS MATCHES "sanitize=address")
+  set(server_bench_min_rate 15000)
+  set(server_bench_p99_ms 1000)
+  set(server_bench_p95_ms 800)
+else()
+  set(server_bench_min_rate 70000)
+  set(server_bench_p99_ms 400)
+  set(server_bench_p95_ms 300)
+endif()
+add_test(NAME server.bench_smoke_ingest COMMAND rams-server-bench ingest --seconds 4 --min-rate ${server_bench_min_rate})
+add_test(NAME server.bench_smoke_latency COMMAND rams-server-bench latency --seconds 3 --max-p99-ms ${server_bench_p99_ms})
+add_test(NAME server.bench_smoke_query COMMAND rams-server-bench query --query-minutes 5 --max-p95-ms ${server_bench_p95_ms})
+set_tests_properties(server.bench_smoke_ingest server.bench_smoke_latency server.bench_smoke_query
+  PROPERTIES LABELS "server;bench-smoke" TIMEOUT 90)
