@@ -466,8 +466,12 @@ std::uint64_t ScriptedServer::deviceHellos() {
 
 // -------------------------------------------------------------------------------------------- GatewayProcess
 
-GatewayProcess::GatewayProcess(std::vector<std::string> args, std::filesystem::path log) : log_(std::move(log)) {
-  args.insert(args.begin(), RAMS_GATEWAY_BINARY);
+GatewayProcess::GatewayProcess(std::vector<std::string> args, std::filesystem::path log)
+    : ChildProcess(RAMS_GATEWAY_BINARY, std::move(args), std::move(log)) {}
+
+ChildProcess::ChildProcess(std::string binary, std::vector<std::string> args, std::filesystem::path log)
+    : log_(std::move(log)) {
+  args.insert(args.begin(), std::move(binary));
   pid_ = ::fork();
   if (pid_ < 0) throw std::runtime_error("fork failed");
   if (pid_ == 0) {
@@ -488,11 +492,11 @@ GatewayProcess::GatewayProcess(std::vector<std::string> args, std::filesystem::p
   }
 }
 
-GatewayProcess::~GatewayProcess() {
+ChildProcess::~ChildProcess() {
   if (pid_ > 0) kill9();
 }
 
-bool GatewayProcess::running() {
+bool ChildProcess::running() {
   if (pid_ <= 0) return false;
   int status = 0;
   if (::waitpid(pid_, &status, WNOHANG) == pid_) {
@@ -502,7 +506,7 @@ bool GatewayProcess::running() {
   return true;
 }
 
-int GatewayProcess::waitExit(std::chrono::milliseconds timeout) {
+int ChildProcess::waitExit(std::chrono::milliseconds timeout) {
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   while (pid_ > 0 && std::chrono::steady_clock::now() < deadline) {
     int status = 0;
@@ -515,7 +519,7 @@ int GatewayProcess::waitExit(std::chrono::milliseconds timeout) {
   return -1;
 }
 
-void GatewayProcess::kill9() {
+void ChildProcess::kill9() {
   if (pid_ <= 0) return;
   ::kill(pid_, SIGKILL);
   int status = 0;
@@ -523,7 +527,7 @@ void GatewayProcess::kill9() {
   pid_ = -1;
 }
 
-int GatewayProcess::terminate(std::chrono::milliseconds timeout) {
+int ChildProcess::terminate(std::chrono::milliseconds timeout) {
   if (pid_ <= 0) return -1;
   ::kill(pid_, SIGTERM);
   const auto deadline = std::chrono::steady_clock::now() + timeout;
@@ -539,7 +543,7 @@ int GatewayProcess::terminate(std::chrono::milliseconds timeout) {
   return -1;
 }
 
-std::string GatewayProcess::logText() const {
+std::string ChildProcess::logText() const {
   std::ifstream in(log_);
   std::stringstream text;
   text << in.rdbuf();

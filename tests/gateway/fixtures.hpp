@@ -119,10 +119,13 @@ class ScriptedServer {
   std::atomic<bool> discarding_{false};
 };
 
-class GatewayProcess {
+/// A program run by a test; stdout and stderr go to `log`; killed with the test if the test dies.
+class ChildProcess {
  public:
-  GatewayProcess(std::vector<std::string> args, std::filesystem::path log);
-  ~GatewayProcess();
+  ChildProcess(std::string binary, std::vector<std::string> args, std::filesystem::path log);
+  ~ChildProcess();
+  ChildProcess(const ChildProcess&) = delete;
+  ChildProcess& operator=(const ChildProcess&) = delete;
   void kill9();
   /// SIGTERM, then waits; returns the exit status (or -1 if it had to be killed).
   int terminate(std::chrono::milliseconds timeout = std::chrono::seconds(8));
@@ -134,6 +137,12 @@ class GatewayProcess {
  private:
   int pid_ = -1;
   std::filesystem::path log_;
+};
+
+/// The real rams-gateway.
+class GatewayProcess : public ChildProcess {
+ public:
+  GatewayProcess(std::vector<std::string> args, std::filesystem::path log);
 };
 
 /// GET path from 127.0.0.1:port; empty on failure.
