@@ -39,8 +39,11 @@ async def test():
         gateway_conf = os.path.join(DEPLOY, "config", "rams-gateway.conf")
         server_options = help_options(s.binaries["RAMS_SERVER"])
         server_keys = set(json.load(open(server_json)))
-        check(server_keys == server_options, f"rams-server.json keys vs --help: only in the file "
-              f"{sorted(server_keys - server_options)}, only in --help {sorted(server_options - server_keys)}")
+        # options left out of the example on purpose are explained in deploy/README.md's table of server keys
+        explained = set(re.findall(r"^\| `([a-z][a-z-]*)` \|", open(os.path.join(DEPLOY, "README.md")).read(), re.M))
+        check(server_keys <= server_options, f"rams-server.json keys not in --help: {sorted(server_keys - server_options)}")
+        check(server_options <= server_keys | explained, f"server --help options neither in rams-server.json nor in "
+              f"deploy/README.md: {sorted(server_options - server_keys - explained)}")
         gateway_options = help_options(s.binaries["RAMS_GATEWAY"])
         keys = gateway_keys(gateway_conf)
         # `token` is the flag form of token_file (visible in the process list): mentioned, not set
