@@ -6,7 +6,7 @@ rams_gtest(NAME gateway_unit_tests
   LABELS gateway TIMEOUT 60)
 
 rams_gtest(NAME gateway_system_tests
-  SOURCES gateway_system_test.cpp fixtures.cpp
+  SOURCES gateway_system_test.cpp tls_test.cpp fixtures.cpp
   LIBS rams_gateway_lib util
   LABELS gateway TIMEOUT 60)
 target_compile_definitions(gateway_system_tests PRIVATE RAMS_GATEWAY_BINARY="$<TARGET_FILE:rams-gateway>")
