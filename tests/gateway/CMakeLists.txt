@@ -23,4 +23,8 @@ if(TARGET rams-device-sim)
     RAMS_DEVICE_SIM_BINARY="$<TARGET_FILE:rams-device-sim>"
     RAMSCTL_BINARY="$<TARGET_FILE:ramsctl>")
   add_dependencies(gateway_device_sim_tests rams-gateway rams-device-sim ramsctl)
+  if(TARGET rams-server)
+    target_compile_definitions(gateway_device_sim_tests PRIVATE RAMS_SERVER_BINARY="$<TARGET_FILE:rams-server>")
+    add_dependencies(gateway_device_sim_tests rams-server)
+  endif()
 endif()

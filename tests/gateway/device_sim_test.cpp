@@ -8,6 +8,8 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <regex>
+#include <set>
+#include <sstream>
 
 #include "fixtures.hpp"
 
@@ -172,6 +174,78 @@ TEST_F(DeviceSim, GatewayRelaysTheRealDeviceThroughAnOutage) {
   EXPECT_LT(std::abs(status()["devices"][0]["clock_drift_ppm"].get<double>()), 499.0);
   EXPECT_EQ(gateway.terminate(), 0);
 }
+
+
+#ifdef RAMS_SERVER_BINARY
+// HTTP/1.1 chunked body -> plain body.
+std::string dechunk(const std::string& body) {
+  std::string out;
+  std::size_t at = 0;
+  while (at < body.size()) {
+    const std::size_t line_end = body.find("\r\n", at);
+    if (line_end == std::string::npos) break;
+    const std::size_t size = std::stoul(body.substr(at, line_end - at), nullptr, 16);
+    if (size == 0) break;
+    out.append(body, line_end + 2, size);
+    at = line_end + 2 + size + 2;
+  }
+  return out;
+}
+
+// The whole chain with the real programs: rams-device-sim -> rams-gateway -> rams-server (SQLite), with a
+// server restart in the middle. Every measurement the gateway read is stored exactly once.
+TEST_F(DeviceSim, ExactCountsIntoTheRealServerThroughItsRestart) {
+  const auto data = directory_ / "server";
+  std::filesystem::create_directories(data);
+  ChildProcess token_add(RAMS_SERVER_BINARY, {"token", "add", "--role", "gateway", "--name", "sim-gw", "--data-dir", data.string()},
+                         directory_ / "token.log");
+  ASSERT_EQ(token_add.waitExit(30s), 0) << token_add.logText();
+  std::smatch match;
+  const std::string token_log = token_add.logText();
+  ASSERT_TRUE(std::regex_search(token_log, match, std::regex("(rams_[0-9a-f]+)"))) << token_log;
+  const std::string token = match[1];
+  const auto port = freePort();
+  const std::vector<std::string> server_args{"--port", std::to_string(port), "--listen", "127.0.0.1", "--data-dir", data.string()};
+  auto server = std::make_unique<ChildProcess>(RAMS_SERVER_BINARY, server_args, directory_ / "server.log");
+  ASSERT_TRUE(waitUntil([&] { return !httpGet(port, "/healthz").empty(); }, 30s)) << server->logText();
+  const auto status_port = freePort();
+  GatewayProcess gateway({"--server", "ws://127.0.0.1:" + std::to_string(port) + "/ws/gateway", "--token", token,
+                          "--gateway_id", "sim-gw", "--device", pty_, "--outbox", (directory_ / "outbox.sqlite").string(),
+                          "--outbox_sync", "normal", "--status_listen", "127.0.0.1:" + std::to_string(status_port),
+                          "--reconnect_min", "50", "--reconnect_max", "300"},
+                         directory_ / "gateway.log");
+  auto status = [&] { return nlohmann::json::parse(httpGet(status_port, "/status"), nullptr, false); };
+  auto received = [&]() -> std::int64_t {
+    const auto s = status();
+    return s.is_discarded() || s["devices"].empty() ? -1 : s["devices"][0]["measurements"].get<std::int64_t>();
+  };
+  ASSERT_TRUE(waitUntil([&] { return received() > 200; }, 20s)) << gateway.logText();
+  EXPECT_EQ(server->terminate(), 0);
+  const auto during_outage = received();
+  std::this_thread::sleep_for(1500ms);
+  server = std::make_unique<ChildProcess>(RAMS_SERVER_BINARY, server_args, directory_ / "server2.log");
+  ASSERT_TRUE(waitUntil([&] { return received() > during_outage + 300; }, 20s));
+  sim_->terminate();
+  ASSERT_TRUE(waitUntil([&] {
+    const auto s = status();
+    return !s.is_discarded() && s["devices"][0]["link"] == "down" && s["outbox"]["measurements"] == 0 &&
+           s["uplink"]["state"] == "connected";
+  }, 20s)) << status().dump() << gateway.logText();
+  const std::string csv = dechunk(httpGet(port, "/api/v1/devices/RAMS-SIM-0001/export.csv"));
+  std::int64_t rows = 0;
+  std::set<std::string> times;
+  std::istringstream lines(csv);
+  for (std::string line; std::getline(lines, line);) {
+    if (line.rfind("RAMS-SIM-0001,", 0) != 0) continue;
+    ++rows;
+    times.insert(line.substr(14, line.find(',', 14) - 14));
+  }
+  EXPECT_EQ(rows, received()) << csv.substr(0, 300);
+  EXPECT_EQ(static_cast<std::int64_t>(times.size()), rows) << "duplicate rows";
+  EXPECT_EQ(gateway.terminate(), 0);
+  EXPECT_EQ(server->terminate(), 0);
+}
+#endif
 
 }  // namespace
 }  // namespace rams::gateway::test
