@@ -2,7 +2,12 @@
 add_executable(rams-bench-gateway gateway_bench.cpp)
 target_link_libraries(rams-bench-gateway PRIVATE rams_gateway_lib)
 rams_project_target(rams-bench-gateway)
-# Smoke with loose bounds, CPU time: Debug -O0 measured 40000 frames/s and 34000 drained batches/s on the loaded
-# 2-core machine; the ASan (ci) figure is not measured yet, so the bounds sit ~10x below the Debug ones.
-add_test(NAME gateway_bench_smoke COMMAND rams-bench-gateway --frames 4000 --smoke 3000 300)
+# Smoke with loose bounds, ~3x below what was measured (CPU time, 4000 frames, loaded 2-core machine):
+# Debug -O0 40000 frames/s and 34000 drained batches/s; ci (ASan+UBSan) 22900 and 6400. Release is faster.
+if(CMAKE_CXX_FLAGS MATCHES "sanitize=address")
+  set(gateway_bench_bounds 7000 2000)
+else()
+  set(gateway_bench_bounds 13000 11000)
+endif()
+add_test(NAME gateway_bench_smoke COMMAND rams-bench-gateway --frames 4000 --smoke ${gateway_bench_bounds})
 set_tests_properties(gateway_bench_smoke PROPERTIES LABELS "gateway;bench-smoke" TIMEOUT 60)
