@@ -15,11 +15,14 @@ namespace {
 // Gateways are trusted peers, but a connection that cannot keep up with its acks is closed rather than buffered.
 constexpr size_t kMaxGatewayQueue = 8192;
 constexpr auto kBackpressureRetry = std::chrono::milliseconds(2);
+// A connection that has not sent a valid gateway_hello by then is closed, so that peers which never
+// authenticate cannot hold connection slots.
+constexpr auto kHelloTimeout = std::chrono::seconds(10);
 
 class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this<GatewaySession> {
  public:
   GatewaySession(Context& context, beast::tcp_stream stream, ConnectionSlot slot)
-      : context_(context), ws_(std::move(stream)), slot_(std::move(slot)), retry_(ws_.get_executor()) {}
+      : context_(context), ws_(std::move(stream)), slot_(std::move(slot)), retry_(ws_.get_executor()), hello_deadline_(ws_.get_executor()) {}
 
   ~GatewaySession() override {
     if (!gateway_id_.empty()) {
@@ -35,6 +38,14 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     ws_.text(true);
     ws_.async_accept(request, [self = shared_from_this()](beast::error_code error) {
       if (error) return;
+      self->hello_deadline_.expires_after(kHelloTimeout);
+      self->hello_deadline_.async_wait([weak = std::weak_ptr<GatewaySession>(self)](beast::error_code waited) {
+        auto session = weak.lock();
+        if (waited || !session || !session->gateway_id_.empty()) return;
+        ++session->context_.metrics.protocol_errors;
+        log(LogLevel::warn, "gateway_rejected", {{"reason", "no gateway_hello within 10 s"}});
+        session->closeNow(websocket::close_code::policy_error);
+      });
       self->read();
     });
   }
@@ -67,6 +78,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     if (closing_) return;
     closing_ = true;
     retry_.cancel();
+    hello_deadline_.cancel();
     ws_.async_close(code, [self = shared_from_this()](beast::error_code) {});
   }
 
@@ -114,6 +126,10 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     if (!ws_.got_text()) {
       ++context_.metrics.protocol_errors;
       sendError(pj::ErrorCode::not_allowed, "binary WebSocket messages are not part of the protocol");
+      if (gateway_id_.empty()) {
+        closeWith(websocket::close_code::policy_error);
+        return;
+      }
       read();
       return;
     }
@@ -166,6 +182,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
       return;
     }
     gateway_id_ = hello->gateway_id;
+    hello_deadline_.cancel();
     ++context_.metrics.gateways;
     context_.hub->gatewayConnected(gateway_id_, shared_from_this());
     pj::Welcome welcome;
@@ -343,6 +360,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
   websocket::stream<beast::tcp_stream> ws_;
   ConnectionSlot slot_;
   net::steady_timer retry_;
+  net::steady_timer hello_deadline_;
   beast::flat_buffer buffer_;
   std::deque<std::shared_ptr<const std::string>> queue_;
   std::string gateway_id_;

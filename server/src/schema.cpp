@@ -103,6 +103,12 @@ CREATE TABLE tokens (
   revoked INTEGER NOT NULL DEFAULT 0
 );
 )sql",
+    // v2: a gateway keeps an event until the server has acknowledged the batch after it, so after a reconnect the
+    // same event (same device, kind, time and detail) can arrive again: keep one.
+    R"sql(
+DELETE FROM events WHERE id NOT IN (SELECT min(id) FROM events GROUP BY device_serial, kind, t_ns, detail);
+CREATE UNIQUE INDEX events_unique ON events(device_serial, kind, t_ns, detail);
+)sql",
 };
 }  // namespace
 

@@ -192,13 +192,13 @@ bool renameDevice(Database& db, const std::string& serial, const std::string& na
 
 int64_t insertEvent(Database& db, const std::optional<std::string>& serial, const std::string& kind,
                     const nlohmann::json& detail, int64_t t_ns) {
-  db.cached("INSERT INTO events(device_serial, kind, detail, t_ns) VALUES(?,?,?,?)")
+  db.cached("INSERT OR IGNORE INTO events(device_serial, kind, detail, t_ns) VALUES(?,?,?,?)")
       .bind(1, serial)
       .bind(2, kind)
       .bind(3, detail.dump())
       .bind(4, t_ns)
       .run();
-  return db.lastInsertId();
+  return db.changes() == 1 ? db.lastInsertId() : 0;
 }
 
 int64_t insertCommand(Database& db, const std::string& serial, const std::string& kind, const nlohmann::json& args,

@@ -74,6 +74,22 @@ TEST_F(IngestTest, BatchBeforeHelloIsRefused) {
   EXPECT_EQ(storedRows("dev-A"), -1);
 }
 
+TEST_F(IngestTest, ConnectionThatNeverSaysHelloIsClosed) {
+  // GIVEN a peer that opens /ws/gateway and then says nothing
+  WsClient silent(port_, "/ws/gateway");
+  ASSERT_TRUE(silent.connected());
+  // WHEN it waits longer than the server's 10 s hello deadline
+  const auto start = std::chrono::steady_clock::now();
+  EXPECT_FALSE(silent.read(std::chrono::milliseconds(20000)));
+  // THEN the server closed it at the deadline, not our read timeout
+  const auto waited = std::chrono::steady_clock::now() - start;
+  EXPECT_GT(waited, std::chrono::seconds(8));
+  EXPECT_LT(waited, std::chrono::seconds(16));
+  auto gateway = connectGateway();
+  ASSERT_TRUE(gateway->send(makeBatch("dev-S", 1, kT0, 10)));
+  EXPECT_TRUE(waitAck(*gateway, "dev-S", 1));
+}
+
 TEST_F(IngestTest, MalformedMessagesGetErrorsAndTheConnectionKeepsWorking) {
   auto gateway = connectGateway();
   for (const std::string& text : {std::string("{not json"), std::string("[1,2]"), std::string(R"({"v":1,"type":"nope"})"),
@@ -131,6 +147,7 @@ TEST_F(IngestTest, DeviceHelloStatusEventsAndCalibrationAreStored) {
   event.message = "outbox full";
   event.t_ns = kT0 + 1;
   ASSERT_TRUE(gateway->send(event));
+  ASSERT_TRUE(gateway->send(event));  // a gateway resends events it has no ack for: stored once
   pj::CalibrationResult result;
   result.device = "dev-H";
   result.accepted = true;

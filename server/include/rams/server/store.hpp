@@ -14,7 +14,7 @@
 namespace rams::server {
 
 // Current schema version (PRAGMA user_version) after migrate().
-inline constexpr int kSchemaVersion = 1;
+inline constexpr int kSchemaVersion = 2;
 
 // Width of the two summary levels that make long-range history queries cheap (UTC nanoseconds).
 inline constexpr int64_t kSummaryFineNs = 100'000'000;     // 100 ms
@@ -60,6 +60,7 @@ void deviceHello(Database& db, const std::string& serial, const std::string& fir
                  const std::string& gateway_id, int64_t now_ns);
 void deviceSeen(Database& db, const std::string& serial, const std::string& gateway_id, int64_t now_ns);
 bool renameDevice(Database& db, const std::string& serial, const std::string& name);
+/// Returns the new event's id, or 0 when the same event (device, kind, time, detail) is already stored.
 int64_t insertEvent(Database& db, const std::optional<std::string>& serial, const std::string& kind,
                     const nlohmann::json& detail, int64_t t_ns);
 int64_t insertCommand(Database& db, const std::string& serial, const std::string& kind, const nlohmann::json& args,
