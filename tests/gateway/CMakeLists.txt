@@ -5,19 +5,26 @@ rams_gtest(NAME gateway_unit_tests
   LIBS rams_gateway_lib
   LABELS gateway TIMEOUT 60)
 
+# The fake device and scripted server peer, compiled once (a Beast translation unit costs minutes under ASan).
+add_library(gateway_test_fixtures STATIC fixtures.cpp)
+target_link_libraries(gateway_test_fixtures PUBLIC rams_gateway_lib util GTest::gtest)
+target_compile_definitions(gateway_test_fixtures PRIVATE RAMS_GATEWAY_BINARY="$<TARGET_FILE:rams-gateway>")
+rams_project_target(gateway_test_fixtures)
+add_dependencies(gateway_test_fixtures rams-gateway)
+
 rams_gtest(NAME gateway_system_tests
-  SOURCES gateway_system_test.cpp tls_test.cpp fixtures.cpp
-  LIBS rams_gateway_lib util
+  SOURCES gateway_system_test.cpp tls_test.cpp
+  LIBS gateway_test_fixtures
   LABELS gateway TIMEOUT 60)
-target_compile_definitions(gateway_system_tests PRIVATE RAMS_GATEWAY_BINARY="$<TARGET_FILE:rams-gateway>")
-add_dependencies(gateway_system_tests rams-gateway)
 
 # Against the real device firmware on simulated sensors (rams-device-sim), with the real ramsctl and gateway.
 if(TARGET rams-device-sim)
   rams_gtest(NAME gateway_device_sim_tests
-    SOURCES device_sim_test.cpp fixtures.cpp
-    LIBS rams_gateway_lib util
+    SOURCES device_sim_test.cpp
+    LIBS gateway_test_fixtures
     LABELS gateway TIMEOUT 150)
+  # GCC 12 at -O1 with ASan warns falsely inside libstdc++'s std::regex (std::function in _State).
+  set_source_files_properties(device_sim_test.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
   target_compile_definitions(gateway_device_sim_tests PRIVATE
     RAMS_GATEWAY_BINARY="$<TARGET_FILE:rams-gateway>"
     RAMS_DEVICE_SIM_BINARY="$<TARGET_FILE:rams-device-sim>"
