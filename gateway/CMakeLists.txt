@@ -15,7 +15,8 @@ target_include_directories(rams_gateway_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/i
 target_link_libraries(rams_gateway_lib PUBLIC
   rams::proto rams::proto_json Boost::headers OpenSSL::SSL OpenSSL::Crypto SQLite::SQLite3 Threads::Threads
   nlohmann_json::nlohmann_json)
-target_compile_definitions(rams_gateway_lib PUBLIC BOOST_ASIO_NO_DEPRECATED)
+# No Asio configuration macros here (such as BOOST_ASIO_NO_DEPRECATED): rams-server links this library, and Asio
+# compiled with two settings in one program is an ODR violation (ASan saw socket::close read outside its object).
 rams_project_target(rams_gateway_lib)
 # GCC 12 false positive on Asio coroutine frames (operator new/delete of awaitable_frame_base).
 target_compile_options(rams_gateway_lib PUBLIC -Wno-mismatched-new-delete)
