@@ -5,4 +5,4 @@ rams_project_target(proto_json_bench)
 # Smoke run in ctest: fails if serializing or parsing per CPU second falls ~3x below the release figure
 # (half the system's 64,000 samples/s under the sanitizers); the bench itself shows the real margin.
 add_test(NAME proto_json_bench_smoke COMMAND proto_json_bench --smoke)
-set_tests_properties(proto_json_bench_smoke PROPERTIES LABELS "proto_json;bench_smoke" TIMEOUT 60)
+set_tests_properties(proto_json_bench_smoke PROPERTIES RUN_SERIAL TRUE LABELS "proto_json;bench_smoke" TIMEOUT 60)

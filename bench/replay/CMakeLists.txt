@@ -7,4 +7,4 @@ rams_project_target(rams-bench-replay)
 # 3 million/s release target and only catches gross regressions (the -O1 ASan build measured 249 k/s beside
 # other tests).
 add_test(NAME bench.replay_smoke COMMAND rams-bench-replay --smoke-min-rate=100000)
-set_tests_properties(bench.replay_smoke PROPERTIES LABELS bench-smoke TIMEOUT 120)
+set_tests_properties(bench.replay_smoke PROPERTIES RUN_SERIAL TRUE LABELS bench-smoke TIMEOUT 120)

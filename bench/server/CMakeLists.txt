@@ -19,4 +19,4 @@ add_test(NAME server.bench_smoke_ingest COMMAND rams-server-bench ingest --secon
 add_test(NAME server.bench_smoke_latency COMMAND rams-server-bench latency --seconds 3 --max-p99-ms ${server_bench_p99_ms})
 add_test(NAME server.bench_smoke_query COMMAND rams-server-bench query --query-minutes 5 --max-p95-ms ${server_bench_p95_ms})
 set_tests_properties(server.bench_smoke_ingest server.bench_smoke_latency server.bench_smoke_query
-  PROPERTIES LABELS "server;bench-smoke" TIMEOUT 90)
+  PROPERTIES RUN_SERIAL TRUE LABELS "server;bench-smoke" TIMEOUT 90)
