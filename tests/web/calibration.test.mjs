@@ -24,7 +24,8 @@ await run('calibration', async () => {
 
   const steps = panel.locator('.step');
   await waitFor('"hold still" shown', async () => /Hold still/.test(await instruction.textContent()), 20000, 50);
-  check(/running on the device/.test(await panel.locator('[data-testid=command-phase]').textContent()), 'command phase shown while running');
+  // The device's progress ("hold still") can reach the page before the command's acknowledged state does.
+  await waitFor('command phase shown while running', async () => /running on the device/.test(await panel.locator('[data-testid=command-phase]').textContent()), 5000, 50);
   await waitFor('position 1 captured', async () => (await steps.nth(0).getAttribute('data-state')) === 'done', 20000, 50);
   await page.screenshot({ path: artifact('calibration-progress.png') });
   await waitFor('position 2 captured', async () => (await steps.nth(1).getAttribute('data-state')) === 'done', 20000, 50);
