@@ -11,6 +11,7 @@
 #include <set>
 #include <sstream>
 
+#include "test_directory.hpp"
 #include "fixtures.hpp"
 
 namespace rams::gateway::test {
@@ -22,11 +23,7 @@ const std::array<double, 3> kSimAxis{0.1734, 0.9835, -0.0523};  // rams-device-s
 class DeviceSim : public ::testing::Test {
  protected:
   void SetUp() override {
-    directory_ = std::filesystem::temp_directory_path() /
-                 ("rams-device-sim-" + std::to_string(::getpid()) + "-" +
-                  ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::remove_all(directory_);
-    std::filesystem::create_directories(directory_);
+    directory_ = freshTestDirectory("rams-device-sim");
     // Stops of 1 s, so a calibration needs a few seconds; the settings flash in a file, like a real board's.
     sim_ = std::make_unique<ChildProcess>(
         RAMS_DEVICE_SIM_BINARY,

@@ -11,6 +11,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include "test_directory.hpp"
 #include "fixtures.hpp"
 #include "rams/proto/frame_codec.hpp"
 
@@ -24,11 +25,7 @@ constexpr const char* kSerial = "RAMS-TEST-0001";
 class GatewaySystem : public ::testing::Test {
  protected:
   void SetUp() override {
-    directory_ = std::filesystem::temp_directory_path() /
-                 ("rams-gateway-" + std::to_string(::getpid()) + "-" +
-                  ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::remove_all(directory_);
-    std::filesystem::create_directories(directory_);
+    directory_ = freshTestDirectory("rams-gateway");
     status_port_ = freePort();
   }
   void TearDown() override {

@@ -4,17 +4,15 @@
 
 #include <filesystem>
 
+#include "test_directory.hpp"
+
 namespace rams::gateway {
 namespace {
 
 class OutboxTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    directory_ = std::filesystem::temp_directory_path() /
-                 ("rams-outbox-" + std::to_string(::getpid()) + "-" +
-                  ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::remove_all(directory_);
-    std::filesystem::create_directories(directory_);
+    directory_ = test::freshTestDirectory("rams-outbox");
   }
   void TearDown() override { std::filesystem::remove_all(directory_); }
   OutboxOptions options(std::uint64_t max_bytes = 1ull << 30) {
