@@ -60,6 +60,8 @@ class Writer {
   void element(const Element&, size_t) {}
   void elementSize(size_t v1_size) { put(v1_size, 1); }
   size_t elementStride() const { return 0; }
+  // The writer always writes the appended fields.
+  bool endsHere() const { return false; }
   void fail() { ok_ = false; }
   bool ok() const { return ok_; }
   size_t size() const { return size_; }
@@ -115,6 +117,8 @@ class Reader {
     position_ = position;
   }
   size_t position() const { return position_; }
+  // True where an older sender's payload may end: the fields after it keep their defaults.
+  bool endsHere() const { return ok_ && position_ == size_; }
   void fail() { ok_ = false; }
   bool ok() const { return ok_; }
 
@@ -187,6 +191,8 @@ template <class Io> void layout(Io& io, Field<Io, Hello>& m) {
   io.f32x3(m.axis);
   io.f32x3(m.centre);
   io.f32x3(m.zero_reference);
+  if (io.endsHere()) return;
+  io.enum8(m.zero_source);
 }
 template <class Io> void layout(Io& io, Field<Io, Measurement>& m) { batchLayout(io, m, kMeasurementSampleSize); }
 template <class Io> void layout(Io& io, Field<Io, RawImu>& m) { batchLayout(io, m, kRawImuSampleSize); }
@@ -208,6 +214,9 @@ template <class Io> void layout(Io& io, Field<Io, CalibrationResult>& m) {
   io.f32(m.gyro_axis_angle_rad);
   io.f32(m.axis_sigma_rad);
   if (m.accepted > 1) io.fail();
+  if (io.endsHere()) return;
+  io.enum8(m.state);
+  io.enum8(m.zero_action);
 }
 template <class Io> void layout(Io& io, Field<Io, Ack>& m) {
   io.u16(m.command_sequence);
@@ -231,11 +240,22 @@ template <class Io> void layout(Io& io, Field<Io, Fault>& m) {
 template <class Io> void layout(Io& io, Field<Io, Pong>& m) { io.u32(m.nonce); }
 template <class Io> void layout(Io& io, Field<Io, StartCalibration>& m) { io.u8(m.positions_needed); }
 template <class Io> void layout(Io&, Field<Io, CancelCalibration>&) {}
-template <class Io> void layout(Io&, Field<Io, SetZero>&) {}
+template <class Io> void layout(Io& io, Field<Io, SetZero>& m) {
+  if (io.endsHere()) return;
+  io.enum8(m.source);
+}
 template <class Io> void layout(Io& io, Field<Io, SetAxis>& m) {
   io.f32x3(m.axis);
   io.f32x3(m.centre);
+  if (io.endsHere()) return;
+  io.u8(m.invert);
+  if (m.invert > 1) io.fail();
 }
+template <class Io> void layout(Io& io, Field<Io, AcceptCalibration>& m) {
+  io.u8(m.flags);
+  io.enum8(m.source);
+}
+template <class Io> void layout(Io&, Field<Io, DiscardCalibration>&) {}
 template <class Io> void layout(Io& io, Field<Io, SetConfig>& m) {
   io.u8(m.fields);
   io.f32(m.output_rate_hz);
@@ -244,6 +264,9 @@ template <class Io> void layout(Io& io, Field<Io, SetConfig>& m) {
   io.f32(m.stationary_accel_variance_m2ps4);
   io.f32(m.min_position_separation_rad);
   if (m.raw_streaming > 1) io.fail();
+  if (io.endsHere()) return;
+  io.u8(m.invert);
+  if (m.invert > 1) io.fail();
 }
 template <class Io> void layout(Io&, Field<Io, GetInfo>&) {}
 template <class Io> void layout(Io& io, Field<Io, Reboot>& m) {

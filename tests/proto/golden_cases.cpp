@@ -26,6 +26,7 @@ host::Message hello() {
   m.axis = {0.6f, 0.8f, 0.0f};
   m.centre = {0.01f, -0.02f, 0.03f};
   m.zero_reference = {0.0f, 0.0f, 9.80665f};
+  m.zero_source = ZeroSource::remote;
   return m;
 }
 
@@ -56,6 +57,8 @@ host::Message calibrationResult() {
   m.elevation_rad = 0.7853982f;
   m.gyro_axis_angle_rad = 0.01f;
   m.axis_sigma_rad = 0.0002f;
+  m.state = CalibrationState::proposed;
+  m.zero_action = ZeroAction::kept;
   return m;
 }
 
@@ -79,6 +82,13 @@ host::Message setConfig() {
   return m;
 }
 
+host::Message setConfigInvert() {
+  SetConfig m;
+  m.fields = config_fields::invert;
+  m.invert = 1;
+  return m;
+}
+
 std::vector<GoldenCase> makeCases() {
   const std::string h = "header: version=1 sequence=";
   return {
@@ -86,6 +96,7 @@ std::vector<GoldenCase> makeCases() {
        "hello: serial_number=\"RAMS-000123\" firmware_version=\"0.1.0\" accel_chip_id=0xED gyro_chip_id=0x0F\n"
        "flags=0x03 (axis_valid, zero_valid) sample_rate_hz=1000 output_rate_hz=100\n"
        "axis=[0.6, 0.8, 0] centre=[0.01, -0.02, 0.03] m/s^2 zero_reference=[0, 0, 9.80665] m/s^2\n"
+       "zero_source=2 (remote)\n"
        "header: sequence=1 device_time_us=1500000"},
       {"measurement", header(42, 1234567890), measurement(),
        "measurement: count=2 sample_size=19\n"
@@ -105,11 +116,12 @@ std::vector<GoldenCase> makeCases() {
        "calibration_result: accepted=1 reason=0 (none) positions_used=3 warnings=0x0001 (axis_steep)\n"
        "axis=[0, 0.70710677, 0.70710677] centre=[0.002, 0, -0.001] m/s^2 plane_residual_mps2=0.0005\n"
        "spread_rad=0.7853982 elevation_rad=0.7853982 gyro_axis_angle_rad=0.01 axis_sigma_rad=0.0002\n"
+       "state=1 (proposed) zero_action=0 (kept)\n"
        "header: sequence=8 device_time_us=6000000"},
       {"calibration_result_rejected", header(9, 6100000), calibrationRejected(),
        "calibration_result: accepted=0 reason=1 (positions_too_close) positions_used=3 warnings=0\n"
        "axis=[1, 0, 0] centre=[0, 0, 0] plane_residual_mps2=0 spread_rad=0.05 elevation_rad=0\n"
-       "gyro_axis_angle_rad=-1 (not available) axis_sigma_rad=0\n"
+       "gyro_axis_angle_rad=-1 (not available) axis_sigma_rad=0 state=0 (rejected) zero_action=0 (kept)\n"
        "header: sequence=9 device_time_us=6100000"},
       {"ack", header(10, 6200000), Ack{513, MessageType::set_zero, ResultCode::ok},
        "ack: command_sequence=513 command_type=0x43 (set_zero) result=0 (ok)\n"
@@ -126,14 +138,24 @@ std::vector<GoldenCase> makeCases() {
        "start_calibration: positions_needed=3\nheader: sequence=513 device_time_us=0"},
       {"cancel_calibration", header(514, 0), CancelCalibration{},
        "cancel_calibration: (empty payload)\nheader: sequence=514 device_time_us=0"},
-      {"set_zero", header(515, 0), SetZero{},
-       "set_zero: (empty payload)\nheader: sequence=515 device_time_us=0"},
-      {"set_axis", header(516, 0), SetAxis{{0.0f, 0.0f, 1.0f}, {0.0f, 0.0f, 0.0f}},
-       "set_axis: axis=[0, 0, 1] centre=[0, 0, 0] m/s^2\nheader: sequence=516 device_time_us=0"},
+      {"set_zero", header(515, 0), SetZero{ZeroSource::field_tool},
+       "set_zero: source=3 (field_tool)\nheader: sequence=515 device_time_us=0"},
+      {"set_axis", header(516, 0), SetAxis{{0.0f, 0.0f, 1.0f}, {0.0f, 0.0f, 0.0f}, 1},
+       "set_axis: axis=[0, 0, 1] centre=[0, 0, 0] m/s^2 invert=1\nheader: sequence=516 device_time_us=0"},
       {"set_config", header(517, 0), setConfig(),
        "set_config: fields=0x07 (output_rate, raw_streaming, stationary_rate_threshold) output_rate_hz=50\n"
        "raw_streaming=1 stationary_rate_threshold_radps=0.0087266 stationary_accel_variance_m2ps4=0\n"
-       "min_position_separation_rad=0\nheader: sequence=517 device_time_us=0"},
+       "min_position_separation_rad=0 invert=0\nheader: sequence=517 device_time_us=0"},
+      {"set_config_invert", header(520, 0), setConfigInvert(),
+       "set_config: fields=0x20 (invert) output_rate_hz=0 raw_streaming=0 stationary_rate_threshold_radps=0\n"
+       "stationary_accel_variance_m2ps4=0 min_position_separation_rad=0 invert=1\n"
+       "header: sequence=520 device_time_us=0"},
+      {"accept_calibration", header(521, 0),
+       AcceptCalibration{accept_flags::accept_weak | accept_flags::reset_zero, ZeroSource::remote},
+       "accept_calibration: flags=0x03 (accept_weak, reset_zero) source=2 (remote)\n"
+       "header: sequence=521 device_time_us=0"},
+      {"discard_calibration", header(522, 0), DiscardCalibration{},
+       "discard_calibration: (empty payload)\nheader: sequence=522 device_time_us=0"},
       {"get_info", header(518, 0), GetInfo{}, "get_info: (empty payload)\nheader: sequence=518 device_time_us=0"},
       {"reboot", header(519, 0), Reboot{}, "reboot: magic=0x544F4252\nheader: sequence=519 device_time_us=0"},
       {"ping", header(65535, 0), Ping{0x01020304},

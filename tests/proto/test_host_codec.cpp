@@ -75,5 +75,5 @@ TEST(HostCodec, TypeOfMatchesEveryAlternative) {
   EXPECT_EQ(host::typeOf(host::Measurement{}), MessageType::measurement);
   EXPECT_EQ(host::typeOf(host::RawImu{}), MessageType::raw_imu);
   EXPECT_EQ(host::typeOf(Reboot{}), MessageType::reboot);
-  EXPECT_EQ(std::variant_size_v<host::Message>, 17u);
+  EXPECT_EQ(std::variant_size_v<host::Message>, 19u);
 }

@@ -30,6 +30,7 @@ class RandomMessages {
         m.axis = vec();
         m.centre = vec();
         m.zero_reference = vec();
+        m.zero_source = static_cast<ZeroSource>(u8());
         return m;
       }
       case MessageType::measurement: {
@@ -58,6 +59,8 @@ class RandomMessages {
         m.elevation_rad = real();
         m.gyro_axis_angle_rad = real();
         m.axis_sigma_rad = real();
+        m.state = static_cast<CalibrationState>(u8());
+        m.zero_action = static_cast<ZeroAction>(u8());
         return m;
       }
       case MessageType::ack: return Ack{u16(), static_cast<MessageType>(u8()), ResultCode::ok};
@@ -68,10 +71,13 @@ class RandomMessages {
       case MessageType::pong: return Pong{u32()};
       case MessageType::start_calibration: return StartCalibration{u8()};
       case MessageType::cancel_calibration: return CancelCalibration{};
-      case MessageType::set_zero: return SetZero{};
-      case MessageType::set_axis: return SetAxis{vec(), vec()};
+      case MessageType::set_zero: return SetZero{static_cast<ZeroSource>(u8())};
+      case MessageType::set_axis: return SetAxis{vec(), vec(), static_cast<uint8_t>(u8() & 1u)};
       case MessageType::set_config:
-        return SetConfig{u8(), real(), static_cast<uint8_t>(u8() & 1u), real(), real(), real()};
+        return SetConfig{u8(), real(), static_cast<uint8_t>(u8() & 1u), real(), real(), real(),
+                         static_cast<uint8_t>(u8() & 1u)};
+      case MessageType::accept_calibration: return AcceptCalibration{u8(), static_cast<ZeroSource>(u8())};
+      case MessageType::discard_calibration: return DiscardCalibration{};
       case MessageType::get_info: return GetInfo{};
       case MessageType::reboot: return Reboot{};
       case MessageType::ping: return Ping{u32()};
@@ -130,7 +136,7 @@ bool bitwiseEqual(const host::Message& a, const host::Message& b) {
 TEST(RoundTrip, EveryTypeManyRandomMessages) {
   RandomMessages random(20261213);
   const auto types = allTypes();
-  ASSERT_EQ(types.size(), 17u);
+  ASSERT_EQ(types.size(), 19u);
   for (int round = 0; round < 200; ++round) {
     for (MessageType type : types) {
       const FrameHeader header = random.header();
@@ -230,4 +236,48 @@ TEST(RoundTrip, RelayedPayloadsKeepTheirBytes) {
     EXPECT_EQ(ping.nonce, 0x5A5A5A5Au);
   });
   EXPECT_EQ(decoder.stats().frames, 1u);
+}
+
+// A payload from an older sender ends before the appended fields: it still decodes, with their defaults.
+template <class Message> Message decodeTruncated(const Message& message, size_t v1_size) {
+  uint8_t payload[kMaxPayloadSize];
+  const size_t full = encodePayload(message, payload, sizeof payload);
+  EXPECT_GT(full, v1_size);
+  Message decoded{};
+  EXPECT_TRUE(decodePayload(payload, v1_size, decoded)) << messageTypeName(Message::kType);
+  // A payload cut inside an appended field is malformed, not silently defaulted.
+  Message partial{};
+  if (full - v1_size > 1) {
+    EXPECT_FALSE(decodePayload(payload, v1_size + 1, partial));
+  }
+  return decoded;
+}
+
+TEST(RoundTrip, Version1PayloadsDecodeWithDefaultsForAppendedFields) {
+  Hello hello;
+  hello.zero_source = ZeroSource::field_tool;
+  EXPECT_EQ(decodeTruncated(hello, 79).zero_source, ZeroSource::unknown);
+  CalibrationResult result;
+  result.accepted = 1;
+  result.state = CalibrationState::applied;
+  result.zero_action = ZeroAction::set_at_first_position;
+  const CalibrationResult old_result = decodeTruncated(result, 49);
+  EXPECT_EQ(old_result.state, CalibrationState::rejected);
+  EXPECT_EQ(old_result.zero_action, ZeroAction::kept);
+  EXPECT_EQ(decodeTruncated(SetZero{ZeroSource::remote}, 0).source, ZeroSource::unknown);
+  EXPECT_EQ(decodeTruncated(SetAxis{{1, 0, 0}, {0, 0, 0}, 1}, 24).invert, 0);
+  SetConfig config;
+  config.invert = 1;
+  EXPECT_EQ(decodeTruncated(config, 18).invert, 0);
+}
+
+TEST(RoundTrip, WeakCalibrationWarningsAllHaveNamesAndAdvice) {
+  for (int i = 0; i < calibration_warnings::kCount; ++i) {
+    const auto bit = static_cast<uint16_t>(1u << i);
+    ASSERT_NE(calibrationWarningName(bit), nullptr) << i;
+    ASSERT_NE(describeCalibrationWarning(bit), nullptr) << i;
+  }
+  EXPECT_EQ(calibrationWarningName(1u << calibration_warnings::kCount), nullptr);
+  EXPECT_TRUE(isWeakCalibration(calibration_warnings::positions_merged));
+  EXPECT_FALSE(isWeakCalibration(calibration_warnings::gyro_unchecked | calibration_warnings::centre_poor));
 }

@@ -7,11 +7,13 @@ TYPES = {
     "hello": 0x01, "measurement": 0x02, "raw_imu": 0x03, "calibration_progress": 0x04,
     "calibration_result": 0x05, "ack": 0x06, "nack": 0x07, "fault": 0x08, "pong": 0x09,
     "start_calibration": 0x41, "cancel_calibration": 0x42, "set_zero": 0x43, "set_axis": 0x44,
-    "set_config": 0x45, "get_info": 0x46, "reboot": 0x47, "ping": 0x48,
+    "set_config": 0x45, "get_info": 0x46, "reboot": 0x47, "ping": 0x48, "accept_calibration": 0x49,
+    "discard_calibration": 0x4A,
 }
 NAMES = {value: name for name, value in TYPES.items()}
 RESULTS = {0: "ok", 1: "unknown_command", 2: "malformed", 3: "invalid_argument", 4: "busy",
-           5: "not_calibrated", 6: "storage_error", 7: "not_supported"}
+           5: "not_calibrated", 6: "storage_error", 7: "not_supported", 8: "needs_confirmation", 9: "no_proposal"}
+CALIBRATION_STATES = {0: "rejected", 1: "proposed", 2: "applied", 3: "discarded", 4: "expired"}
 
 
 def _crc_table():
@@ -113,9 +115,11 @@ class Frame:
                     "active": bool(p[2] & 2)}
         if self.type == "calibration_result":
             values = struct.unpack_from("<BBBH3f3f5f", p)
+            state, zero_action = struct.unpack_from("<BB", p, 49) if len(p) >= 51 else (0, 0)
             return {"accepted": values[0], "reason": values[1], "positions_used": values[2], "warnings": values[3],
                     "axis": values[4:7], "centre": values[7:10], "plane_residual_mps2": values[10],
-                    "spread_rad": values[11], "elevation_rad": values[12]}
+                    "spread_rad": values[11], "elevation_rad": values[12],
+                    "state": CALIBRATION_STATES.get(state, state), "zero_action": zero_action}
         if self.type == "fault":
             code, active, count, detail = struct.unpack_from("<BBII", p)
             return {"code": code, "active": active, "count": count, "detail": detail}

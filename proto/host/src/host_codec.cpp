@@ -132,6 +132,8 @@ Frame toFrame(const DecodedFrame& decoded) {
       RAMS_PROTO_HOST_CASE(GetInfo)
       RAMS_PROTO_HOST_CASE(Reboot)
       RAMS_PROTO_HOST_CASE(Ping)
+      RAMS_PROTO_HOST_CASE(AcceptCalibration)
+      RAMS_PROTO_HOST_CASE(DiscardCalibration)
 #undef RAMS_PROTO_HOST_CASE
   }
   if (!ok) {

@@ -37,6 +37,8 @@ enum class MessageType : uint8_t {
   get_info = 0x46,
   reboot = 0x47,
   ping = 0x48,
+  accept_calibration = 0x49,
+  discard_calibration = 0x4A,
 };
 
 // true for the types this version knows.
@@ -59,6 +61,9 @@ enum class CalibrationRejectionCode : uint8_t {
   not_finished = 8,
 };
 const char* describe(CalibrationRejectionCode code);
+// The code's name as JSON, logs and ramsctl spell it ("positions_too_close"); nullptr for a value this version
+// does not name. The same holds for the codeName() overloads below.
+const char* codeName(CalibrationRejectionCode code);
 
 // Result of a command, carried by ack (always ok) and nack (anything else).
 enum class ResultCode : uint8_t {
@@ -70,8 +75,11 @@ enum class ResultCode : uint8_t {
   not_calibrated = 5,     // needs an axis first (e.g. set_zero without axis)
   storage_error = 6,      // settings could not be persisted
   not_supported = 7,      // known command, feature absent on this device
+  needs_confirmation = 8, // accept_calibration of a weak result without accept_flags::accept_weak
+  no_proposal = 9,        // accept/discard_calibration with no calibration result waiting for an answer
 };
 const char* describe(ResultCode code);
+const char* codeName(ResultCode code);
 
 enum class FaultCode : uint8_t {
   accel_lost = 1,         // ADXL355 stopped answering or wrong chip ID
@@ -83,8 +91,58 @@ enum class FaultCode : uint8_t {
   settings_corrupt = 7,   // both settings slots failed their CRC; defaults in use
   sensor_saturated = 8,   // a sensor hit its full-scale range
   clock_fault = 9,        // sample timing outside tolerance
+  angle_step = 10,        // event: the reading jumped by more than 5 sigma in one sample while stationary;
+                          //   count = steps since boot, detail = size of the last step in microradians
 };
 const char* describe(FaultCode code);
+const char* codeName(FaultCode code);
+
+// Who set the stored zero (hello.zero_source), and who asks for one (set_zero, accept_calibration).
+enum class ZeroSource : uint8_t {
+  unknown = 0,      // set before the device recorded sources, or by a host that did not say
+  calibration = 1,  // the first stop of an accepted calibration (accept_flags::reset_zero, or no zero before)
+  remote = 2,       // a command from the server (through the gateway)
+  field_tool = 3,   // a command from ramsctl on a directly attached laptop
+};
+const char* zeroSourceName(ZeroSource source);  // "unknown", "calibration", "remote", "field_tool"
+
+// Where a calibration result stands (calibration_result.state).
+enum class CalibrationState : uint8_t {
+  rejected = 0,   // no axis: see reason
+  proposed = 1,   // an axis waits for accept_calibration / discard_calibration; the device keeps measuring
+                  //   with its previous axis and zero until then
+  applied = 2,    // accepted by the operator: the axis (and zero_action) is in use and stored
+  discarded = 3,  // discarded by the operator, or by a new calibration: the previous axis and zero stay
+  expired = 4,    // not answered within kProposalTimeoutUs: discarded
+};
+const char* calibrationStateName(CalibrationState state);
+// A proposal nobody answers is discarded after this long (a lost link, a closed laptop).
+inline constexpr uint64_t kProposalTimeoutUs = 300'000'000;
+
+// What accepting a calibration does to the zero (calibration_result.zero_action).
+enum class ZeroAction : uint8_t {
+  kept = 0,                   // the existing zero stays: readings at a position do not change
+  set_at_first_position = 1,  // θ = 0 at the first calibration stop (no zero before, or reset_zero asked)
+};
+const char* zeroActionName(ZeroAction action);
+
+// CalibrationResult::warnings bits (mirror rams::core::CalibrationWarning one to one, see test_core_mirror).
+namespace calibration_warnings {
+inline constexpr uint16_t axis_steep = 1u << 0;
+inline constexpr uint16_t gyro_axis_used = 1u << 1;
+inline constexpr uint16_t centre_poor = 1u << 2;
+inline constexpr uint16_t gyro_unchecked = 1u << 3;
+inline constexpr uint16_t positions_merged = 1u << 4;
+inline constexpr uint16_t spread_small = 1u << 5;
+inline constexpr uint16_t axis_uncertain = 1u << 6;
+inline constexpr int kCount = 7;
+// A result with any of these needs an explicit "accept anyway" (accept_flags::accept_weak).
+inline constexpr uint16_t weak = axis_steep | gyro_axis_used | positions_merged | spread_small | axis_uncertain;
+}  // namespace calibration_warnings
+inline constexpr bool isWeakCalibration(uint16_t warnings) { return (warnings & calibration_warnings::weak) != 0; }
+// Name ("spread_small") and plain-word advice of one warning bit; nullptr for bits this version does not know.
+const char* calibrationWarningName(uint16_t bit);
+const char* describeCalibrationWarning(uint16_t bit);
 
 // A fixed-length ASCII text field: printable characters (0x20..0x7E), NUL padded on the right.
 inline constexpr size_t kTextFieldSize = 16;
@@ -100,18 +158,23 @@ struct Hello {
   TextField firmware_version{};          // ASCII semantic version, e.g. "0.1.0"
   uint8_t accel_chip_id = 0;             // ADXL355 PARTID register (0xED expected)
   uint8_t gyro_chip_id = 0;              // BMI088 GYRO_CHIP_ID register (0x0F expected)
-  uint8_t flags = 0;                     // bit 0 axis_valid, bit 1 zero_valid, bit 2 raw_streaming
+  uint8_t flags = 0;                     // hello_flags bits
   float sample_rate_hz = 0;              // Hz, IMU sample rate the estimator runs at
   float output_rate_hz = 0;              // Hz, measurement output rate after decimation
   std::array<float, 3> axis{};           // unit vector in B (dimensionless), stored hinge axis v
   std::array<float, 3> centre{};         // m/s², centre of the gravity circle in B (0 = paper model)
   std::array<float, 3> zero_reference{}; // m/s², mean accelerometer reading ā0 at the zero position, in B
+  // appended
+  ZeroSource zero_source = ZeroSource::unknown;  // who set the stored zero (meaningful with zero_valid)
   bool operator==(const Hello&) const = default;
 };
 namespace hello_flags {
 inline constexpr uint8_t axis_valid = 1u << 0;
 inline constexpr uint8_t zero_valid = 1u << 1;
 inline constexpr uint8_t raw_streaming = 1u << 2;
+inline constexpr uint8_t inverted = 1u << 3;          // the operator flipped the positive direction (θ = −θ)
+inline constexpr uint8_t proposal_pending = 1u << 4;  // a calibration result waits for accept/discard
+inline constexpr uint8_t calibrating = 1u << 5;       // a calibration is capturing positions
 }  // namespace hello_flags
 
 // One angle estimate (rams::core::AngleOutput, in float).
@@ -164,7 +227,7 @@ inline constexpr uint8_t active = 1u << 1;
 
 struct CalibrationResult {
   static constexpr MessageType kType = MessageType::calibration_result;
-  uint8_t accepted = 0;                            // 1 accepted (axis stored), 0 rejected
+  uint8_t accepted = 0;                            // 1 the fit gave an axis (state proposed or applied), 0 not
   CalibrationRejectionCode reason = CalibrationRejectionCode::none;  // none when accepted
   uint8_t positions_used = 0;                      // stationary positions in the fit
   uint16_t warnings = 0;                           // rams::core CalibrationWarning bits, passed through
@@ -175,6 +238,9 @@ struct CalibrationResult {
   float elevation_rad = 0;                         // rad, angle of v above the horizontal
   float gyro_axis_angle_rad = -1;                  // rad, angle between gyro axis and v; negative = not available
   float axis_sigma_rad = 0;                        // rad, predicted 1-sigma direction error of v
+  // appended
+  CalibrationState state = CalibrationState::rejected;
+  ZeroAction zero_action = ZeroAction::kept;       // proposed: what accepting without reset_zero does; applied: done
   bool operator==(const CalibrationResult&) const = default;
 };
 
@@ -228,6 +294,8 @@ struct CancelCalibration {
 // Tare: theta := 0 at the current (next stationary) position.
 struct SetZero {
   static constexpr MessageType kType = MessageType::set_zero;
+  // appended (an empty payload is the v1 form: source unknown)
+  ZeroSource source = ZeroSource::unknown;  // remote or field_tool, stored with the zero
   bool operator==(const SetZero&) const = default;
 };
 
@@ -235,7 +303,27 @@ struct SetAxis {
   static constexpr MessageType kType = MessageType::set_axis;
   std::array<float, 3> axis{};    // unit vector in B (|axis| = 1 within 1e-3, else nack invalid_argument)
   std::array<float, 3> centre{};  // m/s², centre of the gravity circle in B (0 = paper model)
+  // appended
+  uint8_t invert = 0;             // 1 = positive θ is the other way round about `axis` (stored, in hello flags)
   bool operator==(const SetAxis&) const = default;
+};
+
+// Answers a proposed calibration (calibration_result.state == proposed): its axis goes into use and is stored.
+struct AcceptCalibration {
+  static constexpr MessageType kType = MessageType::accept_calibration;
+  uint8_t flags = 0;                        // accept_flags bits
+  ZeroSource source = ZeroSource::remote;   // who accepts (stored as the zero's source with reset_zero)
+  bool operator==(const AcceptCalibration&) const = default;
+};
+namespace accept_flags {
+inline constexpr uint8_t accept_weak = 1u << 0;  // accept a weak result (isWeakCalibration) anyway
+inline constexpr uint8_t reset_zero = 1u << 1;   // θ := 0 at the first calibration stop (default: keep the zero)
+}  // namespace accept_flags
+
+// Drops a proposed calibration: the previous axis and zero stay in use.
+struct DiscardCalibration {
+  static constexpr MessageType kType = MessageType::discard_calibration;
+  bool operator==(const DiscardCalibration&) const = default;
 };
 
 // Only the fields whose bit is set in `fields` are changed.
@@ -247,6 +335,8 @@ struct SetConfig {
   float stationary_rate_threshold_radps = 0;   // rad/s, ZVD threshold on the windowed |ω - bias| (core rate_threshold)
   float stationary_accel_variance_m2ps4 = 0;   // m²/s⁴, ZVD threshold on the windowed accel covariance trace
   float min_position_separation_rad = 0;       // rad, minimum angle between calibration positions
+  // appended
+  uint8_t invert = 0;                          // 1 = positive θ is the other way round about the axis
   bool operator==(const SetConfig&) const = default;
 };
 namespace config_fields {
@@ -255,6 +345,7 @@ inline constexpr uint8_t raw_streaming = 1u << 1;
 inline constexpr uint8_t stationary_rate_threshold = 1u << 2;
 inline constexpr uint8_t stationary_accel_variance = 1u << 3;
 inline constexpr uint8_t min_position_separation = 1u << 4;
+inline constexpr uint8_t invert = 1u << 5;
 }  // namespace config_fields
 
 // Device answers with hello.

@@ -156,7 +156,7 @@ class FrameDecoder {
 #define RAMS_PROTO_FOR_EACH_MESSAGE(X)                                                                   \
   X(Hello) X(Measurement) X(RawImu) X(CalibrationProgress) X(CalibrationResult) X(Ack) X(Nack) X(Fault) \
   X(Pong) X(StartCalibration) X(CancelCalibration) X(SetZero) X(SetAxis) X(SetConfig) X(GetInfo)        \
-  X(Reboot) X(Ping)
+  X(Reboot) X(Ping) X(AcceptCalibration) X(DiscardCalibration)
 
 #define RAMS_PROTO_DECLARE_EXTERN(M)                                                   \
   extern template size_t encodePayload<M>(const M&, uint8_t*, size_t);                 \

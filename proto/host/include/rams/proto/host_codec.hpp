@@ -28,7 +28,7 @@ struct RawImu {
 
 using Message = std::variant<Hello, Measurement, RawImu, CalibrationProgress, CalibrationResult, Ack, Nack, Fault,
                              Pong, StartCalibration, CancelCalibration, SetZero, SetAxis, SetConfig, GetInfo, Reboot,
-                             Ping>;
+                             Ping, AcceptCalibration, DiscardCalibration>;
 
 struct Frame {
   FrameHeader header;   // header.type always matches the message
