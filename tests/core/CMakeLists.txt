@@ -1,6 +1,6 @@
 # Unit tests of the angle engine (device/core).
 rams_gtest(NAME core_tests
-  SOURCES rotation_test.cpp axis_test.cpp zero_velocity_test.cpp engine_test.cpp
+  SOURCES rotation_test.cpp axis_test.cpp zero_velocity_test.cpp engine_test.cpp sign_test.cpp
   LIBS rams::core
   LABELS core
   TIMEOUT 120)

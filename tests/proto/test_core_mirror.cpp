@@ -29,3 +29,23 @@ TEST(ProtoCoreMirror, EveryCoreRejectionHasAWireName) {
     EXPECT_EQ(core_knows, wire_knows) << "code " << code << ": core says '" << core_text << "'";
   }
 }
+
+// The warning bits and the weak set, as the device computes them (core) and as hosts read them (proto).
+static_assert(core::warning_axis_steep == proto::calibration_warnings::axis_steep);
+static_assert(core::warning_gyro_axis_used == proto::calibration_warnings::gyro_axis_used);
+static_assert(core::warning_centre_poor == proto::calibration_warnings::centre_poor);
+static_assert(core::warning_gyro_unchecked == proto::calibration_warnings::gyro_unchecked);
+static_assert(core::warning_positions_merged == proto::calibration_warnings::positions_merged);
+static_assert(core::warning_spread_small == proto::calibration_warnings::spread_small);
+static_assert(core::warning_axis_uncertain == proto::calibration_warnings::axis_uncertain);
+static_assert(core::weak_calibration_warnings == proto::calibration_warnings::weak);
+
+TEST(ProtoCoreMirror, EveryRejectionResultAndFaultCodeHasAName) {
+  for (int code = 0; code <= static_cast<int>(proto::CalibrationRejectionCode::not_finished); ++code)
+    EXPECT_NE(proto::codeName(static_cast<proto::CalibrationRejectionCode>(code)), nullptr) << code;
+  for (int code = 0; code <= static_cast<int>(proto::ResultCode::no_proposal); ++code)
+    EXPECT_NE(proto::codeName(static_cast<proto::ResultCode>(code)), nullptr) << code;
+  for (int code = 1; code <= static_cast<int>(proto::FaultCode::angle_step); ++code)
+    EXPECT_NE(proto::codeName(static_cast<proto::FaultCode>(code)), nullptr) << code;
+  EXPECT_EQ(proto::codeName(static_cast<proto::FaultCode>(0)), nullptr);
+}

@@ -1,5 +1,8 @@
 // The angle engine: samples in, one angle estimate per sample out (no I/O, no heap).
 //   ZVD -> calibration (positions, axis) -> switching EKF (paper / improved) or the accelerometer-only baseline.
+// Over 400 lines: one class over one state struct (saved and restored whole); the estimator pieces it drives
+// live in their own headers (zero_velocity, calibration, axis_fit, angle_ekf), what remains here is how they hand
+// over to each other (stops, zero, proposal, refits, steps), which reads best in one place.
 #pragma once
 
 #include <array>
@@ -41,6 +44,7 @@ template <class S> struct ImprovedParams {
 
 template <class S> struct AngleEngineParams {
   EstimatorMode mode = EstimatorMode::improved;
+  S step_sigmas = S(5);  // a stationary sample-to-sample change above this many sigma sets step_detected (5)
   SensorParams<S> sensor{};
   PaperZvdParams<S> paper_zvd{};     // used in paper mode
   RobustZvdParams<S> robust_zvd{};   // used in improved and cao modes
@@ -75,9 +79,12 @@ template <class S> struct AngleEngineState {
   AxisEstimate<S> axis{};
   bool axis_valid = false;
   bool calibrating = false;
+  bool proposal_pending = false;  // result holds an axis waiting for acceptProposal() (hold_for_acceptance)
   int short_segments = 0;
   CalibrationResult<S> result{};
-  Positions<S> positions{};
+  Positions<S> positions{};              // stops of the axis in use (online refinement)
+  Positions<S> calibration_positions{};  // stops of the calibration running or proposed
+  Vector3<S> previous_axis = Vector3<S>::Zero();  // axis in use when the calibration started (0: none)
   GyroAxisAccumulator<S> calibration_gyro{}, motion_gyro{};
   // Zero reference ā₀.
   Vector3<S> zero_accel = Vector3<S>::Zero();
@@ -101,6 +108,10 @@ template <class S> struct AngleEngineState {
   S cao_previous{};
   int32_t cao_turns = 0;
   bool slip = false;
+  // Step watch: a reference change (zero, refit, acceptance) since the last output explains a step.
+  bool reference_changed = false;
+  uint32_t steps = 0;  // step_detected samples since the engine started
+  S last_step{};       // rad, size of the last one
   AngleOutput<S> output{};
 };
 
@@ -117,6 +128,7 @@ template <class S> class AngleEngine {
   // (0 = exact, never replaced).
   void setAxis(const AxisEstimate<S>& axis) {
     state_.calibrating = false;
+    state_.proposal_pending = false;
     state_.positions.clear();
     state_.slip = false;
     acceptAxis(axis);
@@ -126,23 +138,81 @@ template <class S> class AngleEngine {
   }
 
   // Algorithm A1 and beyond: capture stationary positions until positions_needed, or until finishCalibration().
+  // With hold_for_acceptance the axis and zero in use stay in use (θ keeps being measured) until
+  // acceptProposal(); otherwise measurement stops until the new axis is found. A proposal still waiting is
+  // discarded.
   void startCalibration() {
-    state_.calibrating = true;
-    state_.axis_valid = false;
-    state_.ekf_running = false;
-    state_.zero_set = false;
-    state_.zero_capturing = false;
-    state_.slip = false;
-    state_.short_segments = 0;
-    state_.positions.clear();
-    state_.calibration_gyro.reset();
-    state_.result = CalibrationResult<S>{};
+    AngleEngineState<S>& st = state_;
+    st.previous_axis = st.axis_valid ? st.axis.v : Vector3<S>::Zero();
+    st.calibrating = true;
+    st.proposal_pending = false;
+    if (!params_.calibration.hold_for_acceptance) {
+      st.axis_valid = false;
+      st.ekf_running = false;
+      st.zero_set = false;
+      st.zero_capturing = false;
+      st.slip = false;
+    }
+    st.short_segments = 0;
+    st.calibration_positions.clear();
+    st.calibration_gyro.reset();
+    st.result = CalibrationResult<S>{};
   }
   void cancelCalibration() {
     if (!state_.calibrating) return;
     state_.calibrating = false;
     state_.result = CalibrationResult<S>{};
     state_.result.reason = CalibrationRejection::cancelled;
+  }
+  bool proposalPending() const { return state_.proposal_pending; }
+
+  // Puts the proposed axis (calibrationResult()) into use. reset_zero, or no zero before: θ = 0 at the first
+  // calibration stop; otherwise the existing zero ā₀ stays, so a position reads as before (up to the axis
+  // change). Returns false when nothing is proposed.
+  bool acceptProposal(bool reset_zero, bool& zero_moved) {
+    AngleEngineState<S>& st = state_;
+    if (!st.proposal_pending) return false;
+    st.proposal_pending = false;
+    // A zero being captured at this stop, or waiting for the next one, goes on as it would have.
+    const bool keep_zero = st.zero_set && !reset_zero;
+    acceptAxis(st.result.axis);
+    st.positions = st.calibration_positions;
+    st.slip = false;
+    if (!keep_zero) {
+      st.zero_accel = st.calibration_positions.items[0].accel;
+      st.zero_capturing = false;
+    }
+    st.zero_set = true;
+    zero_moved = !keep_zero;
+    const Vector3<S> c = modelCentre();
+    for (int i = 0; i < st.positions.count; ++i) {
+      PositionMean<S>& q = st.positions.items[static_cast<std::size_t>(i)];
+      q.theta = angleAbout<S>(st.axis.v, st.zero_accel - c, q.accel - c);
+    }
+    st.cao_previous = S(0);
+    st.cao_turns = 0;
+    st.reference_changed = true;
+    // Stationary now: the filter goes on from the angle the new axis gives this stop, with the bias it has.
+    // Moving: it waits for the next stop (awaiting_stop) rather than guess.
+    if (st.ekf_running && st.was_stationary && st.segment_samples >= S(1)) {
+      const S theta = angleAbout<S>(st.axis.v, st.zero_accel - c, segmentMean() - c);
+      const S bias_sigma = std::sqrt(st.ekf.covariance().template bottomRightCorner<3, 3>().trace() / S(3));
+      st.ekf.reset(theta, st.ekf.bias(), accelSampleSigma() / std::max(radius(), S(1e-3)) /
+                                             std::sqrt(st.segment_samples), bias_sigma);
+    } else {
+      if (st.ekf_running) {
+        st.bias_hint = st.ekf.bias();
+        st.has_bias_hint = true;
+      }
+      st.ekf_running = false;
+    }
+    return true;
+  }
+  // Drops the proposal: the axis and zero in use stay as they are. Returns false when nothing is proposed.
+  bool discardProposal() {
+    if (!state_.proposal_pending) return false;
+    state_.proposal_pending = false;
+    return true;
   }
   // Ends the calibration with every position captured so far (offline use: feed a whole file, then finish).
   // A stationary segment still open counts if long enough.
@@ -166,6 +236,9 @@ template <class S> class AngleEngine {
 
   // Tare: theta := 0 at the current stationary position, or the next one if moving.
   void setZero() { state_.zero_pending = true; }
+  bool zeroPending() const { return state_.zero_pending; }
+  uint32_t steps() const { return state_.steps; }  // step_detected samples so far
+  S lastStep() const { return state_.last_step; }  // rad, size of the last one
   // The zero to keep: valid once final (not while it is still being averaged at its stop, nor with a
   // setZero() pending).
   ZeroReference<S> zeroReference() const {
@@ -248,7 +321,10 @@ template <class S> class AngleEngine {
       if (st.axis_valid) st.motion_gyro.add(rate, step, params_.calibration.gyro_min_rate);
     }
     if (stationary && st.zero_pending && st.axis_valid) beginZero();
-    if (st.zero_capturing) st.zero_accel = segmentMean();
+    if (st.zero_capturing) {
+      st.zero_accel = segmentMean();
+      st.reference_changed = true;  // the zero is still being averaged: θ follows it by design
+    }
 
     AngleOutput<S> out;
     out.stationary = stationary;
@@ -270,7 +346,10 @@ template <class S> class AngleEngine {
         }
       }
     }
+    if (st.axis_valid && (params_.mode == EstimatorMode::cao ? !st.zero_set : !st.ekf_running)) status |= awaiting_stop;
     status |= statusBits();
+    if (watchForStep(out, status)) status |= step_detected;
+    st.reference_changed = false;
     out.status = status;
     st.output = out;
     return out;
@@ -296,11 +375,32 @@ template <class S> class AngleEngine {
     return params_.mode == EstimatorMode::paper ? Vector3<S>::Zero() : state_.robust_zvd.gyroBias();
   }
 
+  // Sample to sample while stationary, θ moves by filter noise (well under σ); a move beyond step_sigmas σ has
+  // a cause the filter does not model (a sign flip, a bump, a wrong update) and must not pass unmarked.
+  bool watchForStep(const AngleOutput<S>& out, uint16_t status) {
+    AngleEngineState<S>& st = state_;
+    const AngleOutput<S>& previous = st.output;
+    // The accelerometer-only baseline has no filter: its samples are independent, 5σ apart by chance.
+    if (params_.mode == EstimatorMode::cao || !out.stationary || !previous.stationary || st.reference_changed)
+      return false;
+    const uint16_t unsettled = awaiting_stop | gap | input_rejected | saturated;
+    const uint16_t reference = axis_valid | zero_set | calibrating | proposal_pending;
+    if (((status | previous.status) & unsettled) || ((status ^ previous.status) & reference) ||
+        !(status & axis_valid))
+      return false;
+    const S step = std::abs(wrapAngle(out.theta - previous.theta));
+    if (!(step > params_.step_sigmas * std::max(out.sigma, previous.sigma))) return false;
+    ++st.steps;
+    st.last_step = step;
+    return true;
+  }
+
   uint16_t statusBits() const {
     uint16_t s = 0;
     if (state_.axis_valid) s |= axis_valid;
     if (state_.zero_set) s |= zero_set;
     if (state_.calibrating) s |= calibrating;
+    if (state_.proposal_pending) s |= proposal_pending;
     if (state_.slip) s |= slip_suspected;
     if (state_.axis_valid && state_.axis.elevation > params_.calibration.warn_elevation) s |= axis_steep;
     if (state_.axis_valid && state_.axis.from_gyro) s |= gyro_axis_used;
@@ -345,9 +445,10 @@ template <class S> class AngleEngine {
         ++st.short_segments;
         return;
       }
-      st.positions.add(position);
+      st.calibration_positions.add(position);
       const uint8_t needed = params_.calibration.positions_needed;
-      if ((needed > 0 && st.positions.count >= needed) || st.positions.full()) decideCalibration();
+      if ((needed > 0 && st.calibration_positions.count >= needed) || st.calibration_positions.full())
+        decideCalibration();
       return;
     }
     if (!st.axis_valid || !long_enough) return;
@@ -366,9 +467,18 @@ template <class S> class AngleEngine {
       p.fit_centre = false;
       p.gyro_fallback = false;
     }
-    st.result = evaluateCalibration(st.positions, st.calibration_gyro, p, accelSampleSigma(), st.short_segments,
-                                    params_.mode == EstimatorMode::paper && st.positions.count == 3);
+    const bool exact_three = params_.mode == EstimatorMode::paper && st.calibration_positions.count == 3;
+    st.result = evaluateCalibration(st.calibration_positions, st.calibration_gyro, p, accelSampleSigma(),
+                                    st.short_segments, exact_three);
     if (!st.result.accepted) return;
+    // A recalibration of the same hinge keeps its positive direction; the first-move rule is for new ones.
+    const S along = st.result.axis.v.dot(st.previous_axis);
+    if (!exact_three && std::abs(along) >= S(0.5) && along < S(0)) st.result.axis.v = -st.result.axis.v;
+    if (params_.calibration.hold_for_acceptance) {
+      st.proposal_pending = true;
+      return;
+    }
+    st.positions = st.calibration_positions;
     acceptAxis(st.result.axis);
     // Zero at the first calibration position; the angle now is that of the last position plus the gyro since.
     st.zero_accel = st.positions.items[0].accel;
@@ -390,9 +500,11 @@ template <class S> class AngleEngine {
     if (!improved()) st.positions.clear();
   }
 
+  // The sign is kept as given, except in paper mode (§2.1 as written).
   void acceptAxis(const AxisEstimate<S>& axis) {
     state_.axis = axis;
-    state_.axis.v = canonicalAxis<S>(axis.v.normalized());
+    state_.axis.v = axis.v.normalized();
+    if (params_.mode == EstimatorMode::paper) state_.axis.v = canonicalAxis<S>(state_.axis.v);
     state_.axis_valid = true;
     state_.motion_gyro.reset();
   }
@@ -400,6 +512,7 @@ template <class S> class AngleEngine {
   // Starts the zero capture at the current stop: theta := 0 here.
   void beginZero() {
     AngleEngineState<S>& st = state_;
+    st.reference_changed = true;
     st.zero_pending = false;
     st.zero_set = true;
     st.zero_capturing = true;
@@ -420,6 +533,7 @@ template <class S> class AngleEngine {
   // Starts the filter at a stop against a restored zero: θ from the accelerometer, uncertain by one sample.
   void resumeFromZero() {
     AngleEngineState<S>& st = state_;
+    st.reference_changed = true;
     const Vector3<S> c = modelCentre();
     const S theta = angleAbout<S>(st.axis.v, st.zero_accel - c, segmentMean() - c);
     const Vector3<S> bias = st.has_bias_hint ? st.bias_hint : helperBias();
@@ -527,7 +641,8 @@ template <class S> class AngleEngine {
     if (!plane.valid) return;
     AxisEstimate<S> next = st.axis;
     if (plane.axis_sigma < st.axis.axis_sigma && !st.axis.from_gyro) {
-      next.v = plane.normal;
+      // A refit never flips the axis in use: it keeps its sign (fitPlane's §2.1 sign means nothing here).
+      next.v = plane.normal.dot(st.axis.v) < S(0) ? Vector3<S>(-plane.normal) : plane.normal;
       next.axis_sigma = plane.axis_sigma;
       next.plane_residual = plane.residual_rms;
       next.positions_used = static_cast<uint8_t>(set.count);
@@ -555,6 +670,7 @@ template <class S> class AngleEngine {
     const Vector3<S> new_c = modelCentre();
     const S new_theta = angleAbout<S>(st.axis.v, st.zero_accel - new_c, position.accel - new_c);
     st.ekf.shiftTheta(wrapAngle(new_theta - old_theta));
+    st.reference_changed = true;
   }
 
   void checkMotionAxis() {

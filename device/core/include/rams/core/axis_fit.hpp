@@ -170,6 +170,7 @@ template <class S> class GyroAxisAccumulator {
   void reset() {
     scatter_.setZero();
     rotation_ = S(0);
+    first_move_.setZero();
   }
   // rate: bias-corrected gyro, rad/s; dt: s; samples slower than min_rate (rad/s) are noise-dominated and skipped.
   void add(const Vector3<S>& rate, S dt, S min_rate) {
@@ -177,16 +178,24 @@ template <class S> class GyroAxisAccumulator {
     if (speed < min_rate) return;
     scatter_ += dt * (rate * rate.transpose());
     rotation_ += speed * dt;
+    if (first_move_.norm() < kFirstMove) first_move_ += dt * rate;
   }
   S rotation() const { return rotation_; }  // rad, total rotation accumulated
-  Vector3<S> axis() const {
+  Vector3<S> axis() const {  // §2.1 sign
     Eigen::SelfAdjointEigenSolver<Matrix3<S>> solver(scatter_);
     return canonicalAxis<S>(solver.eigenvectors().col(2).normalized());
   }
+  // The same axis, signed so that the first move turned the positive way (see orientByFirstMove).
+  Vector3<S> axisAlongFirstMove() const {
+    const Vector3<S> v = axis();
+    return v.dot(first_move_) < S(0) ? Vector3<S>(-v) : v;
+  }
 
  private:
+  static constexpr S kFirstMove = degrees(S(5));  // rad, rotation that makes up the first move
   Matrix3<S> scatter_ = Matrix3<S>::Zero();
   S rotation_{};
+  Vector3<S> first_move_ = Vector3<S>::Zero();  // rad, ∫(ω − b)dt until it reaches kFirstMove
 };
 
 }  // namespace rams::core

@@ -27,10 +27,30 @@ template <class S> struct CalibrationParams {
   S merge_separation = degrees(S(1));  // rad, online: a stop this close to a known one is merged into it (1°)
   S slip_gyro_tolerance = degrees(S(5));  // rad, a move whose gyro axis is this far off v flags slip (5°)
   S slip_height_tolerance = S(0.05);   // m/s², stop off the calibrated gravity plane by this flags slip (0.05)
+  S weak_spread = degrees(S(20));      // rad, stops spanning less than this make a weak result (20°)
+  S weak_axis_sigma = degrees(S(0.1)); // rad, predicted axis 1-sigma above this makes a weak result (0.1°)
+  // true: an accepted fit waits as a proposal (AngleEngine::acceptProposal / discardProposal) while θ is still
+  // measured with the previous axis and zero (the device); false: it is used at once (offline replay, tests).
+  bool hold_for_acceptance = false;
 };
 
 inline constexpr int max_positions = 80;
 template <class S> using Positions = PositionSet<S, max_positions>;
+
+// The default sign of a new axis, well conditioned for any axis direction (a rule on the components of v,
+// like §2.1's v_x >= 0, picks the sign by noise wherever that component is near 0): θ is positive in the
+// direction of the calibration's first move, i.e. the first stop at least half min_separation away from the
+// first one is at a positive angle. Without such a stop, v is returned unchanged.
+template <class S>
+Vector3<S> orientByFirstMove(const Vector3<S>& v, const Positions<S>& positions, const Vector3<S>& centre,
+                             S min_separation) {
+  for (int i = 1; i < positions.count; ++i) {
+    const S a = angleAbout<S>(v, positions.items[0].accel - centre,
+                              positions.items[static_cast<std::size_t>(i)].accel - centre);
+    if (std::abs(a) >= S(0.5) * min_separation) return a < S(0) ? Vector3<S>(-v) : v;
+  }
+  return v;
+}
 
 // exact_three: paper mode, eq. 23 on exactly the first three positions; otherwise the least-squares plane.
 // sample_sigma: m/s², per-sample accelerometer noise; short_segments: stationary segments too short to count.
@@ -60,7 +80,7 @@ CalibrationResult<S> evaluateCalibration(const Positions<S>& positions, const Gy
     }
     result.accepted = true;
     result.reason = CalibrationRejection::none;
-    result.axis.v = gyro.axis();
+    result.axis.v = exact_three ? gyro.axis() : gyro.axisAlongFirstMove();
     result.axis.centre.setZero();
     result.axis.from_gyro = true;
     result.axis.centre_estimated = false;
@@ -94,6 +114,8 @@ CalibrationResult<S> evaluateCalibration(const Positions<S>& positions, const Gy
   }
   AxisEstimate<S>& axis = result.axis;
   axis.v = plane.normal;
+  if (!exact_three) axis.v = orientByFirstMove(axis.v, positions, Vector3<S>(axis.v.dot(mean_accel) * axis.v),
+                                               p.min_separation);
   axis.plane_residual = plane.residual_rms;
   axis.axis_sigma = plane.axis_sigma;
   axis.positions_used = static_cast<uint8_t>(positions.count);
@@ -129,6 +151,8 @@ CalibrationResult<S> evaluateCalibration(const Positions<S>& positions, const Gy
   }
   if (positions.count > distinct) result.warnings |= warning_positions_merged;
   if (distinct < 3 || plane.axis_sigma > p.max_axis_sigma) return fallback(CalibrationRejection::positions_too_close);
+  if (axis.spread < p.weak_spread) result.warnings |= warning_spread_small;
+  if (axis.axis_sigma > p.weak_axis_sigma) result.warnings |= warning_axis_uncertain;
   if (positions.count > 3 && plane.residual_rms > p.max_plane_residual) {
     result.reason = CalibrationRejection::inconsistent_positions;
     return result;

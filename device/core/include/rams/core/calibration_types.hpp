@@ -55,10 +55,18 @@ enum CalibrationWarning : uint16_t {
   warning_centre_poor = 1u << 2,       // positions too clustered for the gravity-circle centre; prior used
   warning_gyro_unchecked = 1u << 3,    // too little motion to cross-check with the gyroscope
   warning_positions_merged = 1u << 4,  // some stops were at the same position and were merged
+  warning_spread_small = 1u << 5,      // the stops span less than CalibrationParams::weak_spread (20°)
+  warning_axis_uncertain = 1u << 6,    // axis_sigma above CalibrationParams::weak_axis_sigma (0.1°)
 };
+// A result with any of these is weak: a device holds it for an explicit "accept anyway".
+inline constexpr uint16_t weak_calibration_warnings = warning_axis_steep | warning_gyro_axis_used |
+                                                      warning_positions_merged | warning_spread_small |
+                                                      warning_axis_uncertain;
 
 template <class S> struct AxisEstimate {
-  Vector3<S> v = Vector3<S>::UnitX();  // unit axis in B, §2.1 sign convention (v_x >= 0; v_y > 0 if v_x == 0)
+  // Unit axis in B. Its sign says which way θ is positive: paper mode keeps §2.1 (v_x >= 0; v_y > 0 if
+  // v_x == 0); the other modes keep the sign they were given, or the one orientAxis() chose at calibration.
+  Vector3<S> v = Vector3<S>::UnitX();
   Vector3<S> centre = Vector3<S>::Zero();  // m/s², centre of the gravity circle in B; zero = paper model
   S plane_residual{};         // m/s², RMS distance of the position means from the fitted plane
   S spread{};                 // rad, largest rotation between captured positions about v
@@ -79,7 +87,7 @@ template <class S> struct CalibrationProgress {
 };
 
 template <class S> struct CalibrationResult {
-  bool accepted = false;
+  bool accepted = false;  // the fit gave an axis (with hold_for_acceptance it waits in proposal_pending)
   CalibrationRejection reason = CalibrationRejection::not_finished;
   AxisEstimate<S> axis{};
   uint16_t warnings = 0;        // CalibrationWarning bits

@@ -41,6 +41,11 @@ enum AngleStatus : uint16_t {
   axis_steep = 1u << 7,          // axis more than CalibrationParams::warn_elevation above horizontal
   gyro_axis_used = 1u << 8,      // axis comes from the gyroscope (fallback), not from stationary gravity
   centre_estimated = 1u << 9,    // gravity-circle centre (accelerometer bias) is in the measurement model
+  awaiting_stop = 1u << 10,      // axis known but no angle yet (it starts at the next stop): theta, sigma meaningless
+  step_detected = 1u << 11,      // theta moved by more than AngleEngineParams::step_sigmas sigma in one sample
+                                 //   while stationary, with nothing (zero, refit, acceptance) to explain it
+  proposal_pending = 1u << 12,   // a calibration result waits for acceptProposal/discardProposal; theta still
+                                 //   uses the previous axis and zero
 };
 
 }  // namespace rams::core
