@@ -14,6 +14,10 @@ endforeach()
 rams_gtest(NAME firmware_application_test SOURCES application_test.cpp
            LIBS rams::app rams::sim rams::drivers_models LABELS firmware TIMEOUT 120)
 target_include_directories(firmware_application_test PRIVATE ${PROJECT_SOURCE_DIR}/device/board/include)
+# Calibration as a transaction (proposal, accept, discard, cancel, expiry, weak results) and the direction.
+rams_gtest(NAME firmware_calibration_transaction_test SOURCES calibration_transaction_test.cpp
+           LIBS rams::app rams::sim rams::drivers_models LABELS firmware TIMEOUT 240)
+target_include_directories(firmware_calibration_transaction_test PRIVATE ${PROJECT_SOURCE_DIR}/device/board/include)
 # Data-ready sampling: driver configuration of the data-ready pins, the sample scheduler.
 rams_gtest(NAME firmware_data_ready_drivers_test SOURCES data_ready_drivers_test.cpp LIBS rams::drivers_models
            LABELS firmware)

@@ -9,136 +9,12 @@
 #include <memory>
 #include <vector>
 
-#include "fake_flash.hpp"
-#include "rams/board/ground_test.hpp"
-#include "rams/board/sensor_feed.hpp"
+#include "device_rig.hpp"
 
 namespace rams::test {
 namespace {
 using proto::MessageType;
 using proto::ResultCode;
-
-class RecordingLink final : public app::ByteLink {
- public:
-  size_t write(const uint8_t* data, size_t size) override {
-    const size_t taken = std::min(size, writeSpace());
-    decoder.feed(data, taken, [this](const proto::DecodedFrame& frame) {
-      frames.push_back({frame.header, std::vector<uint8_t>(frame.payload, frame.payload + frame.payload_size)});
-    });
-    return taken;
-  }
-  size_t writeSpace() const override { return space; }
-  size_t read(uint8_t* data, size_t capacity) override {
-    size_t count = 0;
-    while (count < capacity && position < incoming.size()) data[count++] = incoming[position++];
-    return count;
-  }
-  template <class Message>
-  uint16_t command(const Message& message) {
-    uint8_t frame[proto::kMaxFrameSize];
-    proto::FrameHeader header;
-    header.sequence = ++sequence;
-    const size_t size = proto::encodeFrame(header, message, frame, sizeof frame);
-    incoming.insert(incoming.end(), frame, frame + size);
-    return sequence;
-  }
-  struct Frame {
-    proto::FrameHeader header;
-    std::vector<uint8_t> payload;
-  };
-  template <class Message>
-  std::vector<Message> all() const {
-    std::vector<Message> result;
-    for (const Frame& frame : frames) {
-      Message message;
-      if (frame.header.type == Message::kType && proto::decodePayload(frame.payload.data(), frame.payload.size(), message))
-        result.push_back(message);
-    }
-    return result;
-  }
-  // The ack or nack of command `sequence`: its type, or ping when there is none.
-  std::pair<MessageType, ResultCode> answer(uint16_t command_sequence) const {
-    for (const auto& ack : all<proto::Ack>())
-      if (ack.command_sequence == command_sequence) return {MessageType::ack, ack.result};
-    for (const auto& nack : all<proto::Nack>())
-      if (nack.command_sequence == command_sequence) return {MessageType::nack, nack.result};
-    return {MessageType::ping, ResultCode::ok};
-  }
-  proto::FrameDecoder decoder;
-  std::vector<Frame> frames;
-  std::vector<uint8_t> incoming;
-  size_t position = 0;
-  size_t space = 1 << 20;
-  uint16_t sequence = 0;
-};
-
-class ManualPlatform final : public app::Platform {
- public:
-  uint64_t now = 0;
-  int reboots = 0;
-  uint64_t nowMicroseconds() override { return now; }
-  void kickWatchdog() override {}
-  void reboot() override { ++reboots; }
-  app::ResetCause resetCause() const override { return app::ResetCause::power_on; }
-};
-
-// One simulated device: the application on the chip models, a recording link and a fake flash.
-struct DeviceRig {
-  void boot() {
-    application.emplace(platform, link, bus, flash, app::DeviceIdentity{"RAMS-UNIT", "0.1.0"});
-    application->boot();
-    ++boots;
-  }
-  // Runs `seconds` of 1 kHz samples, serving commands as it goes; `each` sees every output.
-  template <class Each>
-  void run(double seconds, Each&& each) {
-    const int samples = static_cast<int>(seconds * 1000);
-    for (int i = 0; i < samples; ++i) {
-      platform.now += 1000;
-      feed.step(platform.now);
-      application->sample(platform.now);
-      application->poll();
-      each(application->lastOutput());
-    }
-  }
-  void run(double seconds) {
-    run(seconds, [](const core::AngleOutput<float>&) {});
-  }
-  // Like run(), but sampled the way the board samples: the chip models' data-ready edges through a
-  // SampleScheduler (a fresh one per boot, as the clock restarts), polled once per 1 ms tick.
-  void runDataReady(double seconds) {
-    if (!scheduler || scheduler_boot != boots) scheduler.emplace();
-    scheduler_boot = boots;
-    const int ticks = static_cast<int>(seconds * 1000);
-    for (int i = 0; i < ticks; ++i) {
-      platform.now += 1000;
-      feed.step(platform.now);
-      data_ready.poll(*scheduler, bus.accelDataReadyEdges(), bus.gyroDataReadyEdges(), platform.now);
-      app::SampleTiming timing;
-      if (scheduler->due(platform.now, timing)) {
-        application->sample(timing);
-        ++samples_taken;
-      }
-      application->poll();
-    }
-  }
-  bool calibrate() {
-    link.command(proto::StartCalibration{});
-    run(25);
-    const auto results = link.all<proto::CalibrationResult>();
-    return !results.empty() && results.back().accepted == 1;
-  }
-  ManualPlatform platform;
-  RecordingLink link;
-  drivers::models::SimulatedSpiBus bus;
-  FakeFlash flash;
-  board::SensorFeed feed{bus, board::groundTestProfile()};
-  std::optional<app::Application> application;
-  std::optional<app::SampleScheduler> scheduler;
-  app::DataReadyPoller data_ready;
-  int boots = 0, scheduler_boot = -1;
-  uint64_t samples_taken = 0;
-};
 
 class ApplicationTest : public ::testing::Test, public DeviceRig {};
 
@@ -223,13 +99,15 @@ TEST_F(ApplicationTest, CommandsAreAnsweredWithAckOrTheRightNack) {
   EXPECT_EQ(link.all<proto::Pong>()[0].nonce, 77u);
 }
 
-TEST_F(ApplicationTest, CalibrationIsStoredAndSurvivesAReboot) {
+TEST_F(ApplicationTest, CalibrationIsStoredWhenAcceptedAndSurvivesAReboot) {
   boot();
-  link.command(proto::StartCalibration{});
-  run(25);
+  ASSERT_TRUE(calibrate());
   const auto results = link.all<proto::CalibrationResult>();
-  ASSERT_EQ(results.size(), 1u);
-  ASSERT_EQ(results[0].accepted, 1);
+  ASSERT_EQ(results.size(), 2u);
+  EXPECT_EQ(results[0].state, proto::CalibrationState::proposed);
+  EXPECT_EQ(results[1].state, proto::CalibrationState::applied);
+  EXPECT_EQ(results[1].zero_action, proto::ZeroAction::set_at_first_position) << "no zero before";
+  ASSERT_EQ(results[1].accepted, 1);
   EXPECT_FALSE(link.all<proto::CalibrationProgress>().empty());
   proto::Reboot reboot;
   const uint16_t rebooted = link.command(reboot);
@@ -240,7 +118,8 @@ TEST_F(ApplicationTest, CalibrationIsStoredAndSurvivesAReboot) {
   boot();
   const proto::Hello hello = link.all<proto::Hello>().back();
   EXPECT_TRUE(hello.flags & proto::hello_flags::axis_valid);
-  for (int i = 0; i < 3; ++i) EXPECT_FLOAT_EQ(hello.axis[i], results[0].axis[i]);
+  for (int i = 0; i < 3; ++i) EXPECT_FLOAT_EQ(hello.axis[i], results[1].axis[i]);
+  EXPECT_EQ(hello.zero_source, proto::ZeroSource::calibration);
 }
 
 TEST_F(ApplicationTest, StorageFailureIsANackAndTheOldSettingsStay) {
@@ -302,7 +181,9 @@ TEST_F(ApplicationTest, ZeroSurvivesARebootAndTheAngleReadsTheSame) {
   for (int i = 0; i < 3; ++i) EXPECT_FLOAT_EQ(hello.zero_reference[i], application->settings().zero_reference[i]);
   run(0.6);
   ASSERT_TRUE(application->lastOutput().stationary);
-  EXPECT_NEAR(application->lastOutput().theta, before, 0.01 * M_PI / 180)
+  // The online refits since the calibration are not stored: after the reboot the accepted axis measures, which
+  // on the ground test's stops differs from the refined one by up to 0.02 degree 45 degrees from the zero.
+  EXPECT_NEAR(application->lastOutput().theta, before, 0.03 * M_PI / 180)
       << "angle " << before * 180 / M_PI << " deg before the reboot";
 }
 

@@ -190,9 +190,15 @@ def scenario_calibration(binary, workdir):
         sim.wait_for(lambda f: f.type == "hello", 10, "hello")
         expect(sim.command("start_calibration", b"\x00")[0] == "ack", "start_calibration")
         result = sim.wait_for(lambda f: f.type == "calibration_result", 60, "calibration result").fields()
-        expect(result["accepted"] == 1, f"rejected: reason {result['reason']}")
+        expect(result["accepted"] == 1 and result["state"] == "proposed", f"rejected: reason {result['reason']}")
         error = angle_deg(result["axis"], AXIS)
         expect(error < 1.0, f"axis {result['axis']} off by {error:.3f} deg")
+        # Proposed only: nothing is stored until it is accepted.
+        expect(not sim.wait_for(lambda f: f.type == "hello", 10, "hello after the proposal").fields()["flags"] & 1,
+               "a proposed axis was put into use")
+        expect(sim.command("accept_calibration", b"\x00\x02")[0] == "ack", "accept_calibration")
+        applied = sim.wait_for(lambda f: f.type == "calibration_result", 10, "applied result").fields()
+        expect(applied["state"] == "applied", f"after accept: {applied}")
         expect(sim.command("reboot", struct.pack("<I", 0x544F4252))[0] == "ack", "reboot")
         hello = sim.wait_for(lambda f: f.type == "hello", 10, "hello after reboot").fields()
         expect(hello["flags"] & 1, "axis not valid after reboot")

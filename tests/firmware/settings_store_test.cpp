@@ -2,6 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cstring>
+
+#include "rams/proto/frame_codec.hpp"
+
 #include "fake_flash.hpp"
 
 namespace rams::test {
@@ -104,6 +108,44 @@ TEST(SettingsStore, PowerCutAtEveryByteOfASaveLosesNothing) {
     ASSERT_EQ(again.load(settings), app::LoadResult::loaded);
     EXPECT_EQ(settings.output_rate_hz, 30) << "cut after " << cut;
   }
+}
+
+// GIVEN the record a layout-1 firmware wrote (236 bytes, header after them)
+// WHEN the new firmware boots THEN the calibrated axis and zero load, and the appended fields are defaults.
+TEST(SettingsStore, AVersion1RecordLoadsWithItsAxisAndZero) {
+  FakeFlash flash;
+  app::Settings old = settingsWithRate(25);
+  old.layout_version = 1;
+  old.zero_valid = 1;
+  old.zero_reference = {0.1f, 9.8f, -0.2f};
+  old.invert = 1;       // not part of a version 1 record: must not be read
+  old.zero_source = 3;
+  uint8_t payload[app::kSettingsVersion1Size];
+  std::memcpy(payload, &old, sizeof payload);
+  struct {
+    uint32_t magic, sequence, length, crc;
+  } header{app::SettingsStore::kMagic, 1, app::kSettingsVersion1Size, proto::crc32c(payload, sizeof payload)};
+  ASSERT_TRUE(flash.program(0, 0, payload, sizeof payload));
+  ASSERT_TRUE(flash.program(0, (app::kSettingsVersion1Size + 15) & ~15u, reinterpret_cast<const uint8_t*>(&header),
+                            sizeof header));
+  app::SettingsStore store(flash);
+  app::Settings loaded;
+  ASSERT_EQ(store.load(loaded), app::LoadResult::loaded);
+  EXPECT_EQ(loaded.layout_version, app::Settings::kLayoutVersion);
+  EXPECT_EQ(loaded.axis_valid, 1u);
+  EXPECT_EQ(loaded.axis, old.axis);
+  EXPECT_EQ(loaded.zero_reference, old.zero_reference);
+  EXPECT_EQ(loaded.output_rate_hz, 25);
+  EXPECT_EQ(loaded.invert, 0u);
+  EXPECT_EQ(loaded.zero_source, 0u);
+  // The next save writes the current layout, which loads as such.
+  loaded.invert = 1;
+  ASSERT_TRUE(store.save(loaded));
+  app::SettingsStore again(flash);
+  app::Settings reloaded;
+  ASSERT_EQ(again.load(reloaded), app::LoadResult::loaded);
+  EXPECT_EQ(reloaded.invert, 1u);
+  EXPECT_EQ(reloaded.axis, old.axis);
 }
 
 }  // namespace

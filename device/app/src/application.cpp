@@ -1,3 +1,5 @@
+// The sample step, output and fault reporting, and the command dispatch (calibration_transaction.cpp holds the
+// calibration's answers). Over 400 lines because handleFrame() checks every command's arguments in one place.
 #include "rams/app/application.hpp"
 
 #include <cmath>
@@ -64,9 +66,14 @@ void Application::sendHello() {
   copyText(hello.firmware_version, identity_.firmware_version);
   hello.accel_chip_id = sensors_.accelChipId();
   hello.gyro_chip_id = sensors_.gyroChipId();
-  hello.flags = static_cast<uint8_t>((settings_.axis_valid ? proto::hello_flags::axis_valid : 0) |
-                                     (settings_.zero_valid ? proto::hello_flags::zero_valid : 0) |
-                                     (settings_.raw_streaming ? proto::hello_flags::raw_streaming : 0));
+  namespace flags = proto::hello_flags;
+  hello.flags = static_cast<uint8_t>((settings_.axis_valid ? flags::axis_valid : 0) |
+                                     (settings_.zero_valid ? flags::zero_valid : 0) |
+                                     (settings_.raw_streaming ? flags::raw_streaming : 0) |
+                                     (settings_.invert ? flags::inverted : 0) |
+                                     (engine_.proposalPending() ? flags::proposal_pending : 0) |
+                                     (engine_.calibrationProgress().active ? flags::calibrating : 0));
+  hello.zero_source = static_cast<proto::ZeroSource>(settings_.zero_source);
   hello.sample_rate_hz = kSampleRateHz;
   hello.output_rate_hz = kSampleRateHz / static_cast<float>(decimation());
   for (int i = 0; i < 3; ++i) {
@@ -92,9 +99,9 @@ void Application::resetEngine(const core::AngleEngineParams<float>& params) {
   new (&engine_) core::AngleEngine<float>(params);
 }
 
-void Application::applySettings() {
+void Application::applySettings(uint8_t positions_needed) {
   sensors_.setCalibration(settings_.accel, settings_.gyro);
-  resetEngine(engineParams(settings_));
+  resetEngine(engineParams(settings_, positions_needed));
   zero_save_pending_ = false;
   if (settings_.axis_valid) {
     engine_.setAxis(axisFromSettings(settings_));
@@ -134,8 +141,10 @@ void Application::saveZeroWhenFinal() {
   if (!zero.valid) return;
   zero_save_pending_ = false;
   settings_.zero_valid = 1;
+  settings_.zero_source = static_cast<uint32_t>(pending_zero_source_);
   for (int i = 0; i < 3; ++i) settings_.zero_reference[i] = zero.accel[i];
   if (!persist()) sendFault(proto::FaultCode::settings_corrupt, true, 1, 2);
+  sendHello();  // the new zero and its source, for every host
 }
 
 // Keeps engine time below 2 s (see engineTime): the origin moves in whole seconds, exact in float.
@@ -228,7 +237,9 @@ void Application::sample(uint64_t now_us) {
   }
   last_output_ = output;
   saveZeroWhenFinal();
-  reportCalibration(output);
+  reportCalibration();
+  expireProposal();
+  reportSteps();
   addMeasurement(output, now_us_);
   if (settings_.raw_streaming) addRaw(corrected, now_us_);
   if (dropped_frames_ != reported_dropped_frames_ && now_us_ - last_overrun_report_us_ >= 1000000) {
@@ -249,9 +260,11 @@ void Application::addMeasurement(const core::AngleOutput<float>& output, uint64_
   if (measurement_.count == 0) measurement_time_us_ = now_us;
   proto::MeasurementSample& sample = measurement_.samples[measurement_.count++];
   sample.time_offset_us = static_cast<uint32_t>(now_us - measurement_time_us_);
-  sample.angle_rad = finite(output.theta) ? output.theta : 0;
+  // Inverted: θ (and the bias along v) are measured about −v; the engine keeps the calibrated sign.
+  const float sign = settings_.invert ? -1.0f : 1.0f;
+  sample.angle_rad = finite(output.theta) ? sign * output.theta : 0;
   sample.sigma_rad = finite(output.sigma) ? output.sigma : 0;
-  sample.bias_radps = finite(output.bias_along_axis) ? output.bias_along_axis : 0;
+  sample.bias_radps = finite(output.bias_along_axis) ? sign * output.bias_along_axis : 0;
   sample.status = output.status;
   sample.flags = output.stationary ? proto::kMeasurementStationary : 0;
   if (measurement_.count >= batchSize()) sendMeasurementBatch();
@@ -283,58 +296,15 @@ void Application::addRaw(const CorrectedSample& corrected, uint64_t now_us) {
   if (raw_.count >= proto::kMaxRawImuSamples) sendRawBatch();
 }
 
-void Application::reportCalibration(const core::AngleOutput<float>& output) {
-  (void)output;
-  const core::CalibrationProgress<float> progress = engine_.calibrationProgress();
-  if (progress.active) {
-    calibration_active_ = true;
-    proto::CalibrationProgress message;
-    message.positions_captured = progress.positions_captured;
-    message.positions_needed = progress.positions_needed;
-    message.flags = static_cast<uint8_t>((progress.stationary ? proto::progress_flags::stationary : 0) |
-                                         proto::progress_flags::active);
-    const bool changed = message.positions_captured != last_progress_.positions_captured ||
-                         message.positions_needed != last_progress_.positions_needed ||
-                         message.flags != last_progress_.flags;
-    if (changed || now_us_ - last_progress_us_ >= 500000) {
-      if (send(message, now_us_)) {
-        last_progress_ = message;
-        last_progress_us_ = now_us_;
-      }
-    }
-    return;
-  }
-  if (!calibration_active_) return;
-  calibration_active_ = false;
-  last_progress_ = {};
-  const core::CalibrationResult<float>& result = engine_.calibrationResult();
-  proto::CalibrationResult message;
-  message.accepted = result.accepted ? 1 : 0;
-  message.reason = static_cast<proto::CalibrationRejectionCode>(result.reason);
-  message.positions_used = result.axis.positions_used;
-  message.warnings = result.warnings;
-  for (int i = 0; i < 3; ++i) {
-    message.axis[i] = result.axis.v[i];
-    message.centre[i] = result.axis.centre[i];
-  }
-  message.plane_residual_mps2 = result.axis.plane_residual;
-  message.spread_rad = result.axis.spread;
-  message.elevation_rad = result.axis.elevation;
-  message.gyro_axis_angle_rad = result.axis.gyro_axis_angle;
-  message.axis_sigma_rad = result.axis.axis_sigma;
-  if (result.accepted) {
-    settings_.axis_valid = 1;
-    for (int i = 0; i < 3; ++i) {
-      settings_.axis[i] = result.axis.v[i];
-      settings_.centre[i] = result.axis.centre[i];
-    }
-    // A new axis comes with its zero at the first calibration position, kept with it.
-    const core::ZeroReference<float> zero = engine_.zeroReference();
-    settings_.zero_valid = zero.valid ? 1 : 0;
-    for (int i = 0; i < 3; ++i) settings_.zero_reference[i] = zero.valid ? zero.accel[i] : 0.0f;
-    if (!persist()) sendFault(proto::FaultCode::settings_corrupt, true, 1, 1);
-  }
-  send(message, now_us_);
+// Steps are rare and each one matters: the first is reported at once, later ones at most once a second.
+void Application::reportSteps() {
+  const uint32_t steps = engine_.steps();
+  if (steps == reported_steps_ || (reported_steps_ != 0 && now_us_ - last_step_report_us_ < 1000000)) return;
+  reported_steps_ = steps;
+  last_step_report_us_ = now_us_;
+  const float microradians = engine_.lastStep() * 1e6f;
+  sendFault(proto::FaultCode::angle_step, true, steps,
+            microradians >= 4.0e9f ? 0xFFFFFFFFu : static_cast<uint32_t>(microradians));
 }
 
 void Application::poll() {
@@ -389,9 +359,11 @@ void Application::handleFrame(const proto::DecodedFrame& frame) {
       if (sensors_.accelHealth() != SensorHealth::ok || sensors_.gyroHealth() != SensorHealth::ok)
         return nack(frame, ResultCode::busy);
       ack(frame);
+      if (engine_.proposalPending()) discardProposal(proto::CalibrationState::discarded);
       if (command.positions_needed != 0 &&
           command.positions_needed != engine_.params().calibration.positions_needed) {
-        resetEngine(engineParams(settings_, command.positions_needed));
+        // Other thresholds need another engine: it resumes from the stored axis and zero at the next stop.
+        applySettings(command.positions_needed);
       }
       engine_.startCalibration();
       zero_save_pending_ = false;
@@ -400,16 +372,31 @@ void Application::handleFrame(const proto::DecodedFrame& frame) {
       return;
     }
     case MessageType::cancel_calibration:
+      // Cancelling while the result waits for an answer is a discard: either way the previous axis stays.
+      if (engine_.proposalPending()) {
+        ack(frame);
+        return discardProposal(proto::CalibrationState::discarded);
+      }
       if (!engine_.calibrationProgress().active) return nack(frame, ResultCode::invalid_argument);
       ack(frame);
       engine_.cancelCalibration();
       return;
-    case MessageType::set_zero:
+    case MessageType::accept_calibration:
+      return acceptCalibration(frame);
+    case MessageType::discard_calibration:
+      if (!engine_.proposalPending()) return nack(frame, ResultCode::no_proposal);
+      ack(frame);
+      return discardProposal(proto::CalibrationState::discarded);
+    case MessageType::set_zero: {
+      proto::SetZero command;
+      if (!proto::decodePayload(frame, command)) return nack(frame, ResultCode::malformed);
       if (!settings_.axis_valid) return nack(frame, ResultCode::not_calibrated);
       ack(frame);
       engine_.setZero();
       zero_save_pending_ = true;
+      pending_zero_source_ = command.source;
       return;
+    }
     case MessageType::set_axis: {
       proto::SetAxis command;
       if (!proto::decodePayload(frame, command)) return nack(frame, ResultCode::malformed);
@@ -417,19 +404,22 @@ void Application::handleFrame(const proto::DecodedFrame& frame) {
       for (float component : command.axis) norm_squared += component * component;
       bool all_finite = true;
       for (int i = 0; i < 3; ++i) all_finite = all_finite && finite(command.axis[i]) && finite(command.centre[i]);
-      if (!all_finite || std::fabs(std::sqrt(norm_squared) - 1.0f) > 1e-3f)
+      if (!all_finite || std::fabs(std::sqrt(norm_squared) - 1.0f) > 1e-3f || command.invert > 1)
         return nack(frame, ResultCode::invalid_argument);
       if (engine_.calibrationProgress().active) return nack(frame, ResultCode::busy);
       const Settings previous = settings_;
       settings_.axis_valid = 1;
       settings_.axis = command.axis;
       settings_.centre = command.centre;
+      settings_.invert = command.invert;
       settings_.zero_valid = 0;
+      settings_.zero_source = 0;
       if (!persist()) {
         settings_ = previous;
         return nack(frame, ResultCode::storage_error);
       }
       ack(frame);
+      if (engine_.proposalPending()) discardProposal(proto::CalibrationState::discarded);
       engine_.setAxis(axisFromSettings(settings_));
       zero_save_pending_ = false;
       return;
@@ -447,6 +437,10 @@ void Application::handleFrame(const proto::DecodedFrame& frame) {
       if (command.fields & fields::raw_streaming) {
         if (command.raw_streaming > 1) return nack(frame, ResultCode::invalid_argument);
         updated.raw_streaming = command.raw_streaming;
+      }
+      if (command.fields & fields::invert) {
+        if (command.invert > 1) return nack(frame, ResultCode::invalid_argument);
+        updated.invert = command.invert;
       }
       bool engine_changed = false;
       if (command.fields & fields::stationary_rate_threshold) {
@@ -480,6 +474,7 @@ void Application::handleFrame(const proto::DecodedFrame& frame) {
         applySettings();  // new thresholds: a fresh engine with the stored axis; the zero is re-taken
       }
       decimation_counter_ = 0;
+      if (command.fields & fields::invert) sendHello();
       return;
     }
     case MessageType::reboot: {
@@ -497,5 +492,9 @@ void Application::handleFrame(const proto::DecodedFrame& frame) {
       return nack(frame, ResultCode::unknown_command);
   }
 }
+
+// calibration_transaction.cpp sends these.
+template bool Application::send<proto::CalibrationProgress>(const proto::CalibrationProgress&, uint64_t, size_t);
+template bool Application::send<proto::CalibrationResult>(const proto::CalibrationResult&, uint64_t, size_t);
 
 }  // namespace rams::app

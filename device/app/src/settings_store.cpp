@@ -7,7 +7,8 @@
 namespace rams::app {
 namespace {
 constexpr size_t kPayloadOffset = 0;
-constexpr size_t kHeaderOffset = (sizeof(Settings) + 15) & ~size_t{15};
+constexpr size_t headerOffset(size_t payload_size) { return (payload_size + 15) & ~size_t{15}; }
+constexpr size_t kHeaderOffset = headerOffset(sizeof(Settings));
 
 bool isErased(const uint8_t* data, size_t size) {
   for (size_t i = 0; i < size; ++i)
@@ -16,17 +17,25 @@ bool isErased(const uint8_t* data, size_t size) {
 }
 }  // namespace
 
+// A record of the current layout, or one a firmware with layout version 1 wrote (a firmware update must not
+// lose the calibrated axis and zero): its bytes are the prefix of Settings, the rest keeps the defaults.
 bool SettingsStore::readRecord(int slot, Header& header, Settings& settings) const {
+  return readRecord(slot, sizeof(Settings), Settings::kLayoutVersion, header, settings) ||
+         readRecord(slot, kSettingsVersion1Size, 1, header, settings);
+}
+
+bool SettingsStore::readRecord(int slot, size_t size, uint32_t version, Header& header, Settings& settings) const {
   uint8_t header_bytes[sizeof(Header)];
-  if (!flash_.read(slot, kHeaderOffset, header_bytes, sizeof header_bytes)) return false;
+  if (!flash_.read(slot, headerOffset(size), header_bytes, sizeof header_bytes)) return false;
   std::memcpy(&header, header_bytes, sizeof header);
-  if (header.magic != kMagic || header.length != sizeof(Settings)) return false;
+  if (header.magic != kMagic || header.length != size) return false;
   uint8_t payload[sizeof(Settings)];
-  if (!flash_.read(slot, kPayloadOffset, payload, sizeof payload)) return false;
-  if (proto::crc32c(payload, sizeof payload) != header.crc) return false;
+  if (!flash_.read(slot, kPayloadOffset, payload, size)) return false;
+  if (proto::crc32c(payload, size) != header.crc) return false;
   Settings candidate;
-  std::memcpy(&candidate, payload, sizeof candidate);
-  if (candidate.layout_version != Settings::kLayoutVersion) return false;
+  std::memcpy(&candidate, payload, size);
+  if (candidate.layout_version != version) return false;
+  candidate.layout_version = Settings::kLayoutVersion;
   settings = candidate;
   return true;
 }

@@ -77,14 +77,19 @@ class Application {
   void handleFrame(const proto::DecodedFrame& frame);
   void ack(const proto::DecodedFrame& frame);
   void nack(const proto::DecodedFrame& frame, proto::ResultCode result);
-  void applySettings();
+  void applySettings(uint8_t positions_needed = 0);
   void resetEngine(const core::AngleEngineParams<float>& params);
   bool persist();
   void reportSensorHealth();
   void countSkippedTicks();
   void saveZeroWhenFinal();
   void rebaseEngineTime();
-  void reportCalibration(const core::AngleOutput<float>& output);
+  void reportCalibration();
+  void sendCalibrationResult(proto::CalibrationState state, proto::ZeroAction zero_action);
+  void expireProposal();
+  void reportSteps();
+  void acceptCalibration(const proto::DecodedFrame& frame);
+  void discardProposal(proto::CalibrationState state);
   void addMeasurement(const core::AngleOutput<float>& output, uint64_t now_us);
   void addRaw(const CorrectedSample& sample, uint64_t now_us);
   void sendMeasurementBatch();
@@ -115,6 +120,10 @@ class Application {
   uint64_t raw_time_us_ = 0;
 
   bool calibration_active_ = false;
+  uint64_t proposal_since_us_ = 0;        // when the pending proposal was made (it expires after kProposalTimeoutUs)
+  uint32_t reported_steps_ = 0;
+  uint64_t last_step_report_us_ = 0;
+  proto::ZeroSource pending_zero_source_ = proto::ZeroSource::unknown;  // of the set_zero being captured
   proto::CalibrationProgress last_progress_{};
   uint64_t last_progress_us_ = 0;
 

@@ -20,6 +20,9 @@ inline core::AngleEngineParams<float> engineParams(const Settings& settings, uin
   if (settings.min_position_separation_rad > 0)
     params.calibration.min_separation = settings.min_position_separation_rad;
   if (positions_needed >= 3) params.calibration.positions_needed = positions_needed;
+  // A calibration only proposes an axis: the operator accepts or discards it, and until then the device keeps
+  // measuring with the axis and zero it has.
+  params.calibration.hold_for_acceptance = true;
   return params;
 }
 

@@ -14,8 +14,10 @@ struct SensorCalibration {
   std::array<float, 9> mounting{1, 0, 0, 0, 1, 0, 0, 0, 1};  // row-major 3×3 rotation chip -> B, default I
 };
 
+// Layout versions only append fields: a record of an older version is the prefix of this struct, and
+// SettingsStore::load() reads it with the appended fields at their defaults.
 struct Settings {
-  static constexpr uint32_t kLayoutVersion = 1;
+  static constexpr uint32_t kLayoutVersion = 2;
   uint32_t layout_version = kLayoutVersion;
   uint32_t axis_valid = 0;                     // 1 when `axis` holds a calibrated or commanded axis
   std::array<float, 3> axis{1, 0, 0};          // unit hinge axis v in B
@@ -30,6 +32,12 @@ struct Settings {
   float min_position_separation_rad = 0;       // rad, calibration position separation; 0 = engine default
   SensorCalibration accel;                     // ADXL355
   SensorCalibration gyro;                      // BMI088 gyroscope
+  // version 2
+  uint32_t invert = 0;                         // 1 = the operator flipped the positive direction: θ = −θ(axis)
+  uint32_t zero_source = 0;                    // proto::ZeroSource of zero_reference
 };
+// Bytes of a version 1 record (everything before `invert`).
+inline constexpr uint32_t kSettingsVersion1Size = 236;
+static_assert(sizeof(Settings) == kSettingsVersion1Size + 2 * sizeof(uint32_t), "version 2 appends two fields");
 
 }  // namespace rams::app

@@ -35,6 +35,7 @@ class SettingsStore {
     uint32_t crc;
   };
   bool readRecord(int slot, Header& header, Settings& settings) const;
+  bool readRecord(int slot, size_t size, uint32_t version, Header& header, Settings& settings) const;
   SettingsFlash& flash_;
   uint32_t sequence_ = 0;  // of the newest valid record, 0 = none
   int newest_slot_ = -1;
