@@ -9,6 +9,7 @@ endif()
 rams_project_target(rams_replay)
 
 # The field commands open devices with the gateway's DeviceLink (one way to open a port).
-add_executable(ramsctl main.cpp replay_command.cpp simulate_command.cpp field_commands.cpp device_session.cpp)
+add_executable(ramsctl main.cpp replay_command.cpp simulate_command.cpp field_commands.cpp field_common.cpp calibrate_command.cpp
+               device_session.cpp)
 target_link_libraries(ramsctl PRIVATE rams_replay rams_gateway_lib nlohmann_json::nlohmann_json)
 rams_project_target(ramsctl)

@@ -22,6 +22,7 @@ int runSimulate(std::span<const std::string_view> arguments);
 int runMonitor(std::span<const std::string_view> arguments);
 int runCalibrate(std::span<const std::string_view> arguments);
 int runZero(std::span<const std::string_view> arguments);
+int runInvert(std::span<const std::string_view> arguments);
 int runInfo(std::span<const std::string_view> arguments);
 int runRecord(std::span<const std::string_view> arguments);
 

@@ -118,6 +118,8 @@ DeviceSession::Answer DeviceSession::command(const proto::CancelCalibration& m, 
 DeviceSession::Answer DeviceSession::command(const proto::SetZero& m, std::chrono::milliseconds t) { return sendAndWait(m, t); }
 DeviceSession::Answer DeviceSession::command(const proto::SetAxis& m, std::chrono::milliseconds t) { return sendAndWait(m, t); }
 DeviceSession::Answer DeviceSession::command(const proto::SetConfig& m, std::chrono::milliseconds t) { return sendAndWait(m, t); }
+DeviceSession::Answer DeviceSession::command(const proto::AcceptCalibration& m, std::chrono::milliseconds t) { return sendAndWait(m, t); }
+DeviceSession::Answer DeviceSession::command(const proto::DiscardCalibration& m, std::chrono::milliseconds t) { return sendAndWait(m, t); }
 
 std::string DeviceSession::Answer::describe() const {
   if (!answered) return "no answer from the device";

@@ -40,6 +40,8 @@ class DeviceSession {
   Answer command(const proto::SetZero& message, std::chrono::milliseconds timeout);
   Answer command(const proto::SetAxis& message, std::chrono::milliseconds timeout);
   Answer command(const proto::SetConfig& message, std::chrono::milliseconds timeout);
+  Answer command(const proto::AcceptCalibration& message, std::chrono::milliseconds timeout);
+  Answer command(const proto::DiscardCalibration& message, std::chrono::milliseconds timeout);
 
   /// Every frame the device sends goes here (besides the session's own bookkeeping).
   void onFrame(std::function<void(const proto::DecodedFrame&)> handler);

@@ -1,83 +1,27 @@
-// Field commands over USB (issue 5 §2): monitor, calibrate, zero, info, record. Each opens the device with
-// DeviceSession (the gateway's DeviceLink) and talks the binary protocol directly; no server involved.
+// Field commands over USB: monitor, zero, invert, info, record (calibrate: calibrate_command.cpp). Each opens
+// the device with DeviceSession (the gateway's DeviceLink) and talks the binary protocol directly; no server.
 #include <cmath>
 #include <cstdio>
-#include <iostream>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "atomic_output.hpp"
-#include "calibration_text.hpp"
-#include "command.hpp"
 #include "csv_format.hpp"
-#include "device_session.hpp"
-#include "options.hpp"
+#include "field_common.hpp"
 #include "rams/core/types.hpp"
 #include "rams/gateway/device_names.hpp"
 
 namespace rams::ramsctl {
-namespace {
-
 using namespace std::chrono_literals;
-constexpr double kDegPerRad = 180.0 / 3.14159265358979323846;
-constexpr auto kCommandTimeout = 3s;
-
-int fail(const std::string& command, const std::string& message, int status = exit_failure) {
-  std::fprintf(stderr, "ramsctl %s: %s\n", command.c_str(), message.c_str());
-  return status;
-}
-
-// `ramsctl <name> <port> [options]`: the port first, then options. Prints help and returns exit_ok when asked.
-struct FieldArguments {
-  std::string port;
-  std::optional<Options> options;
-  std::optional<int> exit_now;
-};
-
-FieldArguments parseField(const char* name, const char* help, std::span<const std::string_view> arguments,
-                          std::span<const OptionSpec> specs) {
-  FieldArguments parsed;
-  if (!arguments.empty() && (arguments[0] == "--help" || arguments[0] == "-h")) {
-    std::fputs(help, stdout);
-    parsed.exit_now = exit_ok;
-    return parsed;
-  }
-  if (arguments.empty() || arguments[0].substr(0, 2) == "--") {
-    parsed.exit_now = fail(name, std::string("the device port comes first, e.g. ramsctl ") + name +
-                                     " /dev/ttyACM0 (see ramsctl " + name + " --help)", exit_bad_input);
-    return parsed;
-  }
-  parsed.port = std::string(arguments[0]);
-  parsed.options.emplace(arguments.subspan(1), specs);
-  if (!parsed.options->ok()) {
-    parsed.exit_now = fail(name, parsed.options->error() + " (see ramsctl " + name + " --help)", exit_bad_input);
-  } else if (parsed.options->has("help")) {
-    std::fputs(help, stdout);
-    parsed.exit_now = exit_ok;
-  }
-  return parsed;
-}
-
-// A positive number of seconds from an option, or the default; nullopt (and a message) when malformed.
-std::optional<double> seconds(const char* command, const Options& options, const char* name, double fallback) {
-  const auto text = options.value(name);
-  if (!text) return fallback;
-  const auto value = parseNumber(*text);
-  if (!value || *value < 0) {
-    fail(command, std::string("--") + name + " needs a number of seconds >= 0", exit_bad_input);
-    return std::nullopt;
-  }
-  return *value;
-}
-
-std::chrono::milliseconds millis(double s) { return std::chrono::milliseconds(static_cast<long long>(s * 1000)); }
+namespace {
 
 std::string statusText(std::uint16_t status) {
   static constexpr std::pair<std::uint16_t, const char*> names[] = {
       {core::axis_valid, "axis"},         {core::zero_set, "zero"},       {core::calibrating, "calibrating"},
       {core::slip_suspected, "SLIP?"},    {core::saturated, "SATURATED"}, {core::gap, "gap"},
       {core::input_rejected, "rejected"}, {core::axis_steep, "steep"},    {core::gyro_axis_used, "gyro-axis"},
-      {core::centre_estimated, "centre"}};
+      {core::centre_estimated, "centre"}, {core::awaiting_stop, "wait-stop"}, {core::step_detected, "STEP!"},
+      {core::proposal_pending, "proposal"}};
   std::string text;
   for (const auto& [bit, label] : names) {
     if (!(status & bit)) continue;
@@ -85,12 +29,6 @@ std::string statusText(std::uint16_t status) {
     text += label;
   }
   return text.empty() ? "-" : text;
-}
-
-std::string vectorText(const std::array<float, 3>& v, int decimals) {
-  char buffer[96];
-  std::snprintf(buffer, sizeof buffer, "[%.*f, %.*f, %.*f]", decimals, v[0], decimals, v[1], decimals, v[2]);
-  return buffer;
 }
 
 nlohmann::json helloJson(const DeviceSession& session) {
@@ -103,6 +41,10 @@ nlohmann::json helloJson(const DeviceSession& session) {
                       {"sample_rate_hz", hello.sample_rate_hz},
                       {"output_rate_hz", hello.output_rate_hz},
                       {"raw_streaming", (hello.flags & proto::hello_flags::raw_streaming) != 0},
+                      {"invert", (hello.flags & proto::hello_flags::inverted) != 0},
+                      {"calibrating", (hello.flags & proto::hello_flags::calibrating) != 0},
+                      {"proposal_pending", (hello.flags & proto::hello_flags::proposal_pending) != 0},
+                      {"zero_source", nullptr},
                       {"axis", nullptr},
                       {"centre_mps2", nullptr},
                       {"zero_reference_mps2", nullptr}};
@@ -110,14 +52,21 @@ nlohmann::json helloJson(const DeviceSession& session) {
     info["axis"] = hello.axis;
     info["centre_mps2"] = hello.centre;
   }
-  if (hello.flags & proto::hello_flags::zero_valid) info["zero_reference_mps2"] = hello.zero_reference;
+  if (hello.flags & proto::hello_flags::zero_valid) {
+    info["zero_reference_mps2"] = hello.zero_reference;
+    info["zero_source"] = proto::zeroSourceName(hello.zero_source);
+  }
   return info;
 }
 
-// Opens the device, printing why not. nullopt-like: returns the error status, 0 when open.
-int openOrFail(const char* command, DeviceSession& session, double timeout_s) {
-  const std::string problem = session.open(millis(timeout_s));
-  return problem.empty() ? exit_ok : fail(command, problem);
+const char* zeroSourceText(proto::ZeroSource source) {
+  switch (source) {
+    case proto::ZeroSource::calibration: return "a calibration (its first stop)";
+    case proto::ZeroSource::remote: return "a remote command (server)";
+    case proto::ZeroSource::field_tool: return "the field tool (ramsctl zero)";
+    case proto::ZeroSource::unknown: break;
+  }
+  return "an unknown source";
 }
 
 // ---------------------------------------------------------------------------------------------- info
@@ -161,11 +110,18 @@ int runInfo(std::span<const std::string_view> arguments) {
   } else {
     std::printf("hinge axis v (B)  not calibrated (run ramsctl calibrate)\n");
   }
+  std::printf("positive direction %s\n", (hello.flags & proto::hello_flags::inverted)
+                                             ? "inverted (left-handed about v; ramsctl invert <port> off)"
+                                             : "right-handed about v (ramsctl invert <port> on flips it)");
   if (hello.flags & proto::hello_flags::zero_valid) {
-    std::printf("zero reference    %s m/s^2\n", vectorText(hello.zero_reference, 4).c_str());
+    std::printf("zero reference    %s m/s^2, set by %s\n", vectorText(hello.zero_reference, 4).c_str(),
+                zeroSourceText(hello.zero_source));
   } else {
     std::printf("zero reference    none (first stationary position is zero; ramsctl zero sets one)\n");
   }
+  if (hello.flags & proto::hello_flags::calibrating) std::printf("calibration       running\n");
+  if (hello.flags & proto::hello_flags::proposal_pending)
+    std::printf("calibration       a result waits for accept/discard (the axis above stays in use until then)\n");
   return exit_ok;
 }
 
@@ -188,13 +144,47 @@ int runZero(std::span<const std::string_view> arguments) {
   if (!timeout) return exit_bad_input;
   DeviceSession session(parsed.port);
   if (const int status = openOrFail("zero", session, *timeout)) return status;
-  const auto answer = session.command(proto::SetZero{}, kCommandTimeout);
+  const auto answer = session.command(proto::SetZero{proto::ZeroSource::field_tool}, kCommandTimeout);
   if (!answer.ok) {
     const bool uncalibrated = answer.answered && answer.result == static_cast<std::uint8_t>(proto::ResultCode::not_calibrated);
     return fail("zero", "the device did not set the zero: " + answer.describe() +
                             (uncalibrated ? " (run ramsctl calibrate first)" : ""));
   }
   std::printf("zero set on %s: this position is now 0.000 deg\n", fieldText(session.hello().serial_number).c_str());
+  return exit_ok;
+}
+
+// ---------------------------------------------------------------------------------------------- invert
+namespace {
+constexpr const char* invert_help = R"(usage: ramsctl invert <port> on|off [--timeout S]
+
+Sets which way the angle is positive, stored on the device with its axis: off = right-handed about the hinge
+axis v (after a calibration: the way the surface turned first), on = the other way. The zero stays; every
+reading changes sign. ramsctl info shows the setting.
+  --timeout S   wait at most S seconds for the device (default 5)
+Exit status: 0 set, 1 the device refused (reason printed) or is not reachable, 2 bad usage.
+)";
+constexpr OptionSpec invert_options[] = {{"timeout", true}, {"help", false}};
+}  // namespace
+
+int runInvert(std::span<const std::string_view> arguments) {
+  const bool has_state = arguments.size() >= 2 && (arguments[1] == "on" || arguments[1] == "off");
+  std::vector<std::string_view> rest(arguments.begin(), arguments.end());
+  if (has_state) rest.erase(rest.begin() + 1);
+  auto parsed = parseField("invert", invert_help, rest, invert_options);
+  if (parsed.exit_now) return *parsed.exit_now;
+  if (!has_state) return fail("invert", "say on or off after the port (see ramsctl invert --help)", exit_bad_input);
+  const auto timeout = seconds("invert", *parsed.options, "timeout", 5);
+  if (!timeout) return exit_bad_input;
+  DeviceSession session(parsed.port);
+  if (const int status = openOrFail("invert", session, *timeout)) return status;
+  proto::SetConfig config;
+  config.fields = proto::config_fields::invert;
+  config.invert = arguments[1] == "on" ? 1 : 0;
+  const auto answer = session.command(config, kCommandTimeout);
+  if (!answer.ok) return fail("invert", "the device did not change the direction: " + answer.describe());
+  std::printf("%s: positive direction %s\n", fieldText(session.hello().serial_number).c_str(),
+              config.invert ? "inverted" : "right-handed about the axis");
   return exit_ok;
 }
 
@@ -208,7 +198,9 @@ status bits, one line per interval; faults and calibration progress as they come
   --interval S  seconds between lines (default 0.2)
   --timeout S   wait at most S seconds for the device to open (default 5)
 Status bits: axis (calibrated), zero (zero reference set), calibrating, SLIP? (re-calibrate), SATURATED, gap,
-rejected (bad sample), steep (axis > 60 deg), gyro-axis, centre (circle centre estimated).
+rejected (bad sample), steep (axis > 60 deg), gyro-axis, centre (circle centre estimated), wait-stop (no angle
+until the next stop), STEP! (the angle jumped while still: check the mounting), proposal (a calibration result
+waits for accept/discard).
 Exit status: 0 done, 1 device not reachable, 2 bad usage.
 )";
 constexpr OptionSpec monitor_options[] = {{"duration", true}, {"interval", true}, {"timeout", true}, {"help", false}};
@@ -251,6 +243,12 @@ int runMonitor(std::span<const std::string_view> arguments) {
     session.runUntil(millis(*interval), [] { return false; });
     if (!session.linkUp()) {
       std::printf("device link down; waiting for it to come back\n");
+    } else if (last && !(last->status & core::axis_valid)) {
+      std::printf("t=%10.3f s  no axis: run `ramsctl calibrate %s`  %-10s  status %s\n", last_t, parsed.port.c_str(),
+                  (last->flags & proto::kMeasurementStationary) ? "stationary" : "moving", statusText(last->status).c_str());
+    } else if (last && (last->status & core::awaiting_stop)) {
+      std::printf("t=%10.3f s  angle unknown until the surface stops  %-10s  status %s\n", last_t,
+                  (last->flags & proto::kMeasurementStationary) ? "stationary" : "moving", statusText(last->status).c_str());
     } else if (last) {
       std::printf("t=%10.3f s  angle %+9.3f deg  sigma %6.3f deg  %-10s  status %s\n", last_t,
                   last->angle_rad * kDegPerRad, last->sigma_rad * kDegPerRad,
@@ -264,162 +262,6 @@ int runMonitor(std::span<const std::string_view> arguments) {
   std::printf("%llu measurements; frames %llu, CRC errors %llu\n", static_cast<unsigned long long>(samples),
               static_cast<unsigned long long>(stats.frames), static_cast<unsigned long long>(stats.crc_errors));
   return exit_ok;
-}
-
-// ---------------------------------------------------------------------------------------------- calibrate
-namespace {
-constexpr const char* calibrate_help = R"(usage: ramsctl calibrate <port> [--positions N] [--yes] [--attempts N] [--timeout S]
-
-Guided calibration (Algorithm A1 of Wang et al. 2022): rotate the surface to a position and hold it still
-until the position is captured, then to a new position, until N positions (default: the device's, 3) are in.
-The device then fits the hinge axis and reports it with its quality. Accept keeps it (the device stored it);
-retry starts again; no puts the previous axis back.
-  --positions N  positions to capture (>= 3; default the device's setting)
-  --yes          accept an accepted axis without asking; retry a rejected one up to --attempts times
-  --attempts N   calibrations to try with --yes (default 1)
-  --timeout S    give up a calibration after S seconds (default 600)
-Exit status: 0 axis accepted and kept, 1 rejected / cancelled / device not reachable, 2 bad usage.
-)";
-constexpr OptionSpec calibrate_options[] = {
-    {"positions", true}, {"yes", false}, {"attempts", true}, {"timeout", true}, {"help", false}};
-
-// One calibration run: progress printed as it comes; returns the result, or nullopt (timed out / interrupted).
-std::optional<proto::CalibrationResult> calibrateOnce(DeviceSession& session, std::uint8_t positions, double timeout_s) {
-  std::optional<proto::CalibrationResult> result;
-  proto::CalibrationProgress shown{};
-  bool first = true;
-  session.onFrame([&](const proto::DecodedFrame& frame) {
-    if (frame.header.type == proto::MessageType::calibration_result) {
-      proto::CalibrationResult decoded;
-      if (proto::decodePayload(frame, decoded)) result = decoded;
-      return;
-    }
-    proto::CalibrationProgress progress;
-    if (frame.header.type != proto::MessageType::calibration_progress || !proto::decodePayload(frame, progress)) return;
-    const bool stationary = (progress.flags & proto::progress_flags::stationary) != 0;
-    if (!first && progress.positions_captured == shown.positions_captured && progress.flags == shown.flags) return;
-    if (progress.positions_captured > shown.positions_captured) {
-      std::printf("position %u of %u captured\n", progress.positions_captured, progress.positions_needed);
-      if (progress.positions_captured < progress.positions_needed)
-        std::printf("rotate to a new position and hold still ...\n");
-    } else if (first) {
-      std::printf("rotate to position 1 of %u and hold still ...\n", progress.positions_needed);
-    } else if (stationary && !(shown.flags & proto::progress_flags::stationary)) {
-      std::printf("  holding still, capturing ...\n");
-    }
-    std::fflush(stdout);
-    first = false;
-    shown = progress;
-  });
-  proto::StartCalibration start;
-  start.positions_needed = positions;
-  const auto answer = session.command(start, kCommandTimeout);
-  if (!answer.ok) {
-    fail("calibrate", "the device did not start the calibration: " + answer.describe());
-    return std::nullopt;
-  }
-  session.runUntil(millis(timeout_s), [&] { return result.has_value(); });
-  if (!result) {
-    session.command(proto::CancelCalibration{}, kCommandTimeout);
-    fail("calibrate", session.interrupted() ? "interrupted; calibration cancelled"
-                                            : "no result within " + std::to_string(static_cast<int>(timeout_s)) +
-                                                  " s; calibration cancelled");
-  }
-  session.onFrame({});
-  return result;
-}
-
-void printResult(const proto::CalibrationResult& result) {
-  if (!result.accepted) {
-    std::printf("calibration rejected: %s (%s)\n", gateway::rejectionName(result.reason), proto::describe(result.reason));
-    return;
-  }
-  std::printf("hinge axis v (B)       %s\n", vectorText(result.axis, 5).c_str());
-  std::printf("circle centre          %s m/s^2\n", vectorText(result.centre, 4).c_str());
-  std::printf("axis 1-sigma           %.4f deg\n", result.axis_sigma_rad * kDegPerRad);
-  std::printf("plane residual (RMS)   %.5f m/s^2\n", result.plane_residual_mps2);
-  std::printf("spread of positions    %.2f deg\n", result.spread_rad * kDegPerRad);
-  std::printf("axis elevation         %.2f deg above horizontal\n", result.elevation_rad * kDegPerRad);
-  if (result.gyro_axis_angle_rad >= 0)
-    std::printf("gyro axis agreement    %.3f deg\n", result.gyro_axis_angle_rad * kDegPerRad);
-  else
-    std::printf("gyro axis agreement    not available\n");
-  std::printf("positions used         %u\n", result.positions_used);
-  for (const auto& warning : calibrationWarningTexts(result.warnings)) std::printf("warning: %s\n", warning.c_str());
-}
-
-char ask(const char* question, const char* choices) {
-  for (;;) {
-    std::printf("%s ", question);
-    std::fflush(stdout);
-    std::string line;
-    if (!std::getline(std::cin, line)) return 0;
-    if (!line.empty() && std::string_view(choices).find(static_cast<char>(std::tolower(line[0]))) != std::string_view::npos)
-      return static_cast<char>(std::tolower(line[0]));
-  }
-}
-}  // namespace
-
-int runCalibrate(std::span<const std::string_view> arguments) {
-  auto parsed = parseField("calibrate", calibrate_help, arguments, calibrate_options);
-  if (parsed.exit_now) return *parsed.exit_now;
-  const auto& options = *parsed.options;
-  const auto timeout = seconds("calibrate", options, "timeout", 600);
-  if (!timeout) return exit_bad_input;
-  std::uint8_t positions = 0;
-  if (const auto text = options.value("positions")) {
-    const auto value = parseNumber(*text);
-    if (!value || *value < 3 || *value > 255 || *value != std::floor(*value))
-      return fail("calibrate", "--positions needs a whole number 3..255", exit_bad_input);
-    positions = static_cast<std::uint8_t>(*value);
-  }
-  int attempts = 1;
-  if (const auto text = options.value("attempts")) {
-    const auto value = parseNumber(*text);
-    if (!value || *value < 1 || *value > 100) return fail("calibrate", "--attempts needs 1..100", exit_bad_input);
-    attempts = static_cast<int>(*value);
-  }
-  const bool yes = options.has("yes");
-  DeviceSession session(parsed.port);
-  if (const int status = openOrFail("calibrate", session, 5)) return status;
-  const proto::Hello before = session.hello();
-  std::printf("calibrating %s\n", fieldText(before.serial_number).c_str());
-  for (int attempt = 1; !session.interrupted(); ++attempt) {
-    const auto result = calibrateOnce(session, positions, *timeout);
-    if (!result) return exit_failure;
-    printResult(*result);
-    char choice = 0;
-    if (yes) {
-      choice = result->accepted ? 'a' : (attempt < attempts ? 'r' : 'n');
-    } else if (result->accepted) {
-      choice = ask("[a]ccept, [r]etry, or [n]o (put the previous axis back)?", "arn");
-    } else {
-      choice = ask("[r]etry or [n]o?", "rn");
-    }
-    if (choice == 'a') {
-      session.refreshHello(kCommandTimeout);
-      std::printf("axis accepted and stored on the device\n");
-      return exit_ok;
-    }
-    if (choice == 'r') {
-      std::printf("retrying (attempt %d)\n", attempt + 1);
-      continue;
-    }
-    if (result->accepted) {  // the device stored the new axis already: restore what it had
-      if (before.flags & proto::hello_flags::axis_valid) {
-        proto::SetAxis restore;
-        restore.axis = before.axis;
-        restore.centre = before.centre;
-        const auto answer = session.command(restore, kCommandTimeout);
-        if (!answer.ok) return fail("calibrate", "could not put the previous axis back: " + answer.describe());
-        std::printf("previous axis put back\n");
-      } else {
-        std::printf("note: the device had no axis before; the new one stays stored (run calibrate again to replace it)\n");
-      }
-    }
-    return exit_failure;
-  }
-  return exit_failure;
 }
 
 // ---------------------------------------------------------------------------------------------- record

@@ -14,6 +14,7 @@ constexpr Command commands[] = {
     {"monitor", "live angle (degrees), stationary flag and status of a device on a port", &runMonitor},
     {"calibrate", "guided hinge-axis calibration (Algorithm A1) of a device on a port", &runCalibrate},
     {"zero", "make the current position the angle zero of a device on a port", &runZero},
+    {"invert", "flip which way the angle of a device on a port is positive", &runInvert},
     {"info", "what a device on a port says about itself (serial, firmware, axis)", &runInfo},
     {"record", "record a device's measurements (and raw IMU data) to CSV in the replay format", &runRecord},
 };

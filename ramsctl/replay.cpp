@@ -15,8 +15,7 @@ core::CalibrationResult<double> calibrateOffline(std::span<const Sample> samples
 
 core::AxisEstimate<double> axisFromVector(const Eigen::Vector3d& axis) {
   core::AxisEstimate<double> estimate;
-  estimate.v = axis.normalized();
-  if (estimate.v.x() < 0 || (estimate.v.x() == 0 && estimate.v.y() <= 0)) estimate.v = -estimate.v;
+  estimate.v = axis.normalized();  // its sign says which way is positive (paper mode applies §2.1 itself)
   estimate.centre.setZero();
   return estimate;
 }

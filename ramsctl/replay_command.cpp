@@ -9,11 +9,11 @@
 
 #include "atomic_output.hpp"
 #include "command.hpp"
-#include "calibration_text.hpp"
 #include "csv_format.hpp"
 #include "imu_csv.hpp"
 #include "options.hpp"
 #include "replay.hpp"
+#include "rams/proto/device_messages.hpp"
 
 namespace rams::ramsctl {
 namespace {
@@ -27,14 +27,17 @@ input:   CSV with header t,ax,ay,az,gx,gy,gz (any column order, extra columns ig
          increasing; jitter and gaps are fine), specific force in m/s², angular rate in rad/s, IMU frame B.
 output:  CSV t,angle_deg,stationary,angle_unwrapped_deg,sigma_deg,bias_along_axis_deg_s,status with one row per
          input row. angle_deg is wrapped to (-180, 180], zero at the first stationary position in the file,
-         positive right-handed about the axis v (v_x >= 0). status holds the engine's AngleStatus bits.
+         positive right-handed about the axis v. An axis estimated from the file is signed so that the
+         file's first move between stops is positive (paper mode: v_x >= 0, as §2.1); --axis keeps the
+         sign given. status holds the engine's AngleStatus bits.
          The file is written whole or not at all.
 
 options:
   --input PATH      raw IMU CSV
   --output PATH     angle CSV to write
   --mode M          improved (default), paper (Wang et al. 2022 as written) or cao (accelerometer only, ref. [16])
-  --axis VX,VY,VZ   hinge axis in B if known (normalised; flipped to v_x >= 0). Without it the axis is first
+  --axis VX,VY,VZ   hinge axis in B if known (normalised; its sign is kept: positive is right-handed about
+                    it; paper mode flips it to v_x >= 0). Without it the axis is first
                     estimated from every stationary position in the file, then the file is processed.
   --help            this text
 
@@ -107,7 +110,8 @@ int runReplay(std::span<const std::string_view> arguments) {
   if (given_axis) {
     axis = axisFromVector(*given_axis);
     summary["axis"] = {{"source", "--axis"}, {"v", {axis.v.x(), axis.v.y(), axis.v.z()}}};
-    if (given_axis->dot(axis.v) < 0) warnings.push_back("--axis was flipped to the sign convention v_x >= 0");
+    if (mode == "paper" && core::canonicalAxis<double>(axis.v).dot(axis.v) < 0)
+      warnings.push_back("paper mode flips --axis to its sign convention v_x >= 0: angles are negated");
   } else {
     const auto calibration = calibrateOffline(samples, params);
     if (!calibration.accepted) {
@@ -127,7 +131,10 @@ int runReplay(std::span<const std::string_view> arguments) {
                        {"centre_estimated", axis.centre_estimated},
                        {"centre_m_s2", {axis.centre.x(), axis.centre.y(), axis.centre.z()}},
                        {"from_gyro", axis.from_gyro}};
-    for (const auto& warning : calibrationWarningTexts(calibration.warnings)) warnings.push_back(warning);
+    for (int i = 0; i < proto::calibration_warnings::kCount; ++i) {
+      const auto bit = static_cast<std::uint16_t>(1u << i);
+      if (calibration.warnings & bit) warnings.push_back(proto::describeCalibrationWarning(bit));
+    }
   }
 
   AtomicOutputFile output{std::string(*output_path)};

@@ -1,0 +1,60 @@
+#include "field_common.hpp"
+
+#include <cstdio>
+
+namespace rams::ramsctl {
+
+int fail(const std::string& command, const std::string& message, int status) {
+  std::fprintf(stderr, "ramsctl %s: %s\n", command.c_str(), message.c_str());
+  return status;
+}
+
+FieldArguments parseField(const char* name, const char* help, std::span<const std::string_view> arguments,
+                          std::span<const OptionSpec> specs) {
+  FieldArguments parsed;
+  if (!arguments.empty() && (arguments[0] == "--help" || arguments[0] == "-h")) {
+    std::fputs(help, stdout);
+    parsed.exit_now = exit_ok;
+    return parsed;
+  }
+  if (arguments.empty() || arguments[0].substr(0, 2) == "--") {
+    parsed.exit_now = fail(name, std::string("the device port comes first, e.g. ramsctl ") + name +
+                                     " /dev/ttyACM0 (see ramsctl " + name + " --help)", exit_bad_input);
+    return parsed;
+  }
+  parsed.port = std::string(arguments[0]);
+  parsed.options.emplace(arguments.subspan(1), specs);
+  if (!parsed.options->ok()) {
+    parsed.exit_now = fail(name, parsed.options->error() + " (see ramsctl " + name + " --help)", exit_bad_input);
+  } else if (parsed.options->has("help")) {
+    std::fputs(help, stdout);
+    parsed.exit_now = exit_ok;
+  }
+  return parsed;
+}
+
+std::optional<double> seconds(const char* command, const Options& options, const char* name, double fallback) {
+  const auto text = options.value(name);
+  if (!text) return fallback;
+  const auto value = parseNumber(*text);
+  if (!value || *value < 0) {
+    fail(command, std::string("--") + name + " needs a number of seconds >= 0", exit_bad_input);
+    return std::nullopt;
+  }
+  return *value;
+}
+
+std::chrono::milliseconds millis(double s) { return std::chrono::milliseconds(static_cast<long long>(s * 1000)); }
+
+std::string vectorText(const std::array<float, 3>& v, int decimals) {
+  char buffer[96];
+  std::snprintf(buffer, sizeof buffer, "[%.*f, %.*f, %.*f]", decimals, v[0], decimals, v[1], decimals, v[2]);
+  return buffer;
+}
+
+int openOrFail(const char* command, DeviceSession& session, double timeout_s) {
+  const std::string problem = session.open(millis(timeout_s));
+  return problem.empty() ? exit_ok : fail(command, problem);
+}
+
+}  // namespace rams::ramsctl
