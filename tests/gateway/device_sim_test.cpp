@@ -11,8 +11,9 @@
 #include <set>
 #include <sstream>
 
-#include "test_directory.hpp"
 #include "fixtures.hpp"
+#include "rams/proto/device_messages.hpp"
+#include "test_directory.hpp"
 
 namespace rams::gateway::test {
 namespace {
@@ -25,10 +26,9 @@ class DeviceSim : public ::testing::Test {
   void SetUp() override {
     directory_ = freshTestDirectory("rams-device-sim");
     // Stops of 1 s, so a calibration needs a few seconds; the settings flash in a file, like a real board's.
-    sim_ = std::make_unique<ChildProcess>(
-        RAMS_DEVICE_SIM_BINARY,
-        std::vector<std::string>{"--hold", "1", "--settings", (directory_ / "flash.bin").string()},
-        directory_ / "sim.log");
+    std::vector<std::string> arguments{"--hold", "1", "--settings", (directory_ / "flash.bin").string()};
+    arguments.insert(arguments.end(), scenario_.begin(), scenario_.end());
+    sim_ = std::make_unique<ChildProcess>(RAMS_DEVICE_SIM_BINARY, std::move(arguments), directory_ / "sim.log");
     ASSERT_TRUE(waitUntil([&] { return sim_->logText().find("booted") != std::string::npos; }, 10s))
         << sim_->logText();
     std::smatch match;
@@ -64,6 +64,7 @@ class DeviceSim : public ::testing::Test {
     return out;
   }
 
+  std::vector<std::string> scenario_;  // extra rams-device-sim arguments
   std::filesystem::path directory_;
   std::unique_ptr<ChildProcess> sim_;
   std::string pty_;
@@ -122,6 +123,34 @@ TEST_F(DeviceSim, RamsctlInfoCalibrateZeroMonitorRecord) {
   EXPECT_FALSE(info()["raw_streaming"].get<bool>());
   for (const auto& entry : std::filesystem::directory_iterator(directory_))
     EXPECT_EQ(entry.path().string().find(".tmp-"), std::string::npos) << entry.path();
+}
+
+// Stops 8 degrees apart: the result is weak (the gyroscope's axis) and is explained; --yes alone
+// does not take it (the device keeps having no axis), --yes --accept-weak does.
+class DeviceSimCloseStops : public DeviceSim {
+ protected:
+  DeviceSimCloseStops() { scenario_ = {"--scenario", "close-stops"}; }
+};
+
+TEST_F(DeviceSimCloseStops, RamsctlCalibrateNeedsAcceptAnywayForAWeakResult) {
+  const auto refused = ramsctl({"calibrate", pty_, "--yes", "--timeout", "40"}, 60s);
+  EXPECT_EQ(refused.status, 1) << refused.output;
+  EXPECT_NE(refused.output.find("WEAK: "), std::string::npos) << refused.output;
+  EXPECT_NE(refused.output.find(proto::describeCalibrationWarning(proto::calibration_warnings::gyro_axis_used)),
+            std::string::npos) << refused.output;
+  EXPECT_NE(refused.output.find("discarded: the device keeps its previous axis and zero"), std::string::npos)
+      << refused.output;
+  auto state = info();
+  EXPECT_TRUE(state["axis"].is_null()) << state.dump();
+  EXPECT_FALSE(state["proposal_pending"].get<bool>()) << state.dump();
+
+  const auto accepted = ramsctl({"calibrate", pty_, "--yes", "--accept-weak", "--timeout", "40"}, 60s);
+  EXPECT_EQ(accepted.status, 0) << accepted.output;
+  EXPECT_NE(accepted.output.find("axis accepted, in use and stored on the device"), std::string::npos)
+      << accepted.output;
+  state = info();
+  EXPECT_TRUE(state["axis"].is_array()) << state.dump();
+  EXPECT_EQ(state["zero_source"], "calibration") << state.dump();
 }
 
 TEST_F(DeviceSim, RamsctlSaysWhatIsWrong) {

@@ -41,7 +41,8 @@ Link:
   --serial TEXT           serial number in hello (default RAMS-SIM-0001, at most 16 characters)
   --settings FILE         keep the settings flash in FILE (default: in memory, lost at exit)
 Motion and mounting:
-  --scenario NAME         ground-test (default: looped stops 0,40,-40,15,60,-25,5 deg), section5, section7
+  --scenario NAME         ground-test (default: looped stops 0,40,-40,15,60,-25,25 deg), close-stops (looped
+                          0,8,16,24,32,24,16,8 deg: a calibration from it is weak), section5, section7
   --hold S                hold time per stop of the ground test, s (default 2)
   --loop / --no-loop      repeat the scenario forever (default: loop)
   --axis X,Y,Z            hinge axis in the IMU frame B (default 0.1734,0.9835,-0.0523)
@@ -147,8 +148,9 @@ std::string parse(int argc, char** argv, Options& options) {
       options.settings_path = text;
     } else if (flag == "--scenario") {
       options.scenario = text;
-      if (options.scenario != "ground-test" && options.scenario != "section5" && options.scenario != "section7")
-        return "--scenario must be ground-test, section5 or section7";
+      if (options.scenario != "ground-test" && options.scenario != "section5" && options.scenario != "section7" &&
+          options.scenario != "close-stops")
+        return "--scenario must be ground-test, close-stops, section5 or section7";
     } else if (flag == "--hold") {
       if (!parseNumber(text, options.hold) || options.hold < 0.2 || options.hold > 3600) return "--hold: 0.2..3600 s";
     } else if (flag == "--axis") {
@@ -186,6 +188,7 @@ std::string parse(int argc, char** argv, Options& options) {
 sim::MotionProfile profileFor(const Options& options) {
   sim::MotionProfile profile = options.scenario == "section5"   ? sim::MotionProfile::section5()
                                : options.scenario == "section7" ? sim::MotionProfile::section7()
+                               : options.scenario == "close-stops" ? board::closeStopsProfile(options.hold)
                                                                 : board::groundTestProfile(options.hold);
   profile.loop = options.loop;
   return profile;

@@ -16,4 +16,14 @@ inline sim::MotionProfile groundTestProfile(double hold_s = 2.0, double rate_rad
   return profile;
 }
 
+// A careless operator's calibration: stops only 8° apart, so any three give no axis from gravity and the result
+// is weak (the gyroscope's axis, from 16° of rotation); for trying the "accept anyway" path.
+inline sim::MotionProfile closeStopsProfile(double hold_s = 2.0, double rate_radps = 60 * sim::degree) {
+  sim::MotionProfile profile;
+  profile.loop = true;
+  const double stops_deg[] = {0, 8, 16, 24, 32, 24, 16, 8};
+  for (double angle : stops_deg) profile.add({angle * sim::degree, hold_s, rate_radps, false});
+  return profile;
+}
+
 }  // namespace rams::board
