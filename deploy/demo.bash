@@ -92,6 +92,29 @@ demo_wait_for() {  # description seconds command...: polls until the command suc
   done
 }
 
+# The device only proposes an axis; the demo accepts it for the operator, as the Calibration tab would, unless it
+# is weak (the ground test's stops make sound ones): a weak one waits there for "Accept anyway" or "Discard".
+# Runs in the background and ends by itself.
+demo_accept_when_proposed() {  # serial name
+  local serial=$1 name=$2 deadline=$((SECONDS + 120)) device
+  while ((SECONDS < deadline)); do
+    device=$(curl -fsS -H "Authorization: Bearer $operator" "$base/api/v1/devices/$serial" 2>/dev/null) || device=""
+    if grep -q '"state": *"proposed"' <<<"$device"; then
+      if grep -q '"weak": *true' <<<"$device"; then
+        log "demo: the calibration of '$name' is weak: see the Calibration tab (Accept anyway or Discard)"
+      elif curl -fsS -o /dev/null -X POST -H "Authorization: Bearer $operator" -H 'Content-Type: application/json' \
+        --data '{"args":{}}' "$base/api/v1/devices/$serial/commands/accept_calibration"; then
+        log "demo: accepted the calibration of '$name' (its zero is its first calibration stop)"
+      else
+        log "demo: accepting the calibration of '$name' failed (see the Calibration tab)"
+      fi
+      return 0
+    fi
+    sleep 1
+  done
+  log "demo: no calibration result for '$name' within 120 s (logs in $DEMO_DIR/logs)"
+}
+
 cmd_demo() {
   local port=8080 setup=1 build=1
   DEMO_DIR=data/demo
@@ -159,6 +182,7 @@ cmd_demo() {
         --data '{"args":{},"timeout_ms":120000}' "$base/api/v1/devices/$serial/commands/calibrate" ||
         die "demo: starting the calibration of $serial failed"
       log "demo: calibrating '$name' from its first three stops (about 20 s; the dashboard shows the progress)"
+      demo_accept_when_proposed "$serial" "$name" &
     fi
   done
 
