@@ -6,7 +6,8 @@ file, and checks one scenario from the gateway's side of the link:
   ping         ping -> ack + pong with the same nonce, also after line noise
   commands     get_info, bad set_axis (nack invalid_argument), set_config output rate (ack, rate follows),
                a device->host type sent to the device (nack unknown_command), set_zero before calibration
-  calibration  a full remote calibration: ack, progress, accepted result with the true axis (< 1 deg)
+  calibration  a full remote calibration: ack, progress, a proposed result with the true axis (< 1 deg),
+               accepted, then measuring with it
   icount       -icount shift=0: instructions per sample of the algorithm (TIM2 counts 1 per instruction),
                measured while calibrating and measuring; fails above --budget (4000)
   reboot       reboot command -> ack, then the test image leaves QEMU through semihosting with status 0
@@ -207,8 +208,15 @@ def calibrate(device):
     print("calibration result:", result)
     expect(progress >= 3, f"only {progress} progress messages")
     expect(result["accepted"] == 1, f"calibration rejected, reason {result['reason']}")
+    expect(result["state"] == "proposed", f"the result is not a proposal: {result}")
     error = angle_between(result["axis"], TRUE_AXIS)
     expect(error < 1.0, f"axis {result['axis']} is {error:.3f} deg from the true axis")
+    # Nothing is in use until the operator accepts (flags 0, source remote).
+    sequence = device.send("accept_calibration", b"\x00\x02")
+    kind, fields = device.answer(sequence)
+    expect(kind == "ack", f"accept_calibration: {kind} {fields}")
+    applied = device.wait_for(lambda f: f.type == "calibration_result", 10, "applied result").fields()
+    expect(applied["state"] == "applied", f"after accept: {applied}")
     return error
 
 
