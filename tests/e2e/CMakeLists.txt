@@ -23,6 +23,7 @@ endfunction()
 
 rams_e2e_test(chain test_chain.py)
 rams_e2e_test(bad_input test_bad_input.py)
+rams_e2e_test(rudder test_rudder.py)
 foreach(fault server-kill gateway-kill link-cut replug corrupt)
   rams_e2e_test(fault.${fault} test_faults.py ${fault})
 endforeach()
