@@ -56,7 +56,7 @@ template <class S> struct AngleEngineParams {
 template <class S> struct AngleOutput {
   S theta{};            // rad, wrapped to (-pi, pi]
   S theta_unwrapped{};  // rad, total since zero
-  S sigma{};            // rad, 1-sigma of theta
+  S sigma{};            // rad, 1-sigma of theta; pi when there is no angle (no axis, or awaiting_stop)
   bool stationary = false;  // ZVD result for this sample
   S bias_along_axis{};  // rad/s, gyro bias component along v
   uint16_t status = 0;  // AngleStatus bits
@@ -85,6 +85,7 @@ template <class S> struct AngleEngineState {
   Positions<S> positions{};              // stops of the axis in use (online refinement)
   Positions<S> calibration_positions{};  // stops of the calibration running or proposed
   Vector3<S> previous_axis = Vector3<S>::Zero();  // axis in use when the calibration started (0: none)
+  bool after_last_position = false;  // no stop since the calibration's last one: rate_integral hands over
   GyroAxisAccumulator<S> calibration_gyro{}, motion_gyro{};
   // Zero reference ā₀.
   Vector3<S> zero_accel = Vector3<S>::Zero();
@@ -192,13 +193,26 @@ template <class S> class AngleEngine {
     st.cao_previous = S(0);
     st.cao_turns = 0;
     st.reference_changed = true;
-    // Stationary now: the filter goes on from the angle the new axis gives this stop, with the bias it has.
-    // Moving: it waits for the next stop (awaiting_stop) rather than guess.
-    if (st.ekf_running && st.was_stationary && st.segment_samples >= S(1)) {
-      const S theta = angleAbout<S>(st.axis.v, st.zero_accel - c, segmentMean() - c);
-      const S bias_sigma = std::sqrt(st.ekf.covariance().template bottomRightCorner<3, 3>().trace() / S(3));
-      st.ekf.reset(theta, st.ekf.bias(), accelSampleSigma() / std::max(radius(), S(1e-3)) /
-                                             std::sqrt(st.segment_samples), bias_sigma);
+    // Stationary now: the filter goes on from the angle the new axis gives this stop. Moving on from the last
+    // calibration stop: from that stop's angle plus the rotation since (as an immediate acceptance would).
+    // Moving after another stop: it waits for the next one (awaiting_stop) rather than guess.
+    const S n = std::max(st.segment_samples, S(1));
+    const bool from_stop = st.was_stationary && st.segment_samples >= S(1);
+    if (from_stop || (!st.was_stationary && st.after_last_position)) {
+      S theta{};
+      if (from_stop) {
+        theta = angleAbout<S>(st.axis.v, st.zero_accel - c, segmentMean() - c);
+      } else {
+        const PositionMean<S>& last = st.positions.items[static_cast<std::size_t>(st.positions.count - 1)];
+        theta = angleAbout<S>(st.axis.v, st.zero_accel - c, last.accel - c) +
+                st.axis.v.dot(st.rate_integral - st.segment_integral_sum / n);
+      }
+      const Vector3<S> bias = helperBias();
+      const S bias_sigma = st.ekf_running
+                               ? std::sqrt(st.ekf.covariance().template bottomRightCorner<3, 3>().trace() / S(3))
+                               : params_.ekf.initial_bias_sigma;
+      st.ekf.reset(theta, bias, accelSampleSigma() / std::max(radius(), S(1e-3)) / std::sqrt(n), bias_sigma);
+      st.ekf_running = params_.mode != EstimatorMode::cao;
     } else {
       if (st.ekf_running) {
         st.bias_hint = st.ekf.bias();
@@ -224,7 +238,7 @@ template <class S> class AngleEngine {
   }
   CalibrationProgress<S> calibrationProgress() const {
     CalibrationProgress<S> p;
-    p.positions_captured = static_cast<uint8_t>(state_.positions.count);
+    p.positions_captured = static_cast<uint8_t>(state_.calibration_positions.count);
     p.positions_needed = params_.calibration.positions_needed;
     p.stationary = state_.was_stationary;
     p.active = state_.calibrating;
@@ -347,6 +361,8 @@ template <class S> class AngleEngine {
       }
     }
     if (st.axis_valid && (params_.mode == EstimatorMode::cao ? !st.zero_set : !st.ekf_running)) status |= awaiting_stop;
+    // No angle (no axis, or waiting for a stop): theta 0 with sigma 0 would read as a confident zero.
+    if (!st.axis_valid || (status & awaiting_stop)) out.sigma = pi<S>;
     status |= statusBits();
     if (watchForStep(out, status)) status |= step_detected;
     st.reference_changed = false;
@@ -419,6 +435,7 @@ template <class S> class AngleEngine {
     st.segment_theta_samples = S(0);
     st.segment_start = sample.t;
     st.rate_integral.setZero();
+    st.after_last_position = false;
     checkMotionAxis();
   }
   Vector3<S> segmentMean() const {
@@ -467,6 +484,7 @@ template <class S> class AngleEngine {
       p.fit_centre = false;
       p.gyro_fallback = false;
     }
+    st.after_last_position = true;
     const bool exact_three = params_.mode == EstimatorMode::paper && st.calibration_positions.count == 3;
     st.result = evaluateCalibration(st.calibration_positions, st.calibration_gyro, p, accelSampleSigma(),
                                     st.short_segments, exact_three);
