@@ -363,6 +363,9 @@ std::vector<std::string> readDeviceList(Reader& r) {
 }
 
 constexpr std::int64_t kMaxTime = std::numeric_limits<std::int64_t>::max();
+// Batch sequence numbers are u63: the server stores them as SQLite's signed 64-bit integer, so a larger value
+// would turn negative there; refused here, at the wire, on both sides.
+constexpr std::uint64_t kMaxSeq = static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max());
 
 void read(Reader& r, const json&, GatewayHello& m) {
   m.gateway_id = r.id("gateway_id");
@@ -391,7 +394,7 @@ void read(Reader& r, const json&, DeviceHello& m) {
 
 void read(Reader& r, const json& object, MeasurementBatch& m) {
   m.device = r.id("device");
-  m.seq = r.integer<std::uint64_t>("seq", true, 1, std::numeric_limits<std::uint64_t>::max());
+  m.seq = r.integer<std::uint64_t>("seq", true, 1, kMaxSeq);
   readColumns(r, object, m.samples);
 }
 
@@ -494,14 +497,14 @@ void read(Reader& r, const json&, Welcome& m) {
     Reader e(entry, r.limits(), r.error(), field + ".");
     CommittedSeq seq;
     seq.device = e.id("device");
-    seq.seq = e.integer<std::uint64_t>("seq", true);
+    seq.seq = e.integer<std::uint64_t>("seq", true, 0, kMaxSeq);
     m.committed.push_back(std::move(seq));
   }
 }
 
 void read(Reader& r, const json&, Ack& m) {
   m.device = r.id("device");
-  m.seq = r.integer<std::uint64_t>("seq", true);
+  m.seq = r.integer<std::uint64_t>("seq", true, 0, kMaxSeq);
 }
 
 // Arguments the gateway must turn into binary commands are checked here, so that a bad command is refused
