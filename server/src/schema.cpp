@@ -118,7 +118,10 @@ void configureConnection(Database& db, bool writer) {
     // NORMAL in WAL mode: a commit survives a process crash; only an OS crash/power loss can lose the last commits.
     db.exec("PRAGMA synchronous=NORMAL");
     db.exec("PRAGMA foreign_keys=ON");
-    db.exec("PRAGMA wal_autocheckpoint=4000");
+    // The WAL is checkpointed every 256 pages (1 MiB) and cut back to 4 MiB when it restarts, so a server on a
+    // small volume needs a few MB for it, not the 16 MB and more that 4000 pages took.
+    db.exec("PRAGMA wal_autocheckpoint=256");
+    db.exec("PRAGMA journal_size_limit=4194304");
   } else {
     db.exec("PRAGMA query_only=ON");
   }

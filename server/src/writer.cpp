@@ -10,6 +10,9 @@ namespace rams::server {
 namespace {
 // Upper bound of jobs per transaction: keeps a commit short enough that acks and REST writes stay prompt.
 constexpr size_t kMaxJobsPerTransaction = 512;
+// The WAL is also checkpointed this long after the last one when writes have paused, so a quiet server does not
+// keep up to wal_autocheckpoint pages in it (a passive checkpoint: it never waits for readers).
+constexpr auto kCheckpointInterval = std::chrono::seconds(1);
 }  // namespace
 
 Writer::Writer(const std::string& path, size_t capacity)
@@ -56,11 +59,28 @@ void Writer::stop() {
 void Writer::run() {
   std::vector<Job> jobs;
   std::vector<std::string> errors;
+  bool written = false;  // since the last checkpoint
+  auto last_checkpoint = std::chrono::steady_clock::now();
   for (;;) {
     jobs.clear();
     {
       std::unique_lock lock(mutex_);
-      not_empty_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
+      const auto ready = [&] { return stopping_ || !queue_.empty(); };
+      if (written) {
+        if (!not_empty_.wait_until(lock, last_checkpoint + kCheckpointInterval, ready)) {
+          lock.unlock();
+          try {
+            db_.exec("PRAGMA wal_checkpoint(PASSIVE)");
+          } catch (const std::exception&) {
+            // A full disk fails the checkpoint too; autocheckpoint and the next interval try again.
+          }
+          written = false;
+          last_checkpoint = std::chrono::steady_clock::now();
+          continue;
+        }
+      } else {
+        not_empty_.wait(lock, ready);
+      }
       if (queue_.empty() && stopping_) return;
       while (!queue_.empty() && jobs.size() < kMaxJobsPerTransaction) {
         jobs.push_back(std::move(queue_.front()));
@@ -98,6 +118,8 @@ void Writer::run() {
     stats_.last_commit_ns = static_cast<uint64_t>(elapsed);
     stats_.commit_ns_total += static_cast<uint64_t>(elapsed);
     if (committed) ++stats_.transactions;
+    if (!written) last_checkpoint = std::chrono::steady_clock::now();
+    written = true;
     for (size_t i = 0; i < jobs.size(); ++i) {
       const bool ok = committed && errors[i].empty();
       if (ok) {
