@@ -303,6 +303,12 @@ std::string metricsText(Context& context) {
   metric("rams_ingest_rows_per_second", "gauge", "Rows committed per second, over the last scrape interval (>= 1 s).", rate);
   metric("rams_ingest_duplicate_batches_total", "counter", "Batches ignored as already received.", d(m.duplicate_batches));
   metric("rams_ingest_duplicate_rows_total", "counter", "Rows ignored: (device, t_ns) already stored.", d(m.duplicate_rows));
+  metric("rams_ingest_seq_refused_total", "counter", "Batches refused: a seq before them missing, or too far ahead.", d(m.seq_refused));
+  metric("rams_ingest_reserve_refused_total", "counter", "Batches refused: free disk space below the reserve.", d(m.reserve_refused));
+  metric("rams_storage_failures_total", "counter", "Batch writes that failed (disk full, I/O error); those batches were not acknowledged.", static_cast<double>(context.storage.failures()));
+  metric("rams_storage_failing", "gauge", "1 from a failed batch write until the next committed one.", context.storage.failing() ? 1 : 0);
+  metric("rams_disk_free_bytes", "gauge", "Free bytes on the data directory's file system.", static_cast<double>(context.storage.freeBytes()));
+  metric("rams_disk_reserve_bytes", "gauge", "Free bytes below which new batches are refused.", static_cast<double>(context.config.disk_reserve_bytes));
   metric("rams_ingest_backpressure_waits_total", "counter", "Gateway reads paused: writer queue full.", d(m.backpressure_waits));
   metric("rams_writer_queue_depth", "gauge", "Jobs waiting for the database writer.", d(w.queue_depth));
   metric("rams_writer_queue_capacity", "gauge", "Capacity of the writer queue.", static_cast<double>(context.writer.capacity()));
@@ -338,7 +344,14 @@ const std::vector<Route>& routeTable() {
       {V::get, "/healthz", Role::viewer, true,
        [](Call& call) {
          call.db.cached("SELECT 1").step();
-         return ok({{"status", "ok"}, {"schema_version", kSchemaVersion}, {"time_ns", nowNs()}}, call);
+         auto& storage = call.context.storage;
+         const bool failing = storage.failing() || storage.belowReserve();
+         json health{{"status", failing ? "degraded" : "ok"}, {"schema_version", kSchemaVersion}, {"time_ns", nowNs()},
+                     {"storage", failing ? "failing" : "ok"}, {"disk_free_bytes", storage.freeBytes()},
+                     {"disk_reserve_bytes", call.context.config.disk_reserve_bytes}};
+         if (storage.failing()) health["storage_error"] = storage.reason();
+         else if (storage.belowReserve()) health["storage_error"] = "free disk space below the reserve: new batches refused";
+         return ok(health, call);
        }},
       {V::get, "/metrics", Role::viewer, true,
        [](Call& call) {

@@ -67,6 +67,8 @@ void apply(ServerConfig& c, const std::string& key, const std::string& value) {
   else if (key == "live-tick-ms") c.live_tick_ms = toNumber<unsigned>(key, value, 1, 1000);
   else if (key == "command-timeout") c.command_timeout_ms = toNumber<unsigned>(key, value, 100, 3'600'000);
   else if (key == "retention-days") c.retention_days = toNumber<unsigned>(key, value, 0, 100'000);
+  else if (key == "max-seq-ahead") c.max_seq_ahead = toNumber<uint64_t>(key, value, 1, uint64_t{1} << 62);
+  else if (key == "disk-reserve-bytes") c.disk_reserve_bytes = toNumber<uint64_t>(key, value, 0, uint64_t{1} << 62);
   else if (key == "anonymous-viewer") c.anonymous_viewer = toBool(key, value);
   else if (key == "tls-cert") c.tls_cert_file = value;
   else if (key == "tls-key") c.tls_key_file = value;
@@ -169,6 +171,10 @@ options (also keys of a JSON config file given with --config FILE; flags overrid
   --device PATH            read a local device (serial port such as /dev/ttyACM0, pty, or tcp:HOST:PORT) in
                            this process with the gateway's code, as gateway "local"; repeatable (config: a list)
   --retention-days N       delete measurements older than N days, hourly; 0 = keep (default 0)
+  --max-seq-ahead N        refuse a batch whose seq is more than N past its device's last committed one, and
+                           close that gateway (default 1000000)
+  --disk-reserve-bytes N   free bytes kept on the data directory's file system: below it new batches are
+                           refused with an error (the gateway keeps them and retries) (default 268435456)
   --tls-cert FILE          PEM certificate chain (server certificate first): serve HTTPS and wss:// on the same
                            port as plain HTTP/ws, told apart per connection by its first bytes (default: none)
   --tls-key FILE           PEM private key of --tls-cert (unencrypted). Both are checked at start: unreadable,

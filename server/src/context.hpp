@@ -11,6 +11,7 @@
 #include "rams/server/config.hpp"
 #include "rams/server/sqlite.hpp"
 #include "rams/server/writer.hpp"
+#include "storage_health.hpp"
 
 namespace boost::asio::ssl {
 class context;
@@ -58,6 +59,8 @@ struct Metrics {
   std::atomic<uint64_t> rows{0};                 // measurement rows committed
   std::atomic<uint64_t> duplicate_batches{0};    // batches ignored as already received
   std::atomic<uint64_t> duplicate_rows{0};       // rows ignored: (device, t_ns) already stored
+  std::atomic<uint64_t> seq_refused{0};          // batches refused: a seq before them missing, or too far ahead
+  std::atomic<uint64_t> reserve_refused{0};      // batches refused: free disk space below the reserve
   std::atomic<uint64_t> backpressure_waits{0};   // times a gateway read paused because the writer queue was full
   std::atomic<uint64_t> protocol_errors{0};      // rejected WebSocket messages
   std::atomic<uint64_t> auth_failures{0};
@@ -103,6 +106,7 @@ struct Context {
   ReaderPool readers;
   net::thread_pool query_pool;  // REST handlers and CSV export run here, never on the network threads
   Metrics metrics;
+  StorageHealth storage{config.data_dir};
   std::unique_ptr<Hub> hub;
   std::atomic<bool> stopping{false};
 

@@ -18,6 +18,8 @@ constexpr auto kBackpressureRetry = std::chrono::milliseconds(2);
 // A connection that has not sent a valid gateway_hello by then is closed, so that peers which never
 // authenticate cannot hold connection slots.
 constexpr auto kHelloTimeout = std::chrono::seconds(10);
+// The error a job gets when its connection closed before the writer took it: not a storage failure.
+inline const std::string kNotQueued = "gateway connection closed while the writer queue was full";
 
 template <class Stream>
 class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this<GatewaySession<Stream>> {
@@ -210,7 +212,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     retry_.expires_after(kBackpressureRetry);
     retry_.async_wait([self = this->shared_from_this(), job = std::move(job)](beast::error_code error) mutable {
       if (error || self->closing_) {
-        if (job.done) job.done(false, "gateway connection closed while the writer queue was full");
+        if (job.done) job.done(false, kNotQueued);
         return;
       }
       self->enqueue(std::move(job));
@@ -219,8 +221,17 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
 
   void handle(pj::MeasurementBatch& batch) {
     context_.hub->deviceOnGateway(batch.device, gateway_id_);
-    uint64_t committed = 0;
-    switch (context_.hub->admit(batch.device, batch.seq, committed)) {
+    if (belowDiskReserve()) {
+      ++context_.metrics.reserve_refused;
+      sendError(pj::ErrorCode::internal,
+                "the server's disk is below its free-space reserve: batch seq " + std::to_string(batch.seq) + " of " +
+                    batch.device + " not stored; keep it and send it again",
+                "seq");
+      read();
+      return;
+    }
+    uint64_t committed = 0, epoch = 0;
+    switch (context_.hub->admit(batch.device, batch.seq, committed, epoch)) {
       case Hub::Admission::already_committed:
         ++context_.metrics.duplicate_batches;
         send(std::make_shared<const std::string>(pj::serialize(pj::Ack{batch.device, committed})), false);
@@ -229,6 +240,30 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
       case Hub::Admission::in_flight:
         ++context_.metrics.duplicate_batches;  // its ack follows the commit already under way
         read();
+        return;
+      case Hub::Admission::gap:
+        // Not stored: storing it would let a later ack step over the missing batch. The gateway resends in order.
+        ++context_.metrics.seq_refused;
+        log(LogLevel::warn, "batch_out_of_order",
+            {{"gateway", gateway_id_}, {"device", batch.device}, {"seq", batch.seq}, {"committed", committed}});
+        sendError(pj::ErrorCode::invalid_value,
+                  "batch seq " + std::to_string(batch.seq) + " of " + batch.device + " skips a batch: committed up to " +
+                      std::to_string(committed) + ", expected the next one after those on the way",
+                  "seq");
+        read();
+        return;
+      case Hub::Admission::too_far:
+        ++context_.metrics.seq_refused;
+        ++context_.metrics.protocol_errors;
+        log(LogLevel::warn, "batch_seq_too_far",
+            {{"gateway", gateway_id_}, {"device", batch.device}, {"seq", batch.seq}, {"committed", committed},
+             {"max_seq_ahead", context_.config.max_seq_ahead}});
+        sendError(pj::ErrorCode::out_of_range,
+                  "batch seq " + std::to_string(batch.seq) + " of " + batch.device + " is more than " +
+                      std::to_string(context_.config.max_seq_ahead) + " past the committed " +
+                      std::to_string(committed) + "; connection closed",
+                  "seq");
+        closeWith(websocket::close_code::policy_error);
         return;
       case Hub::Admission::accept:
         break;
@@ -241,15 +276,23 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     enqueue({[shared, outcome, gateway](Database& db) {
                *outcome = store::writeBatch(db, shared->device, static_cast<int64_t>(shared->seq), shared->samples,
                                             nowNs());
-               store::deviceSeen(db, shared->device, gateway, nowNs());
+               if (!outcome->gap) store::deviceSeen(db, shared->device, gateway, nowNs());
              },
-             [context, shared, outcome](bool ok, const std::string& error) {
-               if (!ok) {
-                 log(LogLevel::error, "batch_write_failed",
-                     {{"device", shared->device}, {"seq", shared->seq}, {"reason", error}});
-                 context->hub->failed(shared->device, shared->seq);
+             [context, shared, outcome, epoch](bool ok, const std::string& error) {
+               if (ok && outcome->gap) {
+                 // Behind a batch that failed: released by that failure, resent in order.
+                 context->hub->failed(shared->device, shared->seq, epoch, "a batch before it was not stored");
                  return;
                }
+               if (!ok && error == kNotQueued) {
+                 context->hub->failed(shared->device, shared->seq, epoch, error);
+                 return;
+               }
+               if (!ok) {
+                 batchFailed(*context, *shared, epoch, error);
+                 return;
+               }
+               if (auto ended = context->storage.committed(nowNs())) storageRecovered(*context, *ended);
                if (outcome->duplicate_batch) {
                  ++context->metrics.duplicate_batches;
                } else {
@@ -259,6 +302,49 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
                context->metrics.duplicate_rows += static_cast<uint64_t>(outcome->duplicates);
                context->hub->committed(shared->device, shared->seq);
              }});
+  }
+
+  // Free space below the reserve refuses new batches; logged when that starts and ends, not per batch.
+  bool belowDiskReserve() {
+    const uint64_t reserve = context_.config.disk_reserve_bytes;
+    const uint64_t free = context_.storage.freeBytes();
+    const bool below = reserve > 0 && free < reserve;
+    if (context_.storage.setBelowReserve(below)) {
+      log(below ? LogLevel::error : LogLevel::info, below ? "disk_reserve_reached" : "disk_reserve_clear",
+          {{"data_dir", context_.config.data_dir}, {"free_bytes", free}, {"reserve_bytes", reserve}});
+      const auto t = nowNs();
+      if (!below) {
+        context_.writer.tryPush({[free, reserve, t](Database& db) {
+                                   store::insertEvent(db, std::nullopt, "storage_reserve_reached",
+                                                      {{"free_bytes", free}, {"reserve_bytes", reserve}}, t);
+                                 },
+                                 nullptr});
+      }
+    }
+    return below;
+  }
+
+  static void batchFailed(Context& context, const pj::MeasurementBatch& batch, uint64_t epoch, const std::string& error) {
+    if (context.storage.failed(error, nowNs())) {
+      log(LogLevel::error, "storage_failing",
+          {{"device", batch.device}, {"seq", batch.seq}, {"reason", error},
+           {"detail", "batches are not stored and not acknowledged; gateways keep them and retry"}});
+    } else {
+      log(LogLevel::debug, "batch_write_failed", {{"device", batch.device}, {"seq", batch.seq}, {"reason", error}});
+    }
+    context.hub->failed(batch.device, batch.seq, epoch, error);
+  }
+
+  // The event is written once space is back: the commit that ended the period just proved it.
+  static void storageRecovered(Context& context, const StorageHealth::Period& period) {
+    log(LogLevel::info, "storage_recovered",
+        {{"failed_batches", period.failed_batches}, {"since_ns", period.since_ns}, {"reason", period.first_reason}});
+    const nlohmann::json detail{{"failed_batches", period.failed_batches}, {"since_ns", period.since_ns},
+                                {"until_ns", period.until_ns}, {"reason", period.first_reason},
+                                {"message", "batch writes failed; the gateways kept those batches and sent them again"}};
+    const auto t = period.since_ns;
+    context.writer.tryPush({[detail, t](Database& db) { store::insertEvent(db, std::nullopt, "storage_failed", detail, t); },
+                            nullptr});
   }
 
   void handle(pj::DeviceHello& hello) {
@@ -279,11 +365,11 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
   }
 
   void handle(pj::DeviceStatus& status) {
-    context_.hub->deviceStatus(status, gateway_id_);
-    if (status.link == pj::LinkState::down) {
+    if (context_.hub->deviceStatus(status, gateway_id_)) {
       const auto t = status.t_ns;
       const auto device = status.device;
-      enqueue({[device, t](Database& db) { store::insertEvent(db, device, "link_down", nlohmann::json::object(), t); },
+      const std::string kind = status.link == pj::LinkState::down ? "link_down" : "link_up";
+      enqueue({[device, kind, t](Database& db) { store::insertEvent(db, device, kind, nlohmann::json::object(), t); },
                nullptr});
       return;
     }

@@ -96,7 +96,8 @@ void Hub::deviceHello(const pj::DeviceHello& hello, const std::string& gateway_i
   pushDeviceUpdate(hello.device);
 }
 
-void Hub::deviceStatus(const pj::DeviceStatus& status, const std::string& gateway_id) {
+bool Hub::deviceStatus(const pj::DeviceStatus& status, const std::string& gateway_id) {
+  bool changed = false;
   {
     std::lock_guard lock(mutex_);
     device_gateway_[status.device] = gateway_id;
@@ -104,8 +105,11 @@ void Hub::deviceStatus(const pj::DeviceStatus& status, const std::string& gatewa
     live.update.gateway_id = gateway_id;
     live.update.link = status.link;
     live.stats = status.stats;
+    changed = live.reported_link ? *live.reported_link != status.link : status.link == pj::LinkState::down;
+    live.reported_link = status.link;
   }
   pushDeviceUpdate(status.device);
+  return changed;
 }
 
 void Hub::deviceRenamed(const std::string& serial, const std::string& name) {
@@ -165,12 +169,15 @@ std::vector<pj::CommittedSeq> Hub::committedFor(const std::string& gateway_id) {
   return out;
 }
 
-Hub::Admission Hub::admit(const std::string& serial, uint64_t seq, uint64_t& committed_seq) {
+Hub::Admission Hub::admit(const std::string& serial, uint64_t seq, uint64_t& committed_seq, uint64_t& epoch) {
   std::lock_guard lock(mutex_);
   auto& state = sequences_[serial];
   committed_seq = state.committed;
+  epoch = state.epoch;
   if (seq <= state.committed) return Admission::already_committed;
   if (seq <= state.accepted) return Admission::in_flight;
+  if (seq - state.committed > context_.config.max_seq_ahead) return Admission::too_far;
+  if (seq != state.accepted + 1) return Admission::gap;
   state.accepted = seq;
   return Admission::accept;
 }
@@ -181,7 +188,9 @@ void Hub::committed(const std::string& serial, uint64_t seq) {
   {
     std::lock_guard lock(mutex_);
     auto& state = sequences_[serial];
+    // The store commits a device's batches only in seq order, one step at a time, so seq is contiguous here.
     state.committed = std::max(state.committed, seq);
+    state.accepted = std::max(state.accepted, state.committed);
     ack = state.committed;
     const auto it = device_gateway_.find(serial);
     if (it != device_gateway_.end()) gateway = it->second;
@@ -189,11 +198,27 @@ void Hub::committed(const std::string& serial, uint64_t seq) {
   if (!gateway.empty()) sendTo(gateway, pj::Ack{serial, ack});
 }
 
-void Hub::failed(const std::string& serial, uint64_t seq) {
-  std::lock_guard lock(mutex_);
-  auto& state = sequences_[serial];
-  // Release the reservation so that the gateway's resend is accepted.
-  if (state.accepted >= seq) state.accepted = std::max(state.committed, seq - 1);
+void Hub::failed(const std::string& serial, uint64_t seq, uint64_t epoch, const std::string& reason) {
+  std::string gateway;
+  uint64_t committed = 0;
+  {
+    std::lock_guard lock(mutex_);
+    auto& state = sequences_[serial];
+    if (epoch != state.epoch) return;
+    // The batches reserved after this one will reach the store after a missing seq and be refused there too.
+    ++state.epoch;
+    state.accepted = state.committed;
+    committed = state.committed;
+    const auto it = device_gateway_.find(serial);
+    if (it != device_gateway_.end()) gateway = it->second;
+  }
+  if (gateway.empty()) return;
+  pj::Error error;
+  error.code = pj::ErrorCode::internal;
+  error.field = "seq";
+  error.message = "batch seq " + std::to_string(seq) + " of " + serial + " not stored (" + reason +
+                  "); committed up to " + std::to_string(committed) + ": keep the rest and send it again";
+  sendTo(gateway, error);
 }
 
 void Hub::sendTo(const std::string& gateway_id, const pj::Message& message) {

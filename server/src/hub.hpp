@@ -29,7 +29,9 @@ class Hub {
   void deviceOnGateway(const std::string& serial, const std::string& gateway_id);
   // Updates the live status of a device and pushes a device_update to its subscribers.
   void deviceHello(const pj::DeviceHello& hello, const std::string& gateway_id);
-  void deviceStatus(const pj::DeviceStatus& status, const std::string& gateway_id);
+  // Returns true when the reported link state changed (down after up, up after down, or the first report is
+  // down): one link event per unplug and per replug, however often the gateway repeats its status.
+  bool deviceStatus(const pj::DeviceStatus& status, const std::string& gateway_id);
   void deviceRenamed(const std::string& serial, const std::string& name);
   // An accepted calibration: the device now measures about this axis.
   void deviceCalibrated(const std::string& serial, const std::array<double, 3>& axis);
@@ -37,11 +39,19 @@ class Hub {
   std::vector<pj::CommittedSeq> committedFor(const std::string& gateway_id);
 
   // ---- ingest (exactly once) ----
-  enum class Admission { accept, already_committed, in_flight };
-  // Decides what to do with a batch; "accept" reserves its sequence number until committed() or failed().
-  Admission admit(const std::string& serial, uint64_t seq, uint64_t& committed_seq);
-  void committed(const std::string& serial, uint64_t seq);  // acks to the gateway now holding the device
-  void failed(const std::string& serial, uint64_t seq);
+  // accept: the next seq after every one reserved; already_committed: ack it again; in_flight: its commit is under
+  // way; gap: a seq before it is missing (refused, the ack stays); too_far: more than max_seq_ahead past the last
+  // committed, which no honest gateway sends (refused).
+  enum class Admission { accept, already_committed, in_flight, gap, too_far };
+  // Decides what to do with a batch; "accept" reserves its sequence number until committed() or failed(), in the
+  // device's current epoch (a failure starts a new one).
+  Admission admit(const std::string& serial, uint64_t seq, uint64_t& committed_seq, uint64_t& epoch);
+  // The store committed the batch: acks the device's committed seq to the gateway now holding the device.
+  void committed(const std::string& serial, uint64_t seq);
+  // The batch was not committed (storage failure, or it followed one that failed): every reservation after the
+  // committed seq is released, so that the gateway's resends are accepted in order, and the gateway is told.
+  // A failure from an older epoch is one of those released reservations and changes nothing.
+  void failed(const std::string& serial, uint64_t seq, uint64_t epoch, const std::string& reason);
   // Decimates the batch for every live rate its browsers use; the samples go out at the next live tick.
   void publishBatch(const pj::MeasurementBatch& batch);
 
@@ -65,8 +75,9 @@ class Hub {
 
  private:
   struct SequenceState {
-    uint64_t accepted = 0;
-    uint64_t committed = 0;
+    uint64_t accepted = 0;   // highest seq reserved: committed, or on its way to the writer (all before it too)
+    uint64_t committed = 0;  // every seq up to this one is stored
+    uint64_t epoch = 0;      // +1 at each failure: reservations made before it are void
   };
   struct LiveDevice {
     pj::DeviceUpdate update;
@@ -75,6 +86,7 @@ class Hub {
     int64_t last_t_ns = 0;
     bool stationary = false;
     double source_rate_hz = 0;  // measured from successive batches
+    std::optional<pj::LinkState> reported_link;  // as the gateway last reported it (not our view of the gateway)
     // Per live interval length (ns): index of the last interval a sample was sent for (t_ns / interval).
     std::map<int64_t, int64_t> last_interval;
   };

@@ -119,6 +119,9 @@ Server* g_server = nullptr;
 
 int serve(const std::vector<std::string>& args) {
   const ServerConfig config = parseServeArguments(args);
+  // A file size limit (ulimit -f) must show up as a failed write, which ingest reports and retries, not kill the
+  // server with SIGXFSZ.
+  std::signal(SIGXFSZ, SIG_IGN);
   sigset_t signals;
   sigemptyset(&signals);
   sigaddset(&signals, SIGINT);

@@ -105,11 +105,16 @@ BatchOutcome writeBatch(Database& db, const std::string& serial, int64_t seq, co
   auto& last = db.cached("SELECT last_batch_seq FROM devices WHERE id=?");
   last.bind(1, device_id);
   last.step();
-  const int64_t committed = last.columnInt(0);
+  const int64_t committed = std::max<int64_t>(0, last.columnInt(0));  // -1: a device with no batch yet
   last.reset();
+  outcome.committed_seq = committed;
   if (seq <= committed) {
     outcome.duplicate_batch = true;
-    outcome.committed_seq = committed;
+    return outcome;
+  }
+  // Exactly once by construction: last_batch_seq only ever steps by one, so every seq up to it is stored.
+  if (seq != committed + 1) {
+    outcome.gap = true;
     return outcome;
   }
   auto& insert = db.cached(

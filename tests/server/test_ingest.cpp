@@ -192,5 +192,176 @@ TEST_F(IngestTest, DeviceHelloStatusEventsAndCalibrationAreStored) {
   EXPECT_FALSE(listed["info"].contains("calibration"));
 }
 
+// The next message that is not an ack of another device, or nullopt (deadline: the client is unusable then).
+std::optional<pj::Message> nextReply(WsClient& client, std::chrono::milliseconds timeout = std::chrono::milliseconds(10000)) {
+  return client.readMessage(timeout);
+}
+
+uint64_t ackOf(const std::optional<pj::Message>& message, const std::string& device) {
+  const auto* ack = message ? std::get_if<pj::Ack>(&*message) : nullptr;
+  return ack && ack->device == device ? ack->seq : 0;
+}
+
+const pj::Error* errorOf(const std::optional<pj::Message>& message) {
+  return message ? std::get_if<pj::Error>(&*message) : nullptr;
+}
+
+constexpr int64_t kSecond = 1'000'000'000;
+
+TEST_F(IngestTest, GapHoldsTheAckBackUntilTheMissingBatchArrives) {
+  auto gateway = connectGateway();
+  ASSERT_TRUE(gateway->send(makeBatch("dev-G", 1, kT0, 100)));
+  ASSERT_EQ(ackOf(nextReply(*gateway), "dev-G"), 1u);
+  // GIVEN seq 1 committed, WHEN seq 3 comes before seq 2
+  ASSERT_TRUE(gateway->send(makeBatch("dev-G", 3, kT0 + 3 * kSecond, 100)));
+  // THEN it is refused, not acknowledged (an ack of 3 would let the gateway delete seq 2 unsent)
+  const auto refused = nextReply(*gateway);
+  const auto* error = errorOf(refused);
+  ASSERT_NE(error, nullptr) << (refused ? pj::typeName(*refused) : "nothing");
+  EXPECT_EQ(error->field, "seq");
+  EXPECT_EQ(storedRows("dev-G"), 100);
+  // AND the ack moves one batch at a time as the missing one and then the refused one arrive
+  ASSERT_TRUE(gateway->send(makeBatch("dev-G", 2, kT0 + 2 * kSecond, 100)));
+  EXPECT_EQ(ackOf(nextReply(*gateway), "dev-G"), 2u);
+  ASSERT_TRUE(gateway->send(makeBatch("dev-G", 3, kT0 + 3 * kSecond, 100)));
+  EXPECT_EQ(ackOf(nextReply(*gateway), "dev-G"), 3u);
+  EXPECT_EQ(storedRows("dev-G"), 300);
+}
+
+TEST_F(IngestTest, SeqFarAheadIsRefusedAndNothingAfterItIsAcknowledged) {
+  auto gateway = connectGateway();
+  ASSERT_TRUE(gateway->send(makeBatch("dev-J", 1, kT0, 100)));
+  ASSERT_EQ(ackOf(nextReply(*gateway), "dev-J"), 1u);
+  ASSERT_TRUE(gateway->send(makeBatch("dev-J", 1'000'000'000'000'000'000, kT0 + kSecond, 100)));
+  const auto refused = nextReply(*gateway);
+  const auto* error = errorOf(refused);
+  ASSERT_NE(error, nullptr);
+  EXPECT_EQ(error->code, pj::ErrorCode::out_of_range);
+  EXPECT_EQ(error->field, "seq");
+  EXPECT_FALSE(gateway->read(std::chrono::milliseconds(3000)));  // closed: no honest gateway is that far ahead
+  EXPECT_EQ(storedRows("dev-J"), 100);
+  // A new connection learns seq 1, and the batches after 1 are stored and acknowledged one by one as before.
+  auto again = std::make_unique<WsClient>(port_, "/ws/gateway");
+  pj::GatewayHello hello;
+  hello.gateway_id = "gw-1";
+  hello.token = gateway_token_;
+  ASSERT_TRUE(again->send(hello));
+  const auto welcome = again->readMessage();
+  ASSERT_TRUE(welcome && std::holds_alternative<pj::Welcome>(*welcome));
+  ASSERT_EQ(std::get<pj::Welcome>(*welcome).committed.size(), 1u);
+  EXPECT_EQ(std::get<pj::Welcome>(*welcome).committed[0].seq, 1u);
+  ASSERT_TRUE(again->send(makeBatch("dev-J", 2, kT0 + 2 * kSecond, 100)));
+  EXPECT_EQ(ackOf(nextReply(*again), "dev-J"), 2u);
+  EXPECT_EQ(storedRows("dev-J"), 200);
+}
+
+TEST_F(IngestTest, SeqOf63BitsOrMoreIsRefusedAtTheWire) {
+  auto gateway = connectGateway();
+  for (const char* seq : {"9223372036854775808", "18446744073709551615"}) {
+    std::string text = pj::serialize(makeBatch("dev-K", 1, kT0, 100));
+    const auto at = text.find("\"seq\":1");
+    ASSERT_NE(at, std::string::npos) << text;
+    text.replace(at, 7, std::string("\"seq\":") + seq);
+    ASSERT_TRUE(gateway->write(text));
+    const auto reply = nextReply(*gateway);
+    const auto* error = errorOf(reply);
+    ASSERT_NE(error, nullptr) << seq;
+    EXPECT_EQ(error->code, pj::ErrorCode::out_of_range) << seq;
+    EXPECT_EQ(error->field, "seq") << seq;
+  }
+  EXPECT_EQ(storedRows("dev-K"), -1);
+  ASSERT_TRUE(gateway->send(makeBatch("dev-K", 1, kT0, 100)));
+  EXPECT_EQ(ackOf(nextReply(*gateway), "dev-K"), 1u);
+  EXPECT_EQ(storedRows("dev-K"), 100);
+}
+
+TEST_F(IngestTest, FailedCommitIsNotAcknowledgedUntilItsResendIsCommitted) {
+  auto gateway = connectGateway();
+  ASSERT_TRUE(gateway->send(makeBatch("dev-F", 1, kT0, 100)));
+  ASSERT_EQ(ackOf(nextReply(*gateway), "dev-F"), 1u);
+  {
+    // GIVEN writes fail: another connection holds the write lock past the writer's 5 s busy wait
+    Database blocker((dir_.path() / "data" / "rams.db").string(), Database::Mode::read_write);
+    blocker.exec("BEGIN IMMEDIATE");
+    ASSERT_TRUE(gateway->send(makeBatch("dev-F", 2, kT0 + 2 * kSecond, 100)));
+    // THEN the gateway is told that seq 2 was not stored, and /healthz says storage is failing
+    const auto failed = nextReply(*gateway, std::chrono::milliseconds(15000));
+    const auto* error = errorOf(failed);
+    ASSERT_NE(error, nullptr) << (failed ? pj::typeName(*failed) : "nothing");
+    EXPECT_EQ(error->code, pj::ErrorCode::internal);
+    EXPECT_EQ(error->field, "seq");
+    const auto health = get(port_, "/healthz").parsed();
+    EXPECT_EQ(health["storage"], "failing") << health.dump();
+    blocker.exec("ROLLBACK");
+  }
+  // WHEN the writes work again and seq 3 comes before the resend of 2, 3 is refused (an ack would skip 2)
+  ASSERT_TRUE(gateway->send(makeBatch("dev-F", 3, kT0 + 3 * kSecond, 100)));
+  const auto skipped = nextReply(*gateway);
+  const auto* gap = errorOf(skipped);
+  ASSERT_NE(gap, nullptr);
+  EXPECT_EQ(gap->field, "seq");
+  EXPECT_EQ(storedRows("dev-F"), 100);
+  // AND the resends are stored and acknowledged in order, each row once
+  ASSERT_TRUE(gateway->send(makeBatch("dev-F", 2, kT0 + 2 * kSecond, 100)));
+  EXPECT_EQ(ackOf(nextReply(*gateway), "dev-F"), 2u);
+  ASSERT_TRUE(gateway->send(makeBatch("dev-F", 3, kT0 + 3 * kSecond, 100)));
+  EXPECT_EQ(ackOf(nextReply(*gateway), "dev-F"), 3u);
+  EXPECT_EQ(storedRows("dev-F"), 300);
+  // AND the failure is on record: an event once storage works again, a counter, and health back to ok
+  const auto events = get(port_, "/api/v1/events").parsed()["events"];
+  int storage_events = 0;
+  for (const auto& event : events) {
+    if (event["kind"] == "storage_failed") {
+      ++storage_events;
+      EXPECT_EQ(event["detail"]["failed_batches"], 1) << event.dump();
+    }
+  }
+  EXPECT_EQ(storage_events, 1) << events.dump();
+  EXPECT_NE(get(port_, "/metrics").body.find("rams_storage_failures_total 1\n"), std::string::npos);
+  EXPECT_EQ(get(port_, "/healthz").parsed()["storage"], "ok");
+}
+
+TEST_F(IngestTest, LinkEventsAreStoredOncePerChange) {
+  auto gateway = connectGateway();
+  pj::DeviceStatus status;
+  status.device = "dev-L";
+  int64_t t = kT0;
+  // The gateway repeats its status (periodically, and on every reconnect): down x3, up x2, down x2.
+  for (const auto link : {pj::LinkState::down, pj::LinkState::down, pj::LinkState::down, pj::LinkState::up,
+                          pj::LinkState::up, pj::LinkState::down, pj::LinkState::down}) {
+    status.link = link;
+    status.t_ns = t += 1000;
+    ASSERT_TRUE(gateway->send(status));
+  }
+  ASSERT_TRUE(gateway->send(makeBatch("dev-L", 1, kT0 + kSecond, 1)));  // its ack proves the earlier jobs committed
+  ASSERT_TRUE(waitAck(*gateway, "dev-L", 1));
+  const auto events = get(port_, "/api/v1/events?device=dev-L").parsed()["events"];
+  ASSERT_EQ(events.size(), 3u) << events.dump();
+  EXPECT_EQ(events[0]["kind"], "link_down");  // newest first
+  EXPECT_EQ(events[1]["kind"], "link_up");
+  EXPECT_EQ(events[2]["kind"], "link_down");
+}
+
+class DiskReserveTest : public ServerFixture {
+  void configure(ServerConfig& config) override { config.disk_reserve_bytes = uint64_t{1} << 62; }  // never free
+};
+
+TEST_F(DiskReserveTest, BelowTheReserveBatchesAreRefusedAndHealthSaysSo) {
+  auto gateway = connectGateway();
+  ASSERT_TRUE(gateway->send(makeBatch("dev-R", 1, kT0, 100)));
+  const auto refused = nextReply(*gateway);
+  const auto* error = errorOf(refused);
+  ASSERT_NE(error, nullptr);
+  EXPECT_EQ(error->code, pj::ErrorCode::internal);
+  EXPECT_NE(error->message.find("reserve"), std::string::npos) << error->message;
+  EXPECT_EQ(storedRows("dev-R"), -1);
+  const auto health = get(port_, "/healthz").parsed();
+  EXPECT_EQ(health["storage"], "failing") << health.dump();
+  EXPECT_GT(health["disk_free_bytes"].get<uint64_t>(), 0u);
+  const auto metrics = get(port_, "/metrics").body;
+  EXPECT_NE(metrics.find("rams_ingest_reserve_refused_total 1\n"), std::string::npos) << metrics;
+  EXPECT_NE(metrics.find("rams_disk_free_bytes "), std::string::npos);
+}
+
 }  // namespace
 }  // namespace rams::server::testing

@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <random>
 
+#include "rams/server/writer.hpp"
 #include "server_fixture.hpp"
 
 namespace rams::server::testing {
@@ -156,6 +157,56 @@ TEST_F(StoreTest, RetentionRemovesOldRowsAndTheirSummaries) {
   query.bind(1, kSummaryFineNs);
   ASSERT_TRUE(query.step());
   EXPECT_EQ(query.columnInt(0), 500);
+}
+
+TEST_F(StoreTest, BatchAfterAGapIsNotWrittenSoTheCommittedSeqNeverSkipsOne) {
+  MeasurementColumns columns;
+  for (int i = 0; i < 10; ++i) columns.push(1000 + i, 0.1 * i, 0.01, true, 0.0, 0);
+  EXPECT_EQ(store::writeBatch(db_, "dev-1", 1, columns, 5).inserted, 10);
+  for (auto& t : columns.t_ns) t += 100;
+  const auto gap = store::writeBatch(db_, "dev-1", 3, columns, 6);
+  EXPECT_TRUE(gap.gap);
+  EXPECT_EQ(gap.inserted, 0);
+  EXPECT_EQ(gap.committed_seq, 1);
+  auto& count = db_.cached("SELECT count(*), (SELECT last_batch_seq FROM devices WHERE serial='dev-1') FROM measurements");
+  ASSERT_TRUE(count.step());
+  EXPECT_EQ(count.columnInt(0), 10);
+  EXPECT_EQ(count.columnInt(1), 1);
+  count.reset();
+  // A device's first batch is seq 1 like every other: nothing is taken on trust.
+  EXPECT_TRUE(store::writeBatch(db_, "dev-2", 7, columns, 7).gap);
+}
+
+TEST(WriterTest, WalStaysWithinAFewMegabytes) {
+  TempDir dir;
+  const std::string path = (dir.path() / "w.db").string();
+  {
+    Database db(path, Database::Mode::read_write);
+    configureConnection(db, true);
+    migrate(db);
+  }
+  // GIVEN a writer fed like a busy ingest: ~24 MB of rows in jobs of 2000 (a short queue, so short transactions)
+  Writer writer(path, 4);
+  std::uintmax_t largest_wal = 0;
+  int64_t t = 0;
+  for (int64_t seq = 1; seq <= 200; ++seq) {
+    auto columns = std::make_shared<MeasurementColumns>();
+    for (int i = 0; i < 2000; ++i) columns->push(t += 1'000'000, 0.001 * i, 0.01, false, 0.0, 0);
+    ASSERT_TRUE(writer.push({[columns, seq](Database& db) { store::writeBatch(db, "dev-W", seq, *columns, 1); }, nullptr},
+                            std::chrono::seconds(20)));
+    std::error_code error;
+    largest_wal = std::max(largest_wal, std::filesystem::file_size(path + "-wal", error) * !error);
+  }
+  EXPECT_EQ(writer.call<int64_t>([](Database& db) {
+    auto& count = db.cached("SELECT count(*) FROM measurements");
+    count.step();
+    const int64_t n = count.columnInt(0);
+    count.reset();
+    return n;
+  }), 400'000);
+  // THEN the WAL never held more than a few MB (wal_autocheckpoint, journal_size_limit)
+  EXPECT_GT(largest_wal, 0u);
+  EXPECT_LT(largest_wal, std::uintmax_t{6} << 20);
 }
 
 TEST(TokenTest, HashIsSha256AndRolesRank) {

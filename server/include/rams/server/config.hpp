@@ -28,6 +28,12 @@ struct ServerConfig {
   unsigned live_tick_ms = 10;
   unsigned command_timeout_ms = 30'000;    // default command timeout when a request gives none, ms
   unsigned retention_days = 0;             // measurements older than this are deleted hourly; 0 = keep forever
+  // A batch seq more than this past its device's last committed one is refused and the gateway closed: an
+  // honest gateway is never further ahead than its in-flight window (wire seqs are u63).
+  uint64_t max_seq_ahead = 1'000'000;
+  // Free bytes kept on the data directory's file system: below it new batches are refused (the gateway keeps
+  // them and retries), so the database always has room to finish a commit and to checkpoint its WAL.
+  uint64_t disk_reserve_bytes = 256ull << 20;
   bool anonymous_viewer = true;            // GET routes and /ws/live work without a token (viewer role)
   std::string log_level = "info";          // debug, info, warn, error
   // Local devices read in this process (serial port, pty or tcp:HOST:PORT; --device, repeatable): see

@@ -31,6 +31,9 @@ struct BatchOutcome {
   int64_t inserted = 0;     // rows written
   int64_t duplicates = 0;   // rows whose (device, t_ns) already existed
   bool duplicate_batch = false;  // the batch sequence number was already committed: nothing written
+  // The batch is not the next one of its device (a batch before it is missing): nothing written, so the
+  // committed seq never steps over a batch the server does not have.
+  bool gap = false;
   int64_t committed_seq = -1;    // highest batch sequence number committed for the device afterwards
 };
 
