@@ -2,6 +2,7 @@
 
 #include <sqlite3.h>
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace rams::gateway {
@@ -83,15 +84,44 @@ Outbox::Outbox(OutboxOptions options) : options_(std::move(options)) {
   exec(options_.synchronous_full ? "PRAGMA synchronous=FULL" : "PRAGMA synchronous=NORMAL");
   exec("CREATE TABLE IF NOT EXISTS devices(device TEXT PRIMARY KEY, last_seq INTEGER NOT NULL,"
        " dropped_measurements INTEGER NOT NULL DEFAULT 0, dropped_batches INTEGER NOT NULL DEFAULT 0)");
+  // The WAL is checkpointed every 256 pages (1 MiB) and cut back to 4 MiB, not to nothing, when it restarts: the
+  // backlog's deletes then reuse WAL space already on disk, so uploading neither fills a full disk further nor
+  // needs free space to make progress.
+  exec("PRAGMA wal_autocheckpoint=256");
+  exec("PRAGMA journal_size_limit=4194304");
+  // A row with first_seq set is a run of dropped batches first_seq..seq, sent as that many empty batches: a run
+  // costs one row whatever its length, so placeholders cannot outgrow max_bytes.
   exec("CREATE TABLE IF NOT EXISTS batches(id INTEGER PRIMARY KEY, device TEXT NOT NULL, seq INTEGER NOT NULL,"
-       " measurements INTEGER NOT NULL, payload TEXT NOT NULL, UNIQUE(device, seq))");
+       " measurements INTEGER NOT NULL, payload TEXT NOT NULL, first_seq INTEGER, UNIQUE(device, seq))");
+  // Each schema question in a statement of its own, finalized before the schema changes (a table cannot be
+  // dropped while a statement is open).
+  const auto has_column = [this](const char* table, const char* column) {
+    Statement query(db_, "SELECT count(*) FROM pragma_table_info(?) WHERE name=?");
+    query.bind(1, std::string(table)).bind(2, std::string(column));
+    return query.step() && query.integer(0) > 0;
+  };
+  if (!has_column("batches", "first_seq")) exec("ALTER TABLE batches ADD COLUMN first_seq INTEGER");
   // Finds the oldest batch that still holds data without stepping over dropped placeholders.
   exec("CREATE INDEX IF NOT EXISTS batches_with_data ON batches(id) WHERE measurements>0");
-  exec("CREATE TABLE IF NOT EXISTS events(id INTEGER PRIMARY KEY, device TEXT NOT NULL, payload TEXT NOT NULL,"
-       " fence_seq INTEGER NOT NULL DEFAULT 0)");
+  // AUTOINCREMENT: an event id is never used twice, even after the table was empty, so the uplink (which sends
+  // the events after the last id it sent) never takes a new event for one already sent.
+  exec("CREATE TABLE IF NOT EXISTS events(id INTEGER PRIMARY KEY AUTOINCREMENT, device TEXT NOT NULL,"
+       " payload TEXT NOT NULL, fence_seq INTEGER NOT NULL DEFAULT 0)");
   // Outboxes written before events had fences: their events leave with the device's next acknowledgement.
-  Statement columns(db_, "SELECT count(*) FROM pragma_table_info('events') WHERE name='fence_seq'");
-  if (columns.step() && columns.integer(0) == 0) exec("ALTER TABLE events ADD COLUMN fence_seq INTEGER NOT NULL DEFAULT 0");
+  if (!has_column("events", "fence_seq")) exec("ALTER TABLE events ADD COLUMN fence_seq INTEGER NOT NULL DEFAULT 0");
+  bool reuses_ids = false;
+  {
+    Statement table(db_, "SELECT sql FROM sqlite_master WHERE type='table' AND name='events'");
+    reuses_ids = table.step() && table.text(0).find("AUTOINCREMENT") == std::string::npos;
+  }
+  if (reuses_ids) {
+    // Outboxes written before: the same rows, ids kept, in a table that never reuses them.
+    exec("BEGIN IMMEDIATE;"
+         "CREATE TABLE events_new(id INTEGER PRIMARY KEY AUTOINCREMENT, device TEXT NOT NULL, payload TEXT NOT NULL,"
+         " fence_seq INTEGER NOT NULL DEFAULT 0);"
+         "INSERT INTO events_new(id, device, payload, fence_seq) SELECT id, device, payload, fence_seq FROM events;"
+         "DROP TABLE events; ALTER TABLE events_new RENAME TO events; COMMIT");
+  }
   recount();
 }
 
@@ -107,7 +137,9 @@ void Outbox::exec(const char* sql) {
 }
 
 void Outbox::recount() {
-  Statement count(db_, "SELECT count(*), coalesce(sum(measurements),0), coalesce(sum(length(payload)),0) FROM batches");
+  Statement count(db_,
+                  "SELECT coalesce(sum(seq - coalesce(first_seq, seq) + 1),0), coalesce(sum(measurements),0),"
+                  " coalesce(sum(length(payload)),0) FROM batches");
   count.step();
   stored_batches_ = static_cast<std::uint64_t>(count.integer(0));
   stored_measurements_ = static_cast<std::uint64_t>(count.integer(1));
@@ -135,10 +167,7 @@ void Outbox::dropOldestUntilFits(std::uint64_t incoming) {
     const auto measurements = static_cast<std::uint64_t>(oldest.integer(3));
     const auto bytes = static_cast<std::uint64_t>(oldest.integer(4));
     if (options_.empty_batch) {
-      const std::string placeholder = options_.empty_batch(device, seq);
-      Statement replace(db_, "UPDATE batches SET measurements=0, payload=? WHERE id=?");
-      replace.bind(1, placeholder).bind(2, id).step();
-      stored_bytes_ = stored_bytes_ - bytes + placeholder.size();
+      replaceByPlaceholder(id, device, seq, bytes);
     } else {
       Statement remove(db_, "DELETE FROM batches WHERE id=?");
       remove.bind(1, id).step();
@@ -152,6 +181,47 @@ void Outbox::dropOldestUntilFits(std::uint64_t incoming) {
     stored_measurements_ -= measurements;
     dropped_measurements_total_ += measurements;
   }
+}
+
+void Outbox::replaceByPlaceholder(std::int64_t id, const std::string& device, std::uint64_t seq,
+                                  std::uint64_t bytes) {
+  // Joined to the run of placeholders just before it and the one just after it (an event's fence), if any.
+  std::vector<std::int64_t> parts{id};
+  std::uint64_t first = seq, last = seq;
+  std::uint64_t removed_bytes = bytes;
+  if (seq > 1) {
+    Statement before(db_,
+                     "SELECT id, coalesce(first_seq, seq), length(payload) FROM batches"
+                     " WHERE device=? AND seq=? AND measurements=0");
+    before.bind(1, device).bind(2, static_cast<std::int64_t>(seq - 1));
+    if (before.step()) {
+      parts.push_back(before.integer(0));
+      first = static_cast<std::uint64_t>(before.integer(1));
+      removed_bytes += static_cast<std::uint64_t>(before.integer(2));
+    }
+  }
+  {
+    Statement after(db_,
+                    "SELECT id, seq, length(payload) FROM batches"
+                    " WHERE device=? AND coalesce(first_seq, seq)=? AND measurements=0");
+    after.bind(1, device).bind(2, static_cast<std::int64_t>(seq + 1));
+    if (after.step()) {
+      parts.push_back(after.integer(0));
+      last = static_cast<std::uint64_t>(after.integer(1));
+      removed_bytes += static_cast<std::uint64_t>(after.integer(2));
+    }
+  }
+  for (const std::int64_t part : parts) {
+    Statement remove(db_, "DELETE FROM batches WHERE id=?");
+    remove.bind(1, part).step();
+  }
+  // The run keeps the oldest id of its parts, so it stays where they were in the drop order.
+  const std::string placeholder = options_.empty_batch(device, last);
+  Statement insert(db_,
+                   "INSERT INTO batches(id, device, seq, measurements, payload, first_seq) VALUES(?, ?, ?, 0, ?, ?)");
+  insert.bind(1, *std::min_element(parts.begin(), parts.end())).bind(2, device);
+  insert.bind(3, static_cast<std::int64_t>(last)).bind(4, placeholder).bind(5, static_cast<std::int64_t>(first)).step();
+  stored_bytes_ = stored_bytes_ - removed_bytes + placeholder.size();
 }
 
 std::uint64_t Outbox::append(const std::string& device, std::uint32_t measurements,
@@ -181,12 +251,20 @@ std::uint64_t Outbox::append(const std::string& device, std::uint32_t measuremen
 
 std::vector<OutboxBatch> Outbox::batchesAfter(const std::string& device, std::uint64_t afterSeq, std::size_t limit) {
   Statement query(db_,
-                  "SELECT seq, measurements, payload FROM batches WHERE device=? AND seq>? ORDER BY seq LIMIT ?");
+                  "SELECT seq, measurements, payload, coalesce(first_seq, seq) FROM batches WHERE device=? AND seq>?"
+                  " ORDER BY seq LIMIT ?");
   query.bind(1, device).bind(2, static_cast<std::int64_t>(afterSeq)).bind(3, static_cast<std::int64_t>(limit));
   std::vector<OutboxBatch> batches;
-  while (query.step()) {
-    batches.push_back(OutboxBatch{device, static_cast<std::uint64_t>(query.integer(0)),
-                                  static_cast<std::uint32_t>(query.integer(1)), query.text(2)});
+  while (batches.size() < limit && query.step()) {
+    const auto seq = static_cast<std::uint64_t>(query.integer(0));
+    const auto first = std::max(static_cast<std::uint64_t>(query.integer(3)), afterSeq + 1);
+    if (first < seq && options_.empty_batch) {  // a run of placeholders: one empty batch per seq
+      for (std::uint64_t s = first; s <= seq && batches.size() < limit; ++s) {
+        batches.push_back(OutboxBatch{device, s, 0, options_.empty_batch(device, s)});
+      }
+      continue;
+    }
+    batches.push_back(OutboxBatch{device, seq, static_cast<std::uint32_t>(query.integer(1)), query.text(2)});
   }
   return batches;
 }
@@ -203,14 +281,23 @@ std::vector<std::string> Outbox::devicesWithBacklog() {
 std::uint64_t Outbox::acknowledge(const std::string& device, std::uint64_t seq) {
   Transaction transaction(db_);
   Statement sum(db_,
-                "SELECT count(*), coalesce(sum(measurements),0), coalesce(sum(length(payload)),0) FROM batches"
-                " WHERE device=? AND seq<=?");
+                "SELECT coalesce(sum(seq - coalesce(first_seq, seq) + 1),0), coalesce(sum(measurements),0),"
+                " coalesce(sum(length(payload)),0) FROM batches WHERE device=? AND seq<=?");
   sum.bind(1, device).bind(2, static_cast<std::int64_t>(seq)).step();
-  const auto batches = static_cast<std::uint64_t>(sum.integer(0));
+  auto batches = static_cast<std::uint64_t>(sum.integer(0));
   const auto measurements = static_cast<std::uint64_t>(sum.integer(1));
   const auto bytes = static_cast<std::uint64_t>(sum.integer(2));
   Statement remove(db_, "DELETE FROM batches WHERE device=? AND seq<=?");
   remove.bind(1, device).bind(2, static_cast<std::int64_t>(seq)).step();
+  // A run of placeholders that the ack reaches into loses its acknowledged part.
+  Statement straddling(db_, "SELECT first_seq FROM batches WHERE device=? AND first_seq<=? AND seq>?");
+  straddling.bind(1, device).bind(2, static_cast<std::int64_t>(seq)).bind(3, static_cast<std::int64_t>(seq));
+  if (straddling.step()) {
+    batches += seq - static_cast<std::uint64_t>(straddling.integer(0)) + 1;
+    Statement trim(db_, "UPDATE batches SET first_seq=? WHERE device=? AND first_seq<=? AND seq>?");
+    trim.bind(1, static_cast<std::int64_t>(seq + 1)).bind(2, device).bind(3, static_cast<std::int64_t>(seq));
+    trim.bind(4, static_cast<std::int64_t>(seq)).step();
+  }
   Statement fenced(db_, "DELETE FROM events WHERE device=? AND fence_seq<=?");
   fenced.bind(1, device).bind(2, static_cast<std::int64_t>(seq)).step();
   const auto events = static_cast<std::uint64_t>(sqlite3_changes(db_));
@@ -265,6 +352,33 @@ std::vector<OutboxEvent> Outbox::eventsAfter(std::int64_t afterId, std::size_t l
   return events;
 }
 
+void Outbox::saveLost() {
+  for (const auto& [device, lost] : unsaved_lost_) {
+    Statement upsert(db_,
+                     "INSERT INTO devices(device, last_seq, dropped_measurements, dropped_batches) VALUES(?, 0, ?, ?)"
+                     " ON CONFLICT(device) DO UPDATE SET"
+                     " dropped_measurements=dropped_measurements+excluded.dropped_measurements,"
+                     " dropped_batches=dropped_batches+excluded.dropped_batches");
+    upsert.bind(1, device).bind(2, static_cast<std::int64_t>(lost.measurements));
+    upsert.bind(3, static_cast<std::int64_t>(lost.batches)).step();
+  }
+}
+
+void Outbox::countLost(const std::string& device, std::uint64_t measurements) {
+  dropped_measurements_total_ += measurements;
+  auto& lost = unsaved_lost_[device];
+  lost.measurements += measurements;
+  lost.batches += 1;
+  try {
+    Transaction transaction(db_);
+    saveLost();
+    transaction.commit();
+    unsaved_lost_.clear();
+  } catch (const std::exception&) {
+    // Kept in memory and written with the next count or drop report that can be.
+  }
+}
+
 std::vector<UnreportedDrop> Outbox::unreportedDrops() {
   Statement query(db_,
                   "SELECT device, dropped_measurements, dropped_batches FROM devices WHERE dropped_batches>0"
@@ -281,6 +395,7 @@ std::vector<UnreportedDrop> Outbox::reportDrops(const std::function<std::string(
   const auto before = std::tuple(stored_batches_, stored_bytes_, stored_events_);
   try {
     Transaction transaction(db_);
+    saveLost();
     const auto drops = unreportedDrops();
     for (const auto& drop : drops) {
       insertEvent(drop.device, makePayload(drop));
@@ -288,6 +403,7 @@ std::vector<UnreportedDrop> Outbox::reportDrops(const std::function<std::string(
       clear.bind(1, drop.device).step();
     }
     transaction.commit();
+    unsaved_lost_.clear();
     return drops;
   } catch (...) {
     std::tie(stored_batches_, stored_bytes_, stored_events_) = before;

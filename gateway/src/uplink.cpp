@@ -95,7 +95,12 @@ void Uplink::endSession(const std::string& reason) {
 }
 
 void Uplink::acknowledge(const std::string& device, std::uint64_t seq) {
-  outbox_.acknowledge(device, seq);
+  try {
+    outbox_.acknowledge(device, seq);
+  } catch (const std::exception& error) {
+    // The rows stay (a later ack deletes them, a resend is a duplicate the server ignores); the upload goes on.
+    logWarning(kLog, "outbox: acknowledged batches of " + device + " not deleted yet: " + error.what());
+  }
   auto& last = last_ack_seq_[device];
   last = std::max(last, seq);
   last_ack_utc_ns_ = utcNowNs();
@@ -119,6 +124,10 @@ void Uplink::handleMessage(const std::string& text) {
     }
     const std::uint64_t seq = std::min(ack->seq, flight.sent_seq);
     if (seq > 0) acknowledge(ack->device, seq);
+    if (storage_refused_) {
+      storage_refused_ = false;
+      backoff_.succeeded();
+    }
   } else if (const auto* command = std::get_if<json::Command>(&message)) {
     handler_.onCommand(*command);
   } else if (const auto* error = std::get_if<json::Error>(&message)) {
@@ -126,6 +135,11 @@ void Uplink::handleMessage(const std::string& text) {
                          (error->ref.empty() ? "" : " (ref " + error->ref + ")"));
     if (error->code == json::ErrorCode::unauthorized || error->code == json::ErrorCode::unsupported_version) {
       endSession(std::string("server refused the gateway: ") + json::name(error->code) + ": " + error->message);
+    } else if (error->field == "seq") {
+      // A batch was not stored (the server's disk, or it followed one that was not): the server acknowledges
+      // nothing past it, so everything after the last ack goes again, in order, on a new connection.
+      storage_refused_ = true;
+      endSession(std::string("server did not store a batch: ") + error->message);
     }
   } else if (const auto* welcome = std::get_if<json::Welcome>(&message)) {
     if (welcomed_) return;
@@ -137,7 +151,7 @@ void Uplink::handleMessage(const std::string& text) {
     }
     state_ = UplinkState::connected;
     ++connects_;
-    backoff_.succeeded();
+    if (!storage_refused_) backoff_.succeeded();
     logInfo(kLog, "connected to " + options_.url + " as " + options_.gateway_id + "; outbox holds " +
                       std::to_string(outbox_.storedMeasurements()) + " measurements in " +
                       std::to_string(outbox_.storedBatches()) + " batches");
@@ -178,17 +192,27 @@ std::optional<std::string> Uplink::expiredDeadline() const {
 }
 
 void Uplink::reportDrops() {
-  const auto reported = outbox_.reportDrops([](const UnreportedDrop& drop) {
-    json::Event event;
-    event.device = drop.device;
-    event.kind = json::EventKind::measurements_dropped;
-    event.code = "outbox_full";
-    event.count = drop.measurements;
-    event.message = std::to_string(drop.measurements) + " measurements in " + std::to_string(drop.batches) +
-                    " batches dropped unsent because the gateway outbox was full";
-    event.t_ns = utcNowNs();
-    return json::serialize(event);
-  });
+  std::vector<UnreportedDrop> reported;
+  try {
+    reported = outbox_.reportDrops([](const UnreportedDrop& drop) {
+      json::Event event;
+      event.device = drop.device;
+      event.kind = json::EventKind::measurements_dropped;
+      event.code = "outbox_full";
+      event.count = drop.measurements;
+      event.message = std::to_string(drop.measurements) + " measurements in " + std::to_string(drop.batches) +
+                      " batches dropped unsent: the gateway outbox was full, or its disk";
+      event.t_ns = utcNowNs();
+      return json::serialize(event);
+    });
+  } catch (const std::exception& error) {
+    // A full disk: the counts stay (in the outbox or in memory) and are reported once it can be written;
+    // sending and acknowledging go on meanwhile.
+    if (!drop_report_failed_) logWarning(kLog, std::string("outbox: drop report not written yet: ") + error.what());
+    drop_report_failed_ = true;
+    return;
+  }
+  drop_report_failed_ = false;
   for (const auto& drop : reported) {
     logWarning(kLog, "outbox full: " + std::to_string(drop.measurements) + " measurements of " + drop.device +
                          " dropped unsent; reporting it to the server");

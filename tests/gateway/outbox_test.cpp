@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <sqlite3.h>
+
+#include <algorithm>
 #include <filesystem>
 
 #include "test_directory.hpp"
@@ -150,6 +153,83 @@ TEST_F(OutboxTest, FailedPayloadBuilderLeavesNothingBehind) {
                std::runtime_error);
   EXPECT_EQ(outbox.storedBatches(), 0u);
   EXPECT_EQ(outbox.append("A", 1, [](std::uint64_t seq) { return payload(seq); }), 1u);
+}
+
+TEST_F(OutboxTest, PlaceholdersOfDroppedBatchesCountAgainstMaxBytes) {
+  // GIVEN a long outage: two devices append 1000-byte batches into room for three
+  Outbox outbox(options(3'000));
+  std::uint64_t largest = 0;
+  for (int i = 0; i < 400; ++i) {
+    for (const char* device : {"A", "B"}) {
+      outbox.append(device, 7, [](std::uint64_t seq) { return payload(seq, 1000); });
+      largest = std::max(largest, outbox.storedBytes());
+    }
+  }
+  // THEN the limit held with every placeholder counted (one run per device, not one row per dropped batch)
+  EXPECT_LE(largest, 3'000u);
+  EXPECT_EQ(outbox.droppedMeasurementsTotal() + outbox.storedMeasurements(), 800u * 7);
+  EXPECT_EQ(outbox.storedBatches(), 800u);
+  // AND every seq still goes out, in order: the dropped ones as empty batches
+  for (const std::string device : {"A", "B"}) {
+    const auto batches = outbox.batchesAfter(device, 0, 1000);
+    ASSERT_EQ(batches.size(), 400u) << device;
+    for (std::size_t i = 0; i < batches.size(); ++i) ASSERT_EQ(batches[i].seq, i + 1) << device;
+    EXPECT_EQ(batches.front().payload, "empty " + device + " 1");
+    EXPECT_EQ(batches.front().measurements, 0u);
+    EXPECT_EQ(batches.back().payload, payload(400, 1000));
+    // A window from inside the run starts where asked.
+    const auto window = outbox.batchesAfter(device, 100, 5);
+    ASSERT_EQ(window.size(), 5u);
+    EXPECT_EQ(window.front().seq, 101u);
+    EXPECT_EQ(window.front().payload, "empty " + device + " 101");
+  }
+  // AND an ack inside the run deletes exactly the acknowledged part
+  outbox.acknowledge("A", 250);
+  EXPECT_EQ(outbox.storedBatches(), 550u);
+  EXPECT_EQ(outbox.batchesAfter("A", 0, 1000).front().seq, 251u);
+  EXPECT_EQ(outbox.batchesAfter("A", 0, 1000).size(), 150u);
+  const std::uint64_t bytes = outbox.storedBytes();
+  Outbox reopened(options(3'000));
+  EXPECT_EQ(reopened.storedBatches(), 550u);
+  EXPECT_EQ(reopened.storedBytes(), bytes);
+}
+
+TEST_F(OutboxTest, EventIdsAreNeverReusedAfterTheTableEmpties) {
+  Outbox outbox(options());
+  outbox.appendEvent("A", "first reset");  // fence seq 1
+  const auto first = outbox.eventsAfter(0, 10);
+  ASSERT_EQ(first.size(), 1u);
+  outbox.acknowledge("A", 1);
+  EXPECT_EQ(outbox.storedEvents(), 0u);
+  // The uplink sends the events after the last id it sent: a reused id would be skipped.
+  outbox.appendEvent("A", "second reset");
+  const auto next = outbox.eventsAfter(first[0].id, 10);
+  ASSERT_EQ(next.size(), 1u);
+  EXPECT_EQ(next[0].payload, "second reset");
+}
+
+TEST_F(OutboxTest, AnOutboxFromBeforeAutoincrementKeepsItsEventsAndNeverReusesIds) {
+  {
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open((directory_ / "outbox.sqlite").c_str(), &db), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(db,
+                           "CREATE TABLE events(id INTEGER PRIMARY KEY, device TEXT NOT NULL, payload TEXT NOT NULL,"
+                           " fence_seq INTEGER NOT NULL DEFAULT 0);"
+                           "INSERT INTO events VALUES(1, 'A', 'old event', 1)",
+                           nullptr, nullptr, nullptr),
+              SQLITE_OK);
+    sqlite3_close(db);
+  }
+  Outbox outbox(options());
+  const auto old = outbox.eventsAfter(0, 10);
+  ASSERT_EQ(old.size(), 1u);
+  EXPECT_EQ(old[0].id, 1);
+  EXPECT_EQ(old[0].payload, "old event");
+  outbox.acknowledge("A", 1);
+  outbox.appendEvent("A", "new event");
+  const auto next = outbox.eventsAfter(1, 10);
+  ASSERT_EQ(next.size(), 1u);
+  EXPECT_EQ(next[0].payload, "new event");
 }
 
 }  // namespace

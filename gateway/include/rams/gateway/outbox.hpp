@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -76,13 +77,18 @@ class Outbox {
   /// Up to `limit` stored events with id > afterId, in id order.
   std::vector<OutboxEvent> eventsAfter(std::int64_t afterId, std::size_t limit);
 
+  /// Counts measurements that never got into the outbox (its disk full, or below the reserve) with the drops of a
+  /// full outbox: the same counters, reported the same way. When even the counter cannot be written, the count
+  /// waits in memory and is written with the next one that can.
+  void countLost(const std::string& device, std::uint64_t measurements);
+
   /// Drops not yet reported (counted in the same transaction as each drop, so they survive a crash).
   std::vector<UnreportedDrop> unreportedDrops();
   /// Turns every unreported drop into a durable event (payload from `makePayload`) and clears the counters,
   /// in one transaction. Returns what was turned into events.
   std::vector<UnreportedDrop> reportDrops(const std::function<std::string(const UnreportedDrop&)>& makePayload);
 
-  std::uint64_t storedBatches() const { return stored_batches_; }
+  std::uint64_t storedBatches() const { return stored_batches_; }  ///< batches not yet acknowledged, placeholders included
   std::uint64_t storedMeasurements() const { return stored_measurements_; }
   std::uint64_t storedBytes() const { return stored_bytes_; }
   std::uint64_t storedEvents() const { return stored_events_; }
@@ -97,8 +103,11 @@ class Outbox {
   class Statement;
   void exec(const char* sql);
   void dropOldestUntilFits(std::uint64_t incoming);
+  // Turns a dropped batch into a placeholder, joined with the placeholders next to it into one run.
+  void replaceByPlaceholder(std::int64_t id, const std::string& device, std::uint64_t seq, std::uint64_t bytes);
   std::uint64_t insertEvent(const std::string& device, const std::string& payload);  // inside a transaction
   void recount();
+  void saveLost();  // writes unsaved_lost_ into the drop counters, inside a transaction
 
   sqlite3* db_ = nullptr;
   OutboxOptions options_;
@@ -107,6 +116,11 @@ class Outbox {
   std::uint64_t stored_bytes_ = 0;
   std::uint64_t stored_events_ = 0;
   std::uint64_t dropped_measurements_total_ = 0;
+  struct Lost {
+    std::uint64_t measurements = 0;
+    std::uint64_t batches = 0;
+  };
+  std::map<std::string, Lost> unsaved_lost_;  // countLost() counts not yet written (the disk refused them too)
 };
 
 }  // namespace rams::gateway

@@ -131,6 +131,10 @@ class Uplink {
   bool stopped_ = false;
   bool session_over_ = false;
   bool welcomed_ = false;
+  // The server refused to store a batch (disk full, below its reserve): reconnects back off until an ack says
+  // it stores again, instead of starting over at reconnect_min with each welcome.
+  bool storage_refused_ = false;
+  bool drop_report_failed_ = false;  // logged once until a report is written
   std::string session_reason_;
   std::string last_error_;
   std::chrono::steady_clock::time_point welcome_deadline_{};
