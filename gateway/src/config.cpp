@@ -29,6 +29,9 @@ Flags override the file. Durations are in milliseconds.
   --outbox FILE               outbox database (default rams-gateway-outbox.sqlite)
   --outbox_max_bytes N        outbox size limit in bytes (default 1073741824 = 1 GiB); when full the oldest
                               batches are dropped and the exact count is reported in an event
+  --outbox_reserve_bytes N    free bytes kept on the outbox's file system (default 67108864 = 64 MiB): below
+                              it new measurements are dropped and counted like outbox-full drops (disk_low in
+                              /status), so uploading and acknowledging never need free space
   --outbox_sync full|normal   full: fsync every commit (survives power loss, default);
                               normal: survives a crash of the gateway process but not of the machine
   --status_listen HOST:PORT   serve GET /status (JSON) and /metrics (Prometheus) here, e.g. 127.0.0.1:8091
@@ -148,6 +151,9 @@ std::optional<std::string> applyOption(const std::string& key, const std::string
   } else if (key == "outbox_max_bytes") {
     if (!parseNumber(value, config.outbox_max_bytes) || config.outbox_max_bytes < 1024)
       return "outbox_max_bytes: expected an integer >= 1024, got '" + value + "'";
+  } else if (key == "outbox_reserve_bytes") {
+    if (!parseNumber(value, config.outbox_reserve_bytes))
+      return "outbox_reserve_bytes: expected an integer >= 0, got '" + value + "'";
   } else if (key == "outbox_sync") {
     if (value != "full" && value != "normal") return "outbox_sync: expected full or normal, got '" + value + "'";
     config.outbox_sync_full = value == "full";

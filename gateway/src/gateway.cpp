@@ -7,6 +7,9 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <sys/statvfs.h>
+
+#include <filesystem>
 
 #include "rams/gateway/device_names.hpp"
 #include "rams/gateway/log.hpp"
@@ -132,7 +135,7 @@ void Gateway::stop(std::function<void()> finished) {
   stopped_ = true;
   finished_ = std::move(finished);
   for (auto& device : devices_) {
-    flush(device);
+    flush(device, true);
     device.link->stop();
   }
   for (const auto& command : commands_) {
@@ -160,7 +163,7 @@ void Gateway::onLinkUp(DeviceLink& link) {
 
 void Gateway::onLinkDown(DeviceLink& link, const std::string& reason) {
   auto& device = deviceOf(link);
-  flush(device);
+  flush(device, true);
   for (auto it = commands_.begin(); it != commands_.end();) {
     if (it->device == &device) {
       commandResult(it->id, device.serial, json::CommandState::failed, "device_disconnected",
@@ -268,11 +271,12 @@ void Gateway::handleHello(Device& device, const proto::DecodedFrame& frame) {
   if (!device.serial.empty() && device.serial != serial) {
     logWarning("device " + device.link->path(), "serial changed from " + device.serial + " to " + serial +
                                                     " (another device on this port)");
-    flush(device);
+    flush(device, true);
     device.time.reset();
   }
   const bool first = device.serial.empty();
   device.serial = serial;
+  if (device.time.wouldReset(frame.header.device_time_us)) flush(device, true);  // mapped before the reset
   if (device.time.observe(frame.header.device_time_us, utcNowNs())) {
     ++device.resets;
     durableEvent(device, json::EventKind::device_reset, "time_went_back", 0,
@@ -314,9 +318,10 @@ void Gateway::handleMeasurement(Device& device, const proto::DecodedFrame& frame
   if (!proto::decodePayload(frame, measurement) || measurement.count == 0) return;
   const std::uint64_t base = frame.header.device_time_us;
   const std::uint64_t last = base + measurement.samples[measurement.count - 1].time_offset_us;
+  // What came before a device restart is mapped with the estimate it was measured under.
+  if (device.time.wouldReset(last)) flush(device, true);
   if (device.time.observe(last, utcNowNs())) {
     ++device.resets;
-    flush(device);
     if (!device.serial.empty())
       durableEvent(device, json::EventKind::device_reset, "time_went_back",
                    0, "device clock went back: the device restarted");
@@ -324,22 +329,29 @@ void Gateway::handleMeasurement(Device& device, const proto::DecodedFrame& frame
   if (device.pending.size() == 0) device.oldest_pending = std::chrono::steady_clock::now();
   for (std::size_t i = 0; i < measurement.count; ++i) {
     const auto& sample = measurement.samples[i];
-    const std::int64_t t = device.time.toUtcNs(base + sample.time_offset_us);
     if (device.serial.empty() && device.pending.size() >= kMaxSamplesBeforeHello) {
       ++device.dropped_before_hello;
       continue;
     }
-    device.pending.push(t, sample.angle_rad, std::max(0.0f, sample.sigma_rad),
+    device.pending_device_us.push_back(base + sample.time_offset_us);
+    device.pending.push(0, sample.angle_rad, std::max(0.0f, sample.sigma_rad),
                         (sample.flags & proto::kMeasurementStationary) != 0, sample.bias_radps, sample.status);
     ++device.measurements;
   }
-  if (!device.serial.empty() && device.pending.size() >= config_.max_batch_measurements) flush(device);
+  if (!device.serial.empty() && device.pending.size() >= config_.max_batch_measurements) {
+    // Held while the time estimate settles, but never more than the before-hello bound.
+    flush(device, device.pending.size() >= kMaxSamplesBeforeHello);
+  }
 }
 
 void Gateway::onChunkDecoded(DeviceLink&) {}
 
-void Gateway::flush(Device& device) {
+void Gateway::flush(Device& device, bool force) {
   if (device.serial.empty() || device.pending.size() == 0) return;
+  if (!force && !device.time.settled() && std::chrono::steady_clock::now() - device.oldest_pending < kMaxTimeHold) return;
+  for (std::size_t i = 0; i < device.pending.size(); ++i) {
+    device.pending.t_ns[i] = device.time.toUtcNs(device.pending_device_us[i]);
+  }
   const std::size_t total = device.pending.size();
   std::size_t start = 0;
   while (start < total) {
@@ -359,6 +371,12 @@ void Gateway::flush(Device& device) {
     columns.stationary = slice(pending.stationary);
     columns.bias_radps = slice(pending.bias_radps);
     columns.status = slice(pending.status);
+    if (belowReserve()) {
+      appendFailed(device, count, "free space on the outbox's file system is below the reserve of " +
+                                      std::to_string(config_.outbox_reserve_bytes) + " bytes");
+      start += count;
+      continue;
+    }
     try {
       outbox_.append(device.serial, static_cast<std::uint32_t>(count), [&](std::uint64_t seq) {
         batch.seq = seq;
@@ -366,15 +384,59 @@ void Gateway::flush(Device& device) {
         json::serializeTo(payload, batch);
         return payload;
       });
+      appendWorked();
     } catch (const std::exception& error) {
-      // Disk full or I/O error: nothing to do but say so loudly; the samples are lost.
-      logError(kLog, std::string("outbox append failed, ") + std::to_string(count) + " measurements of " +
-                         device.serial + " lost: " + error.what());
+      // Disk full or I/O error: the samples are lost, and counted like those of a full outbox.
+      appendFailed(device, count, error.what());
     }
     start += count;
   }
   device.pending.clear();
+  device.pending_device_us.clear();
   if (uplink_) uplink_->notify();
+}
+
+namespace {
+constexpr auto kLossSummaryInterval = std::chrono::seconds(10);
+}  // namespace
+
+bool Gateway::belowReserve() {
+  const auto now = std::chrono::steady_clock::now();
+  if (config_.outbox_reserve_bytes == 0) return false;
+  if (now - free_checked_ >= std::chrono::milliseconds(500)) {
+    free_checked_ = now;
+    auto directory = std::filesystem::path(config_.outbox_path).parent_path();
+    if (directory.empty()) directory = ".";
+    struct statvfs fs {};
+    below_reserve_ = statvfs(directory.c_str(), &fs) == 0 &&
+                     static_cast<std::uint64_t>(fs.f_bavail) * fs.f_frsize < config_.outbox_reserve_bytes;
+  }
+  disk_low_ = below_reserve_;
+  return below_reserve_;
+}
+
+void Gateway::appendFailed(const Device& device, std::size_t count, const std::string& reason) {
+  outbox_.countLost(device.serial, count);
+  lost_while_failing_ += count;
+  const auto now = std::chrono::steady_clock::now();
+  if (append_failure_.empty()) {
+    append_failure_ = reason;
+    last_loss_summary_ = now;
+    logError(kLog, "outbox append failed (" + reason + "): new measurements are dropped and counted in "
+                   "dropped_measurements, and reported to the server, until appends work again");
+  } else if (now - last_loss_summary_ >= kLossSummaryInterval) {
+    last_loss_summary_ = now;
+    logError(kLog, "outbox appends still failing (" + reason + "): " + std::to_string(lost_while_failing_) +
+                       " measurements dropped so far");
+  }
+}
+
+void Gateway::appendWorked() {
+  if (append_failure_.empty()) return;
+  logInfo(kLog, "outbox appends work again; " + std::to_string(lost_while_failing_) +
+                    " measurements were dropped while they failed (" + append_failure_ + ")");
+  append_failure_.clear();
+  lost_while_failing_ = 0;
 }
 
 void Gateway::durableEvent(Device& device, json::EventKind kind, std::string code, std::uint64_t count,
@@ -600,7 +662,11 @@ std::string Gateway::statusJson() const {
                       {"events", outbox_.storedEvents()},
                       {"bytes", outbox_.storedBytes()},
                       {"max_bytes", config_.outbox_max_bytes},
-                      {"dropped_measurements", outbox_.droppedMeasurementsTotal()}};
+                      {"dropped_measurements", outbox_.droppedMeasurementsTotal()},
+                      {"reserve_bytes", config_.outbox_reserve_bytes},
+                      {"disk_low", disk_low_},
+                      {"append_failing", !append_failure_.empty()},
+                      {"append_error", append_failure_}};
   status["devices"] = nlohmann::json::array();
   for (const auto& device : devices_) {
     const auto& stats = device.link->stats();
@@ -619,6 +685,9 @@ std::string Gateway::statusJson() const {
                                  {"raw_imu_frames", device.raw_imu_frames},
                                  {"resets", device.resets},
                                  {"time_synchronised", device.time.synchronised()},
+                                 // Measurements held until the time estimate settles after a (re)start.
+                                 {"time_settled", device.time.settled()},
+                                 {"measurements_waiting", device.pending.size()},
                                  {"clock_drift_ppm", device.time.drift() * 1e6},
                                  {"last_ack_seq", uplink_ ? uplink_->lastAckSeq(device.serial) : 0},
                                  {"last_frame_utc_ns", device.last_frame_utc_ns}});
@@ -640,8 +709,12 @@ std::string Gateway::metricsText() const {
   out << "rams_gateway_outbox_measurements " << outbox_.storedMeasurements() << '\n';
   metric("rams_gateway_outbox_bytes", "gauge", "payload bytes stored in the outbox");
   out << "rams_gateway_outbox_bytes " << outbox_.storedBytes() << '\n';
-  metric("rams_gateway_outbox_dropped_measurements_total", "counter", "measurements dropped because the outbox was full");
+  metric("rams_gateway_outbox_dropped_measurements_total", "counter", "measurements dropped: outbox full, its disk full or below the reserve");
   out << "rams_gateway_outbox_dropped_measurements_total " << outbox_.droppedMeasurementsTotal() << '\n';
+  metric("rams_gateway_outbox_disk_low", "gauge", "1 while free space is below --outbox_reserve_bytes (measurements dropped)");
+  out << "rams_gateway_outbox_disk_low " << (disk_low_ ? 1 : 0) << '\n';
+  metric("rams_gateway_outbox_append_failing", "gauge", "1 while outbox appends fail (disk full, I/O error; measurements dropped)");
+  out << "rams_gateway_outbox_append_failing " << (append_failure_.empty() ? 0 : 1) << '\n';
   metric("rams_gateway_last_ack_utc_seconds", "gauge", "time of the last acknowledgement from the server");
   out << "rams_gateway_last_ack_utc_seconds " << (uplink_ ? uplink_->lastAckUtcNs() / 1e9 : 0) << '\n';
   metric("rams_gateway_device_link_up", "gauge", "1 when the device link is open");

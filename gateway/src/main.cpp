@@ -27,6 +27,8 @@ int main(int argc, char** argv) {
     return 0;
   }
   std::signal(SIGPIPE, SIG_IGN);
+  // A file size limit (ulimit -f) must show up as a failed outbox write, counted as a drop, not kill the gateway.
+  std::signal(SIGXFSZ, SIG_IGN);
   try {
     boost::asio::io_context io(1);
     Gateway gateway(io, config);

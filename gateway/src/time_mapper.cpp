@@ -7,6 +7,7 @@ namespace rams::gateway {
 
 void TimeMapper::reset() {
   have_observation_ = false;
+  observations_ = 0;
   minima_.clear();
   slope_ns_per_us_ = 0;
   drift_ = 0;
@@ -15,8 +16,7 @@ void TimeMapper::reset() {
 
 bool TimeMapper::observe(std::uint64_t device_us, std::int64_t host_utc_ns) {
   bool went_back = false;
-  if (have_observation_ &&
-      device_us + static_cast<std::uint64_t>(options_.backwards_tolerance_us) < last_device_us_) {
+  if (wouldReset(device_us)) {
     went_back = true;
     ++resets_;
     reset();
@@ -40,7 +40,17 @@ bool TimeMapper::observe(std::uint64_t device_us, std::int64_t host_utc_ns) {
   last_device_us_ = went_back ? device_us : std::max(last_device_us_, device_us);
   // An observation below the line means the latency floor is lower than estimated: lower the line at once.
   const double predicted = anchor_offset_ns_ + slope_ns_per_us_ * (static_cast<double>(device_us) - anchor_device_us_);
-  if (offset < predicted) anchor_offset_ns_ -= predicted - offset;
+  last_drop_ns_ = offset < predicted ? predicted - offset : 0.0;
+  anchor_offset_ns_ -= last_drop_ns_;
+  ++observations_;
+  if (last_drop_ns_ > 0) {
+    // Window minima far above the lowered line were observed late (a backlog read in one burst), not at the
+    // latency floor: kept, they would bias the drift fit for a minute.
+    std::erase_if(minima_, [&](const WindowMinimum& m) {
+      const double line = anchor_offset_ns_ + slope_ns_per_us_ * (m.device_us - anchor_device_us_);
+      return m.offset_ns - line > static_cast<double>(options_.burst_drop_ns);
+    });
+  }
   return went_back;
 }
 

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <random>
+#include <vector>
 
 namespace rams::gateway {
 namespace {
@@ -68,6 +69,57 @@ TEST(TimeMapper, DeviceClockGoingBackIsAReset) {
   EXPECT_EQ(mapper.resets(), 1u);
   const std::int64_t after = mapper.toUtcNs(2'000);
   EXPECT_NEAR(static_cast<double>(after), static_cast<double>(kEpochNs + 2'000'000), 1000.0);
+}
+
+// A gateway restart: 3 s of frames waited in the serial link and are read within 3 ms, then live frames follow.
+// Mapped once the estimate has settled, the burst keeps the device's 10 ms spacing and its true times, and
+// its late arrival does not pass for drift later.
+TEST(TimeMapper, BacklogBurstSettlesOnTheLiveFramesAndKeepsDeviceSpacing) {
+  TimeMapper mapper;
+  const std::uint64_t boot_us = 40'000'000;
+  const auto true_ns = [&](std::uint64_t device_us) { return kEpochNs + static_cast<std::int64_t>(device_us - boot_us) * 1000; };
+  constexpr std::int64_t kLatencyNs = 300'000;
+  const std::int64_t read_at = true_ns(boot_us + 3'000'000);  // when the gateway came back
+  std::vector<std::uint64_t> held;
+  for (std::uint64_t k = 0; k < 300; ++k) {  // the backlog: 100 Hz, read 10 us apart
+    const std::uint64_t device_us = boot_us + k * 10'000;
+    mapper.observe(device_us, read_at + static_cast<std::int64_t>(k) * 10'000);
+    held.push_back(device_us);
+    EXPECT_FALSE(mapper.settled()) << k;  // each frame lowers the line by ~10 ms: still a burst
+  }
+  for (std::uint64_t k = 300; k < 303; ++k) {  // live again
+    const std::uint64_t device_us = boot_us + k * 10'000;
+    mapper.observe(device_us, true_ns(device_us) + kLatencyNs);
+    held.push_back(device_us);
+  }
+  EXPECT_TRUE(mapper.settled());
+  std::int64_t previous = 0;
+  for (const auto device_us : held) {
+    const std::int64_t t = mapper.toUtcNs(device_us);
+    EXPECT_NEAR(static_cast<double>(t - true_ns(device_us)), kLatencyNs, 100'000) << device_us;
+    if (previous != 0) {
+      EXPECT_NEAR(static_cast<double>(t - previous), 10'000'000, 1'000) << device_us;
+    }
+    previous = t;
+  }
+  for (std::uint64_t k = 303; k < 303 + 3000; ++k) {  // 30 s more of live frames: a drift fit, which must be 0
+    const std::uint64_t device_us = boot_us + k * 10'000;
+    mapper.observe(device_us, true_ns(device_us) + kLatencyNs);
+  }
+  EXPECT_NEAR(mapper.drift(), 0.0, 1e-6);
+}
+
+TEST(TimeMapper, FirstObservationIsNotSettledAndAResetStartsOver) {
+  TimeMapper mapper;
+  EXPECT_FALSE(mapper.settled());
+  mapper.observe(1'000'000, kEpochNs);
+  EXPECT_FALSE(mapper.settled());  // one frame cannot tell a late one from a live one
+  mapper.observe(1'010'000, kEpochNs + 10'000'000);
+  EXPECT_TRUE(mapper.settled());
+  EXPECT_TRUE(mapper.wouldReset(500'000));
+  EXPECT_FALSE(mapper.wouldReset(1'009'500));  // within the backwards tolerance
+  EXPECT_TRUE(mapper.observe(500'000, kEpochNs + 20'000'000));
+  EXPECT_FALSE(mapper.settled());
 }
 
 }  // namespace

@@ -20,6 +20,9 @@ struct GatewayConfig {
   unsigned baud = 115200;                 ///< serial baud rate, bit/s (ignored by USB CDC and pty)
   std::string outbox_path = "rams-gateway-outbox.sqlite";  ///< outbox database file
   std::uint64_t outbox_max_bytes = 1ull << 30;             ///< outbox payload limit, bytes (default 1 GiB)
+  /// Free bytes kept on the outbox's file system: below it measurements are dropped and counted instead of
+  /// appended, so acknowledgements (deletes) and the drop reports always find room (default 64 MiB).
+  std::uint64_t outbox_reserve_bytes = 64ull << 20;
   bool outbox_sync_full = true;           ///< fsync each commit (full) or only survive process death (normal)
   std::string status_listen;              ///< HOST:PORT of the HTTP /status and /metrics endpoint; empty = off
   std::size_t inflight_batches = 64;      ///< batches sent per device but not yet acknowledged, at most

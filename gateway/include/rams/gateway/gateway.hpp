@@ -26,6 +26,9 @@ namespace rams::gateway {
 inline constexpr std::chrono::minutes kCalibrationResultTimeout{15};
 /// Measurements are committed to the outbox at least this often (and whenever a batch is full).
 inline constexpr std::chrono::milliseconds kBatchInterval{20};
+/// Measurements wait at most this long for the time estimate to settle (TimeMapper::settled) before they are
+/// mapped and committed anyway: a burst of frames that waited in the serial link is read within milliseconds.
+inline constexpr std::chrono::milliseconds kMaxTimeHold{100};
 /// Measurements held while a device's serial number is unknown (before its hello), at most.
 inline constexpr std::size_t kMaxSamplesBeforeHello = 4096;
 
@@ -53,7 +56,8 @@ class Gateway final : public DeviceLinkHandler, public UplinkHandler {
     std::string serial;  // empty until the first hello
     std::optional<proto::json::DeviceHello> hello;
     TimeMapper time;
-    proto::json::MeasurementColumns pending;  // not yet in the outbox
+    proto::json::MeasurementColumns pending;  // not yet in the outbox; t_ns set from pending_device_us at flush
+    std::vector<std::uint64_t> pending_device_us;  // device time of each pending measurement, µs
     std::uint64_t dropped_before_hello = 0;
     std::uint64_t measurements = 0;
     std::uint64_t raw_imu_frames = 0;
@@ -82,7 +86,10 @@ class Gateway final : public DeviceLinkHandler, public UplinkHandler {
   void handleHello(Device& device, const proto::DecodedFrame& frame);
   void handleMeasurement(Device& device, const proto::DecodedFrame& frame);
   void handleCommandAnswer(Device& device, std::uint16_t sequence, bool ok, std::uint8_t result);
-  void flush(Device& device);
+  // Maps the pending measurements' device times to UTC and appends them to the outbox; waits (returns) while the
+  // time estimate is not settled, at most kMaxTimeHold, unless forced (the estimate is about to be reset, the
+  // link went down, or the gateway stops).
+  void flush(Device& device, bool force = false);
   void durableEvent(Device& device, proto::json::EventKind kind, std::string code, std::uint64_t count,
                     std::string message);
   void commandResult(const std::string& id, const std::string& device, proto::json::CommandState state,
@@ -104,6 +111,17 @@ class Gateway final : public DeviceLinkHandler, public UplinkHandler {
   std::function<void()> finished_;
   std::uint64_t commands_received_ = 0;
   std::uint64_t commands_timed_out_ = 0;
+  // Appends that failed (disk full, I/O error) or were refused below the reserve: logged when it starts, every
+  // kLossSummaryInterval while it lasts, and when it ends; every lost measurement is counted by the outbox.
+  bool disk_low_ = false;
+  std::string append_failure_;  // empty while appends work
+  std::uint64_t lost_while_failing_ = 0;
+  std::chrono::steady_clock::time_point last_loss_summary_{};
+  void appendFailed(const Device& device, std::size_t count, const std::string& reason);
+  void appendWorked();
+  bool belowReserve();  // statvfs of the outbox's directory, at most every 500 ms
+  std::chrono::steady_clock::time_point free_checked_{};
+  bool below_reserve_ = false;
 };
 
 }  // namespace rams::gateway

@@ -19,6 +19,15 @@ struct TimeMapperOptions {
   /// the latency jitter of a loaded host (a millisecond over 2 s is 500 ppm) would pass for drift; until then
   /// the drift is taken as 0 and only the offset is followed.
   std::int64_t min_fit_span_us = 20'000'000;
+  /// An observation that lowers the offset line by more than this, ns, shows frames arriving faster than the
+  /// device made them: a burst of frames that waited in the serial link while nobody read it (a gateway
+  /// restart, a replug), whose first ones overstate the offset. The estimate counts as settled only when the
+  /// latest observation did not (default 1 ms); the caller holds device times until then, briefly, so a burst
+  /// is mapped with the line its newest frames give and keeps the device's own spacing.
+  std::int64_t settled_drop_ns = 1'000'000;
+  /// A window minimum this far above the line, ns, was observed late (a backlog read at once), not at the
+  /// latency floor, and is left out of the drift fit (default 50 ms, far above latency jitter).
+  std::int64_t burst_drop_ns = 50'000'000;
 };
 
 class TimeMapper {
@@ -34,6 +43,14 @@ class TimeMapper {
   /// Before the first observation this returns 0.
   std::int64_t toUtcNs(std::uint64_t device_us);
 
+  /// True if this device time would count as a reset in observe() (then map what came before it first).
+  bool wouldReset(std::uint64_t device_us) const {
+    return have_observation_ && device_us + static_cast<std::uint64_t>(options_.backwards_tolerance_us) < last_device_us_;
+  }
+  /// At least two observations since the last reset, and the latest did not lower the line by more than
+  /// settled_drop_ns (see TimeMapperOptions).
+  bool settled() const { return observations_ >= 2 && last_drop_ns_ <= static_cast<double>(options_.settled_drop_ns); }
+
   bool synchronised() const { return have_observation_; }
   double drift() const { return drift_; }  ///< estimated (device clock rate - host clock rate) ratio, dimensionless
   std::uint64_t resets() const { return resets_; }
@@ -48,6 +65,8 @@ class TimeMapper {
   TimeMapperOptions options_;
   bool have_observation_ = false;
   std::uint64_t last_device_us_ = 0;
+  std::uint64_t observations_ = 0;  // since the last reset
+  double last_drop_ns_ = 0;         // how far the latest observation lowered the line, ns
   std::int64_t window_start_us_ = 0;
   WindowMinimum current_{};
   std::deque<WindowMinimum> minima_;
