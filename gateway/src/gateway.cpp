@@ -299,6 +299,11 @@ void Gateway::handleHello(Device& device, const proto::DecodedFrame& frame) {
   device.hello = out;
   if (first) {
     logInfo("device " + device.link->path(), "is " + serial + " firmware " + out.firmware_version);
+    try {
+      if (const auto clock = outbox_.storedClock(serial)) device.time.continueFrom(clock->device_us, clock->offset_ns);
+    } catch (const std::exception& error) {
+      logWarning(kLog, std::string("outbox: no stored clock of ") + serial + ": " + error.what());
+    }
     if (device.dropped_before_hello > 0) {
       durableEvent(device, json::EventKind::measurements_dropped, "before_hello", device.dropped_before_hello,
                    std::to_string(device.dropped_before_hello) +
@@ -352,6 +357,7 @@ void Gateway::flush(Device& device, bool force) {
   for (std::size_t i = 0; i < device.pending.size(); ++i) {
     device.pending.t_ns[i] = device.time.toUtcNs(device.pending_device_us[i]);
   }
+  const DeviceClock clock{static_cast<double>(device.pending_device_us.back()), device.time.appliedOffsetNs()};
   const std::size_t total = device.pending.size();
   std::size_t start = 0;
   while (start < total) {
@@ -383,7 +389,7 @@ void Gateway::flush(Device& device, bool force) {
         std::string payload;
         json::serializeTo(payload, batch);
         return payload;
-      });
+      }, start + count == total ? &clock : nullptr);
       appendWorked();
     } catch (const std::exception& error) {
       // Disk full or I/O error: the samples are lost, and counted like those of a full outbox.
@@ -687,6 +693,8 @@ std::string Gateway::statusJson() const {
                                  {"time_synchronised", device.time.synchronised()},
                                  // Measurements held until the time estimate settles after a (re)start.
                                  {"time_settled", device.time.settled()},
+                                 // Started from the mapping the previous run stored (no step across a restart).
+                                 {"time_continued", device.time.continued()},
                                  {"measurements_waiting", device.pending.size()},
                                  {"clock_drift_ppm", device.time.drift() * 1e6},
                                  {"last_ack_seq", uplink_ ? uplink_->lastAckSeq(device.serial) : 0},

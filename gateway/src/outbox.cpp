@@ -38,6 +38,11 @@ class Outbox::Statement {
     fail(db_, "step");
   }
   std::int64_t integer(int column) const { return sqlite3_column_int64(stmt_, column); }
+  double real(int column) const { return sqlite3_column_double(stmt_, column); }
+  Statement& bindReal(int index, double value) {
+    check(sqlite3_bind_double(stmt_, index, value));
+    return *this;
+  }
   std::string text(int column) const {
     const auto* data = reinterpret_cast<const char*>(sqlite3_column_text(stmt_, column));
     return data ? std::string(data, static_cast<std::size_t>(sqlite3_column_bytes(stmt_, column))) : std::string();
@@ -108,6 +113,10 @@ Outbox::Outbox(OutboxOptions options) : options_(std::move(options)) {
   exec("CREATE TABLE IF NOT EXISTS events(id INTEGER PRIMARY KEY AUTOINCREMENT, device TEXT NOT NULL,"
        " payload TEXT NOT NULL, fence_seq INTEGER NOT NULL DEFAULT 0)");
   // Outboxes written before events had fences: their events leave with the device's next acknowledgement.
+  if (!has_column("devices", "clock_device_us")) {
+    exec("ALTER TABLE devices ADD COLUMN clock_device_us REAL");
+    exec("ALTER TABLE devices ADD COLUMN clock_offset_ns REAL");
+  }
   if (!has_column("events", "fence_seq")) exec("ALTER TABLE events ADD COLUMN fence_seq INTEGER NOT NULL DEFAULT 0");
   bool reuses_ids = false;
   {
@@ -224,8 +233,15 @@ void Outbox::replaceByPlaceholder(std::int64_t id, const std::string& device, st
   stored_bytes_ = stored_bytes_ - removed_bytes + placeholder.size();
 }
 
+std::optional<DeviceClock> Outbox::storedClock(const std::string& device) {
+  Statement query(db_, "SELECT clock_device_us, clock_offset_ns FROM devices WHERE device=? AND clock_device_us IS NOT NULL");
+  query.bind(1, device);
+  if (!query.step()) return std::nullopt;
+  return DeviceClock{query.real(0), query.real(1)};
+}
+
 std::uint64_t Outbox::append(const std::string& device, std::uint32_t measurements,
-                             const std::function<std::string(std::uint64_t)>& makePayload) {
+                             const std::function<std::string(std::uint64_t)>& makePayload, const DeviceClock* clock) {
   const auto before = std::tuple(stored_batches_, stored_measurements_, stored_bytes_, dropped_measurements_total_);
   try {
     Transaction transaction(db_);
@@ -238,6 +254,10 @@ std::uint64_t Outbox::append(const std::string& device, std::uint32_t measuremen
     upsert.bind(1, device).bind(2, static_cast<std::int64_t>(seq)).step();
     Statement insert(db_, "INSERT INTO batches(device, seq, measurements, payload) VALUES(?, ?, ?, ?)");
     insert.bind(1, device).bind(2, static_cast<std::int64_t>(seq)).bind(3, measurements).bind(4, payload).step();
+    if (clock) {
+      Statement save(db_, "UPDATE devices SET clock_device_us=?, clock_offset_ns=? WHERE device=?");
+      save.bindReal(1, clock->device_us).bindReal(2, clock->offset_ns).bind(3, device).step();
+    }
     transaction.commit();
     stored_batches_ += 1;
     stored_measurements_ += measurements;

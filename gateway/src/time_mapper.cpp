@@ -8,6 +8,9 @@ namespace rams::gateway {
 void TimeMapper::reset() {
   have_observation_ = false;
   observations_ = 0;
+  have_applied_ = false;
+  last_mapped_us_ = 0;
+  continued_ = false;
   minima_.clear();
   slope_ns_per_us_ = 0;
   drift_ = 0;
@@ -99,7 +102,16 @@ void TimeMapper::refit() {
 std::int64_t TimeMapper::toUtcNs(std::uint64_t device_us) {
   if (!have_observation_) return 0;
   const double d = static_cast<double>(device_us);
-  const double utc = d * 1000.0 + anchor_offset_ns_ + slope_ns_per_us_ * (d - anchor_device_us_);
+  const double line = anchor_offset_ns_ + slope_ns_per_us_ * (d - anchor_device_us_);
+  if (!have_applied_ || std::abs(line - applied_offset_ns_) > static_cast<double>(options_.burst_drop_ns)) {
+    applied_offset_ns_ = line;
+  } else {
+    const double step = options_.max_slew * 1000.0 * std::max(0.0, d - last_mapped_us_);
+    applied_offset_ns_ += std::clamp(line - applied_offset_ns_, -step, step);
+  }
+  have_applied_ = true;
+  last_mapped_us_ = std::max(last_mapped_us_, d);
+  const double utc = d * 1000.0 + applied_offset_ns_;
   auto result = static_cast<std::int64_t>(std::llround(utc));
   result = std::max(result, last_output_ns_ + 1);
   last_output_ns_ = result;

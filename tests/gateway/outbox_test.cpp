@@ -232,5 +232,23 @@ TEST_F(OutboxTest, AnOutboxFromBeforeAutoincrementKeepsItsEventsAndNeverReusesId
   EXPECT_EQ(next[0].payload, "new event");
 }
 
+TEST_F(OutboxTest, TheClockOfTheLastAppendSurvivesARestart) {
+  {
+    Outbox outbox(options());
+    EXPECT_FALSE(outbox.storedClock("A").has_value());
+    const DeviceClock first{1'000'000.0, 1.7e18};
+    const DeviceClock second{1'020'000.0, 1.7e18 - 4'000.0};
+    outbox.append("A", 1, [](std::uint64_t seq) { return payload(seq); }, &first);
+    outbox.append("A", 1, [](std::uint64_t seq) { return payload(seq); }, &second);
+    outbox.append("A", 1, [](std::uint64_t seq) { return payload(seq); });  // no clock: the last one stays
+  }
+  Outbox reopened(options());
+  const auto clock = reopened.storedClock("A");
+  ASSERT_TRUE(clock.has_value());
+  EXPECT_EQ(clock->device_us, 1'020'000.0);
+  EXPECT_EQ(clock->offset_ns, 1.7e18 - 4'000.0);
+  EXPECT_FALSE(reopened.storedClock("B").has_value());
+}
+
 }  // namespace
 }  // namespace rams::gateway

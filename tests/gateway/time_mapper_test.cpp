@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 #include <vector>
 
@@ -120,6 +121,56 @@ TEST(TimeMapper, FirstObservationIsNotSettledAndAResetStartsOver) {
   EXPECT_FALSE(mapper.wouldReset(1'009'500));  // within the backwards tolerance
   EXPECT_TRUE(mapper.observe(500'000, kEpochNs + 20'000'000));
   EXPECT_FALSE(mapper.settled());
+}
+
+// After a start the first live frames may come late (a loaded host); when a later frame shows a lower latency
+// floor the line drops by milliseconds. The output follows it slowly, so successive 10 ms samples stay
+// 10 ms +- 0.5 ms apart, and it arrives at the new line within a fraction of a second.
+TEST(TimeMapper, ALoweredLineIsFollowedWithoutSqueezingSamples) {
+  TimeMapper mapper;
+  const std::uint64_t boot_us = 7'000'000;
+  const auto true_ns = [&](std::uint64_t device_us) { return kEpochNs + static_cast<std::int64_t>(device_us - boot_us) * 1000; };
+  std::int64_t previous = 0;
+  double smallest = 1e18, largest = 0;
+  for (std::uint64_t k = 0; k < 300; ++k) {
+    const std::uint64_t device_us = boot_us + k * 10'000;
+    const std::int64_t latency = k < 100 ? 5'000'000 : 300'000;  // 4.7 ms lower from frame 100 on
+    mapper.observe(device_us, true_ns(device_us) + latency);
+    const std::int64_t t = mapper.toUtcNs(device_us);
+    if (previous != 0) {
+      smallest = std::min(smallest, static_cast<double>(t - previous));
+      largest = std::max(largest, static_cast<double>(t - previous));
+    }
+    previous = t;
+  }
+  EXPECT_GE(smallest, 9'499'000);
+  EXPECT_LE(largest, 10'001'000);
+  EXPECT_NEAR(static_cast<double>(previous - true_ns(boot_us + 299 * 10'000)), 300'000, 10'000);
+}
+
+// A gateway restart: the new run's first live frames put the line 6 ms later than the previous run's mapping.
+// Continued from the stored mapping, the samples across the restart stay 10 ms +- 0.5 ms apart; a device that
+// restarted meanwhile (a line far away) is mapped by the new line at once.
+TEST(TimeMapper, ARestartedGatewayContinuesFromTheStoredMapping) {
+  const std::uint64_t boot_us = 9'000'000;
+  const auto true_ns = [&](std::uint64_t device_us) { return kEpochNs + static_cast<std::int64_t>(device_us - boot_us) * 1000; };
+  const double stored_offset = static_cast<double>(kEpochNs) - static_cast<double>(boot_us) * 1000.0 + 300'000.0;
+  TimeMapper mapper;
+  mapper.continueFrom(static_cast<double>(boot_us + 99 * 10'000), stored_offset);  // the last sample of the old run
+  std::int64_t previous = static_cast<std::int64_t>(std::llround(static_cast<double>(boot_us + 99 * 10'000) * 1000.0 + stored_offset));
+  for (std::uint64_t k = 100; k < 300; ++k) {
+    const std::uint64_t device_us = boot_us + k * 10'000;
+    mapper.observe(device_us, true_ns(device_us) + 6'300'000);
+    const std::int64_t t = mapper.toUtcNs(device_us);
+    EXPECT_NEAR(static_cast<double>(t - previous), 10'000'000, 501'000) << k;
+    previous = t;
+  }
+  EXPECT_TRUE(mapper.continued());
+  TimeMapper rebooted;
+  rebooted.continueFrom(static_cast<double>(boot_us + 99 * 10'000), stored_offset);
+  rebooted.observe(2'000'000, kEpochNs + 5'000'000'000);  // device time far from the stored one
+  rebooted.observe(2'010'000, kEpochNs + 5'010'000'000);
+  EXPECT_NEAR(static_cast<double>(rebooted.toUtcNs(2'010'000)), static_cast<double>(kEpochNs + 5'010'000'000), 1'000);
 }
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <functional>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -43,6 +44,13 @@ struct OutboxEvent {
   std::string payload;         ///< the message exactly as it goes on the wire
 };
 
+/// How the device time of the last measurement committed was mapped to UTC: a restarted gateway continues from
+/// it, so its first samples join the previous run's without a step (TimeMapper::continueFrom).
+struct DeviceClock {
+  double device_us = 0;  ///< device time of that measurement, µs
+  double offset_ns = 0;  ///< UTC ns - device µs * 1000 applied to it
+};
+
 /// Measurements dropped because the outbox was full and not yet reported to the server.
 struct UnreportedDrop {
   std::string device;
@@ -60,8 +68,13 @@ class Outbox {
   /// Assigns the device's next sequence number, builds the payload for it and commits both in one transaction.
   /// Drops the oldest batches (any device) first if the limit would be exceeded; the drop is counted atomically.
   /// Returns the sequence number assigned.
+  /// `clock`, when given, is the time mapping of the batch's last measurement, stored in the same transaction
+  /// (see DeviceClock).
   std::uint64_t append(const std::string& device, std::uint32_t measurements,
-                       const std::function<std::string(std::uint64_t seq)>& makePayload);
+                       const std::function<std::string(std::uint64_t seq)>& makePayload,
+                       const DeviceClock* clock = nullptr);
+  /// The time mapping stored with the device's last append, if any.
+  std::optional<DeviceClock> storedClock(const std::string& device);
 
   /// Up to `limit` batches of `device` with seq > afterSeq, in seq order.
   std::vector<OutboxBatch> batchesAfter(const std::string& device, std::uint64_t afterSeq, std::size_t limit);

@@ -28,6 +28,10 @@ struct TimeMapperOptions {
   /// A window minimum this far above the line, ns, was observed late (a backlog read at once), not at the
   /// latency floor, and is left out of the drift fit (default 50 ms, far above latency jitter).
   std::int64_t burst_drop_ns = 50'000'000;
+  /// The offset applied to the output follows the line at most this fast, dimensionless (default 0.05: 0.5 ms
+  /// per 10 ms of device time), so a line lowered by a few ms of latency jitter does not make two successive
+  /// samples closer than the device made them; a change of more than burst_drop_ns is taken at once.
+  double max_slew = 0.05;
 };
 
 class TimeMapper {
@@ -42,6 +46,18 @@ class TimeMapper {
   /// UTC ns for a device time; strictly increasing over successive calls between resets.
   /// Before the first observation this returns 0.
   std::int64_t toUtcNs(std::uint64_t device_us);
+
+  /// The offset applied to device_us by a previous run of the gateway (DeviceClock): the next samples start from
+  /// it and move to this run's line at max_slew, so a restart leaves no step between the runs' samples. A line
+  /// more than burst_drop_ns away (the device restarted meanwhile) is taken at once as usual.
+  void continueFrom(double device_us, double offset_ns) {
+    have_applied_ = true;
+    applied_offset_ns_ = offset_ns;
+    last_mapped_us_ = device_us;
+    continued_ = true;
+  }
+  bool continued() const { return continued_; }  ///< continueFrom() was used since the last reset
+  double appliedOffsetNs() const { return applied_offset_ns_; }  ///< offset of the last sample mapped
 
   /// True if this device time would count as a reset in observe() (then map what came before it first).
   bool wouldReset(std::uint64_t device_us) const {
@@ -75,6 +91,10 @@ class TimeMapper {
   double slope_ns_per_us_ = 0;
   double drift_ = 0;
   std::int64_t last_output_ns_ = 0;
+  bool have_applied_ = false;     // applied_offset_ valid (a sample was mapped since the last reset)
+  double applied_offset_ns_ = 0;  // offset used for the last sample mapped: follows the line at max_slew
+  double last_mapped_us_ = 0;
+  bool continued_ = false;
   std::uint64_t resets_ = 0;
 };
 
