@@ -7,6 +7,10 @@ namespace rams::gateway {
 
 void TimeMapper::reset() {
   have_observation_ = false;
+  observations_ = 0;
+  have_applied_ = false;
+  last_mapped_us_ = 0;
+  continued_ = false;
   minima_.clear();
   slope_ns_per_us_ = 0;
   drift_ = 0;
@@ -15,8 +19,7 @@ void TimeMapper::reset() {
 
 bool TimeMapper::observe(std::uint64_t device_us, std::int64_t host_utc_ns) {
   bool went_back = false;
-  if (have_observation_ &&
-      device_us + static_cast<std::uint64_t>(options_.backwards_tolerance_us) < last_device_us_) {
+  if (wouldReset(device_us)) {
     went_back = true;
     ++resets_;
     reset();
@@ -40,7 +43,17 @@ bool TimeMapper::observe(std::uint64_t device_us, std::int64_t host_utc_ns) {
   last_device_us_ = went_back ? device_us : std::max(last_device_us_, device_us);
   // An observation below the line means the latency floor is lower than estimated: lower the line at once.
   const double predicted = anchor_offset_ns_ + slope_ns_per_us_ * (static_cast<double>(device_us) - anchor_device_us_);
-  if (offset < predicted) anchor_offset_ns_ -= predicted - offset;
+  last_drop_ns_ = offset < predicted ? predicted - offset : 0.0;
+  anchor_offset_ns_ -= last_drop_ns_;
+  ++observations_;
+  if (last_drop_ns_ > 0) {
+    // Window minima far above the lowered line were observed late (a backlog read in one burst), not at the
+    // latency floor: kept, they would bias the drift fit for a minute.
+    std::erase_if(minima_, [&](const WindowMinimum& m) {
+      const double line = anchor_offset_ns_ + slope_ns_per_us_ * (m.device_us - anchor_device_us_);
+      return m.offset_ns - line > static_cast<double>(options_.burst_drop_ns);
+    });
+  }
   return went_back;
 }
 
@@ -89,7 +102,16 @@ void TimeMapper::refit() {
 std::int64_t TimeMapper::toUtcNs(std::uint64_t device_us) {
   if (!have_observation_) return 0;
   const double d = static_cast<double>(device_us);
-  const double utc = d * 1000.0 + anchor_offset_ns_ + slope_ns_per_us_ * (d - anchor_device_us_);
+  const double line = anchor_offset_ns_ + slope_ns_per_us_ * (d - anchor_device_us_);
+  if (!have_applied_ || std::abs(line - applied_offset_ns_) > static_cast<double>(options_.burst_drop_ns)) {
+    applied_offset_ns_ = line;
+  } else {
+    const double step = options_.max_slew * 1000.0 * std::max(0.0, d - last_mapped_us_);
+    applied_offset_ns_ += std::clamp(line - applied_offset_ns_, -step, step);
+  }
+  have_applied_ = true;
+  last_mapped_us_ = std::max(last_mapped_us_, d);
+  const double utc = d * 1000.0 + applied_offset_ns_;
   auto result = static_cast<std::int64_t>(std::llround(utc));
   result = std::max(result, last_output_ns_ + 1);
   last_output_ns_ = result;

@@ -10,6 +10,8 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -42,6 +44,13 @@ struct OutboxEvent {
   std::string payload;         ///< the message exactly as it goes on the wire
 };
 
+/// How the device time of the last measurement committed was mapped to UTC: a restarted gateway continues from
+/// it, so its first samples join the previous run's without a step (TimeMapper::continueFrom).
+struct DeviceClock {
+  double device_us = 0;  ///< device time of that measurement, µs
+  double offset_ns = 0;  ///< UTC ns - device µs * 1000 applied to it
+};
+
 /// Measurements dropped because the outbox was full and not yet reported to the server.
 struct UnreportedDrop {
   std::string device;
@@ -59,8 +68,13 @@ class Outbox {
   /// Assigns the device's next sequence number, builds the payload for it and commits both in one transaction.
   /// Drops the oldest batches (any device) first if the limit would be exceeded; the drop is counted atomically.
   /// Returns the sequence number assigned.
+  /// `clock`, when given, is the time mapping of the batch's last measurement, stored in the same transaction
+  /// (see DeviceClock).
   std::uint64_t append(const std::string& device, std::uint32_t measurements,
-                       const std::function<std::string(std::uint64_t seq)>& makePayload);
+                       const std::function<std::string(std::uint64_t seq)>& makePayload,
+                       const DeviceClock* clock = nullptr);
+  /// The time mapping stored with the device's last append, if any.
+  std::optional<DeviceClock> storedClock(const std::string& device);
 
   /// Up to `limit` batches of `device` with seq > afterSeq, in seq order.
   std::vector<OutboxBatch> batchesAfter(const std::string& device, std::uint64_t afterSeq, std::size_t limit);
@@ -76,13 +90,18 @@ class Outbox {
   /// Up to `limit` stored events with id > afterId, in id order.
   std::vector<OutboxEvent> eventsAfter(std::int64_t afterId, std::size_t limit);
 
+  /// Counts measurements that never got into the outbox (its disk full, or below the reserve) with the drops of a
+  /// full outbox: the same counters, reported the same way. When even the counter cannot be written, the count
+  /// waits in memory and is written with the next one that can.
+  void countLost(const std::string& device, std::uint64_t measurements);
+
   /// Drops not yet reported (counted in the same transaction as each drop, so they survive a crash).
   std::vector<UnreportedDrop> unreportedDrops();
   /// Turns every unreported drop into a durable event (payload from `makePayload`) and clears the counters,
   /// in one transaction. Returns what was turned into events.
   std::vector<UnreportedDrop> reportDrops(const std::function<std::string(const UnreportedDrop&)>& makePayload);
 
-  std::uint64_t storedBatches() const { return stored_batches_; }
+  std::uint64_t storedBatches() const { return stored_batches_; }  ///< batches not yet acknowledged, placeholders included
   std::uint64_t storedMeasurements() const { return stored_measurements_; }
   std::uint64_t storedBytes() const { return stored_bytes_; }
   std::uint64_t storedEvents() const { return stored_events_; }
@@ -97,8 +116,11 @@ class Outbox {
   class Statement;
   void exec(const char* sql);
   void dropOldestUntilFits(std::uint64_t incoming);
+  // Turns a dropped batch into a placeholder, joined with the placeholders next to it into one run.
+  void replaceByPlaceholder(std::int64_t id, const std::string& device, std::uint64_t seq, std::uint64_t bytes);
   std::uint64_t insertEvent(const std::string& device, const std::string& payload);  // inside a transaction
   void recount();
+  void saveLost();  // writes unsaved_lost_ into the drop counters, inside a transaction
 
   sqlite3* db_ = nullptr;
   OutboxOptions options_;
@@ -107,6 +129,11 @@ class Outbox {
   std::uint64_t stored_bytes_ = 0;
   std::uint64_t stored_events_ = 0;
   std::uint64_t dropped_measurements_total_ = 0;
+  struct Lost {
+    std::uint64_t measurements = 0;
+    std::uint64_t batches = 0;
+  };
+  std::map<std::string, Lost> unsaved_lost_;  // countLost() counts not yet written (the disk refused them too)
 };
 
 }  // namespace rams::gateway
