@@ -12,6 +12,7 @@ add_library(rams_server_lib
   src/api.cpp
   src/static_files.cpp
   src/tls.cpp
+  src/admission.cpp
   src/connection.cpp
   # Each session is one template on the stream; plain and TLS instantiations are separate translation units
   # (Beast costs minutes per unit under ASan: two small units build in parallel and rebuild alone).

@@ -317,7 +317,26 @@ std::string metricsText(Context& context) {
   metric("rams_db_commit_seconds_last", "gauge", "Duration of the last write transaction.", d(w.last_commit_ns) * 1e-9);
   metric("rams_db_commit_seconds_total", "counter", "Time spent in write transactions.", d(w.commit_ns_total) * 1e-9);
   metric("rams_connections", "gauge", "Open TCP connections.", d(m.connections));
-  metric("rams_connections_refused_total", "counter", "Connections closed at accept (limit).", d(m.connections_refused));
+  {
+    const auto& admission = context.admission;
+    metric("rams_connections_refused_total", "counter", "Connections refused by any budget (admission control).",
+           static_cast<double>(admission.refusedTotal()));
+    metric("rams_connections_refused_per_address_total", "counter",
+           "Connections refused: --max-connections-per-address.", static_cast<double>(admission.refusedPerAddress()));
+    metric("rams_connections_per_address_limit", "gauge", "--max-connections-per-address.",
+           static_cast<double>(admission.perAddressLimit()));
+    for (const auto kind : {ConnectionClass::pending, ConnectionClass::anonymous, ConnectionClass::operator_,
+                            ConnectionClass::gateway}) {
+      const std::string name = connectionClassName(kind);
+      const std::string option = "--max-" + name + "-connections";
+      metric(("rams_connections_" + name).c_str(), "gauge", ("Open connections in class " + name + ".").c_str(),
+             static_cast<double>(admission.count(kind)));
+      metric(("rams_connections_" + name + "_limit").c_str(), "gauge", (option + ".").c_str(),
+             static_cast<double>(admission.limit(kind)));
+      metric(("rams_connections_refused_" + name + "_total").c_str(), "counter",
+             ("Connections refused: " + option + " full.").c_str(), static_cast<double>(admission.refused(kind)));
+    }
+  }
   metric("rams_tls_handshakes_total", "counter", "TLS handshakes completed.", d(m.tls_handshakes));
   metric("rams_tls_handshake_failures_total", "counter", "TLS handshakes that failed or timed out.", d(m.tls_handshake_failures));
   metric("rams_tls_reloads_total", "counter", "Times the certificate and key were loaded again (SIGHUP).", d(m.tls_reloads));
@@ -328,6 +347,12 @@ std::string metricsText(Context& context) {
   metric("rams_live_messages_total", "counter", "Messages queued to browsers.", d(m.live_messages));
   metric("rams_live_dropped_total", "counter", "Live messages dropped for slow browsers.", d(m.live_dropped));
   metric("rams_live_queued_bytes", "gauge", "Bytes waiting in the browsers' send queues.", d(m.live_queued_bytes));
+  metric("rams_subscribed_names", "gauge", "Device names subscribed over all live connections.",
+         static_cast<double>(context.hub->subscribedNames()));
+  metric("rams_subscribed_names_limit", "gauge", "--max-subscribed-names.", static_cast<double>(context.config.max_subscribed_names));
+  metric("rams_subscriptions_per_connection_limit", "gauge", "--max-subscriptions.", static_cast<double>(context.config.max_subscriptions));
+  metric("rams_subscribe_refused_total", "counter", "Subscribes refused: --max-subscriptions or --max-subscribed-names.",
+         d(m.subscribe_refused));
   metric("rams_protocol_errors_total", "counter", "Rejected WebSocket messages.", d(m.protocol_errors));
   metric("rams_auth_failures_total", "counter", "Rejected tokens.", d(m.auth_failures));
   metric("rams_http_requests_total", "counter", "HTTP requests.", d(m.http_requests));
@@ -618,7 +643,7 @@ std::optional<Principal> Api::authenticate(const http::request<http::string_body
     }
   }
   if (token.empty()) {
-    if (context_.config.anonymous_viewer) return Principal{"anonymous", Role::viewer};
+    if (context_.config.anonymous_viewer) return Principal{"anonymous", Role::viewer, true};
     return std::nullopt;
   }
   if (token.size() > 256) return std::nullopt;

@@ -19,6 +19,7 @@ using Response = http::response<http::string_body>;
 struct Principal {
   std::string name;  // token name, or "anonymous"
   Role role;
+  bool anonymous = false;  // no token given (anonymous viewing allowed)
 };
 
 // Pulls CSV text out of the database in chunks, holding one reader connection until finished.

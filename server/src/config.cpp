@@ -58,10 +58,17 @@ void apply(ServerConfig& c, const std::string& key, const std::string& value) {
   else if (key == "io-threads") c.io_threads = toNumber<unsigned>(key, value, 1, 64);
   else if (key == "reader-threads") c.reader_threads = toNumber<unsigned>(key, value, 1, 64);
   else if (key == "writer-queue") c.writer_queue_jobs = toNumber<size_t>(key, value, 1, 1'000'000);
-  else if (key == "max-connections") c.max_connections = toNumber<size_t>(key, value, 1, 100'000);
+  else if (key == "max-pending-connections") c.max_pending_connections = toNumber<size_t>(key, value, 1, 100'000);
+  else if (key == "max-anonymous-connections") c.max_anonymous_connections = toNumber<size_t>(key, value, 1, 100'000);
+  else if (key == "max-operator-connections") c.max_operator_connections = toNumber<size_t>(key, value, 1, 100'000);
+  else if (key == "max-gateway-connections") c.max_gateway_connections = toNumber<size_t>(key, value, 1, 100'000);
+  else if (key == "max-connections-per-address") c.max_connections_per_address = toNumber<size_t>(key, value, 1, 100'000);
+  else if (key == "handshake-timeout") c.handshake_timeout_s = toNumber<unsigned>(key, value, 1, 600);
   else if (key == "max-body-bytes") c.max_body_bytes = toNumber<size_t>(key, value, 1024, 64 << 20);
   else if (key == "max-message-bytes") c.max_message_bytes = toNumber<size_t>(key, value, 1024, 64 << 20);
   else if (key == "idle-timeout") c.idle_timeout_s = toNumber<unsigned>(key, value, 1, 86400);
+  else if (key == "max-subscriptions") c.max_subscriptions = toNumber<size_t>(key, value, 1, 1'000'000);
+  else if (key == "max-subscribed-names") c.max_subscribed_names = toNumber<size_t>(key, value, 1, 100'000'000);
   else if (key == "live-queue") c.live_queue_messages = toNumber<size_t>(key, value, 2, 100'000);
   else if (key == "live-max-rate") c.live_max_rate_hz = toNumber<double>(key, value, 0.1, 10'000);
   else if (key == "live-tick-ms") c.live_tick_ms = toNumber<unsigned>(key, value, 1, 1000);
@@ -158,10 +165,21 @@ options (also keys of a JSON config file given with --config FILE; flags overrid
   --io-threads N           network threads (default 2)
   --reader-threads N       REST query threads, one SQLite connection each (default 2)
   --writer-queue N         jobs queued to the database writer; when full, gateways are not read (default 2048)
-  --max-connections N      concurrent TCP connections (default 256)
+  --max-pending-connections N    connections not identified yet (TLS handshake, first request, gateway
+                           hello); more are closed at accept (default 64)
+  --max-anonymous-connections N  connections whose requests carry no token (default 64)
+  --max-operator-connections N   connections with a viewer/operator/admin token (default 128)
+  --max-gateway-connections N    gateway sessions after gateway_hello (default 64)
+  --max-connections-per-address N  pending + anonymous connections from one IP address (default 32)
+  --handshake-timeout S    a new connection is closed unless identified within S seconds of accept: TLS
+                           handshake, its first request whole, a gateway's hello (default 5)
   --max-body-bytes N       HTTP body limit (default 65536)
   --max-message-bytes N    WebSocket message limit (default 1048576)
-  --idle-timeout S         HTTP idle timeout, seconds (default 60)
+  --idle-timeout S         HTTP keep-alive: wait for the next request's first byte, seconds (default 60); a
+                           request must then arrive whole within --handshake-timeout
+  --max-subscriptions N    device names one /ws/live connection may subscribe to, "*" counting as one; a
+                           subscribe over it is refused whole (default 1024)
+  --max-subscribed-names N device names subscribed over all connections together (default 65536)
   --live-queue N           messages queued per browser; oldest live data dropped when full (default 256)
   --live-max-rate HZ       live samples per second per device to browsers: the default and the cap of a
                            browser's subscribe.max_rate_hz (default 100)

@@ -1,5 +1,5 @@
 // A new connection: with TLS configured, its first bytes tell a TLS ClientHello from plain HTTP
-// (beast::async_detect_ssl, bounded by the HTTP idle timeout); tls_required refuses plain peers that are not
+// (beast::async_detect_ssl, within the handshake deadline counted from accept); tls_required refuses plain peers that are not
 // loopback. Without TLS the HTTP session starts at once.
 #include "rams/server/log.hpp"
 #include "sessions.hpp"
@@ -15,7 +15,7 @@ class Detector : public std::enable_shared_from_this<Detector> {
       : context_(context), stream_(std::move(socket)), slot_(std::move(slot)) {}
 
   void run() {
-    stream_.expires_after(std::chrono::seconds(context_.config.idle_timeout_s));
+    stream_.expires_at(slot_.handshakeDeadline());
     beast::async_detect_ssl(stream_, buffer_, [self = shared_from_this()](beast::error_code error, bool tls) {
       self->onDetected(error, tls);
     });

@@ -8,6 +8,7 @@
 #include <mutex>
 #include <vector>
 
+#include "admission.hpp"
 #include "rams/server/config.hpp"
 #include "rams/server/sqlite.hpp"
 #include "rams/server/writer.hpp"
@@ -52,7 +53,6 @@ struct Metrics {
   std::atomic<uint64_t> http_errors_4xx{0};
   std::atomic<uint64_t> http_errors_5xx{0};
   std::atomic<uint64_t> connections{0};          // open TCP connections (all kinds)
-  std::atomic<uint64_t> connections_refused{0};  // closed at accept: over max_connections
   std::atomic<uint64_t> gateways{0};             // authenticated gateway connections
   std::atomic<uint64_t> browsers{0};             // live WebSocket connections
   std::atomic<uint64_t> batches{0};              // measurement batches committed
@@ -63,6 +63,7 @@ struct Metrics {
   std::atomic<uint64_t> reserve_refused{0};      // batches refused: free disk space below the reserve
   std::atomic<uint64_t> backpressure_waits{0};   // times a gateway read paused because the writer queue was full
   std::atomic<uint64_t> protocol_errors{0};      // rejected WebSocket messages
+  std::atomic<uint64_t> subscribe_refused{0};    // subscribes over --max-subscriptions or --max-subscribed-names
   std::atomic<uint64_t> auth_failures{0};
   std::atomic<uint64_t> live_messages{0};        // messages queued to browsers
   std::atomic<uint64_t> live_dropped{0};         // live messages dropped for slow browsers
@@ -107,6 +108,7 @@ struct Context {
   net::thread_pool query_pool;  // REST handlers and CSV export run here, never on the network threads
   Metrics metrics;
   StorageHealth storage{config.data_dir};
+  Admission admission{config};
   std::unique_ptr<Hub> hub;
   std::atomic<bool> stopping{false};
 

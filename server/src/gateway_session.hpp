@@ -15,9 +15,6 @@ namespace rams::server::gateway_detail {
 // Gateways are trusted peers, but a connection that cannot keep up with its acks is closed rather than buffered.
 constexpr size_t kMaxGatewayQueue = 8192;
 constexpr auto kBackpressureRetry = std::chrono::milliseconds(2);
-// A connection that has not sent a valid gateway_hello by then is closed, so that peers which never
-// authenticate cannot hold connection slots.
-constexpr auto kHelloTimeout = std::chrono::seconds(10);
 // The error a job gets when its connection closed before the writer took it: not a storage failure.
 inline const std::string kNotQueued = "gateway connection closed while the writer queue was full";
 
@@ -41,12 +38,15 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     ws_.text(true);
     ws_.async_accept(request, [self = this->shared_from_this()](beast::error_code error) {
       if (error) return;
-      self->hello_deadline_.expires_after(kHelloTimeout);
+      // Until its gateway_hello is accepted the connection is pending: the deadline counted from accept stands,
+      // so that peers which never authenticate cannot hold places.
+      self->hello_deadline_.expires_at(self->slot_.handshakeDeadline());
       self->hello_deadline_.async_wait([weak = std::weak_ptr<GatewaySession>(self)](beast::error_code waited) {
         auto session = weak.lock();
         if (waited || !session || !session->gateway_id_.empty()) return;
         ++session->context_.metrics.protocol_errors;
-        log(LogLevel::warn, "gateway_rejected", {{"reason", "no gateway_hello within 10 s"}});
+        log(LogLevel::warn, "gateway_rejected",
+            {{"peer", session->slot_.address()}, {"reason", "no gateway_hello within --handshake-timeout of accept"}});
         session->closeNow(websocket::close_code::policy_error);
       });
       self->read();
@@ -182,6 +182,13 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     if (hello->max_version < pj::kMinProtocolVersion || hello->min_version > pj::kProtocolVersion) {
       sendError(pj::ErrorCode::unsupported_version, "no protocol version in common", "max_version");
       closeWith(websocket::close_code::policy_error);
+      return;
+    }
+    if (!slot_.become(ConnectionClass::gateway)) {
+      sendError(pj::ErrorCode::busy,
+                "the server's gateway budget (--max-gateway-connections " +
+                    std::to_string(context_.config.max_gateway_connections) + ") is full; try again later");
+      closeWith(websocket::close_code::try_again_later);
       return;
     }
     gateway_id_ = hello->gateway_id;

@@ -3,6 +3,7 @@
 // streams a CSV export chunk by chunk, or serves a static file. Requests on one connection are handled one at a
 // time. A template on the stream: included only by http_session_plain.cpp and http_session_tls.cpp.
 #pragma once
+#include <algorithm>
 #include <fstream>
 
 #include "api.hpp"
@@ -47,7 +48,9 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
   // TLS: the handshake first (the detection's bytes are its start), bounded by tls_handshake_timeout_s.
   void start() {
     if constexpr (kIsTls<Stream>) {
-      beast::get_lowest_layer(stream_).expires_after(std::chrono::seconds(context_.config.tls_handshake_timeout_s));
+      beast::get_lowest_layer(stream_).expires_at(
+          std::min(slot_.handshakeDeadline(),
+                   std::chrono::steady_clock::now() + std::chrono::seconds(context_.config.tls_handshake_timeout_s)));
       // A bound member, not a lambda: Beast 1.81 constrains this overload's handler as void(error_code), which
       // only a variadic call operator satisfies (the handler is called with (error_code, bytes used)).
       stream_.async_handshake(Stream::server, buffer_.data(),
@@ -71,14 +74,69 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
     read();
   }
 
+  // A request must arrive whole within a fixed deadline, never one renewed per byte: for a new connection the
+  // handshake deadline counted from accept, on a kept-alive one --handshake-timeout from the request's first
+  // byte, which may take --idle-timeout to come.
   void read() {
+    if (slot_.kind() == ConnectionClass::pending) {
+      readRequest(slot_.handshakeDeadline());
+      return;
+    }
+    if (buffer_.size() > 0) {
+      readRequest(std::chrono::steady_clock::now() + std::chrono::seconds(context_.config.handshake_timeout_s));
+      return;
+    }
+    beast::get_lowest_layer(stream_).expires_after(std::chrono::seconds(context_.config.idle_timeout_s));
+    stream_.async_read_some(buffer_.prepare(16 * 1024), [self = this->shared_from_this()](beast::error_code error, size_t n) {
+      self->buffer_.commit(n);
+      if (error) {
+        self->close();
+        return;
+      }
+      self->readRequest(std::chrono::steady_clock::now() + std::chrono::seconds(self->context_.config.handshake_timeout_s));
+    });
+  }
+
+  void readRequest(std::chrono::steady_clock::time_point deadline) {
     parser_.emplace();
     parser_->header_limit(16 * 1024);
     parser_->body_limit(context_.config.max_body_bytes);
-    beast::get_lowest_layer(stream_).expires_after(std::chrono::seconds(context_.config.idle_timeout_s));
+    beast::get_lowest_layer(stream_).expires_at(deadline);
     http::async_read(stream_, buffer_, *parser_, [self = this->shared_from_this()](beast::error_code error, size_t) {
       self->onRead(error);
     });
+  }
+
+  // A request without a token puts the connection in the anonymous class, one with a token in the operator
+  // class (a token that then fails authentication gets its 401 and the connection closes, see runApi); an
+  // operator connection stays one for its static files. False: that budget is full, answered 503 and closed.
+  bool classify(const Request& request, bool has_token) {
+    const ConnectionClass wanted = has_token || slot_.kind() == ConnectionClass::operator_
+                                       ? ConnectionClass::operator_
+                                       : ConnectionClass::anonymous;
+    return admitAs(wanted, request);
+  }
+
+  bool admitAs(ConnectionClass wanted, const Request& request) {
+    if (slot_.become(wanted)) return true;
+    const bool per_address = wanted == ConnectionClass::anonymous &&
+                             context_.admission.count(ConnectionClass::anonymous) < context_.admission.limit(wanted);
+    const std::string budget = per_address ? "--max-connections-per-address " + std::to_string(context_.admission.perAddressLimit())
+                                           : "--max-" + std::string(connectionClassName(wanted)) + "-connections " +
+                                                 std::to_string(context_.admission.limit(wanted));
+    ++context_.metrics.http_errors_5xx;
+    auto response = errorResponse(http::status::service_unavailable, "busy",
+                                  "the server is at its " + std::string(connectionClassName(wanted)) +
+                                      " connection budget (" + budget + "); try again later",
+                                  request.version(), false);
+    response.set(http::field::retry_after, "5");
+    send(std::move(response));
+    return false;
+  }
+
+  static bool carriesToken(const Request& request, const std::vector<std::pair<std::string, std::string>>& query) {
+    if (request[http::field::authorization].starts_with("Bearer ") && request[http::field::authorization].size() > 7) return true;
+    return std::any_of(query.begin(), query.end(), [](const auto& item) { return item.first == "token" && !item.second.empty(); });
   }
 
   void onRead(beast::error_code error) {
@@ -104,6 +162,9 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
     std::string path;
     std::vector<std::pair<std::string, std::string>> query;
     const bool target_ok = splitTarget(request.target(), path, query);
+    // A gateway stays pending until its hello; /ws/live is classified once its token has been checked.
+    const bool upgrade_pending = websocket::is_upgrade(request) && target_ok && (path == "/ws/gateway" || path == "/ws/live");
+    if (!upgrade_pending && !classify(request, carriesToken(request, query))) return;
     if (websocket::is_upgrade(request)) {
       upgrade(std::move(request), target_ok ? path : "");
       return;
@@ -140,6 +201,10 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
                                      shared_request->version(), false));
             return;
           }
+          const auto kind = principal->anonymous ? ConnectionClass::anonymous : ConnectionClass::operator_;
+          if (!self->admitAs(kind, *shared_request)) {
+            return;
+          }
           startLiveSession<Stream>(self->context_, std::move(self->stream_), std::move(*shared_request), std::move(self->slot_),
                            principal->name);
         });
@@ -156,6 +221,8 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
       auto result = std::make_shared<ApiResult>(self->api_.handle(*shared_request));
       net::post(self->stream_.get_executor(), [self, result] {
         const unsigned status = result->response.result_int();
+        // A rejected token does not keep the operator place it was given on trust.
+        if (status == 401) result->response.keep_alive(false);
         if (status >= 500) ++self->context_.metrics.http_errors_5xx;
         else if (status >= 400) ++self->context_.metrics.http_errors_4xx;
         if (result->csv) {

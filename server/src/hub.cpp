@@ -391,16 +391,42 @@ void Hub::addBrowser(const std::shared_ptr<WebSocketPeer>& peer) {
 
 void Hub::removeBrowser(const WebSocketPeer* peer) {
   std::lock_guard lock(mutex_);
-  browsers_.erase(peer);
+  const auto it = browsers_.find(peer);
+  if (it == browsers_.end()) return;
+  subscribed_names_ -= it->second.devices.size();
+  browsers_.erase(it);
 }
 
-void Hub::subscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices, double max_rate_hz) {
+size_t Hub::subscribedNames() {
+  std::lock_guard lock(mutex_);
+  return subscribed_names_;
+}
+
+std::string Hub::subscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices, double max_rate_hz) {
   std::vector<pj::DeviceUpdate> snapshot;
   std::shared_ptr<WebSocketPeer> target;
   {
     std::lock_guard lock(mutex_);
     const auto it = browsers_.find(peer);
-    if (it == browsers_.end()) return;
+    if (it == browsers_.end()) return "";
+    // Names are counted before anything is applied, so that a refused subscribe costs no memory at all.
+    std::set<std::string_view> fresh;
+    for (const auto& device : devices) {
+      if (device != "*" && !it->second.devices.contains(device)) fresh.insert(device);
+    }
+    const size_t per_socket = context_.config.max_subscriptions;
+    const size_t total = context_.config.max_subscribed_names;
+    if (it->second.devices.size() + fresh.size() > per_socket) {
+      ++context_.metrics.subscribe_refused;
+      return "subscribe refused: this connection would hold " + std::to_string(it->second.devices.size() + fresh.size()) +
+             " device names, over --max-subscriptions " + std::to_string(per_socket) + " (\"*\" counts as one)";
+    }
+    if (subscribed_names_ + fresh.size() > total) {
+      ++context_.metrics.subscribe_refused;
+      return "subscribe refused: the server holds " + std::to_string(subscribed_names_) +
+             " subscribed names of --max-subscribed-names " + std::to_string(total) + "; try again later";
+    }
+    subscribed_names_ += fresh.size();
     target = it->second.peer.lock();
     it->second.interval_ns = intervalFor(max_rate_hz);  // the latest subscribe sets the connection's rate
     for (const auto& device : devices) {
@@ -417,6 +443,7 @@ void Hub::subscribe(const WebSocketPeer* peer, const std::vector<std::string>& d
   if (target) {
     for (const auto& update : snapshot) target->send(std::make_shared<const std::string>(pj::serialize(update)), false);
   }
+  return "";
 }
 
 void Hub::unsubscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices) {
@@ -426,9 +453,10 @@ void Hub::unsubscribe(const WebSocketPeer* peer, const std::vector<std::string>&
   for (const auto& device : devices) {
     if (device == "*") {
       it->second.all = false;
+      subscribed_names_ -= it->second.devices.size();
       it->second.devices.clear();
     } else {
-      it->second.devices.erase(device);
+      subscribed_names_ -= it->second.devices.erase(device);
     }
   }
 }

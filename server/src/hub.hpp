@@ -59,7 +59,10 @@ class Hub {
   void addBrowser(const std::shared_ptr<WebSocketPeer>& peer);
   void removeBrowser(const WebSocketPeer* peer);
   // max_rate_hz: live samples per second per device this browser wants (0 = --live-max-rate, which also caps it).
-  void subscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices, double max_rate_hz = 0);
+  // Returns why a subscribe was refused as a whole (--max-subscriptions per socket or --max-subscribed-names in
+  // total would be exceeded), or "" when applied.
+  std::string subscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices, double max_rate_hz = 0);
+  size_t subscribedNames();
   void unsubscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices);
   // Sends to every browser subscribed to the device.
   void publish(const std::string& serial, const pj::Message& message, bool droppable);
@@ -120,6 +123,7 @@ class Hub {
   std::map<std::string, SequenceState> sequences_;
   std::map<std::string, LiveDevice> devices_;
   std::map<const WebSocketPeer*, Browser> browsers_;
+  size_t subscribed_names_ = 0;  // sum of every browser's devices.size(), bounded by --max-subscribed-names
   std::map<int64_t, Pending> commands_;
   // Live samples not sent yet, per live interval (ns) and device: at most max_samples_per_batch per device, the
   // oldest dropped first, so memory stays bounded whatever a gateway sends between two ticks.

@@ -123,7 +123,14 @@ class LiveSession : public WebSocketPeer, public std::enable_shared_from_this<Li
       ++context_.metrics.protocol_errors;
       sendError(pj::toError(*error));
     } else if (auto* subscribe = std::get_if<pj::Subscribe>(&std::get<pj::Message>(parsed))) {
-      context_.hub->subscribe(this, subscribe->devices, subscribe->max_rate_hz);
+      if (auto refused = context_.hub->subscribe(this, subscribe->devices, subscribe->max_rate_hz); !refused.empty()) {
+        ++context_.metrics.protocol_errors;
+        log(LogLevel::warn, "subscribe_refused", {{"principal", principal_}, {"peer", slot_.address()}, {"reason", refused}});
+        pj::Error refusal;
+        refusal.code = pj::ErrorCode::too_large;
+        refusal.message = refused;
+        sendError(refusal);
+      }
     } else if (auto* unsubscribe = std::get_if<pj::Unsubscribe>(&std::get<pj::Message>(parsed))) {
       context_.hub->unsubscribe(this, unsubscribe->devices);
     } else {

@@ -91,16 +91,20 @@ struct Server::Impl {
       if (error) {
         if (error == net::error::operation_aborted || !acceptor.is_open()) return;
         log(LogLevel::warn, "accept_failed", {{"reason", error.message()}});
-      } else if (context.metrics.connections.load() >= context.config.max_connections) {
-        ++context.metrics.connections_refused;
-        beast::error_code ignored;
-        socket.close(ignored);
       } else {
-        // Small messages (live data, acks) go out at once: with Nagle's algorithm a write behind an unacknowledged
-        // one waits for that ACK, which the peer may delay by up to 40 ms (live p99 107 -> 50 ms in bench/server).
         beast::error_code ignored;
-        socket.set_option(net::ip::tcp::no_delay(true), ignored);
-        startConnection(context, std::move(socket), ConnectionSlot(context.metrics));
+        const auto peer = socket.remote_endpoint(ignored);
+        std::string address = ignored ? "?" : Admission::addressKey(peer.address());
+        if (!context.admission.admit(address)) {
+          socket.close(ignored);  // pending budget or the address's cap full (logged once a minute per address)
+        } else {
+          // Small messages (live data, acks) go out at once: with Nagle's algorithm a write behind an unacknowledged
+          // one waits for that ACK, which the peer may delay by up to 40 ms (live p99 107 -> 50 ms in bench/server).
+          socket.set_option(net::ip::tcp::no_delay(true), ignored);
+          startConnection(context, std::move(socket),
+                          ConnectionSlot(context.metrics, context.admission, std::move(address),
+                                         std::chrono::seconds(context.config.handshake_timeout_s)));
+        }
       }
       accept();
     });

@@ -10,6 +10,7 @@
 #include <string>
 #include <type_traits>
 
+#include "admission.hpp"
 #include "context.hpp"
 #include "rams/proto/json/codec.hpp"
 
@@ -25,27 +26,52 @@ namespace http = beast::http;
 namespace websocket = beast::websocket;
 using Request = http::request<http::string_body>;
 
-// Counts an open connection for as long as it lives (limit and metric).
+// Counts an open connection for as long as it lives (the total metric) and holds its place in one admission
+// class (admission.hpp), which the sessions move as the connection identifies itself.
 // With TLS it also holds the certificate and key the connection was accepted with, through every session the
 // connection passes (HTTP, then a WebSocket after the upgrade), so that a reload cannot free them under it.
 class ConnectionSlot {
  public:
-  explicit ConnectionSlot(Metrics& metrics) : metrics_(&metrics) { ++metrics_->connections; }
-  ~ConnectionSlot() {
-    if (metrics_) --metrics_->connections;
+  // After Admission::admit(address) succeeded: the slot releases that pending place.
+  ConnectionSlot(Metrics& metrics, Admission& admission, std::string address, std::chrono::seconds handshake_timeout)
+      : metrics_(&metrics), admission_(&admission), address_(std::move(address)),
+        handshake_deadline_(std::chrono::steady_clock::now() + handshake_timeout) {
+    ++metrics_->connections;
   }
-  ConnectionSlot(ConnectionSlot&& other) noexcept : metrics_(other.metrics_), tls_(std::move(other.tls_)) {
+  ~ConnectionSlot() {
+    if (!metrics_) return;
+    --metrics_->connections;
+    admission_->release(address_, kind_);
+  }
+  ConnectionSlot(ConnectionSlot&& other) noexcept
+      : metrics_(other.metrics_), admission_(other.admission_), address_(std::move(other.address_)),
+        kind_(other.kind_), handshake_deadline_(other.handshake_deadline_), tls_(std::move(other.tls_)) {
     other.metrics_ = nullptr;
   }
   ConnectionSlot(const ConnectionSlot&) = delete;
   ConnectionSlot& operator=(const ConnectionSlot&) = delete;
   ConnectionSlot& operator=(ConnectionSlot&&) = delete;
 
+  // False: that budget (or the address's cap) is full; the refusal is logged and counted, the class unchanged.
+  bool become(ConnectionClass kind) {
+    if (!admission_->move(address_, kind_, kind)) return false;
+    kind_ = kind;
+    return true;
+  }
+  ConnectionClass kind() const { return kind_; }
+  // While pending: everything up to identification (TLS handshake, first request, gateway_hello) ends by then.
+  std::chrono::steady_clock::time_point handshakeDeadline() const { return handshake_deadline_; }
+  const std::string& address() const { return address_; }
+
   void holdTls(std::shared_ptr<net::ssl::context> tls) { tls_ = std::move(tls); }
   net::ssl::context& tls() const { return *tls_; }
 
  private:
   Metrics* metrics_;
+  Admission* admission_;
+  std::string address_;
+  ConnectionClass kind_ = ConnectionClass::pending;
+  std::chrono::steady_clock::time_point handshake_deadline_;
   std::shared_ptr<net::ssl::context> tls_;
 };
 

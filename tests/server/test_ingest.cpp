@@ -78,13 +78,14 @@ TEST_F(IngestTest, ConnectionThatNeverSaysHelloIsClosed) {
   // GIVEN a peer that opens /ws/gateway and then says nothing
   WsClient silent(port_, "/ws/gateway");
   ASSERT_TRUE(silent.connected());
-  // WHEN it waits longer than the server's 10 s hello deadline
+  // WHEN it waits longer than the server's handshake deadline (5 s from accept, hello included)
   const auto start = std::chrono::steady_clock::now();
   EXPECT_FALSE(silent.read(std::chrono::milliseconds(20000)));
   // THEN the server closed it at the deadline, not our read timeout
   const auto waited = std::chrono::steady_clock::now() - start;
-  EXPECT_GT(waited, std::chrono::seconds(8));
-  EXPECT_LT(waited, std::chrono::seconds(16));
+  EXPECT_GT(waited, std::chrono::seconds(3));
+  EXPECT_LT(waited, std::chrono::seconds(8));
+  EXPECT_EQ(silent.closeCode(), 1008u);  // policy error
   auto gateway = connectGateway();
   ASSERT_TRUE(gateway->send(makeBatch("dev-S", 1, kT0, 10)));
   EXPECT_TRUE(waitAck(*gateway, "dev-S", 1));

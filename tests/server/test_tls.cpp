@@ -45,7 +45,7 @@ class TlsTest : public ServerFixture {
   void configure(ServerConfig& config) override {
     config.tls_cert_file = (certificates() / "server.pem").string();
     config.tls_key_file = (certificates() / "server.key").string();
-    config.idle_timeout_s = 2;
+    config.handshake_timeout_s = 2;
     config.tls_handshake_timeout_s = 1;
     tune(config);
   }
@@ -137,7 +137,7 @@ TEST_F(TlsTest, StalledHandshakeAndSilentConnectionTimeOutAndFreeTheirSlots) {
   EXPECT_TRUE(handshake.closed_by_server);
   EXPECT_GE(handshake.elapsed, 900ms);
   EXPECT_LT(handshake.elapsed, 4000ms);
-  // Nothing at all: the detection waits the HTTP idle timeout (2 s).
+  // Nothing at all: the detection waits until the handshake deadline (2 s from accept).
   const auto silent = rawExchange(port_, "", 8000ms);
   EXPECT_TRUE(silent.closed_by_server);
   EXPECT_GE(silent.elapsed, 1900ms);

@@ -17,10 +17,22 @@ struct ServerConfig {
   unsigned io_threads = 2;                 // threads running the network event loop
   unsigned reader_threads = 2;             // threads (each with its own SQLite connection) for REST queries
   size_t writer_queue_jobs = 2048;         // bounded queue to the writer; full = stop reading from gateways
-  size_t max_connections = 256;            // concurrent TCP connections; more are closed at accept
+  // Connection budgets per class (admission.hpp). Pending: accepted, not identified yet (closed at accept when
+  // full); anonymous: requests without a token; operator: with a viewer/operator/admin token; gateway: after
+  // gateway_hello. A gateway is pending only for its handshake: browsers over budget never keep it out.
+  size_t max_pending_connections = 64;
+  size_t max_anonymous_connections = 64;
+  size_t max_operator_connections = 128;
+  size_t max_gateway_connections = 64;
+  size_t max_connections_per_address = 32;  // pending + anonymous connections from one IP address
+  // A new connection must be identified by then, counted from accept: TLS handshake, the first request whole,
+  // a gateway's hello. One deadline for the whole stage, so a client trickling bytes cannot stretch it. Seconds.
+  unsigned handshake_timeout_s = 5;
   size_t max_body_bytes = 64 * 1024;       // HTTP request body limit, bytes
   size_t max_message_bytes = 1 << 20;      // WebSocket message limit, bytes
   unsigned idle_timeout_s = 60;            // HTTP keep-alive idle timeout; WebSocket idle after keep-alive pings
+  size_t max_subscriptions = 1024;         // device names one /ws/live connection may subscribe to ("*" is one)
+  size_t max_subscribed_names = 65'536;    // device names subscribed over all connections together
   size_t live_queue_messages = 256;        // per browser connection; when full the oldest live data is dropped
   double live_max_rate_hz = 100;           // default live sample rate per device sent to browsers, Hz
   // Live data goes to each browser at most once per tick, every subscribed device's new samples in one message
