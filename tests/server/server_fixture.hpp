@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -67,6 +68,29 @@ struct RawResult {
   std::chrono::milliseconds elapsed{0};
 };
 RawResult rawExchange(uint16_t port, const std::string& bytes, std::chrono::milliseconds timeout);
+
+// A plain TCP socket held open (idle sockets, slowloris, clients that never read), POSIX calls only.
+class RawSocket {
+ public:
+  // The address the test clients use (127.0.0.1), or ::1 for an attacker the per-address cap must tell apart
+  // (the server then has to listen on ::).
+  enum From { kHonest, kAttacker };
+  RawSocket(uint16_t port, From from = kHonest);
+  ~RawSocket();
+  RawSocket(const RawSocket&) = delete;
+  RawSocket& operator=(const RawSocket&) = delete;
+
+  bool connected() const { return connected_; }
+  bool send(const std::string& bytes);
+  // True once the server has closed (or reset) the connection; does not wait. Data the server sent is skipped.
+  bool closedByServer();
+  // Waits up to timeout for the server to close the connection; returns how long it took, or nullopt.
+  std::optional<std::chrono::milliseconds> waitClosed(std::chrono::milliseconds timeout);
+
+ private:
+  int fd_ = -1;
+  bool connected_ = false;
+};
 
 // With the openssl command-line tool in dir: ca.pem (+ ca.key); server.pem/server.key for IP 127.0.0.1 and DNS
 // localhost signed by it; expired.pem (same key, valid only on 2020-01-01); other.key (matches nothing).

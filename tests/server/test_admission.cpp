@@ -1,13 +1,6 @@
 // Admission control: idle sockets, slowloris and browsers over their budgets do not keep other clients, and
 // above all gateways, out; subscriptions are capped per connection and in total. The attacker talks from ::1,
 // the honest clients from 127.0.0.1 (the server listens on :: for both), so the per-address cap tells them apart.
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
-#include <unistd.h>
-
-#include <cerrno>
-#include <cstring>
 #include <thread>
 
 #include "server_fixture.hpp"
@@ -24,53 +17,6 @@ double metricValue(const std::string& text, const std::string& name) {
   return std::stod(text.substr(at + key.size()));
 }
 
-// A plain TCP socket to [::1]:port (the attacker's address), no framing.
-class RawSocket {
- public:
-  explicit RawSocket(uint16_t port) : fd_(::socket(AF_INET6, SOCK_STREAM, 0)) {
-    sockaddr_in6 address{};
-    address.sin6_family = AF_INET6;
-    address.sin6_port = htons(port);
-    address.sin6_addr = in6addr_loopback;
-    connected_ = fd_ >= 0 && ::connect(fd_, reinterpret_cast<sockaddr*>(&address), sizeof address) == 0;
-  }
-  ~RawSocket() {
-    if (fd_ >= 0) ::close(fd_);
-  }
-  RawSocket(const RawSocket&) = delete;
-  RawSocket& operator=(const RawSocket&) = delete;
-
-  bool connected() const { return connected_; }
-  bool send(const std::string& bytes) {
-    return ::send(fd_, bytes.data(), bytes.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(bytes.size());
-  }
-  // True once the server has closed (or reset) the connection; does not wait. Data the server sent is skipped.
-  bool closedByServer() {
-    char chunk[4096];
-    for (;;) {
-      const ssize_t n = ::recv(fd_, chunk, sizeof chunk, MSG_DONTWAIT);
-      if (n > 0) continue;
-      if (n == 0) return true;
-      return errno != EAGAIN && errno != EWOULDBLOCK;
-    }
-  }
-  // Waits up to timeout for the server to close the connection; returns how long it took, or nullopt.
-  std::optional<std::chrono::milliseconds> waitClosed(std::chrono::milliseconds timeout) {
-    const auto start = std::chrono::steady_clock::now();
-    while (std::chrono::steady_clock::now() - start < timeout) {
-      if (closedByServer()) {
-        return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - start);
-      }
-      std::this_thread::sleep_for(20ms);
-    }
-    return std::nullopt;
-  }
-
- private:
-  int fd_;
-  bool connected_ = false;
-};
-
 // Default budgets; only the bind address differs, for the two client addresses.
 class AdmissionTest : public ServerFixture {
  protected:
@@ -81,7 +27,7 @@ TEST_F(AdmissionTest, IdleSocketsFromOneAddressDoNotKeepHealthzOrAGatewayOut) {
   // As many idle sockets as the old single limit (256) allowed: they used to hold every slot.
   std::vector<std::unique_ptr<RawSocket>> idle;
   for (int i = 0; i < 256; ++i) {
-    idle.push_back(std::make_unique<RawSocket>(port_));
+    idle.push_back(std::make_unique<RawSocket>(port_, RawSocket::kAttacker));
     ASSERT_TRUE(idle.back()->connected());
   }
   std::this_thread::sleep_for(300ms);  // every accept has been handled
@@ -103,7 +49,7 @@ TEST_F(AdmissionTest, IdleSocketsFromOneAddressDoNotKeepHealthzOrAGatewayOut) {
 
 TEST_F(AdmissionTest, SlowlorisCannotStretchTheRequestDeadline) {
   // One header byte every 200 ms: the request used to have the whole 60 s idle timeout.
-  RawSocket slow(port_);
+  RawSocket slow(port_, RawSocket::kAttacker);
   ASSERT_TRUE(slow.connected());
   const std::string request = "GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Padding: " + std::string(200, 'a') + "\r\n\r\n";
   const auto start = std::chrono::steady_clock::now();
@@ -149,7 +95,7 @@ TEST_F(ShortHandshakeTest, AKeptAliveConnectionMustSendItsNextRequestWholeWithin
 TEST_F(AdmissionTest, RefusalsAreLoggedOncePerAddressPerMinute) {
   ::testing::internal::CaptureStderr();
   std::vector<std::unique_ptr<RawSocket>> idle;
-  for (int i = 0; i < 60; ++i) idle.push_back(std::make_unique<RawSocket>(port_));
+  for (int i = 0; i < 60; ++i) idle.push_back(std::make_unique<RawSocket>(port_, RawSocket::kAttacker));
   std::this_thread::sleep_for(300ms);
   const std::string logged = ::testing::internal::GetCapturedStderr();
   size_t lines = 0;
