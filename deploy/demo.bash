@@ -1,6 +1,6 @@
 # `./rams demo`: the whole pipeline on one machine with simulated surfaces. Sourced by ./rams (uses log, die,
 # cmd_setup). Layout under the data directory:
-#   rams.db                 the server's database          operator.token, gateway.token   (0600, kept across runs)
+#   rams.db                 the server's database          operator.token, gateway-<n>.token (0600, kept across runs)
 #   logs/<process>.log      each process's stdout+stderr   dev/<surface>                   stable pty links
 #   gateway-<n>.outbox.sqlite                              the gateways' durable outboxes
 
@@ -72,10 +72,10 @@ demo_stop() {
   exit 0
 }
 
-demo_token() {  # role file: creates the token on first run, keeps it 0600 in the data directory
-  local role=$1 file="$DEMO_DIR/$2"
+demo_token() {  # role file [name]: creates the token on first run, keeps it 0600 in the data directory
+  local role=$1 file="$DEMO_DIR/$2" name=${3:-demo-$1}
   if [[ ! -s $file ]]; then
-    (umask 077 && "$DEMO_BIN/server/rams-server" token add --role "$role" --name "demo-$role" \
+    (umask 077 && "$DEMO_BIN/server/rams-server" token add --role "$role" --name "$name" \
       --data-dir "$DEMO_DIR" 2>/dev/null >"$file.new") || die "could not create the $role token"
     mv "$file.new" "$file"
   fi
@@ -144,16 +144,19 @@ cmd_demo() {
 
   mkdir -p "$DEMO_DIR/logs" "$DEMO_DIR/dev"
   DEMO_DIR=$(cd "$DEMO_DIR" && pwd)
-  local base="http://127.0.0.1:$port" operator gateway
+  local base="http://127.0.0.1:$port" operator
   curl -fsS -o /dev/null "$base/healthz" 2>/dev/null && die "demo: port $port is already serving; use --port"
   operator=$(demo_token operator operator.token)
-  gateway=$(demo_token gateway gateway.token)
+  # A gateway token speaks for the gateway id it is named after: one each.
+  demo_token gateway gateway-1.token demo-gateway-1 >/dev/null
+  demo_token gateway gateway-2.token demo-gateway-2 >/dev/null
   trap demo_stop INT TERM
 
+  # Anonymous viewing on, for the demo only: any page on this machine may watch without the token.
   demo_start server "$DEMO_BIN/server/rams-server" --listen 127.0.0.1 --port "$port" --data-dir "$DEMO_DIR" \
-    --web-root "$PWD/$web_root"
+    --web-root "$PWD/$web_root" --allow-anonymous-view
   demo_wait_for "the server answering on $base/healthz" 30 curl -fsS "$base/healthz"
-  log "demo: server up on $base (log: $DEMO_DIR/logs/server.log)"
+  log "demo: server up on $base (log: $DEMO_DIR/logs/server.log); anonymous viewing is on for the demo (--allow-anonymous-view)"
 
   local surface serial name axis seed gw devices1=() devices2=()
   for surface in "${DEMO_SURFACES[@]}"; do
@@ -164,9 +167,9 @@ cmd_demo() {
     if ((gw == 1)); then devices1+=(--device "$DEMO_DIR/dev/$serial"); else devices2+=(--device "$DEMO_DIR/dev/$serial"); fi
   done
   demo_start gateway-1 "$DEMO_BIN/gateway/rams-gateway" --gateway_id demo-gateway-1 --server "ws://127.0.0.1:$port/ws/gateway" \
-    --token_file "$DEMO_DIR/gateway.token" --outbox "$DEMO_DIR/gateway-1.outbox.sqlite" --outbox_sync normal "${devices1[@]}"
+    --token_file "$DEMO_DIR/gateway-1.token" --outbox "$DEMO_DIR/gateway-1.outbox.sqlite" --outbox_sync normal "${devices1[@]}"
   demo_start gateway-2 "$DEMO_BIN/gateway/rams-gateway" --gateway_id demo-gateway-2 --server "ws://127.0.0.1:$port/ws/gateway" \
-    --token_file "$DEMO_DIR/gateway.token" --outbox "$DEMO_DIR/gateway-2.outbox.sqlite" --outbox_sync normal "${devices2[@]}"
+    --token_file "$DEMO_DIR/gateway-2.token" --outbox "$DEMO_DIR/gateway-2.outbox.sqlite" --outbox_sync normal "${devices2[@]}"
 
   for surface in "${DEMO_SURFACES[@]}"; do
     IFS='|' read -r serial name axis seed gw <<<"$surface"

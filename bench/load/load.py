@@ -38,7 +38,7 @@ def memory_kib(pid, key):
 
 
 def metric(s, name):
-    status, body = s.http("GET", "/metrics")
+    status, body = s.http("GET", "/metrics", token=s.viewer)
     check(status == 200, "/metrics")
     for line in body.decode().splitlines():
         if line.startswith(name + " ") or line.startswith(name + "{"):

@@ -72,8 +72,15 @@ double percentile(std::vector<double> values, double p) {
 
 struct Fixture {
   std::filesystem::path dir;
-  std::string gateway_token;
   std::unique_ptr<Server> server;
+  // A gateway token speaks for the gateway id it is named after: one per id, added while the server runs.
+  std::string gatewayToken(const std::string& id) {
+    Database db((dir / "data" / "rams.db").string(), Database::Mode::read_write);
+    configureConnection(db, true);
+    const std::string token = newToken();
+    store::addToken(db, id, Role::gateway, hashToken(token), nowNs());
+    return token;
+  }
   explicit Fixture(const std::function<void(Database&)>& seed = nullptr, unsigned live_tick_ms = ServerConfig{}.live_tick_ms) {
     dir = std::filesystem::temp_directory_path() / ("rams-server-bench-" + std::to_string(::getpid()));
     std::filesystem::remove_all(dir);
@@ -85,12 +92,11 @@ struct Fixture {
     config.web_root = (dir / "web").string();
     config.log_level = "warn";
     config.live_tick_ms = live_tick_ms;
+    config.anonymous_viewer = true;  // the benchmark's browsers and queries read without a token
     {
       Database db(config.databasePath(), Database::Mode::read_write);
       configureConnection(db, true);
       migrate(db);
-      gateway_token = newToken();
-      store::addToken(db, "bench", Role::gateway, hashToken(gateway_token), nowNs());
       if (seed) seed(db);
     }
     server = std::make_unique<Server>(config);
@@ -144,7 +150,7 @@ bool runIngest(const Options& options) {
     threads.emplace_back([&, g] {
       net::io_context io;
       auto ws = connect(io, fixture.port(), "/ws/gateway");
-      hello(*ws, "bench-gw-" + std::to_string(g), fixture.gateway_token);
+      hello(*ws, "bench-gw-" + std::to_string(g), fixture.gatewayToken("bench-gw-" + std::to_string(g)));
       std::vector<uint64_t> seq(static_cast<size_t>(options.devices_per_gateway), 0);
       std::atomic<int> in_flight{0};
       std::thread reader([&] {
@@ -289,7 +295,7 @@ bool runLatency(const Options& options) {
     gateways.emplace_back([&, g] {
       net::io_context io;
       auto ws = connect(io, fixture.port(), "/ws/gateway");
-      hello(*ws, "lat-gw-" + std::to_string(g), fixture.gateway_token);
+      hello(*ws, "lat-gw-" + std::to_string(g), fixture.gatewayToken("lat-gw-" + std::to_string(g)));
       std::thread drain([&] {
         beast::flat_buffer buffer;
         beast::error_code error;

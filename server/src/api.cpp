@@ -1,5 +1,9 @@
 #include "api.hpp"
 
+#include <openssl/evp.h>
+#include <openssl/hmac.h>
+
+#include <cctype>
 #include <charconv>
 #include <chrono>
 #include <cmath>
@@ -9,6 +13,7 @@
 #include <numbers>
 
 #include "hub.hpp"
+#include "rams/proto/json/names.hpp"
 #include "rams/server/server.hpp"
 #include "rams/server/log.hpp"
 
@@ -17,6 +22,44 @@ namespace rams::server {
 using nlohmann::json;
 
 namespace {
+
+// The one route that needs a token even when anonymous viewing is on.
+constexpr std::string_view kTokenOnlyRoute = "/metrics";
+
+// Signed export links: valid this long, signed with a key that lives as long as the process (a restart only
+// ends the links still open).
+constexpr int64_t kExportLinkSeconds = 300;
+
+std::string exportSignature(const std::string& path, int64_t expires_s, const std::string& by) {
+  static const std::string key = newToken();
+  const std::string text = path + "\n" + std::to_string(expires_s) + "\n" + by;
+  unsigned char digest[EVP_MAX_MD_SIZE];
+  unsigned int length = 0;
+  HMAC(EVP_sha256(), key.data(), static_cast<int>(key.size()), reinterpret_cast<const unsigned char*>(text.data()),
+       text.size(), digest, &length);
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string out;
+  for (unsigned int i = 0; i < length; ++i) {
+    out += kHex[digest[i] >> 4];
+    out += kHex[digest[i] & 15];
+  }
+  return out;
+}
+
+std::string percentEncode(const std::string& text) {
+  static constexpr char kHex[] = "0123456789ABCDEF";
+  std::string out;
+  for (const unsigned char c : text) {
+    if (std::isalnum(c) || c == '-' || c == '_' || c == '.' || c == '~') {
+      out += static_cast<char>(c);
+    } else {
+      out += '%';
+      out += kHex[c >> 4];
+      out += kHex[c & 15];
+    }
+  }
+  return out;
+}
 
 struct ApiError {
   http::status status;
@@ -30,8 +73,7 @@ struct Call {
   Principal who;
   std::map<std::string, std::string> path;
   std::map<std::string, std::string> query;
-  ReaderPool::Lease* lease;
-  Database& db;
+  Database& db;  // this request's reader, leased for the handler's run
 };
 
 using Handler = std::function<ApiResult(Call&)>;
@@ -50,6 +92,11 @@ Response jsonResponse(http::status status, const json& body, const Call& call) {
   response.set(http::field::cache_control, "no-store");
   response.keep_alive(call.request.keep_alive());
   response.body() = body.dump(-1, ' ', false, json::error_handler_t::replace);
+  if (const size_t limit = call.context.config.max_response_bytes; response.body().size() > limit) {
+    throw ApiError{http::status::bad_request, "too_large",
+                   "the answer would be " + std::to_string(response.body().size()) + " bytes, over --max-response-bytes " +
+                       std::to_string(limit) + ": ask for a shorter time range or fewer max_points"};
+  }
   response.prepare_payload();
   return response;
 }
@@ -134,15 +181,19 @@ struct Window {
   int64_t from_ns, to_ns;
 };
 
+// Latest time a query or a test may name (year 2146): room to add spans without overflow.
+constexpr int64_t kMaxTimeNs = std::numeric_limits<int64_t>::max() / 2;
+
 Window timeWindow(const Call& call, int64_t default_from, int64_t default_to) {
-  constexpr int64_t kMax = std::numeric_limits<int64_t>::max() / 2;
-  const int64_t from = queryInteger(call, "from_ns", 0, kMax).value_or(default_from);
-  const int64_t to = queryInteger(call, "to_ns", 0, kMax).value_or(default_to);
+  const int64_t from = queryInteger(call, "from_ns", 0, kMaxTimeNs).value_or(default_from);
+  const int64_t to = queryInteger(call, "to_ns", 0, kMaxTimeNs).value_or(default_to);
   if (to < from) throw ApiError{http::status::bad_request, "bad_parameter", "to_ns is before from_ns"};
   return {from, to};
 }
 
-int64_t maxPoints(const Call& call) { return queryInteger(call, "max_points", 4, 1'000'000).value_or(2000); }
+int64_t maxPoints(const Call& call) {
+  return queryInteger(call, "max_points", 4, call.context.config.max_points).value_or(std::min<int64_t>(2000, call.context.config.max_points));
+}
 
 // ---- CSV export ----
 struct Segment {
@@ -151,49 +202,60 @@ struct Segment {
   int64_t from_ns, to_ns;
 };
 
+// Pages through the rows by (device, t_ns): each chunk leases a reader, reads on from the last time it wrote
+// and returns the reader, so a client that stalls holds no database connection (rows committed meanwhile at
+// later times are included).
 class StoreCsvCursor : public CsvCursor {
  public:
-  StoreCsvCursor(ReaderPool::Lease lease, std::vector<Segment> segments)
-      : lease_(std::move(lease)), segments_(std::move(segments)) {}
+  StoreCsvCursor(ReaderPool& pool, std::vector<Segment> segments) : pool_(pool), segments_(std::move(segments)) {
+    if (!segments_.empty()) resume_ns_ = segments_[0].from_ns;
+  }
 
   bool next(std::string& out, size_t max_bytes) override {
     if (!header_done_) {
       out += "device,t_ns,angle_rad,angle_deg,sigma_rad,stationary,bias_radps,status\n";
       header_done_ = true;
     }
+    if (index_ >= segments_.size()) return false;
+    auto lease = pool_.acquire();
     char line[256];
-    while (out.size() < max_bytes) {
-      if (!statement_) {
-        if (index_ >= segments_.size()) return false;
-        statement_ = std::make_unique<Statement>(
-            lease_.db().handle(),
-            "SELECT t_ns, angle_rad, sigma_rad, stationary, bias_radps, status FROM measurements "
-            "WHERE device_id=? AND t_ns>=? AND t_ns<=? ORDER BY t_ns");
-        const auto& segment = segments_[index_];
-        statement_->bind(1, segment.device_id).bind(2, segment.from_ns).bind(3, segment.to_ns);
+    while (out.size() < max_bytes && index_ < segments_.size()) {
+      const auto& segment = segments_[index_];
+      auto& query = lease.db().cached(
+          "SELECT t_ns, angle_rad, sigma_rad, stationary, bias_radps, status FROM measurements "
+          "WHERE device_id=? AND t_ns>=? AND t_ns<=? ORDER BY t_ns");
+      query.bind(1, segment.device_id).bind(2, resume_ns_).bind(3, segment.to_ns);
+      bool segment_done = true;
+      while (query.step()) {
+        if (out.size() >= max_bytes) {
+          segment_done = false;
+          break;
+        }
+        const int64_t t = query.columnInt(0);
+        const double angle = query.columnDouble(1);
+        const int n = std::snprintf(line, sizeof line, ",%lld,%.17g,%.15g,%.17g,%lld,%.17g,%lld\n",
+                                    static_cast<long long>(t), angle, angle * 180.0 / std::numbers::pi,
+                                    query.columnDouble(2), static_cast<long long>(query.columnInt(3)),
+                                    query.columnDouble(4), static_cast<long long>(query.columnInt(5)));
+        out += segment.serial;  // serials are checked at ingest to be printable, without commas
+        out.append(line, static_cast<size_t>(std::max(n, 0)));
+        resume_ns_ = t + 1;  // t_ns is unique per device (the primary key)
       }
-      if (!statement_->step()) {
-        statement_.reset();
+      query.reset();  // ends the read transaction before the lease goes back
+      if (segment_done) {
         ++index_;
-        continue;
+        if (index_ < segments_.size()) resume_ns_ = segments_[index_].from_ns;
       }
-      const double angle = statement_->columnDouble(1);
-      const int n = std::snprintf(line, sizeof line, ",%lld,%.17g,%.15g,%.17g,%lld,%.17g,%lld\n",
-                                  static_cast<long long>(statement_->columnInt(0)), angle, angle * 180.0 / std::numbers::pi,
-                                  statement_->columnDouble(2), static_cast<long long>(statement_->columnInt(3)),
-                                  statement_->columnDouble(4), static_cast<long long>(statement_->columnInt(5)));
-      out += segments_[index_].serial;  // serials are checked at ingest to be printable, without commas
-      out.append(line, static_cast<size_t>(std::max(n, 0)));
     }
-    return true;
+    return index_ < segments_.size();
   }
 
  private:
-  ReaderPool::Lease lease_;
+  ReaderPool& pool_;
   std::vector<Segment> segments_;
   size_t index_ = 0;
+  int64_t resume_ns_ = 0;  // the next row of segments_[index_] has t_ns >= this
   bool header_done_ = false;
-  std::unique_ptr<Statement> statement_;  // declared last: finalized before the lease returns the connection
 };
 
 ApiResult csvResult(Call& call, std::vector<Segment> segments, const std::string& filename) {
@@ -201,8 +263,7 @@ ApiResult csvResult(Call& call, std::vector<Segment> segments, const std::string
   response.set(http::field::content_type, "text/csv; charset=utf-8");
   response.set(http::field::content_disposition, "attachment; filename=\"" + filename + "\"");
   response.keep_alive(call.request.keep_alive());
-  // The cursor keeps this request's connection for as long as the download runs.
-  return {std::move(response), std::make_shared<StoreCsvCursor>(std::move(*call.lease), std::move(segments))};
+  return {std::move(response), std::make_shared<StoreCsvCursor>(call.context.readers, std::move(segments))};
 }
 
 std::vector<Segment> testSegments(Call& call, const json& test) {
@@ -249,6 +310,20 @@ ApiResult postCommand(Call& call) {
     args = body["args"];
   }
   if (args.dump().size() > 4096) throw ApiError{http::status::bad_request, "bad_body", "field 'args' is too large"};
+  {
+    // The command as the gateway will get it must be within the protocol's bounds (nesting depth): refused here,
+    // with the protocol's words, rather than forwarded and dropped by the gateway.
+    pj::Command probe;
+    probe.id = "0";
+    probe.device = serial;
+    probe.kind = kind;
+    probe.args = args;
+    probe.timeout_ms = 100;
+    const auto parsed = pj::parseMessage(pj::serialize(probe));
+    if (const auto* error = std::get_if<pj::ParseError>(&parsed); error && error->code == pj::ErrorCode::too_large) {
+      throw ApiError{http::status::bad_request, "bad_body", "field 'args': " + error->message};
+    }
+  }
   int64_t timeout_ms = call.context.config.command_timeout_ms;
   if (body.contains("timeout_ms")) {
     if (!body["timeout_ms"].is_number_integer() || body["timeout_ms"].get<int64_t>() < 100 ||
@@ -347,6 +422,9 @@ std::string metricsText(Context& context) {
   metric("rams_live_messages_total", "counter", "Messages queued to browsers.", d(m.live_messages));
   metric("rams_live_dropped_total", "counter", "Live messages dropped for slow browsers.", d(m.live_dropped));
   metric("rams_live_queued_bytes", "gauge", "Bytes waiting in the browsers' send queues.", d(m.live_queued_bytes));
+  metric("rams_live_queued_bytes_limit", "gauge", "--live-total-bytes.", static_cast<double>(context.config.live_total_bytes));
+  metric("rams_live_queue_bytes_per_browser_limit", "gauge", "--live-queue-bytes.", static_cast<double>(context.config.live_queue_bytes));
+  metric("rams_live_browsers_cut_total", "counter", "Browsers closed: too slow or over their byte budget.", d(m.live_cut));
   metric("rams_subscribed_names", "gauge", "Device names subscribed over all live connections.",
          static_cast<double>(context.hub->subscribedNames()));
   metric("rams_subscribed_names_limit", "gauge", "--max-subscribed-names.", static_cast<double>(context.config.max_subscribed_names));
@@ -355,6 +433,8 @@ std::string metricsText(Context& context) {
          d(m.subscribe_refused));
   metric("rams_protocol_errors_total", "counter", "Rejected WebSocket messages.", d(m.protocol_errors));
   metric("rams_auth_failures_total", "counter", "Rejected tokens.", d(m.auth_failures));
+  metric("rams_device_claims_refused_total", "counter", "Gateway messages for a device another gateway owns.",
+         d(m.device_claims_refused));
   metric("rams_http_requests_total", "counter", "HTTP requests.", d(m.http_requests));
   metric("rams_http_client_errors_total", "counter", "HTTP 4xx responses.", d(m.http_errors_4xx));
   metric("rams_http_server_errors_total", "counter", "HTTP 5xx responses.", d(m.http_errors_5xx));
@@ -378,7 +458,7 @@ const std::vector<Route>& routeTable() {
          else if (storage.belowReserve()) health["storage_error"] = "free disk space below the reserve: new batches refused";
          return ok(health, call);
        }},
-      {V::get, "/metrics", Role::viewer, true,
+      {V::get, "/metrics", Role::viewer, false,
        [](Call& call) {
          Response response{http::status::ok, call.request.version()};
          response.set(http::field::content_type, "text/plain; version=0.0.4");
@@ -407,6 +487,16 @@ const std::vector<Route>& routeTable() {
          const std::string name = textField(parseBody(call), "name", true, 128);
          write<bool>(call, [=](Database& db) { return store::renameDevice(db, serial, name); });
          call.context.hub->deviceRenamed(serial, name);
+         auto device = store::device(call.db, serial);
+         return ok(device.value_or(json::object()), call);
+       }},
+      {V::post, "/api/v1/devices/{serial}/release", Role::admin, false,
+       [](Call& call) {
+         const std::string serial = call.path.at("serial");
+         requireDevice(call, serial);
+         write<bool>(call, [=](Database& db) { return store::releaseDevice(db, serial); });
+         call.context.hub->releaseDevice(serial);
+         log(LogLevel::info, "device_released", {{"device", serial}, {"by", call.who.name}});
          auto device = store::device(call.db, serial);
          return ok(device.value_or(json::object()), call);
        }},
@@ -483,8 +573,13 @@ const std::vector<Route>& routeTable() {
          if (clean["name"].get<std::string>().empty()) throw ApiError{http::status::bad_request, "bad_body", "field 'name' must not be empty"};
          if (clean["operator"].get<std::string>().empty()) clean["operator"] = call.who.name;
          if (body.contains("start_ns")) {
-           if (!body["start_ns"].is_number_integer() || body["start_ns"].get<int64_t>() < 0) {
-             throw ApiError{http::status::bad_request, "bad_body", "field 'start_ns' must be a non-negative integer (UTC ns)"};
+           const json& start = body["start_ns"];
+           const bool in_range = start.is_number_integer() &&
+                                 (start.is_number_unsigned() ? start.get<uint64_t>() <= static_cast<uint64_t>(kMaxTimeNs)
+                                                             : start.get<int64_t>() >= 0 && start.get<int64_t>() <= kMaxTimeNs);
+           if (!in_range) {
+             throw ApiError{http::status::bad_request, "bad_body",
+                            "field 'start_ns' must be an integer in [0, " + std::to_string(kMaxTimeNs) + "] (UTC ns)"};
            }
            clean["start_ns"] = body["start_ns"];
          }
@@ -501,7 +596,10 @@ const std::vector<Route>& routeTable() {
              } else {
                throw ApiError{http::status::bad_request, "bad_body", "each entry of 'surfaces' must be a serial or {device, surface}"};
              }
-             if (surface["device"].get<std::string>().empty()) throw ApiError{http::status::bad_request, "bad_body", "empty device serial in 'surfaces'"};
+             if (!pj::isValidName(surface["device"].get<std::string>())) {
+               throw ApiError{http::status::bad_request, "bad_body",
+                              "a device serial in 'surfaces' must be " + std::string(pj::kNameRule)};
+             }
              clean["surfaces"].push_back(surface);
            }
          }
@@ -532,6 +630,15 @@ const std::vector<Route>& routeTable() {
        [](Call& call) {
          const json test = requireTest(call);
          return ok({{"test", test}, {"series", seriesJson(call, testSegments(call, test), maxPoints(call))}}, call);
+       }},
+      {V::get, "/api/v1/tests/{id}/export-link", Role::viewer, false,
+       [](Call& call) {
+         requireTest(call);
+         const std::string path = "/api/v1/tests/" + call.path.at("id") + "/export.csv";
+         const int64_t expires_s = nowNs() / 1'000'000'000 + kExportLinkSeconds;
+         const std::string query = "expires=" + std::to_string(expires_s) + "&by=" + percentEncode(call.who.name) +
+                                   "&signature=" + exportSignature(path, expires_s, call.who.name);
+         return ok({{"url", path.substr(1) + "?" + query}, {"expires_ns", expires_s * 1'000'000'000}}, call);
        }},
       {V::get, "/api/v1/tests/{id}/export.csv", Role::viewer, false,
        [](Call& call) {
@@ -633,14 +740,28 @@ std::optional<Principal> Api::authenticate(const http::request<http::string_body
   std::string token;
   const auto header = request[http::field::authorization];
   if (header.starts_with("Bearer ")) token = std::string(header.substr(7));
-  if (token.empty()) {
-    std::string path;
-    std::vector<std::pair<std::string, std::string>> query;
-    if (splitTarget(request.target(), path, query)) {
-      for (const auto& [key, value] : query) {
-        if (key == "token") token = value;
-      }
+  std::string path;
+  std::vector<std::pair<std::string, std::string>> query;
+  const bool target_ok = splitTarget(request.target(), path, query);
+  auto queryValue = [&](const std::string& name) {
+    for (const auto& [key, value] : query) {
+      if (key == name) return value;
     }
+    return std::string();
+  };
+  // A token in a URL ends up in histories, logs and Referer headers: only browsers' WebSockets, which cannot send
+  // headers, may carry one there. Downloads use signed links that expire (export-link).
+  if (token.empty() && target_ok && request.method() == http::verb::get && path == "/ws/live") token = queryValue("token");
+  if (token.empty() && target_ok && request.method() == http::verb::get && !queryValue("signature").empty()) {
+    int64_t expires_s = 0;
+    const std::string expires = queryValue("expires"), by = queryValue("by");
+    const auto [end, ec] = std::from_chars(expires.data(), expires.data() + expires.size(), expires_s);
+    if (ec != std::errc() || end != expires.data() + expires.size() || !path.ends_with("/export.csv") ||
+        expires_s < nowNs() / 1'000'000'000 || queryValue("signature") != exportSignature(path, expires_s, by)) {
+      ++context_.metrics.auth_failures;
+      return std::nullopt;
+    }
+    return Principal{by, Role::viewer, by == "anonymous"};
   }
   if (token.empty()) {
     if (context_.config.anonymous_viewer) return Principal{"anonymous", Role::viewer, true};
@@ -684,6 +805,12 @@ ApiResult Api::handle(const http::request<http::string_body>& request) {
     return {errorResponse(http::status::not_found, "no_route", "no API route " + path, version, keep_alive), nullptr};
   }
   matchRoute(route->pattern, path, params);
+  // The same rule as at the wire: a serial that cannot have been stored is refused before any lookup.
+  if (const auto serial = params.find("serial"); serial != params.end() && !pj::isValidName(serial->second)) {
+    return {errorResponse(http::status::bad_request, "bad_serial",
+                          "device serial in the path must be " + std::string(pj::kNameRule), version, keep_alive),
+            nullptr};
+  }
   try {
     Principal who{"anonymous", Role::viewer};
     if (!route->public_) {
@@ -697,16 +824,31 @@ ApiResult Api::handle(const http::request<http::string_body>& request) {
                               version, keep_alive),
                 nullptr};
       }
+      if (principal->anonymous && route->pattern == kTokenOnlyRoute) {
+        return {errorResponse(http::status::unauthorized, "unauthorized", "/metrics needs a token (any role)", version, keep_alive),
+                nullptr};
+      }
       who = *principal;
     }
     auto lease = context_.readers.acquire();
-    Call call{context_, request, who, params, {}, &lease, lease.db()};
+    Call call{context_, request, who, params, {}, lease.db()};
     for (auto& [key, value] : query_list) call.query[key] = value;
     return route->handler(call);
   } catch (const ApiError& error) {
     return {errorResponse(error.status, error.code, error.message, version, keep_alive), nullptr};
   } catch (const WriterError& error) {
     return {errorResponse(http::status::service_unavailable, "unavailable", error.what(), version, keep_alive), nullptr};
+  } catch (const SqliteError& error) {
+    if (!Database::interrupted(error)) {
+      log(LogLevel::error, "api_internal_error", {{"path", path}, {"reason", error.what()}});
+      return {errorResponse(http::status::internal_server_error, "internal", "internal error; see the server log", version, keep_alive), nullptr};
+    }
+    log(LogLevel::warn, "query_timed_out", {{"path", path}, {"limit_ms", context_.config.query_timeout_ms}});
+    return {errorResponse(http::status::service_unavailable, "unavailable",
+                          "the query ran over --query-timeout-ms " + std::to_string(context_.config.query_timeout_ms) +
+                              ": ask for a shorter time range",
+                          version, keep_alive),
+            nullptr};
   } catch (const std::exception& error) {
     log(LogLevel::error, "api_internal_error", {{"path", path}, {"reason", error.what()}});
     return {errorResponse(http::status::internal_server_error, "internal", "internal error; see the server log", version, keep_alive), nullptr};

@@ -57,6 +57,8 @@ void apply(ServerConfig& c, const std::string& key, const std::string& value) {
   else if (key == "web-root") c.web_root = value;
   else if (key == "io-threads") c.io_threads = toNumber<unsigned>(key, value, 1, 64);
   else if (key == "reader-threads") c.reader_threads = toNumber<unsigned>(key, value, 1, 64);
+  else if (key == "reader-wait-ms") c.reader_wait_ms = toNumber<unsigned>(key, value, 10, 600'000);
+  else if (key == "query-timeout-ms") c.query_timeout_ms = toNumber<unsigned>(key, value, 100, 3'600'000);
   else if (key == "writer-queue") c.writer_queue_jobs = toNumber<size_t>(key, value, 1, 1'000'000);
   else if (key == "max-pending-connections") c.max_pending_connections = toNumber<size_t>(key, value, 1, 100'000);
   else if (key == "max-anonymous-connections") c.max_anonymous_connections = toNumber<size_t>(key, value, 1, 100'000);
@@ -70,13 +72,20 @@ void apply(ServerConfig& c, const std::string& key, const std::string& value) {
   else if (key == "max-subscriptions") c.max_subscriptions = toNumber<size_t>(key, value, 1, 1'000'000);
   else if (key == "max-subscribed-names") c.max_subscribed_names = toNumber<size_t>(key, value, 1, 100'000'000);
   else if (key == "live-queue") c.live_queue_messages = toNumber<size_t>(key, value, 2, 100'000);
-  else if (key == "live-max-rate") c.live_max_rate_hz = toNumber<double>(key, value, 0.1, 10'000);
+  else if (key == "live-queue-bytes") c.live_queue_bytes = toNumber<size_t>(key, value, 1 << 20, size_t{1} << 34);
+  else if (key == "live-total-bytes") c.live_total_bytes = toNumber<size_t>(key, value, 1 << 20, size_t{1} << 36);
+  else if (key == "live-stall-timeout") c.live_stall_timeout_s = toNumber<unsigned>(key, value, 1, 3600);
+  else if (key == "max-points") c.max_points = toNumber<int64_t>(key, value, 4, 10'000'000);
+  else if (key == "max-response-bytes") c.max_response_bytes = toNumber<size_t>(key, value, 64 << 10, size_t{1} << 34);
+  else if (key == "live-max-rate") c.live_max_rate_hz = toNumber<double>(key, value, kMinLiveRateHz, 10'000);
   else if (key == "live-tick-ms") c.live_tick_ms = toNumber<unsigned>(key, value, 1, 1000);
   else if (key == "command-timeout") c.command_timeout_ms = toNumber<unsigned>(key, value, 100, 3'600'000);
   else if (key == "retention-days") c.retention_days = toNumber<unsigned>(key, value, 0, 100'000);
   else if (key == "max-seq-ahead") c.max_seq_ahead = toNumber<uint64_t>(key, value, 1, uint64_t{1} << 62);
   else if (key == "disk-reserve-bytes") c.disk_reserve_bytes = toNumber<uint64_t>(key, value, 0, uint64_t{1} << 62);
-  else if (key == "anonymous-viewer") c.anonymous_viewer = toBool(key, value);
+  else if (key == "allow-anonymous-view" || key == "anonymous-viewer") c.anonymous_viewer = toBool(key, value);
+  else if (key == "allowed-origin") c.allowed_origins.push_back(value);
+  else if (key == "allowed-host") c.allowed_hosts.push_back(value);
   else if (key == "tls-cert") c.tls_cert_file = value;
   else if (key == "tls-key") c.tls_key_file = value;
   else if (key == "tls-required") c.tls_required = toBool(key, value);
@@ -103,7 +112,7 @@ void applyFile(ServerConfig& c, const std::string& path) {
     throw std::invalid_argument("config file " + path + " is not a JSON object");
   }
   for (const auto& [key, value] : doc.items()) {
-    if (key == "device" && value.is_array()) {
+    if ((key == "device" || key == "allowed-origin" || key == "allowed-host") && value.is_array()) {
       for (const auto& device : value) apply(c, key, device.is_string() ? device.get<std::string>() : device.dump());
       continue;
     }
@@ -124,6 +133,8 @@ ServerConfig parseServeArguments(const std::vector<std::string>& args) {
     if (const auto eq = key.find('='); eq != std::string::npos) {
       value = key.substr(eq + 1);
       key = key.substr(0, eq);
+    } else if (key == "allow-anonymous-view" && (i + 1 >= args.size() || args[i + 1].starts_with("--"))) {
+      value = "true";  // a switch: given alone it turns anonymous viewing on
     } else {
       if (i + 1 >= args.size()) throw std::invalid_argument("option --" + key + " needs a value");
       value = args[++i];
@@ -164,6 +175,9 @@ options (also keys of a JSON config file given with --config FILE; flags overrid
                            the source checkout the server was built from)
   --io-threads N           network threads (default 2)
   --reader-threads N       REST query threads, one SQLite connection each (default 2)
+  --reader-wait-ms MS      a request waits this long for a free database reader, then 503 (default 2000)
+  --query-timeout-ms MS    a query (or one CSV chunk) still running after this is interrupted, 503
+                           (default 10000)
   --writer-queue N         jobs queued to the database writer; when full, gateways are not read (default 2048)
   --max-pending-connections N    connections not identified yet (TLS handshake, first request, gateway
                            hello); more are closed at accept (default 64)
@@ -181,6 +195,14 @@ options (also keys of a JSON config file given with --config FILE; flags overrid
                            subscribe over it is refused whole (default 1024)
   --max-subscribed-names N device names subscribed over all connections together (default 65536)
   --live-queue N           messages queued per browser; oldest live data dropped when full (default 256)
+  --live-queue-bytes N     bytes queued per browser: live data over it is dropped, oldest first; a browser
+                           whose other messages alone exceed it is cut (default 8388608)
+  --live-total-bytes N     bytes queued to all browsers together; live data over it is dropped (default
+                           100663296)
+  --live-stall-timeout S   a browser that has not taken a message for S seconds is cut, with a close
+                           reason (default 15)
+  --max-points N           cap of a history query's max_points per series; more is a 400 (default 20000)
+  --max-response-bytes N   a REST answer larger than this is refused with 400 too_large (default 16777216)
   --live-max-rate HZ       live samples per second per device to browsers: the default and the cap of a
                            browser's subscribe.max_rate_hz (default 100)
   --live-tick-ms MS        live data goes to each browser at most once per MS, all its devices in one message
@@ -202,7 +224,12 @@ options (also keys of a JSON config file given with --config FILE; flags overrid
   --tls-required BOOL      refuse plain (non-TLS) connections except from loopback, e.g. a local proxy or
                            --device (default false)
   --tls-handshake-timeout S  TLS handshake deadline, seconds (default 10)
-  --anonymous-viewer BOOL  allow read-only access without a token (default true)
+  --allow-anonymous-view [BOOL]  read-only access (REST GETs, /ws/live) without a token; never /metrics
+                           (default false; the old key anonymous-viewer is read too)
+  --allowed-origin ORIGIN  a browser origin (https://host[:port]) besides the server's own that may open
+                           /ws/live; repeatable (config: a list)
+  --allowed-host NAME      a Host name requests may use when the server listens on a non-loopback address,
+                           besides IP literals and localhost (DNS rebinding); repeatable (config: a list)
   --log-level LEVEL        debug, info, warn, error (default info)
   --help                   this text
 )";

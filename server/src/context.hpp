@@ -24,10 +24,12 @@ namespace net = boost::asio;
 
 class Hub;
 
-// Read-only SQLite connections for queries, one per concurrent reader; a Lease hands one out exclusively.
+// Read-only SQLite connections for queries, one per concurrent reader; a Lease hands one out exclusively, for
+// one request (or one chunk of a CSV export), never for as long as a client takes to read.
 class ReaderPool {
  public:
-  ReaderPool(const std::string& path, size_t count);
+  // wait: how long acquire() waits for a free connection; query_timeout: how long a lease's statements may run.
+  ReaderPool(const std::string& path, size_t count, std::chrono::milliseconds wait, std::chrono::milliseconds query_timeout);
   class Lease {
    public:
     Lease(ReaderPool& pool, std::unique_ptr<Database> db) : pool_(&pool), db_(std::move(db)) {}
@@ -40,12 +42,15 @@ class ReaderPool {
     ReaderPool* pool_;
     std::unique_ptr<Database> db_;
   };
-  Lease acquire();  // waits up to 10 s, then throws WriterError("database busy")
+  // Throws WriterError("database busy ...") when none is free within the wait; statements on the lease are
+  // interrupted after the query timeout (Database::interrupted).
+  Lease acquire();
 
  private:
   std::mutex mutex_;
   std::condition_variable available_;
   std::vector<std::unique_ptr<Database>> idle_;
+  std::chrono::milliseconds wait_, query_timeout_;
 };
 
 struct Metrics {
@@ -65,8 +70,10 @@ struct Metrics {
   std::atomic<uint64_t> protocol_errors{0};      // rejected WebSocket messages
   std::atomic<uint64_t> subscribe_refused{0};    // subscribes over --max-subscriptions or --max-subscribed-names
   std::atomic<uint64_t> auth_failures{0};
+  std::atomic<uint64_t> device_claims_refused{0};  // messages for a device another gateway owns
   std::atomic<uint64_t> live_messages{0};        // messages queued to browsers
   std::atomic<uint64_t> live_dropped{0};         // live messages dropped for slow browsers
+  std::atomic<uint64_t> live_cut{0};             // browsers closed: too slow, or over their byte budget
   std::atomic<uint64_t> live_queued_bytes{0};    // bytes waiting in every browser's send queue (a shared message counts per browser)
   std::atomic<uint64_t> commands{0};             // commands submitted
   std::atomic<uint64_t> commands_timed_out{0};
@@ -104,7 +111,8 @@ struct Context {
   TlsCertificate tls;
   net::io_context io{static_cast<int>(config.io_threads)};
   Writer writer;
-  ReaderPool readers;
+  ReaderPool readers;          // REST handlers and CSV chunks, one per query thread
+  ReaderPool session_readers;  // the network threads' lookups (token checks, a gateway's welcome): never wait for REST
   net::thread_pool query_pool;  // REST handlers and CSV export run here, never on the network threads
   Metrics metrics;
   StorageHealth storage{config.data_dir};

@@ -154,7 +154,43 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
       onHello(message);
       return;
     }
+    // A gateway speaks only for the devices it owns (Hub::claimDevice), whatever the message.
+    const std::string refused_by = std::visit(
+        [this](auto& m) -> std::string {
+          if constexpr (requires { m.device; }) {
+            return context_.hub->claimDevice(m.device, gateway_id_);
+          } else {
+            return "";
+          }
+        },
+        message);
+    if (!refused_by.empty()) {
+      refuseDevice(message, refused_by);
+      read();
+      return;
+    }
     std::visit([this](auto& m) { handle(m); }, message);
+  }
+
+  void refuseDevice(const pj::Message& message, const std::string& owner) {
+    const std::string device = std::visit(
+        [](const auto& m) -> std::string {
+          if constexpr (requires { m.device; }) return m.device;
+          else return "";
+        },
+        message);
+    ++context_.metrics.protocol_errors;
+    ++context_.metrics.device_claims_refused;
+    // Once a minute per device: a gateway repeats a refused batch until someone acts.
+    const auto now = std::chrono::steady_clock::now();
+    if (auto& last = refusal_logged_[device]; now - last > std::chrono::minutes(1) || last.time_since_epoch().count() == 0) {
+      last = now;
+      log(LogLevel::warn, "device_claim_refused",
+          {{"gateway", gateway_id_}, {"device", device}, {"owner", owner},
+           {"fix", "if the device really moved: PATCH /api/v1/devices/" + device + " {\"gateway_id\": \"\"} (admin)"}});
+    }
+    sendError(pj::ErrorCode::not_allowed,
+              "device " + device + " belongs to gateway " + owner + "; an admin can release it", "device");
   }
 
   void onHello(pj::Message& message) {
@@ -167,7 +203,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     }
     std::optional<TokenInfo> token;
     try {
-      auto lease = context_.readers.acquire();
+      auto lease = context_.session_readers.acquire();
       token = store::findToken(lease.db(), hashToken(hello->token));
     } catch (const std::exception& error) {
       log(LogLevel::error, "gateway_auth_failed", {{"reason", error.what()}});
@@ -176,6 +212,16 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
       ++context_.metrics.auth_failures;
       log(LogLevel::warn, "gateway_rejected", {{"gateway", hello->gateway_id}, {"reason", "bad token"}, {"tls", kIsTls<Stream>}});
       sendError(pj::ErrorCode::unauthorized, "token is not a valid gateway token", "token");
+      closeWith(websocket::close_code::policy_error);
+      return;
+    }
+    // A gateway token is named after the one gateway id it speaks for.
+    if (token->name != hello->gateway_id) {
+      ++context_.metrics.auth_failures;
+      log(LogLevel::warn, "gateway_rejected",
+          {{"gateway", hello->gateway_id}, {"token", token->name}, {"reason", "token names another gateway id"}, {"tls", kIsTls<Stream>}});
+      sendError(pj::ErrorCode::unauthorized,
+                "this token speaks for gateway '" + token->name + "', not '" + hello->gateway_id + "'", "gateway_id");
       closeWith(websocket::close_code::policy_error);
       return;
     }
@@ -439,7 +485,11 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
   }
 
   void handle(pj::CommandResult& result) {
-    context_.hub->commandResult(result);
+    if (!context_.hub->commandResult(result, gateway_id_)) {
+      ++context_.metrics.protocol_errors;
+      log(LogLevel::warn, "command_result_refused", {{"gateway", gateway_id_}, {"command", result.id}});
+      sendError(pj::ErrorCode::not_allowed, "command " + result.id + " was not sent to this gateway", "id", result.id);
+    }
     read();
   }
 
@@ -450,6 +500,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     read();
   }
 
+  std::map<std::string, std::chrono::steady_clock::time_point> refusal_logged_;  // device -> last log
   Context& context_;
   websocket::stream<Stream> ws_;
   ConnectionSlot slot_;

@@ -20,6 +20,55 @@ inline const beast::error_category& kHttpErrors = http::make_error_code(http::er
 // close_notify is sent and the peer's awaited at most this long before the socket closes.
 constexpr auto kTlsShutdownTimeout = std::chrono::seconds(5);
 
+// On every answer: the dashboard loads only its own files (its icon is a data: URL), no page may frame it, and
+// no URL leaks to another site in a Referer.
+template <class Body>
+void addSecurityHeaders(http::response<Body>& response) {
+  response.set("Content-Security-Policy",
+               "default-src 'self'; img-src 'self' data:; frame-ancestors 'none'; base-uri 'none'; form-action 'self'");
+  response.set("Referrer-Policy", "no-referrer");
+  response.set("X-Content-Type-Options", "nosniff");
+  response.set("X-Frame-Options", "DENY");
+}
+
+// The Host header without its port ("[::1]:8080" -> "::1").
+inline std::string hostName(std::string_view host) {
+  if (host.starts_with('[')) {
+    const auto close = host.find(']');
+    return std::string(host.substr(1, close == std::string_view::npos ? std::string_view::npos : close - 1));
+  }
+  return std::string(host.substr(0, host.find(':')));
+}
+
+// Bound to a non-loopback address, a request must name this server: an IP literal, localhost or an
+// --allowed-host. A page on attacker.example whose name was re-pointed at this server (DNS rebinding) sends
+// Host: attacker.example and is refused.
+inline bool hostAllowed(const ServerConfig& config, std::string_view host_header) {
+  beast::error_code error;
+  const auto listen = net::ip::make_address(config.listen_address, error);
+  if (!error && listen.is_loopback()) return true;
+  if (host_header.empty()) return true;  // HTTP/1.0; browsers always send Host
+  std::string host = hostName(host_header);
+  for (auto& c : host) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  net::ip::make_address(host, error);
+  if (!error || host == "localhost") return true;
+  return std::any_of(config.allowed_hosts.begin(), config.allowed_hosts.end(), [&](const std::string& allowed) {
+    return beast::iequals(allowed, host);
+  });
+}
+
+// A browser opening /ws/live from another site's page: its Origin is neither this server (as the browser
+// named it in Host, either scheme: a TLS proxy in front changes it) nor an --allowed-origin. No Origin: not a
+// browser (gateway, tool), allowed.
+inline bool originAllowed(const ServerConfig& config, const Request& request) {
+  const auto origin = request[http::field::origin];
+  if (origin.empty()) return true;
+  const std::string host(request[http::field::host]);
+  if (beast::iequals(origin, "http://" + host) || beast::iequals(origin, "https://" + host)) return true;
+  return std::any_of(config.allowed_origins.begin(), config.allowed_origins.end(),
+                     [&](const std::string& allowed) { return beast::iequals(allowed, origin); });
+}
+
 template <class Stream>
 class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
  public:
@@ -162,6 +211,15 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
     std::string path;
     std::vector<std::pair<std::string, std::string>> query;
     const bool target_ok = splitTarget(request.target(), path, query);
+    if (!hostAllowed(context_.config, request[http::field::host])) {
+      ++context_.metrics.http_errors_4xx;
+      log(LogLevel::warn, "host_refused", {{"peer", peer_}, {"host", std::string(request[http::field::host])}});
+      send(errorResponse(http::status::bad_request, "bad_host",
+                         "Host '" + std::string(request[http::field::host]) +
+                             "' is not this server's name; the operator can allow it with --allowed-host",
+                         request.version(), false));
+      return;
+    }
     // A gateway stays pending until its hello; /ws/live is classified once its token has been checked.
     const bool upgrade_pending = websocket::is_upgrade(request) && target_ok && (path == "/ws/gateway" || path == "/ws/live");
     if (!upgrade_pending && !classify(request, carriesToken(request, query))) return;
@@ -176,6 +234,17 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
       return;
     }
     if (target_ok && (path.starts_with("/api/") || path == "/healthz" || path == "/metrics")) {
+      // A write's body is JSON, said so: a form or a text/plain body (what another site's page can send without
+      // asking) is refused before anything else.
+      const auto media = request[http::field::content_type].substr(0, request[http::field::content_type].find(';'));
+      if (request.method() != http::verb::get && request.method() != http::verb::head && !request.body().empty() &&
+          !beast::iequals(beast::string_view(media.data(), media.size()), "application/json")) {
+        ++context_.metrics.http_errors_4xx;
+        send(errorResponse(http::status::unsupported_media_type, "unsupported_media_type",
+                           "a request body must be sent as Content-Type: application/json", request.version(),
+                           request.keep_alive()));
+        return;
+      }
       runApi(std::move(request));
       return;
     }
@@ -190,6 +259,15 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
       return;
     }
     if (path == "/ws/live") {
+      if (!originAllowed(context_.config, request)) {
+        ++context_.metrics.http_errors_4xx;
+        log(LogLevel::warn, "origin_refused", {{"peer", peer_}, {"origin", std::string(request[http::field::origin])}});
+        send(errorResponse(http::status::forbidden, "bad_origin",
+                           "a page from " + std::string(request[http::field::origin]) +
+                               " may not open /ws/live; the operator can allow it with --allowed-origin",
+                           request.version(), false));
+        return;
+      }
       // Token lookup touches the database: off the network thread.
       auto shared_request = std::make_shared<Request>(std::move(request));
       net::post(context_.query_pool, [self = this->shared_from_this(), shared_request] {
@@ -271,6 +349,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
   }
 
   void send(Response response) {
+    addSecurityHeaders(response);
     auto shared = std::make_shared<Response>(std::move(response));
     beast::get_lowest_layer(stream_).expires_after(std::chrono::seconds(30));
     http::async_write(stream_, *shared, [self = this->shared_from_this(), shared](beast::error_code error, size_t) {
@@ -296,6 +375,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
       csv_response_->keep_alive(false);
       csv_response_->set(http::field::connection, "close");
     }
+    addSecurityHeaders(*csv_response_);
     csv_serializer_ = std::make_shared<http::response_serializer<http::empty_body>>(*csv_response_);
     csv_ = result->csv;
     beast::get_lowest_layer(stream_).expires_after(std::chrono::seconds(30));

@@ -17,6 +17,9 @@ Hub::Hub(Context& context) : context_(context), live_tick_(context.io) {
     sequences_[serial] = SequenceState{value, value};
   }
   for (const auto& device : store::listDevices(lease.db())) {
+    if (const auto owner = device["gateway_id"].get<std::string>(); !owner.empty()) {
+      device_owner_[device["serial"].get<std::string>()] = owner;
+    }
     auto& live = liveDevice(device["serial"].get<std::string>());
     live.update.name = device["name"].get<std::string>();
     live.update.firmware_version = device["firmware"].get<std::string>();
@@ -64,6 +67,18 @@ void Hub::gatewayDisconnected(const std::string& gateway_id, const WebSocketPeer
     for (const auto& serial : lost) device_gateway_.erase(serial);
   }
   for (const auto& serial : lost) pushDeviceUpdate(serial);
+}
+
+std::string Hub::claimDevice(const std::string& serial, const std::string& gateway_id) {
+  std::lock_guard lock(mutex_);
+  auto& owner = device_owner_[serial];
+  if (owner.empty()) owner = gateway_id;
+  return owner == gateway_id ? "" : owner;
+}
+
+void Hub::releaseDevice(const std::string& serial) {
+  std::lock_guard lock(mutex_);
+  device_owner_.erase(serial);
 }
 
 void Hub::deviceOnGateway(const std::string& serial, const std::string& gateway_id) {
@@ -159,7 +174,7 @@ nlohmann::json Hub::liveStatus(const std::string& serial) {
 
 std::vector<pj::CommittedSeq> Hub::committedFor(const std::string& gateway_id) {
   // The gateway learns what the server already has for every device it last held, so it can trim its outbox.
-  auto lease = context_.readers.acquire();
+  auto lease = context_.session_readers.acquire();
   std::vector<pj::CommittedSeq> out;
   for (const auto& device : store::listDevices(lease.db())) {
     if (device["gateway_id"] == gateway_id && device["last_batch_seq"].get<int64_t>() > 0) {
@@ -482,9 +497,10 @@ void Hub::dispatch(int64_t id, const std::string& serial, pj::CommandKind kind, 
   auto timer = std::make_shared<net::steady_timer>(context_.io);
   {
     std::lock_guard lock(mutex_);
-    commands_[id] = Pending{serial, kind, pj::CommandPhase::pending, requested_by, timer};
+    auto& pending = commands_[id] = Pending{serial, "", kind, pj::CommandPhase::pending, requested_by, timer};
     if (const auto holder = device_gateway_.find(serial); holder != device_gateway_.end()) {
       if (const auto it = gateways_.find(holder->second); it != gateways_.end()) gateway = it->second.lock();
+      if (gateway) pending.gateway_id = holder->second;
     }
   }
   setPhase(id, pj::CommandPhase::pending, "", "");
@@ -510,14 +526,20 @@ void Hub::dispatch(int64_t id, const std::string& serial, pj::CommandKind kind, 
   });
 }
 
-void Hub::commandResult(const pj::CommandResult& result) {
+bool Hub::commandResult(const pj::CommandResult& result, const std::string& gateway_id) {
   int64_t id = 0;
   try {
     size_t used = 0;
     id = std::stoll(result.id, &used);
-    if (used != result.id.size()) return;
+    if (used != result.id.size()) return false;
   } catch (const std::exception&) {
-    return;
+    return false;
+  }
+  {
+    std::lock_guard lock(mutex_);
+    const auto it = commands_.find(id);
+    if (it == commands_.end()) return true;  // already final: a late result, harmless
+    if (it->second.gateway_id != gateway_id) return false;
   }
   pj::CommandPhase phase = pj::CommandPhase::acknowledged;
   switch (result.state) {
@@ -527,6 +549,7 @@ void Hub::commandResult(const pj::CommandResult& result) {
     case pj::CommandState::timed_out: phase = pj::CommandPhase::timed_out; break;
   }
   setPhase(id, phase, result.code, result.message);
+  return true;
 }
 
 void Hub::setPhase(int64_t id, pj::CommandPhase phase, const std::string& code, const std::string& message) {

@@ -27,6 +27,11 @@ class Hub {
   void gatewayConnected(const std::string& gateway_id, const std::shared_ptr<WebSocketPeer>& peer);
   void gatewayDisconnected(const std::string& gateway_id, const WebSocketPeer* peer);
   void deviceOnGateway(const std::string& serial, const std::string& gateway_id);
+  // A gateway speaks for a device it owns: the first gateway to announce a device owns it, until an admin
+  // releases it (releaseDevice; PATCH /api/v1/devices/{serial} {"gateway_id": ""}). Returns the owner when the
+  // claim is refused, "" when granted.
+  std::string claimDevice(const std::string& serial, const std::string& gateway_id);
+  void releaseDevice(const std::string& serial);
   // Updates the live status of a device and pushes a device_update to its subscribers.
   void deviceHello(const pj::DeviceHello& hello, const std::string& gateway_id);
   // Returns true when the reported link state changed (down after up, up after down, or the first report is
@@ -71,7 +76,8 @@ class Hub {
   // Sends a stored (pending) command to the gateway holding the device and tracks it to a final state.
   void dispatch(int64_t id, const std::string& serial, pj::CommandKind kind, const nlohmann::json& args,
                 uint32_t timeout_ms, const std::string& requested_by);
-  void commandResult(const pj::CommandResult& result);
+  // Only from the gateway the command was sent to; false (nothing changes) from any other.
+  bool commandResult(const pj::CommandResult& result, const std::string& gateway_id);
 
   void closeAll();  // also stops the live tick
 
@@ -101,6 +107,7 @@ class Hub {
   };
   struct Pending {
     std::string serial;
+    std::string gateway_id;  // the gateway it was sent to: the only one whose command_result counts
     pj::CommandKind kind;
     pj::CommandPhase phase;
     std::string requested_by;
@@ -120,6 +127,7 @@ class Hub {
   std::mutex mutex_;
   std::map<std::string, std::weak_ptr<WebSocketPeer>> gateways_;
   std::map<std::string, std::string> device_gateway_;
+  std::map<std::string, std::string> device_owner_;  // serial -> owning gateway id (devices.gateway_id at start)
   std::map<std::string, SequenceState> sequences_;
   std::map<std::string, LiveDevice> devices_;
   std::map<const WebSocketPeer*, Browser> browsers_;

@@ -13,7 +13,8 @@
 namespace rams::server {
 
 namespace {
-constexpr const char* kTokenName = "local devices (rams-server --device)";
+// A gateway token is named after its gateway id.
+constexpr const char* kTokenName = "local";
 }
 
 struct LocalDevices::Impl {
@@ -32,7 +33,9 @@ LocalDevices::LocalDevices(const ServerConfig& config) : impl_(std::make_unique<
   configureConnection(db, true);
   migrate(db);
   for (const auto& token : store::listTokens(db)) {
-    if (token["name"] == kTokenName && !token["revoked"].get<bool>()) store::revokeToken(db, token["id"].get<int64_t>());
+    // Also the token earlier versions issued under another name.
+    const bool ours = token["name"] == kTokenName || token["name"] == "local devices (rams-server --device)";
+    if (ours && !token["revoked"].get<bool>()) store::revokeToken(db, token["id"].get<int64_t>());
   }
   store::addToken(db, kTokenName, Role::gateway, hashToken(impl_->token), nowNs());
 }
@@ -42,7 +45,7 @@ LocalDevices::~LocalDevices() { stop(); }
 void LocalDevices::start(uint16_t server_port) {
   const auto& config = impl_->config;
   gateway::GatewayConfig local;
-  local.gateway_id = "local";
+  local.gateway_id = kTokenName;
   local.token = impl_->token;
   // The server listens on listen_address; loopback of the same family reaches it.
   const bool v6 = config.listen_address.find(':') != std::string::npos;

@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "local_devices.hpp"
+#include "rams/proto/json/names.hpp"
 #include "rams/server/config.hpp"
 #include "rams/server/log.hpp"
 #include "rams/server/server.hpp"
@@ -66,6 +67,11 @@ int tokenCommand(std::vector<std::string> args) {
     const auto role = parseRole(role_text);
     if (!role) throw std::invalid_argument("token add: --role must be viewer, operator, admin or gateway");
     const std::string name = option(args, "--name", role_text);
+    // A gateway token speaks for the gateway id it is named after, so the name follows that id's rule.
+    if (*role == Role::gateway && !rams::proto::json::isValidName(name)) {
+      throw std::invalid_argument("token add --role gateway: --name is the gateway id it speaks for and must be " +
+                                  std::string(rams::proto::json::kNameRule));
+    }
     if (!args.empty()) throw std::invalid_argument("token add: unexpected argument '" + args[0] + "'");
     auto db = openMigrated(path);
     const std::string token = newToken();

@@ -16,6 +16,15 @@ namespace {
 std::string prepareDatabase(const ServerConfig& config) {
   std::filesystem::create_directories(config.data_dir);
   const std::string path = config.databasePath();
+  // Files made before new databases were created 0600: close them to group and others too.
+  for (const std::string& file : {path, path + "-wal", path + "-shm"}) {
+    namespace fs = std::filesystem;
+    std::error_code error;
+    const auto mode = fs::status(file, error).permissions();
+    if (error || (mode & (fs::perms::group_all | fs::perms::others_all)) == fs::perms::none) continue;
+    fs::permissions(file, fs::perms::owner_read | fs::perms::owner_write, fs::perm_options::replace, error);
+    log(LogLevel::warn, "database_mode_fixed", {{"file", file}, {"mode", "0600"}, {"ok", !error}});
+  }
   Database db(path, Database::Mode::read_write);
   configureConnection(db, true);
   migrate(db);
@@ -23,7 +32,9 @@ std::string prepareDatabase(const ServerConfig& config) {
 }
 }  // namespace
 
-ReaderPool::ReaderPool(const std::string& path, size_t count) {
+ReaderPool::ReaderPool(const std::string& path, size_t count, std::chrono::milliseconds wait,
+                       std::chrono::milliseconds query_timeout)
+    : wait_(wait), query_timeout_(query_timeout) {
   for (size_t i = 0; i < count; ++i) {
     auto db = std::make_unique<Database>(path, Database::Mode::read_only);
     configureConnection(*db, false);
@@ -33,6 +44,7 @@ ReaderPool::ReaderPool(const std::string& path, size_t count) {
 
 ReaderPool::Lease::~Lease() {
   if (!db_) return;
+  db_->setDeadline(std::nullopt);
   {
     std::lock_guard lock(pool_->mutex_);
     pool_->idle_.push_back(std::move(db_));
@@ -42,11 +54,12 @@ ReaderPool::Lease::~Lease() {
 
 ReaderPool::Lease ReaderPool::acquire() {
   std::unique_lock lock(mutex_);
-  if (!available_.wait_for(lock, std::chrono::seconds(10), [&] { return !idle_.empty(); })) {
-    throw WriterError("database busy: no reader connection free for 10 s");
+  if (!available_.wait_for(lock, wait_, [&] { return !idle_.empty(); })) {
+    throw WriterError("database busy: no reader connection free within --reader-wait-ms " + std::to_string(wait_.count()));
   }
   auto db = std::move(idle_.back());
   idle_.pop_back();
+  db->setDeadline(std::chrono::steady_clock::now() + query_timeout_);
   return Lease(*this, std::move(db));
 }
 
@@ -59,12 +72,15 @@ std::shared_ptr<net::ssl::context> tlsFor(const ServerConfig& config) {
 }
 }  // namespace
 
-// Readers: one per query thread, plus one per network thread (gateway token checks), plus one spare.
+// Readers: one per query thread; session readers: one per network thread plus one spare.
 Context::Context(ServerConfig c)
     : config(std::move(c)),
       tls(tlsFor(config)),
       writer(prepareDatabase(config), config.writer_queue_jobs),
-      readers(config.databasePath(), config.reader_threads + config.io_threads + 1),
+      readers(config.databasePath(), config.reader_threads, std::chrono::milliseconds(config.reader_wait_ms),
+              std::chrono::milliseconds(config.query_timeout_ms)),
+      session_readers(config.databasePath(), config.io_threads + 1, std::chrono::milliseconds(config.reader_wait_ms),
+                      std::chrono::milliseconds(config.query_timeout_ms)),
       query_pool(config.reader_threads) {
   hub = std::make_unique<Hub>(*this);
 }

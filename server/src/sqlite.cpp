@@ -1,5 +1,8 @@
 #include "rams/server/sqlite.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 namespace rams::server {
 
 namespace {
@@ -77,6 +80,12 @@ std::optional<std::string> Statement::columnOptionalText(int column) const {
 }
 
 Database::Database(const std::string& path, Mode mode) {
+  // A new database file is readable by its owner only (it holds token hashes and every measurement); SQLite
+  // gives its -wal and -shm files the same mode.
+  if (mode == Mode::read_write && path != ":memory:" && !path.empty() && !path.starts_with("file:")) {
+    const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
+    if (fd >= 0) ::close(fd);
+  }
   const int flags = mode == Mode::read_only ? SQLITE_OPEN_READONLY : (SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE);
   const int rc = sqlite3_open_v2(path.c_str(), &db_, flags | SQLITE_OPEN_NOMUTEX, nullptr);
   if (rc != SQLITE_OK) {
@@ -88,6 +97,24 @@ Database::Database(const std::string& path, Mode mode) {
   sqlite3_busy_timeout(db_, 5000);
   sqlite3_extended_result_codes(db_, 1);
 }
+
+void Database::setDeadline(std::optional<std::chrono::steady_clock::time_point> deadline) {
+  deadline_ = deadline;
+  if (!deadline) {
+    sqlite3_progress_handler(db_, 0, nullptr, nullptr);
+    return;
+  }
+  // Every 1000 virtual machine steps (microseconds): a nonzero return interrupts the running statement.
+  sqlite3_progress_handler(
+      db_, 1000,
+      [](void* self) -> int {
+        const auto& until = static_cast<Database*>(self)->deadline_;
+        return until && std::chrono::steady_clock::now() > *until ? 1 : 0;
+      },
+      this);
+}
+
+bool Database::interrupted(const SqliteError& error) { return (error.code() & 0xff) == SQLITE_INTERRUPT; }
 
 Database::~Database() {
   statements_.clear();

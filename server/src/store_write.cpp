@@ -190,6 +190,11 @@ void deviceSeen(Database& db, const std::string& serial, const std::string& gate
       .run();
 }
 
+bool releaseDevice(Database& db, const std::string& serial) {
+  db.cached("UPDATE devices SET gateway_id='' WHERE serial=?").bind(1, serial).run();
+  return db.changes() == 1;
+}
+
 bool renameDevice(Database& db, const std::string& serial, const std::string& name) {
   db.cached("UPDATE devices SET name=? WHERE serial=?").bind(1, name).bind(2, serial).run();
   return db.changes() == 1;

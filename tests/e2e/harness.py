@@ -293,9 +293,7 @@ class System:
         if self.server is None:
             self.operator = self.token("operator", "e2e-operator")
             self.viewer = self.token("viewer", "e2e-viewer")
-            self.gateway_token = self.token("gateway", "e2e-gateway")
-            with open(self.path("gateway.token"), "w") as f:
-                f.write(self.gateway_token + "\n")
+            self.gateway_tokens = {}
             self.server = self.add("server", self.server_args(extra))
         # a restart appends to the same stdout file: look only at what this start printed
         offset = os.path.getsize(self.server.stdout_path) if os.path.exists(self.server.stdout_path) else 0
@@ -316,6 +314,15 @@ class System:
         log(f"server on 127.0.0.1:{self.server_port}")
 
     # --- gateway ---
+    def gateway_token_file(self, gateway_id):
+        """The token file of a gateway id (a gateway token speaks for the id it is named after), made on first use."""
+        path = self.path(f"{gateway_id}.token")
+        if gateway_id not in self.gateway_tokens:
+            self.gateway_tokens[gateway_id] = self.token("gateway", gateway_id)
+            with open(path, "w") as f:
+                f.write(self.gateway_tokens[gateway_id] + "\n")
+        return path
+
     async def start_gateway(self, name, devices, extra=()):
         if self.proxy is None:
             self.proxy = await Proxy().start()
@@ -323,7 +330,7 @@ class System:
         status_port = free_port()
         tls = ["--ca_file", self.ca_cert] if self.tls else []
         args = [self.binaries["RAMS_GATEWAY"], "--gateway_id", name, "--server",
-                self.url("ws", "/ws/gateway", port=self.proxy.port), *tls, "--token_file", self.path("gateway.token"),
+                self.url("ws", "/ws/gateway", port=self.proxy.port), *tls, "--token_file", self.gateway_token_file(name),
                 "--outbox", self.path(f"{name}.outbox.sqlite"), "--outbox_sync", "normal",
                 "--status_listen", f"127.0.0.1:{status_port}", "--reconnect_min", "100", "--reconnect_max", "1000",
                 "--idle_timeout", "4000", "--ack_timeout", "5000", "--device_retry_max", "500", *extra]
@@ -420,7 +427,7 @@ class System:
 
     def server_ingest_metrics(self):
         try:
-            status, body = self.http("GET", "/metrics", timeout=5)
+            status, body = self.http("GET", "/metrics", token=self.viewer, timeout=5)
             return [l for l in body.decode().splitlines() if l.startswith(("rams_ingest", "rams_writer_failed"))]
         except OSError as error:
             return str(error)

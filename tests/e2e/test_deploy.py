@@ -57,12 +57,12 @@ async def test():
         check(s.http("GET", "/healthz")[0] == 200, "healthz with the example config")
         status, _ = s.http("GET", "/api/v1/devices")
         check(status == 401, f"anonymous-viewer false in the example: GET /api/v1/devices without token -> {status}")
-        with open(s.path("gateway.token"), "w") as f:
-            f.write(s.gateway_token + "\n")
         # The example with this machine's paths in place of /etc and /var/lib (the gateway reads token_file while
         # parsing), every other line as it is.
         status_port = free_port()
-        local = {"server": f"ws://127.0.0.1:{s.server_port}/ws/gateway", "token_file": s.path("gateway.token"),
+        # the example's gateway_id, whose token the gateway must hold
+        gateway_id = next(line.split("=", 1)[1].strip() for line in open(gateway_conf) if line.startswith("gateway_id"))
+        local = {"server": f"ws://127.0.0.1:{s.server_port}/ws/gateway", "token_file": s.gateway_token_file(gateway_id),
                  "outbox": s.path("outbox.sqlite"), "status_listen": f"127.0.0.1:{status_port}"}
         lines = []
         for line in open(gateway_conf):

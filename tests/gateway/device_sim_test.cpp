@@ -235,7 +235,9 @@ TEST_F(DeviceSim, ExactCountsIntoTheRealServerThroughItsRestart) {
   ASSERT_TRUE(std::regex_search(token_log, match, std::regex("(rams_[0-9a-f]+)"))) << token_log;
   const std::string token = match[1];
   const auto port = freePort();
-  const std::vector<std::string> server_args{"--port", std::to_string(port), "--listen", "127.0.0.1", "--data-dir", data.string()};
+  // Anonymous viewing on: the export below is read without a token.
+  const std::vector<std::string> server_args{"--port", std::to_string(port), "--listen", "127.0.0.1", "--data-dir", data.string(),
+                                             "--allow-anonymous-view"};
   auto server = std::make_unique<ChildProcess>(RAMS_SERVER_BINARY, server_args, directory_ / "server.log");
   ASSERT_TRUE(waitUntil([&] { return !httpGet(port, "/healthz").empty(); }, 30s)) << server->logText();
   const auto status_port = freePort();

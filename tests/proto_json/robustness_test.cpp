@@ -110,7 +110,7 @@ TEST(Robustness, DeepNestingIsRejectedEvenInsideAnIgnoredField) {
   ASSERT_NE(errorOf(result), nullptr);
   EXPECT_EQ(errorOf(result)->code, ErrorCode::too_large);
   // brackets inside strings are not nesting
-  const std::string quoted = R"({"v":1,"type":"ack","device":"[[[[[[[[[[[[","seq":1})";
+  const std::string quoted = R"({"v":1,"type":"ack","device":"D","seq":1,"note":"[[[[[[[[[[[["})";
   EXPECT_TRUE(std::holds_alternative<Message>(parseMessage(quoted)));
 }
 
@@ -134,13 +134,14 @@ TEST(Robustness, NewerVersionIsRefusedWithTheSupportedRangeButGatewayHelloStillN
 }
 
 TEST(Robustness, SerializerAlwaysWritesValidJsonEvenFromBadStrings) {
-  Event event{std::string("RAMS-\xff\xfe\x01\"\\\n"), EventKind::fault, "gyro_lost", true, 1,
-              std::string("bad \xc3 utf-8 \xed\xa0\x80 surrogate, ok \xc3\xa9"), 5};
+  // (The device serial must follow the name rule, so the bad bytes travel in the message.)
+  Event event{"RAMS-1", EventKind::fault, "gyro_lost", true, 1,
+              std::string("RAMS-\xff\xfe\x01\"\\\n bad \xc3 utf-8 \xed\xa0\x80 surrogate, ok \xc3\xa9"), 5};
   const std::string text = serialize(event);
   const ParseResult result = parseMessage(text);
   ASSERT_TRUE(std::holds_alternative<Message>(result)) << text;
   const auto& parsed = std::get<Event>(std::get<Message>(result));
-  EXPECT_EQ(parsed.device, "RAMS-\xef\xbf\xbd\xef\xbf\xbd\x01\"\\\n");  // U+FFFD for each invalid byte
+  EXPECT_EQ(parsed.message.rfind("RAMS-\xef\xbf\xbd\xef\xbf\xbd\x01\"\\\n", 0), 0u);  // U+FFFD for each invalid byte
   EXPECT_NE(parsed.message.find("ok \xc3\xa9"), std::string::npos);     // valid UTF-8 kept as is
 }
 

@@ -78,9 +78,11 @@ struct WsClient::Impl {
   bool read_done = false;
 
   void runUntil(bool& flag, std::chrono::milliseconds timeout) { clients::runUntil(io, flag, timeout); }
-  virtual void asyncWrite(const std::string& text, std::function<void(clients::beast::error_code)> done) = 0;
+  // binary: a binary frame instead of a text one.
+  virtual void asyncWrite(const std::string& text, std::function<void(clients::beast::error_code)> done, bool binary) = 0;
   virtual void asyncRead(std::function<void(clients::beast::error_code)> done) = 0;
   virtual unsigned closeCode() const = 0;
+  virtual std::string closeReason() const = 0;
 };
 
 template <class Stream>
@@ -113,13 +115,15 @@ struct WsImpl : WsClient::Impl {
     ws.text(true);
   }
 
-  void asyncWrite(const std::string& text, std::function<void(clients::beast::error_code)> done) override {
+  void asyncWrite(const std::string& text, std::function<void(clients::beast::error_code)> done, bool binary) override {
+    ws.binary(binary);
     ws.async_write(clients::net::buffer(text), [done = std::move(done)](clients::beast::error_code e, size_t) { done(e); });
   }
   void asyncRead(std::function<void(clients::beast::error_code)> done) override {
     ws.async_read(buffer, [done = std::move(done)](clients::beast::error_code e, size_t) { done(e); });
   }
   unsigned closeCode() const override { return ws.reason().code; }
+  std::string closeReason() const override { return std::string(ws.reason().reason.data(), ws.reason().reason.size()); }
 
   clients::websocket::stream<Stream> ws;
 };

@@ -185,13 +185,13 @@ WsClient::~WsClient() = default;
 
 bool WsClient::connected() const { return !impl_->error; }
 
-bool WsClient::write(const std::string& text) {
+bool WsClient::write(const std::string& text, bool binary) {
   bool done = false;
   beast::error_code result;
   impl_->asyncWrite(text, [&](beast::error_code error) {
     result = error;
     done = true;
-  });
+  }, binary);
   impl_->runUntil(done, std::chrono::seconds(10));
   return done && !result;
 }
@@ -226,6 +226,7 @@ std::optional<pj::Message> WsClient::readMessage(std::chrono::milliseconds timeo
 }
 
 unsigned WsClient::closeCode() const { return impl_->closeCode(); }
+std::string WsClient::closeReason() const { return impl_->closeReason(); }
 
 ServerConfig ServerFixture::makeConfig() {
   ServerConfig config;
@@ -234,6 +235,8 @@ ServerConfig ServerFixture::makeConfig() {
   config.data_dir = (dir_.path() / "data").string();
   config.web_root = (dir_.path() / "web").string();
   config.log_level = "warn";
+  // Most tests read without a token; the secure defaults themselves are tested from ServerConfig{}.
+  config.anonymous_viewer = true;
   configure(config);
   return config;
 }
@@ -242,6 +245,7 @@ void ServerFixture::startServer() {
   std::filesystem::create_directories(dir_.path() / "data");
   std::filesystem::create_directories(dir_.path() / "web");
   const ServerConfig config = makeConfig();
+  database_path_ = config.databasePath();
   if (gateway_token_.empty()) {
     Database db(config.databasePath(), Database::Mode::read_write);
     configureConnection(db, true);
@@ -251,7 +255,8 @@ void ServerFixture::startServer() {
       store::addToken(db, name, role, hashToken(token), nowNs());
       return token;
     };
-    gateway_token_ = add(Role::gateway, "gw-token");
+    gateway_token_ = add(Role::gateway, "gw-1");
+    gateway_tokens_["gw-1"] = gateway_token_;
     operator_token_ = add(Role::operator_, "alice");
     admin_token_ = add(Role::admin, "root");
     viewer_token_ = add(Role::viewer, "bob");
@@ -266,12 +271,21 @@ void ServerFixture::restartServer() {
   startServer();
 }
 
+std::string ServerFixture::gatewayToken(const std::string& id) {
+  if (const auto it = gateway_tokens_.find(id); it != gateway_tokens_.end()) return it->second;
+  Database db(database_path_, Database::Mode::read_write);
+  configureConnection(db, true);
+  const std::string token = newToken();
+  store::addToken(db, id, Role::gateway, hashToken(token), nowNs());
+  return gateway_tokens_[id] = token;
+}
+
 std::unique_ptr<WsClient> ServerFixture::connectGateway(const std::string& id) {
   auto client = std::make_unique<WsClient>(port_, "/ws/gateway");
   EXPECT_TRUE(client->connected());
   pj::GatewayHello hello;
   hello.gateway_id = id;
-  hello.token = gateway_token_;
+  hello.token = gatewayToken(id);
   hello.software_version = "test-gateway";
   EXPECT_TRUE(client->send(hello));
   auto welcome = client->readMessage();
@@ -303,9 +317,18 @@ bool ServerFixture::waitAck(WsClient& client, const std::string& device, uint64_
 }
 
 int64_t ServerFixture::storedRows(const std::string& device) {
-  auto result = get(port_, "/api/v1/devices/" + device + "/measurements?from_ns=0&to_ns=4000000000000000000&max_points=1000000");
-  if (result.status != 200) return -1;
-  return result.parsed()["series"][0]["count"].get<int64_t>();
+  // From the database itself: a query through REST is capped at --max-points.
+  Database db(database_path_, Database::Mode::read_only);
+  configureConnection(db, false);
+  auto& id = db.cached("SELECT id FROM devices WHERE serial=?");
+  id.bind(1, device);
+  if (!id.step()) return -1;
+  const int64_t device_id = id.columnInt(0);
+  id.reset();
+  auto& count = db.cached("SELECT count(*) FROM measurements WHERE device_id=?");
+  count.bind(1, device_id);
+  count.step();
+  return count.columnInt(0);
 }
 
 }  // namespace rams::server::testing

@@ -107,7 +107,7 @@ class WsClient {
   WsClient& operator=(const WsClient&) = delete;
   bool connected() const;
 
-  bool write(const std::string& text);
+  bool write(const std::string& text, bool binary = false);  // binary: as a binary frame
   template <class T>
   bool send(const T& message) {
     return write(pj::serialize(message));
@@ -118,6 +118,7 @@ class WsClient {
   std::optional<pj::Message> readMessage(std::chrono::milliseconds timeout = std::chrono::milliseconds(5000));
   // Numeric WebSocket close code the peer sent (0 when none).
   unsigned closeCode() const;
+  std::string closeReason() const;  // the reason text of the peer's close frame
 
   struct Impl;  // clients.hpp
 
@@ -138,17 +139,21 @@ class ServerFixture : public ::testing::Test {
 
   // A connected, welcomed gateway.
   std::unique_ptr<WsClient> connectGateway(const std::string& id = "gw-1");
+  // The token of gateway id (a gateway token speaks for the id it is named after), created on first use.
+  std::string gatewayToken(const std::string& id);
   static pj::MeasurementBatch makeBatch(const std::string& device, uint64_t seq, int64_t t0_ns, size_t count,
                                         int64_t step_ns = 1'000'000);
   // Reads until an ack for the device with at least seq arrives.
   static bool waitAck(WsClient& client, const std::string& device, uint64_t seq,
                       std::chrono::milliseconds timeout = std::chrono::milliseconds(10000));
-  int64_t storedRows(const std::string& device);
+  int64_t storedRows(const std::string& device);  // rows in the database, -1 when the device is unknown
 
   TempDir dir_;
+  std::string database_path_;
   std::unique_ptr<Server> server_;
   uint16_t port_ = 0;
-  std::string gateway_token_, operator_token_, admin_token_, viewer_token_;
+  std::string gateway_token_, operator_token_, admin_token_, viewer_token_;  // gateway_token_: of "gw-1"
+  std::map<std::string, std::string> gateway_tokens_;
 };
 
 }  // namespace rams::server::testing

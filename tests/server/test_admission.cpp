@@ -37,7 +37,7 @@ TEST_F(AdmissionTest, IdleSocketsFromOneAddressDoNotKeepHealthzOrAGatewayOut) {
   ASSERT_TRUE(gateway->send(makeBatch("dev-1", 1, 1'765'000'000'000'000'000, 10)));
   EXPECT_TRUE(waitAck(*gateway, "dev-1", 1, 5000ms));
   EXPECT_LT(std::chrono::steady_clock::now() - start, 5s);
-  const auto metrics = get(port_, "/metrics").body;
+  const auto metrics = get(port_, "/metrics", viewer_token_).body;
   const size_t cap = ServerConfig{}.max_connections_per_address;
   EXPECT_EQ(metricValue(metrics, "rams_connections_refused_per_address_total"), 256.0 - static_cast<double>(cap));
   EXPECT_EQ(metricValue(metrics, "rams_connections_gateway"), 1);
@@ -153,7 +153,7 @@ TEST_F(SmallBudgetTest, AGatewayOverItsBudgetIsToldSoAndTheBadTokenDoesNotTakeAn
   ASSERT_TRUE(third.connected());
   pj::GatewayHello hello;
   hello.gateway_id = "gw-c";
-  hello.token = gateway_token_;
+  hello.token = gatewayToken("gw-c");
   hello.software_version = "test-gateway";
   ASSERT_TRUE(third.send(hello));
   auto refusal = third.readMessage();

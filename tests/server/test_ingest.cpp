@@ -41,7 +41,7 @@ TEST_F(IngestTest, DuplicatesAreIgnoredAndAckedWithTheCommittedSequence) {
   for (uint64_t seq = 1; seq <= 6; ++seq) ASSERT_TRUE(again->send(makeBatch("dev-A", seq, kT0 + static_cast<int64_t>(seq) * 1'000'000'000, 50)));
   ASSERT_TRUE(waitAck(*again, "dev-A", 6));
   EXPECT_EQ(storedRows("dev-A"), 300);
-  const auto metrics = get(port_, "/metrics").body;
+  const auto metrics = get(port_, "/metrics", viewer_token_).body;
   EXPECT_NE(metrics.find("rams_ingest_duplicate_batches_total 5"), std::string::npos) << metrics;
 }
 

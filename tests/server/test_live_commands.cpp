@@ -14,6 +14,7 @@ class LiveTest : public ServerFixture {
   void configure(ServerConfig& config) override {
     config.live_queue_messages = 16;
     config.live_max_rate_hz = 10000;  // full-rate live data, so the slow client really falls behind
+    config.live_stall_timeout_s = 600;  // the slow client stays (and its queue full) however long ingest takes
   }
 };
 
@@ -57,7 +58,7 @@ TEST_F(LiveTest, SlowBrowserDoesNotBlockIngestAndItsQueueStaysBounded) {
   }
   ASSERT_TRUE(waitAck(*gateway, "dev-1", batches, std::chrono::milliseconds(60000)));
   EXPECT_EQ(storedRows("dev-1"), static_cast<int64_t>(batches * 2000));
-  const auto metrics = get(port_, "/metrics").body;
+  const auto metrics = get(port_, "/metrics", viewer_token_).body;
   const auto at = metrics.find("\nrams_live_dropped_total ");
   ASSERT_NE(at, std::string::npos);
   EXPECT_GT(std::stoll(metrics.substr(at + 25)), 0) << "the slow browser's oldest live data must have been dropped";

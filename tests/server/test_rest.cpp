@@ -232,7 +232,7 @@ TEST(WebRootTest, DefaultIsWebDistOfTheCurrentDirectoryWhenPresent) {
 
 TEST_F(RestTest, HealthAndMetrics) {
   EXPECT_EQ(get(port_, "/healthz").parsed()["status"], "ok");
-  const auto metrics = get(port_, "/metrics");
+  const auto metrics = get(port_, "/metrics", viewer_token_);
   EXPECT_EQ(metrics.status, 200u);
   for (const char* name : {"rams_ingest_rows_total 1000", "rams_writer_queue_depth", "rams_gateways_connected",
                            "rams_browsers_connected", "rams_db_commit_seconds_last", "rams_ingest_rows_per_second"}) {

@@ -52,7 +52,7 @@ class TlsTest : public ServerFixture {
   virtual void tune(ServerConfig&) {}
 
   TlsClient tls(const std::string& host = "127.0.0.1") const { return trusting("ca.pem", host); }
-  std::string metrics() { return httpsRequest(tls(), port_, "GET", "/metrics").body; }
+  std::string metrics() { return httpsRequest(tls(), port_, "GET", "/metrics", "", viewer_token_).body; }
 
   // Reads until a live message for the device arrives (the live format belongs to the hub; only its type
   // prefix and the device name are relied on here).
@@ -100,7 +100,7 @@ TEST_F(TlsTest, WssGatewayIngestIsAckedAndWssAndPlainBrowsersGetLiveDataAtOnce) 
   ASSERT_TRUE(gateway.connected());
   pj::GatewayHello hello;
   hello.gateway_id = "gw-tls";
-  hello.token = gateway_token_;
+  hello.token = gatewayToken("gw-tls");
   hello.software_version = "test-gateway";
   ASSERT_TRUE(gateway.send(hello));
   auto welcome = gateway.readMessage();
@@ -200,7 +200,7 @@ TEST_F(TlsReloadTest, NewConnectionsGetTheRenewedPairOpenOnesKeepTheirsAndABadPa
   }
   EXPECT_NE(server_->reloadTls().find("is not a PEM certificate"), std::string::npos);
   EXPECT_EQ(httpsRequest(trusting("ca2.pem"), port_, "GET", "/healthz").status, 200u);
-  const auto text = get(port_, "/metrics").body;
+  const auto text = get(port_, "/metrics", viewer_token_).body;
   EXPECT_EQ(metricValue(text, "rams_tls_reloads_total"), 1);
   EXPECT_EQ(metricValue(text, "rams_tls_reload_failures_total"), 2);
 }

@@ -74,7 +74,9 @@ function addToken(role, name) {
 
 export async function startServer(wantedPort = 0) {
   const { child, match } = await start('rams-server', options.server,
-    ['--listen', '127.0.0.1', '--port', String(wantedPort), '--data-dir', dataDir, '--web-root', options['web-root']],
+    // Anonymous viewing on: the dashboard tests also check what a page without a token shows.
+    ['--listen', '127.0.0.1', '--port', String(wantedPort), '--data-dir', dataDir, '--web-root', options['web-root'],
+      '--allow-anonymous-view'],
     /listening on 127\.0\.0\.1:(\d+)/);
   const port = Number(match[1]);
   // The line can come a moment before connections are accepted: wait for /healthz.

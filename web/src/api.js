@@ -78,8 +78,9 @@ export const api = {
   },
 };
 
-// A plain link cannot send a header, so downloads carry the token in the query (the server accepts ?token=).
-export function exportUrl(testId) {
-  const query = token() ? `?token=${encodeURIComponent(token())}` : '';
-  return `api/v1/tests/${testId}/export.csv${query}`;
+// A plain link cannot send a header, and a long-lived token in a URL ends up in histories and logs: the server
+// signs a link for this one download instead, valid for a few minutes.
+export async function exportUrl(testId) {
+  const { url } = await request('GET', `/tests/${testId}/export-link`);
+  return url;
 }

@@ -43,10 +43,11 @@ export class LiveConnection {
       try { message = JSON.parse(event.data); } catch { return; }
       if (message && typeof message === 'object') this.onMessage(message);
     };
-    socket.onclose = async () => {
+    socket.onclose = async (event) => {
       if (this.socket !== socket) return;
       this.socket = null;
-      this.retry(await this.whyClosed());
+      // The server says why it cut a connection (too slow, over its memory budget): show its words.
+      this.retry(event?.reason ? `closed by the server: ${event.reason}` : await this.whyClosed());
     };
   }
 

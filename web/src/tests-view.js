@@ -142,7 +142,7 @@ export class TestsView {
         element('h2', { text: `Test “${test.name}”` }),
         element('div', { class: 'row' },
           element('button', { class: 'secondary', id: 'zoom-reset', text: 'Show whole test', onclick: () => this.load(undefined, undefined) }),
-          element('a', { class: 'button', id: 'csv-download', href: exportUrl(test.id), download: `rams-test-${test.id}.csv`, text: 'Download CSV' }))),
+          element('a', { class: 'button', id: 'csv-download', href: '#', text: 'Download CSV', onclick: (event) => this.download(event, test.id) }))),
       element('dl', { class: 'figures inline-figures' },
         [['Aircraft', test.aircraft || '—'], ['Operator', test.operator || '—'], ['Started', localTime(test.start_ns, true)],
           ['Stopped', test.stop_ns ? localTime(test.stop_ns, true) : 'still recording'], ['Notes', test.notes || '—']]
@@ -171,6 +171,19 @@ export class TestsView {
     this.resizer?.disconnect();
     this.resizer = new ResizeObserver(() => this.plot?.setSize({ width: this.plotWidth(), height: 320 }));
     this.resizer.observe(this.detail);
+  }
+
+  // Fetches a signed link for this download, then follows it (the browser saves the file).
+  async download(event, testId) {
+    event.preventDefault();
+    try {
+      const link = element('a', { href: await exportUrl(testId), download: `rams-test-${testId}.csv`, hidden: true });
+      document.body.append(link);
+      link.click();
+      link.remove();
+    } catch (error) {
+      notify(`CSV export failed: ${error.message}`, 'error');
+    }
   }
 
   async load(from_ns, to_ns) {

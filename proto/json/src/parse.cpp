@@ -9,6 +9,7 @@
 #include <string_view>
 
 #include "rams/proto/json/codec.hpp"
+#include "rams/proto/json/names.hpp"
 
 namespace rams::proto::json {
 namespace {
@@ -92,8 +93,15 @@ class Reader {
     }
     return s;
   }
-  // Required non-empty identifier (device serial, gateway id, command id).
+  // Required non-empty identifier (command id).
   std::string id(const char* key) { return text(key, true, limits_.max_id_length, true); }
+  // A device serial or gateway id (names.hpp); optional ones may be absent or "".
+  std::string name(const char* key, bool required = true) {
+    std::string value = text(key, required, limits_.max_id_length, required);
+    if (!ok() || (!required && value.empty())) return value;
+    if (!isValidName(value)) fail(ErrorCode::invalid_value, path(key), "must be " + std::string(kNameRule));
+    return value;
+  }
   // Optional human text, "" when absent.
   std::string note(const char* key) { return text(key, false, limits_.max_text_length, false); }
 
@@ -357,6 +365,10 @@ std::vector<std::string> readDeviceList(Reader& r) {
              "must be 1.." + std::to_string(r.limits().max_id_length) + " bytes");
       return devices;
     }
+    if (s != "*" && !isValidName(s)) {
+      r.fail(ErrorCode::invalid_value, r.indexed("devices", i), "must be \"*\" or " + std::string(kNameRule));
+      return devices;
+    }
     devices.push_back(s);
   }
   return devices;
@@ -368,7 +380,7 @@ constexpr std::int64_t kMaxTime = std::numeric_limits<std::int64_t>::max();
 constexpr std::uint64_t kMaxSeq = static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max());
 
 void read(Reader& r, const json&, GatewayHello& m) {
-  m.gateway_id = r.id("gateway_id");
+  m.gateway_id = r.name("gateway_id");
   m.token = r.text("token", true, r.limits().max_text_length, true);
   m.software_version = r.note("software_version");
   m.min_version = r.integer<int>("min_version", true, 1, 1 << 20);
@@ -379,7 +391,7 @@ void read(Reader& r, const json&, GatewayHello& m) {
 }
 
 void read(Reader& r, const json&, DeviceHello& m) {
-  m.device = r.id("device");
+  m.device = r.name("device");
   m.firmware_version = r.note("firmware_version");
   m.accel_chip_id = r.integer<std::uint32_t>("accel_chip_id", true);
   m.gyro_chip_id = r.integer<std::uint32_t>("gyro_chip_id", true);
@@ -393,13 +405,13 @@ void read(Reader& r, const json&, DeviceHello& m) {
 }
 
 void read(Reader& r, const json& object, MeasurementBatch& m) {
-  m.device = r.id("device");
+  m.device = r.name("device");
   m.seq = r.integer<std::uint64_t>("seq", true, 1, kMaxSeq);
   readColumns(r, object, m.samples);
 }
 
 void read(Reader& r, const json&, DeviceStatus& m) {
-  m.device = r.id("device");
+  m.device = r.name("device");
   m.link = r.enumeration("link", LinkState::down);
   if (const json* stats = r.object("stats", true)) {
     Reader s(*stats, r.limits(), r.error(), "stats.");
@@ -417,7 +429,7 @@ void read(Reader& r, const json&, DeviceStatus& m) {
 }
 
 void read(Reader& r, const json&, CalibrationProgress& m) {
-  m.device = r.id("device");
+  m.device = r.name("device");
   m.command_id = r.text("command_id", false, r.limits().max_id_length, false);
   m.positions_captured = r.integer<std::uint32_t>("positions_captured", true, 0, 1000);
   m.positions_needed = r.integer<std::uint32_t>("positions_needed", true, 1, 1000);
@@ -427,7 +439,7 @@ void read(Reader& r, const json&, CalibrationProgress& m) {
 }
 
 void read(Reader& r, const json&, CalibrationResult& m) {
-  m.device = r.id("device");
+  m.device = r.name("device");
   m.command_id = r.text("command_id", false, r.limits().max_id_length, false);
   m.accepted = r.boolean("accepted", true);
   m.reason = r.text("reason", true, r.limits().max_id_length, true);
@@ -455,7 +467,7 @@ void read(Reader& r, const json&, CalibrationResult& m) {
 }
 
 void read(Reader& r, const json&, Event& m) {
-  m.device = r.id("device");
+  m.device = r.name("device");
   m.kind = r.enumeration("kind", EventKind::fault);
   m.code = r.text("code", false, r.limits().max_id_length, false);
   const json* active = r.find("active", false);
@@ -473,7 +485,7 @@ void read(Reader& r, const json&, Event& m) {
 
 void read(Reader& r, const json&, CommandResult& m) {
   m.id = r.id("id");
-  m.device = r.id("device");
+  m.device = r.name("device");
   m.state = r.enumeration("state", CommandState::failed);
   m.code = r.text("code", true, r.limits().max_id_length, true);
   m.message = r.note("message");
@@ -496,14 +508,14 @@ void read(Reader& r, const json&, Welcome& m) {
     }
     Reader e(entry, r.limits(), r.error(), field + ".");
     CommittedSeq seq;
-    seq.device = e.id("device");
+    seq.device = e.name("device");
     seq.seq = e.integer<std::uint64_t>("seq", true, 0, kMaxSeq);
     m.committed.push_back(std::move(seq));
   }
 }
 
 void read(Reader& r, const json&, Ack& m) {
-  m.device = r.id("device");
+  m.device = r.name("device");
   m.seq = r.integer<std::uint64_t>("seq", true, 0, kMaxSeq);
 }
 
@@ -532,7 +544,7 @@ void readCommandArgs(Reader& r, const json& args, CommandKind kind) {
 
 void read(Reader& r, const json&, Command& m) {
   m.id = r.id("id");
-  m.device = r.id("device");
+  m.device = r.name("device");
   m.kind = r.enumeration("kind", CommandKind::zero);
   // absent args are an empty object, and must still satisfy the kind (set_axis needs an axis)
   static const json kNoArguments = json::object();
@@ -571,7 +583,7 @@ void read(Reader& r, const json&, Live& m) {
     }
     Reader e(entry, r.limits(), r.error(), field + ".");
     LiveBatch batch;
-    batch.device = e.id("device");
+    batch.device = e.name("device");
     batch.decimation = e.integer<std::uint32_t>("decimation", true, 1, std::numeric_limits<std::uint32_t>::max());
     readColumns(e, entry, batch.samples);
     m.batches.push_back(std::move(batch));
@@ -579,9 +591,9 @@ void read(Reader& r, const json&, Live& m) {
 }
 
 void read(Reader& r, const json&, DeviceUpdate& m) {
-  m.device = r.id("device");
+  m.device = r.name("device");
   m.name = r.text("name", false, r.limits().max_id_length, false);
-  m.gateway_id = r.text("gateway_id", false, r.limits().max_id_length, false);
+  m.gateway_id = r.name("gateway_id", false);
   m.link = r.enumeration("link", LinkState::down);
   m.last_seen_ns = r.integer<std::int64_t>("last_seen_ns", false, 0, kMaxTime);
   m.firmware_version = r.note("firmware_version");
@@ -590,7 +602,7 @@ void read(Reader& r, const json&, DeviceUpdate& m) {
 
 void read(Reader& r, const json&, CommandUpdate& m) {
   m.id = r.id("id");
-  m.device = r.id("device");
+  m.device = r.name("device");
   m.kind = r.enumeration("kind", CommandKind::zero);
   m.phase = r.enumeration("phase", CommandPhase::pending);
   m.code = r.text("code", false, r.limits().max_id_length, false);

@@ -7,6 +7,9 @@
 
 namespace rams::server {
 
+// The slowest live rate a browser may ask for (subscribe.max_rate_hz, --live-max-rate), Hz.
+inline constexpr double kMinLiveRateHz = 0.1;
+
 struct ServerConfig {
   std::string listen_address = "0.0.0.0";  // address to bind; 127.0.0.1 to keep it local
   uint16_t port = 8080;                    // TCP port for HTTP and WebSocket; 0 = any free port (tests)
@@ -16,6 +19,8 @@ struct ServerConfig {
   std::string web_root;
   unsigned io_threads = 2;                 // threads running the network event loop
   unsigned reader_threads = 2;             // threads (each with its own SQLite connection) for REST queries
+  unsigned reader_wait_ms = 2000;          // a request waits this long for a free reader, then 503 database busy
+  unsigned query_timeout_ms = 10'000;      // a reader's statements are interrupted after this (503), ms
   size_t writer_queue_jobs = 2048;         // bounded queue to the writer; full = stop reading from gateways
   // Connection budgets per class (admission.hpp). Pending: accepted, not identified yet (closed at accept when
   // full); anonymous: requests without a token; operator: with a viewer/operator/admin token; gateway: after
@@ -34,7 +39,15 @@ struct ServerConfig {
   size_t max_subscriptions = 1024;         // device names one /ws/live connection may subscribe to ("*" is one)
   size_t max_subscribed_names = 65'536;    // device names subscribed over all connections together
   size_t live_queue_messages = 256;        // per browser connection; when full the oldest live data is dropped
-  double live_max_rate_hz = 100;           // default live sample rate per device sent to browsers, Hz
+  // Live queue memory in bytes: per browser and over all browsers. Live data over either is dropped, oldest
+  // first; a browser whose status and command messages alone exceed its share, or that has not taken a
+  // message for live_stall_timeout_s, is cut with a close reason.
+  size_t live_queue_bytes = 8u << 20;
+  size_t live_total_bytes = 96u << 20;
+  unsigned live_stall_timeout_s = 15;
+  int64_t max_points = 20'000;             // cap of a history query's max_points (per series)
+  size_t max_response_bytes = 16u << 20;   // a REST answer larger than this is refused (400 too_large)
+  double live_max_rate_hz = 100;           // default live sample rate per device sent to browsers, Hz (>= kMinLiveRateHz)
   // Live data goes to each browser at most once per tick, every subscribed device's new samples in one message
   // (the message rate does not grow with the device count); the wait adds at most this to the latency, ms.
   unsigned live_tick_ms = 10;
@@ -46,7 +59,14 @@ struct ServerConfig {
   // Free bytes kept on the data directory's file system: below it new batches are refused (the gateway keeps
   // them and retries), so the database always has room to finish a commit and to checkpoint its WAL.
   uint64_t disk_reserve_bytes = 256ull << 20;
-  bool anonymous_viewer = true;            // GET routes and /ws/live work without a token (viewer role)
+  // GET routes and /ws/live without a token (viewer role): off unless --allow-anonymous-view. Never /metrics.
+  bool anonymous_viewer = false;
+  // Browser origins besides the server's own (scheme://host[:port] as the browser sends it) that may open
+  // /ws/live; a request whose Origin is neither is refused (403). No Origin (gateways, tools) is allowed.
+  std::vector<std::string> allowed_origins;
+  // Host names (besides IP literals and localhost) requests may name when the server listens on a
+  // non-loopback address; any other Host is refused (400), which stops DNS rebinding. Empty: IPs and localhost.
+  std::vector<std::string> allowed_hosts;
   std::string log_level = "info";          // debug, info, warn, error
   // Local devices read in this process (serial port, pty or tcp:HOST:PORT; --device, repeatable): see
   // local_devices.hpp. Empty = none.

@@ -2,6 +2,7 @@
 #pragma once
 #include <sqlite3.h>
 
+#include <chrono>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -70,9 +71,13 @@ class Database {
   int64_t changes() const;
   int64_t lastInsertId() const;
   sqlite3* handle() const { return db_; }
+  // Statements still running at the deadline are interrupted (SqliteError with SQLITE_INTERRUPT); nullopt: none.
+  void setDeadline(std::optional<std::chrono::steady_clock::time_point> deadline);
+  static bool interrupted(const SqliteError& error);
 
  private:
   sqlite3* db_ = nullptr;
+  std::optional<std::chrono::steady_clock::time_point> deadline_;
   std::unordered_map<std::string, std::unique_ptr<Statement>> statements_;
 };
 

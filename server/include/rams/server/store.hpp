@@ -79,6 +79,8 @@ bool deleteTest(Database& db, int64_t id);
 int64_t applyRetention(Database& db, int64_t cutoff_ns);
 int64_t addToken(Database& db, const std::string& name, Role role, const std::string& hash, int64_t now_ns);
 bool revokeToken(Database& db, int64_t id);
+// Clears the device's owning gateway: the next gateway to announce it owns it.
+bool releaseDevice(Database& db, const std::string& serial);
 
 // ---- reader side ----
 // Highest committed batch sequence number per device serial (to seed the ingest deduplication).
