@@ -1,7 +1,9 @@
 """Hostile input against a running server while a device streams through a gateway: malformed and oversized
 WebSocket messages (gateway and live endpoints), wrong tokens, bad HTTP paths, parameters and huge bodies, and a
-live client that subscribes to everything and never reads. The server must answer each with a clear error, keep
-serving (healthz stays fast, the device's rows arrive exactly), and its RSS must stay bounded."""
+live client that subscribes to everything and never reads; then floods (idle sockets, slowloris, a million
+subscribed names, stalled CSV downloads, huge queries) from another address (::1; the honest clients use
+127.0.0.1). The server must answer each with a clear error, keep serving (healthz stays fast, the device's rows
+arrive exactly), and its RSS must stay bounded."""
 import asyncio
 import json
 import socket
@@ -77,10 +79,38 @@ async def slow_reader(port, token, stop):
     writer.close()
 
 
+def connect_attacker(port):
+    return socket.create_connection(("::1", port), timeout=5)
+
+
+async def slowloris(port, stop_after_s):
+    """One header byte every 0.5 s: returns the seconds until the server closed the connection."""
+    sock = await asyncio.to_thread(connect_attacker, port)
+    sock.setblocking(False)
+    started = time.monotonic()
+    try:
+        for byte in b"GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: " + b"a" * 100:
+            try:
+                sock.send(bytes([byte]))
+                if sock.recv(1) == b"":
+                    break
+            except BlockingIOError:
+                pass
+            except (BrokenPipeError, ConnectionResetError):
+                break
+            if time.monotonic() - started > stop_after_s:
+                break
+            await asyncio.sleep(0.5)
+        return time.monotonic() - started
+    finally:
+        sock.close()
+
+
 async def test():
     async with System("bad-input") as s:
+        # On :: as well, so that the floods can come from ::1 and the per-address cap tell them apart.
         await s.start_server(["--max-message-bytes", str(MAX_MESSAGE), "--max-body-bytes", "65536",
-                              "--live-max-rate", "1000", "--live-queue", "64"])
+                              "--live-max-rate", "1000", "--live-queue", "64", "--listen", "::"])
         port = s.server_port
         sim = s.start_sim(SERIAL)
         gateway = await s.start_gateway("gw-bad", [SERIAL])
@@ -143,6 +173,63 @@ async def test():
             check(time.monotonic() - started < 2, "healthz took more than 2 s during the attack")
             log(f"round {round_number + 1}: server RSS {s.server.rss_kib()} KiB")
 
+        # Floods from ::1, each bounded to seconds, while the device keeps streaming from 127.0.0.1.
+        def healthz_ms():
+            started = time.monotonic()
+            check(status_of("GET", "/healthz", token=None) == 200, "healthz failed during a flood")
+            return (time.monotonic() - started) * 1000
+
+        idle = [await asyncio.to_thread(connect_attacker, port) for _ in range(300)]
+        await asyncio.sleep(0.5)
+        ms = healthz_ms()
+        check(ms < 2000, f"healthz took {ms:.0f} ms behind 300 idle sockets")
+        check(status_of("GET", "/api/v1/devices", token=s.viewer) == 200, "REST refused behind 300 idle sockets")
+        log(f"flood: 300 idle sockets from ::1, healthz {ms:.0f} ms")
+        for sock in idle:
+            sock.close()
+        await asyncio.sleep(0.5)
+        closes = await asyncio.gather(*(slowloris(port, 15) for _ in range(10)))
+        check(max(closes) < 8, f"slowloris connections held for {max(closes):.1f} s")
+        check(min(closes) > 3, f"slowloris closed after {min(closes):.1f} s: refused, not timed out")
+        log(f"flood: 10 slowloris clients closed after {min(closes):.1f}-{max(closes):.1f} s")
+
+        def subscribed_names():
+            _, text = s.http("GET", "/metrics", token=s.viewer)
+            return next(float(l.split()[1]) for l in text.decode().splitlines() if l.startswith("rams_subscribed_names "))
+
+        names, held = 0, 0
+        try:
+            async with websockets.connect(f"ws://[::1]:{port}/ws/live?token={s.viewer}", max_size=2**24) as ws:
+                for batch in range(400):  # 400 x 256 distinct names, a hundred times the cap (a million once cost 226 MB)
+                    await ws.send(json.dumps({"v": 1, "type": "subscribe",
+                                              "devices": [f"flood-{batch}-{i}" for i in range(256)]}))
+                    names += 256
+                await asyncio.sleep(0.5)
+                held = subscribed_names()
+        except websockets.ConnectionClosed as closed:
+            log(f"flood: the subscriber was cut after {names} names ({closed.rcvd.reason if closed.rcvd else 'no reason'})")
+        check(held <= 1024, f"{held:.0f} names subscribed after a flood of {names}")
+        log(f"flood: {names} subscribed names sent, {held:.0f} held, {subscribed_names():.0f} after the socket closed")
+
+        stalled = []
+        for _ in range(6):
+            sock = await asyncio.to_thread(connect_attacker, port)
+            sock.sendall((f"GET /api/v1/devices/{SERIAL}/export.csv?from_ns=0&to_ns=4000000000000000000 HTTP/1.1\r\n"
+                          f"Host: 127.0.0.1\r\nAuthorization: Bearer {s.viewer}\r\n\r\n").encode())
+            stalled.append(sock)  # never read
+        await asyncio.sleep(1)
+        started = time.monotonic()
+        check(status_of("GET", "/api/v1/devices", token=s.viewer) == 200, "REST refused behind stalled downloads")
+        ms = (time.monotonic() - started) * 1000
+        check(ms < 2000, f"REST took {ms:.0f} ms behind 6 stalled downloads")
+        log(f"flood: 6 stalled CSV downloads, REST {ms:.0f} ms")
+        codes = await asyncio.gather(*(asyncio.to_thread(status_of, "GET",
+                                      f"/api/v1/devices/{SERIAL}/measurements?from_ns=0&max_points=1000000")
+                                      for _ in range(4)))
+        check(all(code == 400 for code in codes), f"max_points=1000000 answered {codes}")
+        for sock in stalled:
+            sock.close()
+
         # Meanwhile a normal browser still gets fresh live data. (The slow readers' data first fills the loopback
         # socket buffers, about 4 MiB each, before the server's per-browser queue has to drop: more than this
         # test's time at this rate; server/tests cover the drop path.)
@@ -157,7 +244,7 @@ async def test():
                     check(age_ms < 2000, f"live data {age_ms:.0f} ms old during the attack")
                     log(f"normal browser: live data {age_ms:.0f} ms old")
                     break
-        status, metrics = s.http("GET", "/metrics")
+        status, metrics = s.http("GET", "/metrics", token=s.viewer)
         queued = [l for l in metrics.decode().splitlines() if l.startswith(("rams_live_queued_bytes", "rams_live_dropped"))]
         log(f"server metrics: {queued}")
         rss_end = s.server.rss_kib()
