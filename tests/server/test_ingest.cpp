@@ -318,7 +318,7 @@ TEST_F(IngestTest, FailedCommitIsNotAcknowledgedUntilItsResendIsCommitted) {
     }
   }
   EXPECT_EQ(storage_events, 1) << events.dump();
-  EXPECT_NE(get(port_, "/metrics").body.find("rams_storage_failures_total 1\n"), std::string::npos);
+  EXPECT_NE(get(port_, "/metrics", viewer_token_).body.find("rams_storage_failures_total 1\n"), std::string::npos);
   EXPECT_EQ(get(port_, "/healthz").parsed()["storage"], "ok");
 }
 
@@ -359,7 +359,7 @@ TEST_F(DiskReserveTest, BelowTheReserveBatchesAreRefusedAndHealthSaysSo) {
   const auto health = get(port_, "/healthz").parsed();
   EXPECT_EQ(health["storage"], "failing") << health.dump();
   EXPECT_GT(health["disk_free_bytes"].get<uint64_t>(), 0u);
-  const auto metrics = get(port_, "/metrics").body;
+  const auto metrics = get(port_, "/metrics", viewer_token_).body;
   EXPECT_NE(metrics.find("rams_ingest_reserve_refused_total 1\n"), std::string::npos) << metrics;
   EXPECT_NE(metrics.find("rams_disk_free_bytes "), std::string::npos);
 }
