@@ -38,9 +38,9 @@ std::map<std::string, Message> expectedMessages() {
   using Vector = std::array<double, 3>;
   expected["device_hello"] = DeviceHello{"RAMS-0001A7",        "0.1.0+g1a2b3c4",        237, 15, 1000.0, 100.0, false,
                                          Vector{0.6, 0.0, 0.8}, Vector{0.01, -0.02, 0.3}, Vector{1.2, -0.35, 9.72},
-                                         kT0};
+                                         kT0,           true,  true, false, ZeroSource::remote};
   expected["device_hello_uncalibrated"] = DeviceHello{
-      "RAMS-0001B2", "0.1.0", 237, 15, 1000.0, 1000.0, true, std::nullopt, std::nullopt, std::nullopt, kT0 + 5};
+      "RAMS-0001B2", "0.1.0", 237, 15, 1000.0, 1000.0, true, std::nullopt, std::nullopt, std::nullopt, kT0 + 5, false, false, false, ZeroSource::unknown};
   MeasurementBatch batch{"RAMS-0001A7", 42, {}};
   batch.samples.push(kT0, 0.1745329, 0.00012, true, -0.00021, 3);
   batch.samples.push(kT0 + 10000000, 0.1745412, 0.00012, true, -0.00021, 3);
@@ -54,7 +54,21 @@ std::map<std::string, Message> expectedMessages() {
   expected["calibration_progress"] = CalibrationProgress{"RAMS-0001A7", "cmd-17", 2, 3, true, true, kT0 + 1000};
   expected["calibration_result"] =
       CalibrationResult{"RAMS-0001A7", "cmd-17", true, "none", 8, {0.6, 0.0, 0.8}, {0.01, -0.02, 0.3},
-                        AxisQuality{0.0021, 0.61, 0.9273, 0.0035, 0.00087, 3}, kT0 + 2000};
+                        AxisQuality{0.0021, 0.61, 0.9273, 0.0035, 0.00087, 3}, kT0 + 2000, CalibrationState::applied, false, {}, {}, ZeroAction::kept};
+  expected["calibration_result_proposed_weak"] = CalibrationResult{
+      "RAMS-0001A7", "cmd-23", true, "none", 18, {0.0, 0.7071, 0.7071}, {0.0, 0.0, 0.0},
+      AxisQuality{0.004, 0.7, 0.7854, -1.0, 0.017453, 2}, kT0 + 4000, CalibrationState::proposed, true,
+      {"gyro_axis_used", "positions_merged"},
+      {"the gyroscope axis was used because the stops did not fix the axis; hold three stops at least 10 degrees apart",
+       "two of the stops were only 5 degrees apart and were merged; hold positions at least 10 degrees apart"},
+      ZeroAction::set_at_first_position};
+  expected["command_accept_calibration"] =
+      Command{"cmd-24", "RAMS-0001A7", CommandKind::accept_calibration,
+              nlohmann::json{{"accept_weak", true}, {"reset_zero", false}}, 5000};
+  expected["command_discard_calibration"] =
+      Command{"cmd-25", "RAMS-0001A7", CommandKind::discard_calibration, nlohmann::json::object(), 5000};
+  expected["command_set_config_invert"] =
+      Command{"cmd-26", "RAMS-0001A7", CommandKind::set_config, nlohmann::json{{"invert", true}}, 5000};
   expected["event_dropped"] =
       Event{"RAMS-0001A7", EventKind::measurements_dropped, "outbox_full", true, 12000,
             "outbox reached 1073741824 bytes; oldest measurements dropped", kT0 + 5000};

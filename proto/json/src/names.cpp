@@ -35,13 +35,32 @@ constexpr NameTable<EventKind, 3> kEventKinds{{
     {EventKind::measurements_dropped, "measurements_dropped"},
     {EventKind::device_reset, "device_reset"},
 }};
-constexpr NameTable<CommandKind, 6> kCommandKinds{{
+constexpr NameTable<CommandKind, 8> kCommandKinds{{
     {CommandKind::calibrate, "calibrate"},
     {CommandKind::cancel_calibration, "cancel_calibration"},
     {CommandKind::zero, "zero"},
     {CommandKind::set_config, "set_config"},
     {CommandKind::reboot, "reboot"},
     {CommandKind::set_axis, "set_axis"},
+    {CommandKind::accept_calibration, "accept_calibration"},
+    {CommandKind::discard_calibration, "discard_calibration"},
+}};
+constexpr NameTable<CalibrationState, 5> kCalibrationStates{{
+    {CalibrationState::rejected, "rejected"},
+    {CalibrationState::proposed, "proposed"},
+    {CalibrationState::applied, "applied"},
+    {CalibrationState::discarded, "discarded"},
+    {CalibrationState::expired, "expired"},
+}};
+constexpr NameTable<ZeroAction, 2> kZeroActions{{
+    {ZeroAction::kept, "kept"},
+    {ZeroAction::set_at_first_position, "set_at_first_position"},
+}};
+constexpr NameTable<ZeroSource, 4> kZeroSources{{
+    {ZeroSource::unknown, "unknown"},
+    {ZeroSource::calibration, "calibration"},
+    {ZeroSource::remote, "remote"},
+    {ZeroSource::field_tool, "field_tool"},
 }};
 constexpr NameTable<CommandState, 4> kCommandStates{{
     {CommandState::acknowledged, "acknowledged"},
@@ -85,12 +104,24 @@ const char* name(EventKind value) { return lookupName(kEventKinds, value); }
 const char* name(CommandKind value) { return lookupName(kCommandKinds, value); }
 const char* name(CommandState value) { return lookupName(kCommandStates, value); }
 const char* name(CommandPhase value) { return lookupName(kCommandPhases, value); }
+const char* name(CalibrationState value) { return lookupName(kCalibrationStates, value); }
+const char* name(ZeroAction value) { return lookupName(kZeroActions, value); }
+const char* name(ZeroSource value) { return lookupName(kZeroSources, value); }
 bool fromName(std::string_view text, ErrorCode& value) { return lookupValue(kErrorCodes, text, value); }
 bool fromName(std::string_view text, LinkState& value) { return lookupValue(kLinkStates, text, value); }
 bool fromName(std::string_view text, EventKind& value) { return lookupValue(kEventKinds, text, value); }
 bool fromName(std::string_view text, CommandKind& value) { return lookupValue(kCommandKinds, text, value); }
 bool fromName(std::string_view text, CommandState& value) { return lookupValue(kCommandStates, text, value); }
 bool fromName(std::string_view text, CommandPhase& value) { return lookupValue(kCommandPhases, text, value); }
+bool fromName(std::string_view text, CalibrationState& value) { return lookupValue(kCalibrationStates, text, value); }
+bool fromName(std::string_view text, ZeroAction& value) { return lookupValue(kZeroActions, text, value); }
+bool fromName(std::string_view text, ZeroSource& value) { return lookupValue(kZeroSources, text, value); }
+
+std::string commandKindNames() {
+  std::string out;
+  for (const auto& [kind, text] : kCommandKinds) out += (out.empty() ? "" : ", ") + std::string(text);
+  return out;
+}
 
 const char* typeName(const Message& message) {
   return std::visit([](const auto& m) { return MessageTraits<std::decay_t<decltype(m)>>::type; }, message);

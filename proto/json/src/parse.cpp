@@ -169,8 +169,8 @@ class Reader {
   }
 
   template <class Enum>
-  Enum enumeration(const char* key, Enum fallback) {
-    const json* value = find(key, true);
+  Enum enumeration(const char* key, Enum fallback, bool required = true) {
+    const json* value = find(key, required);
     if (value == nullptr) return fallback;
     if (!value->is_string()) {
       fail(ErrorCode::wrong_type, path(key), "must be a string");
@@ -336,6 +336,24 @@ void readColumns(Reader& r, const json& object, MeasurementColumns& samples) {
   });
 }
 
+// Optional array of at most max_items strings, each at most max_length bytes (absent: empty).
+std::vector<std::string> readTextList(Reader& r, const char* key, std::size_t max_items, std::size_t max_length) {
+  std::vector<std::string> out;
+  const json* list = r.array(key, false, max_items);
+  if (list == nullptr) return out;
+  for (std::size_t i = 0; i < list->size() && r.ok(); ++i) {
+    const json& entry = (*list)[i];
+    if (!entry.is_string()) {
+      r.fail(ErrorCode::wrong_type, r.indexed(key, i), "must be a string");
+    } else if (entry.get_ref<const std::string&>().size() > max_length) {
+      r.fail(ErrorCode::too_large, r.indexed(key, i), "string longer than " + std::to_string(max_length) + " bytes");
+    } else {
+      out.push_back(entry.get<std::string>());
+    }
+  }
+  return out;
+}
+
 std::vector<std::string> readDeviceList(Reader& r) {
   std::vector<std::string> devices;
   const json* list = r.array("devices", true, r.limits().max_devices_per_request);
@@ -390,6 +408,10 @@ void read(Reader& r, const json&, DeviceHello& m) {
   readOptionalVector(r, "centre_mps2", kMaxAccelerationMps2, m.centre_mps2);
   readOptionalVector(r, "zero_reference_mps2", kMaxAccelerationMps2, m.zero_reference_mps2);
   m.t_ns = r.integer<std::int64_t>("t_ns", true, 0, kMaxTime);
+  m.invert = r.boolean("invert", false);
+  m.proposal_pending = r.boolean("proposal_pending", false);
+  m.calibrating = r.boolean("calibrating", false);
+  m.zero_source = r.enumeration("zero_source", ZeroSource::unknown, false);
 }
 
 void read(Reader& r, const json& object, MeasurementBatch& m) {
@@ -431,8 +453,16 @@ void read(Reader& r, const json&, CalibrationResult& m) {
   m.command_id = r.text("command_id", false, r.limits().max_id_length, false);
   m.accepted = r.boolean("accepted", true);
   m.reason = r.text("reason", true, r.limits().max_id_length, true);
-  if (r.ok() && m.accepted != (m.reason == "none")) {
-    r.fail(ErrorCode::invalid_value, "reason", "must be \"none\" exactly when accepted is true");
+  const bool state_given = r.find("state", false) != nullptr;
+  m.state = r.enumeration("state", m.accepted ? CalibrationState::applied : CalibrationState::rejected, false);
+  if (r.ok() && state_given) {
+    const bool has_axis = m.state == CalibrationState::proposed || m.state == CalibrationState::applied;
+    if (m.accepted != has_axis) {
+      r.fail(ErrorCode::invalid_value, "accepted", "must be true exactly when state is proposed or applied");
+    }
+  }
+  if (r.ok() && (m.state == CalibrationState::rejected) == (m.reason == "none")) {
+    r.fail(ErrorCode::invalid_value, "reason", "must be \"none\" exactly when the calibration was not rejected");
   }
   m.warnings = r.integer<std::uint32_t>("warnings", false, 0, 0xFFFF);
   bool present = false;
@@ -452,6 +482,14 @@ void read(Reader& r, const json&, CalibrationResult& m) {
     m.quality.positions_used = q.integer<std::uint32_t>("positions_used", true, 0, 1000);
   }
   m.t_ns = r.integer<std::int64_t>("t_ns", true, 0, kMaxTime);
+  m.weak = r.boolean("weak", false);
+  // 16: one entry per warning bit at most.
+  m.weak_reasons = readTextList(r, "weak_reasons", 16, r.limits().max_id_length);
+  m.advice = readTextList(r, "advice", 16, r.limits().max_text_length);
+  if (r.ok() && m.weak == m.weak_reasons.empty()) {
+    r.fail(ErrorCode::invalid_value, "weak_reasons", "must name the reasons exactly when weak is true");
+  }
+  m.zero_action = r.enumeration("zero_action", ZeroAction::kept, false);
 }
 
 void read(Reader& r, const json&, Event& m) {
@@ -516,7 +554,9 @@ void readCommandArgs(Reader& r, const json& args, CommandKind kind) {
     readAxis(a, "axis", true, axis);
     bool centre_present = false;
     a.vector<3>("centre_mps2", false, kMaxAccelerationMps2, centre_present);
+    a.boolean("invert", false);
   } else if (kind == CommandKind::set_config) {  // fields of the binary set_config; absent = unchanged
+    a.boolean("invert", false);
     a.number("output_rate_hz", false, 0, kMaxRateHz);
     a.boolean("raw_streaming", false);
     a.number("stationary_rate_threshold_radps", false, 0, kMaxRateRadps);
@@ -527,6 +567,9 @@ void readCommandArgs(Reader& r, const json& args, CommandKind kind) {
     if (a.ok() && needed != 0 && needed < 3) {
       a.fail(ErrorCode::out_of_range, a.path("positions_needed"), "must be 0 (device default) or at least 3");
     }
+  } else if (kind == CommandKind::accept_calibration) {
+    a.boolean("accept_weak", false);
+    a.boolean("reset_zero", false);
   }
 }
 

@@ -233,6 +233,10 @@ void write(Writer& w, const DeviceHello& m) {
   if (m.centre_mps2) { w.key("centre_mps2"); w.numbers(*m.centre_mps2); }
   if (m.zero_reference_mps2) { w.key("zero_reference_mps2"); w.numbers(*m.zero_reference_mps2); }
   w.key("t_ns"); w.integer(m.t_ns);
+  w.key("invert"); w.boolean(m.invert);
+  w.key("proposal_pending"); w.boolean(m.proposal_pending);
+  w.key("calibrating"); w.boolean(m.calibrating);
+  w.key("zero_source"); w.string(name(m.zero_source));
 }
 
 void write(Writer& w, const MeasurementBatch& m) {
@@ -287,6 +291,11 @@ void write(Writer& w, const CalibrationResult& m) {
   w.key("positions_used"); w.integer(m.quality.positions_used);
   w.closeObject();
   w.key("t_ns"); w.integer(m.t_ns);
+  w.key("state"); w.string(name(m.state));
+  w.key("weak"); w.boolean(m.weak);
+  w.key("weak_reasons"); w.strings(m.weak_reasons);
+  w.key("advice"); w.strings(m.advice);
+  w.key("zero_action"); w.string(name(m.zero_action));
 }
 
 void write(Writer& w, const Event& m) {

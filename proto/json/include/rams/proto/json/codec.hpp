@@ -55,11 +55,19 @@ const char* name(EventKind value);
 const char* name(CommandKind value);
 const char* name(CommandState value);
 const char* name(CommandPhase value);
+const char* name(CalibrationState value);
+const char* name(ZeroAction value);
+const char* name(ZeroSource value);
 bool fromName(std::string_view text, ErrorCode& value);
 bool fromName(std::string_view text, LinkState& value);
 bool fromName(std::string_view text, EventKind& value);
 bool fromName(std::string_view text, CommandKind& value);
 bool fromName(std::string_view text, CommandState& value);
 bool fromName(std::string_view text, CommandPhase& value);
+bool fromName(std::string_view text, CalibrationState& value);
+bool fromName(std::string_view text, ZeroAction& value);
+bool fromName(std::string_view text, ZeroSource& value);
+// Every command kind's name, comma separated, for error messages that list what is allowed.
+std::string commandKindNames();
 
 }  // namespace rams::proto::json

@@ -60,7 +60,29 @@ enum class EventKind {
   device_reset,          // device restarted (time went back, or a new hello arrived)
 };
 
-enum class CommandKind { calibrate, cancel_calibration, zero, set_config, reboot, set_axis };
+enum class CommandKind {
+  calibrate, cancel_calibration, zero, set_config, reboot, set_axis,
+  accept_calibration,   // apply the calibration the device proposed (args accept_weak, reset_zero)
+  discard_calibration,  // drop it: the device keeps its previous axis and zero
+};
+
+// Where a calibration result stands (rams::proto::CalibrationState, same order and numbers).
+enum class CalibrationState {
+  rejected,   // the fit gave no axis; nothing changed on the device
+  proposed,   // an axis waits for accept_calibration / discard_calibration; the device still uses the previous one
+  applied,    // the proposal was accepted: the device measures about the new axis
+  discarded,  // the proposal was discarded: the previous axis and zero are in use again
+  expired,    // the proposal was not answered within the device's timeout and was dropped
+};
+
+// What a calibration did to the zero (rams::proto::ZeroAction, same numbers).
+enum class ZeroAction {
+  kept,                   // the existing zero is kept
+  set_at_first_position,  // the zero is the first calibration stop
+};
+
+// Who set the device's zero, as the device remembers it (rams::proto::ZeroSource, same numbers).
+enum class ZeroSource { unknown, calibration, remote, field_tool };
 
 // Progress of a command as the gateway reports it to the server.
 enum class CommandState { acknowledged, done, failed, timed_out };
@@ -138,6 +160,10 @@ struct DeviceHello {  // a device appeared on the gateway (binary hello relayed)
   std::optional<std::array<double, 3>> zero_reference_mps2;  // mean accel at the zero position in B, m/s²
                                                               // (absent: no zero set)
   std::int64_t t_ns = 0;            // UTC ns when the gateway received the hello
+  bool invert = false;              // the user flipped the positive direction of the angle
+  bool proposal_pending = false;    // a calibration result waits for accept / discard
+  bool calibrating = false;         // a calibration is running
+  ZeroSource zero_source = ZeroSource::unknown;  // who set the present zero
   bool operator==(const DeviceHello&) const = default;
 };
 
@@ -177,6 +203,12 @@ struct CalibrationResult {  // gateway -> server, and server -> browser (same me
   std::array<double, 3> centre_mps2{};  // centre of the gravity circle in B, m/s²
   AxisQuality quality;
   std::int64_t t_ns = 0;
+  // Absent on the wire (an older gateway): applied when accepted, else rejected.
+  CalibrationState state = CalibrationState::rejected;
+  bool weak = false;                      // the result needs an explicit "accept anyway"
+  std::vector<std::string> weak_reasons;  // names of the warning bits that make it weak (non-empty exactly when weak)
+  std::vector<std::string> advice;        // one plain-word sentence per warning bit set, for the operator
+  ZeroAction zero_action = ZeroAction::kept;
   bool operator==(const CalibrationResult&) const = default;
 };
 
