@@ -9,6 +9,7 @@
 #include <numbers>
 
 #include "hub.hpp"
+#include "rams/proto/json/codec.hpp"
 #include "rams/server/server.hpp"
 #include "rams/server/log.hpp"
 
@@ -103,6 +104,20 @@ std::string textField(const json& body, const std::string& name, bool required, 
                    "field '" + name + "' is longer than " + std::to_string(max_length) + " bytes"};
   }
   return text;
+}
+
+// What a positive angle means on this surface, in the operator's words ("trailing edge down"): shown next to
+// every reading, so it must be plain printable text.
+std::string positiveDirection(const json& body) {
+  std::string label = textField(body, "positive_direction", true, 64);
+  for (const unsigned char c : label) {
+    if (c < 0x20 || c == 0x7F) {
+      throw ApiError{http::status::bad_request, "bad_body", "field 'positive_direction' must not contain control characters"};
+    }
+  }
+  const auto first = label.find_first_not_of(' ');
+  label = first == std::string::npos ? std::string() : label.substr(first, label.find_last_not_of(' ') - first + 1);
+  return label;
 }
 
 int64_t testIdFrom(const Call& call) {
@@ -233,14 +248,39 @@ json seriesJson(Call& call, const std::vector<Segment>& segments, int64_t max_po
 }
 
 // ---- commands ----
+// A weak proposal is applied only on an explicit "accept anyway": the operator must have seen why it is weak.
+void checkAcceptable(Call& call, const std::string& serial, const json& args) {
+  const auto device = store::device(call.db, serial);
+  if (!device) return;
+  const json& proposal = (*device)["proposal"];
+  if (proposal.is_null()) {
+    // The device is the judge when the server's view may be stale (its hello says a proposal waits).
+    if ((*device)["info"].value("proposal_pending", false)) return;
+    throw ApiError{http::status::conflict, "no_proposal",
+                   "no calibration result of " + serial + " waits to be accepted: calibrate first"};
+  }
+  if (!proposal.value("weak", false) || args.value("accept_weak", false)) return;
+  std::string reasons;
+  for (const auto& reason : proposal.value("weak_reasons", json::array())) {
+    if (reason.is_string()) reasons += (reasons.empty() ? "" : ", ") + reason.get<std::string>();
+  }
+  std::string advice;
+  for (const auto& line : proposal.value("advice", json::array())) {
+    if (line.is_string()) advice += (advice.empty() ? "" : "; ") + line.get<std::string>();
+  }
+  throw ApiError{http::status::conflict, "needs_confirmation",
+                 "the calibration result of " + serial + " is weak (" + (reasons.empty() ? "unspecified" : reasons) +
+                     ")" + (advice.empty() ? "" : ": " + advice) +
+                     ". Send args.accept_weak = true to accept it anyway, or discard it and calibrate again"};
+}
+
 ApiResult postCommand(Call& call) {
   const std::string serial = call.path.at("serial");
   requireDevice(call, serial);
   pj::CommandKind kind;
   if (!pj::fromName(call.path.at("kind"), kind)) {
     throw ApiError{http::status::not_found, "not_found",
-                   "unknown command '" + call.path.at("kind") +
-                       "' (calibrate, cancel_calibration, zero, set_config, set_axis, reboot)"};
+                   "unknown command '" + call.path.at("kind") + "' (" + pj::commandKindNames() + ")"};
   }
   json body = call.request.body().empty() ? json::object() : parseBody(call);
   json args = json::object();
@@ -257,6 +297,16 @@ ApiResult postCommand(Call& call) {
     }
     timeout_ms = body["timeout_ms"].get<int64_t>();
   }
+  // The gateway checks the arguments with the same codec; checking here answers a bad argument with 400 at once
+  // instead of a failed command later.
+  {
+    pj::Command probe{"0", serial, kind, args, static_cast<uint32_t>(timeout_ms)};
+    const auto parsed = pj::parseMessage(pj::serialize(probe));
+    if (const auto* error = std::get_if<pj::ParseError>(&parsed)) {
+      throw ApiError{http::status::bad_request, "bad_body", error->message};
+    }
+  }
+  if (kind == pj::CommandKind::accept_calibration) checkAcceptable(call, serial, args);
   const std::string who = call.who.name;
   const std::string kind_name = pj::name(kind);
   const int64_t now = nowNs();
@@ -379,9 +429,19 @@ const std::vector<Route>& routeTable() {
        [](Call& call) {
          const std::string serial = call.path.at("serial");
          requireDevice(call, serial);
-         const std::string name = textField(parseBody(call), "name", true, 128);
-         write<bool>(call, [=](Database& db) { return store::renameDevice(db, serial, name); });
-         call.context.hub->deviceRenamed(serial, name);
+         const json body = parseBody(call);
+         if (!body.contains("name") && !body.contains("positive_direction")) {
+           throw ApiError{http::status::bad_request, "bad_body", "give 'name' and/or 'positive_direction'"};
+         }
+         if (body.contains("positive_direction")) {
+           const std::string label = positiveDirection(body);
+           write<bool>(call, [=](Database& db) { return store::setPositiveDirection(db, serial, label); });
+         }
+         if (body.contains("name")) {
+           const std::string name = textField(body, "name", true, 128);
+           write<bool>(call, [=](Database& db) { return store::renameDevice(db, serial, name); });
+           call.context.hub->deviceRenamed(serial, name);
+         }
          auto device = store::device(call.db, serial);
          return ok(device.value_or(json::object()), call);
        }},

@@ -355,11 +355,19 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
                         {"axis", hello.axis ? nlohmann::json(*hello.axis) : nlohmann::json()},
                         {"centre_mps2", hello.centre_mps2 ? nlohmann::json(*hello.centre_mps2) : nlohmann::json()},
                         {"zero_reference_mps2",
-                         hello.zero_reference_mps2 ? nlohmann::json(*hello.zero_reference_mps2) : nlohmann::json()}};
+                         hello.zero_reference_mps2 ? nlohmann::json(*hello.zero_reference_mps2) : nlohmann::json()},
+                        {"invert", hello.invert},
+                        {"proposal_pending", hello.proposal_pending},
+                        {"calibrating", hello.calibrating},
+                        {"zero_source", pj::name(hello.zero_source)}};
     const std::string gateway = gateway_id_;
     log(LogLevel::info, "device_hello", {{"gateway", gateway}, {"device", hello.device}, {"firmware", hello.firmware_version}});
     enqueue({[hello, info, gateway](Database& db) {
                store::deviceHello(db, hello.device, hello.firmware_version, info, gateway, nowNs());
+               store::followZero(db, hello.device, hello.zero_reference_mps2, pj::name(hello.zero_source), hello.t_ns);
+               // The device is the truth about its proposal: one it no longer holds is gone (answered by the
+               // field tool, expired while the link was down, lost in a restart).
+               if (!hello.proposal_pending) store::clearProposal(db, hello.device);
              },
              nullptr});
   }
@@ -383,10 +391,16 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
 
   void handle(pj::CalibrationResult& result) {
     context_.hub->publish(result.device, result, false);
-    if (result.accepted) context_.hub->deviceCalibrated(result.device, result.axis);
+    // A proposal is not in use yet: the device measures about the new axis only once it is applied.
+    if (result.state == pj::CalibrationState::applied) context_.hub->deviceCalibrated(result.device, result.axis);
+    const std::string state = pj::name(result.state);
     nlohmann::json record{{"ok", result.accepted}, {"reason", result.reason}, {"axis", result.axis},
                           {"centre_mps2", result.centre_mps2},
                           {"warnings", result.warnings},
+                          {"weak", result.weak},
+                          {"weak_reasons", result.weak_reasons},
+                          {"advice", result.advice},
+                          {"zero_action", pj::name(result.zero_action)},
                           // The one-number quality: predicted 1-sigma direction error of the axis, rad.
                           {"quality", result.quality.axis_sigma_rad},
                           {"quality_figures",
@@ -400,8 +414,9 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     const auto command_id = result.command_id;
     const auto t = result.t_ns;
     const std::string gateway = gateway_id_;
-    log(LogLevel::info, "calibration_result", {{"device", device}, {"accepted", result.accepted}, {"reason", result.reason}});
-    enqueue({[device, command_id, t, record, gateway](Database& db) {
+    log(LogLevel::info, "calibration_result",
+        {{"device", device}, {"state", state}, {"reason", result.reason}, {"weak", result.weak}});
+    enqueue({[device, command_id, t, record, gateway, state](Database& db) {
                std::optional<int64_t> id;
                std::string who = "gateway " + gateway + " (local)";
                if (!command_id.empty()) {
@@ -417,7 +432,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
                  else id.reset();
                  query.reset();
                }
-               store::insertCalibration(db, device, id, who, record, t);
+               store::recordCalibration(db, device, id, who, state, record, t);
              },
              nullptr});
   }

@@ -109,6 +109,13 @@ CREATE TABLE tokens (
 DELETE FROM events WHERE id NOT IN (SELECT min(id) FROM events GROUP BY device_serial, kind, t_ns, detail);
 CREATE UNIQUE INDEX events_unique ON events(device_serial, kind, t_ns, detail);
 )sql",
+    // v3: what the operator must see to trust a reading: the positive direction in words, who set the zero and
+    // when (the device only knows where), and the calibration result that waits for accept or discard.
+    R"sql(
+ALTER TABLE devices ADD COLUMN positive_direction TEXT NOT NULL DEFAULT '';
+ALTER TABLE devices ADD COLUMN zero TEXT;       -- JSON {reference_mps2, source, set_ns, set_by}; NULL = no zero
+ALTER TABLE devices ADD COLUMN proposal TEXT;   -- JSON of the pending calibration result; NULL = none waits
+)sql",
 };
 }  // namespace
 

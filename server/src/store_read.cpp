@@ -21,10 +21,14 @@ json deviceRow(Statement& row) {
               {"gateway_id", row.columnText(4)},
               {"first_seen_ns", row.columnInt(5)},
               {"last_seen_ns", row.columnInt(6)},
-              {"last_batch_seq", row.columnInt(7)}};
+              {"last_batch_seq", row.columnInt(7)},
+              {"positive_direction", row.columnText(8)},
+              {"zero", row.columnIsNull(9) ? json() : parseOr(row.columnText(9), json())},
+              {"proposal", row.columnIsNull(10) ? json() : parseOr(row.columnText(10), json())}};
 }
 constexpr const char* kDeviceColumns =
-    "SELECT serial, name, firmware, info, gateway_id, first_seen_ns, last_seen_ns, last_batch_seq FROM devices ";
+    "SELECT serial, name, firmware, info, gateway_id, first_seen_ns, last_seen_ns, last_batch_seq, positive_direction, "
+    "zero, proposal FROM devices ";
 
 json commandRow(Statement& row) {
   return json{{"id", row.columnInt(0)},         {"device", row.columnText(1)},
@@ -72,7 +76,10 @@ json listTokens(Database& db) {
 json listDevices(Database& db) {
   json out = json::array();
   auto& query = db.cached(std::string(kDeviceColumns) + "ORDER BY serial");
-  while (query.step()) out.push_back(deviceRow(query));
+  while (query.step()) {
+    out.push_back(deviceRow(query));
+    out.back()["invert"] = out.back()["info"].value("invert", false);
+  }
   query.reset();
   return out;
 }
@@ -84,6 +91,7 @@ std::optional<json> device(Database& db, const std::string& serial) {
   if (query.step()) out = deviceRow(query);
   query.reset();
   if (!out) return out;
+  (*out)["invert"] = (*out)["info"].value("invert", false);
   // The newest calibration is part of what an operator wants on the detail page.
   json calibrations = listCalibrations(db, serial, 1);
   (*out)["last_calibration"] = calibrations.empty() ? json() : calibrations[0];
@@ -175,14 +183,18 @@ json listCalibrations(Database& db, const std::string& serial, int64_t limit) {
   query.bind(1, serial).bind(2, limit);
   json out = json::array();
   while (query.step()) {
+    json result = parseOr(query.columnText(7), json::object());
+    // Rows stored before calibration became a transaction have no state: ok meant the axis was in use.
+    const std::string state = result.value("state", query.columnInt(4) != 0 ? "applied" : "rejected");
     out.push_back({{"id", query.columnInt(0)},
+                   {"state", state},
                    {"command_id", query.columnIsNull(1) ? json() : json(query.columnInt(1))},
                    {"triggered_by", query.columnText(2)},
                    {"t_ns", query.columnInt(3)},
                    {"ok", query.columnInt(4) != 0},
                    {"quality", query.columnIsNull(5) ? json() : json(query.columnDouble(5))},
                    {"axis", query.columnIsNull(6) ? json() : parseOr(query.columnText(6), json())},
-                   {"result", parseOr(query.columnText(7), json::object())}});
+                   {"result", std::move(result)}});
   }
   query.reset();
   return out;

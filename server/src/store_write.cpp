@@ -270,6 +270,99 @@ int64_t insertCalibration(Database& db, const std::string& serial, std::optional
   return id;
 }
 
+bool setPositiveDirection(Database& db, const std::string& serial, const std::string& label) {
+  db.cached("UPDATE devices SET positive_direction=? WHERE serial=?").bind(1, label).bind(2, serial).run();
+  return db.changes() == 1;
+}
+
+bool followZero(Database& db, const std::string& serial, const std::optional<std::array<double, 3>>& reference,
+                const std::string& source, int64_t t_ns) {
+  const int64_t device_id = ensureDevice(db, serial, t_ns);
+  auto& read = db.cached("SELECT zero FROM devices WHERE id=?");
+  read.bind(1, device_id);
+  nlohmann::json old;
+  if (read.step() && !read.columnIsNull(0)) old = nlohmann::json::parse(read.columnText(0), nullptr, false);
+  read.reset();
+  if (!old.is_object()) old = nlohmann::json();
+  if (!reference) {
+    if (old.is_null()) return false;
+    db.cached("UPDATE devices SET zero=NULL WHERE id=?").bind(1, device_id).run();
+    insertEvent(db, serial, "zero_changed", {{"reference_mps2", nullptr}, {"source", source}, {"set_by", ""}}, t_ns);
+    return true;
+  }
+  const nlohmann::json now_reference = *reference;
+  if (!old.is_null() && old.value("reference_mps2", nlohmann::json()) == now_reference) return false;
+  // The device knows where its zero is, not who asked for it: the newest server command that set a zero since the
+  // previous change did; none means it was set without the server (ramsctl, the field tool).
+  const int64_t since = old.is_null() ? 0 : old.value("set_ns", int64_t{0});
+  auto& command = db.cached(
+      "SELECT requested_by, updated_ns FROM commands WHERE device_serial=? AND state='done' AND updated_ns>=? AND "
+      "(kind='zero' OR (kind='accept_calibration' AND json_valid(args) AND json_extract(args, '$.reset_zero') = 1)) "
+      "ORDER BY updated_ns DESC, id DESC LIMIT 1");
+  command.bind(1, serial).bind(2, since);
+  std::string set_by = "field tool";
+  int64_t set_ns = t_ns;
+  if (command.step()) {
+    set_by = command.columnText(0);
+    set_ns = command.columnInt(1);
+  }
+  command.reset();
+  const nlohmann::json zero{{"reference_mps2", now_reference}, {"source", source}, {"set_ns", set_ns}, {"set_by", set_by}};
+  db.cached("UPDATE devices SET zero=? WHERE id=?").bind(1, zero.dump()).bind(2, device_id).run();
+  insertEvent(db, serial, "zero_changed", zero, t_ns);
+  return true;
+}
+
+int64_t recordCalibration(Database& db, const std::string& serial, std::optional<int64_t> command_id,
+                          const std::string& triggered_by, const std::string& state, const nlohmann::json& result,
+                          int64_t t_ns) {
+  nlohmann::json row = result;
+  // "ok" = the device measures about this axis now; a proposal is not that yet.
+  row["ok"] = state == "applied";
+  row["state"] = state;
+  const int64_t id = insertCalibration(db, serial, command_id, triggered_by, row, t_ns);
+  const int64_t device_id = ensureDevice(db, serial, t_ns);
+  if (state == "proposed") {
+    nlohmann::json proposal = result;
+    proposal["calibration_id"] = id;
+    proposal["command_id"] = command_id ? nlohmann::json(*command_id) : nlohmann::json();
+    proposal["t_ns"] = t_ns;
+    proposal["triggered_by"] = triggered_by;
+    db.cached("UPDATE devices SET proposal=? WHERE id=?").bind(1, proposal.dump()).bind(2, device_id).run();
+  } else if (state == "applied" || state == "discarded" || state == "expired") {
+    db.cached("UPDATE devices SET proposal=NULL WHERE id=?").bind(1, device_id).run();
+  }
+  // Who answered the proposal: the newest accept or discard command of the device that the device did not refuse
+  // (its result and the device's answer can arrive in either order); an expiry is the device's own timeout.
+  nlohmann::json answered_by;
+  if (state == "applied" || state == "discarded") {
+    auto& answer = db.cached(
+        "SELECT requested_by FROM commands WHERE device_serial=? AND kind=? AND state NOT IN ('failed', 'timed_out') "
+        "AND created_ns>=? ORDER BY id DESC LIMIT 1");
+    answer.bind(1, serial).bind(2, state == "applied" ? "accept_calibration" : "discard_calibration")
+        .bind(3, t_ns - 600'000'000'000);
+    answered_by = answer.step() ? nlohmann::json(answer.columnText(0)) : nlohmann::json("field tool");
+    answer.reset();
+  } else if (state == "expired") {
+    answered_by = "nobody: the device dropped the proposal after its timeout";
+  }
+  insertEvent(db, serial, "calibration_" + state,
+              {{"calibration_id", id},
+               {"answered_by", answered_by},
+               {"command_id", command_id ? nlohmann::json(*command_id) : nlohmann::json()},
+               {"by", triggered_by},
+               {"reason", result.value("reason", "")},
+               {"weak", result.value("weak", false)},
+               {"weak_reasons", result.value("weak_reasons", nlohmann::json::array())},
+               {"zero_action", result.value("zero_action", "kept")}},
+              t_ns);
+  return id;
+}
+
+void clearProposal(Database& db, const std::string& serial) {
+  db.cached("UPDATE devices SET proposal=NULL WHERE serial=? AND proposal IS NOT NULL").bind(1, serial).run();
+}
+
 int64_t createTest(Database& db, const nlohmann::json& body, int64_t now_ns) {
   const int64_t start = body.value("start_ns", now_ns);
   db.cached("INSERT INTO tests(name, aircraft, operator, notes, start_ns, created_ns) VALUES(?,?,?,?,?,?)")

@@ -1,7 +1,8 @@
 """Full chain over TLS: two simulated devices -> pty -> gateway -> wss WebSocket -> server -> SQLite -> REST and live WebSocket.
 Checked exactly: rows stored per device == samples the device sent == samples the gateway decoded; stored times
 strictly increasing; every live sample equals the stored one with the same time. Remote calibration goes
-REST -> server -> gateway -> device and its result comes back (command done with code ok, calibration stored)."""
+REST -> server -> gateway -> device and its result comes back (command done with code ok, a proposal stored), and
+the proposal is accepted (applied on the device)."""
 import asyncio
 import json
 import math
@@ -53,8 +54,16 @@ async def test():
 
         final = await wait_until("the calibration to finish", 70, command_finished, interval=0.5)
         check(final["state"] == "done" and final["code"] in ("ok", ""), f"calibration ended {final}")
-        calibrations = s.get_json(f"/api/v1/devices/{DEVICES[0]}/calibrations")["calibrations"]
-        check(len(calibrations) >= 1, f"no calibration stored: {calibrations}")
+        # The fit is a proposal until accepted; a weak one needs accept_weak (the dashboard's "Accept anyway").
+        proposal = s.get_json(f"/api/v1/devices/{DEVICES[0]}")["proposal"]
+        check(proposal is not None, "no proposal waits after the calibration")
+        log(f"proposal: weak {proposal['weak']} {proposal['weak_reasons']}")
+        status, body = s.http("POST", f"/api/v1/devices/{DEVICES[0]}/commands/accept_calibration",
+                              body={"args": {"accept_weak": proposal["weak"]}}, token=s.operator)
+        check(status == 202, f"accept_calibration -> {status} {body!r}")
+        calibrations = await wait_until("the proposal to be applied", 20, lambda: [
+            c for c in s.get_json(f"/api/v1/devices/{DEVICES[0]}/calibrations")["calibrations"] if c["state"] == "applied"],
+            interval=0.3)
         axis = calibrations[0]["axis"]
         error = math.degrees(math.acos(min(1.0, abs(sum(a * b for a, b in zip(axis, AXIS))))))
         log(f"calibration stored: axis {axis}, {error:.3f} deg from the true axis")

@@ -152,6 +152,7 @@ TEST_F(IngestTest, DeviceHelloStatusEventsAndCalibrationAreStored) {
   result.device = "dev-H";
   result.accepted = true;
   result.reason = "none";
+  result.state = pj::CalibrationState::applied;
   result.axis = {0, 0, 1};
   result.quality.positions_used = 3;
   result.t_ns = kT0 + 2;
@@ -162,9 +163,12 @@ TEST_F(IngestTest, DeviceHelloStatusEventsAndCalibrationAreStored) {
   EXPECT_EQ(device["firmware"], "1.2.3");
   EXPECT_EQ(device["info"]["sample_rate_hz"], 1000.0);
   EXPECT_EQ(device["last_calibration"]["ok"], true);
-  const auto events = get(port_, "/api/v1/events?device=dev-H").parsed()["events"];
+  json events = json::array();
+  const json all_events = get(port_, "/api/v1/events?device=dev-H").parsed()["events"];
+  for (const auto& e : all_events) {
+    if (e["kind"] == "measurements_dropped") events.push_back(e);  // the calibration is an event of its own
+  }
   ASSERT_EQ(events.size(), 1u);
-  EXPECT_EQ(events[0]["kind"], "measurements_dropped");
   EXPECT_EQ(events[0]["detail"]["count"], 17);
   const auto calibrations = get(port_, "/api/v1/devices/dev-H/calibrations").parsed()["calibrations"];
   ASSERT_EQ(calibrations.size(), 1u);

@@ -242,6 +242,7 @@ TEST_F(CommandTest, CommandIsRoutedToTheGatewayAndItsResultsArePushedLive) {
   calibration.command_id = command->id;
   calibration.accepted = true;
   calibration.reason = "none";
+  calibration.state = pj::CalibrationState::applied;
   calibration.axis = {1, 0, 0};
   ASSERT_TRUE(gateway->send(calibration));
   result.state = pj::CommandState::done;

@@ -1,7 +1,7 @@
 """rams-server --device: a simulated device on a pseudo-terminal read by the server itself (the gateway's device
 link in-process, issue 5 §2), no separate gateway. Checked: the device appears (gateway "local"), every sample the
-device sent is stored exactly once, a REST calibrate command reaches the device and finishes done, the accepted
-axis shows in the device list, and the server exits cleanly on SIGTERM. Uses the e2e harness (tests/e2e)."""
+device sent is stored exactly once, a REST calibrate command reaches the device and finishes done (a proposal,
+then accepted), the accepted axis shows in the device list, and the server exits cleanly on SIGTERM. Uses the e2e harness (tests/e2e)."""
 import asyncio
 import json
 import os
@@ -40,7 +40,18 @@ async def test():
 
         final = await wait_until("the calibration to finish", 70, finished, interval=0.5)
         check(final["state"] == "done", f"calibration ended {final}")
-        listed = next(d for d in s.get_json("/api/v1/devices")["devices"] if d["serial"] == SERIAL)
+        # The fit is a proposal: accepting it (anyway, when weak) applies it on the device.
+        proposal = s.get_json(f"/api/v1/devices/{SERIAL}")["proposal"]
+        check(proposal is not None, "no proposal waits after the calibration")
+        status, body = s.http("POST", f"/api/v1/devices/{SERIAL}/commands/accept_calibration",
+                              body={"args": {"accept_weak": proposal["weak"]}}, token=s.operator)
+        check(status == 202, f"accept_calibration -> {status} {body!r}")
+
+        def applied():
+            listed = next(d for d in s.get_json("/api/v1/devices")["devices"] if d["serial"] == SERIAL)
+            return listed if listed["proposal"] is None and listed["info"].get("axis") else None
+
+        listed = await wait_until("the proposal to be applied", 20, applied, interval=0.3)
         axis = listed["info"].get("axis")
         check(isinstance(axis, list) and len(axis) == 3, f"device list shows axis {axis!r} after calibration")
         log(f"calibrated through the local link: axis {axis}")

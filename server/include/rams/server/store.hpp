@@ -14,7 +14,7 @@
 namespace rams::server {
 
 // Current schema version (PRAGMA user_version) after migrate().
-inline constexpr int kSchemaVersion = 2;
+inline constexpr int kSchemaVersion = 3;
 
 // Width of the two summary levels that make long-range history queries cheap (UTC nanoseconds).
 inline constexpr int64_t kSummaryFineNs = 100'000'000;     // 100 ms
@@ -63,6 +63,19 @@ void deviceHello(Database& db, const std::string& serial, const std::string& fir
                  const std::string& gateway_id, int64_t now_ns);
 void deviceSeen(Database& db, const std::string& serial, const std::string& gateway_id, int64_t now_ns);
 bool renameDevice(Database& db, const std::string& serial, const std::string& name);
+bool setPositiveDirection(Database& db, const std::string& serial, const std::string& label);
+/// Follows the zero the device reports in its hello (absent: no zero). A changed zero is attributed to the newest
+/// server command that set one (zero, or accept_calibration with reset_zero) finished since the last change,
+/// else to "field tool"; each change is stored as a zero_changed event. Returns true when the zero changed.
+bool followZero(Database& db, const std::string& serial, const std::optional<std::array<double, 3>>& reference,
+                const std::string& source, int64_t t_ns);
+/// Stores a calibration result: the calibrations row, a calibration_<state> event, and the device's pending
+/// proposal (set by proposed, cleared by applied, discarded, expired). Only an applied result changes info.axis.
+int64_t recordCalibration(Database& db, const std::string& serial, std::optional<int64_t> command_id,
+                          const std::string& triggered_by, const std::string& state, const nlohmann::json& result,
+                          int64_t t_ns);
+/// Clears a proposal the device no longer holds (its hello says none is pending).
+void clearProposal(Database& db, const std::string& serial);
 /// Returns the new event's id, or 0 when the same event (device, kind, time, detail) is already stored.
 int64_t insertEvent(Database& db, const std::optional<std::string>& serial, const std::string& kind,
                     const nlohmann::json& detail, int64_t t_ns);
