@@ -24,3 +24,11 @@ foreach(name live calibration tests reconnect)
       --chromium ${RAMS_CHROMIUM} --artifacts ${web_artifacts} --timeout 120)
   set_tests_properties(web_${name} PROPERTIES LABELS browser TIMEOUT 140)
 endforeach()
+# The calibration proposal against a fake gateway in the test process (node's WebSocket client, behind a flag in
+# node 20), so the device's answers (a weak result, the applied one) are scripted.
+add_test(NAME web_proposal
+  COMMAND ${RAMS_NODE} --experimental-websocket ${CMAKE_CURRENT_SOURCE_DIR}/proposal.test.mjs
+    --server $<TARGET_FILE:rams-server> --gateway $<TARGET_FILE:rams-gateway> --sim $<TARGET_FILE:rams-device-sim>
+    --web-root ${RAMS_WEB_DIST} --playwright-core ${CMAKE_SOURCE_DIR}/web/node_modules/playwright-core
+    --chromium ${RAMS_CHROMIUM} --artifacts ${web_artifacts} --timeout 120)
+set_tests_properties(web_proposal PROPERTIES LABELS browser TIMEOUT 140)

@@ -1,4 +1,5 @@
-// Remote calibration through the UI: positions 1-2-3, hold still, axis and quality, accept; zero with confirmation.
+// Remote calibration through the UI with the real device: positions 1-2-3, hold still, the proposal with its axis and
+// quality, accept (or accept anyway when weak); zero with confirmation; a second proposal discarded on the device.
 import { artifact, check, openBrowser, rest, run, startChain, waitFor } from './harness.mjs';
 
 const SERIAL = 'RAMS-SIM-0001';
@@ -31,17 +32,20 @@ await run('calibration', async () => {
   await waitFor('position 2 captured', async () => (await steps.nth(1).getAttribute('data-state')) === 'done', 20000, 50);
   const result = panel.locator('[data-testid=result]');
   await result.waitFor({ state: 'visible', timeout: 30000 });
+  await waitFor('the result is a proposal', async () => (await result.getAttribute('data-state')) === 'proposed', 10000, 50);
   const text = await result.textContent();
-  check(text.includes('Axis found'), 'axis found');
+  check(/Axis proposed|Weak axis proposed/.test(text), 'axis proposed');
   check(/Axis v in B\(0\.17\d\d, 0\.98\d\d, -0\.05\d\d\)/.test(text), `axis vector matches the simulated hinge (${text.slice(0, 80)})`);
   check(text.includes('Axis direction 1σ') && text.includes('Positions used3'), 'quality figures shown');
   await page.screenshot({ path: artifact('calibration-result.png') });
   const stored = (await rest(chain, `/devices/${SERIAL}/calibrations`)).calibrations;
-  check(stored.length >= 1 && stored[0].ok, 'calibration stored on the server');
+  check(stored.length >= 1 && stored[0].state === 'proposed', 'proposal stored on the server');
   check(await steps.nth(2).getAttribute('data-state') === 'done', 'all three positions shown captured');
-  await panel.getByRole('button', { name: 'Accept' }).click();
-  check(await result.isHidden(), 'accepted result closes');
-  check((await panel.locator('.meta').first().textContent()).includes('0.17'), 'current axis shown after accept');
+  const weak = (await result.getAttribute('data-quality')) === 'weak';
+  await panel.getByRole('button', { name: weak ? 'Accept anyway' : 'Accept', exact: true }).click();
+  await waitFor('the proposal is applied on the device', async () => (await result.getAttribute('data-state')) === 'applied', 15000, 100);
+  check((await result.textContent()).includes('The zero was kept.'), 'the result says the zero was kept');
+  await waitFor('current axis shown after accept', async () => (await panel.locator('.meta').first().textContent()).includes('0.17'), 10000, 100);
 
   await panel.getByRole('button', { name: 'Set zero…' }).click();
   const dialog = page.locator('#confirm-dialog');
@@ -52,13 +56,17 @@ await run('calibration', async () => {
   const commands = (await rest(chain, `/commands?device=${SERIAL}`)).commands;
   check(commands.some((c) => c.kind === 'zero' && c.state === 'done'), 'zero command done on the server');
 
-  // A second calibration that the operator discards: the device goes back to the first axis.
-  await panel.getByRole('button', { name: 'Calibrate' }).click();
-  const discard = panel.getByRole('button', { name: 'Discard, use the previous axis' });
+  // A second calibration that the operator discards: the device keeps the first axis.
+  const before = (await rest(chain, `/devices/${SERIAL}`)).info.axis;
+  await panel.getByRole('button', { name: /Calibrate|Try again/ }).click();
+  const discard = panel.getByRole('button', { name: 'Discard' });
   await discard.waitFor({ timeout: 30000 });
   await discard.click();
-  await waitFor('previous axis restored on the device', async () => /previous axis again/.test(await page.locator('#notice').textContent()), 15000, 100);
-  const restored = (await rest(chain, `/commands?device=${SERIAL}`)).commands.find((c) => c.kind === 'set_axis');
-  check(restored?.state === 'done' && Math.abs(restored.args.axis[0] - stored[0].axis[0]) < 1e-6, 'set_axis with the first axis done');
+  await waitFor('the proposal is discarded on the device', async () => (await result.getAttribute('data-state')) === 'discarded', 15000, 100);
+  const after = await waitFor('the device reports no proposal', async () => {
+    const device = await rest(chain, `/devices/${SERIAL}`);
+    return device.proposal === null && device.info.proposal_pending === false ? device : null;
+  }, 10000, 200);
+  check(after.info.axis.every((x, i) => Math.abs(x - before[i]) < 1e-6), 'the first axis is still the device\'s axis');
   check(!page.errors, 'no page errors');
 });

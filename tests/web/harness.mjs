@@ -65,7 +65,7 @@ function start(name, file, args, ready, waitMs = 20000) {
   });
 }
 
-function addToken(role, name) {
+export function addToken(role, name) {
   const out = execFileSync(options.server, ['token', 'add', '--role', role, '--name', name, '--data-dir', dataDir], { encoding: 'utf8', timeout: 10000 });
   const token = /rams_[0-9a-f]+/.exec(out)?.[0];
   if (!token) throw new Error(`no token in: ${out}`);

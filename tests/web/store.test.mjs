@@ -83,3 +83,41 @@ test('a rejected calibration keeps the axis, an accepted one sets it', () => {
   store.applyLive({ type: 'calibration_result', device: 'D1', accepted: true, reason: 'none', axis: [0, 1, 0], centre_mps2: [0, 0, 0], quality: {} });
   assert.deepEqual(store.devices.get('D1').axis, [0, 1, 0]);
 });
+
+test('a proposed axis is not in use; only an applied one sets the axis, a discard clears the proposal', () => {
+  const store = new Store();
+  store.applyRest({ serial: 'D1', info: { axis: [1, 0, 0] }, proposal: null, zero: null });
+  const proposal = { type: 'calibration_result', device: 'D1', accepted: true, reason: 'none', state: 'proposed', weak: true,
+    weak_reasons: ['positions_merged'], advice: ['hold positions at least 10 degrees apart'], axis: [0, 1, 0], centre_mps2: [0, 0, 0], quality: {}, t_ns: 5 };
+  store.applyLive(proposal);
+  assert.deepEqual(store.devices.get('D1').axis, [1, 0, 0]);
+  assert.equal(store.devices.get('D1').proposal_pending, true);
+  assert.equal(store.calibration('D1').result.state, 'proposed');
+  store.applyLive({ ...proposal, state: 'discarded', accepted: false, t_ns: 6 });
+  assert.deepEqual(store.devices.get('D1').axis, [1, 0, 0]);
+  assert.equal(store.devices.get('D1').proposal, null);
+  store.applyLive({ ...proposal, t_ns: 7 });
+  store.applyLive({ ...proposal, state: 'applied', t_ns: 8 });
+  assert.deepEqual(store.devices.get('D1').axis, [0, 1, 0]);
+});
+
+test('after a reconnect the calibration tab follows the device, not what the page saw before', () => {
+  const store = new Store();
+  store.applyLive({ type: 'calibration_result', device: 'D1', accepted: true, reason: 'none', state: 'applied', axis: [0, 1, 0], quality: {}, t_ns: 1 });
+  store.applyRest({ serial: 'D1', info: { axis: [0, 1, 0] }, proposal: null }, { snapshot: true });
+  assert.equal(store.calibration('D1').result, null, 'no stale "finished"');
+  // A proposal the server holds is shown as one, with its advice.
+  store.applyRest({ serial: 'D1', info: { axis: [0, 1, 0], proposal_pending: true },
+    proposal: { t_ns: 9, weak: true, weak_reasons: ['gyro_axis_used'], advice: ['a'], axis: [1, 0, 0], quality_figures: { positions_used: 2 } } }, { snapshot: true });
+  const shown = store.calibration('D1').result;
+  assert.equal(shown.state, 'proposed');
+  assert.equal(shown.weak, true);
+  assert.deepEqual(shown.advice, ['a']);
+  assert.equal(shown.quality.positions_used, 2);
+});
+
+test('the step flag of a sample is kept in the history for the chart', () => {
+  const store = new Store();
+  store.applyLive(batch(0, 3, { status: [3, 3 | (1 << 11), 3] }));
+  assert.deepEqual(store.devices.get('D1').history.since(-Infinity)[2], [3, 3 | (1 << 11), 3]);
+});

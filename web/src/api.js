@@ -64,6 +64,7 @@ export const api = {
     return request('GET', `/devices/${encodeURIComponent(serial)}/measurements?from_ns=${from}&max_points=${maxPoints}`);
   },
   rename: (serial, name) => request('PATCH', `/devices/${encodeURIComponent(serial)}`, { name }),
+  setDirection: (serial, label) => request('PATCH', `/devices/${encodeURIComponent(serial)}`, { positive_direction: label }),
   command: (serial, kind, args = {}, timeoutMs) =>
     request('POST', `/devices/${encodeURIComponent(serial)}/commands/${kind}`, timeoutMs ? { args, timeout_ms: timeoutMs } : { args }),
   commandState: (id) => request('GET', `/commands/${encodeURIComponent(id)}`),

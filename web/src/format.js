@@ -56,21 +56,25 @@ export function rejectionText(reason) {
   return REJECTIONS[reason] ?? `Rejected by the device (${reason}).`;
 }
 
-// rams::core::CalibrationWarning bits.
-const WARNINGS = [
-  [1 << 0, 'axis is steep: lower accuracy'],
-  [1 << 1, 'gyroscope axis used instead of gravity'],
-  [1 << 2, 'positions clustered: default circle centre used'],
-  [1 << 3, 'too little motion to cross-check with the gyroscope'],
-  [1 << 4, 'some stops were at the same position and were merged'],
-];
+// The advice of a calibration result comes in plain words from the device protocol's table (calibration_result
+// .advice); an older gateway sends only the warning bits.
+export function adviceTexts(result) {
+  if (Array.isArray(result?.advice) && result.advice.length) return result.advice.filter((text) => typeof text === 'string');
+  return result?.warnings ? [`warning bits 0x${Number(result.warnings).toString(16)} (no advice from the gateway)`] : [];
+}
 
-export function warningTexts(bits) {
-  return WARNINGS.filter(([bit]) => (bits ?? 0) & bit).map(([, text]) => text);
+// Where a calibration result stands; an older gateway sends no state (accepted then meant applied).
+export function calibrationState(result) {
+  return result?.state ?? (result?.accepted ? 'applied' : 'rejected');
 }
 
 // rams::core::AngleStatus bits the operator must see on a card.
-export const STATUS = { axisValid: 1 << 0, zeroSet: 1 << 1, calibrating: 1 << 2, slipSuspected: 1 << 3, saturated: 1 << 4 };
+export const STATUS = {
+  axisValid: 1 << 0, zeroSet: 1 << 1, calibrating: 1 << 2, slipSuspected: 1 << 3, saturated: 1 << 4,
+  awaitingStop: 1 << 10,     // axis known, no angle yet: the angle starts at the next stop (angle and sigma meaningless)
+  stepDetected: 1 << 11,     // the reading changed by more than 5 sigma within one sample while stationary
+  proposalPending: 1 << 12,  // a calibration result waits for accept or discard
+};
 
 export function element(tag, attributes = {}, ...children) {
   const node = document.createElement(tag);

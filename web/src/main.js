@@ -69,14 +69,28 @@ async function loadDevices() {
     for (const device of answer.devices ?? []) store.applyRest(device);
     // The list has no calibration; the detail has the last one (axis quality on the cards).
     await Promise.all((answer.devices ?? []).map(async (device) => {
-      store.applyRest(await api.device(device.serial));
+      store.applyRest(await api.device(device.serial), { snapshot: true });
       store.applyHistory(device.serial, await api.recent(device.serial, HISTORY_SECONDS, 4 * HISTORY_SECONDS * LIVE_RATE_HZ));
     }));
   });
 }
 
+// The zero, the proposal and the positive direction are in the device's REST entry; the live socket only says that
+// something changed (a hello gives a device_update, a command ends, a calibration result comes): fetch it again.
+const refreshTimers = new Map();
+function refreshSoon(serial) {
+  if (typeof serial !== 'string' || refreshTimers.has(serial)) return;
+  refreshTimers.set(serial, setTimeout(async () => {
+    refreshTimers.delete(serial);
+    try { store.applyRest(await api.device(serial)); } catch { /* the next change or reconnect fetches it again */ }
+  }, 500));
+}
+
 const connection = new LiveConnection({
-  onMessage: (message) => store.applyLive(message),
+  onMessage: (message) => {
+    store.applyLive(message);
+    if (['device_update', 'calibration_result', 'command_update'].includes(message.type)) refreshSoon(message.device);
+  },
   onState: showConnection,
   onOpen: loadDevices,
 });
