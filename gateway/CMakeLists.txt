@@ -7,6 +7,7 @@ add_library(rams_gateway_lib STATIC
   src/outbox.cpp
   src/status_server.cpp
   src/time_mapper.cpp
+  src/translate.cpp
   src/uplink.cpp
   src/uplink_plain.cpp
   src/uplink_tls.cpp)

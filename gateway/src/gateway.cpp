@@ -13,6 +13,7 @@
 
 #include "rams/gateway/device_names.hpp"
 #include "rams/gateway/log.hpp"
+#include "rams/gateway/translate.hpp"
 #include "rams/proto/json/codec.hpp"
 
 namespace rams::gateway {
@@ -23,44 +24,6 @@ namespace json = proto::json;
 namespace {
 constexpr const char* kLog = "gateway";
 
-std::string text(const proto::TextField& field) {
-  std::string out;
-  for (char c : field) {
-    if (c == 0) break;
-    out.push_back(c);
-  }
-  return out;
-}
-
-template <std::size_t N>
-std::array<double, N> toDouble(const std::array<float, N>& in) {
-  std::array<double, N> out{};
-  for (std::size_t i = 0; i < N; ++i) out[i] = in[i];
-  return out;
-}
-
-// Reads an optional finite number from command args; error sentence if present but wrong.
-std::optional<std::string> number(const nlohmann::json& args, const char* key, std::optional<double>& out) {
-  const auto found = args.find(key);
-  if (found == args.end()) return std::nullopt;
-  if (!found->is_number() || !std::isfinite(found->get<double>())) return std::string(key) + ": expected a finite number";
-  out = found->get<double>();
-  return std::nullopt;
-}
-
-std::optional<std::string> vector3(const nlohmann::json& args, const char* key, std::optional<std::array<float, 3>>& out) {
-  const auto found = args.find(key);
-  if (found == args.end()) return std::nullopt;
-  if (!found->is_array() || found->size() != 3) return std::string(key) + ": expected an array of 3 numbers";
-  std::array<float, 3> value{};
-  for (std::size_t i = 0; i < 3; ++i) {
-    if (!(*found)[i].is_number() || !std::isfinite((*found)[i].get<double>()))
-      return std::string(key) + "[" + std::to_string(i) + "]: expected a finite number";
-    value[i] = static_cast<float>((*found)[i].get<double>());
-  }
-  out = value;
-  return std::nullopt;
-}
 }  // namespace
 
 Gateway::Gateway(asio::io_context& io, GatewayConfig config)
@@ -206,31 +169,7 @@ void Gateway::onFrame(DeviceLink& link, const proto::DecodedFrame& frame) {
     case proto::MessageType::calibration_result: {
       proto::CalibrationResult result;
       if (device.serial.empty() || !proto::decodePayload(frame, result)) break;
-      json::CalibrationResult out;
-      out.device = device.serial;
-      auto* calibration = activeCalibration(device);
-      if (calibration) out.command_id = calibration->id;
-      out.accepted = result.accepted != 0;
-      out.reason = rejectionName(result.reason);
-      out.axis = toDouble(result.axis);
-      out.centre_mps2 = toDouble(result.centre);
-      out.warnings = result.warnings;
-      out.quality.plane_residual_mps2 = result.plane_residual_mps2;
-      out.quality.spread_rad = result.spread_rad;
-      out.quality.elevation_rad = result.elevation_rad;
-      out.quality.gyro_axis_angle_rad = result.gyro_axis_angle_rad < 0 ? -1.0 : result.gyro_axis_angle_rad;
-      out.quality.axis_sigma_rad = result.axis_sigma_rad;
-      out.quality.positions_used = result.positions_used;
-      out.t_ns = utcNowNs();
-      logInfo("device " + device.serial, std::string("calibration ") + (out.accepted ? "accepted" : "rejected: ") +
-                                             (out.accepted ? "" : out.reason));
-      if (uplink_) uplink_->sendControl(json::serialize(out), true);
-      if (out.accepted) device.link->send(proto::GetInfo{});  // the device's new hello carries the stored axis
-      if (calibration) {
-        commandResult(calibration->id, device.serial, json::CommandState::done, out.accepted ? "ok" : out.reason,
-                      out.accepted ? "axis found and stored" : proto::describe(result.reason));
-        commands_.remove_if([&](const PendingCommand& command) { return &command == calibration; });
-      }
+      handleCalibrationResult(device, result);
       break;
     }
     case proto::MessageType::ack: {
@@ -247,12 +186,10 @@ void Gateway::onFrame(DeviceLink& link, const proto::DecodedFrame& frame) {
     case proto::MessageType::fault: {
       proto::Fault fault;
       if (!proto::decodePayload(frame, fault)) break;
-      std::ostringstream message;
-      message << proto::describe(fault.code) << (fault.active ? " (raised)" : " (cleared)") << ", count "
-              << fault.count << ", detail 0x" << std::hex << fault.detail;
-      logWarning("device " + (device.serial.empty() ? link.path() : device.serial), "fault: " + message.str());
+      const std::string message = faultMessage(fault);
+      logWarning("device " + (device.serial.empty() ? link.path() : device.serial), "fault: " + message);
       if (!device.serial.empty())
-        durableEvent(device, json::EventKind::fault, faultName(fault.code), 0, message.str());
+        durableEvent(device, json::EventKind::fault, faultName(fault.code), fault.count, message);
       break;
     }
     default:
@@ -260,10 +197,42 @@ void Gateway::onFrame(DeviceLink& link, const proto::DecodedFrame& frame) {
   }
 }
 
+void Gateway::handleCalibrationResult(Device& device, const proto::CalibrationResult& result) {
+  json::CalibrationResult out = calibrationResultToJson(result);
+  out.device = device.serial;
+  auto* calibration = activeCalibration(device);
+  // The answer to a proposal (applied, discarded, expired) belongs to the calibration that proposed it.
+  if (calibration) {
+    out.command_id = calibration->id;
+  } else if (out.state != json::CalibrationState::rejected && out.state != json::CalibrationState::proposed) {
+    out.command_id = device.proposal_command_id;
+  }
+  out.t_ns = utcNowNs();
+  logInfo("device " + device.serial, std::string("calibration ") + json::name(out.state) +
+                                         (out.state == json::CalibrationState::rejected ? ": " + out.reason : "") +
+                                         (out.weak ? " (weak)" : ""));
+  if (uplink_) uplink_->sendControl(json::serialize(out), true);
+  // Axis, zero and the proposal flag live in the hello: ask for a fresh one so the server's view follows.
+  if (out.state != json::CalibrationState::rejected) device.link->send(proto::GetInfo{});
+  if (out.state == json::CalibrationState::proposed) {
+    device.proposal_command_id = out.command_id;
+  } else if (out.state != json::CalibrationState::rejected) {
+    device.proposal_command_id.clear();
+  }
+  // The calibrate command ends with the fit (proposed or rejected); the answer to the proposal is another command.
+  if (calibration && (out.state == json::CalibrationState::proposed || out.state == json::CalibrationState::rejected)) {
+    const bool proposed = out.state == json::CalibrationState::proposed;
+    commandResult(calibration->id, device.serial, json::CommandState::done, proposed ? "ok" : out.reason,
+                  proposed ? (out.weak ? "axis proposed (weak): accept anyway or discard it" : "axis proposed: accept or discard it")
+                           : proto::describe(result.reason));
+    commands_.remove_if([&](const PendingCommand& command) { return &command == calibration; });
+  }
+}
+
 void Gateway::handleHello(Device& device, const proto::DecodedFrame& frame) {
   proto::Hello hello;
   if (!proto::decodePayload(frame, hello)) return;
-  const std::string serial = text(hello.serial_number);
+  const std::string serial = helloToJson(hello, 0).device;
   if (serial.empty()) {
     logWarning("device " + device.link->path(), "hello without a serial number ignored");
     return;
@@ -282,20 +251,7 @@ void Gateway::handleHello(Device& device, const proto::DecodedFrame& frame) {
     durableEvent(device, json::EventKind::device_reset, "time_went_back", 0,
                  "device clock went back at hello: the device restarted");
   }
-  json::DeviceHello out;
-  out.device = serial;
-  out.firmware_version = text(hello.firmware_version);
-  out.accel_chip_id = hello.accel_chip_id;
-  out.gyro_chip_id = hello.gyro_chip_id;
-  out.sample_rate_hz = hello.sample_rate_hz > 0 ? hello.sample_rate_hz : 1;
-  out.output_rate_hz = hello.output_rate_hz > 0 ? hello.output_rate_hz : 1;
-  out.raw_streaming = (hello.flags & proto::hello_flags::raw_streaming) != 0;
-  if (hello.flags & proto::hello_flags::axis_valid) {
-    out.axis = toDouble(hello.axis);
-    out.centre_mps2 = toDouble(hello.centre);
-  }
-  if (hello.flags & proto::hello_flags::zero_valid) out.zero_reference_mps2 = toDouble(hello.zero_reference);
-  out.t_ns = utcNowNs();
+  json::DeviceHello out = helloToJson(hello, utcNowNs());
   device.hello = out;
   if (first) {
     logInfo("device " + device.link->path(), "is " + serial + " firmware " + out.firmware_version);
@@ -497,7 +453,8 @@ void Gateway::handleCommandAnswer(Device& device, std::uint16_t sequence, bool o
       commandResult(it->id, device.serial, json::CommandState::done, "ok", "");
       // Axis, zero and configuration live in the hello: ask for a fresh one so the server's view follows.
       if (it->kind == json::CommandKind::set_axis || it->kind == json::CommandKind::zero ||
-          it->kind == json::CommandKind::set_config)
+          it->kind == json::CommandKind::set_config || it->kind == json::CommandKind::accept_calibration ||
+          it->kind == json::CommandKind::discard_calibration)
         device.link->send(proto::GetInfo{});
       commands_.erase(it);
     }
@@ -518,74 +475,10 @@ void Gateway::onCommand(const json::Command& command) {
   if (!target->link->isUp()) return fail("device_offline", "device " + command.device + " is not connected");
   if (command.kind == json::CommandKind::calibrate && activeCalibration(*target))
     return fail("busy", "a calibration is already running on " + command.device);
-  const auto& args = command.args;
-  std::optional<std::uint16_t> sequence;
-  std::optional<std::string> error;
-  switch (command.kind) {
-    case json::CommandKind::calibrate: {
-      std::optional<double> positions;
-      if ((error = number(args, "positions_needed", positions))) break;
-      if (positions && (*positions < 0 || *positions > 255)) {
-        error = "positions_needed: expected 0..255";
-        break;
-      }
-      proto::StartCalibration start;
-      start.positions_needed = static_cast<std::uint8_t>(positions.value_or(0));
-      sequence = target->link->send(start);
-      break;
-    }
-    case json::CommandKind::cancel_calibration:
-      sequence = target->link->send(proto::CancelCalibration{});
-      break;
-    case json::CommandKind::zero:
-      sequence = target->link->send(proto::SetZero{});
-      break;
-    case json::CommandKind::reboot:
-      sequence = target->link->send(proto::Reboot{});
-      break;
-    case json::CommandKind::set_axis: {
-      std::optional<std::array<float, 3>> axis, centre;
-      if ((error = vector3(args, "axis", axis)) || (error = vector3(args, "centre_mps2", centre))) break;
-      if (!axis) {
-        error = "axis: required";
-        break;
-      }
-      proto::SetAxis set;
-      set.axis = *axis;
-      set.centre = centre.value_or(std::array<float, 3>{});
-      sequence = target->link->send(set);
-      break;
-    }
-    case json::CommandKind::set_config: {
-      proto::SetConfig set;
-      std::optional<double> rate, raw, gyro, accel, separation;
-      if ((error = number(args, "output_rate_hz", rate)) || (error = number(args, "raw_streaming", raw)) ||
-          (error = number(args, "stationary_rate_threshold_radps", gyro)) ||
-          (error = number(args, "stationary_accel_variance_m2ps4", accel)) ||
-          (error = number(args, "min_position_separation_rad", separation)))
-        break;
-      if (const auto found = args.find("raw_streaming"); found != args.end() && found->is_boolean())
-        raw = found->get<bool>() ? 1.0 : 0.0;
-      if (rate) set.fields |= proto::config_fields::output_rate, set.output_rate_hz = static_cast<float>(*rate);
-      if (raw) set.fields |= proto::config_fields::raw_streaming, set.raw_streaming = *raw != 0 ? 1 : 0;
-      if (gyro)
-        set.fields |= proto::config_fields::stationary_rate_threshold,
-            set.stationary_rate_threshold_radps = static_cast<float>(*gyro);
-      if (accel)
-        set.fields |= proto::config_fields::stationary_accel_variance,
-            set.stationary_accel_variance_m2ps4 = static_cast<float>(*accel);
-      if (separation)
-        set.fields |= proto::config_fields::min_position_separation,
-            set.min_position_separation_rad = static_cast<float>(*separation);
-      if (set.fields == 0) {
-        error = "args: no known configuration field given";
-        break;
-      }
-      sequence = target->link->send(set);
-      break;
-    }
-  }
-  if (error) return fail("invalid_argument", *error);
+  auto encoded = encodeCommand(command);
+  if (const auto* error = std::get_if<std::string>(&encoded)) return fail("invalid_argument", *error);
+  const std::optional<std::uint16_t> sequence =
+      std::visit([&](const auto& message) { return target->link->send(message); }, std::get<DeviceCommand>(encoded));
   if (!sequence) return fail("busy", "device write queue full or command not encodable");
   const auto timeout = command.timeout_ms > 0 ? std::chrono::milliseconds(command.timeout_ms) : config_.command_timeout;
   commands_.push_back(PendingCommand{command.id, target, command.kind, *sequence, false,

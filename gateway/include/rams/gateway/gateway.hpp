@@ -64,6 +64,7 @@ class Gateway final : public DeviceLinkHandler, public UplinkHandler {
     std::uint64_t resets = 0;
     std::int64_t last_frame_utc_ns = 0;
     std::chrono::steady_clock::time_point oldest_pending{};
+    std::string proposal_command_id;  // the calibrate command whose proposal waits for an answer
   };
   struct PendingCommand {
     std::string id;
@@ -85,6 +86,7 @@ class Gateway final : public DeviceLinkHandler, public UplinkHandler {
   Device& deviceOf(const DeviceLink& link);
   void handleHello(Device& device, const proto::DecodedFrame& frame);
   void handleMeasurement(Device& device, const proto::DecodedFrame& frame);
+  void handleCalibrationResult(Device& device, const proto::CalibrationResult& result);
   void handleCommandAnswer(Device& device, std::uint16_t sequence, bool ok, std::uint8_t result);
   // Maps the pending measurements' device times to UTC and appends them to the outbox; waits (returns) while the
   // time estimate is not settled, at most kMaxTimeHold, unless forced (the estimate is about to be reset, the
