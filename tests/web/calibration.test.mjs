@@ -44,7 +44,8 @@ await run('calibration', async () => {
   const weak = (await result.getAttribute('data-quality')) === 'weak';
   await panel.getByRole('button', { name: weak ? 'Accept anyway' : 'Accept', exact: true }).click();
   await waitFor('the proposal is applied on the device', async () => (await result.getAttribute('data-state')) === 'applied', 15000, 100);
-  check((await result.textContent()).includes('The zero was kept.'), 'the result says the zero was kept');
+  // The device had no zero yet: accepting puts it at the first stop, and the result says so.
+  check(/The zero (was kept|is now the first calibration stop)\./.test(await result.textContent()), 'the result says what happened to the zero');
   await waitFor('current axis shown after accept', async () => (await panel.locator('.meta').first().textContent()).includes('0.17'), 10000, 100);
 
   await panel.getByRole('button', { name: 'Set zero…' }).click();

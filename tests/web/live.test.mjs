@@ -14,6 +14,16 @@ await run('live', async () => {
   await waitFor('calibration done (REST)', async () => (await rest(chain, `/commands/${command.id}`)).state === 'done', 30000, 300);
 
   await waitFor('second calibration done (REST)', async () => (await rest(chain, `/commands/${second.id}`)).state === 'done', 40000, 300);
+  // Each calibration is a proposal: accept it (anyway, when weak) so that the devices measure about the new axes.
+  for (const serial of [SERIAL, 'RAMS-SIM-0002']) {
+    const { proposal } = await rest(chain, `/devices/${serial}`);
+    check(proposal !== null, `${serial}: a proposal waits`);
+    await rest(chain, `/devices/${serial}/commands/accept_calibration`, { method: 'POST', body: JSON.stringify({ args: { accept_weak: proposal.weak } }) });
+    await waitFor(`${serial}: proposal applied`, async () => {
+      const device = await rest(chain, `/devices/${serial}`);
+      return device.proposal === null && Array.isArray(device.info.axis);
+    }, 15000, 200);
+  }
   const { page } = await openBrowser();
   await page.goto(`${chain.base}/#token=${chain.operatorToken}`);
   const card = page.locator(`.card[data-serial="${SERIAL}"]`);
