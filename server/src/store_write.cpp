@@ -294,12 +294,14 @@ bool followZero(Database& db, const std::string& serial, const std::optional<std
   if (!old.is_null() && old.value("reference_mps2", nlohmann::json()) == now_reference) return false;
   // The device knows where its zero is, not who asked for it: the newest server command that set a zero since the
   // previous change did; none means it was set without the server (ramsctl, the field tool).
+  // A zero at the first calibration stop comes from accepting (also without reset_zero, when there was no zero).
   const int64_t since = old.is_null() ? 0 : old.value("set_ns", int64_t{0});
   auto& command = db.cached(
-      "SELECT requested_by, updated_ns FROM commands WHERE device_serial=? AND state='done' AND updated_ns>=? AND "
-      "(kind='zero' OR (kind='accept_calibration' AND json_valid(args) AND json_extract(args, '$.reset_zero') = 1)) "
+      "SELECT requested_by, updated_ns FROM commands WHERE device_serial=?1 AND state='done' AND updated_ns>=?2 AND "
+      "?3 <> 'field_tool' AND ((?3 <> 'calibration' AND kind='zero') OR (kind='accept_calibration' AND "
+      "(?3 = 'calibration' OR (json_valid(args) AND json_extract(args, '$.reset_zero') = 1)))) "
       "ORDER BY updated_ns DESC, id DESC LIMIT 1");
-  command.bind(1, serial).bind(2, since);
+  command.bind(1, serial).bind(2, since).bind(3, source);
   std::string set_by = "field tool";
   int64_t set_ns = t_ns;
   if (command.step()) {
@@ -324,6 +326,7 @@ int64_t recordCalibration(Database& db, const std::string& serial, std::optional
   const int64_t device_id = ensureDevice(db, serial, t_ns);
   if (state == "proposed") {
     nlohmann::json proposal = result;
+    proposal["state"] = "proposed";
     proposal["calibration_id"] = id;
     proposal["command_id"] = command_id ? nlohmann::json(*command_id) : nlohmann::json();
     proposal["t_ns"] = t_ns;

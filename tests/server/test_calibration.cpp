@@ -93,6 +93,7 @@ TEST_F(TrustTest, WeakProposalNeedsAcceptAnywayAndOnlyAnAppliedResultChangesTheA
   sync(*gateway);
   auto shown = device();
   ASSERT_TRUE(shown["proposal"].is_object()) << shown.dump();
+  EXPECT_EQ(shown["proposal"]["state"], "proposed");
   EXPECT_EQ(shown["proposal"]["weak"], true);
   EXPECT_EQ(shown["proposal"]["weak_reasons"], json::array({"gyro_axis_used", "positions_merged"}));
   EXPECT_EQ(shown["proposal"]["advice"].size(), 1u);
@@ -227,6 +228,26 @@ TEST_F(TrustTest, ZeroShowsWhereWhenAndWhoSetIt) {
   hello(*gateway, baseHello());
   EXPECT_TRUE(device()["zero"].is_null());
   EXPECT_EQ(countKind(events(), "zero_changed"), 3);
+  // Accepting a calibration on a device without a zero puts it at the first stop: the one who accepted set it.
+  ASSERT_TRUE(gateway->send(weakProposal("")));
+  sync(*gateway);
+  auto accepted = post("accept_calibration", R"({"args":{"accept_weak":true}})");
+  ASSERT_EQ(accepted.status, 202u) << accepted.body;
+  const auto accept = nextCommand(*gateway);
+  ASSERT_TRUE(accept);
+  ASSERT_TRUE(gateway->send(pj::CommandResult{accept->id, message_device_, pj::CommandState::done, "ok", ""}));
+  waitState(accepted.parsed()["id"].get<int64_t>(), "done");
+  auto first_stop = baseHello();
+  first_stop.zero_reference_mps2 = std::array<double, 3>{0.3, 0.3, 9.7};
+  first_stop.zero_source = pj::ZeroSource::calibration;
+  hello(*gateway, first_stop);
+  EXPECT_EQ(device()["zero"]["set_by"], "alice");
+  EXPECT_EQ(device()["zero"]["source"], "calibration");
+  // A zero the device says the field tool set is the field tool's, whatever the server did before.
+  first_stop.zero_reference_mps2 = std::array<double, 3>{0.2, 0.3, 9.7};
+  first_stop.zero_source = pj::ZeroSource::field_tool;
+  hello(*gateway, first_stop);
+  EXPECT_EQ(device()["zero"]["set_by"], "field tool");
 }
 
 TEST_F(TrustTest, InvertAndPositiveDirectionRoundTrip) {

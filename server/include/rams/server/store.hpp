@@ -65,8 +65,9 @@ void deviceSeen(Database& db, const std::string& serial, const std::string& gate
 bool renameDevice(Database& db, const std::string& serial, const std::string& name);
 bool setPositiveDirection(Database& db, const std::string& serial, const std::string& label);
 /// Follows the zero the device reports in its hello (absent: no zero). A changed zero is attributed to the newest
-/// server command that set one (zero, or accept_calibration with reset_zero) finished since the last change,
-/// else to "field tool"; each change is stored as a zero_changed event. Returns true when the zero changed.
+/// server command that set one (zero or accept_calibration with reset_zero; for source calibration any
+/// accept_calibration) finished since the last change, else (and always for source field_tool) to "field tool";
+/// each change is stored as a zero_changed event. Returns true when the zero changed.
 bool followZero(Database& db, const std::string& serial, const std::optional<std::array<double, 3>>& reference,
                 const std::string& source, int64_t t_ns);
 /// Stores a calibration result: the calibrations row, a calibration_<state> event, and the device's pending
