@@ -219,12 +219,14 @@ void Gateway::handleCalibrationResult(Device& device, const proto::CalibrationRe
   } else if (out.state != json::CalibrationState::rejected) {
     device.proposal_command_id.clear();
   }
-  // The calibrate command ends with the fit (proposed or rejected); the answer to the proposal is another command.
-  if (calibration && (out.state == json::CalibrationState::proposed || out.state == json::CalibrationState::rejected)) {
-    const bool proposed = out.state == json::CalibrationState::proposed;
-    commandResult(calibration->id, device.serial, json::CommandState::done, proposed ? "ok" : out.reason,
-                  proposed ? (out.weak ? "axis proposed (weak): accept anyway or discard it" : "axis proposed: accept or discard it")
-                           : proto::describe(result.reason));
+  // The calibrate command ends with the fit (proposed or rejected; applied from a first-version device, which has
+  // no proposals); the answer to a proposal is another command, and a discarded older proposal is not this fit.
+  if (calibration && out.state != json::CalibrationState::discarded && out.state != json::CalibrationState::expired) {
+    const char* done_text = out.state == json::CalibrationState::applied ? "axis found and in use"
+                            : out.weak ? "axis proposed (weak): accept anyway or discard it"
+                                       : "axis proposed: accept or discard it";
+    commandResult(calibration->id, device.serial, json::CommandState::done, out.accepted ? "ok" : out.reason,
+                  out.accepted ? done_text : proto::describe(result.reason));
     commands_.remove_if([&](const PendingCommand& command) { return &command == calibration; });
   }
 }

@@ -183,6 +183,7 @@ void FakeDevice::sendCalibrationResult(bool accepted) {
   std::lock_guard lock(mutex_);
   proto::CalibrationResult result;
   result.accepted = accepted ? 1 : 0;
+  result.state = accepted ? proto::CalibrationState::proposed : proto::CalibrationState::rejected;
   result.reason = accepted ? proto::CalibrationRejectionCode::none : proto::CalibrationRejectionCode::positions_too_close;
   result.positions_used = 3;
   result.axis = {0, 0, 1};
