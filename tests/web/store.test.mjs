@@ -121,3 +121,17 @@ test('the step flag of a sample is kept in the history for the chart', () => {
   store.applyLive(batch(0, 3, { status: [3, 3 | (1 << 11), 3] }));
   assert.deepEqual(store.devices.get('D1').history.since(-Infinity)[2], [3, 3 | (1 << 11), 3]);
 });
+
+test('a REST answer read before the applied result was stored does not bring the proposal back', () => {
+  const store = new Store();
+  const proposal = { type: 'calibration_result', device: 'D1', accepted: true, reason: 'none', state: 'proposed', weak: false,
+    weak_reasons: [], advice: [], axis: [0, 1, 0], centre_mps2: [0, 0, 0], quality: {}, t_ns: 10 };
+  store.applyLive(proposal);
+  store.applyLive({ ...proposal, state: 'applied', t_ns: 12 });
+  store.applyRest({ serial: 'D1', info: { axis: [1, 0, 0], proposal_pending: true }, proposal: { t_ns: 10, axis: [0, 1, 0] } });
+  assert.equal(store.calibration('D1').result.state, 'applied');
+  assert.equal(store.devices.get('D1').proposal, null);
+  // After a reconnect the server's word counts.
+  store.applyRest({ serial: 'D1', info: {}, proposal: { t_ns: 20, axis: [0, 0, 1] } }, { snapshot: true });
+  assert.equal(store.calibration('D1').result.state, 'proposed');
+});

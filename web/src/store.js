@@ -168,7 +168,14 @@ export class Store {
     const device = this.devices.get(serial);
     const calibration = this.calibration(serial);
     const shown = calibration.result;
-    if (device.proposal) {
+    // A REST answer can be older than a result the live socket already brought (the answer was read before the
+    // applied or discarded result was committed): that newer result stands.
+    const newer = !snapshot && shown && shown.state !== 'proposed' && shown.state !== 'rejected'
+      && (shown.t_ns ?? 0) >= (device.proposal?.t_ns ?? Infinity);
+    if (newer) {
+      device.proposal = null;
+      device.proposal_pending = false;
+    } else if (device.proposal) {
       if (shown?.state !== 'proposed' || shown.t_ns !== device.proposal.t_ns) calibration.result = proposalResult(serial, device.proposal);
     } else if (snapshot ? shown : shown?.state === 'proposed' && Date.now() * 1e6 - (shown.t_ns ?? 0) > STORE_LAG_NS) {
       // After a reconnect an old outcome ("finished", "rejected") is news from before: the device's state is what counts.
