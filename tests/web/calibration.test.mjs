@@ -35,7 +35,10 @@ await run('calibration', async () => {
   await waitFor('the result is a proposal', async () => (await result.getAttribute('data-state')) === 'proposed', 10000, 50);
   const text = await result.textContent();
   check(/Axis proposed|Weak axis proposed/.test(text), 'axis proposed');
-  check(/Axis v in B\(0\.17\d\d, 0\.98\d\d, -0\.05\d\d\)/.test(text), `axis vector matches the simulated hinge (${text.slice(0, 80)})`);
+  // The sign of a new axis follows the calibration's first move, so either direction of the hinge is right.
+  const shownAxis = (/Axis v in B\(([^)]*)\)/.exec(text)?.[1] ?? '').split(',').map(Number);
+  const dot = shownAxis.length === 3 ? Math.abs(shownAxis[0] * 0.1734 + shownAxis[1] * 0.9835 - shownAxis[2] * 0.0523) : 0;
+  check(dot > Math.cos((0.5 * Math.PI) / 180), `axis vector matches the simulated hinge (${shownAxis})`);
   check(text.includes('Axis direction 1σ') && text.includes('Positions used3'), 'quality figures shown');
   await page.screenshot({ path: artifact('calibration-result.png') });
   const stored = (await rest(chain, `/devices/${SERIAL}/calibrations`)).calibrations;
@@ -46,7 +49,7 @@ await run('calibration', async () => {
   await waitFor('the proposal is applied on the device', async () => (await result.getAttribute('data-state')) === 'applied', 15000, 100);
   // The device had no zero yet: accepting puts it at the first stop, and the result says so.
   check(/The zero (was kept|is now the first calibration stop)\./.test(await result.textContent()), 'the result says what happened to the zero');
-  await waitFor('current axis shown after accept', async () => (await panel.locator('.meta').first().textContent()).includes('0.17'), 10000, 100);
+  await waitFor('current axis shown after accept', async () => /\(-?0\.17/.test(await panel.locator('.meta').first().textContent()), 10000, 100);
 
   await panel.getByRole('button', { name: 'Set zero…' }).click();
   const dialog = page.locator('#confirm-dialog');
