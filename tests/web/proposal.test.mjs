@@ -169,7 +169,8 @@ await run('proposal', async () => {
   await waitFor('panel rendered with the device state', async () => (await panel.locator('.meta').first().textContent()).includes('0.6000'), 10000, 100);
   check(await result.isHidden(), 'no stale result after the reload');
   await page.getByRole('tab', { name: 'Live' }).click();
-  check(await card.locator('[data-testid=proposal-note]').isHidden(), 'no proposal note once applied');
+  // The reloaded page learns the device's state from its REST answer, a moment after the card first renders.
+  await waitFor('no proposal note once applied', async () => card.locator('[data-testid=proposal-note]').isHidden(), 5000, 100);
   gateway.stepPending = true;
   await waitFor('the step is marked on the chart', async () => Number(await page.locator('#strip-chart').getAttribute('data-steps')) >= 1, 10000, 100);
   await page.screenshot({ path: artifact('proposal-step-mark.png') });
