@@ -184,5 +184,32 @@ TEST(CalibrationTransaction, GivenInvert_WhenSet_ThenEveryReadingChangesSignTheZ
   EXPECT_NEAR(last.samples[last.count - 1].angle_rad / kDeg, 25, 0.05);
 }
 
+// The device sim's rudder and its neighbours at v_x = 0, ±1e-6, ±1e-3 (where §2.1's v_x >= 0 is decided by
+// noise), 10 sensor-noise seeds each, calibrated on the ground test and accepted: every seed reads the same stop
+// with the same sign and value.
+TEST(CalibrationTransaction, GivenAxesAtVxZero_WhenTenSeedsCalibrateOnTheGroundTest_ThenEverySeedReadsTheSameSign) {
+  for (const double vx : {0.0, 1e-6, -1e-6, 1e-3, -1e-3}) {
+    double reference = 0;
+    for (uint64_t seed = 1; seed <= 10; ++seed) {
+      sim::Mounting mounting;
+      mounting.axis_in_body = {vx, 0.70710678, 0.70710678};
+      auto rig = std::make_unique<DeviceRig>(board::groundTestProfile(), mounting, seed);
+      rig->boot();
+      ASSERT_TRUE(rig->calibrate()) << "vx " << vx << " seed " << seed;
+      // The first stop after 30 s of device time that is 5 degrees or more from the zero, 0.3 s into it.
+      while (rig->platform.now < 30000000) rig->run(0.1);
+      int still = 0;
+      for (int i = 0; i < 20000 && still < 300; ++i)
+        rig->run(0.001, [&](const core::AngleOutput<float>& out) {
+          still = out.stationary && std::fabs(out.theta) > 5 * kDeg && !(out.status & core::awaiting_stop) ? still + 1 : 0;
+        });
+      ASSERT_EQ(still, 300) << "vx " << vx << " seed " << seed << ": no stop away from the zero";
+      const double reading = rig->application->lastOutput().theta / kDeg;
+      if (seed == 1) reference = reading;
+      EXPECT_NEAR(reading, reference, 0.1) << "vx " << vx << " seed " << seed << " (seed 1 read " << reference << ")";
+    }
+  }
+}
+
 }  // namespace
 }  // namespace rams::test

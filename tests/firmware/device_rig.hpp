@@ -81,6 +81,8 @@ class ManualPlatform final : public app::Platform {
 struct DeviceRig {
   DeviceRig() = default;
   explicit DeviceRig(const sim::MotionProfile& profile) : feed{bus, profile} {}
+  DeviceRig(const sim::MotionProfile& profile, const sim::Mounting& mounting, uint64_t seed)
+      : feed{bus, profile, mounting, seed} {}
   void boot() {
     application.emplace(platform, link, bus, flash, app::DeviceIdentity{"RAMS-UNIT", "0.1.0"});
     application->boot();
