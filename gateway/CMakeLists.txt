@@ -14,7 +14,7 @@ add_library(rams_gateway_lib STATIC
 add_library(rams::gateway ALIAS rams_gateway_lib)
 target_include_directories(rams_gateway_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(rams_gateway_lib PUBLIC
-  rams::proto rams::proto_json rams_asio SQLite::SQLite3
+  rams::proto rams::proto_host rams::proto_json rams_asio SQLite::SQLite3
   nlohmann_json::nlohmann_json)
 # No Asio configuration macros here (such as BOOST_ASIO_NO_DEPRECATED): rams-server links this library, and Asio
 # compiled with two settings in one program is an ODR violation (ASan saw socket::close read outside its object).

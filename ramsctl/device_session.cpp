@@ -147,13 +147,4 @@ bool DeviceSession::interrupted() const { return g_interrupted != 0; }
 bool DeviceSession::linkUp() const { return impl_->link && impl_->link->isUp(); }
 const proto::DecoderStats& DeviceSession::stats() const { return impl_->link->stats(); }
 
-std::string fieldText(const proto::TextField& field) {
-  std::string out;
-  for (char c : field) {
-    if (c == 0) break;
-    out.push_back(c);
-  }
-  return out;
-}
-
 }  // namespace rams::ramsctl

@@ -7,21 +7,13 @@
 #include <sstream>
 
 #include "rams/gateway/device_names.hpp"
+#include "rams/proto/host_codec.hpp"
 
 namespace rams::gateway {
 
 namespace json = proto::json;
 
 namespace {
-
-std::string text(const proto::TextField& field) {
-  std::string out;
-  for (char c : field) {
-    if (c == 0) break;
-    out.push_back(c);
-  }
-  return out;
-}
 
 template <std::size_t N>
 std::array<double, N> toDouble(const std::array<float, N>& in) {
@@ -78,8 +70,8 @@ std::optional<std::string> vector3(const nlohmann::json& args, const char* key, 
 
 json::DeviceHello helloToJson(const proto::Hello& hello, std::int64_t t_ns) {
   json::DeviceHello out;
-  out.device = text(hello.serial_number);
-  out.firmware_version = text(hello.firmware_version);
+  out.device = proto::host::toString(hello.serial_number);
+  out.firmware_version = proto::host::toString(hello.firmware_version);
   out.accel_chip_id = hello.accel_chip_id;
   out.gyro_chip_id = hello.gyro_chip_id;
   out.sample_rate_hz = hello.sample_rate_hz > 0 ? hello.sample_rate_hz : 1;
