@@ -78,7 +78,7 @@ struct Fixture {
     Database db((dir / "data" / "rams.db").string(), Database::Mode::read_write);
     configureConnection(db, true);
     const std::string token = newToken();
-    store::addToken(db, id, Role::gateway, hashToken(token), nowNs());
+    store::addToken(db, id, Role::gateway, token, nowNs());
     return token;
   }
   explicit Fixture(const std::function<void(Database&)>& seed = nullptr, unsigned live_tick_ms = ServerConfig{}.live_tick_ms) {

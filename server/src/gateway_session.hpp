@@ -204,7 +204,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     std::optional<TokenInfo> token;
     try {
       auto lease = context_.session_readers.acquire();
-      token = store::findToken(lease.db(), hashToken(hello->token));
+      token = store::findToken(lease.db(), hello->token);
     } catch (const std::exception& error) {
       log(LogLevel::error, "gateway_auth_failed", {{"reason", error.what()}});
     }

@@ -37,7 +37,7 @@ LocalDevices::LocalDevices(const ServerConfig& config) : impl_(std::make_unique<
     const bool ours = token["name"] == kTokenName || token["name"] == "local devices (rams-server --device)";
     if (ours && !token["revoked"].get<bool>()) store::revokeToken(db, token["id"].get<int64_t>());
   }
-  store::addToken(db, kTokenName, Role::gateway, hashToken(impl_->token), nowNs());
+  store::addToken(db, kTokenName, Role::gateway, impl_->token, nowNs());
 }
 
 LocalDevices::~LocalDevices() { stop(); }

@@ -75,9 +75,9 @@ int tokenCommand(std::vector<std::string> args) {
     if (!args.empty()) throw std::invalid_argument("token add: unexpected argument '" + args[0] + "'");
     auto db = openMigrated(path);
     const std::string token = newToken();
-    const int64_t id = store::addToken(*db, name, *role, hashToken(token), nowNs());
+    const int64_t id = store::addToken(*db, name, *role, token, nowNs());
     std::cerr << "token " << id << " (" << name << ", " << role_text
-              << ") created; it is shown only now, the server stores its SHA-256:\n";
+              << ") created; it is shown only now, the server stores only a salted SHA-256 of it:\n";
     std::cout << token << "\n";
     return 0;
   }

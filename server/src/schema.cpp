@@ -116,6 +116,10 @@ ALTER TABLE devices ADD COLUMN positive_direction TEXT NOT NULL DEFAULT '';
 ALTER TABLE devices ADD COLUMN zero TEXT;       -- JSON {reference_mps2, source, set_ns, set_by}; NULL = no zero
 ALTER TABLE devices ADD COLUMN proposal TEXT;   -- JSON of the pending calibration result; NULL = none waits
 )sql",
+    // v4: tokens are stored as SHA-256(salt || token) with a salt per token; older rows keep salt '' (plain SHA-256).
+    R"sql(
+ALTER TABLE tokens ADD COLUMN salt TEXT NOT NULL DEFAULT '';
+)sql",
 };
 }  // namespace
 

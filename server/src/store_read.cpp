@@ -1,3 +1,5 @@
+#include <openssl/crypto.h>
+
 #include <algorithm>
 #include <limits>
 
@@ -51,12 +53,18 @@ std::vector<std::pair<std::string, int64_t>> committedSequences(Database& db) {
   return out;
 }
 
-std::optional<TokenInfo> findToken(Database& db, const std::string& hash) {
-  auto& query = db.cached("SELECT id, name, role FROM tokens WHERE sha256=? AND revoked=0");
-  query.bind(1, hash);
+std::optional<TokenInfo> findToken(Database& db, std::string_view token) {
+  // Each row's hash has a salt of its own, so there is no index to look a token up by: every active token is
+  // hashed with its row's salt and compared in constant time. A deployment has tens of tokens, so this costs
+  // microseconds per request. Rows from before schema v4 have no salt (plain SHA-256) and keep working.
   std::optional<TokenInfo> out;
-  if (query.step()) {
+  auto& query = db.cached("SELECT id, name, role, sha256, salt FROM tokens WHERE revoked=0");
+  while (query.step()) {
+    const std::string stored = query.columnText(3);
+    const std::string computed = hashToken(query.columnText(4), token);
+    if (stored.size() != computed.size() || CRYPTO_memcmp(stored.data(), computed.data(), stored.size()) != 0) continue;
     if (auto role = parseRole(query.columnText(2))) out = TokenInfo{query.columnInt(0), query.columnText(1), *role};
+    break;
   }
   query.reset();
   return out;
@@ -64,10 +72,11 @@ std::optional<TokenInfo> findToken(Database& db, const std::string& hash) {
 
 json listTokens(Database& db) {
   json out = json::array();
-  auto& query = db.cached("SELECT id, name, role, created_ns, revoked FROM tokens ORDER BY id");
+  auto& query = db.cached("SELECT id, name, role, created_ns, revoked, salt != '' FROM tokens ORDER BY id");
   while (query.step()) {
     out.push_back({{"id", query.columnInt(0)}, {"name", query.columnText(1)}, {"role", query.columnText(2)},
-                   {"created_ns", query.columnInt(3)}, {"revoked", query.columnInt(4) != 0}});
+                   {"created_ns", query.columnInt(3)}, {"revoked", query.columnInt(4) != 0},
+                   {"salted", query.columnInt(5) != 0}});
   }
   query.reset();
   return out;

@@ -51,11 +51,16 @@ std::string newToken() {
   return "rams_" + hex(bytes, sizeof bytes);
 }
 
-std::string hashToken(std::string_view token) {
-  // Tokens are 256 random bits, so a plain SHA-256 cannot be brute-forced; a slow password hash buys nothing here.
+std::string hashToken(std::string_view salt, std::string_view token) {
   unsigned char digest[EVP_MAX_MD_SIZE];
   unsigned int length = 0;
-  EVP_Digest(token.data(), token.size(), digest, &length, EVP_sha256(), nullptr);
+  EVP_MD_CTX* context = EVP_MD_CTX_new();
+  const bool ok = context && EVP_DigestInit_ex(context, EVP_sha256(), nullptr) == 1 &&
+                  EVP_DigestUpdate(context, salt.data(), salt.size()) == 1 &&
+                  EVP_DigestUpdate(context, token.data(), token.size()) == 1 &&
+                  EVP_DigestFinal_ex(context, digest, &length) == 1;
+  EVP_MD_CTX_free(context);
+  if (!ok) throw std::runtime_error("SHA-256 failed in OpenSSL: cannot hash a token");
   return hex(digest, length);
 }
 
@@ -419,12 +424,16 @@ int64_t applyRetention(Database& db, int64_t cutoff_ns) {
   return removed;
 }
 
-int64_t addToken(Database& db, const std::string& name, Role role, const std::string& hash, int64_t now_ns) {
-  db.cached("INSERT INTO tokens(name, role, sha256, created_ns) VALUES(?,?,?,?)")
+int64_t addToken(Database& db, const std::string& name, Role role, std::string_view token, int64_t now_ns) {
+  unsigned char salt[16];
+  if (RAND_bytes(salt, sizeof salt) != 1) throw std::runtime_error("RAND_bytes failed: no entropy for a token salt");
+  const std::string salt_hex = hex(salt, sizeof salt);
+  db.cached("INSERT INTO tokens(name, role, sha256, salt, created_ns) VALUES(?,?,?,?,?)")
       .bind(1, name)
       .bind(2, roleName(role))
-      .bind(3, hash)
-      .bind(4, now_ns)
+      .bind(3, hashToken(salt_hex, token))
+      .bind(4, salt_hex)
+      .bind(5, now_ns)
       .run();
   return db.lastInsertId();
 }

@@ -252,7 +252,7 @@ void ServerFixture::startServer() {
     migrate(db);
     auto add = [&](Role role, const std::string& name) {
       const std::string token = newToken();
-      store::addToken(db, name, role, hashToken(token), nowNs());
+      store::addToken(db, name, role, token, nowNs());
       return token;
     };
     gateway_token_ = add(Role::gateway, "gw-1");
@@ -276,7 +276,7 @@ std::string ServerFixture::gatewayToken(const std::string& id) {
   Database db(database_path_, Database::Mode::read_write);
   configureConnection(db, true);
   const std::string token = newToken();
-  store::addToken(db, id, Role::gateway, hashToken(token), nowNs());
+  store::addToken(db, id, Role::gateway, token, nowNs());
   return gateway_tokens_[id] = token;
 }
 

@@ -1,6 +1,7 @@
 // Storage without the network: schema, exactly-once batch writes, downsampling that keeps extrema exactly.
 #include <algorithm>
 #include <random>
+#include <set>
 
 #include "rams/server/writer.hpp"
 #include "server_fixture.hpp"
@@ -209,13 +210,70 @@ TEST(WriterTest, WalStaysWithinAFewMegabytes) {
   EXPECT_LT(largest_wal, std::uintmax_t{6} << 20);
 }
 
-TEST(TokenTest, HashIsSha256AndRolesRank) {
-  EXPECT_EQ(hashToken("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+TEST(TokenTest, HashIsSaltedSha256AndRolesRank) {
+  EXPECT_EQ(hashToken("", "abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  EXPECT_EQ(hashToken("ab", "c"), hashToken("", "abc"));  // the salt is a prefix of what is hashed
+  EXPECT_NE(hashToken("00", "abc"), hashToken("", "abc"));
   EXPECT_NE(newToken(), newToken());
   EXPECT_TRUE(roleAllows(Role::admin, Role::operator_));
   EXPECT_TRUE(roleAllows(Role::operator_, Role::viewer));
   EXPECT_FALSE(roleAllows(Role::viewer, Role::operator_));
   EXPECT_FALSE(roleAllows(Role::gateway, Role::viewer));
+}
+
+TEST_F(StoreTest, TokensAreStoredSaltedAndFoundOnlyByThemselves) {
+  // GIVEN the same token added twice (two rows) and a second token
+  const std::string token = newToken();
+  const std::string other = newToken();
+  const int64_t first = store::addToken(db_, "ops", Role::operator_, token, 1);
+  store::addToken(db_, "ops-again", Role::operator_, token, 2);
+  const int64_t second = store::addToken(db_, "gw-1", Role::gateway, other, 3);
+  // THEN no row holds the token, its plain SHA-256, or a hash another row has: every salt is 128 random bits
+  auto& rows = db_.cached("SELECT sha256, salt FROM tokens");
+  std::set<std::string> hashes;
+  std::set<std::string> salts;
+  while (rows.step()) {
+    const std::string hash = rows.columnText(0);
+    EXPECT_EQ(hash.find(token.substr(5)), std::string::npos);
+    EXPECT_NE(hash, hashToken("", token));
+    EXPECT_NE(hash, hashToken("", other));
+    EXPECT_EQ(rows.columnText(1).size(), 32u);
+    hashes.insert(hash);
+    salts.insert(rows.columnText(1));
+  }
+  rows.reset();
+  EXPECT_EQ(hashes.size(), 3u);
+  EXPECT_EQ(salts.size(), 3u);
+  // AND each token finds its own row, with its role; a changed or truncated token finds nothing
+  auto found = store::findToken(db_, token);
+  ASSERT_TRUE(found);
+  EXPECT_EQ(found->id, first);
+  EXPECT_EQ(found->role, Role::operator_);
+  ASSERT_TRUE(store::findToken(db_, other));
+  EXPECT_EQ(store::findToken(db_, other)->id, second);
+  EXPECT_FALSE(store::findToken(db_, token + "0"));
+  EXPECT_FALSE(store::findToken(db_, token.substr(0, token.size() - 1)));
+  EXPECT_FALSE(store::findToken(db_, ""));
+  // AND a revoked token is not found
+  ASSERT_TRUE(store::revokeToken(db_, second));
+  EXPECT_FALSE(store::findToken(db_, other));
+}
+
+TEST_F(StoreTest, TokensFromBeforeSaltsStillWorkAndAreListedUnsalted) {
+  // GIVEN a row as schema v3 stored it: the plain SHA-256, no salt
+  const std::string token = newToken();
+  db_.cached("INSERT INTO tokens(name, role, sha256, created_ns) VALUES('old', 'viewer', ?, 1)")
+      .bind(1, hashToken("", token))
+      .run();
+  store::addToken(db_, "new", Role::viewer, newToken(), 2);
+  // THEN the old token still authenticates, and the list says which rows should be reissued
+  auto found = store::findToken(db_, token);
+  ASSERT_TRUE(found);
+  EXPECT_EQ(found->name, "old");
+  const auto list = store::listTokens(db_);
+  ASSERT_EQ(list.size(), 2u);
+  EXPECT_FALSE(list[0]["salted"].get<bool>());
+  EXPECT_TRUE(list[1]["salted"].get<bool>());
 }
 
 }  // namespace

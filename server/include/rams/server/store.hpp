@@ -14,7 +14,7 @@
 namespace rams::server {
 
 // Current schema version (PRAGMA user_version) after migrate().
-inline constexpr int kSchemaVersion = 3;
+inline constexpr int kSchemaVersion = 4;
 
 // Width of the two summary levels that make long-range history queries cheap (UTC nanoseconds).
 inline constexpr int64_t kSummaryFineNs = 100'000'000;     // 100 ms
@@ -49,9 +49,12 @@ struct TokenInfo {
   Role role;
 };
 
-// A random 256-bit token, hex encoded, and its SHA-256 (what is stored).
+// A random 256-bit token, hex encoded ("rams_" + 64 hex digits). It is shown once; the server keeps
+// SHA-256(salt || token) with a random 128-bit salt per token, so equal tokens never share a stored hash and a
+// copied database gives no table to look tokens up in.
 std::string newToken();
-std::string hashToken(std::string_view token);
+/// Hex SHA-256 of salt || token (an empty salt: the plain SHA-256 that tokens made before schema v4 are kept as).
+std::string hashToken(std::string_view salt, std::string_view token);
 
 namespace store {
 
@@ -91,7 +94,8 @@ bool stopTest(Database& db, int64_t id, int64_t now_ns);
 bool deleteTest(Database& db, int64_t id);
 // Deletes measurements, summaries and events older than cutoff; returns measurement rows removed.
 int64_t applyRetention(Database& db, int64_t cutoff_ns);
-int64_t addToken(Database& db, const std::string& name, Role role, const std::string& hash, int64_t now_ns);
+/// Stores a salted hash of `token` (never the token).
+int64_t addToken(Database& db, const std::string& name, Role role, std::string_view token, int64_t now_ns);
 bool revokeToken(Database& db, int64_t id);
 // Clears the device's owning gateway: the next gateway to announce it owns it.
 bool releaseDevice(Database& db, const std::string& serial);
@@ -99,7 +103,7 @@ bool releaseDevice(Database& db, const std::string& serial);
 // ---- reader side ----
 // Highest committed batch sequence number per device serial (to seed the ingest deduplication).
 std::vector<std::pair<std::string, int64_t>> committedSequences(Database& db);
-std::optional<TokenInfo> findToken(Database& db, const std::string& hash);
+std::optional<TokenInfo> findToken(Database& db, std::string_view token);
 nlohmann::json listTokens(Database& db);
 nlohmann::json listDevices(Database& db);
 std::optional<nlohmann::json> device(Database& db, const std::string& serial);
