@@ -122,6 +122,9 @@ struct Context {
 
   explicit Context(ServerConfig c);
   ~Context();
+
+ private:
+  void lowerQueryThreadPriority();
 };
 
 }  // namespace rams::server

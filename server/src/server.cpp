@@ -1,6 +1,13 @@
 #include "rams/server/server.hpp"
 
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
+#include <latch>
+#include <memory>
 #include <thread>
 
 #include "hub.hpp"
@@ -83,6 +90,26 @@ Context::Context(ServerConfig c)
                       std::chrono::milliseconds(config.query_timeout_ms)),
       query_pool(config.reader_threads) {
   hub = std::make_unique<Hub>(*this);
+  lowerQueryThreadPriority();
+}
+
+// A viewer can keep every query thread busy building large answers (each bounded by --max-points and
+// --max-response-bytes, but back to back). On a small machine those threads would then take the CPU from the
+// writer and the network threads, and gateways would wait seconds for their acks. Queries therefore run at a
+// lower priority (Linux nice is per thread): ingest and live data go first, a query waits.
+void Context::lowerQueryThreadPriority() {
+  // Shared: the tasks may still be leaving arrive_and_wait() when this function has returned.
+  auto all_running = std::make_shared<std::latch>(static_cast<std::ptrdiff_t>(config.reader_threads));
+  for (size_t i = 0; i < config.reader_threads; ++i) {
+    net::post(query_pool, [all_running] {
+      if (::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), kQueryThreadNice) != 0) {
+        log(LogLevel::warn, "query_priority_unchanged", {{"reason", std::strerror(errno)}});
+      }
+      // Each task waits for all the others, so each runs on a thread of its own.
+      all_running->arrive_and_wait();
+    });
+  }
+  all_running->wait();
 }
 
 Context::~Context() {

@@ -23,6 +23,9 @@ endfunction()
 
 rams_e2e_test(chain test_chain.py)
 rams_e2e_test(bad_input test_bad_input.py)
+rams_e2e_test(soak test_soak.py)
+# A minute of floods on the 2-core machine: alone, so that its figures are the server's, not the neighbours'.
+set_tests_properties(e2e.soak PROPERTIES RUN_SERIAL TRUE)
 rams_e2e_test(rudder test_rudder.py)
 foreach(fault server-kill gateway-kill link-cut replug corrupt)
   rams_e2e_test(fault.${fault} test_faults.py ${fault})

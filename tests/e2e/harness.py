@@ -138,6 +138,11 @@ class Process:
             self.popen.wait()
             log(f"kill -9 {self.name}")
 
+    def sanitized(self):
+        """True when the program runs under AddressSanitizer (its shadow memory and quarantine inflate RSS)."""
+        with open(f"/proc/{self.pid}/maps") as f:
+            return any("libasan" in line for line in f)
+
     def rss_kib(self):
         with open(f"/proc/{self.pid}/status") as f:
             for line in f:

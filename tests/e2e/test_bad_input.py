@@ -11,6 +11,7 @@ import time
 
 import websockets
 
+from floods import idle_sockets, slow_reader, slowloris, stalled_downloads, subscribe_flood
 from harness import System, TestFailure, check, log, main, wait_until
 
 SERIAL = "RAMS-E2E-BAD"
@@ -56,54 +57,6 @@ def raw_http(port, data, timeout=10):
         except (ConnectionResetError, socket.timeout):
             pass
         return b"".join(chunks)
-
-
-async def slow_reader(port, token, stop):
-    """Subscribes to everything and never reads: the server must bound what it queues for this client."""
-    sock = socket.socket()
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # before connect: a small TCP window
-    sock.setblocking(False)
-    await asyncio.get_running_loop().sock_connect(sock, ("127.0.0.1", port))
-    reader, writer = await asyncio.open_connection(sock=sock)
-    key = "dGhlIHNhbXBsZSBub25jZQ=="
-    writer.write((f"GET /ws/live?token={token} HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\n"
-                  f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n").encode())
-    response = await asyncio.wait_for(reader.readuntil(b"\r\n\r\n"), 10)
-    check(response.startswith(b"HTTP/1.1 101"), f"slow reader handshake: {response[:80]!r}")
-    payload = json.dumps({"v": 1, "type": "subscribe", "devices": ["*"], "max_rate_hz": 1000}).encode()
-    mask = b"\x01\x02\x03\x04"
-    frame = bytes([0x81, 0x80 | len(payload)]) + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
-    writer.write(frame)
-    await writer.drain()
-    await stop.wait()
-    writer.close()
-
-
-def connect_attacker(port):
-    return socket.create_connection(("::1", port), timeout=5)
-
-
-async def slowloris(port, stop_after_s):
-    """One header byte every 0.5 s: returns the seconds until the server closed the connection."""
-    sock = await asyncio.to_thread(connect_attacker, port)
-    sock.setblocking(False)
-    started = time.monotonic()
-    try:
-        for byte in b"GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: " + b"a" * 100:
-            try:
-                sock.send(bytes([byte]))
-                if sock.recv(1) == b"":
-                    break
-            except BlockingIOError:
-                pass
-            except (BrokenPipeError, ConnectionResetError):
-                break
-            if time.monotonic() - started > stop_after_s:
-                break
-            await asyncio.sleep(0.5)
-        return time.monotonic() - started
-    finally:
-        sock.close()
 
 
 async def test():
@@ -179,7 +132,8 @@ async def test():
             check(status_of("GET", "/healthz", token=None) == 200, "healthz failed during a flood")
             return (time.monotonic() - started) * 1000
 
-        idle = [await asyncio.to_thread(connect_attacker, port) for _ in range(300)]
+        idle = await idle_sockets(port, 300)
+        check(len(idle) == 300, f"only {len(idle)} of 300 idle sockets connected")
         await asyncio.sleep(0.5)
         ms = healthz_ms()
         check(ms < 2000, f"healthz took {ms:.0f} ms behind 300 idle sockets")
@@ -197,28 +151,22 @@ async def test():
             _, text = s.http("GET", "/metrics", token=s.viewer)
             return next(float(l.split()[1]) for l in text.decode().splitlines() if l.startswith("rams_subscribed_names "))
 
-        names, held = 0, 0
-        try:
-            async with websockets.connect(f"ws://[::1]:{port}/ws/live?token={s.viewer}", max_size=2**24) as ws:
-                # 40 x 256 distinct names, ten times the cap, bounded in time (this build takes ~75 ms per refused
-                # subscribe under load; a million names once cost 226 MB, bench/server/attacks.py FLOOD=4000 sends them)
-                for batch in range(40):
-                    await ws.send(json.dumps({"v": 1, "type": "subscribe",
-                                              "devices": [f"flood-{batch}-{i}" for i in range(256)]}))
-                    names += 256
-                await asyncio.sleep(0.5)
-                held = subscribed_names()
-        except websockets.ConnectionClosed as closed:
-            log(f"flood: the subscriber was cut after {names} names ({closed.rcvd.reason if closed.rcvd else 'no reason'})")
+        held = [0]
+
+        async def count_held():
+            held[0] = subscribed_names()
+
+        # 40 x 256 distinct names, ten times the cap, bounded in time (this build takes ~75 ms per refused subscribe
+        # under load; a million names once cost 226 MB, bench/server/attacks.py FLOOD=4000 sends them)
+        names, cut = await subscribe_flood(port, s.viewer, 40, while_open=count_held)
+        if cut:
+            log(f"flood: the subscriber was cut after {names} names ({cut})")
+        held = held[0]
         check(held <= 1024, f"{held:.0f} names subscribed after a flood of {names}")
         log(f"flood: {names} subscribed names sent, {held:.0f} held, {subscribed_names():.0f} after the socket closed")
 
-        stalled = []
-        for _ in range(6):
-            sock = await asyncio.to_thread(connect_attacker, port)
-            sock.sendall((f"GET /api/v1/devices/{SERIAL}/export.csv?from_ns=0&to_ns=4000000000000000000 HTTP/1.1\r\n"
-                          f"Host: 127.0.0.1\r\nAuthorization: Bearer {s.viewer}\r\n\r\n").encode())
-            stalled.append(sock)  # never read
+        stalled = await stalled_downloads(port, s.viewer, SERIAL, 6)
+        check(len(stalled) == 6, f"only {len(stalled)} of 6 stalled downloads connected")
         await asyncio.sleep(1)
         started = time.monotonic()
         check(status_of("GET", "/api/v1/devices", token=s.viewer) == 200, "REST refused behind stalled downloads")

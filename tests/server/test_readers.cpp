@@ -1,6 +1,10 @@
 // Database readers are leased per request (and per CSV chunk) with a deadline: downloads whose clients stall
 // hold no reader, so REST and gateway authentication keep working.
+#include <algorithm>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <thread>
 
 #include "server_fixture.hpp"
@@ -61,6 +65,32 @@ TEST_F(ReaderTest, APagedExportHasEveryRowOnceInOrder) {
   }
   EXPECT_EQ(rows, 20'000);
   EXPECT_TRUE(ordered);
+}
+
+// The nice value of each of this process's threads (field 19 of /proc/self/task/TID/stat).
+std::vector<int> threadNiceValues() {
+  std::vector<int> out;
+  for (const auto& task : std::filesystem::directory_iterator("/proc/self/task")) {
+    std::ifstream file(task.path() / "stat");
+    std::string stat((std::istreambuf_iterator<char>(file)), {});
+    const size_t after_name = stat.rfind(')');  // the thread's name may hold spaces
+    if (after_name == std::string::npos) continue;
+    std::istringstream fields(stat.substr(after_name + 2));
+    std::string field;
+    for (int i = 3; i <= 19 && fields >> field; ++i) {
+      if (i == 19) out.push_back(std::stoi(field));
+    }
+  }
+  return out;
+}
+
+TEST_F(ReaderTest, QueryThreadsYieldTheCpuToIngestAndLiveData) {
+  // GIVEN a running server with its query threads (the fixture's --reader-threads)
+  // THEN exactly that many threads run at the lower priority; the writer and the network threads keep 0, so a
+  // viewer that keeps every query thread busy cannot take the CPU from ingest
+  const auto nice = threadNiceValues();
+  EXPECT_EQ(std::count(nice.begin(), nice.end(), kQueryThreadNice), static_cast<long>(makeConfig().reader_threads));
+  EXPECT_GT(std::count(nice.begin(), nice.end(), 0), 2);
 }
 
 }  // namespace

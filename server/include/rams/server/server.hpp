@@ -11,6 +11,10 @@
 
 namespace rams::server {
 
+// The nice value of the query threads (REST handlers, CSV export): above the writer's and the network threads'
+// 0, so queries yield the CPU to ingest and live data.
+inline constexpr int kQueryThreadNice = 10;
+
 class Server {
  public:
   explicit Server(ServerConfig config);  // throws on a database or bind failure, naming what failed
