@@ -17,6 +17,9 @@ Hub::Hub(Context& context) : context_(context), live_tick_(context.io) {
     sequences_[serial] = SequenceState{value, value};
   }
   for (const auto& device : store::listDevices(lease.db())) {
+    if (const auto owner = device["gateway_id"].get<std::string>(); !owner.empty()) {
+      device_owner_[device["serial"].get<std::string>()] = owner;
+    }
     auto& live = liveDevice(device["serial"].get<std::string>());
     live.update.name = device["name"].get<std::string>();
     live.update.firmware_version = device["firmware"].get<std::string>();
@@ -64,6 +67,18 @@ void Hub::gatewayDisconnected(const std::string& gateway_id, const WebSocketPeer
     for (const auto& serial : lost) device_gateway_.erase(serial);
   }
   for (const auto& serial : lost) pushDeviceUpdate(serial);
+}
+
+std::string Hub::claimDevice(const std::string& serial, const std::string& gateway_id) {
+  std::lock_guard lock(mutex_);
+  auto& owner = device_owner_[serial];
+  if (owner.empty()) owner = gateway_id;
+  return owner == gateway_id ? "" : owner;
+}
+
+void Hub::releaseDevice(const std::string& serial) {
+  std::lock_guard lock(mutex_);
+  device_owner_.erase(serial);
 }
 
 void Hub::deviceOnGateway(const std::string& serial, const std::string& gateway_id) {
@@ -159,7 +174,7 @@ nlohmann::json Hub::liveStatus(const std::string& serial) {
 
 std::vector<pj::CommittedSeq> Hub::committedFor(const std::string& gateway_id) {
   // The gateway learns what the server already has for every device it last held, so it can trim its outbox.
-  auto lease = context_.readers.acquire();
+  auto lease = context_.session_readers.acquire();
   std::vector<pj::CommittedSeq> out;
   for (const auto& device : store::listDevices(lease.db())) {
     if (device["gateway_id"] == gateway_id && device["last_batch_seq"].get<int64_t>() > 0) {
@@ -391,16 +406,42 @@ void Hub::addBrowser(const std::shared_ptr<WebSocketPeer>& peer) {
 
 void Hub::removeBrowser(const WebSocketPeer* peer) {
   std::lock_guard lock(mutex_);
-  browsers_.erase(peer);
+  const auto it = browsers_.find(peer);
+  if (it == browsers_.end()) return;
+  subscribed_names_ -= it->second.devices.size();
+  browsers_.erase(it);
 }
 
-void Hub::subscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices, double max_rate_hz) {
+size_t Hub::subscribedNames() {
+  std::lock_guard lock(mutex_);
+  return subscribed_names_;
+}
+
+std::string Hub::subscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices, double max_rate_hz) {
   std::vector<pj::DeviceUpdate> snapshot;
   std::shared_ptr<WebSocketPeer> target;
   {
     std::lock_guard lock(mutex_);
     const auto it = browsers_.find(peer);
-    if (it == browsers_.end()) return;
+    if (it == browsers_.end()) return "";
+    // Names are counted before anything is applied, so that a refused subscribe costs no memory at all.
+    std::set<std::string_view> fresh;
+    for (const auto& device : devices) {
+      if (device != "*" && !it->second.devices.contains(device)) fresh.insert(device);
+    }
+    const size_t per_socket = context_.config.max_subscriptions;
+    const size_t total = context_.config.max_subscribed_names;
+    if (it->second.devices.size() + fresh.size() > per_socket) {
+      ++context_.metrics.subscribe_refused;
+      return "subscribe refused: this connection would hold " + std::to_string(it->second.devices.size() + fresh.size()) +
+             " device names, over --max-subscriptions " + std::to_string(per_socket) + " (\"*\" counts as one)";
+    }
+    if (subscribed_names_ + fresh.size() > total) {
+      ++context_.metrics.subscribe_refused;
+      return "subscribe refused: the server holds " + std::to_string(subscribed_names_) +
+             " subscribed names of --max-subscribed-names " + std::to_string(total) + "; try again later";
+    }
+    subscribed_names_ += fresh.size();
     target = it->second.peer.lock();
     it->second.interval_ns = intervalFor(max_rate_hz);  // the latest subscribe sets the connection's rate
     for (const auto& device : devices) {
@@ -417,6 +458,7 @@ void Hub::subscribe(const WebSocketPeer* peer, const std::vector<std::string>& d
   if (target) {
     for (const auto& update : snapshot) target->send(std::make_shared<const std::string>(pj::serialize(update)), false);
   }
+  return "";
 }
 
 void Hub::unsubscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices) {
@@ -426,9 +468,10 @@ void Hub::unsubscribe(const WebSocketPeer* peer, const std::vector<std::string>&
   for (const auto& device : devices) {
     if (device == "*") {
       it->second.all = false;
+      subscribed_names_ -= it->second.devices.size();
       it->second.devices.clear();
     } else {
-      it->second.devices.erase(device);
+      subscribed_names_ -= it->second.devices.erase(device);
     }
   }
 }
@@ -454,9 +497,10 @@ void Hub::dispatch(int64_t id, const std::string& serial, pj::CommandKind kind, 
   auto timer = std::make_shared<net::steady_timer>(context_.io);
   {
     std::lock_guard lock(mutex_);
-    commands_[id] = Pending{serial, kind, pj::CommandPhase::pending, requested_by, timer};
+    auto& pending = commands_[id] = Pending{serial, "", kind, pj::CommandPhase::pending, requested_by, timer};
     if (const auto holder = device_gateway_.find(serial); holder != device_gateway_.end()) {
       if (const auto it = gateways_.find(holder->second); it != gateways_.end()) gateway = it->second.lock();
+      if (gateway) pending.gateway_id = holder->second;
     }
   }
   setPhase(id, pj::CommandPhase::pending, "", "");
@@ -482,14 +526,20 @@ void Hub::dispatch(int64_t id, const std::string& serial, pj::CommandKind kind, 
   });
 }
 
-void Hub::commandResult(const pj::CommandResult& result) {
+bool Hub::commandResult(const pj::CommandResult& result, const std::string& gateway_id) {
   int64_t id = 0;
   try {
     size_t used = 0;
     id = std::stoll(result.id, &used);
-    if (used != result.id.size()) return;
+    if (used != result.id.size()) return false;
   } catch (const std::exception&) {
-    return;
+    return false;
+  }
+  {
+    std::lock_guard lock(mutex_);
+    const auto it = commands_.find(id);
+    if (it == commands_.end()) return true;  // already final: a late result, harmless
+    if (it->second.gateway_id != gateway_id) return false;
   }
   pj::CommandPhase phase = pj::CommandPhase::acknowledged;
   switch (result.state) {
@@ -499,6 +549,7 @@ void Hub::commandResult(const pj::CommandResult& result) {
     case pj::CommandState::timed_out: phase = pj::CommandPhase::timed_out; break;
   }
   setPhase(id, phase, result.code, result.message);
+  return true;
 }
 
 void Hub::setPhase(int64_t id, pj::CommandPhase phase, const std::string& code, const std::string& message) {

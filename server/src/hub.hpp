@@ -27,6 +27,11 @@ class Hub {
   void gatewayConnected(const std::string& gateway_id, const std::shared_ptr<WebSocketPeer>& peer);
   void gatewayDisconnected(const std::string& gateway_id, const WebSocketPeer* peer);
   void deviceOnGateway(const std::string& serial, const std::string& gateway_id);
+  // A gateway speaks for a device it owns: the first gateway to announce a device owns it, until an admin
+  // releases it (releaseDevice; PATCH /api/v1/devices/{serial} {"gateway_id": ""}). Returns the owner when the
+  // claim is refused, "" when granted.
+  std::string claimDevice(const std::string& serial, const std::string& gateway_id);
+  void releaseDevice(const std::string& serial);
   // Updates the live status of a device and pushes a device_update to its subscribers.
   void deviceHello(const pj::DeviceHello& hello, const std::string& gateway_id);
   // Returns true when the reported link state changed (down after up, up after down, or the first report is
@@ -59,7 +64,10 @@ class Hub {
   void addBrowser(const std::shared_ptr<WebSocketPeer>& peer);
   void removeBrowser(const WebSocketPeer* peer);
   // max_rate_hz: live samples per second per device this browser wants (0 = --live-max-rate, which also caps it).
-  void subscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices, double max_rate_hz = 0);
+  // Returns why a subscribe was refused as a whole (--max-subscriptions per socket or --max-subscribed-names in
+  // total would be exceeded), or "" when applied.
+  std::string subscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices, double max_rate_hz = 0);
+  size_t subscribedNames();
   void unsubscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices);
   // Sends to every browser subscribed to the device.
   void publish(const std::string& serial, const pj::Message& message, bool droppable);
@@ -68,7 +76,8 @@ class Hub {
   // Sends a stored (pending) command to the gateway holding the device and tracks it to a final state.
   void dispatch(int64_t id, const std::string& serial, pj::CommandKind kind, const nlohmann::json& args,
                 uint32_t timeout_ms, const std::string& requested_by);
-  void commandResult(const pj::CommandResult& result);
+  // Only from the gateway the command was sent to; false (nothing changes) from any other.
+  bool commandResult(const pj::CommandResult& result, const std::string& gateway_id);
 
   void closeAll();  // also stops the live tick
 
@@ -98,6 +107,7 @@ class Hub {
   };
   struct Pending {
     std::string serial;
+    std::string gateway_id;  // the gateway it was sent to: the only one whose command_result counts
     pj::CommandKind kind;
     pj::CommandPhase phase;
     std::string requested_by;
@@ -117,9 +127,11 @@ class Hub {
   std::mutex mutex_;
   std::map<std::string, std::weak_ptr<WebSocketPeer>> gateways_;
   std::map<std::string, std::string> device_gateway_;
+  std::map<std::string, std::string> device_owner_;  // serial -> owning gateway id (devices.gateway_id at start)
   std::map<std::string, SequenceState> sequences_;
   std::map<std::string, LiveDevice> devices_;
   std::map<const WebSocketPeer*, Browser> browsers_;
+  size_t subscribed_names_ = 0;  // sum of every browser's devices.size(), bounded by --max-subscribed-names
   std::map<int64_t, Pending> commands_;
   // Live samples not sent yet, per live interval (ns) and device: at most max_samples_per_batch per device, the
   // oldest dropped first, so memory stays bounded whatever a gateway sends between two ticks.

@@ -1,6 +1,13 @@
 #include "rams/server/server.hpp"
 
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
+#include <latch>
+#include <memory>
 #include <thread>
 
 #include "hub.hpp"
@@ -16,6 +23,15 @@ namespace {
 std::string prepareDatabase(const ServerConfig& config) {
   std::filesystem::create_directories(config.data_dir);
   const std::string path = config.databasePath();
+  // Files made before new databases were created 0600: close them to group and others too.
+  for (const std::string& file : {path, path + "-wal", path + "-shm"}) {
+    namespace fs = std::filesystem;
+    std::error_code error;
+    const auto mode = fs::status(file, error).permissions();
+    if (error || (mode & (fs::perms::group_all | fs::perms::others_all)) == fs::perms::none) continue;
+    fs::permissions(file, fs::perms::owner_read | fs::perms::owner_write, fs::perm_options::replace, error);
+    log(LogLevel::warn, "database_mode_fixed", {{"file", file}, {"mode", "0600"}, {"ok", !error}});
+  }
   Database db(path, Database::Mode::read_write);
   configureConnection(db, true);
   migrate(db);
@@ -23,7 +39,9 @@ std::string prepareDatabase(const ServerConfig& config) {
 }
 }  // namespace
 
-ReaderPool::ReaderPool(const std::string& path, size_t count) {
+ReaderPool::ReaderPool(const std::string& path, size_t count, std::chrono::milliseconds wait,
+                       std::chrono::milliseconds query_timeout)
+    : wait_(wait), query_timeout_(query_timeout) {
   for (size_t i = 0; i < count; ++i) {
     auto db = std::make_unique<Database>(path, Database::Mode::read_only);
     configureConnection(*db, false);
@@ -33,6 +51,7 @@ ReaderPool::ReaderPool(const std::string& path, size_t count) {
 
 ReaderPool::Lease::~Lease() {
   if (!db_) return;
+  db_->setDeadline(std::nullopt);
   {
     std::lock_guard lock(pool_->mutex_);
     pool_->idle_.push_back(std::move(db_));
@@ -42,11 +61,12 @@ ReaderPool::Lease::~Lease() {
 
 ReaderPool::Lease ReaderPool::acquire() {
   std::unique_lock lock(mutex_);
-  if (!available_.wait_for(lock, std::chrono::seconds(10), [&] { return !idle_.empty(); })) {
-    throw WriterError("database busy: no reader connection free for 10 s");
+  if (!available_.wait_for(lock, wait_, [&] { return !idle_.empty(); })) {
+    throw WriterError("database busy: no reader connection free within --reader-wait-ms " + std::to_string(wait_.count()));
   }
   auto db = std::move(idle_.back());
   idle_.pop_back();
+  db->setDeadline(std::chrono::steady_clock::now() + query_timeout_);
   return Lease(*this, std::move(db));
 }
 
@@ -59,14 +79,37 @@ std::shared_ptr<net::ssl::context> tlsFor(const ServerConfig& config) {
 }
 }  // namespace
 
-// Readers: one per query thread, plus one per network thread (gateway token checks), plus one spare.
+// Readers: one per query thread; session readers: one per network thread plus one spare.
 Context::Context(ServerConfig c)
     : config(std::move(c)),
       tls(tlsFor(config)),
       writer(prepareDatabase(config), config.writer_queue_jobs),
-      readers(config.databasePath(), config.reader_threads + config.io_threads + 1),
+      readers(config.databasePath(), config.reader_threads, std::chrono::milliseconds(config.reader_wait_ms),
+              std::chrono::milliseconds(config.query_timeout_ms)),
+      session_readers(config.databasePath(), config.io_threads + 1, std::chrono::milliseconds(config.reader_wait_ms),
+                      std::chrono::milliseconds(config.query_timeout_ms)),
       query_pool(config.reader_threads) {
   hub = std::make_unique<Hub>(*this);
+  lowerQueryThreadPriority();
+}
+
+// A viewer can keep every query thread busy building large answers (each bounded by --max-points and
+// --max-response-bytes, but back to back). On a small machine those threads would then take the CPU from the
+// writer and the network threads, and gateways would wait seconds for their acks. Queries therefore run at a
+// lower priority (Linux nice is per thread): ingest and live data go first, a query waits.
+void Context::lowerQueryThreadPriority() {
+  // Shared: the tasks may still be leaving arrive_and_wait() when this function has returned.
+  auto all_running = std::make_shared<std::latch>(static_cast<std::ptrdiff_t>(config.reader_threads));
+  for (size_t i = 0; i < config.reader_threads; ++i) {
+    net::post(query_pool, [all_running] {
+      if (::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), kQueryThreadNice) != 0) {
+        log(LogLevel::warn, "query_priority_unchanged", {{"reason", std::strerror(errno)}});
+      }
+      // Each task waits for all the others, so each runs on a thread of its own.
+      all_running->arrive_and_wait();
+    });
+  }
+  all_running->wait();
 }
 
 Context::~Context() {
@@ -91,16 +134,20 @@ struct Server::Impl {
       if (error) {
         if (error == net::error::operation_aborted || !acceptor.is_open()) return;
         log(LogLevel::warn, "accept_failed", {{"reason", error.message()}});
-      } else if (context.metrics.connections.load() >= context.config.max_connections) {
-        ++context.metrics.connections_refused;
-        beast::error_code ignored;
-        socket.close(ignored);
       } else {
-        // Small messages (live data, acks) go out at once: with Nagle's algorithm a write behind an unacknowledged
-        // one waits for that ACK, which the peer may delay by up to 40 ms (live p99 107 -> 50 ms in bench/server).
         beast::error_code ignored;
-        socket.set_option(net::ip::tcp::no_delay(true), ignored);
-        startConnection(context, std::move(socket), ConnectionSlot(context.metrics));
+        const auto peer = socket.remote_endpoint(ignored);
+        std::string address = ignored ? "?" : Admission::addressKey(peer.address());
+        if (!context.admission.admit(address)) {
+          socket.close(ignored);  // pending budget or the address's cap full (logged once a minute per address)
+        } else {
+          // Small messages (live data, acks) go out at once: with Nagle's algorithm a write behind an unacknowledged
+          // one waits for that ACK, which the peer may delay by up to 40 ms (live p99 107 -> 50 ms in bench/server).
+          socket.set_option(net::ip::tcp::no_delay(true), ignored);
+          startConnection(context, std::move(socket),
+                          ConnectionSlot(context.metrics, context.admission, std::move(address),
+                                         std::chrono::seconds(context.config.handshake_timeout_s)));
+        }
       }
       accept();
     });

@@ -1,10 +1,17 @@
 // The Beast side of server_fixture.hpp, compiled once.
 #include "server_fixture.hpp"
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <array>
+#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <random>
+#include <thread>
 
 #include "rams/server/log.hpp"
 #include "rams/server/store.hpp"
@@ -90,6 +97,53 @@ RawResult rawExchange(uint16_t port, const std::string& bytes, std::chrono::mill
   return result;
 }
 
+RawSocket::RawSocket(uint16_t port, From from) {
+  if (from == kAttacker) {
+    fd_ = ::socket(AF_INET6, SOCK_STREAM, 0);
+    sockaddr_in6 address{};
+    address.sin6_family = AF_INET6;
+    address.sin6_port = htons(port);
+    address.sin6_addr = in6addr_loopback;
+    connected_ = fd_ >= 0 && ::connect(fd_, reinterpret_cast<sockaddr*>(&address), sizeof address) == 0;
+  } else {
+    fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_port = htons(port);
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    connected_ = fd_ >= 0 && ::connect(fd_, reinterpret_cast<sockaddr*>(&address), sizeof address) == 0;
+  }
+}
+
+RawSocket::~RawSocket() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+bool RawSocket::send(const std::string& bytes) {
+  return ::send(fd_, bytes.data(), bytes.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(bytes.size());
+}
+
+bool RawSocket::closedByServer() {
+  char chunk[4096];
+  for (;;) {
+    const ssize_t n = ::recv(fd_, chunk, sizeof chunk, MSG_DONTWAIT);
+    if (n > 0) continue;
+    if (n == 0) return true;
+    return errno != EAGAIN && errno != EWOULDBLOCK;
+  }
+}
+
+std::optional<std::chrono::milliseconds> RawSocket::waitClosed(std::chrono::milliseconds timeout) {
+  const auto start = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - start < timeout) {
+    if (closedByServer()) {
+      return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - start);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return std::nullopt;
+}
+
 bool makeTestCertificates(const std::filesystem::path& dir) {
   const std::string script =
       "cd '" + dir.string() + "' && "
@@ -131,13 +185,13 @@ WsClient::~WsClient() = default;
 
 bool WsClient::connected() const { return !impl_->error; }
 
-bool WsClient::write(const std::string& text) {
+bool WsClient::write(const std::string& text, bool binary) {
   bool done = false;
   beast::error_code result;
   impl_->asyncWrite(text, [&](beast::error_code error) {
     result = error;
     done = true;
-  });
+  }, binary);
   impl_->runUntil(done, std::chrono::seconds(10));
   return done && !result;
 }
@@ -172,6 +226,7 @@ std::optional<pj::Message> WsClient::readMessage(std::chrono::milliseconds timeo
 }
 
 unsigned WsClient::closeCode() const { return impl_->closeCode(); }
+std::string WsClient::closeReason() const { return impl_->closeReason(); }
 
 ServerConfig ServerFixture::makeConfig() {
   ServerConfig config;
@@ -180,6 +235,8 @@ ServerConfig ServerFixture::makeConfig() {
   config.data_dir = (dir_.path() / "data").string();
   config.web_root = (dir_.path() / "web").string();
   config.log_level = "warn";
+  // Most tests read without a token; the secure defaults themselves are tested from ServerConfig{}.
+  config.anonymous_viewer = true;
   configure(config);
   return config;
 }
@@ -188,16 +245,18 @@ void ServerFixture::startServer() {
   std::filesystem::create_directories(dir_.path() / "data");
   std::filesystem::create_directories(dir_.path() / "web");
   const ServerConfig config = makeConfig();
+  database_path_ = config.databasePath();
   if (gateway_token_.empty()) {
     Database db(config.databasePath(), Database::Mode::read_write);
     configureConnection(db, true);
     migrate(db);
     auto add = [&](Role role, const std::string& name) {
       const std::string token = newToken();
-      store::addToken(db, name, role, hashToken(token), nowNs());
+      store::addToken(db, name, role, token, nowNs());
       return token;
     };
-    gateway_token_ = add(Role::gateway, "gw-token");
+    gateway_token_ = add(Role::gateway, "gw-1");
+    gateway_tokens_["gw-1"] = gateway_token_;
     operator_token_ = add(Role::operator_, "alice");
     admin_token_ = add(Role::admin, "root");
     viewer_token_ = add(Role::viewer, "bob");
@@ -212,12 +271,21 @@ void ServerFixture::restartServer() {
   startServer();
 }
 
+std::string ServerFixture::gatewayToken(const std::string& id) {
+  if (const auto it = gateway_tokens_.find(id); it != gateway_tokens_.end()) return it->second;
+  Database db(database_path_, Database::Mode::read_write);
+  configureConnection(db, true);
+  const std::string token = newToken();
+  store::addToken(db, id, Role::gateway, token, nowNs());
+  return gateway_tokens_[id] = token;
+}
+
 std::unique_ptr<WsClient> ServerFixture::connectGateway(const std::string& id) {
   auto client = std::make_unique<WsClient>(port_, "/ws/gateway");
   EXPECT_TRUE(client->connected());
   pj::GatewayHello hello;
   hello.gateway_id = id;
-  hello.token = gateway_token_;
+  hello.token = gatewayToken(id);
   hello.software_version = "test-gateway";
   EXPECT_TRUE(client->send(hello));
   auto welcome = client->readMessage();
@@ -249,9 +317,18 @@ bool ServerFixture::waitAck(WsClient& client, const std::string& device, uint64_
 }
 
 int64_t ServerFixture::storedRows(const std::string& device) {
-  auto result = get(port_, "/api/v1/devices/" + device + "/measurements?from_ns=0&to_ns=4000000000000000000&max_points=1000000");
-  if (result.status != 200) return -1;
-  return result.parsed()["series"][0]["count"].get<int64_t>();
+  // From the database itself: a query through REST is capped at --max-points.
+  Database db(database_path_, Database::Mode::read_only);
+  configureConnection(db, false);
+  auto& id = db.cached("SELECT id FROM devices WHERE serial=?");
+  id.bind(1, device);
+  if (!id.step()) return -1;
+  const int64_t device_id = id.columnInt(0);
+  id.reset();
+  auto& count = db.cached("SELECT count(*) FROM measurements WHERE device_id=?");
+  count.bind(1, device_id);
+  count.step();
+  return count.columnInt(0);
 }
 
 }  // namespace rams::server::testing

@@ -41,7 +41,7 @@ TEST_F(IngestTest, DuplicatesAreIgnoredAndAckedWithTheCommittedSequence) {
   for (uint64_t seq = 1; seq <= 6; ++seq) ASSERT_TRUE(again->send(makeBatch("dev-A", seq, kT0 + static_cast<int64_t>(seq) * 1'000'000'000, 50)));
   ASSERT_TRUE(waitAck(*again, "dev-A", 6));
   EXPECT_EQ(storedRows("dev-A"), 300);
-  const auto metrics = get(port_, "/metrics").body;
+  const auto metrics = get(port_, "/metrics", viewer_token_).body;
   EXPECT_NE(metrics.find("rams_ingest_duplicate_batches_total 5"), std::string::npos) << metrics;
 }
 
@@ -78,13 +78,14 @@ TEST_F(IngestTest, ConnectionThatNeverSaysHelloIsClosed) {
   // GIVEN a peer that opens /ws/gateway and then says nothing
   WsClient silent(port_, "/ws/gateway");
   ASSERT_TRUE(silent.connected());
-  // WHEN it waits longer than the server's 10 s hello deadline
+  // WHEN it waits longer than the server's handshake deadline (5 s from accept, hello included)
   const auto start = std::chrono::steady_clock::now();
   EXPECT_FALSE(silent.read(std::chrono::milliseconds(20000)));
   // THEN the server closed it at the deadline, not our read timeout
   const auto waited = std::chrono::steady_clock::now() - start;
-  EXPECT_GT(waited, std::chrono::seconds(8));
-  EXPECT_LT(waited, std::chrono::seconds(16));
+  EXPECT_GT(waited, std::chrono::seconds(3));
+  EXPECT_LT(waited, std::chrono::seconds(8));
+  EXPECT_EQ(silent.closeCode(), 1008u);  // policy error
   auto gateway = connectGateway();
   ASSERT_TRUE(gateway->send(makeBatch("dev-S", 1, kT0, 10)));
   EXPECT_TRUE(waitAck(*gateway, "dev-S", 1));
@@ -321,7 +322,7 @@ TEST_F(IngestTest, FailedCommitIsNotAcknowledgedUntilItsResendIsCommitted) {
     }
   }
   EXPECT_EQ(storage_events, 1) << events.dump();
-  EXPECT_NE(get(port_, "/metrics").body.find("rams_storage_failures_total 1\n"), std::string::npos);
+  EXPECT_NE(get(port_, "/metrics", viewer_token_).body.find("rams_storage_failures_total 1\n"), std::string::npos);
   EXPECT_EQ(get(port_, "/healthz").parsed()["storage"], "ok");
 }
 
@@ -362,7 +363,7 @@ TEST_F(DiskReserveTest, BelowTheReserveBatchesAreRefusedAndHealthSaysSo) {
   const auto health = get(port_, "/healthz").parsed();
   EXPECT_EQ(health["storage"], "failing") << health.dump();
   EXPECT_GT(health["disk_free_bytes"].get<uint64_t>(), 0u);
-  const auto metrics = get(port_, "/metrics").body;
+  const auto metrics = get(port_, "/metrics", viewer_token_).body;
   EXPECT_NE(metrics.find("rams_ingest_reserve_refused_total 1\n"), std::string::npos) << metrics;
   EXPECT_NE(metrics.find("rams_disk_free_bytes "), std::string::npos);
 }

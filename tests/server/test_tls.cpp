@@ -45,14 +45,14 @@ class TlsTest : public ServerFixture {
   void configure(ServerConfig& config) override {
     config.tls_cert_file = (certificates() / "server.pem").string();
     config.tls_key_file = (certificates() / "server.key").string();
-    config.idle_timeout_s = 2;
+    config.handshake_timeout_s = 2;
     config.tls_handshake_timeout_s = 1;
     tune(config);
   }
   virtual void tune(ServerConfig&) {}
 
   TlsClient tls(const std::string& host = "127.0.0.1") const { return trusting("ca.pem", host); }
-  std::string metrics() { return httpsRequest(tls(), port_, "GET", "/metrics").body; }
+  std::string metrics() { return httpsRequest(tls(), port_, "GET", "/metrics", "", viewer_token_).body; }
 
   // Reads until a live message for the device arrives (the live format belongs to the hub; only its type
   // prefix and the device name are relied on here).
@@ -100,7 +100,7 @@ TEST_F(TlsTest, WssGatewayIngestIsAckedAndWssAndPlainBrowsersGetLiveDataAtOnce) 
   ASSERT_TRUE(gateway.connected());
   pj::GatewayHello hello;
   hello.gateway_id = "gw-tls";
-  hello.token = gateway_token_;
+  hello.token = gatewayToken("gw-tls");
   hello.software_version = "test-gateway";
   ASSERT_TRUE(gateway.send(hello));
   auto welcome = gateway.readMessage();
@@ -137,7 +137,7 @@ TEST_F(TlsTest, StalledHandshakeAndSilentConnectionTimeOutAndFreeTheirSlots) {
   EXPECT_TRUE(handshake.closed_by_server);
   EXPECT_GE(handshake.elapsed, 900ms);
   EXPECT_LT(handshake.elapsed, 4000ms);
-  // Nothing at all: the detection waits the HTTP idle timeout (2 s).
+  // Nothing at all: the detection waits until the handshake deadline (2 s from accept).
   const auto silent = rawExchange(port_, "", 8000ms);
   EXPECT_TRUE(silent.closed_by_server);
   EXPECT_GE(silent.elapsed, 1900ms);
@@ -200,7 +200,7 @@ TEST_F(TlsReloadTest, NewConnectionsGetTheRenewedPairOpenOnesKeepTheirsAndABadPa
   }
   EXPECT_NE(server_->reloadTls().find("is not a PEM certificate"), std::string::npos);
   EXPECT_EQ(httpsRequest(trusting("ca2.pem"), port_, "GET", "/healthz").status, 200u);
-  const auto text = get(port_, "/metrics").body;
+  const auto text = get(port_, "/metrics", viewer_token_).body;
   EXPECT_EQ(metricValue(text, "rams_tls_reloads_total"), 1);
   EXPECT_EQ(metricValue(text, "rams_tls_reload_failures_total"), 2);
 }
