@@ -1,5 +1,8 @@
 #include "replay.hpp"
 
+#include <algorithm>
+#include <vector>
+
 namespace rams::ramsctl {
 
 core::CalibrationResult<double> calibrateOffline(std::span<const Sample> samples,
@@ -11,6 +14,15 @@ core::CalibrationResult<double> calibrateOffline(std::span<const Sample> samples
   for (const Sample& sample : samples) engine.update(sample);
   engine.finishCalibration();
   return engine.calibrationResult();
+}
+
+double estimateSampleRate(std::span<const Sample> samples) {
+  if (samples.size() < 2) return 1000;
+  std::vector<double> steps;
+  const std::size_t stride = std::max<std::size_t>(1, samples.size() / 10000);
+  for (std::size_t k = stride; k < samples.size(); k += stride) steps.push_back(samples[k].t - samples[k - 1].t);
+  std::nth_element(steps.begin(), steps.begin() + static_cast<long>(steps.size() / 2), steps.end());
+  return 1.0 / steps[steps.size() / 2];
 }
 
 core::AxisEstimate<double> axisFromVector(const Eigen::Vector3d& axis) {

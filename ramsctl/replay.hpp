@@ -15,6 +15,9 @@ using Sample = core::ImuSample<double>;
 core::CalibrationResult<double> calibrateOffline(std::span<const Sample> samples,
                                                  const core::AngleEngineParams<double>& params);
 
+// The nominal rate the engine converts its time windows with: the median sample interval of the recording.
+double estimateSampleRate(std::span<const Sample> samples);
+
 // An axis typed by a person (any length, any sign): unit length, §2.1 sign convention, no circle centre.
 core::AxisEstimate<double> axisFromVector(const Eigen::Vector3d& axis);
 

@@ -55,16 +55,6 @@ int fail(const std::string& message) {
 
 double degreesOf(double radians) { return radians * 180.0 / 3.14159265358979323846; }
 
-// The nominal rate the engine converts its time windows with: the median sample interval of the file.
-double estimateSampleRate(const std::vector<Sample>& samples) {
-  if (samples.size() < 2) return 1000;
-  std::vector<double> steps;
-  const std::size_t stride = std::max<std::size_t>(1, samples.size() / 10000);
-  for (std::size_t k = stride; k < samples.size(); k += stride) steps.push_back(samples[k].t - samples[k - 1].t);
-  std::nth_element(steps.begin(), steps.begin() + static_cast<long>(steps.size() / 2), steps.end());
-  return 1.0 / steps[steps.size() / 2];
-}
-
 }  // namespace
 
 int runReplay(std::span<const std::string_view> arguments) {

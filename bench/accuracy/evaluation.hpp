@@ -22,12 +22,23 @@ struct RunResult {
   double static_max_deg = 0;
   double dynamic_rmse_deg = 0;  // samples while moving (measuring phase)
   double axis_error_deg = 0;    // angle between estimated and true axis
+  // Is σ honest? Over measuring samples that carry an angle (not awaiting_stop):
+  double coverage = 0;          // share with |error| ≤ 2σ (≥ 0.95 wanted; 0.954 for a Gaussian)
+  double nees = 0;              // mean of error²/σ² (1 for an honest σ)
+  std::size_t unmarked_jumps = 0;  // samples whose angle changed by > 5σ more than the truth did, with no status
+                                   //   bit (step_detected, gap, input_rejected, saturated) saying why
   std::vector<StopError> stops;
 };
 
 const char* modeName(core::EstimatorMode mode);
 
-// The simulated stream is shared by the modes: generate it once per seed.
+// A rough logger's rows from a 1 kHz stream: windows of 1000/f ms, f between 100 and 170 Hz (slowly varying)
+// with ±1 ms jitter per step, each row the mean of its window's samples (a sensor's decimation filter, so the
+// noise is that of the lower rate) stamped at the window's centre; about 2 % of rows start a run of 2–3 held
+// rows (the previous IMU values repeated with new times); one 64 ms gap of missing rows in the measuring phase.
+std::vector<sim::SimSample<double>> roughen(const std::vector<sim::SimSample<double>>& stream, uint64_t seed);
+
+// The simulated stream is shared by the modes: generate it once per seed (rough scenarios: roughened).
 std::vector<sim::SimSample<double>> simulate(const Scenario& scenario, uint64_t seed, Eigen::Vector3d& axis_true);
 
 RunResult evaluate(const Scenario& scenario, const std::vector<sim::SimSample<double>>& stream,

@@ -15,7 +15,7 @@ constexpr double paper_static_max_deg = 0.05;    // Fig. 11 / Fig. 14
 constexpr double paper_static_rmse_deg = 0.02;   // Table 5
 
 template <class Metric>
-Statistic over(const ModeRuns& runs, Metric metric) {
+Statistic over(const ModeRuns& runs, Metric metric, bool lowest_is_worst = false) {
   std::vector<double> values;
   bool rejected = false;
   for (const auto& run : runs.runs) {
@@ -30,7 +30,7 @@ Statistic over(const ModeRuns& runs, Metric metric) {
   std::sort(values.begin(), values.end());
   const std::size_t n = values.size();
   statistic.median = n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
-  statistic.worst = rejected ? INFINITY : values.back();
+  statistic.worst = rejected ? INFINITY : lowest_is_worst ? values.front() : values.back();
   return statistic;
 }
 
@@ -44,6 +44,24 @@ std::string number(double value) {
 
 std::string pair(const Statistic& statistic) { return number(statistic.median) + " / " + number(statistic.worst); }
 
+std::string ratio(const Statistic& statistic) {
+  const auto text = [](double value) {
+    if (std::isnan(value)) return std::string("n/a");
+    if (std::isinf(value)) return std::string("rejected");
+    char buffer[32];
+    std::snprintf(buffer, sizeof buffer, value < 10 ? "%.3f" : "%.3g", value);
+    return std::string(buffer);
+  };
+  return text(statistic.median) + " / " + text(statistic.worst);
+}
+
+std::string count(const Statistic& statistic) {
+  if (std::isinf(statistic.worst)) return "rejected";
+  char buffer[48];
+  std::snprintf(buffer, sizeof buffer, "%.0f / %.0f", statistic.median, statistic.worst);
+  return buffer;
+}
+
 bool hasAxisTarget(const Scenario& scenario) { return scenario.name.rfind("s7-adxl355", 0) == 0; }
 
 }  // namespace
@@ -52,6 +70,11 @@ Statistic staticRmse(const ModeRuns& runs) { return over(runs, [](const RunResul
 Statistic staticMax(const ModeRuns& runs) { return over(runs, [](const RunResult& r) { return r.static_max_deg; }); }
 Statistic dynamicRmse(const ModeRuns& runs) { return over(runs, [](const RunResult& r) { return r.dynamic_rmse_deg; }); }
 Statistic axisError(const ModeRuns& runs) { return over(runs, [](const RunResult& r) { return r.axis_error_deg; }); }
+Statistic coverage(const ModeRuns& runs) { return over(runs, [](const RunResult& r) { return r.coverage; }, true); }
+Statistic nees(const ModeRuns& runs) { return over(runs, [](const RunResult& r) { return r.nees; }); }
+Statistic unmarkedJumps(const ModeRuns& runs) {
+  return over(runs, [](const RunResult& r) { return static_cast<double>(r.unmarked_jumps); });
+}
 
 std::vector<std::string> checkTargets(const std::vector<ScenarioRuns>& results, double factor) {
   std::vector<std::string> failures;
@@ -67,7 +90,7 @@ std::vector<std::string> checkTargets(const std::vector<ScenarioRuns>& results, 
     const Scenario& scenario = *scenario_runs.scenario;
     for (const auto& mode_runs : scenario_runs.modes) {
       const std::string prefix = scenario.name + " " + modeName(mode_runs.mode) + " ";
-      if (mode_runs.mode == core::EstimatorMode::improved) {
+      if (mode_runs.mode == core::EstimatorMode::improved && scenario.checked) {
         check(prefix + "static RMSE median", staticRmse(mode_runs).median, scenario.targets.static_rmse_deg);
         check(prefix + "max static error median", staticMax(mode_runs).median, scenario.targets.static_max_deg);
         check(prefix + "dynamic RMSE median", dynamicRmse(mode_runs).median, scenario.targets.dynamic_rmse_deg);
@@ -88,19 +111,24 @@ std::vector<std::string> checkTargets(const std::vector<ScenarioRuns>& results, 
 std::string markdownTable(const std::vector<ScenarioRuns>& results) {
   std::ostringstream out;
   out << "All angles in degrees; each cell is median / worst over seeds. Static: truly stationary samples from "
-         "0.2 s after each stop; dynamic: samples while moving; axis error: angle between estimated and true v.\n\n"
-      << "| scenario | mode | static RMSE | max static error | dynamic RMSE | axis error | improved-mode target "
-         "(static RMSE / max / dynamic RMSE) |\n"
-      << "|---|---|---|---|---|---|---|\n";
+         "0.2 s after each stop; dynamic: samples while moving; axis error: angle between estimated and true v. "
+         "σ coverage: share of measuring samples with |error| ≤ 2σ (median / lowest); NEES: mean error²/σ² "
+         "(median / highest); jumps: samples whose angle moved > 5σ more than the truth with no status bit "
+         "(median / most). A target in parentheses is not yet checked by --check-factor.\n\n"
+      << "| scenario | mode | static RMSE | max static error | dynamic RMSE | axis error | σ coverage | NEES | jumps "
+         "| improved-mode target (static RMSE / max / dynamic RMSE) |\n"
+      << "|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& scenario_runs : results) {
     const Scenario& scenario = *scenario_runs.scenario;
     for (const auto& mode_runs : scenario_runs.modes) {
       out << "| " << scenario.name << " | " << modeName(mode_runs.mode) << " | " << pair(staticRmse(mode_runs))
           << " | " << pair(staticMax(mode_runs)) << " | " << pair(dynamicRmse(mode_runs)) << " | "
-          << pair(axisError(mode_runs)) << " | ";
+          << pair(axisError(mode_runs)) << " | " << ratio(coverage(mode_runs)) << " | " << ratio(nees(mode_runs))
+          << " | " << count(unmarkedJumps(mode_runs)) << " | ";
       if (mode_runs.mode == core::EstimatorMode::improved) {
-        out << "≤ " << scenario.targets.static_rmse_deg << " / ≤ " << scenario.targets.static_max_deg << " / ≤ "
-            << scenario.targets.dynamic_rmse_deg;
+        out << (scenario.checked ? "" : "(") << "≤ " << scenario.targets.static_rmse_deg << " / ≤ "
+            << scenario.targets.static_max_deg << " / ≤ " << scenario.targets.dynamic_rmse_deg
+            << (scenario.checked ? "" : ")");
         if (hasAxisTarget(scenario)) out << "; axis ≤ " << axis_error_target_deg;
       } else if (mode_runs.mode == core::EstimatorMode::paper && scenario.paper_setting) {
         out << "paper's claim: static RMSE ≤ " << paper_static_rmse_deg << ", max < " << paper_static_max_deg;
@@ -112,7 +140,7 @@ std::string markdownTable(const std::vector<ScenarioRuns>& results) {
         for (const auto& run : mode_runs.runs) {
           if (run.calibrated) continue;
           out << "|  | ↳ " << rejected << " of " << mode_runs.runs.size() << " calibrations rejected: " << run.rejection
-              << " | | | | | |\n";
+              << " | | | | | | | | |\n";
           break;
         }
       }
@@ -126,7 +154,8 @@ std::string markdownTable(const std::vector<ScenarioRuns>& results) {
 
 void writeCsv(const std::vector<ScenarioRuns>& results, const std::string& directory) {
   std::ofstream runs(directory + "/runs.csv");
-  runs << "scenario,mode,seed,calibrated,static_rmse_deg,static_max_deg,dynamic_rmse_deg,axis_error_deg,rejection\n";
+  runs << "scenario,mode,seed,calibrated,static_rmse_deg,static_max_deg,dynamic_rmse_deg,axis_error_deg,coverage_2sigma,"
+          "nees,unmarked_jumps,rejection\n";
   std::ofstream summary(directory + "/summary.csv");
   summary << "scenario,mode,static_rmse_median_deg,static_rmse_worst_deg,static_max_median_deg,static_max_worst_deg,"
              "dynamic_rmse_median_deg,dynamic_rmse_worst_deg,axis_error_median_deg,axis_error_worst_deg,"
@@ -141,7 +170,8 @@ void writeCsv(const std::vector<ScenarioRuns>& results, const std::string& direc
         const RunResult& run = mode_runs.runs[i];
         runs << scenario.name << ',' << mode << ',' << mode_runs.seeds[i] << ',' << run.calibrated << ','
              << run.static_rmse_deg << ',' << run.static_max_deg << ',' << run.dynamic_rmse_deg << ','
-             << run.axis_error_deg << ",\"" << run.rejection << "\"\n";
+             << run.axis_error_deg << ',' << run.coverage << ',' << run.nees << ',' << run.unmarked_jumps << ",\""
+             << run.rejection << "\"\n";
         for (const auto& stop : run.stops)
           stops << scenario.name << ',' << mode << ',' << mode_runs.seeds[i] << ',' << stop.angle_deg << ','
                 << stop.max_error_deg << '\n';

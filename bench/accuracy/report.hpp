@@ -28,6 +28,9 @@ Statistic staticRmse(const ModeRuns& runs);
 Statistic staticMax(const ModeRuns& runs);
 Statistic dynamicRmse(const ModeRuns& runs);
 Statistic axisError(const ModeRuns& runs);
+Statistic coverage(const ModeRuns& runs);  // worst = the lowest
+Statistic nees(const ModeRuns& runs);      // worst = the highest
+Statistic unmarkedJumps(const ModeRuns& runs);
 
 // Checks of the targets (improved mode, median) and of the paper's claims (paper mode in its own setting),
 // each bound multiplied by factor. Returns the failures as readable lines; empty when all pass.

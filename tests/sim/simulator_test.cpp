@@ -247,6 +247,70 @@ TEST(Simulator, GivenFlutterThenOnlyMovingSamplesVibrate) {
   EXPECT_NEAR(largest, 0.5, 0.01);
 }
 
+// The continuous tails: rate and angular acceleration are the time derivatives of the angle (central
+// differences), the gyro reads the rate about v, and the surface never rests until the profile ends.
+void expectConsistentTail(const MotionProfile& profile, double last_stop_deg) {
+  Mounting mounting = Mounting::table4(1);
+  mounting.lever_arm = {0, 0, 0.3};
+  ImuSimulator<double> simulator(mounting, SensorErrorModel::ideal(), profile, 1);
+  const auto samples = run(simulator);
+  const double dt = 1e-3;
+  std::size_t tail_start = 0;
+  for (std::size_t k = 0; k < samples.size(); ++k)
+    if (samples[k].stationary_true) tail_start = k + 1;
+  ASSERT_GT(samples.size() - tail_start, static_cast<std::size_t>(profile.tail.duration * 1000) - 2);
+  EXPECT_NEAR(samples[tail_start - 1].theta_true, last_stop_deg * degree, 1e-12);
+  double largest = 0;
+  for (std::size_t k = tail_start + 1; k + 1 < samples.size(); ++k) {
+    const double rate = (samples[k + 1].theta_true - samples[k - 1].theta_true) / (2 * dt);
+    const double acceleration = (samples[k + 1].rate_true - samples[k - 1].rate_true) / (2 * dt);
+    ASSERT_NEAR(samples[k].rate_true, rate, 1e-3) << k;
+    ASSERT_NEAR(samples[k].imu.gyro.dot(simulator.axisTrue()), samples[k].rate_true, 1e-9) << k;
+    // What the accelerometer reads beyond gravity and the centripetal term is θ̈ (v × r).
+    const Vector v = simulator.axisTrue();
+    const Vector gravity = Eigen::AngleAxisd(-samples[k].theta_true, v) * samples.front().imu.accel;
+    const Vector tangential = v.cross(mounting.lever_arm);
+    const Vector rest = samples[k].imu.accel - gravity -
+                        samples[k].rate_true * samples[k].rate_true * v.cross(v.cross(mounting.lever_arm));
+    ASSERT_NEAR(rest.dot(tangential) / tangential.squaredNorm(), acceleration, 1e-2) << k;
+    EXPECT_FALSE(samples[k].stationary_true);
+    largest = std::max(largest, std::abs(samples[k].theta_true - last_stop_deg * degree));
+  }
+  EXPECT_GT(largest, 10 * degree);
+}
+
+TEST(Simulator, GivenChirpTailThenMotionIsSmoothOscillationWithinAmplitude) {
+  MotionProfile profile = stops({0, 20}, 0.5, 60);
+  profile.tail = {TailKind::chirp, 5.0, 15 * degree, 0.2, 3.0, 1.0, 0};
+  expectConsistentTail(profile, 20);
+  ImuSimulator<double> simulator(Mounting{}, SensorErrorModel::ideal(), profile, 1);
+  const auto samples = run(simulator);
+  std::size_t tail_start = 0;
+  for (std::size_t k = 0; k < samples.size(); ++k)
+    if (samples[k].stationary_true) tail_start = k + 1;
+  for (std::size_t k = tail_start; k < samples.size(); ++k)
+    ASSERT_LE(std::abs(samples[k].theta_true - 20 * degree), 15.0001 * degree) << k;
+}
+
+TEST(Simulator, GivenSwingTailThenReleasedFromRestAndDecaying) {
+  MotionProfile profile = stops({0, 60}, 0.5, 60);
+  profile.tail = {TailKind::swing, 20.0, 0, 0.5, 0, 0, 10.0};
+  expectConsistentTail(profile, 60);
+  ImuSimulator<double> simulator(Mounting::table4(1), SensorErrorModel::ideal(), profile, 1);
+  const auto samples = run(simulator);
+  std::size_t release = 0;
+  for (std::size_t k = 0; k < samples.size(); ++k)
+    if (samples[k].stationary_true) release = k + 1;
+  // From rest: one sample (1 ms) after release the rate is θ̈(0)·1 ms, θ̈(0) = −60°·(ω² + 1/τ²).
+  const double w = 2 * 3.14159265358979323846 * 0.5;
+  EXPECT_NEAR(samples[release].rate_true, -60 * degree * (w * w + 0.01) * 1e-3, 1e-4);
+  // Amplitude e^(-t/τ): over the last 2 s (one swing) the peak is 60°·e^(-18/10) within a few percent.
+  double peak = 0;
+  for (std::size_t k = samples.size() - 2000; k < samples.size(); ++k)
+    peak = std::max(peak, std::abs(samples[k].theta_true));
+  EXPECT_NEAR(peak / (60 * degree), std::exp(-18.0 / 10.0), 0.03);
+}
+
 TEST(Simulator, GivenFloatScalarThenItFollowsTheDoubleSimulation) {
   const MotionProfile profile = MotionProfile::section7();
   ImuSimulator<double> in_double(Mounting::table4(2), SensorErrorModel::adxl355Bmi088(), profile, 9);

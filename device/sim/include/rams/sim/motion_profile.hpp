@@ -23,12 +23,29 @@ struct Flutter {
   Eigen::Vector3d direction_in_body = Eigen::Vector3d::Zero();  // direction in B; zero = perpendicular to the axis
 };
 
+// Continuous motion after the last stop's hold, with no rest (the profile then ends):
+//   chirp: θ = θ_last + A·e(t)·sin φ(t), φ = 2π(f₀t + (f₁−f₀)t²/(2T)), e a minimum-jerk ramp 0 → 1 over
+//          `ramp` seconds so that the rate starts from zero;
+//   swing: a damped pendulum about θ = 0 released from rest at θ_last: θ = θ_last·e^(−t/τ)(cos ωt + sin ωt/(ωτ)),
+//          ω = 2π·f₀ (the exact solution of θ̈ + 2θ̇/τ + (ω² + 1/τ²)θ = 0 with θ̇(0) = 0).
+// Angle, rate and angular acceleration are analytic, as for the moves.
+enum class TailKind : uint8_t { none, chirp, swing };
+struct Tail {
+  TailKind kind = TailKind::none;
+  double duration = 0;    // s
+  double amplitude = 0;   // rad, chirp amplitude A (swing: the release angle is the last stop's angle)
+  double f0 = 0, f1 = 0;  // Hz, chirp start and end frequency (swing: f0 is the swing frequency)
+  double ramp = 1;        // s, chirp envelope ramp
+  double decay = 30;      // s, swing amplitude time constant τ
+};
+
 struct MotionProfile {
   static constexpr std::size_t capacity = 160;
   Stop stops[capacity]{};
   std::size_t count = 0;
   bool loop = false;   // after the last stop move back to the first and repeat forever
   Flutter flutter{};
+  Tail tail{};  // continuous motion after the last stop (not with loop)
 
   // Appends a stop; false (and nothing changed) when the profile is full.
   bool add(const Stop& stop) {

@@ -70,7 +70,9 @@ class ImuSimulator {
     S theta = S(segment_from_);
     S rate = 0;
     S acceleration = 0;
-    if (moving_) {
+    if (in_tail_) {
+      tailMotion(S(segment_index_ + 1) / rate_hz_, theta, rate, acceleration);
+    } else if (moving_) {
       // Minimum jerk: s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ over the move's duration T.
       const S duration = S(segment_samples_ + 1) / rate_hz_;
       const S tau = S(segment_index_ + 1) / S(segment_samples_ + 1);
@@ -215,18 +217,64 @@ class ImuSimulator {
   }
 
   bool advanceSegment() {
+    if (in_tail_) return false;
     if (moving_) {
       startHold(stop_);
       return true;
     }
     std::size_t next_stop = stop_ + 1;
     if (next_stop >= profile_.count) {
-      if (!profile_.loop) return false;
+      if (!profile_.loop) return startTail();
       next_stop = 0;
     }
     startMove(next_stop);
     if (!moving_) startHold(next_stop);
     return true;
+  }
+
+  // The continuous motion after the last hold (MotionProfile::tail); false when there is none.
+  bool startTail() {
+    if (profile_.tail.kind == TailKind::none || profile_.tail.duration <= 0) return false;
+    in_tail_ = true;
+    moving_ = true;
+    segment_from_ = segment_to_ = profile_.stops[stop_].angle;
+    segment_samples_ = samples(profile_.tail.duration);
+    segment_index_ = 0;
+    return segment_samples_ > 0;
+  }
+
+  // θ, θ̇, θ̈ of the tail at time t (s) since it started; theta holds the last stop's angle on entry.
+  void tailMotion(S t, S& theta, S& rate, S& acceleration) const {
+    const Tail& tail = profile_.tail;
+    constexpr S two_pi = S(2 * 3.14159265358979323846);
+    if (tail.kind == TailKind::chirp) {
+      const S k = S((tail.f1 - tail.f0) / tail.duration);
+      const S phase = two_pi * (S(tail.f0) * t + S(0.5) * k * t * t);
+      const S phase_rate = two_pi * (S(tail.f0) + k * t);
+      const S phase_acceleration = two_pi * k;
+      S e = 1, de = 0, dde = 0;  // minimum-jerk envelope and its derivatives
+      const S ramp = S(tail.ramp);
+      if (ramp > S(0) && t < ramp) {
+        const S tau = t / ramp;
+        const S tau2 = tau * tau;
+        e = tau2 * tau * (S(10) + tau * (S(-15) + S(6) * tau));
+        de = S(30) * tau2 * (S(1) - tau) * (S(1) - tau) / ramp;
+        dde = S(60) * tau * (S(1) - tau) * (S(1) - S(2) * tau) / (ramp * ramp);
+      }
+      const S a = S(tail.amplitude), sn = std::sin(phase), cs = std::cos(phase);
+      theta += a * e * sn;
+      rate = a * (de * sn + e * phase_rate * cs);
+      acceleration = a * (dde * sn + S(2) * de * phase_rate * cs + e * phase_acceleration * cs -
+                          e * phase_rate * phase_rate * sn);
+    } else {
+      const S release = theta;
+      const S w = two_pi * S(tail.f0);
+      const S d = S(1) / S(tail.decay);
+      const S envelope = std::exp(-d * t);
+      theta = release * envelope * (std::cos(w * t) + d / w * std::sin(w * t));
+      rate = -release * (w * w + d * d) / w * envelope * std::sin(w * t);
+      acceleration = S(-2) * d * rate - (w * w + d * d) * theta;
+    }
   }
 
   uint32_t samples(double seconds) const {
@@ -248,6 +296,7 @@ class ImuSimulator {
   TriadState gyro_;
   std::size_t stop_ = 0;
   bool moving_ = false;
+  bool in_tail_ = false;
   double segment_from_ = 0;
   double segment_to_ = 0;
   uint32_t segment_samples_ = 0;
