@@ -21,7 +21,8 @@ std::string statusText(std::uint16_t status) {
       {core::slip_suspected, "SLIP?"},    {core::saturated, "SATURATED"}, {core::gap, "gap"},
       {core::input_rejected, "rejected"}, {core::axis_steep, "steep"},    {core::gyro_axis_used, "gyro-axis"},
       {core::centre_estimated, "centre"}, {core::awaiting_stop, "wait-stop"}, {core::step_detected, "STEP!"},
-      {core::proposal_pending, "proposal"}};
+      {core::proposal_pending, "proposal"}, {core::accel_refused, "accel-refused"},
+      {core::zero_rate_refused, "rate-refused"}, {core::onset_rolled_back, "rolled-back"}};
   std::string text;
   for (const auto& [bit, label] : names) {
     if (!(status & bit)) continue;

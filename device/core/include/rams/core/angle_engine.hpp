@@ -7,10 +7,12 @@
 
 #include <array>
 #include <cmath>
+#include <new>
 
 #include "rams/core/angle_ekf.hpp"
 #include "rams/core/calibration.hpp"
 #include "rams/core/cao_baseline.hpp"
+#include "rams/core/onset_rollback.hpp"
 #include "rams/core/rotation.hpp"
 #include "rams/core/types.hpp"
 #include "rams/core/zero_velocity.hpp"
@@ -25,6 +27,9 @@ template <class S> struct SensorParams {
   S gyro_bias_walk = degrees(S(0.005));                      // rad/s/√s, gyro bias random walk (0.005 °/s/√s)
   S accel_range = S(8) * standard_gravity<S>;                // m/s², a channel at this magnitude is saturated (8 g)
   S gyro_range = degrees(S(2000));                           // rad/s, likewise (2000 °/s)
+  // rad/s, the largest gyro bias the sensor can have: a stop whose mean rate is beyond it is a slow turn, not a
+  // bias (BMI088 zero-rate offset ±1 °/s in its datasheet, with margin for temperature and ageing: 1.5 °/s)
+  S gyro_bias_limit = degrees(S(1.5));
 };
 
 template <class S> struct EkfParams {
@@ -32,6 +37,7 @@ template <class S> struct EkfParams {
   S motion_accel_sigma = S(2);           // m/s², paper mode: accelerometer noise V while moving (2)
   S max_time_step = S(0.05);             // s, longer steps are gaps: integration clipped, sigma inflated (0.05)
   S gap_rate_sigma = degrees(S(30));     // rad/s, angle uncertainty growth rate over a gap (30 °/s)
+  S gap_restart_sigma = degrees(S(30));  // rad, improved: a gap losing more than this restarts at the next stop (30°)
 };
 
 template <class S> struct ImprovedParams {
@@ -40,6 +46,12 @@ template <class S> struct ImprovedParams {
   S zero_rate_settle = S(0.2);    // s, nor the first samples of a stop (the slow tail of a long move looks still)
   bool trapezoidal_rate = true;   // integrate the mean of consecutive gyro samples (true)
   S model_gate = S(0.05);         // m/s², stationary reading this far off the gravity circle is not used (0.05)
+  S onset_lag = S(0.4);           // s, at the end of a stop its updates of this long are undone (onset_rollback.hpp;
+                                  //   the detector sees a slow min-jerk onset up to ~0.3 s late); 0 = off (0.4)
+  S snapshot_interval = S(0.025); // s, filter snapshots for the rollback this often while stationary (0.025)
+  S innovation_gate = S(4);       // sigmas; a stationary update whose innovation is beyond this is refused (4)
+  S reanchor_after = S(0.25);     // s, accelerometer updates refused this long at one stop: sigma was wrong, the
+                                  //   angle is taken from the accelerometer again (step_detected shows it) (0.25)
 };
 
 template <class S> struct AngleEngineParams {
@@ -60,6 +72,7 @@ template <class S> struct AngleOutput {
   bool stationary = false;  // ZVD result for this sample
   S bias_along_axis{};  // rad/s, gyro bias component along v
   uint16_t status = 0;  // AngleStatus bits
+  UpdateRefusal refusal = UpdateRefusal::none;  // why an update was refused (accel_refused, zero_rate_refused)
 };
 
 // The zero reference ā₀ (tare): what a device keeps with its axis so θ reads the same after a reboot.
@@ -93,9 +106,9 @@ template <class S> struct AngleEngineState {
   // Current stationary segment.
   bool was_stationary = false;
   Vector3<S> segment_reference = Vector3<S>::Zero();  // first reading, sums are relative to it (float precision)
-  Vector3<S> segment_accel_sum = Vector3<S>::Zero(), segment_gyro_sum = Vector3<S>::Zero();
-  Vector3<S> segment_integral_sum = Vector3<S>::Zero();
-  S segment_samples{}, segment_start{}, segment_theta_sum{}, segment_theta_samples{};
+  SegmentSums<S> segment{};
+  SegmentHistory<S> segment_history{};  // improved mode: the stop's sums without its last onset_lag
+  S segment_start{};
   Vector3<S> rate_integral = Vector3<S>::Zero();  // ∫(ω - b)dt since the segment started (calibration handover)
   Vector3<S> bias_hint = Vector3<S>::Zero();      // gyro mean of the last stationary segment
   bool has_bias_hint = false;
@@ -105,6 +118,11 @@ template <class S> struct AngleEngineState {
   Vector3<S> last_gyro = Vector3<S>::Zero();
   std::array<Vector3<S>, delay_capacity> gyro_delay{};
   int delay_head = 0, stationary_run = 0;
+  // Onset rollback and innovation gating (improved mode).
+  OnsetRollback<S> rollback{};    // cleared whenever the filter is reset or re-referenced
+  S refused_time{};                // s, accelerometer updates refused in a row at this stop
+  bool start_at_next = false;      // startAtNextSample()
+  bool started_here = false;       // the filter started at this sample (startHere)
   // Accelerometer-only baseline unwrapping.
   S cao_previous{};
   int32_t cao_turns = 0;
@@ -128,6 +146,7 @@ template <class S> class AngleEngine {
   // axis_sigma / centre_sigma tell online refinement how much better a refit must be to replace it
   // (0 = exact, never replaced).
   void setAxis(const AxisEstimate<S>& axis) {
+    state_.start_at_next = false;
     state_.calibrating = false;
     state_.proposal_pending = false;
     state_.positions.clear();
@@ -196,8 +215,8 @@ template <class S> class AngleEngine {
     // Stationary now: the filter goes on from the angle the new axis gives this stop. Moving on from the last
     // calibration stop: from that stop's angle plus the rotation since (as an immediate acceptance would).
     // Moving after another stop: it waits for the next one (awaiting_stop) rather than guess.
-    const S n = std::max(st.segment_samples, S(1));
-    const bool from_stop = st.was_stationary && st.segment_samples >= S(1);
+    const S n = std::max(st.segment.samples, S(1));
+    const bool from_stop = st.was_stationary && st.segment.samples >= S(1);
     if (from_stop || (!st.was_stationary && st.after_last_position)) {
       S theta{};
       if (from_stop) {
@@ -205,13 +224,14 @@ template <class S> class AngleEngine {
       } else {
         const PositionMean<S>& last = st.positions.items[static_cast<std::size_t>(st.positions.count - 1)];
         theta = angleAbout<S>(st.axis.v, st.zero_accel - c, last.accel - c) +
-                st.axis.v.dot(st.rate_integral - st.segment_integral_sum / n);
+                st.axis.v.dot(st.rate_integral - st.segment.integral / n);
       }
-      const Vector3<S> bias = helperBias();
+      const Vector3<S> bias = plausibleBias(helperBias());
       const S bias_sigma = st.ekf_running
                                ? std::sqrt(st.ekf.covariance().template bottomRightCorner<3, 3>().trace() / S(3))
                                : params_.ekf.initial_bias_sigma;
       st.ekf.reset(theta, bias, accelSampleSigma() / std::max(radius(), S(1e-3)) / std::sqrt(n), bias_sigma);
+      st.rollback.clear();
       st.ekf_running = params_.mode != EstimatorMode::cao;
     } else {
       if (st.ekf_running) {
@@ -247,6 +267,12 @@ template <class S> class AngleEngine {
   const CalibrationResult<S>& calibrationResult() const { return state_.result; }
   const AxisEstimate<S>& axis() const { return state_.axis; }
   bool axisValid() const { return state_.axis_valid; }
+
+  // A recording that never rests (or whose stops came too late): θ := 0 at the next sample, where the filter
+  // starts from the gyroscope with the bias prior instead of waiting for a stop; ā₀ is that sample's reading
+  // (so a later stop's accelerometer update is gated against a reference that may hold motion terms). Needs an
+  // axis; ends at the next sample or at setAxis().
+  void startAtNextSample() { state_.start_at_next = true; }
 
   // Tare: theta := 0 at the current stationary position, or the next one if moving.
   void setZero() { state_.zero_pending = true; }
@@ -285,6 +311,8 @@ template <class S> class AngleEngine {
     state_.segment_start -= offset;
     state_.paper_zvd.rebaseTime(offset);
     state_.robust_zvd.rebaseTime(offset);
+    state_.rollback.rebaseTime(offset);
+    state_.segment_history.rebaseTime(offset);
   }
 
   AngleOutput<S> update(const ImuSample<S>& sample) {
@@ -309,6 +337,16 @@ template <class S> class AngleEngine {
       if (st.was_stationary) closeSegment();
       st.paper_zvd.reset();
       st.robust_zvd.restart();
+      // Improved mode: after a gap that leaves the angle unknown (σ would pass gap_restart_sigma) the filter
+      // starts again at the next stop from the accelerometer and the zero, keeping its bias; inflating σ that far
+      // would break the float covariance (and with it the innovation gate).
+      if (improved() && st.ekf_running &&
+          (dt - params_.ekf.max_time_step) * params_.ekf.gap_rate_sigma > params_.ekf.gap_restart_sigma) {
+        st.bias_hint = st.ekf.bias();
+        st.has_bias_hint = true;
+        st.ekf_running = false;
+        st.rollback.clear();
+      }
     }
     const bool saturated_now = (sample.accel.cwiseAbs().maxCoeff() >= params_.sensor.accel_range) ||
                                (sample.gyro.cwiseAbs().maxCoeff() >= params_.sensor.gyro_range);
@@ -318,7 +356,16 @@ template <class S> class AngleEngine {
         (params_.mode == EstimatorMode::paper ? st.paper_zvd.update(sample) : st.robust_zvd.update(sample)) &&
         !saturated_now;
     const Vector3<S> bias = helperBias();
-    if (!stationary && st.was_stationary) closeSegment();  // before this sample: the stop ended one sample ago
+    if (!stationary && st.was_stationary) {
+      // The stop has ended: undo its last updates (onset_rollback.hpp) before the stop is used (closeSegment).
+      S rolled{};
+      if (improved() && st.ekf_running && params_.improved.onset_lag > S(0) &&
+          st.rollback.rollBack(st.ekf, st.axis.v, sample.t, params_.improved.onset_lag,
+                               params_.sensor.gyro_noise_density * std::sqrt(S(0.5)), params_.sensor.gyro_bias_walk,
+                               rolled))
+        status |= onset_rolled_back;
+      closeSegment();  // before this sample: the stop ended one sample ago
+    }
     if (stationary && !st.was_stationary) openSegment(sample);
     st.was_stationary = stationary;
     st.stationary_run = stationary ? st.stationary_run + 1 : 0;
@@ -326,10 +373,11 @@ template <class S> class AngleEngine {
     const Vector3<S> rate = (sample.gyro - bias);
     st.rate_integral += rate * step;
     if (stationary) {
-      st.segment_accel_sum += sample.accel - st.segment_reference;
-      st.segment_gyro_sum += sample.gyro;
-      st.segment_integral_sum += st.rate_integral;
-      st.segment_samples += S(1);
+      st.segment.accel += sample.accel - st.segment_reference;
+      st.segment.gyro += sample.gyro;
+      st.segment.integral += st.rate_integral;
+      st.segment.samples += S(1);
+      if (improved()) st.segment_history.add(st.segment, sample.t, params_.improved.snapshot_interval);
     } else {
       if (st.calibrating && st.has_bias_hint) st.calibration_gyro.add(rate, step, params_.calibration.gyro_min_rate);
       if (st.axis_valid) st.motion_gyro.add(rate, step, params_.calibration.gyro_min_rate);
@@ -343,6 +391,7 @@ template <class S> class AngleEngine {
     AngleOutput<S> out;
     out.stationary = stationary;
     if (st.axis_valid) {
+      if (st.start_at_next) startHere(sample);
       if (!st.ekf_running && stationary && params_.mode != EstimatorMode::cao) {
         if (st.zero_set)
           resumeFromZero();  // only after restoreZero(): every other path starts the filter with its zero
@@ -353,10 +402,10 @@ template <class S> class AngleEngine {
       if (params_.mode == EstimatorMode::cao) {
         runBaseline(sample, out);
       } else if (st.ekf_running) {
-        runFilter(sample, previous_gyro, dt, step, stationary, saturated_now, out);
+        runFilter(sample, previous_gyro, dt, step, stationary, saturated_now, status, out);
         if (stationary) {
-          st.segment_theta_sum += st.ekf.thetaUnwrapped();
-          st.segment_theta_samples += S(1);
+          st.segment.theta += st.ekf.thetaUnwrapped();
+          st.segment.theta_samples += S(1);
         }
       }
     }
@@ -374,9 +423,13 @@ template <class S> class AngleEngine {
  private:
   // ---- state helpers ----
   void resetState() {
-    state_ = AngleEngineState<S>();
+    // Rebuilt in place: the state is ~12 KiB in float, a temporary of it would overflow the device's 8 KiB stack.
+    state_.~AngleEngineState<S>();
+    new (&state_) AngleEngineState<S>();
     state_.paper_zvd = PaperZeroVelocityDetector<S>(params_.paper_zvd, params_.sensor.sample_rate);
-    state_.robust_zvd = RobustZeroVelocityDetector<S>(params_.robust_zvd, params_.sensor.sample_rate);
+    state_.robust_zvd = RobustZeroVelocityDetector<S>(
+        params_.robust_zvd, params_.sensor.sample_rate,
+        improved() ? params_.sensor.gyro_bias_limit : std::numeric_limits<S>::infinity());
   }
   // Per-sample noise of a white density over the Nyquist band: sigma = density * sqrt(rate / 2).
   S accelSampleSigma() const {
@@ -385,6 +438,14 @@ template <class S> class AngleEngine {
   bool improved() const { return params_.mode == EstimatorMode::improved; }
 
   // Bias for the helpers that run without the filter (gyro axis, calibration handover).
+  // Improved mode, where the filter starts: a bias component beyond the gyro's specified limit came from a stop
+  // that was a slow turn; the prior's mean (0) is the better start.
+  Vector3<S> plausibleBias(Vector3<S> bias) const {
+    if (!improved()) return bias;
+    for (int i = 0; i < 3; ++i)
+      if (std::abs(bias(i)) > params_.sensor.gyro_bias_limit) bias(i) = S(0);
+    return bias;
+  }
   Vector3<S> helperBias() const {
     if (state_.ekf_running) return state_.ekf.bias();
     if (state_.has_bias_hint) return state_.bias_hint;
@@ -427,30 +488,49 @@ template <class S> class AngleEngine {
   void openSegment(const ImuSample<S>& sample) {
     AngleEngineState<S>& st = state_;
     st.segment_reference = sample.accel;
-    st.segment_accel_sum.setZero();
-    st.segment_gyro_sum.setZero();
-    st.segment_integral_sum.setZero();
-    st.segment_samples = S(0);
-    st.segment_theta_sum = S(0);
-    st.segment_theta_samples = S(0);
+    st.segment = SegmentSums<S>{};
+    st.segment_history.clear();
     st.segment_start = sample.t;
     st.rate_integral.setZero();
     st.after_last_position = false;
     checkMotionAxis();
   }
+  // Improved mode: the stop's last onset_lag seconds may already be the next move (onset_rollback.hpp): its
+  // averages leave them out. A zero still being captured at this stop moves with them, and θ with the zero.
+  void trimSegment() {
+    AngleEngineState<S>& st = state_;
+    const ImprovedParams<S>& ip = params_.improved;
+    SegmentSums<S> trimmed;
+    if (!improved() || !(ip.onset_lag > S(0)) ||
+        !st.segment_history.trimmed(st.last_t, ip.onset_lag,
+                                    params_.calibration.min_position_duration * params_.sensor.sample_rate, trimmed))
+      return;
+    const Vector3<S> old_zero = st.zero_accel;
+    st.segment = trimmed;
+    if (!st.zero_capturing || !st.axis_valid) return;
+    st.zero_accel = segmentMean();
+    const Vector3<S> c = modelCentre();
+    const S shift = angleAbout<S>(st.axis.v, st.zero_accel - c, old_zero - c);  // θ_new(x) = θ_old(x) + shift
+    if (st.ekf_running) st.ekf.shiftTheta(shift);
+    for (int i = 0; i < st.positions.count; ++i) st.positions.items[static_cast<std::size_t>(i)].theta += shift;
+    st.segment.theta += shift * st.segment.theta_samples;
+    st.rollback.clear();
+    st.reference_changed = true;
+  }
   Vector3<S> segmentMean() const {
-    const S n = std::max(state_.segment_samples, S(1));
-    return state_.segment_reference + state_.segment_accel_sum / n;
+    const S n = std::max(state_.segment.samples, S(1));
+    return state_.segment_reference + state_.segment.accel / n;
   }
 
   // A stop has ended: it becomes a calibration position, or refines the axis while measuring.
   void closeSegment() {
     AngleEngineState<S>& st = state_;
     st.was_stationary = false;
+    trimSegment();
     st.zero_capturing = false;
-    const S n = st.segment_samples;
+    const S n = st.segment.samples;
     if (n < S(1)) return;
-    st.bias_hint = st.segment_gyro_sum / n;
+    st.bias_hint = st.segment.gyro / n;
     st.has_bias_hint = true;
     const S duration = n / params_.sensor.sample_rate;
     const bool long_enough = duration >= params_.calibration.min_position_duration;
@@ -470,8 +550,8 @@ template <class S> class AngleEngine {
     }
     if (!st.axis_valid || !long_enough) return;
     checkStopHeight(position.accel);
-    if (improved() && params_.calibration.online_refinement && st.ekf_running && st.segment_theta_samples > S(0)) {
-      position.theta = st.segment_theta_sum / st.segment_theta_samples;
+    if (improved() && params_.calibration.online_refinement && st.ekf_running && st.segment.theta_samples > S(0)) {
+      position.theta = st.segment.theta / st.segment.theta_samples;
       refine(position);
     }
   }
@@ -505,15 +585,16 @@ template <class S> class AngleEngine {
     const PositionMean<S>& last = st.positions.items[static_cast<std::size_t>(st.positions.count - 1)];
     const Vector3<S> c = modelCentre();
     S theta = angleAbout<S>(st.axis.v, st.zero_accel - c, last.accel - c);
-    const S n = std::max(st.segment_samples, S(1));
-    if (!st.was_stationary) theta += st.axis.v.dot(st.rate_integral - st.segment_integral_sum / n);
+    const S n = std::max(st.segment.samples, S(1));
+    if (!st.was_stationary) theta += st.axis.v.dot(st.rate_integral - st.segment.integral / n);
     for (int i = 0; i < st.positions.count; ++i) {
       PositionMean<S>& q = st.positions.items[static_cast<std::size_t>(i)];
       q.theta = angleAbout<S>(st.axis.v, st.zero_accel - c, q.accel - c);
     }
     if (params_.mode == EstimatorMode::cao) return;
-    st.ekf.reset(theta, st.bias_hint, accelSampleSigma() / std::max(radius(), S(1e-3)) / std::sqrt(n),
+    st.ekf.reset(theta, plausibleBias(st.bias_hint), accelSampleSigma() / std::max(radius(), S(1e-3)) / std::sqrt(n),
                  params_.ekf.initial_bias_sigma);
+    st.rollback.clear();
     st.ekf_running = true;
     if (!improved()) st.positions.clear();
   }
@@ -539,13 +620,33 @@ template <class S> class AngleEngine {
     st.cao_turns = 0;
     const bool running = st.ekf_running;
     const S previous_theta = running ? st.ekf.thetaUnwrapped() : S(0);
-    const Vector3<S> bias = running ? st.ekf.bias() : st.has_bias_hint ? st.bias_hint : helperBias();
+    const Vector3<S> bias =
+        running ? st.ekf.bias() : plausibleBias(st.has_bias_hint ? st.bias_hint : helperBias());
     const S bias_sigma = running ? std::sqrt(st.ekf.covariance().template bottomRightCorner<3, 3>().trace() / S(3))
                                  : params_.ekf.initial_bias_sigma;
     st.ekf.reset(S(0), bias, S(1e-6), bias_sigma);
+    st.rollback.clear();
     st.ekf_running = true;
     // Stored stops keep their place relative to the new zero (online refinement merges by angle).
     for (int i = 0; i < st.positions.count; ++i) st.positions.items[static_cast<std::size_t>(i)].theta -= previous_theta;
+  }
+
+  // startAtNextSample(): the zero is this sample, the filter starts here (the baseline just takes the zero).
+  void startHere(const ImuSample<S>& sample) {
+    AngleEngineState<S>& st = state_;
+    st.start_at_next = false;
+    st.reference_changed = true;
+    st.zero_accel = sample.accel;
+    st.zero_set = true;
+    st.zero_capturing = false;
+    st.zero_pending = false;
+    st.cao_previous = S(0);
+    st.cao_turns = 0;
+    if (params_.mode == EstimatorMode::cao) return;
+    st.ekf.reset(S(0), plausibleBias(helperBias()), S(1e-6), params_.ekf.initial_bias_sigma);
+    st.rollback.clear();
+    st.ekf_running = true;
+    st.started_here = true;  // θ = 0 at this very sample: runFilter does not integrate into it
   }
 
   // Starts the filter at a stop against a restored zero: θ from the accelerometer, uncertain by one sample.
@@ -554,8 +655,9 @@ template <class S> class AngleEngine {
     st.reference_changed = true;
     const Vector3<S> c = modelCentre();
     const S theta = angleAbout<S>(st.axis.v, st.zero_accel - c, segmentMean() - c);
-    const Vector3<S> bias = st.has_bias_hint ? st.bias_hint : helperBias();
+    const Vector3<S> bias = plausibleBias(st.has_bias_hint ? st.bias_hint : helperBias());
     st.ekf.reset(theta, bias, accelSampleSigma() / std::max(radius(), S(1e-3)), params_.ekf.initial_bias_sigma);
+    st.rollback.clear();
     st.ekf_running = true;
   }
 
@@ -580,13 +682,22 @@ template <class S> class AngleEngine {
   }
 
   void runFilter(const ImuSample<S>& sample, const Vector3<S>& previous_gyro, S dt, S step, bool stationary,
-                 bool saturated_now, AngleOutput<S>& out) {
+                 bool saturated_now, uint16_t& status, AngleOutput<S>& out) {
     AngleEngineState<S>& st = state_;
     const SensorParams<S>& sensor = params_.sensor;
+    const ImprovedParams<S>& ip = params_.improved;
     const Vector3<S>& v = st.axis.v;
     const Vector3<S> rate =
-        improved() && params_.improved.trapezoidal_rate ? Vector3<S>(S(0.5) * (sample.gyro + previous_gyro)) : sample.gyro;
-    st.ekf.predict(rate, v, step, sensor.gyro_noise_density * std::sqrt(S(0.5)), sensor.gyro_bias_walk);
+        improved() && ip.trapezoidal_rate ? Vector3<S>(S(0.5) * (sample.gyro + previous_gyro)) : sample.gyro;
+    const S rate_density = sensor.gyro_noise_density * std::sqrt(S(0.5));
+    if (!st.started_here) st.ekf.predict(rate, v, step, rate_density, sensor.gyro_bias_walk);
+    st.started_here = false;
+    if (!stationary) st.rollback.clear();
+    if (improved() && stationary && ip.onset_lag > S(0)) {
+      if (st.rollback.active()) st.rollback.add(st.ekf, rate, step, sample.t, ip.snapshot_interval);
+      else st.rollback.begin(st.ekf, sample.t);
+    }
+    if (stationary && st.stationary_run <= 1) st.refused_time = S(0);
     if (dt > step) {
       const S lost = (dt - step) * params_.ekf.gap_rate_sigma;
       st.ekf.inflateAngleVariance(lost * lost);
@@ -609,10 +720,26 @@ template <class S> class AngleEngine {
       if (dh2 > S(1e-12) && !saturated_now)
         st.ekf.updateAngle(dh.dot(sample.accel - h) / dh2, sigma2 / dh2);
     } else if (stationary) {
-      const int settle = static_cast<int>(std::lround(params_.improved.zero_rate_settle * sensor.sample_rate));
-      if (params_.improved.zero_rate_update && st.stationary_run > delay + settle) {
+      const int settle = static_cast<int>(std::lround(ip.zero_rate_settle * sensor.sample_rate));
+      if (ip.zero_rate_update && st.stationary_run > delay + settle) {
         const S gyro_variance = sensor.gyro_noise_density * sensor.gyro_noise_density / (S(2) * step);
-        for (int i = 0; i < 3; ++i) st.ekf.updateBias(i, delayed(i) - st.ekf.bias()(i), gyro_variance);
+        // Bias prior: a stop whose mean rate is beyond the sensor's bias limit is a slow turn.
+        const Vector3<S> stop_rate = st.segment.gyro / std::max(st.segment.samples, S(1));
+        if (stop_rate.cwiseAbs().maxCoeff() > sensor.gyro_bias_limit) {
+          status |= zero_rate_refused;
+          out.refusal = UpdateRefusal::bias_prior;
+        } else {
+          for (int i = 0; i < 3; ++i) {
+            const S innovation = delayed(i) - st.ekf.bias()(i);
+            const S s = st.ekf.covariance()(1 + i, 1 + i) + gyro_variance;
+            if (innovation * innovation > ip.innovation_gate * ip.innovation_gate * s) {
+              status |= zero_rate_refused;
+              out.refusal = UpdateRefusal::rate_innovation;
+              continue;
+            }
+            st.ekf.updateBias(i, innovation, gyro_variance);
+          }
+        }
       }
       const Vector3<S> c = modelCentre();
       const Vector3<S> reading = sample.accel - c;
@@ -621,10 +748,27 @@ template <class S> class AngleEngine {
       const S r = in_plane.norm();
       const S radial = r - perpendicularPart<S>(reference, v).norm();
       const S axial = v.dot(reading - reference);
-      const S gate = std::max(params_.improved.model_gate, S(6) * std::sqrt(accel_variance));
+      const S gate = std::max(ip.model_gate, S(6) * std::sqrt(accel_variance));
       if (r > S(1e-3) && radial * radial + axial * axial < gate * gate) {
-        const S measured = angleAbout<S>(v, reference, reading);
-        st.ekf.updateAngle(wrapAngle(measured - st.ekf.theta()), accel_variance / (r * r));
+        const S innovation = wrapAngle(angleAbout<S>(v, reference, reading) - st.ekf.theta());
+        const S variance = accel_variance / (r * r);
+        const S s = st.ekf.covariance()(0, 0) + variance;
+        if (innovation * innovation <= ip.innovation_gate * ip.innovation_gate * s) {
+          st.refused_time = S(0);
+          st.ekf.updateAngle(innovation, variance);
+        } else if ((st.refused_time += step) >= ip.reanchor_after) {
+          // Refused for this long at a stop: the angle is off by more than its sigma said. Widen the angle's
+          // variance to cover the disagreement and take the accelerometer (watchForStep marks the step).
+          st.refused_time = S(0);
+          st.ekf.inflateAngleVariance(innovation * innovation);
+          st.ekf.updateAngle(innovation, variance);
+        } else {
+          status |= accel_refused;
+          out.refusal = UpdateRefusal::accel_innovation;
+        }
+      } else {
+        status |= accel_refused;
+        out.refusal = UpdateRefusal::off_gravity_model;
       }
     }
     out.theta = st.ekf.theta();
@@ -688,6 +832,7 @@ template <class S> class AngleEngine {
     const Vector3<S> new_c = modelCentre();
     const S new_theta = angleAbout<S>(st.axis.v, st.zero_accel - new_c, position.accel - new_c);
     st.ekf.shiftTheta(wrapAngle(new_theta - old_theta));
+    st.rollback.clear();
     st.reference_changed = true;
   }
 

@@ -181,6 +181,12 @@ template <class S> class GyroAxisAccumulator {
     if (first_move_.norm() < kFirstMove) first_move_ += dt * rate;
   }
   S rotation() const { return rotation_; }  // rad, total rotation accumulated
+  // Share of the rate energy off the principal direction, 0 (one axis) .. 2/3 (none): λ₁+λ₂ over the trace.
+  S offAxisShare() const {
+    Eigen::SelfAdjointEigenSolver<Matrix3<S>> solver(scatter_);
+    const S total = solver.eigenvalues().sum();
+    return total > S(0) ? (solver.eigenvalues()(0) + solver.eigenvalues()(1)) / total : S(1);
+  }
   Vector3<S> axis() const {  // §2.1 sign
     Eigen::SelfAdjointEigenSolver<Matrix3<S>> solver(scatter_);
     return canonicalAxis<S>(solver.eigenvectors().col(2).normalized());

@@ -46,6 +46,34 @@ enum AngleStatus : uint16_t {
                                  //   while stationary, with nothing (zero, refit, acceptance) to explain it
   proposal_pending = 1u << 12,   // a calibration result waits for acceptProposal/discardProposal; theta still
                                  //   uses the previous axis and zero
+  accel_refused = 1u << 13,      // stationary, but this sample's accelerometer update was refused (AngleOutput::
+                                 //   refusal says why): theta is carried by the gyroscope
+  zero_rate_refused = 1u << 14,  // stationary, but the zero-rate (gyro bias) update was refused (refusal says why)
+  onset_rolled_back = 1u << 15,  // a stop ended: the updates of its last moments were undone (the move had begun
+                                 //   before the detector saw it), theta may change by more than 5 sigma here
 };
+
+// Why an update was refused in this sample (AngleOutput::refusal); accel_refused / zero_rate_refused say which.
+enum class UpdateRefusal : uint8_t {
+  none,
+  off_gravity_model,   // the reading is off the calibrated gravity circle (lever arm, impact, vibration)
+  accel_innovation,    // the accelerometer's angle disagrees with the filter by more than the innovation gate
+  bias_prior,          // the stop's mean rate is beyond the gyro's specified bias: the surface is turning slowly
+  rate_innovation,     // the gyro sample disagrees with the bias estimate by more than the innovation gate
+};
+
+inline const char* describe(UpdateRefusal refusal) {
+  switch (refusal) {
+    case UpdateRefusal::none: return "no update refused";
+    case UpdateRefusal::off_gravity_model:
+      return "accelerometer reading off the calibrated gravity circle (lever arm, impact or vibration)";
+    case UpdateRefusal::accel_innovation:
+      return "accelerometer angle disagrees with the filter beyond its innovation gate";
+    case UpdateRefusal::bias_prior:
+      return "mean rate of the stop beyond the gyro's specified bias: the surface was turning slowly";
+    case UpdateRefusal::rate_innovation: return "gyro sample disagrees with the bias estimate beyond its gate";
+  }
+  return "?";
+}
 
 }  // namespace rams::core

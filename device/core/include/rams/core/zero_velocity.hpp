@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "rams/core/types.hpp"
 #include "rams/core/window_statistics.hpp"
@@ -89,9 +90,12 @@ template <class S> struct RobustZvdParams {
 template <class S> class RobustZeroVelocityDetector {
  public:
   static constexpr int max_window = 128;
-  // sample_rate: Hz, nominal; converts the window length into a sample count.
-  explicit RobustZeroVelocityDetector(const RobustZvdParams<S>& p = {}, S sample_rate = S(1000))
-      : params_(p), sample_rate_(sample_rate) {
+  // sample_rate: Hz, nominal; converts the window length into a sample count. bias_limit: rad/s, the gyro's
+  // specified largest bias (SensorParams::gyro_bias_limit): a "stationary" window whose mean rate is beyond it
+  // is a slow turn and teaches no bias.
+  explicit RobustZeroVelocityDetector(const RobustZvdParams<S>& p = {}, S sample_rate = S(1000),
+                                      S bias_limit = std::numeric_limits<S>::infinity())
+      : params_(p), sample_rate_(sample_rate), bias_limit_(bias_limit) {
     reset();
   }
   void reset() {
@@ -148,6 +152,7 @@ template <class S> class RobustZeroVelocityDetector {
  private:
   // Time-weighted average of the window mean, forgetting with bias_time_constant (tracks slow bias drift).
   void learnBias(S dt) {
+    if (gyro_.mean().cwiseAbs().maxCoeff() > bias_limit_) return;
     bias_weight_ = std::min(bias_weight_ + dt, params_.bias_time_constant);
     if (bias_weight_ <= S(0)) return;
     bias_ += (dt / bias_weight_) * (gyro_.mean() - bias_);
@@ -155,6 +160,7 @@ template <class S> class RobustZeroVelocityDetector {
 
   RobustZvdParams<S> params_;
   S sample_rate_;
+  S bias_limit_;
   WindowStatistics<S, 3, max_window> accel_, gyro_;
   Vector3<S> bias_;
   S bias_weight_{}, conditions_since_{}, last_t_{};
