@@ -1,6 +1,8 @@
 #include "replay.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <vector>
 
 namespace rams::ramsctl {
@@ -11,7 +13,7 @@ core::CalibrationResult<double> calibrateOffline(std::span<const Sample> samples
   offline.calibration.positions_needed = 0;  // use every stop of the file, not just the first three
   core::AngleEngine<double> engine(offline);
   engine.startCalibration();
-  for (const Sample& sample : samples) engine.update(sample);
+  for (const Sample& sample : repairRecording(samples, params).samples) engine.update(sample);
   engine.finishCalibration();
   return engine.calibrationResult();
 }
@@ -23,6 +25,102 @@ double estimateSampleRate(std::span<const Sample> samples) {
   for (std::size_t k = stride; k < samples.size(); k += stride) steps.push_back(samples[k].t - samples[k - 1].t);
   std::nth_element(steps.begin(), steps.begin() + static_cast<long>(steps.size() / 2), steps.end());
   return 1.0 / steps[steps.size() / 2];
+}
+
+namespace {
+
+bool sameReading(const Sample& a, const Sample& b) { return a.accel == b.accel && a.gyro == b.gyro; }
+
+}  // namespace
+
+Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngineParams<double>& params) {
+  Repaired out;
+  const std::size_t n = samples.size();
+  // Held runs: [first, end) identical readings; the repeats (first+1 ..) are replaced when the run is 2-4 long.
+  std::vector<Sample> rows(samples.begin(), samples.end());
+  for (std::size_t first = 0; first < n;) {
+    std::size_t end = first + 1;
+    while (end < n && sameReading(samples[end], samples[first])) ++end;
+    const std::size_t length = end - first;
+    if (length >= 2 && length <= 4 && end < n) {
+      // The repeats lie between the reading at `first` and the next distinct reading at `end`.
+      const Sample& a = samples[first];
+      const Sample& b = samples[end];
+      for (std::size_t k = first + 1; k < end; ++k) {
+        const double w = (b.t - a.t) > 0 ? (samples[k].t - a.t) / (b.t - a.t) : 0.0;
+        rows[k].accel = a.accel + w * (b.accel - a.accel);
+        rows[k].gyro = a.gyro + w * (b.gyro - a.gyro);
+      }
+      out.held_rows += length - 1;
+    }
+    first = end;
+  }
+  const double step = 1.0 / params.sensor.sample_rate;
+  out.samples.reserve(n);
+  out.source.reserve(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    if (k > 0) {
+      const Sample& a = rows[k - 1];
+      const Sample& b = rows[k];
+      const double h = b.t - a.t;
+      if (h > params.ekf.max_time_step && h <= max_filled_gap && k >= 2 && k + 1 < n) {
+        // Cubic Hermite through the rates at both ends with slopes from the rows outside the gap.
+        const Eigen::Vector3d da = (a.gyro - rows[k - 2].gyro) / std::max(a.t - rows[k - 2].t, 1e-9);
+        const Eigen::Vector3d db = (rows[k + 1].gyro - b.gyro) / std::max(rows[k + 1].t - b.t, 1e-9);
+        const int count = static_cast<int>(std::ceil(h / step)) - 1;
+        for (int i = 1; i <= count; ++i) {
+          const double s = static_cast<double>(i) / (count + 1);
+          const double h00 = (1 + 2 * s) * (1 - s) * (1 - s), h10 = s * (1 - s) * (1 - s);
+          const double h01 = s * s * (3 - 2 * s), h11 = s * s * (s - 1);
+          Sample filled;
+          filled.t = a.t + s * h;
+          filled.gyro = h00 * a.gyro + h10 * h * da + h01 * b.gyro + h11 * h * db;
+          filled.accel = a.accel + s * (b.accel - a.accel);
+          out.samples.push_back(filled);
+          out.source.push_back(Repaired::npos);
+        }
+        ++out.filled_gaps;
+        out.filled_rows += static_cast<std::size_t>(std::max(count, 0));
+      }
+    }
+    out.samples.push_back(rows[k]);
+    out.source.push_back(k);
+  }
+  return out;
+}
+
+GyroAxis axisFromGyro(std::span<const Sample> samples, const core::AngleEngineParams<double>& params) {
+  GyroAxis result;
+  core::GyroAxisAccumulator<double> accumulator;
+  accumulator.reset();
+  // The raw rate: the bias (≤ the sensor's limit) is below gyro_min_rate, the rate threshold of the sum.
+  for (std::size_t k = 1; k < samples.size(); ++k) {
+    const double dt = std::min(samples[k].t - samples[k - 1].t, params.ekf.max_time_step);
+    if (dt > 0) accumulator.add(samples[k].gyro, dt, params.calibration.gyro_min_rate);
+  }
+  result.rotation_deg = accumulator.rotation() * 180 / 3.14159265358979323846;
+  result.off_axis_share = accumulator.offAxisShare();
+  const double needed_deg = params.calibration.gyro_min_rotation * 180 / 3.14159265358979323846;
+  char text[256];
+  if (result.rotation_deg < needed_deg) {
+    std::snprintf(text, sizeof text, "the gyroscope shows no rotation (%.1f° in all faster than %.0f°/s, %.0f° needed)",
+                  result.rotation_deg, params.calibration.gyro_min_rate * 180 / 3.14159265358979323846, needed_deg);
+    result.why = text;
+    return result;
+  }
+  if (result.off_axis_share > max_off_axis_share) {
+    std::snprintf(text, sizeof text,
+                  "the rotation is not about a single axis (%.0f %% of the gyro's rate energy is off its principal "
+                  "direction, %.0f %% allowed)",
+                  100 * result.off_axis_share, 100 * max_off_axis_share);
+    result.why = text;
+    return result;
+  }
+  result.accepted = true;
+  result.axis.v = accumulator.axisAlongFirstMove();
+  result.axis.centre.setZero();
+  result.axis.from_gyro = true;
+  return result;
 }
 
 core::AxisEstimate<double> axisFromVector(const Eigen::Vector3d& axis) {

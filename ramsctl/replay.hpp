@@ -4,6 +4,8 @@
 // every sample is fed, then the result is taken); pass 2 runs a fresh engine with that axis over the
 // recording, so the angle is zero at the first stationary position (the paper's convention).
 #include <span>
+#include <string>
+#include <vector>
 
 #include "rams/core/angle_engine.hpp"
 
@@ -18,16 +20,58 @@ core::CalibrationResult<double> calibrateOffline(std::span<const Sample> samples
 // The nominal rate the engine converts its time windows with: the median sample interval of the recording.
 double estimateSampleRate(std::span<const Sample> samples);
 
+// No usable stops: the hinge axis as the gyroscope's principal direction over the whole file, signed so that the
+// first move is positive. `accepted` false (and `why` says so) when the file holds no rotation about one axis.
+struct GyroAxis {
+  bool accepted = false;
+  core::AxisEstimate<double> axis{};
+  double rotation_deg = 0;    // total rotation seen
+  double off_axis_share = 1;  // share of the rate energy off the principal direction
+  std::string why;
+};
+inline constexpr double max_off_axis_share = 0.1;
+GyroAxis axisFromGyro(std::span<const Sample> samples, const core::AngleEngineParams<double>& params);
+
 // An axis typed by a person (any length, any sign): unit length, §2.1 sign convention, no circle centre.
 core::AxisEstimate<double> axisFromVector(const Eigen::Vector3d& axis);
 
-// Pass 2: sink(sample, output) for each sample, in order.
+// What real loggers write, made into what the engine expects (the engine itself stays as on the device):
+//  - held rows: a run of 2-4 rows with identical IMU values (a logger that wrote a stale register) is no new
+//    reading: the repeats get values interpolated linearly in time between the readings around them;
+//    longer runs are kept as they are (noise-free data, or a sensor that really reads the same);
+//  - gaps longer than the engine's max_time_step and at most max_filled_gap: rows are filled in at the median
+//    step, the rate by cubic Hermite interpolation (slopes from the neighbouring rows), the specific force
+//    linearly, so the angle is integrated through the gap instead of clipped. Longer gaps stay gaps (status gap).
+inline constexpr double max_filled_gap = 0.1;  // s
+struct Repaired {
+  std::vector<Sample> samples;         // what the engine is fed
+  std::vector<std::size_t> source;     // per fed sample: index of the input row, or npos for a filled-in one
+  std::size_t held_rows = 0, filled_gaps = 0, filled_rows = 0;
+  static constexpr std::size_t npos = static_cast<std::size_t>(-1);
+};
+Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngineParams<double>& params);
+
+// Pass 2: sink(sample, output) for each input row, in order (filled-in rows are fed, not reported; the row after
+// a filled gap carries the gap status bit).
+// start_at_first_sample: the file has no usable stop, θ := 0 at its first sample (AngleEngine::startAtNextSample).
 template <class Sink>
 void runWithAxis(std::span<const Sample> samples, const core::AngleEngineParams<double>& params,
-                 const core::AxisEstimate<double>& axis, Sink&& sink) {
+                 const core::AxisEstimate<double>& axis, Sink&& sink, bool start_at_first_sample = false) {
   core::AngleEngine<double> engine(params);
   engine.setAxis(axis);
-  for (const Sample& sample : samples) sink(sample, engine.update(sample));
+  if (start_at_first_sample) engine.startAtNextSample();
+  const Repaired repaired = repairRecording(samples, params);
+  bool filled = false;
+  for (std::size_t k = 0; k < repaired.samples.size(); ++k) {
+    core::AngleOutput<double> output = engine.update(repaired.samples[k]);
+    if (repaired.source[k] == Repaired::npos) {
+      filled = true;
+      continue;
+    }
+    if (filled) output.status |= core::gap;
+    filled = false;
+    sink(samples[repaired.source[k]], output);
+  }
 }
 
 }  // namespace rams::ramsctl

@@ -3,6 +3,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -19,12 +21,14 @@ namespace rams::ramsctl {
 namespace {
 
 constexpr const char* replay_help = R"(usage: ramsctl replay --input raw.csv --output angles.csv [--mode improved|paper|cao]
-                      [--axis VX,VY,VZ]
+                      [--axis VX,VY,VZ] [--zero-at SECONDS]
 
 Estimates the rotation angle of a hinged surface from a recorded IMU file.
 
 input:   CSV with header t,ax,ay,az,gx,gy,gz (any column order, extra columns ignored): time in s (strictly
          increasing; jitter and gaps are fine), specific force in m/s², angular rate in rad/s, IMU frame B.
+         Rough logs are taken as they are: irregular steps, rates from 50 Hz to 2 kHz, held rows (the same IMU
+         values repeated for 2-4 rows: interpolated), gaps up to 100 ms (filled in; longer ones are gaps).
 output:  CSV t,angle_deg,stationary,angle_unwrapped_deg,sigma_deg,bias_along_axis_deg_s,status with one row per
          input row. angle_deg is wrapped to (-180, 180], zero at the first stationary position in the file,
          positive right-handed about the axis v. An axis estimated from the file is signed so that the
@@ -38,7 +42,10 @@ options:
   --mode M          improved (default), paper (Wang et al. 2022 as written) or cao (accelerometer only, ref. [16])
   --axis VX,VY,VZ   hinge axis in B if known (normalised; its sign is kept: positive is right-handed about
                     it; paper mode flips it to v_x >= 0). Without it the axis is first
-                    estimated from every stationary position in the file, then the file is processed.
+                    estimated from every stationary position in the file, then the file is processed. With
+                    no usable stops it is the gyroscope's principal direction (the file must turn about one
+                    axis), and the angle's zero is the first sample.
+  --zero-at SECONDS angle zero at the first row at or after this time (s, the file's own clock) instead
   --help            this text
 
 A JSON summary (axis, its quality figures, positions used, warnings) goes to stderr.
@@ -46,7 +53,7 @@ Exit status: 0 done, 2 bad usage or bad input (nothing written), 1 output could 
 )";
 
 constexpr OptionSpec replay_options[] = {
-    {"input", true}, {"output", true}, {"mode", true}, {"axis", true}, {"help", false}};
+    {"input", true}, {"output", true}, {"mode", true}, {"axis", true}, {"zero-at", true}, {"help", false}};
 
 int fail(const std::string& message) {
   std::fprintf(stderr, "ramsctl replay: %s\n", message.c_str());
@@ -83,6 +90,15 @@ int runReplay(std::span<const std::string_view> arguments) {
     if (!given_axis || given_axis->norm() < 1e-9) return fail("--axis needs three numbers vx,vy,vz, not all zero");
   }
 
+  std::optional<double> zero_at;
+  if (const auto text = options.value("zero-at")) {
+    char* end = nullptr;
+    const std::string value(*text);
+    const double seconds = std::strtod(value.c_str(), &end);
+    if (value.empty() || *end != '\0' || !std::isfinite(seconds)) return fail("--zero-at needs a time in seconds");
+    zero_at = seconds;
+  }
+
   std::vector<Sample> samples;
   std::string error;
   if (!readImuCsvFile(std::string(*input), samples, error)) return fail(error);
@@ -97,6 +113,7 @@ int runReplay(std::span<const std::string_view> arguments) {
   nlohmann::json warnings = nlohmann::json::array();
 
   core::AxisEstimate<double> axis;
+  bool start_at_first_sample = false;
   if (given_axis) {
     axis = axisFromVector(*given_axis);
     summary["axis"] = {{"source", "--axis"}, {"v", {axis.v.x(), axis.v.y(), axis.v.z()}}};
@@ -104,27 +121,68 @@ int runReplay(std::span<const std::string_view> arguments) {
       warnings.push_back("paper mode flips --axis to its sign convention v_x >= 0: angles are negated");
   } else {
     const auto calibration = calibrateOffline(samples, params);
-    if (!calibration.accepted) {
-      return fail(std::string(*input) + ": cannot estimate the hinge axis from the file: " +
-                  core::describe(calibration.reason) + " (or give the axis with --axis vx,vy,vz)");
+    if (calibration.accepted) {
+      axis = calibration.axis;
+      summary["axis"] = {{"source", "estimated from the file"},
+                         {"v", {axis.v.x(), axis.v.y(), axis.v.z()}},
+                         {"positions_used", axis.positions_used},
+                         {"plane_residual_m_s2", axis.plane_residual},
+                         {"spread_deg", degreesOf(axis.spread)},
+                         {"elevation_deg", degreesOf(axis.elevation)},
+                         {"axis_sigma_deg", degreesOf(axis.axis_sigma)},
+                         {"gyro_axis_angle_deg", axis.gyro_axis_angle < 0 ? nlohmann::json(nullptr)
+                                                                           : nlohmann::json(degreesOf(axis.gyro_axis_angle))},
+                         {"centre_estimated", axis.centre_estimated},
+                         {"centre_m_s2", {axis.centre.x(), axis.centre.y(), axis.centre.z()}},
+                         {"from_gyro", axis.from_gyro}};
+      for (int i = 0; i < proto::calibration_warnings::kCount; ++i) {
+        const auto bit = static_cast<std::uint16_t>(1u << i);
+        if (calibration.warnings & bit) warnings.push_back(proto::describeCalibrationWarning(bit));
+      }
+    } else {
+      // No usable stops: the gyroscope's principal direction, the zero at the first sample.
+      const GyroAxis gyro = axisFromGyro(samples, params);
+      if (!gyro.accepted)
+        return fail(std::string(*input) + ": cannot estimate the hinge axis from the file: no usable stops (" +
+                    core::describe(calibration.reason) + ") and " + gyro.why +
+                    " (or give the axis with --axis vx,vy,vz)");
+      axis = gyro.axis;
+      start_at_first_sample = true;
+      summary["axis"] = {{"source", "gyroscope principal direction (no usable stops)"},
+                         {"v", {axis.v.x(), axis.v.y(), axis.v.z()}},
+                         {"rotation_deg", gyro.rotation_deg},
+                         {"off_axis_share", gyro.off_axis_share},
+                         {"from_gyro", true}};
+      warnings.push_back("no usable stops (" + std::string(core::describe(calibration.reason)) +
+                         "): the axis is the gyroscope's principal direction, signed so that the first move is "
+                         "positive; the angle is integrated from the gyroscope and drifts with its bias (sigma_deg "
+                         "says how far)");
+      if (!zero_at)
+        warnings.push_back("angle zero at the first sample (t = " + std::to_string(samples.front().t) +
+                           " s): there is no stop to take it at (--zero-at SECONDS chooses another time)");
     }
-    axis = calibration.axis;
-    summary["axis"] = {{"source", "estimated from the file"},
-                       {"v", {axis.v.x(), axis.v.y(), axis.v.z()}},
-                       {"positions_used", axis.positions_used},
-                       {"plane_residual_m_s2", axis.plane_residual},
-                       {"spread_deg", degreesOf(axis.spread)},
-                       {"elevation_deg", degreesOf(axis.elevation)},
-                       {"axis_sigma_deg", degreesOf(axis.axis_sigma)},
-                       {"gyro_axis_angle_deg", axis.gyro_axis_angle < 0 ? nlohmann::json(nullptr)
-                                                                         : nlohmann::json(degreesOf(axis.gyro_axis_angle))},
-                       {"centre_estimated", axis.centre_estimated},
-                       {"centre_m_s2", {axis.centre.x(), axis.centre.y(), axis.centre.z()}},
-                       {"from_gyro", axis.from_gyro}};
-    for (int i = 0; i < proto::calibration_warnings::kCount; ++i) {
-      const auto bit = static_cast<std::uint16_t>(1u << i);
-      if (calibration.warnings & bit) warnings.push_back(proto::describeCalibrationWarning(bit));
+  }
+
+  // The outputs are kept so that --zero-at can move the zero to a later row.
+  std::vector<core::AngleOutput<double>> outputs;
+  outputs.reserve(samples.size());
+  runWithAxis(samples, params, axis, [&](const Sample&, const core::AngleOutput<double>& out) { outputs.push_back(out); },
+              start_at_first_sample);
+  if (zero_at) {
+    std::size_t row = 0;
+    while (row < samples.size() && samples[row].t < *zero_at) ++row;
+    if (row == samples.size())
+      return fail("--zero-at " + std::to_string(*zero_at) + " s is after the file's last row (t = " +
+                  std::to_string(samples.back().t) + " s)");
+    if (outputs[row].sigma >= core::pi<double> || !(outputs[row].status & core::zero_set))
+      return fail("--zero-at " + std::to_string(*zero_at) + " s: the engine has no angle there yet (no axis or "
+                  "waiting for a stop); choose a later time");
+    const double offset = outputs[row].theta_unwrapped;
+    for (auto& out : outputs) {
+      out.theta_unwrapped -= offset;
+      out.theta = core::wrapAngle(out.theta - offset);
     }
+    warnings.push_back("angle zero at t = " + std::to_string(samples[row].t) + " s (--zero-at)");
   }
 
   AtomicOutputFile output{std::string(*output_path)};
@@ -133,9 +191,12 @@ int runReplay(std::span<const std::string_view> arguments) {
     return exit_failure;
   }
   std::string text = "t,angle_deg,stationary,angle_unwrapped_deg,sigma_deg,bias_along_axis_deg_s,status\n";
-  std::size_t stationary = 0, gaps = 0, rejected = 0, saturated = 0;
+  std::size_t stationary = 0, gaps = 0, rejected = 0, saturated = 0, refused_accel = 0, refused_rate = 0,
+              rolled_back = 0;
   bool zero_set = false;
-  runWithAxis(samples, params, axis, [&](const Sample& sample, const core::AngleOutput<double>& out) {
+  for (std::size_t row = 0; row < samples.size(); ++row) {
+    const Sample& sample = samples[row];
+    const core::AngleOutput<double>& out = outputs[row];
     appendNumber(text, sample.t, 12);
     text.push_back(',');
     appendNumber(text, degreesOf(out.theta), 9);
@@ -156,8 +217,11 @@ int runReplay(std::span<const std::string_view> arguments) {
     gaps += (out.status & core::gap) != 0;
     rejected += (out.status & core::input_rejected) != 0;
     saturated += (out.status & core::saturated) != 0;
+    refused_accel += (out.status & core::accel_refused) != 0;
+    refused_rate += (out.status & core::zero_rate_refused) != 0;
+    rolled_back += (out.status & core::onset_rolled_back) != 0;
     zero_set = zero_set || (out.status & core::zero_set) != 0;
-  });
+  }
   output.write(text);
   if (!output.commit()) {
     std::fprintf(stderr, "ramsctl replay: writing %s failed (nothing written)\n", output.path().c_str());
@@ -166,6 +230,18 @@ int runReplay(std::span<const std::string_view> arguments) {
   if (!zero_set) warnings.push_back("the surface was never stationary with a valid axis: no angle zero, angles are 0");
   if (gaps > 0) warnings.push_back(std::to_string(gaps) + " time steps longer than the engine's max_time_step (gaps)");
   if (saturated > 0) warnings.push_back(std::to_string(saturated) + " samples with a saturated sensor channel");
+  const Repaired repaired = repairRecording(samples, params);
+  if (repaired.held_rows > 0)
+    warnings.push_back(std::to_string(repaired.held_rows) +
+                       " held rows (IMU values repeated from the row before) were interpolated");
+  if (repaired.filled_gaps > 0)
+    warnings.push_back(std::to_string(repaired.filled_gaps) + " gaps of up to " +
+                       std::to_string(static_cast<int>(max_filled_gap * 1000)) + " ms were filled in (" +
+                       std::to_string(repaired.filled_rows) + " rows interpolated; the row after each has status gap)");
+  if (refused_accel > 0 || refused_rate > 0 || rolled_back > 0)
+    warnings.push_back("stationary updates refused: " + std::to_string(refused_accel) + " accelerometer, " +
+                       std::to_string(refused_rate) + " zero-rate; " + std::to_string(rolled_back) +
+                       " stop ends rolled back (status bits accel_refused, zero_rate_refused, onset_rolled_back)");
   summary["output"] = output.path();
   summary["stationary_samples"] = stationary;
   summary["rejected_samples"] = rejected;

@@ -98,14 +98,71 @@ TEST_F(ReplayCommand, GivenBadUsageThenExit2WithReason) {
   EXPECT_EQ(ramsctl("frobnicate").status, 2);
 }
 
-TEST_F(ReplayCommand, GivenNoStationaryPositionsThenAxisCannotBeEstimated) {
+// Rows t,a,g for a file that never rests; rate(t) is the gyro reading (rad/s) in B.
+template <class Rate> std::string neverStill(double seconds, Rate rate) {
   std::string text = header;
-  for (int k = 0; k < 2000; ++k) {  // spinning steadily at 1 rad/s about z: never still
+  for (int k = 0; k < static_cast<int>(seconds * 1000); ++k) {
     const double t = k * 1e-3;
+    const auto g = rate(t);
     text += std::to_string(t) + "," + std::to_string(9.8 * std::cos(t)) + "," + std::to_string(9.8 * std::sin(t)) +
-            ",0,0,0,1\n";
+            ",0," + std::to_string(g[0]) + "," + std::to_string(g[1]) + "," + std::to_string(g[2]) + "\n";
   }
-  expectRejected(text, "cannot estimate the hinge axis");
+  return text;
+}
+
+struct Rates {
+  double x, y, z;
+  double operator[](int i) const { return i == 0 ? x : (i == 1 ? y : z); }
+};
+
+TEST_F(ReplayCommand, GivenNoSingleAxisRotationThenRefusedSayingSo) {
+  // Turning about x, then about y: rotation, but about no single axis.
+  expectRejected(neverStill(2.0, [](double t) { return t < 1 ? Rates{1, 0, 0} : Rates{0, 1, 0}; }),
+                 "not about a single axis");
+  // Never still (the accelerometer turns) but the gyroscope shows no rotation.
+  expectRejected(neverStill(2.0, [](double) { return Rates{0, 0, 0}; }), "shows no rotation");
+}
+
+TEST_F(ReplayCommand, GivenSpinWithoutStopsThenGyroAxisAndZeroAtFirstSampleOrZeroAt) {
+  // Spinning steadily at 1 rad/s about z, never still: the axis is z (signed by the first move), θ = t.
+  const std::string input = write("raw.csv", neverStill(2.0, [](double) { return Rates{0, 0, 1}; }));
+  Outcome run = ramsctl("replay --input " + input + " --output " + path("angles.csv"));
+  ASSERT_EQ(run.status, 0) << run.err;
+  EXPECT_NE(run.err.find("principal direction"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("angle zero at the first sample"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("\"v\":[0.0,0.0,1.0]"), std::string::npos) << run.err;
+  std::ifstream in(path("angles.csv"));
+  std::string line, last;
+  std::getline(in, line);
+  while (std::getline(in, line)) last = line;
+  std::stringstream cells(last);
+  std::vector<double> row;
+  for (std::string cell; std::getline(cells, cell, ',');) row.push_back(std::stod(cell));
+  ASSERT_GE(row.size(), 5u);
+  EXPECT_NEAR(row[3], 1.999 * 180 / 3.14159265358979323846, 0.05);  // angle_unwrapped_deg
+  // --zero-at: zero at the row at 1 s instead.
+  run = ramsctl("replay --input " + input + " --output " + path("zero.csv") + " --zero-at 1.0");
+  ASSERT_EQ(run.status, 0) << run.err;
+  EXPECT_NE(run.err.find("(--zero-at)"), std::string::npos) << run.err;
+  EXPECT_EQ(run.err.find("angle zero at the first sample"), std::string::npos) << run.err;
+  std::ifstream zeroed(path("zero.csv"));
+  std::getline(zeroed, line);
+  while (std::getline(zeroed, line)) {
+    std::stringstream c(line);
+    std::vector<double> r;
+    for (std::string cell; std::getline(c, cell, ',');) r.push_back(std::stod(cell));
+    if (std::abs(r[0] - 1.0) < 1e-9) {
+      EXPECT_NEAR(r[1], 0.0, 1e-6);
+    }
+    last = line;
+  }
+  std::stringstream tail(last);
+  row.clear();
+  for (std::string cell; std::getline(tail, cell, ',');) row.push_back(std::stod(cell));
+  EXPECT_NEAR(row[3], 0.999 * 180 / 3.14159265358979323846, 0.05);
+  run = ramsctl("replay --input " + input + " --output " + path("late.csv") + " --zero-at 9");
+  EXPECT_EQ(run.status, 2);
+  EXPECT_NE(run.err.find("after the file's last row"), std::string::npos) << run.err;
 }
 
 struct Table {
@@ -177,6 +234,52 @@ TEST_F(ReplayCommand, GivenSimulatedRecordingThenReplayFollowsTheTruth) {
   ASSERT_EQ(run.status, 0) << run.err;
   EXPECT_NE(run.err.find("\"source\":\"--axis\""), std::string::npos) << run.err;
   EXPECT_LT(staticRmse(recording, readTable(path("given.csv"))), 0.03);
+}
+
+// A simulated §7 recording made rough as a cheap logger writes it: every 7th row (143 Hz), held rows, a 64 ms gap.
+TEST_F(ReplayCommand, GivenRoughLoggerFileThenReplayFollowsTheTruthAndSaysWhatItRepaired) {
+  const std::string raw = path("raw.csv");
+  Outcome run = ramsctl("simulate --output " + raw + " --seed 5 --axis 0.8070,-0.5864,0.0698");
+  ASSERT_EQ(run.status, 0) << run.err;
+  std::ifstream in(raw);
+  std::string head, line;
+  std::getline(in, head);
+  std::vector<std::string> lines;
+  while (std::getline(in, line)) lines.push_back(line);
+  // The IMU values are the columns after t (1..6) in simulate's output; held rows repeat them.
+  const auto imuPart = [](const std::string& row) {
+    std::vector<std::string> cells;
+    std::stringstream c(row);
+    for (std::string cell; std::getline(c, cell, ',');) cells.push_back(cell);
+    return cells;
+  };
+  std::string rough = head + "\n", rough_truth;
+  std::vector<std::string> previous;
+  int held = 0, kept = 0;
+  const std::size_t gap_start = lines.size() * 6 / 10;
+  for (std::size_t k = 0; k < lines.size(); k += 7) {
+    if (k >= gap_start && k < gap_start + 64) continue;
+    std::vector<std::string> cells = imuPart(lines[k]);
+    if (held > 0) {
+      for (int i = 1; i <= 6; ++i) cells[static_cast<std::size_t>(i)] = previous[static_cast<std::size_t>(i)];
+      --held;
+    } else if (++kept % 53 == 0) {
+      held = 2;
+    }
+    previous = cells;
+    std::string row;
+    for (std::size_t i = 0; i < cells.size(); ++i) row += (i ? "," : "") + cells[i];
+    rough += row + "\n";
+  }
+  const std::string input = write("rough.csv", rough);
+  run = ramsctl("replay --input " + input + " --output " + path("angles.csv"));
+  ASSERT_EQ(run.status, 0) << run.err;
+  EXPECT_NE(run.err.find("held rows"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("gaps of up to 100 ms were filled in"), std::string::npos) << run.err;
+  const Table recording = readTable(input);
+  const Table angles = readTable(path("angles.csv"));
+  ASSERT_EQ(angles.rows.size(), recording.rows.size());
+  EXPECT_LT(staticRmse(recording, angles), 0.03);  // 3x the §7 target, as the clean round trip
 }
 
 }  // namespace
