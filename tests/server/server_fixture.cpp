@@ -175,6 +175,13 @@ HttpResult get(uint16_t port, const std::string& target, const std::string& toke
   return httpRequest(port, "GET", target, "", token);
 }
 
+double metricValue(const std::string& text, const std::string& name) {
+  const std::string key = "\n" + name + " ";
+  const auto at = text.find(key);
+  if (at == std::string::npos) return -1;
+  return std::stod(text.substr(at + key.size()));
+}
+
 WsClient::WsClient(uint16_t port, const std::string& target) {
   auto impl = std::make_unique<WsImpl<beast::tcp_stream>>();
   impl->connect(port, "127.0.0.1", target, nullptr);

@@ -49,6 +49,8 @@ struct HttpResult {
 HttpResult httpRequest(uint16_t port, const std::string& method, const std::string& target, const std::string& body = "",
                        const std::string& token = "", std::chrono::seconds timeout = std::chrono::seconds(20));
 HttpResult get(uint16_t port, const std::string& target, const std::string& token = "");
+// Value of an unlabelled Prometheus metric in a /metrics answer, or -1 when absent.
+double metricValue(const std::string& text, const std::string& name);
 
 // TLS as a client: trusts only ca_file (PEM) and verifies that the server's certificate names host.
 struct TlsClient {

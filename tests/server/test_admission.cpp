@@ -10,13 +10,6 @@ namespace {
 
 using namespace std::chrono_literals;
 
-double metricValue(const std::string& text, const std::string& name) {
-  const std::string key = "\n" + name + " ";
-  const auto at = text.find(key);
-  if (at == std::string::npos) return -1;
-  return std::stod(text.substr(at + key.size()));
-}
-
 // Default budgets; only the bind address differs, for the two client addresses.
 class AdmissionTest : public ServerFixture {
  protected:

@@ -10,13 +10,6 @@ namespace {
 using namespace std::chrono_literals;
 constexpr int64_t kT0 = 1'765'000'000'000'000'000;
 
-double metricValue(const std::string& text, const std::string& name) {
-  const std::string key = "\n" + name + " ";
-  const auto at = text.find(key);
-  if (at == std::string::npos) return -1;
-  return std::stod(text.substr(at + key.size()));
-}
-
 class LiveBytesTest : public ServerFixture {
  protected:
   void configure(ServerConfig& config) override {

@@ -15,14 +15,6 @@ namespace {
 using namespace std::chrono_literals;
 constexpr int64_t kT0 = 1'765'000'000'000'000'000;
 
-// Value of an unlabelled Prometheus metric, or -1 when absent.
-double metricValue(const std::string& text, const std::string& name) {
-  const std::string key = "\n" + name + " ";
-  const auto at = text.find(key);
-  if (at == std::string::npos) return -1;
-  return std::stod(text.substr(at + key.size()));
-}
-
 // A certificate directory for the whole program (openssl takes a moment).
 const std::filesystem::path& certificates() {
   static TempDir dir;
