@@ -63,6 +63,11 @@ export const api = {
     const from = BigInt(Date.now() - seconds * 1000) * 1000000n;
     return request('GET', `/devices/${encodeURIComponent(serial)}/measurements?from_ns=${from}&max_points=${maxPoints}`);
   },
+  range: (serial, fromNs, toNs, maxPoints) => {
+    const query = new URLSearchParams({ from_ns: BigInt(Math.round(fromNs)).toString(), to_ns: BigInt(Math.round(toNs)).toString(), max_points: String(maxPoints) });
+    return request('GET', `/devices/${encodeURIComponent(serial)}/measurements?${query}`);
+  },
+  events: (limit) => request('GET', `/events?limit=${limit}`),
   rename: (serial, name) => request('PATCH', `/devices/${encodeURIComponent(serial)}`, { name }),
   setDirection: (serial, label) => request('PATCH', `/devices/${encodeURIComponent(serial)}`, { positive_direction: label }),
   command: (serial, kind, args = {}, timeoutMs) =>
@@ -80,7 +85,10 @@ export const api = {
 };
 
 // A plain link cannot send a header, so downloads carry the token in the query (the server accepts ?token=).
-export function exportUrl(testId) {
-  const query = token() ? `?token=${encodeURIComponent(token())}` : '';
-  return `api/v1/tests/${testId}/export.csv${query}`;
+export function exportUrl(testId, { from_ns, to_ns } = {}) {
+  const query = new URLSearchParams();
+  if (Number.isFinite(from_ns)) query.set('from_ns', BigInt(Math.round(from_ns)).toString());
+  if (Number.isFinite(to_ns)) query.set('to_ns', BigInt(Math.round(to_ns)).toString());
+  if (token()) query.set('token', token());
+  return `api/v1/tests/${testId}/export.csv${query.size ? `?${query}` : ''}`;
 }

@@ -20,6 +20,12 @@ export function preciseTime(t_ns) {
   return new Date(t_ns / 1e6).toLocaleTimeString(undefined, { hour: '2-digit', minute: '2-digit', second: '2-digit', fractionalSecondDigits: 3 });
 }
 
+// UTC to the millisecond (the cursor read-out, markers, exports): "2026-12-17 21:03:04.123 UTC".
+export function utcTime(t_ms) {
+  if (!Number.isFinite(t_ms)) return '—';
+  return `${new Date(t_ms).toISOString().replace('T', ' ').slice(0, 23)} UTC`;
+}
+
 export function age(t_ns, now_ms = Date.now()) {
   if (!t_ns) return 'never';
   const seconds = Math.max(0, now_ms / 1000 - t_ns / 1e9);

@@ -1,37 +1,54 @@
-// Live view: one card per surface and a strip chart of the last N seconds (uPlot, redrawn on animation frames).
+// Live view: the strip chart first (so it is in the first screenful, also on a phone), then one card per surface.
+// The chart follows the last N seconds (uPlot, redrawn on animation frames), can be paused (the buffer keeps
+// filling) or show a stored span of the selected devices (min/max downsampled at the plot's pixel width).
 import uPlot from 'uplot';
 import { api } from './api.js';
+import { angleSeries, colour, eventMarkers, markerPlugin, themedAxes, timeSeries, utcDate } from './chart-kit.js';
 import { createDial } from './dial.js';
-import { age, degrees, element, localTime, STATUS, vector } from './format.js';
+import { age, degrees, element, localTime, STATUS, utcTime, vector } from './format.js';
 import { setZero } from './calibration-view.js';
 import { askName, notify, operatorAction } from './ui.js';
 
-const COLOURS = ['#4cc9f0', '#f9c74f', '#f28482', '#90be6d', '#c77dff', '#f8961e', '#43aa8b', '#ff70a6'];
 const STALE_DATA_S = 3;  // data older than this is shown as stale
-
-export function colour(index) { return COLOURS[index % COLOURS.length]; }
+const LIVE_WINDOWS_S = [10, 30, 60, 120];
+const HISTORY_RANGES_S = { '5min': 300, '1h': 3600, '24h': 86400 };
+export const POINTS_PER_PIXEL = 2;  // min/max downsampling: a minimum and a maximum per pixel column
 
 export class LiveView {
-  constructor(root, store) {
+  constructor(root, store, feed, openEvent) {
     this.root = root;
     this.store = store;
+    this.feed = feed;
+    this.openEvent = openEvent;
     this.cards = new Map();
     this.selected = new Set();
     this.windowSeconds = 30;
+    this.paused = null;  // the x span frozen by Pause, seconds
+    this.history = null;  // { from_s, to_s } while a stored span is shown
     this.cardGrid = element('div', { class: 'cards', id: 'live-cards' });
-    this.empty = element('p', { class: 'empty', text: 'No device has reported yet. Devices appear here when a gateway connects them.' });
-    this.windowSelect = element('select', { id: 'strip-window', onchange: () => { this.windowSeconds = Number(this.windowSelect.value); this.drawnVersion = -1; } },
-      [10, 30, 60, 120].map((s) => element('option', { value: s, selected: s === this.windowSeconds, text: `${s} s` })));
+    this.empty = element('p', { class: 'empty', id: 'live-empty' });
+    this.setEmptyText(null);
+    this.rangeSelect = element('select', { id: 'strip-window', onchange: () => this.rangeChanged() },
+      LIVE_WINDOWS_S.map((s) => element('option', { value: s, selected: s === this.windowSeconds, text: `live, last ${s} s` })),
+      element('option', { value: '5min', text: 'last 5 min' }), element('option', { value: '1h', text: 'last 1 h' }),
+      element('option', { value: '24h', text: 'last 24 h' }), element('option', { value: 'custom', text: 'custom (UTC)…' }));
+    this.pauseButton = element('button', { class: 'secondary small', id: 'live-pause', type: 'button', 'aria-pressed': 'false', text: 'Pause', onclick: () => this.togglePause() });
+    this.customFrom = element('input', { id: 'range-from', type: 'datetime-local', step: '1' });
+    this.customTo = element('input', { id: 'range-to', type: 'datetime-local', step: '1' });
+    this.custom = element('form', { class: 'row custom-range', hidden: true, onsubmit: (event) => { event.preventDefault(); this.showCustom(); } },
+      element('label', { class: 'inline', for: 'range-from' }, 'From (UTC) ', this.customFrom),
+      element('label', { class: 'inline', for: 'range-to' }, 'to (UTC) ', this.customTo),
+      element('button', { class: 'small', type: 'submit', id: 'range-show', text: 'Show' }));
+    this.title = element('h2', { id: 'strip-title', text: 'Angle, live (deg)' });
     this.chartBox = element('div', { class: 'chart', id: 'strip-chart' });
     this.legend = element('div', { class: 'chart-legend', id: 'strip-legend' });
     root.append(
       element('h1', { class: 'visually-hidden', text: 'Live' }),
+      element('div', { class: 'panel chart-panel' },
+        element('div', { class: 'row between' }, this.title,
+          element('div', { class: 'row' }, element('label', { class: 'inline', for: 'strip-window' }, 'Range ', this.rangeSelect), this.pauseButton)),
+        this.custom, this.chartBox, this.legend),
       this.empty, this.cardGrid,
-      element('div', { class: 'panel' },
-        element('div', { class: 'row between' },
-          element('h2', { text: 'Angle, last seconds (deg)' }),
-          element('label', { class: 'inline' }, 'Window ', this.windowSelect)),
-        this.legend, this.chartBox),
     );
     this.drawnVersion = -1;
     store.onChange((what, serial) => {
@@ -40,10 +57,84 @@ export class LiveView {
       const index = this.plotSerials?.indexOf(serial) ?? -1;
       if (index >= 0 && this.plot.series[index + 1].label !== store.label(serial)) this.rebuildPlot();
     });
+    feed.listeners.add(() => { this.markers = null; this.plot?.redraw(false); });
     setInterval(() => this.refreshText(), 200);
     new ResizeObserver(() => this.plot?.setSize(this.chartSize())).observe(this.chartBox);
     const frame = () => { this.drawChart(); this.moveNeedles(); requestAnimationFrame(frame); };
     requestAnimationFrame(frame);
+  }
+
+  // What the page says while no card is there: nothing reported yet, or why there is no connection.
+  setEmptyText(text) {
+    this.empty.textContent = text ?? 'No device has reported yet. Devices appear here when a gateway connects them.';
+  }
+
+  // max_points for a span drawn across the plot: two per pixel column, never more.
+  maxPoints() { return POINTS_PER_PIXEL * Math.round(this.plot?.bbox.width / devicePixelRatio || this.chartSize().width); }
+
+  // The strip chart starts filled: the live window from the store, at the plot's resolution.
+  async fill(serial) {
+    const seconds = Math.max(this.windowSeconds, 10);
+    this.store.applyHistory(serial, await api.recent(serial, seconds, this.maxPoints()));
+  }
+
+  rangeChanged() {
+    const value = this.rangeSelect.value;
+    this.custom.hidden = value !== 'custom';
+    if (value === 'custom') return;
+    if (HISTORY_RANGES_S[value]) {
+      const to_s = Date.now() / 1000;
+      this.showHistory(to_s - HISTORY_RANGES_S[value], to_s);
+      return;
+    }
+    this.history = null;
+    this.windowSeconds = Number(value);
+    this.title.textContent = 'Angle, live (deg)';
+    this.pauseButton.disabled = false;
+    this.drawnVersion = -1;
+    operatorAction(() => Promise.all(this.plotSerials.map((serial) => this.fill(serial))));
+  }
+
+  showCustom() {
+    const from = Date.parse(`${this.customFrom.value}Z`);
+    const to = Date.parse(`${this.customTo.value}Z`);
+    if (!Number.isFinite(from) || !Number.isFinite(to) || !(to > from)) {
+      notify('Give a UTC start and an end after it.', 'error');
+      return;
+    }
+    this.showHistory(from / 1000, to / 1000);
+  }
+
+  // A stored span of every device in the chart, downsampled by the server to the plot's width.
+  async showHistory(from_s, to_s) {
+    this.setPaused(false);
+    this.history = { from_s, to_s };
+    this.pauseButton.disabled = true;
+    this.title.textContent = `Angle, ${utcTime(from_s * 1000)} – ${utcTime(to_s * 1000)} (deg)`;
+    const maxPoints = this.maxPoints();
+    this.chartBox.dataset.maxPoints = String(maxPoints);
+    await operatorAction(async () => {
+      const answers = await Promise.all(this.plotSerials.map((serial) => api.range(serial, from_s * 1e9, to_s * 1e9, maxPoints)));
+      if (this.history?.from_s !== from_s) return;  // another range was chosen meanwhile
+      const tables = answers.map((answer) => {
+        const series = answer.series?.[0] ?? { t_ns: [], angle_rad: [] };
+        return [series.t_ns.map((t) => t / 1e9), series.angle_rad.map((a) => (a * 180) / Math.PI)];
+      });
+      this.plot.setData(tables.length === 1 ? tables[0] : tables.length ? uPlot.join(tables) : [[]], false);
+      this.plot.setScale('x', { min: from_s, max: to_s });
+      this.chartBox.dataset.points = String(tables.reduce((sum, [t]) => sum + t.length, 0));
+    });
+  }
+
+  togglePause() { this.setPaused(!this.paused); }
+
+  setPaused(paused) {
+    const now_s = Date.now() / 1000;
+    this.paused = paused ? { min: now_s - this.windowSeconds, max: now_s } : null;
+    this.pauseButton.textContent = paused ? 'Resume' : 'Pause';
+    this.pauseButton.setAttribute('aria-pressed', String(paused));
+    this.chartBox.dataset.paused = String(paused);
+    this.drawnVersion = -1;
   }
 
   ensureCard(serial) {
@@ -62,12 +153,12 @@ export class LiveView {
       axis: element('div', { class: 'meta', 'data-testid': 'axis-quality' }),
       direction: element('div', { class: 'meta', 'data-testid': 'direction' }),
       zero: element('div', { class: 'meta', 'data-testid': 'zero' }),
-      proposal: element('div', { class: 'note warn', 'data-testid': 'proposal-note', hidden: true }),
-      flags: element('div', { class: 'flags' }),
+      proposal: element('div', { class: 'note warn line invisible', 'data-testid': 'proposal-note' }),
+      flags: element('div', { class: 'flags line', 'data-testid': 'flags' }),
     };
     const show = element('input', { type: 'checkbox', id: `show-${serial}`, checked: true,
       onchange: () => { if (show.checked) this.selected.add(serial); else this.selected.delete(serial); this.rebuildPlot(); } });
-    const card = element('article', { class: 'card', 'data-serial': serial, style: `--accent: ${colour(index)}` },
+    const card = element('article', { class: 'card', 'data-serial': serial },
       element('header', { class: 'card-head' },
         element('div', {}, parts.name, parts.serial),
         element('div', { class: 'row' },
@@ -79,6 +170,7 @@ export class LiveView {
       element('div', { class: 'badges' }, parts.motion, parts.link, parts.dataAge),
       parts.proposal, parts.axis, parts.direction, parts.zero, parts.flags,
       element('label', { class: 'inline small-label', for: `show-${serial}` }, show, ' in chart'));
+    card.style.setProperty('--accent', colour(index));  // CSSOM, not a style attribute: allowed by the CSP
     this.cards.set(serial, { card, parts, dial, colour: colour(index) });
     this.selected.add(serial);
     this.cardGrid.append(card);
@@ -122,14 +214,15 @@ export class LiveView {
       const waiting = calibrated && (status & STATUS.awaitingStop);
       const numeric = calibrated && !waiting;
       parts.name.textContent = device.name || serial;
-      parts.serial.hidden = !device.name;
+      parts.serial.classList.toggle('invisible', !device.name);
       parts.angle.textContent = !calibrated ? 'no axis: calibrate' : waiting ? 'waiting for a stop' : degrees(device.angle_rad);
       parts.angle.classList.toggle('angle-words', !numeric);
-      parts.unit.hidden = !numeric;
+      parts.unit.classList.toggle('invisible', !numeric);
       parts.sigma.textContent = numeric && Number.isFinite(device.sigma_rad) ? `± ${degrees(device.sigma_rad, 3)} deg (1σ)` : '';
       const pending = Boolean(device.proposal_pending || device.proposal) || Boolean(status & STATUS.proposalPending);
-      parts.proposal.hidden = !pending;
-      parts.proposal.textContent = pending ? 'A calibration result waits: the previous axis is in use until you accept it (Calibration tab).' : '';
+      // Shown or not, the note keeps its line: the card's height never changes with its state.
+      parts.proposal.classList.toggle('invisible', !pending);
+      parts.proposal.textContent = 'A calibration result waits: the previous axis is in use until you accept it (Calibration tab).';
       parts.direction.textContent = `Positive: ${device.positive_direction || 'not described'}${device.invert ? ' (direction inverted)' : ''}`;
       parts.zero.textContent = !device.zero?.reference_mps2 ? 'Zero: none set'
         : `Zero: ${localTime(device.zero.set_ns, true)} by ${device.zero.set_by || 'unknown'}, raw ${vector(device.zero.reference_mps2, 3)} m/s²`;
@@ -151,6 +244,7 @@ export class LiveView {
       if (status & STATUS.stepDetected) flags.push('Step in the reading while still');
       if (calibrated && !(status & STATUS.zeroSet) && device.status !== undefined) flags.push('No zero set');
       parts.flags.textContent = flags.join(' · ');
+      parts.flags.title = parts.flags.textContent;
       this.cards.get(serial).card.classList.toggle('card-stale', stale);
     }
   }
@@ -165,35 +259,41 @@ export class LiveView {
 
   chartSize() {
     const width = Math.max(280, this.chartBox.clientWidth);
-    return { width, height: Math.round(Math.min(360, Math.max(200, width * 0.35))) };
+    // Short screens (a laptop at 768 px, a phone) keep the cards' first row in view under the chart.
+    return { width, height: Math.round(Math.min(360, 0.42 * innerHeight, Math.max(180, width * 0.35))) };
   }
 
   rebuildPlot() {
     this.plot?.destroy();
     this.plotSerials = [...this.cards.keys()].filter((serial) => this.selected.has(serial));
-    const series = [{}].concat(this.plotSerials.map((serial) => ({
-      label: this.store.label(serial), stroke: this.cards.get(serial).colour, width: 2, spanGaps: true,
-      value: (u, v) => (v === null || v === undefined ? '—' : `${v.toFixed(2)} deg`),
-    })));
+    const series = [timeSeries].concat(this.plotSerials.map((serial) => angleSeries(this.store.label(serial), this.cards.get(serial).colour, 2)));
+    const markers = () => {
+      if (this.markers?.version !== this.feed.version) this.markers = { version: this.feed.version, list: eventMarkers(this.feed.events, this.plotSerials) };
+      return this.markers.list;
+    };
     this.plot = new uPlot({
       ...this.chartSize(), series, legend: { show: true, mount: (u, el) => this.legend.replaceChildren(el) },
       scales: { x: { time: true }, y: { auto: true } }, cursor: { drag: { x: false, y: false } },
-      axes: [{ stroke: '#9aa4b2', grid: { stroke: '#2a3240' } }, { stroke: '#9aa4b2', grid: { stroke: '#2a3240' }, label: 'deg', size: 60 }],
+      axes: themedAxes(), tzDate: utcDate,
+      plugins: [markerPlugin(markers, this.openEvent)],
       hooks: { draw: [(u) => drawSteps(u, this.steps)] },
     }, [[]].concat(this.plotSerials.map(() => [])), this.chartBox);
+    this.markers = null;
     this.drawnVersion = -1;
+    if (this.history) this.showHistory(this.history.from_s, this.history.to_s);
   }
 
-  // Called on every animation frame: the window slides with the clock, new samples appear as they come.
+  // Called on every animation frame: the window slides with the clock, new samples appear as they come. Paused, the
+  // frozen span stays (the store keeps every sample that arrives); a stored span is drawn once, by showHistory.
   drawChart() {
-    if (!this.plot || this.root.hidden) return;
-    const now_s = Date.now() / 1000;
+    if (!this.plot || this.root.hidden || this.history) return;
+    const now_s = this.paused ? this.paused.max : Date.now() / 1000;
     const since = now_s - this.windowSeconds;
-    if (this.drawnVersion !== this.store.liveVersion) {
+    if (this.drawnVersion !== this.store.liveVersion && !(this.paused && this.drawnVersion !== -1)) {
       // Samples the device flagged as a step (the reading jumped while still) get a mark on the chart.
       this.steps = [];
       const tables = this.plotSerials.map((serial) => {
-        const [times, angles, status] = this.store.devices.get(serial).history.since(since - 1);
+        const [times, angles, status] = this.store.devices.get(serial).history.since(since - 1, this.paused ? now_s : Infinity);
         for (let i = 0; i < times.length; i += 1) {
           if (status[i] > 0 && (status[i] & STATUS.stepDetected)) this.steps.push({ t: times[i], deg: (angles[i] * 180) / Math.PI, colour: this.cards.get(serial).colour });
         }

@@ -69,8 +69,14 @@ export class LiveConnection {
     this.retryTimer = setTimeout(() => this.connect(), delay);
   }
 
+  // No more retries (a refused token stays refused) until restart().
+  stop() {
+    clearTimeout(this.retryTimer);
+  }
+
   // A new token: reconnect with it.
   restart() {
+    clearTimeout(this.retryTimer);
     const socket = this.socket;
     this.socket = null;
     socket?.close();

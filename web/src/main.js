@@ -3,22 +3,26 @@ import 'uplot/dist/uPlot.min.css';
 import './style.css';
 import { api, setToken, takeTokenFromUrl, token } from './api.js';
 import { CalibrationView } from './calibration-view.js';
-import { LIVE_RATE_HZ, LiveConnection } from './live.js';
+import { EventFeed, EventsView } from './events-view.js';
+import { LiveConnection } from './live.js';
 import { LiveView } from './live-view.js';
 import { Store } from './store.js';
 import { TestsView } from './tests-view.js';
 import { notify, operatorAction } from './ui.js';
 
-const HISTORY_SECONDS = 120;  // the strip chart starts filled: the last two minutes from the store
-
 takeTokenFromUrl();
 const store = new Store();
 window.ramsStore = store;  // for the browser tests and for a look from the console
+const feed = new EventFeed();
+// A marker on a chart opens its event in the Events view.
+const openEvent = (marker) => { showView('events'); views.events.show(marker.id); };
 const views = {
-  live: new LiveView(document.getElementById('view-live'), store),
+  live: new LiveView(document.getElementById('view-live'), store, feed, openEvent),
   calibration: new CalibrationView(document.getElementById('view-calibration'), store),
-  tests: new TestsView(document.getElementById('view-tests'), store),
+  tests: new TestsView(document.getElementById('view-tests'), store, feed, openEvent),
+  events: new EventsView(document.getElementById('view-events'), store, feed),
 };
+window.ramsViews = views;  // the browser tests read the charts' scales
 
 function showView(name, focus = false) {
   for (const key of Object.keys(views)) {
@@ -29,6 +33,7 @@ function showView(name, focus = false) {
   }
   if (focus) document.getElementById(`tab-${name}`).focus();
   if (name === 'tests') views.tests.refresh();
+  if (name === 'events') views.events.render();
   if (location.hash !== `#${name}`) history.replaceState(null, '', `#${name}`);
 }
 
@@ -51,6 +56,14 @@ function showConnection(state) {
   clearInterval(pillTimer);
   pill.dataset.state = state.state;
   store.serverOnline = state.state === 'connected';
+  views.live.setEmptyText(state.state === 'offline' ? `Not connected to the server (${state.reason}).` : null);
+  // The same token will be refused again: stop retrying and say what can be done instead.
+  if (state.state === 'offline' && state.reason === 'token refused') {
+    connection.stop();
+    showAuthProblem();
+    pill.textContent = 'Offline: token refused';
+    return;
+  }
   if (state.state === 'connected') pill.textContent = 'Live: connected';
   else if (state.state === 'connecting') pill.textContent = state.attempt ? 'Reconnecting…' : 'Connecting…';
   else {
@@ -70,7 +83,7 @@ async function loadDevices() {
     // The list has no calibration; the detail has the last one (axis quality on the cards).
     await Promise.all((answer.devices ?? []).map(async (device) => {
       store.applyRest(await api.device(device.serial), { snapshot: true });
-      store.applyHistory(device.serial, await api.recent(device.serial, HISTORY_SECONDS, 4 * HISTORY_SECONDS * LIVE_RATE_HZ));
+      await views.live.fill(device.serial);
     }));
   });
 }
@@ -92,9 +105,44 @@ const connection = new LiveConnection({
     if (['device_update', 'calibration_result', 'command_update'].includes(message.type)) refreshSoon(message.device);
   },
   onState: showConnection,
-  onOpen: loadDevices,
+  onOpen: () => { hideAuthProblem(); feed.start(); return loadDevices(); },
 });
 connection.connect();
+
+// A refused token is said in words; "continue as viewer" only when the server lets anyone watch.
+const authProblem = document.getElementById('auth-problem');
+const viewerButton = document.getElementById('auth-viewer');
+async function showAuthProblem() {
+  let anonymous = false;
+  try { anonymous = (await fetch('api/v1/devices', { signal: AbortSignal.timeout(3000) })).ok; } catch { /* unreachable: no */ }
+  document.getElementById('auth-problem-text').textContent = 'The server refused the token stored in this browser (unknown, revoked or mistyped). '
+    + (anonymous ? 'You can watch without it, or enter another token.' : 'This server shows nothing without a valid token: enter another one.');
+  viewerButton.hidden = !anonymous;
+  authProblem.hidden = false;
+}
+function hideAuthProblem() { authProblem.hidden = true; }
+viewerButton.addEventListener('click', () => { setToken(''); showTokenState(); hideAuthProblem(); connection.restart(); });
+document.getElementById('auth-token').addEventListener('click', () => document.getElementById('token-button').click());
+
+// Light theme for reports and bright hangars; printing always uses it. The charts take their colours when built.
+const themeButton = document.getElementById('theme-button');
+function applyTheme(light) {
+  document.documentElement.dataset.theme = light ? 'light' : 'dark';
+  themeButton.setAttribute('aria-pressed', String(light));
+  themeButton.textContent = light ? 'Dark' : 'Light';
+  // The axes read their colours when drawn (chart-kit), so a redraw is enough.
+  views.live.plot?.redraw(false);
+  views.tests.plot?.redraw(false);
+}
+applyTheme(localStorage.getItem('rams.theme') === 'light');
+themeButton.addEventListener('click', () => {
+  const light = document.documentElement.dataset.theme !== 'light';
+  localStorage.setItem('rams.theme', light ? 'light' : 'dark');
+  applyTheme(light);
+});
+let printedDark = false;
+addEventListener('beforeprint', () => { printedDark = document.documentElement.dataset.theme !== 'light'; if (printedDark) applyTheme(true); });
+addEventListener('afterprint', () => { if (printedDark) applyTheme(false); });
 
 const dialog = document.getElementById('token-dialog');
 const tokenButton = document.getElementById('token-button');
@@ -117,4 +165,4 @@ dialog.addEventListener('close', () => {
 });
 
 document.getElementById('timezone').textContent =
-  `Times in ${Intl.DateTimeFormat().resolvedOptions().timeZone} · angles in degrees, θ about the calibrated hinge axis`;
+  `Times in ${Intl.DateTimeFormat().resolvedOptions().timeZone}, charts and their read-out in UTC · angles in degrees, θ about the calibrated hinge axis`;

@@ -28,8 +28,8 @@ class Ring {
     else this.start = (this.start + 1) % capacity;
   }
 
-  // Samples with time >= since_s, oldest first, as plain arrays for uPlot (status bits third).
-  since(since_s) {
+  // Samples with since_s <= time <= until_s, oldest first, as plain arrays for uPlot (status bits third).
+  since(since_s, until_s = Infinity) {
     const capacity = this.time_s.length;
     const times = [];
     const angles = [];
@@ -37,6 +37,7 @@ class Ring {
     for (let i = 0; i < this.length; i += 1) {
       const index = (this.start + i) % capacity;
       if (this.time_s[index] < since_s) continue;
+      if (this.time_s[index] > until_s) break;
       times.push(this.time_s[index]);
       angles.push(this.angle_rad[index]);
       status.push(this.status[index]);

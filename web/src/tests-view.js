@@ -1,17 +1,21 @@
 // Tests view: start/stop a named test with surfaces and metadata, list of stored tests,
-// history plot whose zoom refetches detail from the server (max_points = plot width), CSV download.
+// history plot whose zoom refetches detail from the server (max_points = 2 x plot width: min/max per pixel),
+// the test's events as markers, CSV download of exactly the span shown.
 import uPlot from 'uplot';
 import { api, exportUrl } from './api.js';
+import { angleSeries, colour, eventMarkers, markerPlugin, themedAxes, timeSeries, utcDate } from './chart-kit.js';
 import { duration, element, localTime, preciseTime } from './format.js';
-import { colour } from './live-view.js';
+import { POINTS_PER_PIXEL } from './live-view.js';
 import { notify, operatorAction } from './ui.js';
 
 const REFRESH_MS = 5000;
 
 export class TestsView {
-  constructor(root, store) {
+  constructor(root, store, feed, openEvent) {
     this.root = root;
     this.store = store;
+    this.feed = feed;
+    this.openEvent = openEvent;
     this.tests = [];
     this.form = this.buildForm();
     this.tableBody = element('tbody');
@@ -27,6 +31,7 @@ export class TestsView {
           this.tableBody))),
       this.detail);
     store.onChange((what) => { if (what === 'device') this.renderSurfaces(); });
+    feed.listeners.add(() => { this.markers = null; this.plot?.redraw(false); });
     this.refreshTimer = setInterval(() => { if (!root.hidden) this.refresh(); }, REFRESH_MS);
   }
 
@@ -118,7 +123,7 @@ export class TestsView {
   async open(id) {
     await operatorAction(async () => {
       const width = this.plotWidth();
-      const answer = await api.testMeasurements(id, undefined, undefined, width);
+      const answer = await api.testMeasurements(id, undefined, undefined, POINTS_PER_PIXEL * width);
       this.openTest = answer.test;
       this.fullRange = [answer.test.start_ns, answer.test.stop_ns ?? Date.now() * 1e6];
       this.renderDetail(answer);
@@ -132,6 +137,7 @@ export class TestsView {
 
   renderDetail(answer) {
     const test = answer.test;
+    this.zoomed = false;
     this.plot?.destroy();
     this.plot = null;
     this.seriesInfo = element('p', { class: 'meta', id: 'series-info', 'aria-live': 'polite' });
@@ -142,7 +148,7 @@ export class TestsView {
         element('h2', { text: `Test “${test.name}”` }),
         element('div', { class: 'row' },
           element('button', { class: 'secondary', id: 'zoom-reset', text: 'Show whole test', onclick: () => this.load(undefined, undefined) }),
-          element('a', { class: 'button', id: 'csv-download', href: exportUrl(test.id), download: `rams-test-${test.id}.csv`, text: 'Download CSV' }))),
+          this.csvLink = element('a', { class: 'button', id: 'csv-download', href: exportUrl(test.id), download: `rams-test-${test.id}.csv`, text: 'Download CSV' }))),
       element('dl', { class: 'figures inline-figures' },
         [['Aircraft', test.aircraft || '—'], ['Operator', test.operator || '—'], ['Started', localTime(test.start_ns, true)],
           ['Stopped', test.stop_ns ? localTime(test.stop_ns, true) : 'still recording'], ['Notes', test.notes || '—']]
@@ -151,12 +157,17 @@ export class TestsView {
       chart, this.seriesInfo);
     this.surfaceNames = new Map((test.surfaces ?? []).map((s) => [s.device, s.surface || s.device]));
     const serials = answer.series.map((s) => s.device);
+    const markers = () => {
+      if (this.markers?.version !== this.feed.version) this.markers = { version: this.feed.version, list: eventMarkers(this.feed.events, serials) };
+      return this.markers.list;
+    };
+    this.markers = null;
     this.plot = new uPlot({
       width: this.plotWidth(), height: 320,
-      series: [{}].concat(serials.map((serial, i) => ({ label: this.surfaceNames.get(serial) ?? serial, stroke: colour(i), width: 1.5, spanGaps: true,
-        value: (u, v) => (v === null || v === undefined ? '—' : `${v.toFixed(3)} deg`) }))),
+      series: [timeSeries].concat(serials.map((serial, i) => angleSeries(this.surfaceNames.get(serial) ?? serial, colour(i), 3))),
       scales: { x: { time: true } },
-      axes: [{ stroke: '#9aa4b2', grid: { stroke: '#2a3240' } }, { stroke: '#9aa4b2', grid: { stroke: '#2a3240' }, label: 'deg', size: 60 }],
+      axes: themedAxes(), tzDate: utcDate,
+      plugins: [markerPlugin(markers, this.openEvent)],
       cursor: { drag: { x: true, y: false, setScale: false } },
       hooks: { setSelect: [(u) => {
         if (u.select.width < 3) return;
@@ -168,6 +179,7 @@ export class TestsView {
     }, toPlotData(answer.series), chart);
     this.serials = serials;
     this.describe(answer.series);
+    this.feed.refresh();
     this.resizer?.disconnect();
     this.resizer = new ResizeObserver(() => this.plot?.setSize({ width: this.plotWidth(), height: 320 }));
     this.resizer.observe(this.detail);
@@ -175,8 +187,9 @@ export class TestsView {
 
   async load(from_ns, to_ns) {
     const test = this.openTest;
+    this.zoomed = from_ns !== undefined;
     await operatorAction(async () => {
-      const answer = await api.testMeasurements(test.id, from_ns, to_ns, this.plotWidth());
+      const answer = await api.testMeasurements(test.id, from_ns, to_ns, POINTS_PER_PIXEL * this.plotWidth());
       const order = new Map(answer.series.map((s) => [s.device, s]));
       const series = this.serials.map((serial) => order.get(serial) ?? { device: serial, t_ns: [], angle_rad: [] });
       this.plot.setData(toPlotData(series));
@@ -194,6 +207,10 @@ export class TestsView {
         + ` (${duration(first.from_ns, first.to_ns)}): ${points} points, ${detail}.`
       : 'No measurements in this test.';
     this.seriesInfo.dataset.from = first?.from_ns ?? '';
+    // The download is exactly the span on screen (the whole test until a zoom).
+    const span = first ? { from_ns: first.from_ns, to_ns: first.to_ns } : {};
+    this.csvLink.href = exportUrl(this.openTest.id, span);
+    this.csvLink.textContent = this.zoomed ? 'Download CSV of this span' : 'Download CSV';
   }
 }
 
