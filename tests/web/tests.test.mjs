@@ -51,6 +51,11 @@ await run('stored-tests', async () => {
   check(from > BigInt(stored.start_ns) && to < BigInt(stored.stop_ns) && from < to, 'zoom asks for the selected span');
   check(Number(url.searchParams.get('max_points')) >= 300, 'zoom asks for max_points = plot width');
   await waitFor('plot shows the zoomed span', async () => (await info.textContent()) !== before);
+  // The download is exactly the zoomed span.
+  const href = new URL(await page.locator('#csv-download').getAttribute('href'), chain.base);
+  const spanOf = (q) => [BigInt(q.get('from_ns')), BigInt(q.get('to_ns'))];
+  const [hrefFrom, hrefTo] = spanOf(href.searchParams);
+  check(Math.abs(Number(hrefFrom - from)) < 1000 && Math.abs(Number(hrefTo - to)) < 1000, `CSV link asks for the zoomed span (${href.search.slice(0, 70)}…)`);
   await page.setViewportSize({ width: 1280, height: 1100 });
   await page.locator('#test-detail').scrollIntoViewIfNeeded();
   await page.screenshot({ path: artifact('tests.png') });

@@ -117,11 +117,11 @@ export class EventsView {
   render() {
     const from = utcInputNs(this.from);
     const to = utcInputNs(this.to);
-    const shown = this.feed.events.filter((e) => (!this.device.value || e.device === this.device.value)
+    const shown = this.feed.events.filter((e) => (!this.device.value || e.device === this.device.value || Boolean(e.devices?.includes(this.device.value)))
       && (!this.kind.value || e.kind === this.kind.value) && (from === undefined || e.t_ns >= from) && (to === undefined || e.t_ns <= to));
     this.body.replaceChildren(...shown.map((e) => element('tr', { 'data-event-id': e.id, tabindex: '-1', class: String(e.id) === this.highlight ? 'highlight' : '' },
       element('td', { text: utcTime(e.t_ns / 1e6) }),
-      element('td', { text: e.device ? this.store.label(e.device) : '—' }),
+      element('td', { text: e.device ? this.store.label(e.device) : e.devices?.map((d) => this.store.label(d)).join(', ') || '—' }),
       element('td', { text: kindWords(e.kind) }),
       element('td', { text: detailWords(e) || '—' }))));
     if (!shown.length) this.body.append(element('tr', {}, element('td', { colspan: 4, class: 'empty', text: 'No events match.' })));

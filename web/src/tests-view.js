@@ -162,10 +162,12 @@ export class TestsView {
       return this.markers.list;
     };
     this.markers = null;
+    this.xRange = spanSeconds(answer.series);
     this.plot = new uPlot({
       width: this.plotWidth(), height: 320,
       series: [timeSeries].concat(serials.map((serial, i) => angleSeries(this.surfaceNames.get(serial) ?? serial, colour(i), 3))),
-      scales: { x: { time: true } },
+      // The x axis spans what was asked (the whole test, or the zoom), so that its start and stop markers show.
+      scales: { x: { time: true, range: (u, min, max) => this.xRange ?? [min, max] } },
       axes: themedAxes(), tzDate: utcDate,
       plugins: [markerPlugin(markers, this.openEvent)],
       cursor: { drag: { x: true, y: false, setScale: false } },
@@ -192,6 +194,7 @@ export class TestsView {
       const answer = await api.testMeasurements(test.id, from_ns, to_ns, POINTS_PER_PIXEL * this.plotWidth());
       const order = new Map(answer.series.map((s) => [s.device, s]));
       const series = this.serials.map((serial) => order.get(serial) ?? { device: serial, t_ns: [], angle_rad: [] });
+      this.xRange = spanSeconds(answer.series);
       this.plot.setData(toPlotData(series));
       this.describe(series);
     });
@@ -212,6 +215,12 @@ export class TestsView {
     this.csvLink.href = exportUrl(this.openTest.id, span);
     this.csvLink.textContent = this.zoomed ? 'Download CSV of this span' : 'Download CSV';
   }
+}
+
+// The span the server answered for, in seconds (null without series: the data's own range).
+function spanSeconds(series) {
+  const first = series[0];
+  return first && Number.isFinite(first.from_ns) && Number.isFinite(first.to_ns) ? [first.from_ns / 1e9, first.to_ns / 1e9] : null;
 }
 
 function toPlotData(series) {
