@@ -5,6 +5,8 @@ add_library(rams_server_lib
   src/schema.cpp
   src/store_write.cpp
   src/store_read.cpp
+  src/limits.cpp
+  src/compression.cpp
   src/writer.cpp
   src/config.cpp
   src/log.cpp
@@ -27,7 +29,7 @@ target_include_directories(rams_server_lib PUBLIC include PRIVATE src)
 # The default --web-root falls back to web/dist of this checkout (see defaultWebRoot()).
 set_source_files_properties(src/config.cpp PROPERTIES COMPILE_DEFINITIONS RAMS_SERVER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(rams_server_lib PUBLIC
-  rams::proto_json SQLite::SQLite3 rams_asio nlohmann_json::nlohmann_json)
+  rams::proto_json rams::core SQLite::SQLite3 ZLIB::ZLIB rams_asio nlohmann_json::nlohmann_json)
 rams_project_target(rams_server_lib)
 
 # --device: the gateway's library (device link, decoding, outbox) in the server process (local_devices.hpp).

@@ -116,6 +116,31 @@ ALTER TABLE devices ADD COLUMN positive_direction TEXT NOT NULL DEFAULT '';
 ALTER TABLE devices ADD COLUMN zero TEXT;       -- JSON {reference_mps2, source, set_ns, set_by}; NULL = no zero
 ALTER TABLE devices ADD COLUMN proposal TEXT;   -- JSON of the pending calibration result; NULL = none waits
 )sql",
+    // v4: travel limits per surface (test_id 0: the device's own; else a test's override), an acknowledgement on
+    // each event (alarms), and the audit trail of who changed a limit or acknowledged an alarm.
+    R"sql(
+CREATE TABLE limits (
+  device_serial TEXT NOT NULL,
+  test_id INTEGER NOT NULL DEFAULT 0,
+  min_rad REAL NOT NULL,
+  max_rad REAL NOT NULL,
+  tolerance_rad REAL NOT NULL DEFAULT 0,
+  updated_ns INTEGER NOT NULL,
+  updated_by TEXT NOT NULL,
+  PRIMARY KEY (device_serial, test_id)
+) WITHOUT ROWID;
+ALTER TABLE events ADD COLUMN acked_by TEXT;
+ALTER TABLE events ADD COLUMN acked_ns INTEGER;
+CREATE TABLE audit (
+  id INTEGER PRIMARY KEY,
+  t_ns INTEGER NOT NULL,
+  who TEXT NOT NULL,
+  action TEXT NOT NULL,
+  target TEXT NOT NULL,
+  before TEXT NOT NULL,
+  after TEXT NOT NULL
+);
+)sql",
 };
 }  // namespace
 

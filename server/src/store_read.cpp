@@ -202,7 +202,7 @@ json listCalibrations(Database& db, const std::string& serial, int64_t limit) {
 
 json listEvents(Database& db, const std::optional<std::string>& serial, int64_t limit) {
   auto& query = db.cached(
-      "SELECT id, device_serial, kind, detail, t_ns FROM events WHERE (?1 IS NULL OR device_serial=?1) "
+      "SELECT id, device_serial, kind, detail, t_ns, acked_by, acked_ns FROM events WHERE (?1 IS NULL OR device_serial=?1) "
       "ORDER BY t_ns DESC, id DESC LIMIT ?2");
   query.bind(1, serial).bind(2, limit);
   json out = json::array();
@@ -211,7 +211,9 @@ json listEvents(Database& db, const std::optional<std::string>& serial, int64_t 
                    {"device", query.columnIsNull(1) ? json() : json(query.columnText(1))},
                    {"kind", query.columnText(2)},
                    {"detail", parseOr(query.columnText(3), json::object())},
-                   {"t_ns", query.columnInt(4)}});
+                   {"t_ns", query.columnInt(4)},
+                   {"acked_by", query.columnIsNull(5) ? json() : json(query.columnText(5))},
+                   {"acked_ns", query.columnIsNull(6) ? json() : json(query.columnInt(6))}});
   }
   query.reset();
   return out;

@@ -7,6 +7,8 @@
 
 #include "rams/server/store.hpp"
 
+#include "limits.hpp"
+
 namespace rams::server {
 
 std::optional<Role> parseRole(std::string_view text) {
@@ -161,6 +163,8 @@ BatchOutcome writeBatch(Database& db, const std::string& serial, int64_t seq, co
   }
   auto& update = db.cached("UPDATE devices SET last_batch_seq=?, last_seen_ns=max(last_seen_ns, ?) WHERE id=?");
   update.bind(1, seq).bind(2, now_ns).bind(3, device_id).run();
+  // Excursions and the slip flag are stored in the batch's own transaction: an acknowledged batch has its events.
+  if (outcome.inserted > 0) limits::observe(db, serial, columns);
   outcome.committed_seq = seq;
   return outcome;
 }

@@ -6,9 +6,12 @@ rams_project_target(rams_server_test_support)
 
 rams_gtest(NAME rams_server_tests
   SOURCES test_store.cpp test_ingest.cpp test_rest.cpp test_live_commands.cpp test_tls.cpp test_calibration.cpp
+    test_limits.cpp
   LIBS rams_server_test_support rams_test_support
   LABELS server
   TIMEOUT 120)
+# test_limits.cpp reaches the limits and compression units directly (server/src).
+target_include_directories(rams_server_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 target_compile_definitions(rams_server_tests PRIVATE RAMS_SERVER_OPENAPI="${PROJECT_SOURCE_DIR}/server/openapi.json"
   RAMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # test_tls.cpp runs the real program (exit code on a bad certificate, reload on SIGHUP).

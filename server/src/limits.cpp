@@ -1,0 +1,238 @@
+#include "limits.hpp"
+
+#include <cmath>
+#include <numbers>
+
+#include "rams/core/types.hpp"
+
+namespace rams::server::limits {
+
+using nlohmann::json;
+
+namespace {
+
+double angleField(const json& body, const char* name, double bound) {
+  if (!body.contains(name)) throw Invalid(std::string("field '") + name + "' is required");
+  if (!body[name].is_number()) throw Invalid(std::string("field '") + name + "' must be a number (rad)");
+  const double value = body[name].get<double>();
+  if (!std::isfinite(value) || std::abs(value) > bound) {
+    throw Invalid(std::string("field '") + name + "' must be finite and within +-" + std::to_string(bound) + " rad");
+  }
+  return value;
+}
+
+// A test's override is stored with its id, a device's own limits with 0 (SQLite's NULL is never equal to NULL,
+// so a key with NULL could not be unique).
+int64_t scopeKey(std::optional<int64_t> test_id) { return test_id.value_or(0); }
+
+std::string target(const std::string& serial, std::optional<int64_t> test_id) {
+  return test_id ? "test " + std::to_string(*test_id) + " surface " + serial : "device " + serial;
+}
+
+json limitsJson(const Limits& l) {
+  return {{"min_rad", l.min_rad}, {"max_rad", l.max_rad}, {"tolerance_rad", l.tolerance_rad}};
+}
+
+// The limits that apply to samples now: a running test's override of this surface, else the device's own.
+std::optional<Limits> current(Database& db, const std::string& serial) {
+  auto& query = db.cached(
+      "SELECT l.min_rad, l.max_rad, l.tolerance_rad FROM limits l "
+      "LEFT JOIN test_surfaces s ON s.test_id = l.test_id AND s.device_serial = l.device_serial "
+      "LEFT JOIN tests t ON t.id = l.test_id "
+      "WHERE l.device_serial = ?1 AND (l.test_id = 0 OR (t.stop_ns IS NULL AND s.test_id IS NOT NULL)) "
+      "ORDER BY l.test_id DESC LIMIT 1");
+  query.bind(1, serial);
+  std::optional<Limits> out;
+  if (query.step()) out = Limits{query.columnDouble(0), query.columnDouble(1), query.columnDouble(2)};
+  query.reset();
+  return out;
+}
+
+std::string surfaceName(Database& db, const std::string& serial) {
+  auto& query = db.cached("SELECT name FROM devices WHERE serial = ?");
+  query.bind(1, serial);
+  std::string name = query.step() ? query.columnText(0) : std::string();
+  query.reset();
+  return name.empty() ? serial : name;
+}
+
+}  // namespace
+
+Limits parse(const json& body) {
+  if (!body.is_object()) throw Invalid("request body must be a JSON object");
+  constexpr double pi = std::numbers::pi;
+  Limits l{angleField(body, "min_rad", pi), angleField(body, "max_rad", pi),
+           body.contains("tolerance_rad") ? angleField(body, "tolerance_rad", pi) : 0.0};
+  if (!(l.min_rad < l.max_rad)) throw Invalid("'min_rad' must be less than 'max_rad'");
+  if (l.tolerance_rad < 0 || !(2 * l.tolerance_rad < l.max_rad - l.min_rad)) {
+    throw Invalid("'tolerance_rad' must be >= 0 and less than half of max_rad - min_rad");
+  }
+  for (const auto& [key, value] : body.items()) {
+    if (key != "min_rad" && key != "max_rad" && key != "tolerance_rad") throw Invalid("unknown field '" + key + "'");
+  }
+  return l;
+}
+
+std::optional<json> get(Database& db, const std::string& serial, std::optional<int64_t> test_id) {
+  auto& query = db.cached(
+      "SELECT min_rad, max_rad, tolerance_rad, updated_ns, updated_by FROM limits WHERE device_serial=? AND test_id=?");
+  query.bind(1, serial).bind(2, scopeKey(test_id));
+  std::optional<json> out;
+  if (query.step()) {
+    json entry = limitsJson({query.columnDouble(0), query.columnDouble(1), query.columnDouble(2)});
+    entry["updated_ns"] = query.columnInt(3);
+    entry["updated_by"] = query.columnText(4);
+    out = std::move(entry);
+  }
+  query.reset();
+  return out;
+}
+
+json effective(Database& db, const std::string& serial, std::optional<int64_t> test_id) {
+  if (test_id) {
+    if (auto own = get(db, serial, test_id)) return {{"limits", *own}, {"scope", "test"}};
+  }
+  if (auto device = get(db, serial, std::nullopt)) return {{"limits", *device}, {"scope", "device"}};
+  return {{"limits", nullptr}, {"scope", nullptr}};
+}
+
+json set(Database& db, const std::string& serial, std::optional<int64_t> test_id, const Limits& l,
+         const std::string& who, int64_t now_ns) {
+  const json before = get(db, serial, test_id).value_or(json());
+  db.cached(
+        "INSERT INTO limits(device_serial, test_id, min_rad, max_rad, tolerance_rad, updated_ns, updated_by) "
+        "VALUES(?1,?2,?3,?4,?5,?6,?7) ON CONFLICT(device_serial, test_id) DO UPDATE SET min_rad=?3, max_rad=?4, "
+        "tolerance_rad=?5, updated_ns=?6, updated_by=?7")
+      .bind(1, serial)
+      .bind(2, scopeKey(test_id))
+      .bind(3, l.min_rad)
+      .bind(4, l.max_rad)
+      .bind(5, l.tolerance_rad)
+      .bind(6, now_ns)
+      .bind(7, who)
+      .run();
+  const json after = limitsJson(l);
+  audit(db, who, "limits_set", target(serial, test_id), before.is_null() ? json() : limitsJson({before["min_rad"], before["max_rad"], before["tolerance_rad"]}), after, now_ns);
+  return *get(db, serial, test_id);
+}
+
+bool remove(Database& db, const std::string& serial, std::optional<int64_t> test_id, const std::string& who,
+            int64_t now_ns) {
+  const auto before = get(db, serial, test_id);
+  if (!before) return false;
+  db.cached("DELETE FROM limits WHERE device_serial=? AND test_id=?").bind(1, serial).bind(2, scopeKey(test_id)).run();
+  audit(db, who, "limits_deleted", target(serial, test_id),
+        limitsJson({(*before)["min_rad"], (*before)["max_rad"], (*before)["tolerance_rad"]}), json(), now_ns);
+  return true;
+}
+
+void audit(Database& db, const std::string& who, const std::string& action, const std::string& what,
+           const json& before, const json& after, int64_t now_ns) {
+  db.cached("INSERT INTO audit(t_ns, who, action, target, before, after) VALUES(?,?,?,?,?,?)")
+      .bind(1, now_ns)
+      .bind(2, who)
+      .bind(3, action)
+      .bind(4, what)
+      .bind(5, before.dump())
+      .bind(6, after.dump())
+      .run();
+}
+
+json auditList(Database& db, int64_t limit) {
+  auto& query = db.cached("SELECT id, t_ns, who, action, target, before, after FROM audit ORDER BY id DESC LIMIT ?");
+  query.bind(1, limit);
+  json out = json::array();
+  while (query.step()) {
+    out.push_back({{"id", query.columnInt(0)},
+                   {"t_ns", query.columnInt(1)},
+                   {"who", query.columnText(2)},
+                   {"action", query.columnText(3)},
+                   {"target", query.columnText(4)},
+                   {"before", json::parse(query.columnText(5), nullptr, false)},
+                   {"after", json::parse(query.columnText(6), nullptr, false)}});
+  }
+  query.reset();
+  return out;
+}
+
+std::optional<bool> acknowledge(Database& db, int64_t event_id, const std::string& who, int64_t now_ns) {
+  auto& query = db.cached("SELECT kind, device_serial, acked_by FROM events WHERE id=?");
+  query.bind(1, event_id);
+  if (!query.step()) {
+    query.reset();
+    return std::nullopt;
+  }
+  const bool acked = !query.columnIsNull(2);
+  const std::string what = "event " + std::to_string(event_id) + " (" + query.columnText(0) +
+                           (query.columnIsNull(1) ? std::string() : " " + query.columnText(1)) + ")";
+  query.reset();
+  if (acked) return false;
+  db.cached("UPDATE events SET acked_by=?, acked_ns=? WHERE id=?").bind(1, who).bind(2, now_ns).bind(3, event_id).run();
+  audit(db, who, "event_acknowledged", what, json(), {{"acked_by", who}, {"acked_ns", now_ns}}, now_ns);
+  return true;
+}
+
+void observe(Database& db, const std::string& serial, const MeasurementColumns& columns) {
+  using core::AngleStatus;
+  const auto l = current(db, serial);
+  auto& open = db.cached(
+      "SELECT id, detail FROM events WHERE device_serial=? AND kind='limit_excursion' "
+      "AND json_extract(detail, '$.end_ns') IS NULL ORDER BY id DESC LIMIT 1");
+  open.bind(1, serial);
+  std::optional<int64_t> open_id;
+  json detail;
+  if (open.step()) {
+    open_id = open.columnInt(0);
+    detail = json::parse(open.columnText(1), nullptr, false);
+  }
+  open.reset();
+  const auto save = [&] {
+    db.cached("UPDATE events SET detail=? WHERE id=?").bind(1, detail.dump()).bind(2, *open_id).run();
+  };
+  auto& last_status = db.cached("SELECT status FROM measurements m JOIN devices d ON d.id=m.device_id "
+                                "WHERE d.serial=? AND m.t_ns<? ORDER BY m.t_ns DESC LIMIT 1");
+  bool slip = false;
+  if (columns.size() > 0) {
+    last_status.bind(1, serial).bind(2, columns.t_ns[0]);
+    slip = last_status.step() && (last_status.columnInt(0) & AngleStatus::slip_suspected);
+    last_status.reset();
+  }
+  bool changed = false;
+  for (size_t i = 0; i < columns.size(); ++i) {
+    const int64_t t = columns.t_ns[i];
+    const auto status = columns.status[i];
+    const bool now_slip = status & AngleStatus::slip_suspected;
+    if (now_slip && !slip) store::insertEvent(db, serial, "slip_suspected", json::object(), t);
+    slip = now_slip;
+    // Only an angle that means something can pass a limit (no axis, or waiting for a stop: no reading).
+    const bool valid = (status & AngleStatus::axis_valid) && !(status & AngleStatus::awaiting_stop);
+    if (!valid || !l) continue;
+    const double a = columns.angle_rad[i];
+    const char* side = a > l->max_rad ? "max" : a < l->min_rad ? "min" : nullptr;
+    if (open_id) {
+      if (side && detail.value("limit", "") == side) {
+        const double over = std::abs(a - detail.value("limit_rad", 0.0));
+        if (over > std::abs(detail.value("peak_rad", 0.0) - detail.value("limit_rad", 0.0))) {
+          detail["peak_rad"] = a;
+          detail["peak_ns"] = t;
+          changed = true;
+        }
+        continue;
+      }
+      detail["end_ns"] = t;  // back inside (or straight across to the other limit: that is a new excursion)
+      save();
+      changed = false;
+      open_id.reset();
+    }
+    if (side) {
+      detail = {{"surface", surfaceName(db, serial)}, {"limit", side},
+                {"limit_rad", side[1] == 'a' ? l->max_rad : l->min_rad}, {"start_ns", t}, {"end_ns", nullptr},
+                {"peak_rad", a}, {"peak_ns", t}};
+      const int64_t id = store::insertEvent(db, serial, "limit_excursion", detail, t);
+      if (id > 0) open_id = id;
+    }
+  }
+  if (open_id && changed) save();
+}
+
+}  // namespace rams::server::limits

@@ -1,0 +1,182 @@
+// Limits, excursions, acknowledgements and their audit trail in the store; gzip of responses.
+#include <zlib.h>
+
+#include "compression.hpp"
+#include "limits.hpp"
+#include "rams/core/types.hpp"
+#include "server_fixture.hpp"
+
+namespace rams::server::testing {
+namespace {
+
+using nlohmann::json;
+constexpr uint16_t kValid = core::AngleStatus::axis_valid | core::AngleStatus::zero_set;
+
+class LimitsTest : public ::testing::Test {
+ protected:
+  LimitsTest() : db_((dir_.path() / "t.db").string(), Database::Mode::read_write) {
+    configureConnection(db_, true);
+    migrate(db_);
+  }
+  json events(const std::string& kind) {
+    json out = json::array();
+    for (const auto& e : store::listEvents(db_, std::string("dev-1"), 100)) {
+      if (e["kind"] == kind) out.push_back(e);
+    }
+    return out;
+  }
+  TempDir dir_;
+  Database db_;
+  int64_t seq_ = 0;
+  void batch(const std::vector<std::pair<double, uint16_t>>& samples, int64_t t0) {
+    MeasurementColumns columns;
+    for (size_t i = 0; i < samples.size(); ++i) columns.push(t0 + static_cast<int64_t>(i) * 10, samples[i].first, 0.001, false, 0.0, samples[i].second);
+    store::writeBatch(db_, "dev-1", ++seq_, columns, t0);
+  }
+};
+
+std::string invalidMessage(const json& body) {
+  try {
+    limits::parse(body);
+  } catch (const limits::Invalid& error) {
+    return error.what();
+  }
+  return "accepted";
+}
+
+TEST_F(LimitsTest, ParseNamesWhatIsWrong) {
+  EXPECT_NE(invalidMessage({{"max_rad", 0.5}}).find("'min_rad' is required"), std::string::npos);
+  EXPECT_NE(invalidMessage({{"min_rad", "0"}, {"max_rad", 0.5}}).find("'min_rad' must be a number"), std::string::npos);
+  EXPECT_NE(invalidMessage({{"min_rad", 0.5}, {"max_rad", 0.5}}).find("less than 'max_rad'"), std::string::npos);
+  EXPECT_NE(invalidMessage({{"min_rad", -4.0}, {"max_rad", 0.5}}).find("within"), std::string::npos);
+  EXPECT_NE(invalidMessage({{"min_rad", -0.5}, {"max_rad", 0.5}, {"tolerance_rad", 0.5}}).find("'tolerance_rad'"), std::string::npos);
+  EXPECT_NE(invalidMessage({{"min_rad", -0.5}, {"max_rad", 0.5}, {"max_deg", 30}}).find("unknown field 'max_deg'"), std::string::npos);
+  const auto ok = limits::parse({{"min_rad", -0.5}, {"max_rad", 0.25}, {"tolerance_rad", 0.05}});
+  EXPECT_DOUBLE_EQ(ok.min_rad, -0.5);
+  EXPECT_DOUBLE_EQ(ok.max_rad, 0.25);
+  EXPECT_DOUBLE_EQ(ok.tolerance_rad, 0.05);
+}
+
+TEST_F(LimitsTest, DeviceAndTestScopesWithAuditTrail) {
+  EXPECT_TRUE(limits::effective(db_, "dev-1", std::nullopt)["limits"].is_null());
+  limits::set(db_, "dev-1", std::nullopt, {-0.5, 0.5, 0.05}, "alice", 100);
+  limits::set(db_, "dev-1", std::nullopt, {-0.4, 0.5, 0.05}, "bob", 200);
+  const int64_t test = store::createTest(db_, {{"name", "sweep"}, {"surfaces", {{{"device", "dev-1"}, {"surface", "left aileron"}}}}}, 300);
+  limits::set(db_, "dev-1", test, {-0.2, 0.2, 0.0}, "carol", 400);
+
+  const json device = limits::effective(db_, "dev-1", std::nullopt);
+  EXPECT_EQ(device["scope"], "device");
+  EXPECT_DOUBLE_EQ(device["limits"]["min_rad"].get<double>(), -0.4);
+  EXPECT_EQ(device["limits"]["updated_by"], "bob");
+  const json override = limits::effective(db_, "dev-1", test);
+  EXPECT_EQ(override["scope"], "test");
+  EXPECT_DOUBLE_EQ(override["limits"]["max_rad"].get<double>(), 0.2);
+
+  EXPECT_TRUE(limits::remove(db_, "dev-1", test, "carol", 500));
+  EXPECT_FALSE(limits::remove(db_, "dev-1", test, "carol", 600));  // nothing left: no audit entry either
+  EXPECT_EQ(limits::effective(db_, "dev-1", test)["scope"], "device");
+
+  const json trail = limits::auditList(db_, 10);
+  ASSERT_EQ(trail.size(), 4u);  // newest first
+  EXPECT_EQ(trail[0]["action"], "limits_deleted");
+  EXPECT_EQ(trail[0]["who"], "carol");
+  EXPECT_EQ(trail[0]["target"], "test " + std::to_string(test) + " surface dev-1");
+  EXPECT_TRUE(trail[0]["after"].is_null());
+  EXPECT_EQ(trail[2]["who"], "bob");
+  EXPECT_EQ(trail[2]["t_ns"], 200);
+  EXPECT_DOUBLE_EQ(trail[2]["before"]["min_rad"].get<double>(), -0.5);
+  EXPECT_DOUBLE_EQ(trail[2]["after"]["min_rad"].get<double>(), -0.4);
+  EXPECT_TRUE(trail[3]["before"].is_null());
+  EXPECT_EQ(trail[3]["target"], "device dev-1");
+}
+
+TEST_F(LimitsTest, ExcursionHasStartPeakEndAcrossBatches) {
+  limits::set(db_, "dev-1", std::nullopt, {-0.5, 0.5, 0.05}, "alice", 1);
+  batch({{0.0, kValid}, {0.6, kValid}, {0.8, kValid}}, 1000);
+  json open = events("limit_excursion");
+  ASSERT_EQ(open.size(), 1u);
+  EXPECT_EQ(open[0]["t_ns"], 1010);
+  EXPECT_EQ(open[0]["detail"]["limit"], "max");
+  EXPECT_TRUE(open[0]["detail"]["end_ns"].is_null());
+  batch({{0.9, kValid}, {0.7, kValid}, {0.2, kValid}, {0.1, kValid}}, 2000);
+  const json done = events("limit_excursion");
+  ASSERT_EQ(done.size(), 1u);
+  const json& d = done[0]["detail"];
+  EXPECT_EQ(d["start_ns"], 1010);
+  EXPECT_DOUBLE_EQ(d["peak_rad"].get<double>(), 0.9);
+  EXPECT_EQ(d["peak_ns"], 2000);
+  EXPECT_EQ(d["end_ns"], 2020);
+  EXPECT_EQ(d["surface"], "dev-1");
+  // An angle that means nothing (no axis, waiting for a stop) passes no limit; a rising slip flag is an event.
+  batch({{2.0, 0}, {2.0, kValid | core::AngleStatus::awaiting_stop}, {-0.7, kValid | core::AngleStatus::slip_suspected}}, 3000);
+  const json all = events("limit_excursion");
+  ASSERT_EQ(all.size(), 2u);
+  EXPECT_EQ(all[0]["detail"]["limit"], "min");
+  EXPECT_EQ(all[0]["t_ns"], 3020);
+  EXPECT_EQ(events("slip_suspected").size(), 1u);
+}
+
+TEST_F(LimitsTest, AcknowledgeOnceAndAudited) {
+  const int64_t id = store::insertEvent(db_, std::string("dev-1"), "fault", {{"code", "sensor_lost"}}, 50);
+  EXPECT_EQ(limits::acknowledge(db_, id, "alice", 60), std::optional<bool>(true));
+  EXPECT_EQ(limits::acknowledge(db_, id, "bob", 70), std::optional<bool>(false));
+  EXPECT_EQ(limits::acknowledge(db_, id + 100, "bob", 70), std::nullopt);
+  const json fault = events("fault")[0];
+  EXPECT_EQ(fault["acked_by"], "alice");
+  EXPECT_EQ(fault["acked_ns"], 60);
+  const json trail = limits::auditList(db_, 10);
+  ASSERT_EQ(trail.size(), 1u);
+  EXPECT_EQ(trail[0]["action"], "event_acknowledged");
+  EXPECT_EQ(trail[0]["target"], "event " + std::to_string(id) + " (fault dev-1)");
+}
+
+std::string gunzip(const std::string& data) {
+  z_stream s{};
+  EXPECT_EQ(inflateInit2(&s, 15 + 16), Z_OK);
+  s.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(data.data()));
+  s.avail_in = static_cast<uInt>(data.size());
+  std::string out;
+  char buffer[4096];
+  int result = Z_OK;
+  while (result == Z_OK) {
+    s.next_out = reinterpret_cast<Bytef*>(buffer);
+    s.avail_out = sizeof buffer;
+    result = inflate(&s, Z_NO_FLUSH);
+    out.append(buffer, sizeof buffer - s.avail_out);
+  }
+  EXPECT_EQ(result, Z_STREAM_END);
+  inflateEnd(&s);
+  return out;
+}
+
+TEST(Compression, AcceptEncodingAndRoundTrip) {
+  EXPECT_TRUE(acceptsGzip("gzip, deflate, br"));
+  EXPECT_TRUE(acceptsGzip("br;q=1.0, GZIP;q=0.5"));
+  EXPECT_TRUE(acceptsGzip("*"));
+  EXPECT_FALSE(acceptsGzip("gzip;q=0"));
+  EXPECT_FALSE(acceptsGzip("gzip;q=0.000, deflate"));
+  EXPECT_FALSE(acceptsGzip("identity"));
+  EXPECT_FALSE(acceptsGzip("xgzip"));
+  EXPECT_FALSE(acceptsGzip(""));
+  EXPECT_TRUE(compressibleType("application/json"));
+  EXPECT_TRUE(compressibleType("text/csv; charset=utf-8"));
+  EXPECT_FALSE(compressibleType("image/png"));
+
+  std::string text;
+  for (int i = 0; i < 5000; ++i) text += "{\"t_ns\":" + std::to_string(1'700'000'000'000'000'000 + i) + ",\"angle_rad\":0.1234},";
+  const auto packed = gzip(text);
+  ASSERT_TRUE(packed);
+  EXPECT_LT(packed->size() * 4, text.size());
+  EXPECT_EQ(gunzip(*packed), text);
+
+  GzipStream stream;
+  std::string pieces;
+  ASSERT_TRUE(stream.write(text.substr(0, 1000), false, pieces));
+  const size_t after_first = pieces.size();
+  EXPECT_GT(after_first, 0u);  // flushed: the first chunk is on its way before the rest exists
+  ASSERT_TRUE(stream.write(text.substr(1000), true, pieces));
+  EXPECT_EQ(gunzip(pieces), text);
+}
+
+}  // namespace
+}  // namespace rams::server::testing
