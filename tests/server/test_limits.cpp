@@ -130,6 +130,25 @@ TEST_F(LimitsTest, AcknowledgeOnceAndAudited) {
   EXPECT_EQ(trail[0]["target"], "event " + std::to_string(id) + " (fault dev-1)");
 }
 
+TEST_F(LimitsTest, StaleDataIsOneAlarmPerSilence) {
+  limits::checkStale(db_, 1'000'000, 3'000'000'000);  // no device yet: nothing
+  batch({{0.0, kValid}}, 1'000'000'000);
+  limits::checkStale(db_, 3'000'000'000, 3'000'000'000);
+  EXPECT_TRUE(events("data_stale").empty());
+  limits::checkStale(db_, 4'100'000'000, 3'000'000'000);
+  limits::checkStale(db_, 5'000'000'000, 3'000'000'000);
+  json stale = events("data_stale");
+  ASSERT_EQ(stale.size(), 1u);
+  EXPECT_EQ(stale[0]["t_ns"], 4'000'000'000);
+  EXPECT_EQ(stale[0]["detail"]["last_sample_ns"], 1'000'000'000);
+  EXPECT_TRUE(stale[0]["detail"]["end_ns"].is_null());
+  batch({{0.0, kValid}}, 6'000'000'000);
+  limits::checkStale(db_, 6'500'000'000, 3'000'000'000);
+  stale = events("data_stale");
+  ASSERT_EQ(stale.size(), 1u);
+  EXPECT_EQ(stale[0]["detail"]["end_ns"], 6'000'000'000);
+}
+
 std::string gunzip(const std::string& data) {
   z_stream s{};
   EXPECT_EQ(inflateInit2(&s, 15 + 16), Z_OK);
