@@ -7,6 +7,7 @@ add_library(rams_server_lib
   src/store_read.cpp
   src/limits.cpp
   src/compression.cpp
+  src/export_meta.cpp
   src/writer.cpp
   src/config.cpp
   src/log.cpp

@@ -2,6 +2,7 @@
 #include <zlib.h>
 
 #include "compression.hpp"
+#include "export_meta.hpp"
 #include "limits.hpp"
 #include "rams/core/types.hpp"
 #include "server_fixture.hpp"
@@ -147,6 +148,21 @@ TEST_F(LimitsTest, StaleDataIsOneAlarmPerSilence) {
   stale = events("data_stale");
   ASSERT_EQ(stale.size(), 1u);
   EXPECT_EQ(stale[0]["detail"]["end_ns"], 6'000'000'000);
+}
+
+TEST_F(LimitsTest, ExportMetadataAndIsoTimes) {
+  EXPECT_EQ(isoUtc(0), "1970-01-01T00:00:00.000000000Z");
+  EXPECT_EQ(isoUtc(1'797'541'416'657'000'123), "2026-12-17T21:03:36.657000123Z");
+  EXPECT_EQ(isoUtc(-1), "1969-12-31T23:59:59.999999999Z");
+  batch({{0.0, kValid}}, 1000);
+  limits::set(db_, "dev-1", std::nullopt, {-0.5, 0.5, 0.05}, "alice", 1);
+  const json meta = exportMetadata(db_, std::nullopt, {{"dev-1", "left aileron"}}, 0, 2'000'000'000);
+  EXPECT_EQ(meta["to_utc"], "1970-01-01T00:00:02.000000000Z");
+  ASSERT_EQ(meta["surfaces"].size(), 1u);
+  EXPECT_EQ(meta["surfaces"][0]["surface"], "left aileron");
+  EXPECT_EQ(meta["surfaces"][0]["limits_scope"], "device");
+  EXPECT_DOUBLE_EQ(meta["surfaces"][0]["limits"]["max_rad"].get<double>(), 0.5);
+  EXPECT_TRUE(meta["test"].is_null());
 }
 
 std::string gunzip(const std::string& data) {
