@@ -8,7 +8,9 @@
 #include <map>
 #include <numbers>
 
+#include "export_meta.hpp"
 #include "hub.hpp"
+#include "limits.hpp"
 #include "rams/proto/json/codec.hpp"
 #include "rams/server/server.hpp"
 #include "rams/server/log.hpp"
@@ -164,7 +166,16 @@ struct Segment {
   std::string serial;
   int64_t device_id;
   int64_t from_ns, to_ns;
+  std::string surface = {};  // the test's name for it, else the device's name (empty: the serial)
 };
+
+// A name as one CSV field (RFC 4180): quoted when it holds a comma, a quote or a line break.
+std::string csvField(const std::string& text) {
+  if (text.find_first_of(",\"\r\n") == std::string::npos) return text;
+  std::string out = "\"";
+  for (const char c : text) out += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return out + '"';
+}
 
 class StoreCsvCursor : public CsvCursor {
  public:
@@ -173,7 +184,8 @@ class StoreCsvCursor : public CsvCursor {
 
   bool next(std::string& out, size_t max_bytes) override {
     if (!header_done_) {
-      out += "device,t_ns,angle_rad,angle_deg,sigma_rad,stationary,bias_radps,status\n";
+      // New columns go last: readers that take the first columns by position keep working.
+      out += "device,t_ns,angle_rad,angle_deg,sigma_rad,stationary,bias_radps,status,time_utc,surface\n";
       header_done_ = true;
     }
     char line[256];
@@ -193,12 +205,17 @@ class StoreCsvCursor : public CsvCursor {
         continue;
       }
       const double angle = statement_->columnDouble(1);
-      const int n = std::snprintf(line, sizeof line, ",%lld,%.17g,%.15g,%.17g,%lld,%.17g,%lld\n",
+      const int n = std::snprintf(line, sizeof line, ",%lld,%.17g,%.15g,%.17g,%lld,%.17g,%lld,",
                                   static_cast<long long>(statement_->columnInt(0)), angle, angle * 180.0 / std::numbers::pi,
                                   statement_->columnDouble(2), static_cast<long long>(statement_->columnInt(3)),
                                   statement_->columnDouble(4), static_cast<long long>(statement_->columnInt(5)));
-      out += segments_[index_].serial;  // serials are checked at ingest to be printable, without commas
+      const auto& segment = segments_[index_];
+      out += segment.serial;  // serials are checked at ingest to be printable, without commas
       out.append(line, static_cast<size_t>(std::max(n, 0)));
+      out += isoUtc(statement_->columnInt(0));
+      out += ',';
+      out += csvField(segment.surface.empty() ? segment.serial : segment.surface);
+      out += '\n';
     }
     return true;
   }
@@ -229,7 +246,8 @@ std::vector<Segment> testSegments(Call& call, const json& test) {
   for (const auto& surface : test["surfaces"]) {
     const auto serial = surface["device"].get<std::string>();
     if (only && *only != serial) continue;
-    if (auto id = store::deviceId(call.db, serial)) segments.push_back({serial, *id, window.from_ns, window.to_ns});
+    const std::string name = surface.value("surface", "");
+    if (auto id = store::deviceId(call.db, serial)) segments.push_back({serial, *id, window.from_ns, window.to_ns, name});
   }
   if (only && segments.empty()) {
     throw ApiError{http::status::not_found, "not_found", "device '" + *only + "' is not a surface of this test"};
@@ -388,6 +406,74 @@ std::string metricsText(Context& context) {
   return out;
 }
 
+// ---- limits, alarms, audit, export metadata ----
+Segment deviceSegment(Call& call, const std::string& serial, int64_t id, const Window& window) {
+  const auto device = store::device(call.db, serial);
+  return {serial, id, window.from_ns, window.to_ns, device ? device->value("name", "") : ""};
+}
+
+// A device's own limits (no {id} in the path), or a test's override for one of its surfaces.
+std::optional<int64_t> limitsScope(Call& call, const std::string& serial) {
+  if (!call.path.contains("id")) {
+    requireDevice(call, serial);
+    return std::nullopt;
+  }
+  const json test = requireTest(call);
+  for (const auto& surface : test["surfaces"]) {
+    if (surface["device"] == serial) return test["id"].get<int64_t>();
+  }
+  throw ApiError{http::status::not_found, "not_found", "device '" + serial + "' is not a surface of test " + call.path.at("id")};
+}
+
+ApiResult getLimits(Call& call) {
+  const std::string serial = call.path.at("serial");
+  return ok(limits::effective(call.db, serial, limitsScope(call, serial)), call);
+}
+
+ApiResult putLimits(Call& call) {
+  const std::string serial = call.path.at("serial");
+  const auto scope = limitsScope(call, serial);
+  limits::Limits values;
+  try {
+    values = limits::parse(parseBody(call));
+  } catch (const limits::Invalid& error) {
+    throw ApiError{http::status::bad_request, "bad_body", error.what()};
+  }
+  const std::string who = call.who.name;
+  const int64_t now = nowNs();
+  const json stored = write<json>(call, [=](Database& db) { return limits::set(db, serial, scope, values, who, now); });
+  log(LogLevel::info, "limits_set", {{"device", serial}, {"test", scope ? json(*scope) : json()}, {"by", who}});
+  return ok({{"limits", stored}, {"scope", scope ? "test" : "device"}}, call);
+}
+
+ApiResult deleteLimits(Call& call) {
+  const std::string serial = call.path.at("serial");
+  const auto scope = limitsScope(call, serial);
+  const std::string who = call.who.name;
+  const int64_t now = nowNs();
+  if (!write<bool>(call, [=](Database& db) { return limits::remove(db, serial, scope, who, now); })) {
+    throw ApiError{http::status::not_found, "not_found", "no limits are set there"};
+  }
+  return ok({{"deleted", true}}, call);
+}
+
+ApiResult acknowledgeEvent(Call& call) {
+  const int64_t id = parseInteger("event id", call.path.at("id"), 1, std::numeric_limits<int64_t>::max());
+  const std::string who = call.who.name;
+  const int64_t now = nowNs();
+  const auto done = write<std::optional<bool>>(call, [=](Database& db) { return limits::acknowledge(db, id, who, now); });
+  if (!done) throw ApiError{http::status::not_found, "not_found", "no event with id " + call.path.at("id")};
+  if (!*done) throw ApiError{http::status::conflict, "conflict", "event " + call.path.at("id") + " is already acknowledged"};
+  return ok({{"id", id}, {"acked_by", who}, {"acked_ns", now}}, call);
+}
+
+ApiResult exportJson(Call& call, const std::optional<json>& test, const std::vector<Segment>& segments,
+                     const Window& window) {
+  std::vector<ExportSurface> surfaces;
+  for (const auto& segment : segments) surfaces.push_back({segment.serial, segment.surface.empty() ? segment.serial : segment.surface});
+  return ok(exportMetadata(call.db, test, surfaces, window.from_ns, window.to_ns), call);
+}
+
 const std::vector<Route>& routeTable() {
   using V = http::verb;
   static const std::vector<Route> table = {
@@ -459,7 +545,7 @@ const std::vector<Route>& routeTable() {
          const int64_t id = requireDevice(call, serial);
          const int64_t now = nowNs();
          const Window window = timeWindow(call, now - 3'600'000'000'000, now);
-         return csvResult(call, {{serial, id, window.from_ns, window.to_ns}}, serial + ".csv");
+         return csvResult(call, {deviceSegment(call, serial, id, window)}, serial + ".csv");
        }},
       {V::get, "/api/v1/devices/{serial}/calibrations", Role::viewer, false,
        [](Call& call) {
@@ -572,6 +658,38 @@ const std::vector<Route>& routeTable() {
        [](Call& call) {
          const json test = requireTest(call);
          return csvResult(call, testSegments(call, test), "test-" + call.path.at("id") + ".csv");
+       }},
+      {V::get, "/api/v1/tests/{id}/export.json", Role::viewer, false,
+       [](Call& call) {
+         const json test = requireTest(call);
+         const auto segments = testSegments(call, test);
+         const int64_t to = test["stop_ns"].is_null() ? nowNs() : test["stop_ns"].get<int64_t>();
+         return exportJson(call, test, segments, timeWindow(call, test["start_ns"].get<int64_t>(), to));
+       }},
+      {V::get, "/api/v1/devices/{serial}/export.json", Role::viewer, false,
+       [](Call& call) {
+         const std::string serial = call.path.at("serial");
+         const int64_t id = requireDevice(call, serial);
+         const int64_t now = nowNs();
+         const Window window = timeWindow(call, now - 3'600'000'000'000, now);
+         return exportJson(call, std::nullopt, {deviceSegment(call, serial, id, window)}, window);
+       }},
+      {V::get, "/api/v1/devices/{serial}/limits", Role::viewer, false, getLimits},
+      {V::put, "/api/v1/devices/{serial}/limits", Role::operator_, false, putLimits},
+      {V::delete_, "/api/v1/devices/{serial}/limits", Role::operator_, false, deleteLimits},
+      {V::get, "/api/v1/tests/{id}/surfaces/{serial}/limits", Role::viewer, false, getLimits},
+      {V::put, "/api/v1/tests/{id}/surfaces/{serial}/limits", Role::operator_, false, putLimits},
+      {V::delete_, "/api/v1/tests/{id}/surfaces/{serial}/limits", Role::operator_, false, deleteLimits},
+      {V::post, "/api/v1/events/{id}/ack", Role::operator_, false, acknowledgeEvent},
+      {V::get, "/api/v1/audit", Role::viewer, false,
+       [](Call& call) {
+         const int64_t limit = queryInteger(call, "limit", 1, 1000).value_or(100);
+         return ok({{"audit", limits::auditList(call.db, limit)}}, call);
+       }},
+      {V::get, "/api/v1/session", Role::viewer, false,
+       [](Call& call) {
+         return ok({{"name", call.who.name}, {"role", roleName(call.who.role)},
+                    {"anonymous_view", call.context.config.anonymous_viewer}}, call);
        }},
   };
   return table;

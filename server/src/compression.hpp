@@ -21,6 +21,20 @@ bool compressibleType(std::string_view content_type);
 /// The gzip member of data; nullopt when zlib fails (the caller sends the body as it is).
 std::optional<std::string> gzip(std::string_view data);
 
+/// Compresses a complete Beast string-body response in place when the request accepts gzip and the body is text
+/// of at least kCompressMinBytes (a template so that this header needs no Beast).
+template <class Request, class Response>
+void gzipResponse(const Request& request, Response& response) {
+  if (response.body().size() < kCompressMinBytes || !compressibleType(response["Content-Type"])) return;
+  response.set("Vary", "Accept-Encoding");  // caches keep the two encodings apart
+  if (!acceptsGzip(request["Accept-Encoding"]) || !response["Content-Encoding"].empty()) return;
+  auto packed = gzip(response.body());
+  if (!packed) return;
+  response.body() = std::move(*packed);
+  response.set("Content-Encoding", "gzip");
+  response.prepare_payload();
+}
+
 /// gzip of a body produced in pieces (the chunked CSV export): each piece's output as soon as zlib gives it.
 class GzipStream {
  public:

@@ -9,6 +9,7 @@
 #include "hub.hpp"
 #include "rams/server/log.hpp"
 #include "sessions.hpp"
+#include "compression.hpp"
 #include "static_files.hpp"
 
 namespace rams::server::http_detail {
@@ -154,12 +155,15 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
     auto shared_request = std::make_shared<Request>(std::move(request));
     net::post(context_.query_pool, [self = this->shared_from_this(), shared_request] {
       auto result = std::make_shared<ApiResult>(self->api_.handle(*shared_request));
-      net::post(self->stream_.get_executor(), [self, result] {
+      // Compressed here, on the query pool, not on the connection's I/O thread.
+      const bool gzip = acceptsGzip((*shared_request)[http::field::accept_encoding]);
+      if (!result->csv) gzipResponse(*shared_request, result->response);
+      net::post(self->stream_.get_executor(), [self, result, gzip] {
         const unsigned status = result->response.result_int();
         if (status >= 500) ++self->context_.metrics.http_errors_5xx;
         else if (status >= 400) ++self->context_.metrics.http_errors_4xx;
         if (result->csv) {
-          self->streamCsv(std::move(result));
+          self->streamCsv(std::move(result), gzip);
         } else {
           self->send(std::move(result->response));
         }
@@ -199,6 +203,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
     } else {
       response.body() = std::move(body);
       response.prepare_payload();
+      gzipResponse(request, response);
     }
     send(std::move(response));
   }
@@ -218,10 +223,16 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
   // Header, then one chunk per cursor step: the file is never built in memory and a slow client only slows
   // its own download (the next chunk is read from the database after the previous one was written). HTTP/1.0
   // has no chunked encoding: the body is sent as it is and ends with the connection (Connection: close).
-  void streamCsv(std::shared_ptr<ApiResult> result) {
+  void streamCsv(std::shared_ptr<ApiResult> result, bool gzip) {
     csv_response_ = std::make_shared<http::response<http::empty_body>>(result->response.result(), result->response.version());
     for (const auto& field : result->response.base()) csv_response_->set(field.name_string(), field.value());
     csv_chunked_ = result->response.version() >= 11;
+    // Compressed chunk by chunk (each flushed, so a slow export still arrives as it is read).
+    csv_gzip_ = gzip && csv_chunked_ ? std::make_shared<GzipStream>() : nullptr;
+    if (csv_gzip_) {
+      csv_response_->set(http::field::content_encoding, "gzip");
+      csv_response_->set(http::field::vary, "Accept-Encoding");
+    }
     if (csv_chunked_) {
       csv_response_->keep_alive(result->response.keep_alive());
       csv_response_->chunked(true);
@@ -247,6 +258,11 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
       bool more = false;
       try {
         more = self->csv_->next(*chunk, kCsvChunkBytes);
+        if (self->csv_gzip_) {
+          auto packed = std::make_shared<std::string>();
+          if (!self->csv_gzip_->write(*chunk, !more, *packed)) throw std::runtime_error("gzip failed");
+          chunk = std::move(packed);
+        }
       } catch (const std::exception& error) {
         log(LogLevel::error, "csv_export_failed", {{"reason", error.what()}});
         net::post(self->stream_.get_executor(), [self] { self->close(); });  // a truncated chunked body shows the failure
@@ -294,6 +310,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
   // socket closes when the session goes.
   void close() {
     csv_.reset();
+    csv_gzip_.reset();
     if constexpr (kIsTls<Stream>) {
       if (shutting_down_) return;
       shutting_down_ = true;
@@ -315,6 +332,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
   std::shared_ptr<http::response<http::empty_body>> csv_response_;
   std::shared_ptr<http::response_serializer<http::empty_body>> csv_serializer_;
   std::shared_ptr<CsvCursor> csv_;
+  std::shared_ptr<GzipStream> csv_gzip_;  // set: the export goes out gzip-compressed
   bool csv_chunked_ = true;  // false for an HTTP/1.0 request
   bool shutting_down_ = false;
 };

@@ -6,7 +6,7 @@ rams_project_target(rams_server_test_support)
 
 rams_gtest(NAME rams_server_tests
   SOURCES test_store.cpp test_ingest.cpp test_rest.cpp test_live_commands.cpp test_tls.cpp test_calibration.cpp
-    test_limits.cpp
+    test_limits.cpp test_limits_rest.cpp
   LIBS rams_server_test_support rams_test_support
   LABELS server
   TIMEOUT 120)

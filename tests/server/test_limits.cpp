@@ -1,7 +1,4 @@
-// Limits, excursions, acknowledgements and their audit trail in the store; gzip of responses.
-#include <zlib.h>
-
-#include "compression.hpp"
+// Limits, excursions, acknowledgements and their audit trail in the store; the export metadata.
 #include "export_meta.hpp"
 #include "limits.hpp"
 #include "rams/core/types.hpp"
@@ -163,54 +160,6 @@ TEST_F(LimitsTest, ExportMetadataAndIsoTimes) {
   EXPECT_EQ(meta["surfaces"][0]["limits_scope"], "device");
   EXPECT_DOUBLE_EQ(meta["surfaces"][0]["limits"]["max_rad"].get<double>(), 0.5);
   EXPECT_TRUE(meta["test"].is_null());
-}
-
-std::string gunzip(const std::string& data) {
-  z_stream s{};
-  EXPECT_EQ(inflateInit2(&s, 15 + 16), Z_OK);
-  s.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(data.data()));
-  s.avail_in = static_cast<uInt>(data.size());
-  std::string out;
-  char buffer[4096];
-  int result = Z_OK;
-  while (result == Z_OK) {
-    s.next_out = reinterpret_cast<Bytef*>(buffer);
-    s.avail_out = sizeof buffer;
-    result = inflate(&s, Z_NO_FLUSH);
-    out.append(buffer, sizeof buffer - s.avail_out);
-  }
-  EXPECT_EQ(result, Z_STREAM_END);
-  inflateEnd(&s);
-  return out;
-}
-
-TEST(Compression, AcceptEncodingAndRoundTrip) {
-  EXPECT_TRUE(acceptsGzip("gzip, deflate, br"));
-  EXPECT_TRUE(acceptsGzip("br;q=1.0, GZIP;q=0.5"));
-  EXPECT_TRUE(acceptsGzip("*"));
-  EXPECT_FALSE(acceptsGzip("gzip;q=0"));
-  EXPECT_FALSE(acceptsGzip("gzip;q=0.000, deflate"));
-  EXPECT_FALSE(acceptsGzip("identity"));
-  EXPECT_FALSE(acceptsGzip("xgzip"));
-  EXPECT_FALSE(acceptsGzip(""));
-  EXPECT_TRUE(compressibleType("application/json"));
-  EXPECT_TRUE(compressibleType("text/csv; charset=utf-8"));
-  EXPECT_FALSE(compressibleType("image/png"));
-
-  std::string text;
-  for (int i = 0; i < 5000; ++i) text += "{\"t_ns\":" + std::to_string(1'700'000'000'000'000'000 + i) + ",\"angle_rad\":0.1234},";
-  const auto packed = gzip(text);
-  ASSERT_TRUE(packed);
-  EXPECT_LT(packed->size() * 4, text.size());
-  EXPECT_EQ(gunzip(*packed), text);
-
-  GzipStream stream;
-  std::string pieces;
-  ASSERT_TRUE(stream.write(text.substr(0, 1000), false, pieces));
-  const size_t after_first = pieces.size();
-  EXPECT_GT(after_first, 0u);  // flushed: the first chunk is on its way before the rest exists
-  ASSERT_TRUE(stream.write(text.substr(1000), true, pieces));
-  EXPECT_EQ(gunzip(pieces), text);
 }
 
 }  // namespace

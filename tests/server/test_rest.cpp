@@ -147,7 +147,7 @@ TEST_F(RestTest, CsvExportIsStreamedChunked) {
   EXPECT_EQ(csv.content_type, "text/csv; charset=utf-8");
   const auto lines = std::count(csv.body.begin(), csv.body.end(), '\n');
   EXPECT_EQ(lines, 1001);
-  EXPECT_EQ(csv.body.substr(0, csv.body.find('\n')), "device,t_ns,angle_rad,angle_deg,sigma_rad,stationary,bias_radps,status");
+  EXPECT_EQ(csv.body.substr(0, csv.body.find('\n')), "device,t_ns,angle_rad,angle_deg,sigma_rad,stationary,bias_radps,status,time_utc,surface");
   EXPECT_EQ(csv.body.substr(csv.body.find('\n') + 1, 6), "dev-1,");
   const int64_t id = createTest();
   auto test_csv = get(port_, "/api/v1/tests/" + std::to_string(id) + "/export.csv?to_ns=4000000000000000000");

@@ -16,7 +16,7 @@ if(NOT RAMS_CHROMIUM)
   return()
 endif()
 set(web_artifacts ${CMAKE_BINARY_DIR}/test-artifacts/web)
-foreach(name live calibration tests reconnect layout events)
+foreach(name live calibration tests reconnect layout events limits)
   add_test(NAME web_${name}
     COMMAND ${RAMS_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/${name}.test.mjs
       --server $<TARGET_FILE:rams-server> --gateway $<TARGET_FILE:rams-gateway> --sim $<TARGET_FILE:rams-device-sim>

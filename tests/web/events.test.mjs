@@ -46,6 +46,11 @@ await run('events', async () => {
   check((await page.locator('#events-table tbody tr').count()) >= 2, 'device filter keeps the device\'s events');
   await page.screenshot({ path: artifact('events-view.png') });
 
+  // The token dialog says which role the stored token has.
+  await page.click('#token-button');
+  await waitFor('the dialog names the role', async () => (await page.locator('#token-role').textContent()) === 'Stored token: “op-test”, role operator.', 5000, 100);
+  await page.keyboard.press('Escape');
+
   // A refused token: said so, no retry loop, and "continue as viewer" (this server lets anyone watch).
   const context = await browser.newContext({ viewport: { width: 1280, height: 900 } });
   const wrong = await context.newPage();
@@ -59,5 +64,7 @@ await run('events', async () => {
   await wrong.locator(`.card[data-serial="${SERIAL}"]`).waitFor();
   check(await problem.isHidden(), 'as a viewer the notice goes');
   check(await wrong.evaluate(() => localStorage.getItem('rams.token')) === null, 'the refused token is forgotten');
+  await wrong.click('#token-button');
+  await waitFor('as a viewer the dialog says so', async () => (await wrong.locator('#token-role').textContent()) === 'No token: watching as viewer.', 5000, 100);
   check(!page.errors && !wrong.errors, 'no page errors');
 });

@@ -68,6 +68,11 @@ await run('stored-tests', async () => {
   const lines = readFileSync(file, 'utf8').trim().split('\n');
   check(/t_ns|time/.test(lines[0]) && /angle/.test(lines[0]), `CSV header (${lines[0].slice(0, 80)})`);
   check(lines.length > 100, `CSV has the test's rows (${lines.length - 1})`);
+  const [first] = lines.slice(1).map((line) => line.split(','));
+  check(/^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{9}Z$/.test(first[8]) && first[9] === 'left elevator', `CSV row has the UTC time and the surface (${first.slice(8)})`);
+  const meta = await (await fetch(new URL(await page.locator('#meta-download').getAttribute('href'), chain.base))).json();
+  check(meta.test?.name === 'elevator sweep 1' && meta.surfaces?.[0]?.surface === 'left elevator' && 'limits' in meta.surfaces[0]
+    && Math.abs(meta.from_ns - Number(from)) < 1e4, 'the metadata sidecar for the same span (test, surface, limits)');
   await page.setViewportSize({ width: 768, height: 1024 });
   await page.evaluate(() => window.scrollTo(0, 0));
   await page.waitForTimeout(300);

@@ -67,7 +67,13 @@ export const api = {
     const query = new URLSearchParams({ from_ns: BigInt(Math.round(fromNs)).toString(), to_ns: BigInt(Math.round(toNs)).toString(), max_points: String(maxPoints) });
     return request('GET', `/devices/${encodeURIComponent(serial)}/measurements?${query}`);
   },
+  session: () => request('GET', '/session'),
   events: (limit) => request('GET', `/events?limit=${limit}`),
+  acknowledge: (id) => request('POST', `/events/${encodeURIComponent(id)}/ack`, {}),
+  limits: (serial) => request('GET', `/devices/${encodeURIComponent(serial)}/limits`),
+  setLimits: (serial, limits) => request('PUT', `/devices/${encodeURIComponent(serial)}/limits`, limits),
+  deleteLimits: (serial) => request('DELETE', `/devices/${encodeURIComponent(serial)}/limits`),
+  testLimits: (id, serial) => request('GET', `/tests/${id}/surfaces/${encodeURIComponent(serial)}/limits`),
   rename: (serial, name) => request('PATCH', `/devices/${encodeURIComponent(serial)}`, { name }),
   setDirection: (serial, label) => request('PATCH', `/devices/${encodeURIComponent(serial)}`, { positive_direction: label }),
   command: (serial, kind, args = {}, timeoutMs) =>
@@ -85,10 +91,11 @@ export const api = {
 };
 
 // A plain link cannot send a header, so downloads carry the token in the query (the server accepts ?token=).
-export function exportUrl(testId, { from_ns, to_ns } = {}) {
+// kind: 'csv' (the rows) or 'json' (the sidecar: test, surfaces, axis, zero, limits).
+export function exportUrl(testId, { from_ns, to_ns } = {}, kind = 'csv') {
   const query = new URLSearchParams();
   if (Number.isFinite(from_ns)) query.set('from_ns', BigInt(Math.round(from_ns)).toString());
   if (Number.isFinite(to_ns)) query.set('to_ns', BigInt(Math.round(to_ns)).toString());
   if (token()) query.set('token', token());
-  return `api/v1/tests/${testId}/export.csv${query.size ? `?${query}` : ''}`;
+  return `api/v1/tests/${testId}/export.${kind}${query.size ? `?${query}` : ''}`;
 }

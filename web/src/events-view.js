@@ -1,7 +1,9 @@
 // Events view: what GET /events holds (faults, drops, resets, link down/up, calibrations, zero changes), newest
 // first, filtered by device, kind and a UTC time span; a marker on a chart opens its row here.
 import { api } from './api.js';
-import { element, utcTime } from './format.js';
+import { degrees, element, utcTime } from './format.js';
+import { isOpenAlarm } from './limits.js';
+import { notify, operatorAction } from './ui.js';
 
 const FETCH_LIMIT = 1000;  // the server's largest page: the filters below work on the newest 1000 events
 const REFRESH_MS = 10000;
@@ -12,6 +14,7 @@ const KIND_WORDS = {
   link_up: 'Link up', zero_changed: 'Zero changed', calibration_proposed: 'Calibration proposed',
   calibration_applied: 'Calibration applied', calibration_discarded: 'Calibration discarded',
   calibration_expired: 'Calibration expired', calibration_rejected: 'Calibration rejected',
+  limit_excursion: 'Limit passed', slip_suspected: 'Clamp may have slipped', data_stale: 'No data',
   storage_failed: 'Storage failed', storage_reserve_reached: 'Disk reserve reached',
   test_start: 'Test started', test_stop: 'Test stopped',
 };
@@ -26,6 +29,10 @@ function detailWords(event) {
   if (d.message) parts.push(d.message);
   if (d.set_by) parts.push(`by ${d.set_by}`);
   if (d.reason && d.reason !== 'none') parts.push(d.reason);
+  if (event.kind === 'limit_excursion') {
+    parts.push(`${d.surface ?? ''} past its ${d.limit === 'max' ? 'highest' : 'lowest'} limit ${degrees(d.limit_rad)} deg, peak ${degrees(d.peak_rad)} deg`);
+    parts.push(Number.isFinite(d.end_ns) ? `back after ${((d.end_ns - d.start_ns) / 1e9).toFixed(2)} s` : 'still beyond');
+  }
   return parts.join(' · ');
 }
 
@@ -49,12 +56,14 @@ export class EventFeed {
     this.listeners = new Set();
   }
 
-  async refresh() {
+  async refresh(force = false) {
     try {
       const [answer, tests] = await Promise.all([api.events(FETCH_LIMIT), api.tests()]);
       const stored = Array.isArray(answer?.events) ? answer.events.filter((e) => e && typeof e.kind === 'string' && Number.isFinite(e.t_ns)) : [];
       const events = stored.concat(testEvents(tests?.tests ?? [])).sort((a, b) => b.t_ns - a.t_ns);
-      if (events.length === this.events.length && events[0]?.id === this.events[0]?.id) return;
+      const acked = events.filter((e) => e.acked_by).length;
+      if (!force && events.length === this.events.length && events[0]?.id === this.events[0]?.id && acked === this.acked) return;
+      this.acked = acked;
       this.events = events;
       this.version += 1;
       for (const listener of this.listeners) listener();
@@ -81,6 +90,7 @@ export class EventsView {
     this.feed = feed;
     this.device = element('select', { id: 'events-device', onchange: () => this.render() }, element('option', { value: '', text: 'every device' }));
     this.kind = element('select', { id: 'events-kind', onchange: () => this.render() }, element('option', { value: '', text: 'every kind' }),
+      element('option', { value: 'open-alarms', text: 'alarms not acknowledged' }),
       Object.keys(KIND_WORDS).map((k) => element('option', { value: k, text: kindWords(k) })));
     this.from = element('input', { id: 'events-from', type: 'datetime-local', step: '1', onchange: () => this.render() });
     this.to = element('input', { id: 'events-to', type: 'datetime-local', step: '1', onchange: () => this.render() });
@@ -96,7 +106,7 @@ export class EventsView {
           filter('From (UTC)', this.from), filter('To (UTC)', this.to)),
         this.count,
         element('div', { class: 'table-wrap' }, element('table', { class: 'tests', id: 'events-table' },
-          element('thead', {}, element('tr', {}, ['Time (UTC)', 'Device', 'Kind', 'Detail'].map((h) => element('th', { scope: 'col', text: h })))),
+          element('thead', {}, element('tr', {}, ['Time (UTC)', 'Device', 'Kind', 'Detail', 'Acknowledged'].map((h) => element('th', { scope: 'col', text: h })))),
           this.body))));
     feed.listeners.add(() => this.render());
     store.onChange((what, serial) => {
@@ -114,17 +124,36 @@ export class EventsView {
     row?.focus();
   }
 
+  showOpenAlarms() {
+    for (const control of [this.device, this.from, this.to]) control.value = '';
+    this.kind.value = 'open-alarms';
+    this.render();
+  }
+
+  // Who acknowledged an alarm and when; an operator's button while nobody has.
+  ackCell(event) {
+    if (event.acked_by) return `${event.acked_by}, ${utcTime(event.acked_ns / 1e6)}`;
+    if (!isOpenAlarm(event)) return '—';
+    return element('button', { class: 'small', text: 'Acknowledge', 'aria-label': `Acknowledge ${eventText(event)}`,
+      onclick: () => operatorAction(async () => {
+        await api.acknowledge(event.id);
+        notify(`${kindWords(event.kind)} acknowledged.`, 'ok');
+        await this.feed.refresh(true);
+      }) });
+  }
+
   render() {
     const from = utcInputNs(this.from);
     const to = utcInputNs(this.to);
     const shown = this.feed.events.filter((e) => (!this.device.value || e.device === this.device.value || Boolean(e.devices?.includes(this.device.value)))
-      && (!this.kind.value || e.kind === this.kind.value) && (from === undefined || e.t_ns >= from) && (to === undefined || e.t_ns <= to));
+      && (!this.kind.value || e.kind === this.kind.value || (this.kind.value === 'open-alarms' && isOpenAlarm(e))) && (from === undefined || e.t_ns >= from) && (to === undefined || e.t_ns <= to));
     this.body.replaceChildren(...shown.map((e) => element('tr', { 'data-event-id': e.id, tabindex: '-1', class: String(e.id) === this.highlight ? 'highlight' : '' },
       element('td', { text: utcTime(e.t_ns / 1e6) }),
       element('td', { text: e.device ? this.store.label(e.device) : e.devices?.map((d) => this.store.label(d)).join(', ') || '—' }),
       element('td', { text: kindWords(e.kind) }),
-      element('td', { text: detailWords(e) || '—' }))));
-    if (!shown.length) this.body.append(element('tr', {}, element('td', { colspan: 4, class: 'empty', text: 'No events match.' })));
+      element('td', { text: detailWords(e) || '—' }),
+      element('td', {}, this.ackCell(e)))));
+    if (!shown.length) this.body.append(element('tr', {}, element('td', { colspan: 5, class: 'empty', text: 'No events match.' })));
     this.count.textContent = `${shown.length} of the newest ${this.feed.events.length} events.`;
   }
 }

@@ -7,6 +7,7 @@ import { angleSeries, colour, eventMarkers, markerPlugin, themedAxes, timeSeries
 import { createDial } from './dial.js';
 import { age, degrees, element, localTime, STATUS, utcTime, vector } from './format.js';
 import { setZero } from './calibration-view.js';
+import { drawLimits, editLimits, isOpenAlarm, limitState, limitsText, rangeWithLimits } from './limits.js';
 import { askName, notify, operatorAction } from './ui.js';
 
 const STALE_DATA_S = 3;  // data older than this is shown as stale
@@ -52,6 +53,7 @@ export class LiveView {
     );
     this.drawnVersion = -1;
     store.onChange((what, serial) => {
+      if (what === 'limits') this.drawnVersion = -1;  // setData again: the y range takes the limits in
       if (what !== 'device') return;
       this.ensureCard(serial);
       const index = this.plotSerials?.indexOf(serial) ?? -1;
@@ -155,6 +157,8 @@ export class LiveView {
       zero: element('div', { class: 'meta', 'data-testid': 'zero' }),
       proposal: element('div', { class: 'note warn line invisible', 'data-testid': 'proposal-note' }),
       flags: element('div', { class: 'flags line', 'data-testid': 'flags' }),
+      limits: element('div', { class: 'meta', 'data-testid': 'limits' }),
+      alarm: element('div', { class: 'alarm line', 'data-testid': 'alarm' }),
     };
     const show = element('input', { type: 'checkbox', id: `show-${serial}`, checked: true,
       onchange: () => { if (show.checked) this.selected.add(serial); else this.selected.delete(serial); this.rebuildPlot(); } });
@@ -163,12 +167,13 @@ export class LiveView {
         element('div', {}, parts.name, parts.serial),
         element('div', { class: 'row' },
           element('button', { class: 'secondary small', onclick: () => this.zero(serial), 'aria-label': `Set zero of ${serial}`, text: 'Set zero…' }),
-          element('button', { class: 'secondary small', onclick: () => this.rename(serial), 'aria-label': `Rename ${serial}`, text: 'Rename' }))),
+          element('button', { class: 'secondary small', onclick: () => this.rename(serial), 'aria-label': `Rename ${serial}`, text: 'Rename' }),
+          element('button', { class: 'secondary small', onclick: () => editLimits(this.store, serial), 'aria-label': `Limits of ${serial}`, text: 'Limits…' }))),
       element('div', { class: 'readout' },
         element('div', {}, parts.angle, parts.unit, parts.sigma),
         dial.node),
       element('div', { class: 'badges' }, parts.motion, parts.link, parts.dataAge),
-      parts.proposal, parts.axis, parts.direction, parts.zero, parts.flags,
+      parts.proposal, parts.axis, parts.direction, parts.zero, parts.limits, parts.flags, parts.alarm,
       element('label', { class: 'inline small-label', for: `show-${serial}` }, show, ' in chart'));
     card.style.setProperty('--accent', colour(index));  // CSSOM, not a style attribute: allowed by the CSP
     this.cards.set(serial, { card, parts, dial, colour: colour(index) });
@@ -206,6 +211,7 @@ export class LiveView {
 
   refreshText() {
     const now = Date.now();
+    let worst = 0;
     for (const [serial, { parts }] of this.cards) {
       const device = this.store.devices.get(serial);
       const calibrated = Boolean(device.axis) || ((device.status ?? 0) & STATUS.axisValid);
@@ -245,8 +251,20 @@ export class LiveView {
       if (calibrated && !(status & STATUS.zeroSet) && device.status !== undefined) flags.push('No zero set');
       parts.flags.textContent = flags.join(' · ');
       parts.flags.title = parts.flags.textContent;
+      parts.limits.textContent = limitsText(device.limits);
+      // Amber inside the warning band, red beyond a limit: only for an angle that means something.
+      const state = numeric && !stale ? limitState(device.limits, device.angle_rad) : null;
+      const card = this.cards.get(serial).card;
+      card.classList.toggle('limit-near', state === 'near');
+      card.classList.toggle('limit-over', state === 'over');
+      card.dataset.limit = state ?? '';
+      worst = Math.max(worst, { near: 1, over: 2 }[state] ?? 0);
+      const alarms = this.feed.events.filter((e) => e.device === serial && isOpenAlarm(e));
+      parts.alarm.textContent = alarms.length ? `Alarm: ${alarms.length} not acknowledged (Events)` : '';
       this.cards.get(serial).card.classList.toggle('card-stale', stale);
     }
+    // The tab's title says it too, for a browser tab in the background.
+    document.title = ['RAMS dashboard', 'Limit near · RAMS', 'LIMIT PASSED · RAMS'][worst];
   }
 
   moveNeedles() {
@@ -273,14 +291,19 @@ export class LiveView {
     };
     this.plot = new uPlot({
       ...this.chartSize(), series, legend: { show: true, mount: (u, el) => this.legend.replaceChildren(el) },
-      scales: { x: { time: true }, y: { auto: true } }, cursor: { drag: { x: false, y: false } },
+      scales: { x: { time: true }, y: { range: (u, min, max) => rangeWithLimits(min, max, this.limitEntries()) } },
+      cursor: { drag: { x: false, y: false } },
       axes: themedAxes(), tzDate: utcDate,
       plugins: [markerPlugin(markers, this.openEvent)],
-      hooks: { draw: [(u) => drawSteps(u, this.steps)] },
+      hooks: { draw: [(u) => drawLimits(u, this.limitEntries()), (u) => drawSteps(u, this.steps)] },
     }, [[]].concat(this.plotSerials.map(() => [])), this.chartBox);
     this.markers = null;
     this.drawnVersion = -1;
     if (this.history) this.showHistory(this.history.from_s, this.history.to_s);
+  }
+
+  limitEntries() {
+    return (this.plotSerials ?? []).map((serial) => ({ limits: this.store.devices.get(serial)?.limits, colour: this.cards.get(serial).colour }));
   }
 
   // Called on every animation frame: the window slides with the clock, new samples appear as they come. Paused, the

@@ -4,6 +4,7 @@ import './style.css';
 import { api, setToken, takeTokenFromUrl, token } from './api.js';
 import { CalibrationView } from './calibration-view.js';
 import { EventFeed, EventsView } from './events-view.js';
+import { isOpenAlarm } from './limits.js';
 import { LiveConnection } from './live.js';
 import { LiveView } from './live-view.js';
 import { Store } from './store.js';
@@ -84,6 +85,7 @@ async function loadDevices() {
     await Promise.all((answer.devices ?? []).map(async (device) => {
       store.applyRest(await api.device(device.serial), { snapshot: true });
       await views.live.fill(device.serial);
+      store.setLimits(device.serial, (await api.limits(device.serial)).limits);
     }));
   });
 }
@@ -108,6 +110,15 @@ const connection = new LiveConnection({
   onOpen: () => { hideAuthProblem(); feed.start(); return loadDevices(); },
 });
 connection.connect();
+
+// Alarms not acknowledged yet: a counter in the header that opens them in the Events view.
+const alarmButton = document.getElementById('alarm-count');
+feed.listeners.add(() => {
+  const open = feed.events.filter(isOpenAlarm).length;
+  alarmButton.hidden = open === 0;
+  alarmButton.textContent = `Alarms: ${open}`;
+});
+alarmButton.addEventListener('click', () => { showView('events'); views.events.showOpenAlarms(); });
 
 // A refused token is said in words; "continue as viewer" only when the server lets anyone watch.
 const authProblem = document.getElementById('auth-problem');
@@ -151,9 +162,22 @@ function showTokenState() {
   tokenButton.title = token() ? 'An API token is stored in this browser' : 'Viewing without a token';
 }
 showTokenState();
+// The dialog says what the stored token may do (GET /session): its name and role, or that it is refused.
+async function showTokenRole() {
+  const line = document.getElementById('token-role');
+  line.textContent = 'Checking the stored token…';
+  try {
+    const who = await api.session();
+    line.textContent = token() ? `Stored token: “${who.name}”, role ${who.role}.` : `No token: watching as ${who.role}.`;
+  } catch (error) {
+    line.textContent = error.status === 401 ? (token() ? 'The stored token is refused by the server.' : 'This server needs a token even to watch.')
+      : `Cannot check the token: ${error.message}`;
+  }
+}
 tokenButton.addEventListener('click', () => {
   document.getElementById('token-input').value = token();
   dialog.showModal();
+  showTokenRole();
 });
 dialog.addEventListener('close', () => {
   if (dialog.returnValue === 'save') setToken(document.getElementById('token-input').value.trim());

@@ -230,6 +230,12 @@ export class Store {
     this.liveVersion += 1;
   }
 
+  // The limits that apply to the device now (GET /devices/{serial}/limits), null for none.
+  setLimits(serial, limits) {
+    this.device(serial).limits = limits ?? null;
+    this.changed('limits', serial);
+  }
+
   label(serial) {
     const device = this.devices.get(serial);
     return device?.name || serial;

@@ -5,6 +5,7 @@ import uPlot from 'uplot';
 import { api, exportUrl } from './api.js';
 import { angleSeries, colour, eventMarkers, markerPlugin, themedAxes, timeSeries, utcDate } from './chart-kit.js';
 import { duration, element, localTime, preciseTime } from './format.js';
+import { drawLimits, rangeWithLimits } from './limits.js';
 import { POINTS_PER_PIXEL } from './live-view.js';
 import { notify, operatorAction } from './ui.js';
 
@@ -124,6 +125,8 @@ export class TestsView {
     await operatorAction(async () => {
       const width = this.plotWidth();
       const answer = await api.testMeasurements(id, undefined, undefined, POINTS_PER_PIXEL * width);
+      // The limits each surface had in this test (its override, else the device's own), drawn on its chart.
+      this.limits = await Promise.all(answer.series.map(async (s, i) => ({ limits: (await api.testLimits(id, s.device)).limits, colour: colour(i) })));
       this.openTest = answer.test;
       this.fullRange = [answer.test.start_ns, answer.test.stop_ns ?? Date.now() * 1e6];
       this.renderDetail(answer);
@@ -148,6 +151,7 @@ export class TestsView {
         element('h2', { text: `Test “${test.name}”` }),
         element('div', { class: 'row' },
           element('button', { class: 'secondary', id: 'zoom-reset', text: 'Show whole test', onclick: () => this.load(undefined, undefined) }),
+          this.metaLink = element('a', { class: 'button secondary', id: 'meta-download', href: exportUrl(test.id, {}, 'json'), download: `rams-test-${test.id}.json`, text: 'Metadata (JSON)' }),
           this.csvLink = element('a', { class: 'button', id: 'csv-download', href: exportUrl(test.id), download: `rams-test-${test.id}.csv`, text: 'Download CSV' }))),
       element('dl', { class: 'figures inline-figures' },
         [['Aircraft', test.aircraft || '—'], ['Operator', test.operator || '—'], ['Started', localTime(test.start_ns, true)],
@@ -167,11 +171,11 @@ export class TestsView {
       width: this.plotWidth(), height: 320,
       series: [timeSeries].concat(serials.map((serial, i) => angleSeries(this.surfaceNames.get(serial) ?? serial, colour(i), 3))),
       // The x axis spans what was asked (the whole test, or the zoom), so that its start and stop markers show.
-      scales: { x: { time: true, range: (u, min, max) => this.xRange ?? [min, max] } },
+      scales: { x: { time: true, range: (u, min, max) => this.xRange ?? [min, max] }, y: { range: (u, min, max) => rangeWithLimits(min, max, this.limits) } },
       axes: themedAxes(), tzDate: utcDate,
       plugins: [markerPlugin(markers, this.openEvent)],
       cursor: { drag: { x: true, y: false, setScale: false } },
-      hooks: { setSelect: [(u) => {
+      hooks: { draw: [(u) => drawLimits(u, this.limits)], setSelect: [(u) => {
         if (u.select.width < 3) return;
         const from_s = u.posToVal(u.select.left, 'x');
         const to_s = u.posToVal(u.select.left + u.select.width, 'x');
@@ -213,6 +217,7 @@ export class TestsView {
     // The download is exactly the span on screen (the whole test until a zoom).
     const span = first ? { from_ns: first.from_ns, to_ns: first.to_ns } : {};
     this.csvLink.href = exportUrl(this.openTest.id, span);
+    this.metaLink.href = exportUrl(this.openTest.id, span, 'json');
     this.csvLink.textContent = this.zoomed ? 'Download CSV of this span' : 'Download CSV';
   }
 }
