@@ -237,10 +237,20 @@ ApiResult csvResult(Call& call, std::vector<Segment> segments, const std::string
   return {std::move(response), std::make_shared<StoreCsvCursor>(std::move(*call.lease), std::move(segments))};
 }
 
-std::vector<Segment> testSegments(Call& call, const json& test) {
-  const int64_t from_default = test["start_ns"].get<int64_t>();
+// The span asked of a test: from_ns/to_ns, by default its start and its stop (running: now).
+Window testWindow(const Call& call, const json& test) {
   const int64_t to_default = test["stop_ns"].is_null() ? nowNs() : test["stop_ns"].get<int64_t>();
-  const Window window = timeWindow(call, from_default, to_default);
+  return timeWindow(call, test["start_ns"].get<int64_t>(), to_default);
+}
+
+// The span asked of a device: from_ns/to_ns, by default the last hour.
+Window deviceWindow(const Call& call) {
+  const int64_t now = nowNs();
+  return timeWindow(call, now - 3'600'000'000'000, now);
+}
+
+std::vector<Segment> testSegments(Call& call, const json& test) {
+  const Window window = testWindow(call, test);
   const auto only = queryText(call, "device");
   std::vector<Segment> segments;
   for (const auto& surface : test["surfaces"]) {
@@ -535,16 +545,14 @@ const std::vector<Route>& routeTable() {
        [](Call& call) {
          const std::string serial = call.path.at("serial");
          const int64_t id = requireDevice(call, serial);
-         const int64_t now = nowNs();
-         const Window window = timeWindow(call, now - 3'600'000'000'000, now);
+         const Window window = deviceWindow(call);
          return ok({{"series", seriesJson(call, {{serial, id, window.from_ns, window.to_ns}}, maxPoints(call))}}, call);
        }},
       {V::get, "/api/v1/devices/{serial}/export.csv", Role::viewer, false,
        [](Call& call) {
          const std::string serial = call.path.at("serial");
          const int64_t id = requireDevice(call, serial);
-         const int64_t now = nowNs();
-         const Window window = timeWindow(call, now - 3'600'000'000'000, now);
+         const Window window = deviceWindow(call);
          return csvResult(call, {deviceSegment(call, serial, id, window)}, serial + ".csv");
        }},
       {V::get, "/api/v1/devices/{serial}/calibrations", Role::viewer, false,
@@ -662,16 +670,13 @@ const std::vector<Route>& routeTable() {
       {V::get, "/api/v1/tests/{id}/export.json", Role::viewer, false,
        [](Call& call) {
          const json test = requireTest(call);
-         const auto segments = testSegments(call, test);
-         const int64_t to = test["stop_ns"].is_null() ? nowNs() : test["stop_ns"].get<int64_t>();
-         return exportJson(call, test, segments, timeWindow(call, test["start_ns"].get<int64_t>(), to));
+         return exportJson(call, test, testSegments(call, test), testWindow(call, test));
        }},
       {V::get, "/api/v1/devices/{serial}/export.json", Role::viewer, false,
        [](Call& call) {
          const std::string serial = call.path.at("serial");
          const int64_t id = requireDevice(call, serial);
-         const int64_t now = nowNs();
-         const Window window = timeWindow(call, now - 3'600'000'000'000, now);
+         const Window window = deviceWindow(call);
          return exportJson(call, std::nullopt, {deviceSegment(call, serial, id, window)}, window);
        }},
       {V::get, "/api/v1/devices/{serial}/limits", Role::viewer, false, getLimits},

@@ -67,6 +67,7 @@ void apply(ServerConfig& c, const std::string& key, const std::string& value) {
   else if (key == "live-tick-ms") c.live_tick_ms = toNumber<unsigned>(key, value, 1, 1000);
   else if (key == "command-timeout") c.command_timeout_ms = toNumber<unsigned>(key, value, 100, 3'600'000);
   else if (key == "retention-days") c.retention_days = toNumber<unsigned>(key, value, 0, 100'000);
+  else if (key == "stale-alarm") c.stale_alarm_s = toNumber<unsigned>(key, value, 0, 86'400);
   else if (key == "max-seq-ahead") c.max_seq_ahead = toNumber<uint64_t>(key, value, 1, uint64_t{1} << 62);
   else if (key == "disk-reserve-bytes") c.disk_reserve_bytes = toNumber<uint64_t>(key, value, 0, uint64_t{1} << 62);
   else if (key == "anonymous-viewer") c.anonymous_viewer = toBool(key, value);
@@ -171,6 +172,7 @@ options (also keys of a JSON config file given with --config FILE; flags overrid
   --device PATH            read a local device (serial port such as /dev/ttyACM0, pty, or tcp:HOST:PORT) in
                            this process with the gateway's code, as gateway "local"; repeatable (config: a list)
   --retention-days N       delete measurements older than N days, hourly; 0 = keep (default 0)
+  --stale-alarm S          a device without a new sample for S seconds raises a data_stale alarm; 0 = off (default 10)
   --max-seq-ahead N        refuse a batch whose seq is more than N past its device's last committed one, and
                            close that gateway (default 1000000)
   --disk-reserve-bytes N   free bytes kept on the data directory's file system: below it new batches are

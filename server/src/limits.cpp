@@ -236,9 +236,10 @@ void observe(Database& db, const std::string& serial, const MeasurementColumns& 
 }
 
 void checkStale(Database& db, int64_t now_ns, int64_t stale_ns) {
-  // The newest sample per device from the measurements themselves (devices.last_seen_ns also moves on hellos).
+  // When the newest batch arrived, by the server's clock (device times can be anything; hellos and link status
+  // move last_seen_ns but bring no sample).
   auto& devices = db.cached(
-      "SELECT d.serial, (SELECT max(t_ns) FROM measurements m WHERE m.device_id = d.id), "
+      "SELECT d.serial, d.last_batch_ns, "
       "(SELECT e.id FROM events e WHERE e.device_serial = d.serial AND e.kind = 'data_stale' "
       " AND json_extract(e.detail, '$.end_ns') IS NULL ORDER BY e.id DESC LIMIT 1) FROM devices d");
   struct Row {
@@ -248,7 +249,7 @@ void checkStale(Database& db, int64_t now_ns, int64_t stale_ns) {
   };
   std::vector<Row> rows;
   while (devices.step()) {
-    if (devices.columnIsNull(1)) continue;  // never sent a sample: nothing went quiet
+    if (devices.columnIsNull(1)) continue;  // never sent a batch: nothing went quiet
     rows.push_back({devices.columnText(0), devices.columnInt(1),
                     devices.columnIsNull(2) ? std::nullopt : std::optional<int64_t>(devices.columnInt(2))});
   }
@@ -257,7 +258,7 @@ void checkStale(Database& db, int64_t now_ns, int64_t stale_ns) {
     const bool quiet = now_ns - row.last > stale_ns;
     if (quiet && !row.open) {
       store::insertEvent(db, row.serial, "data_stale",
-                         {{"last_sample_ns", row.last}, {"stale_after_s", static_cast<double>(stale_ns) / 1e9}, {"end_ns", nullptr}},
+                         {{"last_batch_ns", row.last}, {"stale_after_s", static_cast<double>(stale_ns) / 1e9}, {"end_ns", nullptr}},
                          row.last + stale_ns);
     } else if (!quiet && row.open) {
       db.cached("UPDATE events SET detail = json_set(detail, '$.end_ns', ?) WHERE id = ?").bind(1, row.last).bind(2, *row.open).run();

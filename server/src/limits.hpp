@@ -50,8 +50,9 @@ std::optional<bool> acknowledge(Database& db, int64_t event_id, const std::strin
 /// inside sets end_ns. A rising slip flag stores a slip_suspected event.
 void observe(Database& db, const std::string& serial, const MeasurementColumns& columns);
 
-/// Writer side, every second: a device whose newest sample is more than stale_ns old gets a data_stale alarm
-/// (once per silence, detail {last_sample_ns, end_ns: null}); its next sample sets end_ns.
+/// Writer side, every second: a device whose newest batch arrived more than stale_ns ago (server clock) gets a
+/// data_stale alarm (once per silence, detail {last_batch_ns: that arrival, end_ns: null}); its next batch sets
+/// end_ns.
 void checkStale(Database& db, int64_t now_ns, int64_t stale_ns);
 
 }  // namespace rams::server::limits

@@ -117,7 +117,8 @@ ALTER TABLE devices ADD COLUMN zero TEXT;       -- JSON {reference_mps2, source,
 ALTER TABLE devices ADD COLUMN proposal TEXT;   -- JSON of the pending calibration result; NULL = none waits
 )sql",
     // v4: travel limits per surface (test_id 0: the device's own; else a test's override), an acknowledgement on
-    // each event (alarms), and the audit trail of who changed a limit or acknowledged an alarm.
+    // each event (alarms), the audit trail of who changed a limit or acknowledged an alarm, and when the newest
+    // batch of each device arrived (hellos and link status move last_seen_ns, not this).
     R"sql(
 CREATE TABLE limits (
   device_serial TEXT NOT NULL,
@@ -129,6 +130,7 @@ CREATE TABLE limits (
   updated_by TEXT NOT NULL,
   PRIMARY KEY (device_serial, test_id)
 ) WITHOUT ROWID;
+ALTER TABLE devices ADD COLUMN last_batch_ns INTEGER;  -- server time of the newest stored batch (data_stale)
 ALTER TABLE events ADD COLUMN acked_by TEXT;
 ALTER TABLE events ADD COLUMN acked_ns INTEGER;
 CREATE TABLE audit (

@@ -4,6 +4,7 @@
 #include <thread>
 
 #include "hub.hpp"
+#include "limits.hpp"
 #include "rams/server/log.hpp"
 #include "rams/server/store.hpp"
 #include "sessions.hpp"
@@ -75,7 +76,7 @@ Context::~Context() {
 }
 
 struct Server::Impl {
-  explicit Impl(ServerConfig config) : context(std::move(config)), acceptor(context.io), retention(context.io) {
+  explicit Impl(ServerConfig config) : context(std::move(config)), acceptor(context.io), retention(context.io), stale(context.io) {
     setLogLevel(context.config.log_level);
     const auto address = net::ip::make_address(context.config.listen_address);
     const net::ip::tcp::endpoint endpoint(address, context.config.port);
@@ -124,9 +125,23 @@ struct Server::Impl {
     });
   }
 
+  // Every second the writer looks for devices that went quiet (limits::checkStale): one alarm per silence.
+  void scheduleStaleCheck() {
+    if (context.config.stale_alarm_s == 0) return;
+    stale.expires_after(std::chrono::seconds(1));
+    stale.async_wait([this](beast::error_code error) {
+      if (error) return;
+      const int64_t now = nowNs();
+      const int64_t after = static_cast<int64_t>(context.config.stale_alarm_s) * 1'000'000'000;
+      context.writer.tryPush({[now, after](Database& db) { limits::checkStale(db, now, after); }, nullptr});
+      scheduleStaleCheck();
+    });
+  }
+
   Context context;
   net::ip::tcp::acceptor acceptor;
   net::steady_timer retention;
+  net::steady_timer stale;
   uint16_t port = 0;
   std::vector<std::thread> threads;
   std::mutex stop_mutex;
@@ -154,6 +169,7 @@ void Server::start() {
   impl_->started = true;
   impl_->accept();
   impl_->scheduleRetention();
+  impl_->scheduleStaleCheck();
   for (unsigned i = 0; i < impl_->context.config.io_threads; ++i) {
     impl_->threads.emplace_back([this] { impl_->context.io.run(); });
   }
@@ -194,6 +210,7 @@ void Server::stop() {
       beast::error_code ignored;
       impl_->acceptor.close(ignored);
       impl_->retention.cancel();
+      impl_->stale.cancel();
     });
     context.hub->closeAll();
     // Give the close handshakes a moment, then stop the loop whatever state the peers are in.

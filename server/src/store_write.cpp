@@ -161,7 +161,8 @@ BatchOutcome writeBatch(Database& db, const std::string& serial, int64_t seq, co
         .bind(8, bucket.max_t)
         .run();
   }
-  auto& update = db.cached("UPDATE devices SET last_batch_seq=?, last_seen_ns=max(last_seen_ns, ?) WHERE id=?");
+  auto& update = db.cached(
+      "UPDATE devices SET last_batch_seq=?1, last_seen_ns=max(last_seen_ns, ?2), last_batch_ns=?2 WHERE id=?3");
   update.bind(1, seq).bind(2, now_ns).bind(3, device_id).run();
   // Excursions and the slip flag are stored in the batch's own transaction: an acknowledged batch has its events.
   if (outcome.inserted > 0) limits::observe(db, serial, columns);

@@ -180,6 +180,7 @@ ServerConfig ServerFixture::makeConfig() {
   config.data_dir = (dir_.path() / "data").string();
   config.web_root = (dir_.path() / "web").string();
   config.log_level = "warn";
+  config.stale_alarm_s = 0;  // test data is often from long ago: no data_stale alarms unless a test asks for them
   configure(config);
   return config;
 }

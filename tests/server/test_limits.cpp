@@ -138,7 +138,7 @@ TEST_F(LimitsTest, StaleDataIsOneAlarmPerSilence) {
   json stale = events("data_stale");
   ASSERT_EQ(stale.size(), 1u);
   EXPECT_EQ(stale[0]["t_ns"], 4'000'000'000);
-  EXPECT_EQ(stale[0]["detail"]["last_sample_ns"], 1'000'000'000);
+  EXPECT_EQ(stale[0]["detail"]["last_batch_ns"], 1'000'000'000);
   EXPECT_TRUE(stale[0]["detail"]["end_ns"].is_null());
   batch({{0.0, kValid}}, 6'000'000'000);
   limits::checkStale(db_, 6'500'000'000, 3'000'000'000);

@@ -4,6 +4,7 @@
 #include <zlib.h>
 
 #include <algorithm>
+#include <thread>
 
 #include "compression.hpp"
 #include "rams/core/types.hpp"
@@ -163,6 +164,32 @@ TEST(Compression, AcceptEncodingAndRoundTrip) {
   EXPECT_GT(after_first, 0u);  // flushed: the first chunk is on its way before the rest exists
   ASSERT_TRUE(stream.write(text.substr(1000), true, pieces));
   EXPECT_EQ(gunzip(pieces), text);
+}
+
+class StaleAlarmTest : public LimitsRestTest {
+ protected:
+  void configure(ServerConfig& config) override { config.stale_alarm_s = 1; }
+};
+
+TEST_F(StaleAlarmTest, QuietDeviceRaisesOneAlarmEndedByItsNextBatch) {
+  const auto stale = [&] {
+    json out = json::array();
+    const json events = get(port_, "/api/v1/events?device=dev-1", viewer_token_).parsed()["events"];
+    for (const auto& e : events) {
+      if (e["kind"] == "data_stale") out.push_back(e);
+    }
+    return out;
+  };
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  while (stale().empty() && std::chrono::steady_clock::now() < deadline) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // more checks while still quiet: still one alarm
+  ASSERT_EQ(stale().size(), 1u);
+  EXPECT_TRUE(stale()[0]["detail"]["end_ns"].is_null());
+  ASSERT_TRUE(gateway_->send(makeBatch("dev-1", 2, kT0 + 1'000'000'000, 10)));
+  ASSERT_TRUE(waitAck(*gateway_, "dev-1", 2));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1300));
+  ASSERT_EQ(stale().size(), 1u);
+  EXPECT_TRUE(stale()[0]["detail"]["end_ns"].is_number());
 }
 
 TEST_F(LimitsRestTest, JsonIsGzippedWhenAccepted) {

@@ -47,6 +47,19 @@ await run('layout', async () => {
   check(moved === 0, `the chart moved by ${moved} px over 20 s`);
   check(cardMoved === 0, `the cards moved or resized by ${cardMoved} px over 20 s`);
 
+  // Frame rate and the JS heap after a garbage collection, four surfaces live (the figures in web/README.md).
+  const fps = await page.evaluate(() => new Promise((resolve) => {
+    let frames = 0; const start = performance.now();
+    const tick = () => { frames += 1; if (performance.now() - start < 2000) requestAnimationFrame(tick); else resolve(frames / 2); };
+    requestAnimationFrame(tick);
+  }));
+  const heapCdp = await page.context().newCDPSession(page);
+  await heapCdp.send('HeapProfiler.collectGarbage');
+  const { usedSize } = await heapCdp.send('Runtime.getHeapUsage');
+  log(`four surfaces live: ${fps.toFixed(1)} animation frames per second, JS heap after GC ${(usedSize / 1048576).toFixed(1)} MB`);
+  check(fps > 20, 'the chart keeps animating');
+  check(usedSize < 8 * 1048576, 'the JS heap stays under 8 MB');
+
   // Pause: the x span stays, the store keeps every sample; Resume: back to now.
   const scale = () => page.evaluate(() => window.ramsViews.live.plot.scales.x.max);
   const kept = () => page.evaluate((s) => window.ramsStore.devices.get(s).history.length, SERIALS[1]);

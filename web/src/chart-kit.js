@@ -1,7 +1,7 @@
 // What the live and the stored-test charts share: colours from the theme, the cursor read-out in UTC to the
 // millisecond with every surface's value, and the event markers (a line on the plot, a button above it).
 import uPlot from 'uplot';
-import { element, utcTime } from './format.js';
+import { element, STATUS, utcTime } from './format.js';
 import { eventText } from './events-view.js';
 
 const COLOURS = ['#4cc9f0', '#f9c74f', '#f28482', '#90be6d', '#c77dff', '#f8961e', '#43aa8b', '#ff70a6'];
@@ -26,6 +26,13 @@ export const timeSeries = { label: 'Time (UTC)', value: (u, t) => (t === null ||
 export function angleSeries(label, stroke, digits) {
   return { label, stroke, width: digits > 2 ? 1.5 : 2, spanGaps: true,
     value: (u, v) => (v === null || v === undefined ? '—' : `${v.toFixed(digits)} deg`) };
+}
+
+// A sample without an angle (no axis, or waiting for the first stop) is a gap, never a line at 0 deg. Status
+// unknown (-1, or absent: a downsampled span) draws the value as the server gave it.
+export function plotDegrees(angle_rad, status) {
+  const meaningless = Number.isInteger(status) && status >= 0 && (!(status & STATUS.axisValid) || (status & STATUS.awaitingStop));
+  return meaningless ? null : (angle_rad * 180) / Math.PI;
 }
 
 // Markers: getMarkers() -> [{ id, t_s, kind, text }]; onOpen(marker) when one is clicked. The buttons sit in a

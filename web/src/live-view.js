@@ -3,7 +3,7 @@
 // filling) or show a stored span of the selected devices (min/max downsampled at the plot's pixel width).
 import uPlot from 'uplot';
 import { api } from './api.js';
-import { angleSeries, colour, eventMarkers, markerPlugin, themedAxes, timeSeries, utcDate } from './chart-kit.js';
+import { angleSeries, colour, eventMarkers, markerPlugin, plotDegrees, themedAxes, timeSeries, utcDate } from './chart-kit.js';
 import { createDial } from './dial.js';
 import { age, degrees, element, localTime, STATUS, utcTime, vector } from './format.js';
 import { setZero } from './calibration-view.js';
@@ -120,7 +120,7 @@ export class LiveView {
       if (this.history?.from_s !== from_s) return;  // another range was chosen meanwhile
       const tables = answers.map((answer) => {
         const series = answer.series?.[0] ?? { t_ns: [], angle_rad: [] };
-        return [series.t_ns.map((t) => t / 1e9), series.angle_rad.map((a) => (a * 180) / Math.PI)];
+        return [series.t_ns.map((t) => t / 1e9), series.angle_rad.map((a, i) => plotDegrees(a, series.status?.[i]))];
       });
       this.plot.setData(tables.length === 1 ? tables[0] : tables.length ? uPlot.join(tables) : [[]], false);
       this.plot.setScale('x', { min: from_s, max: to_s });
@@ -320,9 +320,7 @@ export class LiveView {
         for (let i = 0; i < times.length; i += 1) {
           if (status[i] > 0 && (status[i] & STATUS.stepDetected)) this.steps.push({ t: times[i], deg: (angles[i] * 180) / Math.PI, colour: this.cards.get(serial).colour });
         }
-        // A sample without an angle (no axis, or waiting for the first stop) is a gap, not a line at 0 deg.
-        return [times, angles.map((a, i) => (status[i] >= 0 && (!(status[i] & STATUS.axisValid) || (status[i] & STATUS.awaitingStop))
-          ? null : (a * 180) / Math.PI))];
+        return [times, angles.map((a, i) => plotDegrees(a, status[i]))];
       });
       this.chartBox.dataset.steps = String(this.steps.length);
       const data = tables.length === 1 ? tables[0] : tables.length ? uPlot.join(tables) : [[]];

@@ -3,7 +3,7 @@
 // the test's events as markers, CSV download of exactly the span shown.
 import uPlot from 'uplot';
 import { api, exportUrl } from './api.js';
-import { angleSeries, colour, eventMarkers, markerPlugin, themedAxes, timeSeries, utcDate } from './chart-kit.js';
+import { angleSeries, colour, eventMarkers, markerPlugin, plotDegrees, themedAxes, timeSeries, utcDate } from './chart-kit.js';
 import { duration, element, localTime, preciseTime } from './format.js';
 import { drawLimits, rangeWithLimits } from './limits.js';
 import { POINTS_PER_PIXEL } from './live-view.js';
@@ -229,7 +229,7 @@ function spanSeconds(series) {
 }
 
 function toPlotData(series) {
-  const tables = series.map((s) => [s.t_ns.map((t) => t / 1e9), s.angle_rad.map((a) => (a * 180) / Math.PI)]);
+  const tables = series.map((s) => [s.t_ns.map((t) => t / 1e9), s.angle_rad.map((a, i) => plotDegrees(a, s.status?.[i]))]);
   if (!tables.length) return [[]];
   return tables.length === 1 ? tables[0] : uPlot.join(tables);
 }

@@ -28,6 +28,7 @@ struct ServerConfig {
   unsigned live_tick_ms = 10;
   unsigned command_timeout_ms = 30'000;    // default command timeout when a request gives none, ms
   unsigned retention_days = 0;             // measurements older than this are deleted hourly; 0 = keep forever
+  unsigned stale_alarm_s = 10;             // a device without a new sample for this long raises data_stale; 0 = off
   // A batch seq more than this past its device's last committed one is refused and the gateway closed: an
   // honest gateway is never further ahead than its in-flight window (wire seqs are u63).
   uint64_t max_seq_ahead = 1'000'000;
