@@ -1,6 +1,6 @@
 // The live chart an engineer works with: in the first screenful on a laptop and a phone, not moving while the
 // cards change state, pause (the buffer keeps filling), the UTC cursor read-out, the history range picker asking
-// for 2 points per pixel, and what a cold load of four surfaces transfers.
+// for 2 points per pixel, what a cold load of four surfaces transfers, and the light/print theme.
 import { artifact, check, log, openBrowser, rest, run, startChain, waitFor } from './harness.mjs';
 
 const SERIALS = ['RAMS-SIM-0001', 'RAMS-SIM-0002', 'RAMS-SIM-0003', 'RAMS-SIM-0004'];
@@ -123,5 +123,15 @@ await run('layout', async () => {
   const phone = await box();
   check(phone.y >= 0 && phone.y + phone.height <= 844, `chart within the first 844 px on a phone (${phone.y.toFixed(0)}-${(phone.y + phone.height).toFixed(0)})`);
   await page.screenshot({ path: artifact('layout-phone.png') });
+
+  // Light theme, and print (which hides the controls): the chart stays, drawn in the light theme's colours.
+  await page.setViewportSize({ width: 1366, height: 768 });
+  await page.click('#theme-button');
+  const background = await page.evaluate(() => getComputedStyle(document.documentElement).backgroundColor);
+  check(background === 'rgb(255, 255, 255)', `light theme (${background})`);
+  await page.emulateMedia({ media: 'print' });
+  check(await page.locator('#live-pause').isHidden() && await page.locator('#strip-chart canvas').isVisible(), 'print: controls hidden, the chart kept');
+  await page.screenshot({ path: artifact('layout-print.png') });
+  await page.emulateMedia({ media: 'screen' });
   check(!page.errors, 'no page errors');
 });

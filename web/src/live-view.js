@@ -116,11 +116,12 @@ export class LiveView {
     const maxPoints = this.maxPoints();
     this.chartBox.dataset.maxPoints = String(maxPoints);
     await operatorAction(async () => {
-      const answers = await Promise.all(this.plotSerials.map((serial) => api.range(serial, from_s * 1e9, to_s * 1e9, maxPoints)));
+      const answers = await Promise.all(this.plotSerials.map(async (serial) => ({ ...(await api.range(serial, from_s * 1e9, to_s * 1e9, maxPoints)), serial })));
       if (this.history?.from_s !== from_s) return;  // another range was chosen meanwhile
       const tables = answers.map((answer) => {
         const series = answer.series?.[0] ?? { t_ns: [], angle_rad: [] };
-        return [series.t_ns.map((t) => t / 1e9), series.angle_rad.map((a, i) => plotDegrees(a, series.status?.[i]))];
+        const unknown = this.hasNoAxis(answer.serial) ? 0 : undefined;
+        return [series.t_ns.map((t) => t / 1e9), series.angle_rad.map((a, i) => plotDegrees(a, series.status?.[i] ?? unknown))];
       });
       this.plot.setData(tables.length === 1 ? tables[0] : tables.length ? uPlot.join(tables) : [[]], false);
       this.plot.setScale('x', { min: from_s, max: to_s });
@@ -302,6 +303,11 @@ export class LiveView {
     if (this.history) this.showHistory(this.history.from_s, this.history.to_s);
   }
 
+  hasNoAxis(serial) {
+    const device = this.store.devices.get(serial);
+    return !device?.axis && !((device?.status ?? 0) & STATUS.axisValid);
+  }
+
   limitEntries() {
     return (this.plotSerials ?? []).map((serial) => ({ limits: this.store.devices.get(serial)?.limits, colour: this.cards.get(serial).colour }));
   }
@@ -320,7 +326,9 @@ export class LiveView {
         for (let i = 0; i < times.length; i += 1) {
           if (status[i] > 0 && (status[i] & STATUS.stepDetected)) this.steps.push({ t: times[i], deg: (angles[i] * 180) / Math.PI, colour: this.cards.get(serial).colour });
         }
-        return [times, angles.map((a, i) => plotDegrees(a, status[i]))];
+        // Downsampled history has no status (-1): for a device without an axis now it is no angle either.
+        const unknown = this.hasNoAxis(serial) ? 0 : -1;
+        return [times, angles.map((a, i) => plotDegrees(a, status[i] < 0 ? unknown : status[i]))];
       });
       this.chartBox.dataset.steps = String(this.steps.length);
       const data = tables.length === 1 ? tables[0] : tables.length ? uPlot.join(tables) : [[]];
