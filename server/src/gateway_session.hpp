@@ -15,9 +15,6 @@ namespace rams::server::gateway_detail {
 // Gateways are trusted peers, but a connection that cannot keep up with its acks is closed rather than buffered.
 constexpr size_t kMaxGatewayQueue = 8192;
 constexpr auto kBackpressureRetry = std::chrono::milliseconds(2);
-// A connection that has not sent a valid gateway_hello by then is closed, so that peers which never
-// authenticate cannot hold connection slots.
-constexpr auto kHelloTimeout = std::chrono::seconds(10);
 // The error a job gets when its connection closed before the writer took it: not a storage failure.
 inline const std::string kNotQueued = "gateway connection closed while the writer queue was full";
 
@@ -41,12 +38,15 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     ws_.text(true);
     ws_.async_accept(request, [self = this->shared_from_this()](beast::error_code error) {
       if (error) return;
-      self->hello_deadline_.expires_after(kHelloTimeout);
+      // Until its gateway_hello is accepted the connection is pending: the deadline counted from accept stands,
+      // so that peers which never authenticate cannot hold places.
+      self->hello_deadline_.expires_at(self->slot_.handshakeDeadline());
       self->hello_deadline_.async_wait([weak = std::weak_ptr<GatewaySession>(self)](beast::error_code waited) {
         auto session = weak.lock();
         if (waited || !session || !session->gateway_id_.empty()) return;
         ++session->context_.metrics.protocol_errors;
-        log(LogLevel::warn, "gateway_rejected", {{"reason", "no gateway_hello within 10 s"}});
+        log(LogLevel::warn, "gateway_rejected",
+            {{"peer", session->slot_.address()}, {"reason", "no gateway_hello within --handshake-timeout of accept"}});
         session->closeNow(websocket::close_code::policy_error);
       });
       self->read();
@@ -154,7 +154,43 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
       onHello(message);
       return;
     }
+    // A gateway speaks only for the devices it owns (Hub::claimDevice), whatever the message.
+    const std::string refused_by = std::visit(
+        [this](auto& m) -> std::string {
+          if constexpr (requires { m.device; }) {
+            return context_.hub->claimDevice(m.device, gateway_id_);
+          } else {
+            return "";
+          }
+        },
+        message);
+    if (!refused_by.empty()) {
+      refuseDevice(message, refused_by);
+      read();
+      return;
+    }
     std::visit([this](auto& m) { handle(m); }, message);
+  }
+
+  void refuseDevice(const pj::Message& message, const std::string& owner) {
+    const std::string device = std::visit(
+        [](const auto& m) -> std::string {
+          if constexpr (requires { m.device; }) return m.device;
+          else return "";
+        },
+        message);
+    ++context_.metrics.protocol_errors;
+    ++context_.metrics.device_claims_refused;
+    // Once a minute per device: a gateway repeats a refused batch until someone acts.
+    const auto now = std::chrono::steady_clock::now();
+    if (auto& last = refusal_logged_[device]; now - last > std::chrono::minutes(1) || last.time_since_epoch().count() == 0) {
+      last = now;
+      log(LogLevel::warn, "device_claim_refused",
+          {{"gateway", gateway_id_}, {"device", device}, {"owner", owner},
+           {"fix", "if the device really moved: PATCH /api/v1/devices/" + device + " {\"gateway_id\": \"\"} (admin)"}});
+    }
+    sendError(pj::ErrorCode::not_allowed,
+              "device " + device + " belongs to gateway " + owner + "; an admin can release it", "device");
   }
 
   void onHello(pj::Message& message) {
@@ -167,8 +203,8 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     }
     std::optional<TokenInfo> token;
     try {
-      auto lease = context_.readers.acquire();
-      token = store::findToken(lease.db(), hashToken(hello->token));
+      auto lease = context_.session_readers.acquire();
+      token = store::findToken(lease.db(), hello->token);
     } catch (const std::exception& error) {
       log(LogLevel::error, "gateway_auth_failed", {{"reason", error.what()}});
     }
@@ -179,9 +215,26 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
       closeWith(websocket::close_code::policy_error);
       return;
     }
+    // A gateway token is named after the one gateway id it speaks for.
+    if (token->name != hello->gateway_id) {
+      ++context_.metrics.auth_failures;
+      log(LogLevel::warn, "gateway_rejected",
+          {{"gateway", hello->gateway_id}, {"token", token->name}, {"reason", "token names another gateway id"}, {"tls", kIsTls<Stream>}});
+      sendError(pj::ErrorCode::unauthorized,
+                "this token speaks for gateway '" + token->name + "', not '" + hello->gateway_id + "'", "gateway_id");
+      closeWith(websocket::close_code::policy_error);
+      return;
+    }
     if (hello->max_version < pj::kMinProtocolVersion || hello->min_version > pj::kProtocolVersion) {
       sendError(pj::ErrorCode::unsupported_version, "no protocol version in common", "max_version");
       closeWith(websocket::close_code::policy_error);
+      return;
+    }
+    if (!slot_.become(ConnectionClass::gateway)) {
+      sendError(pj::ErrorCode::busy,
+                "the server's gateway budget (--max-gateway-connections " +
+                    std::to_string(context_.config.max_gateway_connections) + ") is full; try again later");
+      closeWith(websocket::close_code::try_again_later);
       return;
     }
     gateway_id_ = hello->gateway_id;
@@ -447,7 +500,11 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
   }
 
   void handle(pj::CommandResult& result) {
-    context_.hub->commandResult(result);
+    if (!context_.hub->commandResult(result, gateway_id_)) {
+      ++context_.metrics.protocol_errors;
+      log(LogLevel::warn, "command_result_refused", {{"gateway", gateway_id_}, {"command", result.id}});
+      sendError(pj::ErrorCode::not_allowed, "command " + result.id + " was not sent to this gateway", "id", result.id);
+    }
     read();
   }
 
@@ -458,6 +515,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     read();
   }
 
+  std::map<std::string, std::chrono::steady_clock::time_point> refusal_logged_;  // device -> last log
   Context& context_;
   websocket::stream<Stream> ws_;
   ConnectionSlot slot_;

@@ -3,6 +3,7 @@
 // streams a CSV export chunk by chunk, or serves a static file. Requests on one connection are handled one at a
 // time. A template on the stream: included only by http_session_plain.cpp and http_session_tls.cpp.
 #pragma once
+#include <algorithm>
 #include <fstream>
 
 #include "api.hpp"
@@ -19,6 +20,55 @@ constexpr size_t kCsvChunkBytes = 64 * 1024;
 inline const beast::error_category& kHttpErrors = http::make_error_code(http::error::bad_target).category();
 // close_notify is sent and the peer's awaited at most this long before the socket closes.
 constexpr auto kTlsShutdownTimeout = std::chrono::seconds(5);
+
+// On every answer: the dashboard loads only its own files (its icon is a data: URL), no page may frame it, and
+// no URL leaks to another site in a Referer.
+template <class Body>
+void addSecurityHeaders(http::response<Body>& response) {
+  response.set("Content-Security-Policy",
+               "default-src 'self'; img-src 'self' data:; frame-ancestors 'none'; base-uri 'none'; form-action 'self'");
+  response.set("Referrer-Policy", "no-referrer");
+  response.set("X-Content-Type-Options", "nosniff");
+  response.set("X-Frame-Options", "DENY");
+}
+
+// The Host header without its port ("[::1]:8080" -> "::1").
+inline std::string hostName(std::string_view host) {
+  if (host.starts_with('[')) {
+    const auto close = host.find(']');
+    return std::string(host.substr(1, close == std::string_view::npos ? std::string_view::npos : close - 1));
+  }
+  return std::string(host.substr(0, host.find(':')));
+}
+
+// Bound to a non-loopback address, a request must name this server: an IP literal, localhost or an
+// --allowed-host. A page on attacker.example whose name was re-pointed at this server (DNS rebinding) sends
+// Host: attacker.example and is refused.
+inline bool hostAllowed(const ServerConfig& config, std::string_view host_header) {
+  beast::error_code error;
+  const auto listen = net::ip::make_address(config.listen_address, error);
+  if (!error && listen.is_loopback()) return true;
+  if (host_header.empty()) return true;  // HTTP/1.0; browsers always send Host
+  std::string host = hostName(host_header);
+  for (auto& c : host) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  net::ip::make_address(host, error);
+  if (!error || host == "localhost") return true;
+  return std::any_of(config.allowed_hosts.begin(), config.allowed_hosts.end(), [&](const std::string& allowed) {
+    return beast::iequals(allowed, host);
+  });
+}
+
+// A browser opening /ws/live from another site's page: its Origin is neither this server (as the browser
+// named it in Host, either scheme: a TLS proxy in front changes it) nor an --allowed-origin. No Origin: not a
+// browser (gateway, tool), allowed.
+inline bool originAllowed(const ServerConfig& config, const Request& request) {
+  const auto origin = request[http::field::origin];
+  if (origin.empty()) return true;
+  const std::string host(request[http::field::host]);
+  if (beast::iequals(origin, "http://" + host) || beast::iequals(origin, "https://" + host)) return true;
+  return std::any_of(config.allowed_origins.begin(), config.allowed_origins.end(),
+                     [&](const std::string& allowed) { return beast::iequals(allowed, origin); });
+}
 
 template <class Stream>
 class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
@@ -48,7 +98,9 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
   // TLS: the handshake first (the detection's bytes are its start), bounded by tls_handshake_timeout_s.
   void start() {
     if constexpr (kIsTls<Stream>) {
-      beast::get_lowest_layer(stream_).expires_after(std::chrono::seconds(context_.config.tls_handshake_timeout_s));
+      beast::get_lowest_layer(stream_).expires_at(
+          std::min(slot_.handshakeDeadline(),
+                   std::chrono::steady_clock::now() + std::chrono::seconds(context_.config.tls_handshake_timeout_s)));
       // A bound member, not a lambda: Beast 1.81 constrains this overload's handler as void(error_code), which
       // only a variadic call operator satisfies (the handler is called with (error_code, bytes used)).
       stream_.async_handshake(Stream::server, buffer_.data(),
@@ -72,14 +124,69 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
     read();
   }
 
+  // A request must arrive whole within a fixed deadline, never one renewed per byte: for a new connection the
+  // handshake deadline counted from accept, on a kept-alive one --handshake-timeout from the request's first
+  // byte, which may take --idle-timeout to come.
   void read() {
+    if (slot_.kind() == ConnectionClass::pending) {
+      readRequest(slot_.handshakeDeadline());
+      return;
+    }
+    if (buffer_.size() > 0) {
+      readRequest(std::chrono::steady_clock::now() + std::chrono::seconds(context_.config.handshake_timeout_s));
+      return;
+    }
+    beast::get_lowest_layer(stream_).expires_after(std::chrono::seconds(context_.config.idle_timeout_s));
+    stream_.async_read_some(buffer_.prepare(16 * 1024), [self = this->shared_from_this()](beast::error_code error, size_t n) {
+      self->buffer_.commit(n);
+      if (error) {
+        self->close();
+        return;
+      }
+      self->readRequest(std::chrono::steady_clock::now() + std::chrono::seconds(self->context_.config.handshake_timeout_s));
+    });
+  }
+
+  void readRequest(std::chrono::steady_clock::time_point deadline) {
     parser_.emplace();
     parser_->header_limit(16 * 1024);
     parser_->body_limit(context_.config.max_body_bytes);
-    beast::get_lowest_layer(stream_).expires_after(std::chrono::seconds(context_.config.idle_timeout_s));
+    beast::get_lowest_layer(stream_).expires_at(deadline);
     http::async_read(stream_, buffer_, *parser_, [self = this->shared_from_this()](beast::error_code error, size_t) {
       self->onRead(error);
     });
+  }
+
+  // A request without a token puts the connection in the anonymous class, one with a token in the operator
+  // class (a token that then fails authentication gets its 401 and the connection closes, see runApi); an
+  // operator connection stays one for its static files. False: that budget is full, answered 503 and closed.
+  bool classify(const Request& request, bool has_token) {
+    const ConnectionClass wanted = has_token || slot_.kind() == ConnectionClass::operator_
+                                       ? ConnectionClass::operator_
+                                       : ConnectionClass::anonymous;
+    return admitAs(wanted, request);
+  }
+
+  bool admitAs(ConnectionClass wanted, const Request& request) {
+    if (slot_.become(wanted)) return true;
+    const bool per_address = wanted == ConnectionClass::anonymous &&
+                             context_.admission.count(ConnectionClass::anonymous) < context_.admission.limit(wanted);
+    const std::string budget = per_address ? "--max-connections-per-address " + std::to_string(context_.admission.perAddressLimit())
+                                           : "--max-" + std::string(connectionClassName(wanted)) + "-connections " +
+                                                 std::to_string(context_.admission.limit(wanted));
+    ++context_.metrics.http_errors_5xx;
+    auto response = errorResponse(http::status::service_unavailable, "busy",
+                                  "the server is at its " + std::string(connectionClassName(wanted)) +
+                                      " connection budget (" + budget + "); try again later",
+                                  request.version(), false);
+    response.set(http::field::retry_after, "5");
+    send(std::move(response));
+    return false;
+  }
+
+  static bool carriesToken(const Request& request, const std::vector<std::pair<std::string, std::string>>& query) {
+    if (request[http::field::authorization].starts_with("Bearer ") && request[http::field::authorization].size() > 7) return true;
+    return std::any_of(query.begin(), query.end(), [](const auto& item) { return item.first == "token" && !item.second.empty(); });
   }
 
   void onRead(beast::error_code error) {
@@ -105,6 +212,18 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
     std::string path;
     std::vector<std::pair<std::string, std::string>> query;
     const bool target_ok = splitTarget(request.target(), path, query);
+    if (!hostAllowed(context_.config, request[http::field::host])) {
+      ++context_.metrics.http_errors_4xx;
+      log(LogLevel::warn, "host_refused", {{"peer", peer_}, {"host", std::string(request[http::field::host])}});
+      send(errorResponse(http::status::bad_request, "bad_host",
+                         "Host '" + std::string(request[http::field::host]) +
+                             "' is not this server's name; the operator can allow it with --allowed-host",
+                         request.version(), false));
+      return;
+    }
+    // A gateway stays pending until its hello; /ws/live is classified once its token has been checked.
+    const bool upgrade_pending = websocket::is_upgrade(request) && target_ok && (path == "/ws/gateway" || path == "/ws/live");
+    if (!upgrade_pending && !classify(request, carriesToken(request, query))) return;
     if (websocket::is_upgrade(request)) {
       upgrade(std::move(request), target_ok ? path : "");
       return;
@@ -116,6 +235,17 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
       return;
     }
     if (target_ok && (path.starts_with("/api/") || path == "/healthz" || path == "/metrics")) {
+      // A write's body is JSON, said so: a form or a text/plain body (what another site's page can send without
+      // asking) is refused before anything else.
+      const auto media = request[http::field::content_type].substr(0, request[http::field::content_type].find(';'));
+      if (request.method() != http::verb::get && request.method() != http::verb::head && !request.body().empty() &&
+          !beast::iequals(beast::string_view(media.data(), media.size()), "application/json")) {
+        ++context_.metrics.http_errors_4xx;
+        send(errorResponse(http::status::unsupported_media_type, "unsupported_media_type",
+                           "a request body must be sent as Content-Type: application/json", request.version(),
+                           request.keep_alive()));
+        return;
+      }
       runApi(std::move(request));
       return;
     }
@@ -130,6 +260,15 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
       return;
     }
     if (path == "/ws/live") {
+      if (!originAllowed(context_.config, request)) {
+        ++context_.metrics.http_errors_4xx;
+        log(LogLevel::warn, "origin_refused", {{"peer", peer_}, {"origin", std::string(request[http::field::origin])}});
+        send(errorResponse(http::status::forbidden, "bad_origin",
+                           "a page from " + std::string(request[http::field::origin]) +
+                               " may not open /ws/live; the operator can allow it with --allowed-origin",
+                           request.version(), false));
+        return;
+      }
       // Token lookup touches the database: off the network thread.
       auto shared_request = std::make_shared<Request>(std::move(request));
       net::post(context_.query_pool, [self = this->shared_from_this(), shared_request] {
@@ -139,6 +278,10 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
             ++self->context_.metrics.http_errors_4xx;
             self->send(errorResponse(http::status::unauthorized, "unauthorized", "a valid token is required for /ws/live",
                                      shared_request->version(), false));
+            return;
+          }
+          const auto kind = principal->anonymous ? ConnectionClass::anonymous : ConnectionClass::operator_;
+          if (!self->admitAs(kind, *shared_request)) {
             return;
           }
           startLiveSession<Stream>(self->context_, std::move(self->stream_), std::move(*shared_request), std::move(self->slot_),
@@ -160,6 +303,8 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
       if (!result->csv) gzipResponse(*shared_request, result->response);
       net::post(self->stream_.get_executor(), [self, result, gzip] {
         const unsigned status = result->response.result_int();
+        // A rejected token does not keep the operator place it was given on trust.
+        if (status == 401) result->response.keep_alive(false);
         if (status >= 500) ++self->context_.metrics.http_errors_5xx;
         else if (status >= 400) ++self->context_.metrics.http_errors_4xx;
         if (result->csv) {
@@ -209,6 +354,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
   }
 
   void send(Response response) {
+    addSecurityHeaders(response);
     auto shared = std::make_shared<Response>(std::move(response));
     beast::get_lowest_layer(stream_).expires_after(std::chrono::seconds(30));
     http::async_write(stream_, *shared, [self = this->shared_from_this(), shared](beast::error_code error, size_t) {
@@ -240,6 +386,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
       csv_response_->keep_alive(false);
       csv_response_->set(http::field::connection, "close");
     }
+    addSecurityHeaders(*csv_response_);
     csv_serializer_ = std::make_shared<http::response_serializer<http::empty_body>>(*csv_response_);
     csv_ = result->csv;
     beast::get_lowest_layer(stream_).expires_after(std::chrono::seconds(30));

@@ -116,7 +116,11 @@ ALTER TABLE devices ADD COLUMN positive_direction TEXT NOT NULL DEFAULT '';
 ALTER TABLE devices ADD COLUMN zero TEXT;       -- JSON {reference_mps2, source, set_ns, set_by}; NULL = no zero
 ALTER TABLE devices ADD COLUMN proposal TEXT;   -- JSON of the pending calibration result; NULL = none waits
 )sql",
-    // v4: travel limits per surface (test_id 0: the device's own; else a test's override), an acknowledgement on
+    // v4: tokens are stored as SHA-256(salt || token) with a salt per token; older rows keep salt '' (plain SHA-256).
+    R"sql(
+ALTER TABLE tokens ADD COLUMN salt TEXT NOT NULL DEFAULT '';
+)sql",
+    // v5: travel limits per surface (test_id 0: the device's own; else a test's override), an acknowledgement on
     // each event (alarms), the audit trail of who changed a limit or acknowledged an alarm, and when the newest
     // batch of each device arrived (hellos and link status move last_seen_ns, not this).
     R"sql(

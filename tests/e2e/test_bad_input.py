@@ -1,7 +1,9 @@
 """Hostile input against a running server while a device streams through a gateway: malformed and oversized
 WebSocket messages (gateway and live endpoints), wrong tokens, bad HTTP paths, parameters and huge bodies, and a
-live client that subscribes to everything and never reads. The server must answer each with a clear error, keep
-serving (healthz stays fast, the device's rows arrive exactly), and its RSS must stay bounded."""
+live client that subscribes to everything and never reads; then floods (idle sockets, slowloris, a million
+subscribed names, stalled CSV downloads, huge queries) from another address (::1; the honest clients use
+127.0.0.1). The server must answer each with a clear error, keep serving (healthz stays fast, the device's rows
+arrive exactly), and its RSS must stay bounded."""
 import asyncio
 import json
 import socket
@@ -9,6 +11,7 @@ import time
 
 import websockets
 
+from floods import idle_sockets, slow_reader, slowloris, stalled_downloads, subscribe_flood
 from harness import System, TestFailure, check, log, main, wait_until
 
 SERIAL = "RAMS-E2E-BAD"
@@ -56,31 +59,11 @@ def raw_http(port, data, timeout=10):
         return b"".join(chunks)
 
 
-async def slow_reader(port, token, stop):
-    """Subscribes to everything and never reads: the server must bound what it queues for this client."""
-    sock = socket.socket()
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # before connect: a small TCP window
-    sock.setblocking(False)
-    await asyncio.get_running_loop().sock_connect(sock, ("127.0.0.1", port))
-    reader, writer = await asyncio.open_connection(sock=sock)
-    key = "dGhlIHNhbXBsZSBub25jZQ=="
-    writer.write((f"GET /ws/live?token={token} HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\n"
-                  f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n").encode())
-    response = await asyncio.wait_for(reader.readuntil(b"\r\n\r\n"), 10)
-    check(response.startswith(b"HTTP/1.1 101"), f"slow reader handshake: {response[:80]!r}")
-    payload = json.dumps({"v": 1, "type": "subscribe", "devices": ["*"], "max_rate_hz": 1000}).encode()
-    mask = b"\x01\x02\x03\x04"
-    frame = bytes([0x81, 0x80 | len(payload)]) + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
-    writer.write(frame)
-    await writer.drain()
-    await stop.wait()
-    writer.close()
-
-
 async def test():
     async with System("bad-input") as s:
+        # On :: as well, so that the floods can come from ::1 and the per-address cap tell them apart.
         await s.start_server(["--max-message-bytes", str(MAX_MESSAGE), "--max-body-bytes", "65536",
-                              "--live-max-rate", "1000", "--live-queue", "64"])
+                              "--live-max-rate", "1000", "--live-queue", "64", "--listen", "::"])
         port = s.server_port
         sim = s.start_sim(SERIAL)
         gateway = await s.start_gateway("gw-bad", [SERIAL])
@@ -143,6 +126,60 @@ async def test():
             check(time.monotonic() - started < 2, "healthz took more than 2 s during the attack")
             log(f"round {round_number + 1}: server RSS {s.server.rss_kib()} KiB")
 
+        # Floods from ::1, each bounded to seconds, while the device keeps streaming from 127.0.0.1.
+        def healthz_ms():
+            started = time.monotonic()
+            check(status_of("GET", "/healthz", token=None) == 200, "healthz failed during a flood")
+            return (time.monotonic() - started) * 1000
+
+        idle = await idle_sockets(port, 300)
+        check(len(idle) == 300, f"only {len(idle)} of 300 idle sockets connected")
+        await asyncio.sleep(0.5)
+        ms = healthz_ms()
+        check(ms < 2000, f"healthz took {ms:.0f} ms behind 300 idle sockets")
+        check(status_of("GET", "/api/v1/devices", token=s.viewer) == 200, "REST refused behind 300 idle sockets")
+        log(f"flood: 300 idle sockets from ::1, healthz {ms:.0f} ms")
+        for sock in idle:
+            sock.close()
+        await asyncio.sleep(0.5)
+        closes = await asyncio.gather(*(slowloris(port, 15) for _ in range(10)))
+        check(max(closes) < 8, f"slowloris connections held for {max(closes):.1f} s")
+        check(min(closes) > 3, f"slowloris closed after {min(closes):.1f} s: refused, not timed out")
+        log(f"flood: 10 slowloris clients closed after {min(closes):.1f}-{max(closes):.1f} s")
+
+        def subscribed_names():
+            _, text = s.http("GET", "/metrics", token=s.viewer)
+            return next(float(l.split()[1]) for l in text.decode().splitlines() if l.startswith("rams_subscribed_names "))
+
+        held = [0]
+
+        async def count_held():
+            held[0] = subscribed_names()
+
+        # 40 x 256 distinct names, ten times the cap, bounded in time (this build takes ~75 ms per refused subscribe
+        # under load; a million names once cost 226 MB, bench/server/attacks.py FLOOD=4000 sends them)
+        names, cut = await subscribe_flood(port, s.viewer, 40, while_open=count_held)
+        if cut:
+            log(f"flood: the subscriber was cut after {names} names ({cut})")
+        held = held[0]
+        check(held <= 1024, f"{held:.0f} names subscribed after a flood of {names}")
+        log(f"flood: {names} subscribed names sent, {held:.0f} held, {subscribed_names():.0f} after the socket closed")
+
+        stalled = await stalled_downloads(port, s.viewer, SERIAL, 6)
+        check(len(stalled) == 6, f"only {len(stalled)} of 6 stalled downloads connected")
+        await asyncio.sleep(1)
+        started = time.monotonic()
+        check(status_of("GET", "/api/v1/devices", token=s.viewer) == 200, "REST refused behind stalled downloads")
+        ms = (time.monotonic() - started) * 1000
+        check(ms < 2000, f"REST took {ms:.0f} ms behind 6 stalled downloads")
+        log(f"flood: 6 stalled CSV downloads, REST {ms:.0f} ms")
+        codes = await asyncio.gather(*(asyncio.to_thread(status_of, "GET",
+                                      f"/api/v1/devices/{SERIAL}/measurements?from_ns=0&max_points=1000000")
+                                      for _ in range(4)))
+        check(all(code == 400 for code in codes), f"max_points=1000000 answered {codes}")
+        for sock in stalled:
+            sock.close()
+
         # Meanwhile a normal browser still gets fresh live data. (The slow readers' data first fills the loopback
         # socket buffers, about 4 MiB each, before the server's per-browser queue has to drop: more than this
         # test's time at this rate; server/tests cover the drop path.)
@@ -157,7 +194,7 @@ async def test():
                     check(age_ms < 2000, f"live data {age_ms:.0f} ms old during the attack")
                     log(f"normal browser: live data {age_ms:.0f} ms old")
                     break
-        status, metrics = s.http("GET", "/metrics")
+        status, metrics = s.http("GET", "/metrics", token=s.viewer)
         queued = [l for l in metrics.decode().splitlines() if l.startswith(("rams_live_queued_bytes", "rams_live_dropped"))]
         log(f"server metrics: {queued}")
         rss_end = s.server.rss_kib()

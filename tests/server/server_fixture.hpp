@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -68,6 +69,29 @@ struct RawResult {
 };
 RawResult rawExchange(uint16_t port, const std::string& bytes, std::chrono::milliseconds timeout);
 
+// A plain TCP socket held open (idle sockets, slowloris, clients that never read), POSIX calls only.
+class RawSocket {
+ public:
+  // The address the test clients use (127.0.0.1), or ::1 for an attacker the per-address cap must tell apart
+  // (the server then has to listen on ::).
+  enum From { kHonest, kAttacker };
+  RawSocket(uint16_t port, From from = kHonest);
+  ~RawSocket();
+  RawSocket(const RawSocket&) = delete;
+  RawSocket& operator=(const RawSocket&) = delete;
+
+  bool connected() const { return connected_; }
+  bool send(const std::string& bytes);
+  // True once the server has closed (or reset) the connection; does not wait. Data the server sent is skipped.
+  bool closedByServer();
+  // Waits up to timeout for the server to close the connection; returns how long it took, or nullopt.
+  std::optional<std::chrono::milliseconds> waitClosed(std::chrono::milliseconds timeout);
+
+ private:
+  int fd_ = -1;
+  bool connected_ = false;
+};
+
 // With the openssl command-line tool in dir: ca.pem (+ ca.key); server.pem/server.key for IP 127.0.0.1 and DNS
 // localhost signed by it; expired.pem (same key, valid only on 2020-01-01); other.key (matches nothing).
 // Returns false (see dir/openssl.log) when openssl fails.
@@ -83,7 +107,7 @@ class WsClient {
   WsClient& operator=(const WsClient&) = delete;
   bool connected() const;
 
-  bool write(const std::string& text);
+  bool write(const std::string& text, bool binary = false);  // binary: as a binary frame
   template <class T>
   bool send(const T& message) {
     return write(pj::serialize(message));
@@ -94,6 +118,7 @@ class WsClient {
   std::optional<pj::Message> readMessage(std::chrono::milliseconds timeout = std::chrono::milliseconds(5000));
   // Numeric WebSocket close code the peer sent (0 when none).
   unsigned closeCode() const;
+  std::string closeReason() const;  // the reason text of the peer's close frame
 
   struct Impl;  // clients.hpp
 
@@ -114,17 +139,21 @@ class ServerFixture : public ::testing::Test {
 
   // A connected, welcomed gateway.
   std::unique_ptr<WsClient> connectGateway(const std::string& id = "gw-1");
+  // The token of gateway id (a gateway token speaks for the id it is named after), created on first use.
+  std::string gatewayToken(const std::string& id);
   static pj::MeasurementBatch makeBatch(const std::string& device, uint64_t seq, int64_t t0_ns, size_t count,
                                         int64_t step_ns = 1'000'000);
   // Reads until an ack for the device with at least seq arrives.
   static bool waitAck(WsClient& client, const std::string& device, uint64_t seq,
                       std::chrono::milliseconds timeout = std::chrono::milliseconds(10000));
-  int64_t storedRows(const std::string& device);
+  int64_t storedRows(const std::string& device);  // rows in the database, -1 when the device is unknown
 
   TempDir dir_;
+  std::string database_path_;
   std::unique_ptr<Server> server_;
   uint16_t port_ = 0;
-  std::string gateway_token_, operator_token_, admin_token_, viewer_token_;
+  std::string gateway_token_, operator_token_, admin_token_, viewer_token_;  // gateway_token_: of "gw-1"
+  std::map<std::string, std::string> gateway_tokens_;
 };
 
 }  // namespace rams::server::testing

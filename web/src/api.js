@@ -90,12 +90,13 @@ export const api = {
   },
 };
 
-// A plain link cannot send a header, so downloads carry the token in the query (the server accepts ?token=).
+// A plain link cannot send a header, and a long-lived token in a URL ends up in histories and logs: the server
+// signs links for this one download instead, valid for a few minutes, with the span (from_ns, to_ns) signed too.
 // kind: 'csv' (the rows) or 'json' (the sidecar: test, surfaces, axis, zero, limits).
-export function exportUrl(testId, { from_ns, to_ns } = {}, kind = 'csv') {
+export async function exportUrl(testId, { from_ns, to_ns } = {}, kind = 'csv') {
   const query = new URLSearchParams();
   if (Number.isFinite(from_ns)) query.set('from_ns', BigInt(Math.round(from_ns)).toString());
   if (Number.isFinite(to_ns)) query.set('to_ns', BigInt(Math.round(to_ns)).toString());
-  if (token()) query.set('token', token());
-  return `api/v1/tests/${testId}/export.${kind}${query.size ? `?${query}` : ''}`;
+  const links = await request('GET', `/tests/${testId}/export-link${query.size ? `?${query}` : ''}`);
+  return kind === 'json' ? links.metadata_url : links.url;
 }

@@ -151,8 +151,8 @@ export class TestsView {
         element('h2', { text: `Test “${test.name}”` }),
         element('div', { class: 'row' },
           element('button', { class: 'secondary', id: 'zoom-reset', text: 'Show whole test', onclick: () => this.load(undefined, undefined) }),
-          this.metaLink = element('a', { class: 'button secondary', id: 'meta-download', href: exportUrl(test.id, {}, 'json'), download: `rams-test-${test.id}.json`, text: 'Metadata (JSON)' }),
-          this.csvLink = element('a', { class: 'button', id: 'csv-download', href: exportUrl(test.id), download: `rams-test-${test.id}.csv`, text: 'Download CSV' }))),
+          this.metaLink = element('a', { class: 'button secondary', id: 'meta-download', href: '#', text: 'Metadata (JSON)', onclick: (event) => this.download(event, 'json') }),
+          this.csvLink = element('a', { class: 'button', id: 'csv-download', href: '#', text: 'Download CSV', onclick: (event) => this.download(event, 'csv') }))),
       element('dl', { class: 'figures inline-figures' },
         [['Aircraft', test.aircraft || '—'], ['Operator', test.operator || '—'], ['Started', localTime(test.start_ns, true)],
           ['Stopped', test.stop_ns ? localTime(test.stop_ns, true) : 'still recording'], ['Notes', test.notes || '—']]
@@ -191,6 +191,20 @@ export class TestsView {
     this.resizer.observe(this.detail);
   }
 
+  // Fetches a signed link for this download (the span on screen), then follows it (the browser saves the file).
+  async download(event, kind) {
+    event.preventDefault();
+    const testId = this.openTest.id;
+    try {
+      const link = element('a', { href: await exportUrl(testId, this.span, kind), download: `rams-test-${testId}.${kind}`, hidden: true });
+      document.body.append(link);
+      link.click();
+      link.remove();
+    } catch (error) {
+      notify(`${kind === 'json' ? 'Metadata' : 'CSV'} export failed: ${error.message}`, 'error');
+    }
+  }
+
   async load(from_ns, to_ns) {
     const test = this.openTest;
     this.zoomed = from_ns !== undefined;
@@ -216,8 +230,9 @@ export class TestsView {
     this.seriesInfo.dataset.from = first?.from_ns ?? '';
     // The download is exactly the span on screen (the whole test until a zoom).
     const span = first ? { from_ns: first.from_ns, to_ns: first.to_ns } : {};
-    this.csvLink.href = exportUrl(this.openTest.id, span);
-    this.metaLink.href = exportUrl(this.openTest.id, span, 'json');
+    this.span = span;
+    this.csvLink.dataset.from = span.from_ns ?? '';
+    this.csvLink.dataset.to = span.to_ns ?? '';
     this.csvLink.textContent = this.zoomed ? 'Download CSV of this span' : 'Download CSV';
   }
 }
