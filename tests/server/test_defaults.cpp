@@ -90,6 +90,49 @@ TEST_F(DefaultServerTest, DownloadsUseSignedShortLivedLinks) {
   EXPECT_EQ(get(port_, "/api/v1/devices" + url.substr(url.find('?'))).status, 401u);  // only for an export
 }
 
+// A zoomed span and the metadata sidecar go through the same signed links: the span is signed with them, so a
+// link cannot be stretched to other rows, repeated keys or extra ones are refused, and bad spans are 400 up front.
+TEST_F(DefaultServerTest, SignedLinksCarryTheSpanAndCoverTheSidecar) {
+  auto gateway = connectGateway();
+  ASSERT_TRUE(gateway->send(makeBatch("dev-1", 1, kT0, 10)));  // one sample per ms
+  ASSERT_TRUE(waitAck(*gateway, "dev-1", 1));
+  const auto created = httpRequest(port_, "POST", "/api/v1/tests",
+                                   R"({"name":"t","start_ns":)" + std::to_string(kT0 - 1) + R"(,"surfaces":["dev-1"]})", operator_token_);
+  ASSERT_EQ(created.status, 201u) << created.body;
+  const auto id = std::to_string(created.parsed()["id"].get<int64_t>());
+  const std::string from = std::to_string(kT0 + 2'000'000), to = std::to_string(kT0 + 5'000'000);
+  const auto link = get(port_, "/api/v1/tests/" + id + "/export-link?from_ns=" + from + "&to_ns=" + to, viewer_token_);
+  ASSERT_EQ(link.status, 200u) << link.body;
+  const std::string csv_url = "/" + link.parsed()["url"].get<std::string>();
+  const std::string meta_url = "/" + link.parsed()["metadata_url"].get<std::string>();
+  EXPECT_EQ(csv_url.find("token="), std::string::npos) << csv_url;
+  EXPECT_EQ(meta_url.find("token="), std::string::npos) << meta_url;
+  const auto csv = get(port_, csv_url);
+  ASSERT_EQ(csv.status, 200u) << csv.body;
+  EXPECT_EQ(std::count(csv.body.begin(), csv.body.end(), '\n'), 1 + 4);  // header and the samples at 2..5 ms
+  const auto meta = get(port_, meta_url);
+  ASSERT_EQ(meta.status, 200u) << meta.body;
+  EXPECT_EQ(meta.parsed()["from_ns"], kT0 + 2'000'000);
+  EXPECT_EQ(meta.parsed()["to_ns"], kT0 + 5'000'000);
+  EXPECT_EQ(meta.parsed()["test"]["name"], "t");
+
+  const auto at = csv_url.find("to_ns=" + to);
+  ASSERT_NE(at, std::string::npos) << csv_url;
+  EXPECT_EQ(get(port_, std::string(csv_url).replace(at, 6 + to.size(), "to_ns=" + std::to_string(kT0 + 9'000'000))).status, 401u);
+  EXPECT_EQ(get(port_, std::string(csv_url).replace(at, 6 + to.size() + 1, "")).status, 401u);  // span dropped
+  EXPECT_EQ(get(port_, csv_url + "&to_ns=" + std::to_string(kT0 + 9'000'000)).status, 401u);   // repeated key
+  EXPECT_EQ(get(port_, csv_url + "&max_points=4").status, 401u);                              // unsigned key
+  EXPECT_EQ(get(port_, std::string(meta_url).replace(meta_url.find("export.json"), 11, "export.csv")).status, 401u);
+
+  const auto bad = get(port_, "/api/v1/tests/" + id + "/export-link?from_ns=soon", viewer_token_);
+  EXPECT_EQ(bad.status, 400u);
+  EXPECT_NE(bad.body.find("from_ns"), std::string::npos) << bad.body;
+  const auto backwards = get(port_, "/api/v1/tests/" + id + "/export-link?from_ns=" + to + "&to_ns=" + from, viewer_token_);
+  EXPECT_EQ(backwards.status, 400u);
+  EXPECT_NE(backwards.body.find("to_ns"), std::string::npos) << backwards.body;
+  EXPECT_EQ(get(port_, "/api/v1/tests/" + id + "/export-link?device=a%2Fb", viewer_token_).status, 400u);
+}
+
 TEST_F(DefaultServerTest, WritesNeedAJsonBody) {
   auto gateway = connectGateway();
   ASSERT_TRUE(gateway->send(makeBatch("dev-1", 1, kT0, 10)));
