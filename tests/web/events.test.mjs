@@ -1,6 +1,6 @@
 // Events on the timeline and in the Events view: a stored test's start, stop and calibration are markers on its
 // chart, a marker opens its event, the view filters by kind and device. And a refused token is said in words,
-// with "continue as viewer" when the server lets anyone watch.
+// with "continue as viewer" only when the server lets anyone watch.
 import { artifact, check, openBrowser, rest, run, startChain, waitFor } from './harness.mjs';
 
 const SERIAL = 'RAMS-SIM-0001';
@@ -66,5 +66,19 @@ await run('events', async () => {
   check(await wrong.evaluate(() => localStorage.getItem('rams.token')) === null, 'the refused token is forgotten');
   await wrong.click('#token-button');
   await waitFor('as a viewer the dialog says so', async () => (await wrong.locator('#token-role').textContent()) === 'No token: watching as viewer.', 5000, 100);
-  check(!page.errors && !wrong.errors, 'no page errors');
+
+  // The same refusal on a server that shows nothing without a token: no "continue as viewer" then.
+  const restart = await chain.restartServer();
+  await restart({ anonymous: false });
+  const closedContext = await browser.newContext({ viewport: { width: 1280, height: 900 } });
+  const closed = await closedContext.newPage();
+  await closed.goto(`${chain.base}/#token=rams_${'0'.repeat(48)}`);
+  const closedProblem = closed.locator('#auth-problem');
+  await closedProblem.waitFor({ state: 'visible' });
+  const closedText = await closedProblem.textContent();
+  check(closedText.includes('refused the token') && closedText.includes('shows nothing without a valid token'),
+    `the refusal says a token is needed (${closedText.slice(0, 60)}…)`);
+  check(await closed.getByRole('button', { name: 'Continue as viewer' }).isHidden(), 'no "continue as viewer" without anonymous viewing');
+  check(!(await closed.locator('#live-empty').textContent()).includes('No device has reported'), 'no "no device" claim while refused');
+  check(!page.errors && !wrong.errors && !closed.errors, 'no page errors');
 });

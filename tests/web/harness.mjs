@@ -72,11 +72,12 @@ export function addToken(role, name) {
   return token;
 }
 
-export async function startServer(wantedPort = 0) {
+// anonymous: viewing without a token on (the dashboard tests also check what a page without a token shows);
+// off is the server's default.
+export async function startServer(wantedPort = 0, { anonymous = true } = {}) {
   const { child, match } = await start('rams-server', options.server,
-    // Anonymous viewing on: the dashboard tests also check what a page without a token shows.
     ['--listen', '127.0.0.1', '--port', String(wantedPort), '--data-dir', dataDir, '--web-root', options['web-root'],
-      '--allow-anonymous-view'],
+      ...(anonymous ? ['--allow-anonymous-view'] : [])],
     /listening on 127\.0\.0\.1:(\d+)/);
   const port = Number(match[1]);
   // The line can come a moment before connections are accepted: wait for /healthz.
@@ -104,7 +105,7 @@ export async function startChain({ simArgs = [], extraSims = [] } = {}) {
     chain.server.child.expectedExit = true;
     chain.server.child.kill('SIGKILL');
     await exited;
-    return async () => { chain.server = await startServer(chain.port); };
+    return async (serverOptions) => { chain.server = await startServer(chain.port, serverOptions); };
   };
   return chain;
 }
