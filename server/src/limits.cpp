@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <utility>
 
 #include "rams/core/types.hpp"
 
@@ -29,21 +30,28 @@ std::string target(const std::string& serial, std::optional<int64_t> test_id) {
   return test_id ? "test " + std::to_string(*test_id) + " surface " + serial : "device " + serial;
 }
 
+// max_rate_radps is null when no rate limit is set.
 json limitsJson(const Limits& l) {
-  return {{"min_rad", l.min_rad}, {"max_rad", l.max_rad}, {"tolerance_rad", l.tolerance_rad}};
+  return {{"min_rad", l.min_rad}, {"max_rad", l.max_rad}, {"tolerance_rad", l.tolerance_rad},
+          {"max_rate_radps", l.max_rate_radps > 0 ? json(l.max_rate_radps) : json()}};
+}
+
+Limits fromJson(const json& stored) {
+  const json rate = stored.value("max_rate_radps", json());
+  return {stored["min_rad"], stored["max_rad"], stored["tolerance_rad"], rate.is_number() ? rate.get<double>() : 0.0};
 }
 
 // The limits that apply to samples now: a running test's override of this surface, else the device's own.
 std::optional<Limits> current(Database& db, const std::string& serial) {
   auto& query = db.cached(
-      "SELECT l.min_rad, l.max_rad, l.tolerance_rad FROM limits l "
+      "SELECT l.min_rad, l.max_rad, l.tolerance_rad, l.max_rate_radps FROM limits l "
       "LEFT JOIN test_surfaces s ON s.test_id = l.test_id AND s.device_serial = l.device_serial "
       "LEFT JOIN tests t ON t.id = l.test_id "
       "WHERE l.device_serial = ?1 AND (l.test_id = 0 OR (t.stop_ns IS NULL AND s.test_id IS NOT NULL)) "
       "ORDER BY l.test_id DESC LIMIT 1");
   query.bind(1, serial);
   std::optional<Limits> out;
-  if (query.step()) out = Limits{query.columnDouble(0), query.columnDouble(1), query.columnDouble(2)};
+  if (query.step()) out = Limits{query.columnDouble(0), query.columnDouble(1), query.columnDouble(2), query.columnDouble(3)};
   query.reset();
   return out;
 }
@@ -54,6 +62,71 @@ std::string surfaceName(Database& db, const std::string& serial) {
   std::string name = query.step() ? query.columnText(0) : std::string();
   query.reset();
   return name.empty() ? serial : name;
+}
+
+// The open excursion of this kind (end_ns still null), if any.
+std::optional<std::pair<int64_t, json>> openExcursion(Database& db, const std::string& serial, const char* kind) {
+  auto& open = db.cached(
+      "SELECT id, detail FROM events WHERE device_serial=? AND kind=? "
+      "AND json_extract(detail, '$.end_ns') IS NULL ORDER BY id DESC LIMIT 1");
+  open.bind(1, serial).bind(2, std::string(kind));
+  std::optional<std::pair<int64_t, json>> out;
+  if (open.step()) out.emplace(open.columnInt(0), json::parse(open.columnText(1), nullptr, false));
+  open.reset();
+  return out;
+}
+
+// Rate between consecutive samples with a meaningful angle (a sample without one breaks the chain), beyond
+// max_rate_radps: one rate_excursion while it lasts, its peak (signed, rad/s) following, ended by the first rate
+// back within. The previous batch's last sample pairs with this batch's first.
+void observeRate(Database& db, const std::string& serial, const MeasurementColumns& columns, const Limits& l) {
+  using core::AngleStatus;
+  const auto meaningful = [](int64_t status) {
+    return (status & AngleStatus::axis_valid) && !(status & AngleStatus::awaiting_stop);
+  };
+  std::optional<std::pair<int64_t, double>> previous;  // t_ns, angle_rad
+  auto& last = db.cached("SELECT m.t_ns, m.angle_rad, m.status FROM measurements m JOIN devices d ON d.id=m.device_id "
+                         "WHERE d.serial=? AND m.t_ns<? ORDER BY m.t_ns DESC LIMIT 1");
+  last.bind(1, serial).bind(2, columns.t_ns[0]);
+  if (last.step() && meaningful(last.columnInt(2))) previous.emplace(last.columnInt(0), last.columnDouble(1));
+  last.reset();
+  auto open = openExcursion(db, serial, "rate_excursion");
+  bool changed = false;
+  const auto save = [&] {
+    db.cached("UPDATE events SET detail=? WHERE id=?").bind(1, open->second.dump()).bind(2, open->first).run();
+    changed = false;
+  };
+  for (size_t i = 0; i < columns.size(); ++i) {
+    const int64_t t = columns.t_ns[i];
+    if (!meaningful(columns.status[i])) {
+      previous.reset();
+      continue;
+    }
+    const double a = columns.angle_rad[i];
+    const auto before = previous;
+    previous.emplace(t, a);
+    if (!before || t <= before->first) continue;
+    // The shorter way round: a reading that crosses +-pi moved a little, not almost a full turn.
+    const double rate = std::remainder(a - before->second, 2 * std::numbers::pi) / (static_cast<double>(t - before->first) / 1e9);
+    const bool over = std::abs(rate) > l.max_rate_radps;
+    if (open && over) {
+      if (std::abs(rate) > std::abs(open->second.value("peak_radps", 0.0))) {
+        open->second["peak_radps"] = rate;
+        open->second["peak_ns"] = t;
+        changed = true;
+      }
+    } else if (open) {
+      open->second["end_ns"] = t;
+      save();
+      open.reset();
+    } else if (over) {
+      json detail = {{"surface", surfaceName(db, serial)}, {"limit_radps", l.max_rate_radps}, {"start_ns", t},
+                     {"end_ns", nullptr}, {"peak_radps", rate}, {"peak_ns", t}};
+      const int64_t id = store::insertEvent(db, serial, "rate_excursion", detail, t);
+      if (id > 0) open.emplace(id, std::move(detail));
+    }
+  }
+  if (open && changed) save();
 }
 
 }  // namespace
@@ -67,19 +140,30 @@ Limits parse(const json& body) {
   if (l.tolerance_rad < 0 || !(2 * l.tolerance_rad < l.max_rad - l.min_rad)) {
     throw Invalid("'tolerance_rad' must be >= 0 and less than half of max_rad - min_rad");
   }
+  if (body.contains("max_rate_radps") && !body["max_rate_radps"].is_null()) {
+    const json& rate = body["max_rate_radps"];
+    if (!rate.is_number()) throw Invalid("field 'max_rate_radps' must be a number (rad/s) or null");
+    l.max_rate_radps = rate.get<double>();
+    if (!std::isfinite(l.max_rate_radps) || l.max_rate_radps < 0 || l.max_rate_radps > kMaxRateRadps) {
+      throw Invalid("field 'max_rate_radps' must be within [0, " + std::to_string(kMaxRateRadps) + "] rad/s (0: none)");
+    }
+  }
   for (const auto& [key, value] : body.items()) {
-    if (key != "min_rad" && key != "max_rad" && key != "tolerance_rad") throw Invalid("unknown field '" + key + "'");
+    if (key != "min_rad" && key != "max_rad" && key != "tolerance_rad" && key != "max_rate_radps") {
+      throw Invalid("unknown field '" + key + "'");
+    }
   }
   return l;
 }
 
 std::optional<json> get(Database& db, const std::string& serial, std::optional<int64_t> test_id) {
   auto& query = db.cached(
-      "SELECT min_rad, max_rad, tolerance_rad, updated_ns, updated_by FROM limits WHERE device_serial=? AND test_id=?");
+      "SELECT min_rad, max_rad, tolerance_rad, updated_ns, updated_by, max_rate_radps FROM limits "
+      "WHERE device_serial=? AND test_id=?");
   query.bind(1, serial).bind(2, scopeKey(test_id));
   std::optional<json> out;
   if (query.step()) {
-    json entry = limitsJson({query.columnDouble(0), query.columnDouble(1), query.columnDouble(2)});
+    json entry = limitsJson({query.columnDouble(0), query.columnDouble(1), query.columnDouble(2), query.columnDouble(5)});
     entry["updated_ns"] = query.columnInt(3);
     entry["updated_by"] = query.columnText(4);
     out = std::move(entry);
@@ -100,9 +184,9 @@ json set(Database& db, const std::string& serial, std::optional<int64_t> test_id
          const std::string& who, int64_t now_ns) {
   const json before = get(db, serial, test_id).value_or(json());
   db.cached(
-        "INSERT INTO limits(device_serial, test_id, min_rad, max_rad, tolerance_rad, updated_ns, updated_by) "
-        "VALUES(?1,?2,?3,?4,?5,?6,?7) ON CONFLICT(device_serial, test_id) DO UPDATE SET min_rad=?3, max_rad=?4, "
-        "tolerance_rad=?5, updated_ns=?6, updated_by=?7")
+        "INSERT INTO limits(device_serial, test_id, min_rad, max_rad, tolerance_rad, updated_ns, updated_by, "
+        "max_rate_radps) VALUES(?1,?2,?3,?4,?5,?6,?7,?8) ON CONFLICT(device_serial, test_id) DO UPDATE SET "
+        "min_rad=?3, max_rad=?4, tolerance_rad=?5, updated_ns=?6, updated_by=?7, max_rate_radps=?8")
       .bind(1, serial)
       .bind(2, scopeKey(test_id))
       .bind(3, l.min_rad)
@@ -110,9 +194,10 @@ json set(Database& db, const std::string& serial, std::optional<int64_t> test_id
       .bind(5, l.tolerance_rad)
       .bind(6, now_ns)
       .bind(7, who)
+      .bind(8, l.max_rate_radps)
       .run();
   const json after = limitsJson(l);
-  audit(db, who, "limits_set", target(serial, test_id), before.is_null() ? json() : limitsJson({before["min_rad"], before["max_rad"], before["tolerance_rad"]}), after, now_ns);
+  audit(db, who, "limits_set", target(serial, test_id), before.is_null() ? json() : limitsJson(fromJson(before)), after, now_ns);
   return *get(db, serial, test_id);
 }
 
@@ -122,7 +207,7 @@ bool remove(Database& db, const std::string& serial, std::optional<int64_t> test
   if (!before) return false;
   db.cached("DELETE FROM limits WHERE device_serial=? AND test_id=?").bind(1, serial).bind(2, scopeKey(test_id)).run();
   audit(db, who, "limits_deleted", target(serial, test_id),
-        limitsJson({(*before)["min_rad"], (*before)["max_rad"], (*before)["tolerance_rad"]}), json(), now_ns);
+        limitsJson(fromJson(*before)), json(), now_ns);
   return true;
 }
 
@@ -233,6 +318,7 @@ void observe(Database& db, const std::string& serial, const MeasurementColumns& 
     }
   }
   if (open_id && changed) save();
+  if (l && l->max_rate_radps > 0 && columns.size() > 0) observeRate(db, serial, columns, *l);
 }
 
 void checkStale(Database& db, int64_t now_ns, int64_t stale_ns) {

@@ -1,5 +1,5 @@
-// Travel limits per surface (a device's own, or a test's override for one of its surfaces), the audit trail of who
-// changed them or acknowledged an alarm, and the excursions beyond them found as batches are written.
+// Travel and rate limits per surface (a device's own, or a test's override for one of its surfaces), the audit trail
+// of who changed them or acknowledged an alarm, and the excursions beyond them found as batches are written.
 // Angles in rad (SI) like every other REST field; the dashboard shows degrees.
 #pragma once
 #include <nlohmann/json.hpp>
@@ -16,7 +16,8 @@ namespace rams::server::limits {
 
 struct Limits {
   double min_rad = 0, max_rad = 0;
-  double tolerance_rad = 0;  // the band inside each limit where the surface is "approaching" it
+  double tolerance_rad = 0;   // the band inside each limit where the surface is "approaching" it
+  double max_rate_radps = 0;  // highest allowed |d angle / dt|; 0: no rate limit
 };
 
 // A body that is not a valid set of limits; what() names the field.
@@ -24,7 +25,9 @@ struct Invalid : std::invalid_argument {
   using std::invalid_argument::invalid_argument;
 };
 
-/// {"min_rad", "max_rad", "tolerance_rad"}: finite, within +-pi, min < max, 0 <= tolerance < (max - min) / 2.
+/// {"min_rad", "max_rad", "tolerance_rad", "max_rate_radps"}: finite, within +-pi, min < max,
+/// 0 <= tolerance < (max - min) / 2; the rate (optional, 0 or absent: none) within [0, kMaxRateRadps].
+inline constexpr double kMaxRateRadps = 100.0;
 Limits parse(const nlohmann::json& body);
 
 /// The limits stored for exactly this scope (test_id empty: the device's own), as JSON with updated_ns/_by.
@@ -47,7 +50,8 @@ std::optional<bool> acknowledge(Database& db, int64_t event_id, const std::strin
 
 /// Writer side, after a batch is stored: samples with a valid angle beyond the effective limits open a
 /// limit_excursion event (start, surface, limit); while it lasts its peak follows, and the first sample back
-/// inside sets end_ns. A rising slip flag stores a slip_suspected event.
+/// inside sets end_ns. Likewise the rate between consecutive valid samples above max_rate_radps opens a
+/// rate_excursion (start, surface, limit_radps, peak_radps signed, end). A rising slip flag stores slip_suspected.
 void observe(Database& db, const std::string& serial, const MeasurementColumns& columns);
 
 /// Writer side, every second: a device whose newest batch arrived more than stale_ns ago (server clock) gets a

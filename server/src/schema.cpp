@@ -147,6 +147,10 @@ CREATE TABLE audit (
   after TEXT NOT NULL
 );
 )sql",
+    // v6: a rate limit per surface, the highest allowed |d angle / dt| in rad/s (0: none).
+    R"sql(
+ALTER TABLE limits ADD COLUMN max_rate_radps REAL NOT NULL DEFAULT 0;
+)sql",
 };
 }  // namespace
 

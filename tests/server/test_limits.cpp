@@ -49,7 +49,13 @@ TEST_F(LimitsTest, ParseNamesWhatIsWrong) {
   EXPECT_NE(invalidMessage({{"min_rad", -4.0}, {"max_rad", 0.5}}).find("within"), std::string::npos);
   EXPECT_NE(invalidMessage({{"min_rad", -0.5}, {"max_rad", 0.5}, {"tolerance_rad", 0.5}}).find("'tolerance_rad'"), std::string::npos);
   EXPECT_NE(invalidMessage({{"min_rad", -0.5}, {"max_rad", 0.5}, {"max_deg", 30}}).find("unknown field 'max_deg'"), std::string::npos);
+  EXPECT_NE(invalidMessage({{"min_rad", -0.5}, {"max_rad", 0.5}, {"max_rate_radps", "fast"}}).find("'max_rate_radps' must be a number"), std::string::npos);
+  EXPECT_NE(invalidMessage({{"min_rad", -0.5}, {"max_rad", 0.5}, {"max_rate_radps", -1.0}}).find("'max_rate_radps' must be within"), std::string::npos);
+  EXPECT_NE(invalidMessage({{"min_rad", -0.5}, {"max_rad", 0.5}, {"max_rate_radps", 1e9}}).find("'max_rate_radps' must be within"), std::string::npos);
+  EXPECT_DOUBLE_EQ(limits::parse({{"min_rad", -0.5}, {"max_rad", 0.5}, {"max_rate_radps", nullptr}}).max_rate_radps, 0.0);
+  EXPECT_DOUBLE_EQ(limits::parse({{"min_rad", -0.5}, {"max_rad", 0.5}, {"max_rate_radps", 0.75}}).max_rate_radps, 0.75);
   const auto ok = limits::parse({{"min_rad", -0.5}, {"max_rad", 0.25}, {"tolerance_rad", 0.05}});
+  EXPECT_DOUBLE_EQ(ok.max_rate_radps, 0.0);  // absent: no rate limit
   EXPECT_DOUBLE_EQ(ok.min_rad, -0.5);
   EXPECT_DOUBLE_EQ(ok.max_rad, 0.25);
   EXPECT_DOUBLE_EQ(ok.tolerance_rad, 0.05);
@@ -112,6 +118,43 @@ TEST_F(LimitsTest, ExcursionHasStartPeakEndAcrossBatches) {
   EXPECT_EQ(all[0]["detail"]["limit"], "min");
   EXPECT_EQ(all[0]["t_ns"], 3020);
   EXPECT_EQ(events("slip_suspected").size(), 1u);
+}
+
+// Samples 10 ns apart here, so an angle step of 1e-8 rad is a rate of 1 rad/s.
+TEST_F(LimitsTest, RateExcursionHasStartSignedPeakEndAcrossBatches) {
+  const auto stored = limits::set(db_, "dev-1", std::nullopt, {-0.5, 0.5, 0.0, 1.0}, "alice", 1);
+  EXPECT_DOUBLE_EQ(stored["max_rate_radps"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(limits::auditList(db_, 1)[0]["after"]["max_rate_radps"].get<double>(), 1.0);
+  batch({{0.0, kValid}, {1e-9, kValid}, {6e-8, kValid}, {1.3e-7, kValid}}, 1000);  // 0.1, 5.9, 7 rad/s
+  json open = events("rate_excursion");
+  ASSERT_EQ(open.size(), 1u);
+  EXPECT_EQ(open[0]["t_ns"], 1020);
+  EXPECT_TRUE(open[0]["detail"]["end_ns"].is_null());
+  EXPECT_NEAR(open[0]["detail"]["peak_radps"].get<double>(), 7.0, 1e-6);
+  EXPECT_EQ(open[0]["detail"]["peak_ns"], 1030);
+  EXPECT_TRUE(events("limit_excursion").empty());  // fast, but inside the travel limits
+  batch({{1.31e-7, kValid}, {1.3e-7, kValid}}, 1040);  // 0.1 rad/s from the previous batch's last sample: over
+  json done = events("rate_excursion");
+  ASSERT_EQ(done.size(), 1u);
+  const json& d = done[0]["detail"];
+  EXPECT_EQ(d["start_ns"], 1020);
+  EXPECT_EQ(d["end_ns"], 1040);
+  EXPECT_DOUBLE_EQ(d["limit_radps"].get<double>(), 1.0);
+  EXPECT_EQ(d["surface"], "dev-1");
+  batch({{0.0, kValid}}, 1060);  // -1.3e-7 rad in 10 ns: -13 rad/s, the other way
+  const json back = events("rate_excursion");
+  ASSERT_EQ(back.size(), 2u);
+  EXPECT_NEAR(back[0]["detail"]["peak_radps"].get<double>(), -13.0, 1e-6);
+  // An angle that means nothing breaks the chain: no rate across it.
+  batch({{0.0, kValid}, {0.3, 0}, {0.3, kValid}, {0.3, kValid}}, 2000);
+  const json after = events("rate_excursion");
+  ASSERT_EQ(after.size(), 2u);
+  EXPECT_EQ(after[0]["detail"]["end_ns"], 2000);
+  // Without a rate limit nothing is looked at.
+  limits::set(db_, "dev-1", std::nullopt, {-0.5, 0.5, 0.0, 0.0}, "alice", 2);
+  EXPECT_TRUE(limits::get(db_, "dev-1", std::nullopt).value()["max_rate_radps"].is_null());
+  batch({{0.0, kValid}, {0.4, kValid}}, 3000);
+  EXPECT_EQ(events("rate_excursion").size(), 2u);
 }
 
 TEST_F(LimitsTest, AcknowledgeOnceAndAudited) {

@@ -1,4 +1,4 @@
-// Limits over REST: CRUD per device and per test surface, roles (operator writes, viewer reads), 4xx that name
+// Limits over REST: CRUD per device and per test surface (travel and rate), roles (operator writes, viewer reads), 4xx that name
 // what is wrong, excursion alarms acknowledged once, and the audit trail of both; the CSV's new columns and sidecar;
 // gzip of responses.
 #include <zlib.h>
@@ -104,6 +104,39 @@ TEST_F(LimitsRestTest, ExcursionAlarmIsAcknowledgedOnce) {
   const auto trail = get(port_, "/api/v1/audit", viewer_token_).parsed()["audit"];
   EXPECT_EQ(trail[0]["action"], "event_acknowledged");
   EXPECT_EQ(trail[0]["who"], "alice");
+}
+
+// The rate limit rides in the same CRUD (rad/s; null: none) and a too fast sweep is a rate_excursion alarm.
+TEST_F(LimitsRestTest, RateLimitIsStoredAndAFastSweepIsAnAlarm) {
+  auto bad = call("PUT", kLimits, R"({"min_rad":-0.5,"max_rad":0.5,"max_rate_radps":"fast"})", operator_token_);
+  EXPECT_EQ(bad.status, 400u);
+  EXPECT_NE(bad.parsed()["message"].get<std::string>().find("max_rate_radps"), std::string::npos) << bad.body;
+  EXPECT_EQ(call("PUT", kLimits, R"({"min_rad":-0.5,"max_rad":0.5,"max_rate_radps":-2})", operator_token_).status, 400u);
+  ASSERT_EQ(call("PUT", kLimits, R"({"min_rad":-0.5,"max_rad":0.5,"max_rate_radps":1.0})", operator_token_).status, 200u);
+  EXPECT_DOUBLE_EQ(get(port_, kLimits, viewer_token_).parsed()["limits"]["max_rate_radps"].get<double>(), 1.0);
+  pj::MeasurementBatch batch;
+  batch.device = "dev-1";
+  batch.seq = 2;
+  const uint16_t valid = core::AngleStatus::axis_valid;
+  // 10 ms apart: 0.001 rad is 0.1 rad/s, the step to 0.041 is 4 rad/s, then still again.
+  const double angles[] = {0.0, 0.001, 0.041, 0.042, 0.043};
+  for (int i = 0; i < 5; ++i) batch.samples.push(kT0 + 1'000'000'000 + i * 10'000'000, angles[i], 1e-4, false, 0, valid);
+  ASSERT_TRUE(gateway_->send(batch));
+  ASSERT_TRUE(waitAck(*gateway_, "dev-1", 2));
+  json excursion;
+  for (const auto& e : get(port_, "/api/v1/events", viewer_token_).parsed()["events"]) {
+    if (e["kind"] == "rate_excursion") excursion = e;
+  }
+  ASSERT_TRUE(excursion.is_object());
+  EXPECT_NEAR(excursion["detail"]["peak_radps"].get<double>(), 4.0, 1e-9);
+  EXPECT_EQ(excursion["detail"]["start_ns"], kT0 + 1'020'000'000);
+  EXPECT_EQ(excursion["detail"]["end_ns"], kT0 + 1'030'000'000);
+  EXPECT_TRUE(excursion["acked_by"].is_null());
+  ASSERT_EQ(call("PUT", kLimits, R"({"min_rad":-0.5,"max_rad":0.5,"max_rate_radps":null})", operator_token_).status, 200u);
+  EXPECT_TRUE(get(port_, kLimits, viewer_token_).parsed()["limits"]["max_rate_radps"].is_null());
+  const auto trail = get(port_, "/api/v1/audit", viewer_token_).parsed()["audit"];
+  EXPECT_DOUBLE_EQ(trail[0]["before"]["max_rate_radps"].get<double>(), 1.0);  // who removed the rate limit, from what
+  EXPECT_TRUE(trail[0]["after"]["max_rate_radps"].is_null());
 }
 
 TEST_F(LimitsRestTest, CsvHasUtcTimesAndNamesAndASidecar) {

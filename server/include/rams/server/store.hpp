@@ -14,7 +14,7 @@
 namespace rams::server {
 
 // Current schema version (PRAGMA user_version) after migrate().
-inline constexpr int kSchemaVersion = 5;
+inline constexpr int kSchemaVersion = 6;
 
 // Width of the two summary levels that make long-range history queries cheap (UTC nanoseconds).
 inline constexpr int64_t kSummaryFineNs = 100'000'000;     // 100 ms
