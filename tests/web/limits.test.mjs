@@ -1,6 +1,6 @@
 // Limits and alarms: limits set from the card are drawn on the live chart, the card and the tab title turn red when
 // the surface passes one, the server stores the excursion as an alarm, and an operator acknowledges it (who, when,
-// in the audit trail).
+// in the audit trail); a rate limit set in deg/s and a too fast sweep stored as a rate excursion.
 import { artifact, check, openBrowser, rest, run, startChain, waitFor } from './harness.mjs';
 
 const SERIAL = 'RAMS-SIM-0001';
@@ -69,5 +69,19 @@ await run('limits', async () => {
   check(trail.some((a) => a.action === 'event_acknowledged' && a.who === 'op-test' && a.target.startsWith(`event ${excursion.id} `))
     && trail.some((a) => a.action === 'limits_set' && a.who === 'op-test' && a.target === `device ${SERIAL}`), 'both in the audit trail');
   await page.screenshot({ path: artifact('limits-acknowledged.png') });
+
+  // A rate limit from the same dialog, in deg/s (stored in rad/s): the sweeps between the holds pass 10 deg/s.
+  await page.getByRole('tab', { name: 'Live' }).click();
+  await card.getByRole('button', { name: `Limits of ${SERIAL}` }).click();
+  await page.getByLabel('Highest rate (deg/s, empty: none)').fill('10');
+  await page.click('#limits-save');
+  await waitFor('the card shows the rate limit', async () => (await card.locator('[data-testid=limits]').textContent()).endsWith(', rate up to 10.00 deg/s'));
+  check(Math.abs((await rest(chain, `/devices/${SERIAL}/limits`)).limits.max_rate_radps - 10 * DEG) < 1e-9, 'the rate limit stored in rad/s');
+  const fast = await waitFor('the server stored a rate excursion', async () =>
+    (await rest(chain, `/events?device=${SERIAL}`)).events.find((e) => e.kind === 'rate_excursion' && e.detail.end_ns), 20000, 300);
+  check(Math.abs(fast.detail.peak_radps) > 10 * DEG && fast.detail.end_ns > fast.detail.start_ns, 'rate excursion with its peak beyond the limit, start and end');
+  await page.getByRole('tab', { name: 'Events' }).click();
+  await page.selectOption('#events-kind', 'rate_excursion');
+  await waitFor('the rate alarm is listed', async () => (await page.locator(`#events-table tr[data-event-id="${fast.id}"]`).textContent()).includes('Rate limit passed'), 10000, 200);
   check(!page.errors, 'no page errors');
 });

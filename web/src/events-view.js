@@ -14,7 +14,7 @@ const KIND_WORDS = {
   link_up: 'Link up', zero_changed: 'Zero changed', calibration_proposed: 'Calibration proposed',
   calibration_applied: 'Calibration applied', calibration_discarded: 'Calibration discarded',
   calibration_expired: 'Calibration expired', calibration_rejected: 'Calibration rejected',
-  limit_excursion: 'Limit passed', slip_suspected: 'Clamp may have slipped', data_stale: 'No data',
+  limit_excursion: 'Limit passed', rate_excursion: 'Rate limit passed', slip_suspected: 'Clamp may have slipped', data_stale: 'No data',
   storage_failed: 'Storage failed', storage_reserve_reached: 'Disk reserve reached',
   test_start: 'Test started', test_stop: 'Test stopped',
 };
@@ -32,6 +32,10 @@ function detailWords(event) {
   if (event.kind === 'limit_excursion') {
     parts.push(`${d.surface ?? ''} past its ${d.limit === 'max' ? 'highest' : 'lowest'} limit ${degrees(d.limit_rad)} deg, peak ${degrees(d.peak_rad)} deg`);
     parts.push(Number.isFinite(d.end_ns) ? `back after ${((d.end_ns - d.start_ns) / 1e9).toFixed(2)} s` : 'still beyond');
+  }
+  if (event.kind === 'rate_excursion') {
+    parts.push(`${d.surface ?? ''} faster than ${degrees(d.limit_radps)} deg/s, peak ${degrees(d.peak_radps)} deg/s`);
+    parts.push(Number.isFinite(d.end_ns) ? `back after ${((d.end_ns - d.start_ns) / 1e9).toFixed(2)} s` : 'still too fast');
   }
   return parts.join(' · ');
 }

@@ -1,11 +1,11 @@
-// Travel limits of a surface (GET/PUT/DELETE /devices/{serial}/limits, a test's override under
-// /tests/{id}/surfaces/{serial}/limits), in rad like every REST field: degrees only on screen, labelled.
+// Travel and rate limits of a surface (GET/PUT/DELETE /devices/{serial}/limits, a test's override under
+// /tests/{id}/surfaces/{serial}/limits), in rad and rad/s like every REST field: degrees only on screen, labelled.
 import { api } from './api.js';
 import { RAD_TO_DEG, degrees } from './format.js';
 import { notify, operatorAction } from './ui.js';
 
 // Event kinds that are alarms: they count in the header until an operator acknowledges them.
-export const ALARM_KINDS = new Set(['limit_excursion', 'slip_suspected', 'fault', 'data_stale']);
+export const ALARM_KINDS = new Set(['limit_excursion', 'rate_excursion', 'slip_suspected', 'fault', 'data_stale']);
 
 export function isOpenAlarm(event) { return ALARM_KINDS.has(event.kind) && !event.acked_by; }
 
@@ -17,10 +17,17 @@ export function limitState(limits, angle_rad) {
   return 'ok';
 }
 
+// 'over' when the rate (rad/s) is beyond the rate limit, 'ok' within, null without one or without a rate.
+export function rateState(limits, rate_radps) {
+  if (!(limits?.max_rate_radps > 0) || !Number.isFinite(rate_radps)) return null;
+  return Math.abs(rate_radps) > limits.max_rate_radps ? 'over' : 'ok';
+}
+
 export function limitsText(limits) {
   if (!limits) return 'Limits: none set';
   const band = limits.tolerance_rad > 0 ? `, warn within ${degrees(limits.tolerance_rad)}` : '';
-  return `Limits: ${degrees(limits.min_rad)} to ${degrees(limits.max_rad)} deg${band}`;
+  const rate = limits.max_rate_radps > 0 ? `, rate up to ${degrees(limits.max_rate_radps)} deg/s` : '';
+  return `Limits: ${degrees(limits.min_rad)} to ${degrees(limits.max_rad)} deg${band}${rate}`;
 }
 
 // Lines at each limit and the tolerance bands inside them, in the surface's colour.
@@ -78,6 +85,7 @@ export function editLimits(store, serial) {
   field('limits-min').value = current ? (current.min_rad * RAD_TO_DEG).toFixed(2) : '';
   field('limits-max').value = current ? (current.max_rad * RAD_TO_DEG).toFixed(2) : '';
   field('limits-tolerance').value = current ? (current.tolerance_rad * RAD_TO_DEG).toFixed(2) : '0';
+  field('limits-rate').value = current?.max_rate_radps > 0 ? (current.max_rate_radps * RAD_TO_DEG).toFixed(2) : '';
   dialog.returnValue = '';
   dialog.showModal();
   dialog.addEventListener('close', () => operatorAction(async () => {
@@ -86,7 +94,9 @@ export function editLimits(store, serial) {
       notify(`Limits of ${store.label(serial)} removed.`, 'ok');
     } else if (dialog.returnValue === 'save') {
       const rad = (id) => Number(field(id).value) / RAD_TO_DEG;
-      await api.setLimits(serial, { min_rad: rad('limits-min'), max_rad: rad('limits-max'), tolerance_rad: rad('limits-tolerance') });
+      // An empty rate field: no rate limit.
+      const rate = field('limits-rate').value === '' ? null : rad('limits-rate');
+      await api.setLimits(serial, { min_rad: rad('limits-min'), max_rad: rad('limits-max'), tolerance_rad: rad('limits-tolerance'), max_rate_radps: rate });
       notify(`Limits of ${store.label(serial)} saved.`, 'ok');
     } else return;
     store.setLimits(serial, (await api.limits(serial)).limits);

@@ -7,7 +7,7 @@ import { angleSeries, colour, eventMarkers, markerPlugin, plotDegrees, themedAxe
 import { createDial } from './dial.js';
 import { age, degrees, element, localTime, STATUS, utcTime, vector } from './format.js';
 import { setZero } from './calibration-view.js';
-import { drawLimits, editLimits, isOpenAlarm, limitState, limitsText, rangeWithLimits } from './limits.js';
+import { drawLimits, editLimits, isOpenAlarm, limitState, limitsText, rangeWithLimits, rateState } from './limits.js';
 import { askName, notify, operatorAction } from './ui.js';
 
 const STALE_DATA_S = 3;  // data older than this is shown as stale
@@ -253,8 +253,9 @@ export class LiveView {
       parts.flags.textContent = flags.join(' · ');
       parts.flags.title = parts.flags.textContent;
       parts.limits.textContent = limitsText(device.limits);
-      // Amber inside the warning band, red beyond a limit: only for an angle that means something.
-      const state = numeric && !stale ? limitState(device.limits, device.angle_rad) : null;
+      // Amber inside the warning band, red beyond a limit or too fast: only for an angle that means something.
+      const travel = numeric && !stale ? limitState(device.limits, device.angle_rad) : null;
+      const state = numeric && !stale && rateState(device.limits, device.rate_radps) === 'over' ? 'over' : travel;
       const card = this.cards.get(serial).card;
       card.classList.toggle('limit-near', state === 'near');
       card.classList.toggle('limit-over', state === 'over');

@@ -218,6 +218,10 @@ export class Store {
       }
     }
     const last = count - 1;
+    // The rate over the newest two samples (rad/s), for the card's rate limit; the server checks every sample.
+    const [t0, a0] = count > 1 ? [batch.t_ns[last - 1], batch.angle_rad[last - 1]] : [device.last_t_ns, device.angle_rad];
+    const dt_s = (batch.t_ns[last] - t0) / 1e9;
+    device.rate_radps = dt_s > 0 ? (batch.angle_rad[last] - a0) / dt_s : NaN;
     device.angle_rad = batch.angle_rad[last];
     device.sigma_rad = batch.sigma_rad[last];
     device.stationary = batch.stationary[last] === 1;
