@@ -299,16 +299,16 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
     net::post(context_.query_pool, [self = this->shared_from_this(), shared_request] {
       auto result = std::make_shared<ApiResult>(self->api_.handle(*shared_request));
       // Compressed here, on the query pool, not on the connection's I/O thread.
-      const bool gzip = acceptsGzip((*shared_request)[http::field::accept_encoding]);
-      if (!result->csv) gzipResponse(*shared_request, result->response);
-      net::post(self->stream_.get_executor(), [self, result, gzip] {
+      const Encoding encoding = chooseEncoding((*shared_request)[http::field::accept_encoding]);
+      if (!result->csv) compressResponse(*shared_request, result->response);
+      net::post(self->stream_.get_executor(), [self, result, encoding] {
         const unsigned status = result->response.result_int();
         // A rejected token does not keep the operator place it was given on trust.
         if (status == 401) result->response.keep_alive(false);
         if (status >= 500) ++self->context_.metrics.http_errors_5xx;
         else if (status >= 400) ++self->context_.metrics.http_errors_4xx;
         if (result->csv) {
-          self->streamCsv(std::move(result), gzip);
+          self->streamCsv(std::move(result), encoding);
         } else {
           self->send(std::move(result->response));
         }
@@ -348,7 +348,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
     } else {
       response.body() = std::move(body);
       response.prepare_payload();
-      gzipResponse(request, response);
+      compressResponse(request, response);
     }
     send(std::move(response));
   }
@@ -369,14 +369,14 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
   // Header, then one chunk per cursor step: the file is never built in memory and a slow client only slows
   // its own download (the next chunk is read from the database after the previous one was written). HTTP/1.0
   // has no chunked encoding: the body is sent as it is and ends with the connection (Connection: close).
-  void streamCsv(std::shared_ptr<ApiResult> result, bool gzip) {
+  void streamCsv(std::shared_ptr<ApiResult> result, Encoding encoding) {
     csv_response_ = std::make_shared<http::response<http::empty_body>>(result->response.result(), result->response.version());
     for (const auto& field : result->response.base()) csv_response_->set(field.name_string(), field.value());
     csv_chunked_ = result->response.version() >= 11;
     // Compressed chunk by chunk (each flushed, so a slow export still arrives as it is read).
-    csv_gzip_ = gzip && csv_chunked_ ? std::make_shared<GzipStream>() : nullptr;
-    if (csv_gzip_) {
-      csv_response_->set(http::field::content_encoding, "gzip");
+    csv_compress_ = encoding != Encoding::identity && csv_chunked_ ? std::make_shared<CompressStream>(encoding) : nullptr;
+    if (csv_compress_) {
+      csv_response_->set(http::field::content_encoding, encodingName(encoding));
       csv_response_->set(http::field::vary, "Accept-Encoding");
     }
     if (csv_chunked_) {
@@ -405,9 +405,9 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
       bool more = false;
       try {
         more = self->csv_->next(*chunk, kCsvChunkBytes);
-        if (self->csv_gzip_) {
+        if (self->csv_compress_) {
           auto packed = std::make_shared<std::string>();
-          if (!self->csv_gzip_->write(*chunk, !more, *packed)) throw std::runtime_error("gzip failed");
+          if (!self->csv_compress_->write(*chunk, !more, *packed)) throw std::runtime_error("compression failed");
           chunk = std::move(packed);
         }
       } catch (const std::exception& error) {
@@ -457,7 +457,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
   // socket closes when the session goes.
   void close() {
     csv_.reset();
-    csv_gzip_.reset();
+    csv_compress_.reset();
     if constexpr (kIsTls<Stream>) {
       if (shutting_down_) return;
       shutting_down_ = true;
@@ -479,7 +479,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
   std::shared_ptr<http::response<http::empty_body>> csv_response_;
   std::shared_ptr<http::response_serializer<http::empty_body>> csv_serializer_;
   std::shared_ptr<CsvCursor> csv_;
-  std::shared_ptr<GzipStream> csv_gzip_;  // set: the export goes out gzip-compressed
+  std::shared_ptr<CompressStream> csv_compress_;  // set: the export goes out compressed (br or gzip)
   bool csv_chunked_ = true;  // false for an HTTP/1.0 request
   bool shutting_down_ = false;
 };

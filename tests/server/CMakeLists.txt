@@ -12,6 +12,7 @@ rams_gtest(NAME rams_server_tests
   TIMEOUT 120)
 # test_limits.cpp reaches the limits and compression units directly (server/src).
 target_include_directories(rams_server_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
+target_link_libraries(rams_server_tests PRIVATE PkgConfig::BROTLIDEC)  # decodes the brotli responses
 target_compile_definitions(rams_server_tests PRIVATE RAMS_SERVER_OPENAPI="${PROJECT_SOURCE_DIR}/server/openapi.json"
   RAMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # test_tls.cpp runs the real program (exit code on a bad certificate, reload on SIGHUP).

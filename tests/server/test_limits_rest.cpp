@@ -1,6 +1,7 @@
 // Limits over REST: CRUD per device and per test surface (travel and rate), roles (operator writes, viewer reads), 4xx that name
 // what is wrong, excursion alarms acknowledged once, and the audit trail of both; the CSV's new columns and sidecar;
-// gzip of responses.
+// brotli and gzip of responses.
+#include <brotli/decode.h>
 #include <zlib.h>
 
 #include <algorithm>
@@ -170,6 +171,44 @@ std::string gunzip(const std::string& data) {
   return out;
 }
 
+std::string unbrotli(const std::string& data) {
+  BrotliDecoderState* state = BrotliDecoderCreateInstance(nullptr, nullptr, nullptr);
+  size_t available_in = data.size();
+  const auto* next_in = reinterpret_cast<const uint8_t*>(data.data());
+  std::string out;
+  BrotliDecoderResult result = BROTLI_DECODER_RESULT_NEEDS_MORE_OUTPUT;
+  while (result == BROTLI_DECODER_RESULT_NEEDS_MORE_OUTPUT) {
+    uint8_t buffer[4096];
+    size_t available_out = sizeof buffer;
+    uint8_t* next_out = buffer;
+    result = BrotliDecoderDecompressStream(state, &available_in, &next_in, &available_out, &next_out, nullptr);
+    out.append(reinterpret_cast<const char*>(buffer), sizeof buffer - available_out);
+  }
+  EXPECT_EQ(result, BROTLI_DECODER_RESULT_SUCCESS);
+  EXPECT_EQ(available_in, 0u);  // nothing after the end of the stream
+  BrotliDecoderDestroyInstance(state);
+  return out;
+}
+
+TEST(Compression, BrotliIsPreferredAndRoundTrips) {
+  EXPECT_EQ(chooseEncoding("gzip, deflate, br"), Encoding::br);
+  EXPECT_EQ(chooseEncoding("gzip, br;q=0"), Encoding::gzip);
+  EXPECT_EQ(chooseEncoding("deflate"), Encoding::identity);
+  EXPECT_EQ(chooseEncoding(""), Encoding::identity);
+  std::string text;
+  for (int i = 0; i < 2000; ++i) text += "dev-1," + std::to_string(1'765'000'000'000'000'000 + i * 1'000'000) + ",0.125,7.16\n";
+  const auto packed = compress(text, Encoding::br);
+  ASSERT_TRUE(packed.has_value());
+  EXPECT_LT(packed->size() * 5, text.size());
+  EXPECT_EQ(unbrotli(*packed), text);
+  CompressStream stream(Encoding::br);  // in pieces, as the CSV export sends it
+  std::string pieces;
+  ASSERT_TRUE(stream.write(text.substr(0, 1000), false, pieces));
+  EXPECT_GT(pieces.size(), 0u);  // flushed: the first chunk is on its way before the rest exists
+  ASSERT_TRUE(stream.write(text.substr(1000), true, pieces));
+  EXPECT_EQ(unbrotli(pieces), text);
+}
+
 TEST(Compression, AcceptEncodingAndRoundTrip) {
   EXPECT_TRUE(acceptsGzip("gzip, deflate, br"));
   EXPECT_TRUE(acceptsGzip("br;q=1.0, GZIP;q=0.5"));
@@ -190,7 +229,7 @@ TEST(Compression, AcceptEncodingAndRoundTrip) {
   EXPECT_LT(packed->size() * 4, text.size());
   EXPECT_EQ(gunzip(*packed), text);
 
-  GzipStream stream;
+  CompressStream stream;
   std::string pieces;
   ASSERT_TRUE(stream.write(text.substr(0, 1000), false, pieces));
   const size_t after_first = pieces.size();
@@ -240,10 +279,34 @@ TEST_F(LimitsRestTest, JsonIsGzippedWhenAccepted) {
   const auto [plain_header, plain] = exchange("");
   EXPECT_EQ(plain_header.find("content-encoding"), std::string::npos) << plain_header;
   EXPECT_NE(plain_header.find("vary: accept-encoding"), std::string::npos) << plain_header;
-  const auto [header, packed] = exchange("Accept-Encoding: gzip, deflate, br\r\n");
+  const auto [header, packed] = exchange("Accept-Encoding: gzip, deflate\r\n");
   EXPECT_NE(header.find("content-encoding: gzip"), std::string::npos) << header;
   EXPECT_LT(packed.size() * 2, plain.size());
   EXPECT_EQ(gunzip(packed), plain);
+  const auto [br_header, br] = exchange("Accept-Encoding: gzip, deflate, br\r\n");  // what browsers send
+  EXPECT_NE(br_header.find("content-encoding: br"), std::string::npos) << br_header;
+  EXPECT_LT(br.size(), packed.size());
+  EXPECT_EQ(unbrotli(br), plain);
+  // The CSV export is compressed chunk by chunk (HTTP/1.1 chunked): brotli too.
+  const auto csv = rawExchange(port_, "GET /api/v1/devices/dev-1/export.csv?from_ns=0&to_ns=4000000000000000000 HTTP/1.1\r\n"
+                                      "Host: 127.0.0.1\r\nConnection: close\r\nAccept-Encoding: br\r\nAuthorization: Bearer " +
+                                          viewer_token_ + "\r\n\r\n", std::chrono::milliseconds(10000)).received;
+  const auto csv_end = csv.find("\r\n\r\n");
+  std::string csv_header = csv.substr(0, csv_end);
+  std::transform(csv_header.begin(), csv_header.end(), csv_header.begin(), [](unsigned char c) { return std::tolower(c); });
+  EXPECT_NE(csv_header.find("content-encoding: br"), std::string::npos) << csv_header;
+  std::string body;  // de-chunked
+  for (size_t at = csv_end + 4; at < csv.size();) {
+    const size_t line_end = csv.find("\r\n", at);
+    if (line_end == std::string::npos) break;
+    const size_t size = std::stoul(csv.substr(at, line_end - at), nullptr, 16);
+    if (size == 0) break;
+    body += csv.substr(line_end + 2, size);
+    at = line_end + 2 + size + 2;
+  }
+  const std::string rows = unbrotli(body);
+  EXPECT_TRUE(rows.starts_with("device,t_ns,")) << rows.substr(0, 40);
+  EXPECT_EQ(std::count(rows.begin(), rows.end(), '\n'), 1 + 10 + 300);
   const auto [refused_header, refused] = exchange("Accept-Encoding: gzip;q=0\r\n");
   EXPECT_EQ(refused_header.find("content-encoding"), std::string::npos) << refused_header;
   EXPECT_EQ(refused, plain);
