@@ -1,3 +1,6 @@
+// The REST API: the route table, its handlers and the authentication in front of them. Longer than the usual
+// 400 lines because every handler shares this unit's private Call/ApiError/ok() helpers and the one route table;
+// moving the limits, alarms and audit routes out would need those helpers in a header of their own first.
 #include "api.hpp"
 
 #include <openssl/evp.h>

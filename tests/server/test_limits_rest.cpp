@@ -125,7 +125,8 @@ TEST_F(LimitsRestTest, RateLimitIsStoredAndAFastSweepIsAnAlarm) {
   ASSERT_TRUE(gateway_->send(batch));
   ASSERT_TRUE(waitAck(*gateway_, "dev-1", 2));
   json excursion;
-  for (const auto& e : get(port_, "/api/v1/events", viewer_token_).parsed()["events"]) {
+  const json events = get(port_, "/api/v1/events", viewer_token_).parsed()["events"];
+  for (const auto& e : events) {
     if (e["kind"] == "rate_excursion") excursion = e;
   }
   ASSERT_TRUE(excursion.is_object());
