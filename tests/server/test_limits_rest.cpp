@@ -28,6 +28,15 @@ class LimitsRestTest : public ServerFixture {
   HttpResult call(const std::string& method, const std::string& target, const std::string& body, const std::string& token) {
     return httpRequest(port_, method, target, body, token);
   }
+  // The oldest stored event of this kind (GET /events lists the newest first); null when there is none.
+  json eventOfKind(const std::string& kind) {
+    json found;
+    const json events = get(port_, "/api/v1/events", viewer_token_).parsed()["events"];
+    for (const auto& e : events) {
+      if (e["kind"] == kind) found = e;
+    }
+    return found;
+  }
   std::unique_ptr<WsClient> gateway_;
 };
 
@@ -86,11 +95,7 @@ TEST_F(LimitsRestTest, ExcursionAlarmIsAcknowledgedOnce) {
   for (int i = 0; i < 5; ++i) batch.samples.push(kT0 + 1'000'000'000 + i * 1'000'000, i == 2 ? 0.7 : 0.1, 1e-4, false, 0, valid);
   ASSERT_TRUE(gateway_->send(batch));
   ASSERT_TRUE(waitAck(*gateway_, "dev-1", 2));
-  json excursion;
-  const json events = get(port_, "/api/v1/events", viewer_token_).parsed()["events"];
-  for (const auto& e : events) {
-    if (e["kind"] == "limit_excursion") excursion = e;
-  }
+  const json excursion = eventOfKind("limit_excursion");
   ASSERT_TRUE(excursion.is_object());
   EXPECT_DOUBLE_EQ(excursion["detail"]["peak_rad"].get<double>(), 0.7);
   EXPECT_EQ(excursion["detail"]["end_ns"], kT0 + 1'003'000'000);
@@ -124,11 +129,7 @@ TEST_F(LimitsRestTest, RateLimitIsStoredAndAFastSweepIsAnAlarm) {
   for (int i = 0; i < 5; ++i) batch.samples.push(kT0 + 1'000'000'000 + i * 10'000'000, angles[i], 1e-4, false, 0, valid);
   ASSERT_TRUE(gateway_->send(batch));
   ASSERT_TRUE(waitAck(*gateway_, "dev-1", 2));
-  json excursion;
-  const json events = get(port_, "/api/v1/events", viewer_token_).parsed()["events"];
-  for (const auto& e : events) {
-    if (e["kind"] == "rate_excursion") excursion = e;
-  }
+  const json excursion = eventOfKind("rate_excursion");
   ASSERT_TRUE(excursion.is_object());
   EXPECT_NEAR(excursion["detail"]["peak_radps"].get<double>(), 4.0, 1e-9);
   EXPECT_EQ(excursion["detail"]["start_ns"], kT0 + 1'020'000'000);
