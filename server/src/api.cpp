@@ -1,8 +1,13 @@
+// The REST API: the route table, its handlers and the authentication in front of them. Longer than the usual
+// 400 lines because every handler shares this unit's private Call/ApiError/ok() helpers and the one route table;
+// moving the limits, alarms and audit routes out would need those helpers in a header of their own first.
 #include "api.hpp"
 
 #include <openssl/evp.h>
 #include <openssl/hmac.h>
 
+#include <algorithm>
+#include <array>
 #include <cctype>
 #include <charconv>
 #include <chrono>
@@ -12,7 +17,9 @@
 #include <map>
 #include <numbers>
 
+#include "export_meta.hpp"
 #include "hub.hpp"
+#include "limits.hpp"
 #include "rams/proto/json/names.hpp"
 #include "rams/proto/json/codec.hpp"
 #include "rams/server/server.hpp"
@@ -31,9 +38,19 @@ constexpr std::string_view kTokenOnlyRoute = "/metrics";
 // ends the links still open).
 constexpr int64_t kExportLinkSeconds = 300;
 
-std::string exportSignature(const std::string& path, int64_t expires_s, const std::string& by) {
+// The query keys a signed link carries; the span and the device filter are signed too, so a link cannot be
+// widened to other rows. Nothing else may appear in a signed link's query.
+constexpr std::array<std::string_view, 4> kSignedSpanKeys = {"from_ns", "to_ns", "device", "by"};
+
+// span: the values of from_ns, to_ns, device ('' when absent). Each field is length-prefixed, so no two
+// different sets of values sign the same text.
+std::string exportSignature(const std::string& path, int64_t expires_s, const std::string& by,
+                            const std::array<std::string, 3>& span = {}) {
   static const std::string key = newToken();
-  const std::string text = path + "\n" + std::to_string(expires_s) + "\n" + by;
+  std::string text;
+  for (const std::string& field : {path, std::to_string(expires_s), by, span[0], span[1], span[2]}) {
+    text += std::to_string(field.size()) + ":" + field + "\n";
+  }
   unsigned char digest[EVP_MAX_MD_SIZE];
   unsigned int length = 0;
   HMAC(EVP_sha256(), key.data(), static_cast<int>(key.size()), reinterpret_cast<const unsigned char*>(text.data()),
@@ -215,7 +232,16 @@ struct Segment {
   std::string serial;
   int64_t device_id;
   int64_t from_ns, to_ns;
+  std::string surface = {};  // the test's name for it, else the device's name (empty: the serial)
 };
+
+// A name as one CSV field (RFC 4180): quoted when it holds a comma, a quote or a line break.
+std::string csvField(const std::string& text) {
+  if (text.find_first_of(",\"\r\n") == std::string::npos) return text;
+  std::string out = "\"";
+  for (const char c : text) out += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return out + '"';
+}
 
 // Pages through the rows by (device, t_ns): each chunk leases a reader, reads on from the last time it wrote
 // and returns the reader, so a client that stalls holds no database connection (rows committed meanwhile at
@@ -228,7 +254,8 @@ class StoreCsvCursor : public CsvCursor {
 
   bool next(std::string& out, size_t max_bytes) override {
     if (!header_done_) {
-      out += "device,t_ns,angle_rad,angle_deg,sigma_rad,stationary,bias_radps,status\n";
+      // New columns go last: readers that take the first columns by position keep working.
+      out += "device,t_ns,angle_rad,angle_deg,sigma_rad,stationary,bias_radps,status,time_utc,surface\n";
       header_done_ = true;
     }
     if (index_ >= segments_.size()) return false;
@@ -248,12 +275,16 @@ class StoreCsvCursor : public CsvCursor {
         }
         const int64_t t = query.columnInt(0);
         const double angle = query.columnDouble(1);
-        const int n = std::snprintf(line, sizeof line, ",%lld,%.17g,%.15g,%.17g,%lld,%.17g,%lld\n",
+        const int n = std::snprintf(line, sizeof line, ",%lld,%.17g,%.15g,%.17g,%lld,%.17g,%lld,",
                                     static_cast<long long>(t), angle, angle * 180.0 / std::numbers::pi,
                                     query.columnDouble(2), static_cast<long long>(query.columnInt(3)),
                                     query.columnDouble(4), static_cast<long long>(query.columnInt(5)));
         out += segment.serial;  // serials are checked at ingest to be printable, without commas
         out.append(line, static_cast<size_t>(std::max(n, 0)));
+        out += isoUtc(t);
+        out += ',';
+        out += csvField(segment.surface.empty() ? segment.serial : segment.surface);
+        out += '\n';
         resume_ns_ = t + 1;  // t_ns is unique per device (the primary key)
       }
       query.reset();  // ends the read transaction before the lease goes back
@@ -281,16 +312,27 @@ ApiResult csvResult(Call& call, std::vector<Segment> segments, const std::string
   return {std::move(response), std::make_shared<StoreCsvCursor>(call.context.readers, std::move(segments))};
 }
 
-std::vector<Segment> testSegments(Call& call, const json& test) {
-  const int64_t from_default = test["start_ns"].get<int64_t>();
+// The span asked of a test: from_ns/to_ns, by default its start and its stop (running: now).
+Window testWindow(const Call& call, const json& test) {
   const int64_t to_default = test["stop_ns"].is_null() ? nowNs() : test["stop_ns"].get<int64_t>();
-  const Window window = timeWindow(call, from_default, to_default);
+  return timeWindow(call, test["start_ns"].get<int64_t>(), to_default);
+}
+
+// The span asked of a device: from_ns/to_ns, by default the last hour.
+Window deviceWindow(const Call& call) {
+  const int64_t now = nowNs();
+  return timeWindow(call, now - 3'600'000'000'000, now);
+}
+
+std::vector<Segment> testSegments(Call& call, const json& test) {
+  const Window window = testWindow(call, test);
   const auto only = queryText(call, "device");
   std::vector<Segment> segments;
   for (const auto& surface : test["surfaces"]) {
     const auto serial = surface["device"].get<std::string>();
     if (only && *only != serial) continue;
-    if (auto id = store::deviceId(call.db, serial)) segments.push_back({serial, *id, window.from_ns, window.to_ns});
+    const std::string name = surface.value("surface", "");
+    if (auto id = store::deviceId(call.db, serial)) segments.push_back({serial, *id, window.from_ns, window.to_ns, name});
   }
   if (only && segments.empty()) {
     throw ApiError{http::status::not_found, "not_found", "device '" + *only + "' is not a surface of this test"};
@@ -493,6 +535,74 @@ std::string metricsText(Context& context) {
   return out;
 }
 
+// ---- limits, alarms, audit, export metadata ----
+Segment deviceSegment(Call& call, const std::string& serial, int64_t id, const Window& window) {
+  const auto device = store::device(call.db, serial);
+  return {serial, id, window.from_ns, window.to_ns, device ? device->value("name", "") : ""};
+}
+
+// A device's own limits (no {id} in the path), or a test's override for one of its surfaces.
+std::optional<int64_t> limitsScope(Call& call, const std::string& serial) {
+  if (!call.path.contains("id")) {
+    requireDevice(call, serial);
+    return std::nullopt;
+  }
+  const json test = requireTest(call);
+  for (const auto& surface : test["surfaces"]) {
+    if (surface["device"] == serial) return test["id"].get<int64_t>();
+  }
+  throw ApiError{http::status::not_found, "not_found", "device '" + serial + "' is not a surface of test " + call.path.at("id")};
+}
+
+ApiResult getLimits(Call& call) {
+  const std::string serial = call.path.at("serial");
+  return ok(limits::effective(call.db, serial, limitsScope(call, serial)), call);
+}
+
+ApiResult putLimits(Call& call) {
+  const std::string serial = call.path.at("serial");
+  const auto scope = limitsScope(call, serial);
+  limits::Limits values;
+  try {
+    values = limits::parse(parseBody(call));
+  } catch (const limits::Invalid& error) {
+    throw ApiError{http::status::bad_request, "bad_body", error.what()};
+  }
+  const std::string who = call.who.name;
+  const int64_t now = nowNs();
+  const json stored = write<json>(call, [=](Database& db) { return limits::set(db, serial, scope, values, who, now); });
+  log(LogLevel::info, "limits_set", {{"device", serial}, {"test", scope ? json(*scope) : json()}, {"by", who}});
+  return ok({{"limits", stored}, {"scope", scope ? "test" : "device"}}, call);
+}
+
+ApiResult deleteLimits(Call& call) {
+  const std::string serial = call.path.at("serial");
+  const auto scope = limitsScope(call, serial);
+  const std::string who = call.who.name;
+  const int64_t now = nowNs();
+  if (!write<bool>(call, [=](Database& db) { return limits::remove(db, serial, scope, who, now); })) {
+    throw ApiError{http::status::not_found, "not_found", "no limits are set there"};
+  }
+  return ok({{"deleted", true}}, call);
+}
+
+ApiResult acknowledgeEvent(Call& call) {
+  const int64_t id = parseInteger("event id", call.path.at("id"), 1, std::numeric_limits<int64_t>::max());
+  const std::string who = call.who.name;
+  const int64_t now = nowNs();
+  const auto done = write<std::optional<bool>>(call, [=](Database& db) { return limits::acknowledge(db, id, who, now); });
+  if (!done) throw ApiError{http::status::not_found, "not_found", "no event with id " + call.path.at("id")};
+  if (!*done) throw ApiError{http::status::conflict, "conflict", "event " + call.path.at("id") + " is already acknowledged"};
+  return ok({{"id", id}, {"acked_by", who}, {"acked_ns", now}}, call);
+}
+
+ApiResult exportJson(Call& call, const std::optional<json>& test, const std::vector<Segment>& segments,
+                     const Window& window) {
+  std::vector<ExportSurface> surfaces;
+  for (const auto& segment : segments) surfaces.push_back({segment.serial, segment.surface.empty() ? segment.serial : segment.surface});
+  return ok(exportMetadata(call.db, test, surfaces, window.from_ns, window.to_ns), call);
+}
+
 const std::vector<Route>& routeTable() {
   using V = http::verb;
   static const std::vector<Route> table = {
@@ -564,17 +674,15 @@ const std::vector<Route>& routeTable() {
        [](Call& call) {
          const std::string serial = call.path.at("serial");
          const int64_t id = requireDevice(call, serial);
-         const int64_t now = nowNs();
-         const Window window = timeWindow(call, now - 3'600'000'000'000, now);
+         const Window window = deviceWindow(call);
          return ok({{"series", seriesJson(call, {{serial, id, window.from_ns, window.to_ns}}, maxPoints(call))}}, call);
        }},
       {V::get, "/api/v1/devices/{serial}/export.csv", Role::viewer, false,
        [](Call& call) {
          const std::string serial = call.path.at("serial");
          const int64_t id = requireDevice(call, serial);
-         const int64_t now = nowNs();
-         const Window window = timeWindow(call, now - 3'600'000'000'000, now);
-         return csvResult(call, {{serial, id, window.from_ns, window.to_ns}}, serial + ".csv");
+         const Window window = deviceWindow(call);
+         return csvResult(call, {deviceSegment(call, serial, id, window)}, serial + ".csv");
        }},
       {V::get, "/api/v1/devices/{serial}/calibrations", Role::viewer, false,
        [](Call& call) {
@@ -693,17 +801,60 @@ const std::vector<Route>& routeTable() {
        }},
       {V::get, "/api/v1/tests/{id}/export-link", Role::viewer, false,
        [](Call& call) {
-         requireTest(call);
-         const std::string path = "/api/v1/tests/" + call.path.at("id") + "/export.csv";
+         // from_ns, to_ns and device are checked here as the download will check them, and signed with the link.
+         const json test = requireTest(call);
+         testWindow(call, test);
+         const auto device = queryText(call, "device");
+         if (device && !pj::isValidName(*device)) {
+           throw ApiError{http::status::bad_request, "bad_parameter", "device must be " + std::string(pj::kNameRule)};
+         }
+         const std::array<std::string, 3> span = {queryText(call, "from_ns").value_or(""),
+                                                   queryText(call, "to_ns").value_or(""), device.value_or("")};
          const int64_t expires_s = nowNs() / 1'000'000'000 + kExportLinkSeconds;
-         const std::string query = "expires=" + std::to_string(expires_s) + "&by=" + percentEncode(call.who.name) +
-                                   "&signature=" + exportSignature(path, expires_s, call.who.name);
-         return ok({{"url", path.substr(1) + "?" + query}, {"expires_ns", expires_s * 1'000'000'000}}, call);
+         std::string span_query;
+         for (size_t i = 0; i < span.size(); ++i) {
+           if (!span[i].empty()) span_query += "&" + std::string(kSignedSpanKeys[i]) + "=" + percentEncode(span[i]);
+         }
+         auto link = [&](const std::string& kind) {
+           const std::string path = "/api/v1/tests/" + call.path.at("id") + "/export." + kind;
+           return path.substr(1) + "?expires=" + std::to_string(expires_s) + "&by=" + percentEncode(call.who.name) +
+                  span_query + "&signature=" + exportSignature(path, expires_s, call.who.name, span);
+         };
+         return ok({{"url", link("csv")}, {"metadata_url", link("json")}, {"expires_ns", expires_s * 1'000'000'000}}, call);
        }},
       {V::get, "/api/v1/tests/{id}/export.csv", Role::viewer, false,
        [](Call& call) {
          const json test = requireTest(call);
          return csvResult(call, testSegments(call, test), "test-" + call.path.at("id") + ".csv");
+       }},
+      {V::get, "/api/v1/tests/{id}/export.json", Role::viewer, false,
+       [](Call& call) {
+         const json test = requireTest(call);
+         return exportJson(call, test, testSegments(call, test), testWindow(call, test));
+       }},
+      {V::get, "/api/v1/devices/{serial}/export.json", Role::viewer, false,
+       [](Call& call) {
+         const std::string serial = call.path.at("serial");
+         const int64_t id = requireDevice(call, serial);
+         const Window window = deviceWindow(call);
+         return exportJson(call, std::nullopt, {deviceSegment(call, serial, id, window)}, window);
+       }},
+      {V::get, "/api/v1/devices/{serial}/limits", Role::viewer, false, getLimits},
+      {V::put, "/api/v1/devices/{serial}/limits", Role::operator_, false, putLimits},
+      {V::delete_, "/api/v1/devices/{serial}/limits", Role::operator_, false, deleteLimits},
+      {V::get, "/api/v1/tests/{id}/surfaces/{serial}/limits", Role::viewer, false, getLimits},
+      {V::put, "/api/v1/tests/{id}/surfaces/{serial}/limits", Role::operator_, false, putLimits},
+      {V::delete_, "/api/v1/tests/{id}/surfaces/{serial}/limits", Role::operator_, false, deleteLimits},
+      {V::post, "/api/v1/events/{id}/ack", Role::operator_, false, acknowledgeEvent},
+      {V::get, "/api/v1/audit", Role::viewer, false,
+       [](Call& call) {
+         const int64_t limit = queryInteger(call, "limit", 1, 1000).value_or(100);
+         return ok({{"audit", limits::auditList(call.db, limit)}}, call);
+       }},
+      {V::get, "/api/v1/session", Role::viewer, false,
+       [](Call& call) {
+         return ok({{"name", call.who.name}, {"role", roleName(call.who.role)},
+                    {"anonymous_view", call.context.config.anonymous_viewer}}, call);
        }},
   };
   return table;
@@ -815,9 +966,19 @@ std::optional<Principal> Api::authenticate(const http::request<http::string_body
   if (token.empty() && target_ok && request.method() == http::verb::get && !queryValue("signature").empty()) {
     int64_t expires_s = 0;
     const std::string expires = queryValue("expires"), by = queryValue("by");
+    const std::array<std::string, 3> span = {queryValue("from_ns"), queryValue("to_ns"), queryValue("device")};
+    // Each key once and only the signed ones: the handler reads the last of a repeated key, this the first.
+    std::map<std::string, int> seen;
+    bool query_ok = true;
+    for (const auto& [key, value] : query) {
+      const bool known = key == "expires" || key == "signature" ||
+                         std::find(kSignedSpanKeys.begin(), kSignedSpanKeys.end(), key) != kSignedSpanKeys.end();
+      if (!known || ++seen[key] > 1) query_ok = false;
+    }
     const auto [end, ec] = std::from_chars(expires.data(), expires.data() + expires.size(), expires_s);
-    if (ec != std::errc() || end != expires.data() + expires.size() || !path.ends_with("/export.csv") ||
-        expires_s < nowNs() / 1'000'000'000 || queryValue("signature") != exportSignature(path, expires_s, by)) {
+    if (!query_ok || ec != std::errc() || end != expires.data() + expires.size() ||
+        !(path.ends_with("/export.csv") || path.ends_with("/export.json")) || expires_s < nowNs() / 1'000'000'000 ||
+        queryValue("signature") != exportSignature(path, expires_s, by, span)) {
       ++context_.metrics.auth_failures;
       return std::nullopt;
     }

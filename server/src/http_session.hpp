@@ -10,6 +10,7 @@
 #include "hub.hpp"
 #include "rams/server/log.hpp"
 #include "sessions.hpp"
+#include "compression.hpp"
 #include "static_files.hpp"
 
 namespace rams::server::http_detail {
@@ -297,14 +298,17 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
     auto shared_request = std::make_shared<Request>(std::move(request));
     net::post(context_.query_pool, [self = this->shared_from_this(), shared_request] {
       auto result = std::make_shared<ApiResult>(self->api_.handle(*shared_request));
-      net::post(self->stream_.get_executor(), [self, result] {
+      // Compressed here, on the query pool, not on the connection's I/O thread.
+      const Encoding encoding = chooseEncoding((*shared_request)[http::field::accept_encoding]);
+      if (!result->csv) compressResponse(*shared_request, result->response);
+      net::post(self->stream_.get_executor(), [self, result, encoding] {
         const unsigned status = result->response.result_int();
         // A rejected token does not keep the operator place it was given on trust.
         if (status == 401) result->response.keep_alive(false);
         if (status >= 500) ++self->context_.metrics.http_errors_5xx;
         else if (status >= 400) ++self->context_.metrics.http_errors_4xx;
         if (result->csv) {
-          self->streamCsv(std::move(result));
+          self->streamCsv(std::move(result), encoding);
         } else {
           self->send(std::move(result->response));
         }
@@ -344,6 +348,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
     } else {
       response.body() = std::move(body);
       response.prepare_payload();
+      compressResponse(request, response);
     }
     send(std::move(response));
   }
@@ -364,10 +369,16 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
   // Header, then one chunk per cursor step: the file is never built in memory and a slow client only slows
   // its own download (the next chunk is read from the database after the previous one was written). HTTP/1.0
   // has no chunked encoding: the body is sent as it is and ends with the connection (Connection: close).
-  void streamCsv(std::shared_ptr<ApiResult> result) {
+  void streamCsv(std::shared_ptr<ApiResult> result, Encoding encoding) {
     csv_response_ = std::make_shared<http::response<http::empty_body>>(result->response.result(), result->response.version());
     for (const auto& field : result->response.base()) csv_response_->set(field.name_string(), field.value());
     csv_chunked_ = result->response.version() >= 11;
+    // Compressed chunk by chunk (each flushed, so a slow export still arrives as it is read).
+    csv_compress_ = encoding != Encoding::identity && csv_chunked_ ? std::make_shared<CompressStream>(encoding) : nullptr;
+    if (csv_compress_) {
+      csv_response_->set(http::field::content_encoding, encodingName(encoding));
+      csv_response_->set(http::field::vary, "Accept-Encoding");
+    }
     if (csv_chunked_) {
       csv_response_->keep_alive(result->response.keep_alive());
       csv_response_->chunked(true);
@@ -394,6 +405,11 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
       bool more = false;
       try {
         more = self->csv_->next(*chunk, kCsvChunkBytes);
+        if (self->csv_compress_) {
+          auto packed = std::make_shared<std::string>();
+          if (!self->csv_compress_->write(*chunk, !more, *packed)) throw std::runtime_error("compression failed");
+          chunk = std::move(packed);
+        }
       } catch (const std::exception& error) {
         log(LogLevel::error, "csv_export_failed", {{"reason", error.what()}});
         net::post(self->stream_.get_executor(), [self] { self->close(); });  // a truncated chunked body shows the failure
@@ -441,6 +457,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
   // socket closes when the session goes.
   void close() {
     csv_.reset();
+    csv_compress_.reset();
     if constexpr (kIsTls<Stream>) {
       if (shutting_down_) return;
       shutting_down_ = true;
@@ -462,6 +479,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession<Stream>> {
   std::shared_ptr<http::response<http::empty_body>> csv_response_;
   std::shared_ptr<http::response_serializer<http::empty_body>> csv_serializer_;
   std::shared_ptr<CsvCursor> csv_;
+  std::shared_ptr<CompressStream> csv_compress_;  // set: the export goes out compressed (br or gzip)
   bool csv_chunked_ = true;  // false for an HTTP/1.0 request
   bool shutting_down_ = false;
 };

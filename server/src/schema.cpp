@@ -120,6 +120,37 @@ ALTER TABLE devices ADD COLUMN proposal TEXT;   -- JSON of the pending calibrati
     R"sql(
 ALTER TABLE tokens ADD COLUMN salt TEXT NOT NULL DEFAULT '';
 )sql",
+    // v5: travel limits per surface (test_id 0: the device's own; else a test's override), an acknowledgement on
+    // each event (alarms), the audit trail of who changed a limit or acknowledged an alarm, and when the newest
+    // batch of each device arrived (hellos and link status move last_seen_ns, not this).
+    R"sql(
+CREATE TABLE limits (
+  device_serial TEXT NOT NULL,
+  test_id INTEGER NOT NULL DEFAULT 0,
+  min_rad REAL NOT NULL,
+  max_rad REAL NOT NULL,
+  tolerance_rad REAL NOT NULL DEFAULT 0,
+  updated_ns INTEGER NOT NULL,
+  updated_by TEXT NOT NULL,
+  PRIMARY KEY (device_serial, test_id)
+) WITHOUT ROWID;
+ALTER TABLE devices ADD COLUMN last_batch_ns INTEGER;  -- server time of the newest stored batch (data_stale)
+ALTER TABLE events ADD COLUMN acked_by TEXT;
+ALTER TABLE events ADD COLUMN acked_ns INTEGER;
+CREATE TABLE audit (
+  id INTEGER PRIMARY KEY,
+  t_ns INTEGER NOT NULL,
+  who TEXT NOT NULL,
+  action TEXT NOT NULL,
+  target TEXT NOT NULL,
+  before TEXT NOT NULL,
+  after TEXT NOT NULL
+);
+)sql",
+    // v6: a rate limit per surface, the highest allowed |d angle / dt| in rad/s (0: none).
+    R"sql(
+ALTER TABLE limits ADD COLUMN max_rate_radps REAL NOT NULL DEFAULT 0;
+)sql",
 };
 }  // namespace
 

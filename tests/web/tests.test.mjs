@@ -55,14 +55,34 @@ await run('stored-tests', async () => {
   await page.locator('#test-detail').scrollIntoViewIfNeeded();
   await page.screenshot({ path: artifact('tests.png') });
 
+  // The download is exactly the zoomed span, through a signed link that carries no token.
   const downloadEvent = page.waitForEvent('download');
   await page.getByRole('link', { name: 'Download CSV' }).click();
   const download = await downloadEvent;
+  const csvUrl = new URL(download.url());
+  const spanOf = (q) => [BigInt(q.get('from_ns')), BigInt(q.get('to_ns'))];
+  const [csvFrom, csvTo] = spanOf(csvUrl.searchParams);
+  check(Math.abs(Number(csvFrom - from)) < 1000 && Math.abs(Number(csvTo - to)) < 1000, `CSV link asks for the zoomed span (${csvUrl.search.slice(0, 70)}…)`);
+  check(csvUrl.searchParams.has('signature') && !csvUrl.searchParams.has('token') && !csvUrl.href.includes(chain.operatorToken),
+    'the CSV link is signed and carries no token');
   const file = artifact('test-export.csv');
   await download.saveAs(file);
   const lines = readFileSync(file, 'utf8').trim().split('\n');
   check(/t_ns|time/.test(lines[0]) && /angle/.test(lines[0]), `CSV header (${lines[0].slice(0, 80)})`);
   check(lines.length > 100, `CSV has the test's rows (${lines.length - 1})`);
+  const [first] = lines.slice(1).map((line) => line.split(','));
+  check(/^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{9}Z$/.test(first[8]) && first[9] === 'left elevator', `CSV row has the UTC time and the surface (${first.slice(8)})`);
+  const metaEvent = page.waitForEvent('download');
+  await page.locator('#meta-download').click();
+  const metaDownload = await metaEvent;
+  const metaUrl = new URL(metaDownload.url());
+  check(metaUrl.pathname.endsWith('/export.json') && metaUrl.searchParams.has('signature') && !metaUrl.searchParams.has('token')
+    && !metaUrl.href.includes(chain.operatorToken), 'the metadata link is signed and carries no token');
+  const metaFile = artifact('test-export.json');
+  await metaDownload.saveAs(metaFile);
+  const meta = JSON.parse(readFileSync(metaFile, 'utf8'));
+  check(meta.test?.name === 'elevator sweep 1' && meta.surfaces?.[0]?.surface === 'left elevator' && 'limits' in meta.surfaces[0]
+    && Math.abs(meta.from_ns - Number(from)) < 1e4, 'the metadata sidecar for the same span (test, surface, limits)');
   await page.setViewportSize({ width: 768, height: 1024 });
   await page.evaluate(() => window.scrollTo(0, 0));
   await page.waitForTimeout(300);

@@ -63,6 +63,17 @@ export const api = {
     const from = BigInt(Date.now() - seconds * 1000) * 1000000n;
     return request('GET', `/devices/${encodeURIComponent(serial)}/measurements?from_ns=${from}&max_points=${maxPoints}`);
   },
+  range: (serial, fromNs, toNs, maxPoints) => {
+    const query = new URLSearchParams({ from_ns: BigInt(Math.round(fromNs)).toString(), to_ns: BigInt(Math.round(toNs)).toString(), max_points: String(maxPoints) });
+    return request('GET', `/devices/${encodeURIComponent(serial)}/measurements?${query}`);
+  },
+  session: () => request('GET', '/session'),
+  events: (limit) => request('GET', `/events?limit=${limit}`),
+  acknowledge: (id) => request('POST', `/events/${encodeURIComponent(id)}/ack`, {}),
+  limits: (serial) => request('GET', `/devices/${encodeURIComponent(serial)}/limits`),
+  setLimits: (serial, limits) => request('PUT', `/devices/${encodeURIComponent(serial)}/limits`, limits),
+  deleteLimits: (serial) => request('DELETE', `/devices/${encodeURIComponent(serial)}/limits`),
+  testLimits: (id, serial) => request('GET', `/tests/${id}/surfaces/${encodeURIComponent(serial)}/limits`),
   rename: (serial, name) => request('PATCH', `/devices/${encodeURIComponent(serial)}`, { name }),
   setDirection: (serial, label) => request('PATCH', `/devices/${encodeURIComponent(serial)}`, { positive_direction: label }),
   command: (serial, kind, args = {}, timeoutMs) =>
@@ -80,8 +91,12 @@ export const api = {
 };
 
 // A plain link cannot send a header, and a long-lived token in a URL ends up in histories and logs: the server
-// signs a link for this one download instead, valid for a few minutes.
-export async function exportUrl(testId) {
-  const { url } = await request('GET', `/tests/${testId}/export-link`);
-  return url;
+// signs links for this one download instead, valid for a few minutes, with the span (from_ns, to_ns) signed too.
+// kind: 'csv' (the rows) or 'json' (the sidecar: test, surfaces, axis, zero, limits).
+export async function exportUrl(testId, { from_ns, to_ns } = {}, kind = 'csv') {
+  const query = new URLSearchParams();
+  if (Number.isFinite(from_ns)) query.set('from_ns', BigInt(Math.round(from_ns)).toString());
+  if (Number.isFinite(to_ns)) query.set('to_ns', BigInt(Math.round(to_ns)).toString());
+  const links = await request('GET', `/tests/${testId}/export-link${query.size ? `?${query}` : ''}`);
+  return kind === 'json' ? links.metadata_url : links.url;
 }

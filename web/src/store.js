@@ -28,8 +28,8 @@ class Ring {
     else this.start = (this.start + 1) % capacity;
   }
 
-  // Samples with time >= since_s, oldest first, as plain arrays for uPlot (status bits third).
-  since(since_s) {
+  // Samples with since_s <= time <= until_s, oldest first, as plain arrays for uPlot (status bits third).
+  since(since_s, until_s = Infinity) {
     const capacity = this.time_s.length;
     const times = [];
     const angles = [];
@@ -37,6 +37,7 @@ class Ring {
     for (let i = 0; i < this.length; i += 1) {
       const index = (this.start + i) % capacity;
       if (this.time_s[index] < since_s) continue;
+      if (this.time_s[index] > until_s) break;
       times.push(this.time_s[index]);
       angles.push(this.angle_rad[index]);
       status.push(this.status[index]);
@@ -217,6 +218,10 @@ export class Store {
       }
     }
     const last = count - 1;
+    // The rate over the newest two samples (rad/s), for the card's rate limit; the server checks every sample.
+    const [t0, a0] = count > 1 ? [batch.t_ns[last - 1], batch.angle_rad[last - 1]] : [device.last_t_ns, device.angle_rad];
+    const dt_s = (batch.t_ns[last] - t0) / 1e9;
+    device.rate_radps = dt_s > 0 ? (batch.angle_rad[last] - a0) / dt_s : NaN;
     device.angle_rad = batch.angle_rad[last];
     device.sigma_rad = batch.sigma_rad[last];
     device.stationary = batch.stationary[last] === 1;
@@ -227,6 +232,12 @@ export class Store {
     device.connected = true;
     device.decimation = batch.decimation;
     this.liveVersion += 1;
+  }
+
+  // The limits that apply to the device now (GET /devices/{serial}/limits), null for none.
+  setLimits(serial, limits) {
+    this.device(serial).limits = limits ?? null;
+    this.changed('limits', serial);
   }
 
   label(serial) {

@@ -1,17 +1,22 @@
 // Tests view: start/stop a named test with surfaces and metadata, list of stored tests,
-// history plot whose zoom refetches detail from the server (max_points = plot width), CSV download.
+// history plot whose zoom refetches detail from the server (max_points = 2 x plot width: min/max per pixel),
+// the test's events as markers, CSV download of exactly the span shown.
 import uPlot from 'uplot';
 import { api, exportUrl } from './api.js';
+import { angleSeries, colour, eventMarkers, markerPlugin, plotDegrees, themedAxes, timeSeries, utcDate } from './chart-kit.js';
 import { duration, element, localTime, preciseTime } from './format.js';
-import { colour } from './live-view.js';
+import { drawLimits, rangeWithLimits } from './limits.js';
+import { POINTS_PER_PIXEL } from './live-view.js';
 import { notify, operatorAction } from './ui.js';
 
 const REFRESH_MS = 5000;
 
 export class TestsView {
-  constructor(root, store) {
+  constructor(root, store, feed, openEvent) {
     this.root = root;
     this.store = store;
+    this.feed = feed;
+    this.openEvent = openEvent;
     this.tests = [];
     this.form = this.buildForm();
     this.tableBody = element('tbody');
@@ -27,6 +32,7 @@ export class TestsView {
           this.tableBody))),
       this.detail);
     store.onChange((what) => { if (what === 'device') this.renderSurfaces(); });
+    feed.listeners.add(() => { this.markers = null; this.plot?.redraw(false); });
     this.refreshTimer = setInterval(() => { if (!root.hidden) this.refresh(); }, REFRESH_MS);
   }
 
@@ -118,7 +124,9 @@ export class TestsView {
   async open(id) {
     await operatorAction(async () => {
       const width = this.plotWidth();
-      const answer = await api.testMeasurements(id, undefined, undefined, width);
+      const answer = await api.testMeasurements(id, undefined, undefined, POINTS_PER_PIXEL * width);
+      // The limits each surface had in this test (its override, else the device's own), drawn on its chart.
+      this.limits = await Promise.all(answer.series.map(async (s, i) => ({ limits: (await api.testLimits(id, s.device)).limits, colour: colour(i) })));
       this.openTest = answer.test;
       this.fullRange = [answer.test.start_ns, answer.test.stop_ns ?? Date.now() * 1e6];
       this.renderDetail(answer);
@@ -132,6 +140,7 @@ export class TestsView {
 
   renderDetail(answer) {
     const test = answer.test;
+    this.zoomed = false;
     this.plot?.destroy();
     this.plot = null;
     this.seriesInfo = element('p', { class: 'meta', id: 'series-info', 'aria-live': 'polite' });
@@ -142,7 +151,8 @@ export class TestsView {
         element('h2', { text: `Test “${test.name}”` }),
         element('div', { class: 'row' },
           element('button', { class: 'secondary', id: 'zoom-reset', text: 'Show whole test', onclick: () => this.load(undefined, undefined) }),
-          element('a', { class: 'button', id: 'csv-download', href: '#', text: 'Download CSV', onclick: (event) => this.download(event, test.id) }))),
+          this.metaLink = element('a', { class: 'button secondary', id: 'meta-download', href: '#', text: 'Metadata (JSON)', onclick: (event) => this.download(event, 'json') }),
+          this.csvLink = element('a', { class: 'button', id: 'csv-download', href: '#', text: 'Download CSV', onclick: (event) => this.download(event, 'csv') }))),
       element('dl', { class: 'figures inline-figures' },
         [['Aircraft', test.aircraft || '—'], ['Operator', test.operator || '—'], ['Started', localTime(test.start_ns, true)],
           ['Stopped', test.stop_ns ? localTime(test.stop_ns, true) : 'still recording'], ['Notes', test.notes || '—']]
@@ -151,14 +161,21 @@ export class TestsView {
       chart, this.seriesInfo);
     this.surfaceNames = new Map((test.surfaces ?? []).map((s) => [s.device, s.surface || s.device]));
     const serials = answer.series.map((s) => s.device);
+    const markers = () => {
+      if (this.markers?.version !== this.feed.version) this.markers = { version: this.feed.version, list: eventMarkers(this.feed.events, serials) };
+      return this.markers.list;
+    };
+    this.markers = null;
+    this.xRange = spanSeconds(answer.series);
     this.plot = new uPlot({
       width: this.plotWidth(), height: 320,
-      series: [{}].concat(serials.map((serial, i) => ({ label: this.surfaceNames.get(serial) ?? serial, stroke: colour(i), width: 1.5, spanGaps: true,
-        value: (u, v) => (v === null || v === undefined ? '—' : `${v.toFixed(3)} deg`) }))),
-      scales: { x: { time: true } },
-      axes: [{ stroke: '#9aa4b2', grid: { stroke: '#2a3240' } }, { stroke: '#9aa4b2', grid: { stroke: '#2a3240' }, label: 'deg', size: 60 }],
+      series: [timeSeries].concat(serials.map((serial, i) => angleSeries(this.surfaceNames.get(serial) ?? serial, colour(i), 3))),
+      // The x axis spans what was asked (the whole test, or the zoom), so that its start and stop markers show.
+      scales: { x: { time: true, range: (u, min, max) => this.xRange ?? [min, max] }, y: { range: (u, min, max) => rangeWithLimits(min, max, this.limits) } },
+      axes: themedAxes(), tzDate: utcDate,
+      plugins: [markerPlugin(markers, this.openEvent)],
       cursor: { drag: { x: true, y: false, setScale: false } },
-      hooks: { setSelect: [(u) => {
+      hooks: { draw: [(u) => drawLimits(u, this.limits)], setSelect: [(u) => {
         if (u.select.width < 3) return;
         const from_s = u.posToVal(u.select.left, 'x');
         const to_s = u.posToVal(u.select.left + u.select.width, 'x');
@@ -168,30 +185,34 @@ export class TestsView {
     }, toPlotData(answer.series), chart);
     this.serials = serials;
     this.describe(answer.series);
+    this.feed.refresh();
     this.resizer?.disconnect();
     this.resizer = new ResizeObserver(() => this.plot?.setSize({ width: this.plotWidth(), height: 320 }));
     this.resizer.observe(this.detail);
   }
 
-  // Fetches a signed link for this download, then follows it (the browser saves the file).
-  async download(event, testId) {
+  // Fetches a signed link for this download (the span on screen), then follows it (the browser saves the file).
+  async download(event, kind) {
     event.preventDefault();
+    const testId = this.openTest.id;
     try {
-      const link = element('a', { href: await exportUrl(testId), download: `rams-test-${testId}.csv`, hidden: true });
+      const link = element('a', { href: await exportUrl(testId, this.span, kind), download: `rams-test-${testId}.${kind}`, hidden: true });
       document.body.append(link);
       link.click();
       link.remove();
     } catch (error) {
-      notify(`CSV export failed: ${error.message}`, 'error');
+      notify(`${kind === 'json' ? 'Metadata' : 'CSV'} export failed: ${error.message}`, 'error');
     }
   }
 
   async load(from_ns, to_ns) {
     const test = this.openTest;
+    this.zoomed = from_ns !== undefined;
     await operatorAction(async () => {
-      const answer = await api.testMeasurements(test.id, from_ns, to_ns, this.plotWidth());
+      const answer = await api.testMeasurements(test.id, from_ns, to_ns, POINTS_PER_PIXEL * this.plotWidth());
       const order = new Map(answer.series.map((s) => [s.device, s]));
       const series = this.serials.map((serial) => order.get(serial) ?? { device: serial, t_ns: [], angle_rad: [] });
+      this.xRange = spanSeconds(answer.series);
       this.plot.setData(toPlotData(series));
       this.describe(series);
     });
@@ -207,11 +228,23 @@ export class TestsView {
         + ` (${duration(first.from_ns, first.to_ns)}): ${points} points, ${detail}.`
       : 'No measurements in this test.';
     this.seriesInfo.dataset.from = first?.from_ns ?? '';
+    // The download is exactly the span on screen (the whole test until a zoom).
+    const span = first ? { from_ns: first.from_ns, to_ns: first.to_ns } : {};
+    this.span = span;
+    this.csvLink.dataset.from = span.from_ns ?? '';
+    this.csvLink.dataset.to = span.to_ns ?? '';
+    this.csvLink.textContent = this.zoomed ? 'Download CSV of this span' : 'Download CSV';
   }
 }
 
+// The span the server answered for, in seconds (null without series: the data's own range).
+function spanSeconds(series) {
+  const first = series[0];
+  return first && Number.isFinite(first.from_ns) && Number.isFinite(first.to_ns) ? [first.from_ns / 1e9, first.to_ns / 1e9] : null;
+}
+
 function toPlotData(series) {
-  const tables = series.map((s) => [s.t_ns.map((t) => t / 1e9), s.angle_rad.map((a) => (a * 180) / Math.PI)]);
+  const tables = series.map((s) => [s.t_ns.map((t) => t / 1e9), s.angle_rad.map((a, i) => plotDegrees(a, s.status?.[i]))]);
   if (!tables.length) return [[]];
   return tables.length === 1 ? tables[0] : uPlot.join(tables);
 }
