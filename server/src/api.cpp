@@ -3,6 +3,7 @@
 // moving the limits, alarms and audit routes out would need those helpers in a header of their own first.
 #include "api.hpp"
 
+#include <openssl/crypto.h>
 #include <openssl/evp.h>
 #include <openssl/hmac.h>
 
@@ -41,6 +42,12 @@ constexpr int64_t kExportLinkSeconds = 300;
 // The query keys a signed link carries; the span and the device filter are signed too, so a link cannot be
 // widened to other rows. Nothing else may appear in a signed link's query.
 constexpr std::array<std::string_view, 4> kSignedSpanKeys = {"from_ns", "to_ns", "device", "by"};
+
+// Compares a signature taken from a request with the expected one in constant time, so that the time an answer
+// takes says nothing about how much of a forged signature was right.
+bool signatureMatches(std::string_view given, const std::string& expected) {
+  return given.size() == expected.size() && CRYPTO_memcmp(given.data(), expected.data(), expected.size()) == 0;
+}
 
 // span: the values of from_ns, to_ns, device ('' when absent). Each field is length-prefixed, so no two
 // different sets of values sign the same text.
@@ -978,7 +985,7 @@ std::optional<Principal> Api::authenticate(const http::request<http::string_body
     const auto [end, ec] = std::from_chars(expires.data(), expires.data() + expires.size(), expires_s);
     if (!query_ok || ec != std::errc() || end != expires.data() + expires.size() ||
         !(path.ends_with("/export.csv") || path.ends_with("/export.json")) || expires_s < nowNs() / 1'000'000'000 ||
-        queryValue("signature") != exportSignature(path, expires_s, by, span)) {
+        !signatureMatches(queryValue("signature"), exportSignature(path, expires_s, by, span))) {
       ++context_.metrics.auth_failures;
       return std::nullopt;
     }
