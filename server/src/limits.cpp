@@ -248,8 +248,10 @@ std::optional<bool> acknowledge(Database& db, int64_t event_id, const std::strin
     return std::nullopt;
   }
   const bool acked = !query.columnIsNull(2);
-  const std::string what = "event " + std::to_string(event_id) + " (" + query.columnText(0) +
-                           (query.columnIsNull(1) ? std::string() : " " + query.columnText(1)) + ")";
+  // Appended piece by piece: GCC 12 at -O3 reports a false -Wrestrict for "literal" + std::string&&.
+  std::string what = "event " + std::to_string(event_id) + " (" + query.columnText(0);
+  if (!query.columnIsNull(1)) what.append(" ").append(query.columnText(1));
+  what += ")";
   query.reset();
   if (acked) return false;
   db.cached("UPDATE events SET acked_by=?, acked_ns=? WHERE id=?").bind(1, who).bind(2, now_ns).bind(3, event_id).run();

@@ -200,12 +200,21 @@ async def small_outbox(s):
     for serial, sim in zip(serials, sims):
         sent[serial] = (await s.stop_sim(sim))["measurement_samples_sent"]
     await asyncio.sleep(1)
+    # A batch evicted while it was on the wire (sent, not yet acknowledged) is reported dropped although the
+    # server may still commit it: the drop count can overstate by the batches in flight, never understate.
+    in_flight_slack = 64
     for serial in serials:
-        await wait_until(f"{serial}: stored + reported drops = sent", 60,
-                         lambda: s.stored_count(serial) + reported_drops(s, serial) == sent[serial], interval=0.5)
+        await wait_until(f"{serial}: stored + reported drops = sent (or overstated by batches in flight)", 60,
+                         lambda: 0 <= s.stored_count(serial) + reported_drops(s, serial) - sent[serial] <= in_flight_slack,
+                         interval=0.5)
+        await asyncio.sleep(1.5)
         stored = s.stored_count(serial)
+        check(0 <= stored + reported_drops(s, serial) - sent[serial] <= in_flight_slack,
+              f"{serial}: stored {stored} + reported drops {reported_drops(s, serial)} against {sent[serial]} sent")
+        check(stored <= sent[serial], f"{serial}: {stored} rows stored of {sent[serial]} sent")
         log(f"RESULT small-outbox {serial} sent={sent[serial]} stored={stored} missing={sent[serial] - stored} "
-            f"reported_drops={reported_drops(s, serial)} largest_outbox_bytes={largest}")
+            f"reported_drops={reported_drops(s, serial)} overstated_by={stored + reported_drops(s, serial) - sent[serial]} "
+            f"largest_outbox_bytes={largest}")
         check(stored < sent[serial], f"{serial}: nothing dropped, the outage did not fill the outbox")
     check(largest <= limit, f"the outbox held {largest} bytes, over its {limit}-byte limit")
     await stop_all(s, gateway)

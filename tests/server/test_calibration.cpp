@@ -24,7 +24,7 @@ class TrustTest : public ServerFixture {
   pj::DeviceHello baseHello() const {
     pj::DeviceHello h;
     h.device = message_device_;
-    h.firmware_version = "1";
+    h.firmware_version = std::string(1, '1');  // not = "1": GCC 12 -O3 reports a false -Wrestrict for that
     h.sample_rate_hz = 1000;
     h.output_rate_hz = 100;
     h.axis = std::array<double, 3>{1, 0, 0};

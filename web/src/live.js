@@ -23,6 +23,7 @@ export class LiveConnection {
 
   connect() {
     clearTimeout(this.retryTimer);
+    if (this.stopped) return;
     this.onState({ state: 'connecting', attempt: this.attempt });
     let socket;
     try {
@@ -64,19 +65,23 @@ export class LiveConnection {
   }
 
   retry(reason) {
+    if (this.stopped) return;
     this.attempt += 1;
     const delay = Math.min(MAX_DELAY_MS, MIN_DELAY_MS * 2 ** (this.attempt - 1)) * (0.75 + Math.random() * 0.5);
     this.onState({ state: 'offline', reason, retryAt: Date.now() + delay, attempt: this.attempt });
     this.retryTimer = setTimeout(() => this.connect(), delay);
   }
 
-  // No more retries (a refused token stays refused) until restart().
+  // No more retries (a refused token stays refused) until restart(). A socket still opening, or a refusal still
+  // being looked into, must not start a new attempt afterwards either.
   stop() {
+    this.stopped = true;
     clearTimeout(this.retryTimer);
   }
 
   // A new token: reconnect with it.
   restart() {
+    this.stopped = false;
     clearTimeout(this.retryTimer);
     const socket = this.socket;
     this.socket = null;
