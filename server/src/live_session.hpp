@@ -162,13 +162,19 @@ class LiveSession : public WebSocketPeer, public std::enable_shared_from_this<Li
 
   void sendError(const pj::Error& error) { enqueue(std::make_shared<const std::string>(pj::serialize(error)), false); }
 
+  // A browser message the server will not act on: counted, and answered with an error naming why.
+  void refuse(pj::ErrorCode code, std::string message, std::string field = {}) {
+    ++context_.metrics.protocol_errors;
+    pj::Error refusal;
+    refusal.code = code;
+    refusal.field = std::move(field);
+    refusal.message = std::move(message);
+    sendError(refusal);
+  }
+
   void onMessage() {
     if (!ws_.got_text()) {
-      ++context_.metrics.protocol_errors;
-      pj::Error refusal;
-      refusal.code = pj::ErrorCode::not_allowed;
-      refusal.message = "binary WebSocket messages are not part of the protocol";
-      sendError(refusal);
+      refuse(pj::ErrorCode::not_allowed, "binary WebSocket messages are not part of the protocol");
       read();
       return;
     }
@@ -179,29 +185,18 @@ class LiveSession : public WebSocketPeer, public std::enable_shared_from_this<Li
       sendError(pj::toError(*error));
     } else if (auto* subscribe = std::get_if<pj::Subscribe>(&std::get<pj::Message>(parsed));
                subscribe && subscribe->max_rate_hz > 0 && subscribe->max_rate_hz < kMinLiveRateHz) {
-      ++context_.metrics.protocol_errors;
-      pj::Error refusal;
-      refusal.code = pj::ErrorCode::out_of_range;
-      refusal.field = "max_rate_hz";
-      refusal.message = "max_rate_hz must be 0 (the server's default) or at least " + nlohmann::json(kMinLiveRateHz).dump() + " Hz";
-      sendError(refusal);
+      refuse(pj::ErrorCode::out_of_range,
+             "max_rate_hz must be 0 (the server's default) or at least " + nlohmann::json(kMinLiveRateHz).dump() + " Hz",
+             "max_rate_hz");
     } else if (subscribe) {
       if (auto refused = context_.hub->subscribe(this, subscribe->devices, subscribe->max_rate_hz); !refused.empty()) {
-        ++context_.metrics.protocol_errors;
         log(LogLevel::warn, "subscribe_refused", {{"principal", principal_}, {"peer", slot_.address()}, {"reason", refused}});
-        pj::Error refusal;
-        refusal.code = pj::ErrorCode::too_large;
-        refusal.message = refused;
-        sendError(refusal);
+        refuse(pj::ErrorCode::too_large, refused);
       }
     } else if (auto* unsubscribe = std::get_if<pj::Unsubscribe>(&std::get<pj::Message>(parsed))) {
       context_.hub->unsubscribe(this, unsubscribe->devices);
     } else {
-      ++context_.metrics.protocol_errors;
-      pj::Error refusal;
-      refusal.code = pj::ErrorCode::not_allowed;
-      refusal.message = "browsers may send only subscribe and unsubscribe";
-      sendError(refusal);
+      refuse(pj::ErrorCode::not_allowed, "browsers may send only subscribe and unsubscribe");
     }
     read();
   }
