@@ -6,7 +6,7 @@
 #include <csignal>
 
 #include "rams/gateway/device_link.hpp"
-#include "rams/gateway/device_names.hpp"
+#include "rams/proto/code_names.hpp"
 #include "rams/gateway/log.hpp"
 
 namespace rams::ramsctl {
@@ -124,7 +124,7 @@ DeviceSession::Answer DeviceSession::command(const proto::DiscardCalibration& m,
 std::string DeviceSession::Answer::describe() const {
   if (!answered) return "no answer from the device";
   if (ok) return "ok";
-  return std::string(gateway::resultName(result)) + ": " + proto::describe(static_cast<proto::ResultCode>(result));
+  return std::string(proto::resultName(result)) + ": " + proto::describe(static_cast<proto::ResultCode>(result));
 }
 
 void DeviceSession::onFrame(std::function<void(const proto::DecodedFrame&)> handler) {

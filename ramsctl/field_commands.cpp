@@ -9,25 +9,19 @@
 #include "csv_format.hpp"
 #include "field_common.hpp"
 #include "rams/core/types.hpp"
-#include "rams/gateway/device_names.hpp"
+#include "rams/proto/code_names.hpp"
 
 namespace rams::ramsctl {
 using namespace std::chrono_literals;
 namespace {
 
+// The set bits by their protocol names (proto/code_names.hpp), e.g. "axis_valid,zero_set".
 std::string statusText(std::uint16_t status) {
-  static constexpr std::pair<std::uint16_t, const char*> names[] = {
-      {core::axis_valid, "axis"},         {core::zero_set, "zero"},       {core::calibrating, "calibrating"},
-      {core::slip_suspected, "SLIP?"},    {core::saturated, "SATURATED"}, {core::gap, "gap"},
-      {core::input_rejected, "rejected"}, {core::axis_steep, "steep"},    {core::gyro_axis_used, "gyro-axis"},
-      {core::centre_estimated, "centre"}, {core::awaiting_stop, "wait-stop"}, {core::step_detected, "STEP!"},
-      {core::proposal_pending, "proposal"}, {core::accel_refused, "accel-refused"},
-      {core::zero_rate_refused, "rate-refused"}, {core::onset_rolled_back, "rolled-back"}};
   std::string text;
-  for (const auto& [bit, label] : names) {
-    if (!(status & bit)) continue;
+  for (const auto& entry : proto::kMeasurementStatusBits) {
+    if (!(status & entry.bit)) continue;
     if (!text.empty()) text += ',';
-    text += label;
+    text += entry.name;
   }
   return text.empty() ? "-" : text;
 }
@@ -198,10 +192,11 @@ status bits, one line per interval; faults and calibration progress as they come
   --duration S  stop after S seconds (default 0 = until Ctrl-C)
   --interval S  seconds between lines (default 0.2)
   --timeout S   wait at most S seconds for the device to open (default 5)
-Status bits: axis (calibrated), zero (zero reference set), calibrating, SLIP? (re-calibrate), SATURATED, gap,
-rejected (bad sample), steep (axis > 60 deg), gyro-axis, centre (circle centre estimated), wait-stop (no angle
-until the next stop), STEP! (the angle jumped while still: check the mounting), proposal (a calibration result
-waits for accept/discard).
+Status bits by their protocol names (proto/README.md, status bits): axis_valid, zero_set, calibrating,
+slip_suspected (re-calibrate), saturated, gap, input_rejected, axis_steep, gyro_axis_used, centre_estimated,
+awaiting_stop (no angle until the next stop), step_detected (the angle jumped while still: check the mounting),
+proposal_pending (a calibration result waits for accept/discard), accel_refused, zero_rate_refused,
+onset_rolled_back.
 Exit status: 0 done, 1 device not reachable, 2 bad usage.
 )";
 constexpr OptionSpec monitor_options[] = {{"duration", true}, {"interval", true}, {"timeout", true}, {"help", false}};
@@ -231,7 +226,7 @@ int runMonitor(std::span<const std::string_view> arguments) {
     } else if (frame.header.type == proto::MessageType::fault) {
       proto::Fault fault;
       if (proto::decodePayload(frame, fault))
-        std::printf("FAULT %s %s (count %u)\n", gateway::faultName(fault.code), fault.active ? "raised" : "cleared",
+        std::printf("FAULT %s %s (count %u)\n", proto::faultName(fault.code), fault.active ? "raised" : "cleared",
                     fault.count);
     } else if (frame.header.type == proto::MessageType::calibration_progress) {
       proto::CalibrationProgress progress;
@@ -244,10 +239,10 @@ int runMonitor(std::span<const std::string_view> arguments) {
     session.runUntil(millis(*interval), [] { return false; });
     if (!session.linkUp()) {
       std::printf("device link down; waiting for it to come back\n");
-    } else if (last && !(last->status & core::axis_valid)) {
+    } else if (last && !(last->status & proto::measurement_status::axis_valid)) {
       std::printf("t=%10.3f s  no axis: run `ramsctl calibrate %s`  %-10s  status %s\n", last_t, parsed.port.c_str(),
                   (last->flags & proto::kMeasurementStationary) ? "stationary" : "moving", statusText(last->status).c_str());
-    } else if (last && (last->status & core::awaiting_stop)) {
+    } else if (last && (last->status & proto::measurement_status::awaiting_stop)) {
       std::printf("t=%10.3f s  angle unknown until the surface stops  %-10s  status %s\n", last_t,
                   (last->flags & proto::kMeasurementStationary) ? "stationary" : "moving", statusText(last->status).c_str());
     } else if (last) {

@@ -26,11 +26,23 @@ add_custom_command(
   COMMENT "web: npm ci (package-lock.json changed)"
   VERBATIM)
 
-file(GLOB web_sources CONFIGURE_DEPENDS ${RAMS_WEB_DIR}/src/*)
+# The code and bit names of the device protocol (proto/include/rams/proto/code_names.hpp), generated from proto's
+# tables into the sources vite reads (format.js imports it): never a copy by hand.
+set(RAMS_WEB_NAMES ${RAMS_WEB_DIR}/src/generated/names.json)
+add_custom_command(
+  OUTPUT ${RAMS_WEB_NAMES}
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${RAMS_WEB_DIR}/src/generated
+  COMMAND rams-names-json ${RAMS_WEB_NAMES}
+  DEPENDS rams-names-json
+  COMMENT "web: device protocol names into web/src/generated/names.json"
+  VERBATIM)
+add_custom_target(rams-web-names DEPENDS ${RAMS_WEB_NAMES})
+
+file(GLOB web_sources CONFIGURE_DEPENDS ${RAMS_WEB_DIR}/src/*.js ${RAMS_WEB_DIR}/src/*.css)
 add_custom_command(
   OUTPUT ${RAMS_WEB_DIST}/index.html
   COMMAND ${RAMS_NPM} run build --silent
-  DEPENDS ${npm_stamp} ${web_sources} ${RAMS_WEB_DIR}/index.html ${RAMS_WEB_DIR}/vite.config.js
+  DEPENDS ${npm_stamp} ${web_sources} ${RAMS_WEB_NAMES} ${RAMS_WEB_DIR}/index.html ${RAMS_WEB_DIR}/vite.config.js
   WORKING_DIRECTORY ${RAMS_WEB_DIR}
   COMMENT "web: vite build into web/dist"
   VERBATIM)

@@ -11,7 +11,7 @@
 
 #include <filesystem>
 
-#include "rams/gateway/device_names.hpp"
+#include "rams/proto/code_names.hpp"
 #include "rams/gateway/log.hpp"
 #include "rams/gateway/translate.hpp"
 #include "rams/proto/json/codec.hpp"
@@ -189,7 +189,7 @@ void Gateway::onFrame(DeviceLink& link, const proto::DecodedFrame& frame) {
       const std::string message = faultMessage(fault);
       logWarning("device " + (device.serial.empty() ? link.path() : device.serial), "fault: " + message);
       if (!device.serial.empty())
-        durableEvent(device, json::EventKind::fault, faultName(fault.code), fault.count, message);
+        durableEvent(device, json::EventKind::fault, proto::faultName(fault.code), fault.count, message);
       break;
     }
     default:
@@ -444,7 +444,7 @@ void Gateway::handleCommandAnswer(Device& device, std::uint16_t sequence, bool o
   for (auto it = commands_.begin(); it != commands_.end(); ++it) {
     if (it->device != &device || it->sequence != sequence || it->acknowledged) continue;
     if (!ok) {
-      commandResult(it->id, device.serial, json::CommandState::failed, resultName(result),
+      commandResult(it->id, device.serial, json::CommandState::failed, proto::resultName(result),
                     proto::describe(static_cast<proto::ResultCode>(result)));
       commands_.erase(it);
     } else if (it->kind == json::CommandKind::calibrate) {
@@ -477,10 +477,11 @@ void Gateway::onCommand(const json::Command& command) {
   if (!target->link->isUp()) return fail("device_offline", "device " + command.device + " is not connected");
   if (command.kind == json::CommandKind::calibrate && activeCalibration(*target))
     return fail("busy", "a calibration is already running on " + command.device);
-  auto encoded = encodeCommand(command);
-  if (const auto* error = std::get_if<std::string>(&encoded)) return fail("invalid_argument", *error);
-  const std::optional<std::uint16_t> sequence =
-      std::visit([&](const auto& message) { return target->link->send(message); }, std::get<DeviceCommand>(encoded));
+  // Commands arrive parsed (parseMessage fills arguments for kind); one built otherwise must say what it is.
+  if (json::kindOf(command.arguments) != command.kind)
+    return fail("invalid_argument", "the command's arguments are not those of " + std::string(json::name(command.kind)));
+  const std::optional<std::uint16_t> sequence = std::visit([&](const auto& message) { return target->link->send(message); },
+                                                           encodeCommand(command.arguments));
   if (!sequence) return fail("busy", "device write queue full or command not encodable");
   const auto timeout = command.timeout_ms > 0 ? std::chrono::milliseconds(command.timeout_ms) : config_.command_timeout;
   commands_.push_back(PendingCommand{command.id, target, command.kind, *sequence, false,

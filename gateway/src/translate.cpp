@@ -6,7 +6,7 @@
 #include <optional>
 #include <sstream>
 
-#include "rams/gateway/device_names.hpp"
+#include "rams/proto/code_names.hpp"
 #include "rams/proto/host_codec.hpp"
 
 namespace rams::gateway {
@@ -22,24 +22,6 @@ std::array<double, N> toDouble(const std::array<float, N>& in) {
   return out;
 }
 
-// Reads an optional finite number from command args; error sentence if present but wrong.
-std::optional<std::string> number(const nlohmann::json& args, const char* key, std::optional<double>& out) {
-  const auto found = args.find(key);
-  if (found == args.end()) return std::nullopt;
-  if (!found->is_number() || !std::isfinite(found->get<double>())) return std::string(key) + ": expected a finite number";
-  out = found->get<double>();
-  return std::nullopt;
-}
-
-// Reads an optional boolean from command args; error sentence if present but not true/false.
-std::optional<std::string> boolean(const nlohmann::json& args, const char* key, std::optional<bool>& out) {
-  const auto found = args.find(key);
-  if (found == args.end() || found->is_null()) return std::nullopt;
-  if (!found->is_boolean()) return std::string(key) + ": expected true or false";
-  out = found->get<bool>();
-  return std::nullopt;
-}
-
 // The device's codes by number; a code from a newer device that this gateway does not name falls back.
 json::ZeroSource zeroSource(proto::ZeroSource source) {
   const auto value = static_cast<std::uint8_t>(source);
@@ -53,19 +35,6 @@ std::optional<json::CalibrationState> calibrationState(proto::CalibrationState s
   return static_cast<json::CalibrationState>(value);
 }
 
-std::optional<std::string> vector3(const nlohmann::json& args, const char* key, std::optional<std::array<float, 3>>& out) {
-  const auto found = args.find(key);
-  if (found == args.end()) return std::nullopt;
-  if (!found->is_array() || found->size() != 3) return std::string(key) + ": expected an array of 3 numbers";
-  std::array<float, 3> value{};
-  for (std::size_t i = 0; i < 3; ++i) {
-    if (!(*found)[i].is_number() || !std::isfinite((*found)[i].get<double>()))
-      return std::string(key) + "[" + std::to_string(i) + "]: expected a finite number";
-    value[i] = static_cast<float>((*found)[i].get<double>());
-  }
-  out = value;
-  return std::nullopt;
-}
 }  // namespace
 
 json::DeviceHello helloToJson(const proto::Hello& hello, std::int64_t t_ns) {
@@ -98,7 +67,7 @@ json::CalibrationResult calibrationResultToJson(const proto::CalibrationResult& 
   out.state = state.value_or(result.accepted != 0 ? json::CalibrationState::proposed : json::CalibrationState::rejected);
   out.accepted = out.state == json::CalibrationState::proposed || out.state == json::CalibrationState::applied;
   if (out.state == json::CalibrationState::rejected) {
-    out.reason = result.reason == proto::CalibrationRejectionCode::none ? "unknown" : rejectionName(result.reason);
+    out.reason = result.reason == proto::CalibrationRejectionCode::none ? "unknown" : proto::rejectionName(result.reason);
   } else {
     out.reason = "none";
   }
@@ -142,83 +111,55 @@ std::string faultMessage(const proto::Fault& fault) {
   return message.str();
 }
 
-std::variant<std::string, DeviceCommand> encodeCommand(const json::Command& command) {
-  const auto& args = command.args;
-  std::optional<std::string> error;
-  switch (command.kind) {
-    case json::CommandKind::calibrate: {
-      std::optional<double> positions;
-      if ((error = number(args, "positions_needed", positions))) return *error;
-      if (positions && (*positions < 0 || *positions > 255)) return std::string("positions_needed: expected 0..255");
-      proto::StartCalibration start;
-      start.positions_needed = static_cast<std::uint8_t>(positions.value_or(0));
-      return start;
-    }
-    case json::CommandKind::cancel_calibration:
-      return proto::CancelCalibration{};
-    case json::CommandKind::zero: {
-      proto::SetZero zero;
-      zero.source = proto::ZeroSource::remote;
-      return zero;
-    }
-    case json::CommandKind::reboot:
-      return proto::Reboot{};
-    case json::CommandKind::accept_calibration: {
-      std::optional<bool> accept_weak, reset_zero;
-      if ((error = boolean(args, "accept_weak", accept_weak)) || (error = boolean(args, "reset_zero", reset_zero)))
-        return *error;
-      proto::AcceptCalibration accept;
-      accept.flags = static_cast<std::uint8_t>((accept_weak.value_or(false) ? proto::accept_flags::accept_weak : 0) |
-                                               (reset_zero.value_or(false) ? proto::accept_flags::reset_zero : 0));
-      accept.source = proto::ZeroSource::remote;
-      return accept;
-    }
-    case json::CommandKind::discard_calibration:
-      return proto::DiscardCalibration{};
-    case json::CommandKind::set_axis: {
-      std::optional<std::array<float, 3>> axis, centre;
-      std::optional<bool> invert;
-      if ((error = vector3(args, "axis", axis)) || (error = vector3(args, "centre_mps2", centre)) ||
-          (error = boolean(args, "invert", invert)))
-        return *error;
-      if (!axis) return std::string("axis: required");
-      proto::SetAxis set;
-      set.axis = *axis;
-      set.centre = centre.value_or(std::array<float, 3>{});
-      set.invert = invert.value_or(false) ? 1 : 0;
-      return set;
-    }
-    case json::CommandKind::set_config: {
-      proto::SetConfig set;
-      std::optional<double> rate, raw, gyro, accel, separation;
-      std::optional<bool> invert;
-      if ((error = boolean(args, "invert", invert)) || (error = number(args, "output_rate_hz", rate)) ||
-          (error = number(args, "stationary_rate_threshold_radps", gyro)) ||
-          (error = number(args, "stationary_accel_variance_m2ps4", accel)) ||
-          (error = number(args, "min_position_separation_rad", separation)))
-        return *error;
-      if (const auto found = args.find("raw_streaming"); found != args.end() && found->is_boolean()) {
-        raw = found->get<bool>() ? 1.0 : 0.0;
-      } else if ((error = number(args, "raw_streaming", raw))) {
-        return *error;
-      }
-      if (rate) set.fields |= proto::config_fields::output_rate, set.output_rate_hz = static_cast<float>(*rate);
-      if (raw) set.fields |= proto::config_fields::raw_streaming, set.raw_streaming = *raw != 0 ? 1 : 0;
-      if (gyro)
-        set.fields |= proto::config_fields::stationary_rate_threshold,
-            set.stationary_rate_threshold_radps = static_cast<float>(*gyro);
-      if (accel)
-        set.fields |= proto::config_fields::stationary_accel_variance,
-            set.stationary_accel_variance_m2ps4 = static_cast<float>(*accel);
-      if (separation)
-        set.fields |= proto::config_fields::min_position_separation,
-            set.min_position_separation_rad = static_cast<float>(*separation);
-      if (invert) set.fields |= proto::config_fields::invert, set.invert = *invert ? 1 : 0;
-      if (set.fields == 0) return std::string("args: no known configuration field given");
-      return set;
-    }
+namespace {
+// One overload per CommandArgs alternative: a missing one does not compile. The arguments are already within
+// command_limits (parseCommandArgs), so nothing here can fail.
+DeviceCommand encode(const json::CalibrateArgs& args) { return proto::StartCalibration{args.positions_needed}; }
+DeviceCommand encode(const json::CancelCalibrationArgs&) { return proto::CancelCalibration{}; }
+DeviceCommand encode(const json::ZeroArgs&) { return proto::SetZero{proto::ZeroSource::remote}; }
+DeviceCommand encode(const json::RebootArgs&) { return proto::Reboot{}; }
+DeviceCommand encode(const json::DiscardCalibrationArgs&) { return proto::DiscardCalibration{}; }
+DeviceCommand encode(const json::AcceptCalibrationArgs& args) {
+  proto::AcceptCalibration accept;
+  accept.flags = static_cast<std::uint8_t>((args.accept_weak ? proto::accept_flags::accept_weak : 0) |
+                                           (args.reset_zero ? proto::accept_flags::reset_zero : 0));
+  accept.source = proto::ZeroSource::remote;
+  return accept;
+}
+DeviceCommand encode(const json::SetAxisArgs& args) {
+  proto::SetAxis set;
+  for (std::size_t i = 0; i < 3; ++i) {
+    set.axis[i] = static_cast<float>(args.axis[i]);
+    set.centre[i] = static_cast<float>(args.centre_mps2[i]);
   }
-  return std::string("kind: not a command this gateway knows");
+  set.invert = args.invert ? 1 : 0;
+  return set;
+}
+DeviceCommand encode(const json::SetConfigArgs& args) {
+  namespace fields = proto::config_fields;
+  proto::SetConfig set;
+  const auto take = [&](const std::optional<double>& value, std::uint8_t bit, float& out) {
+    if (!value) return;
+    set.fields |= bit;
+    out = static_cast<float>(*value);
+  };
+  const auto flag = [&](const std::optional<bool>& value, std::uint8_t bit, std::uint8_t& out) {
+    if (!value) return;
+    set.fields |= bit;
+    out = *value ? 1 : 0;
+  };
+  take(args.output_rate_hz, fields::output_rate, set.output_rate_hz);
+  flag(args.raw_streaming, fields::raw_streaming, set.raw_streaming);
+  take(args.stationary_rate_threshold_radps, fields::stationary_rate_threshold, set.stationary_rate_threshold_radps);
+  take(args.stationary_accel_variance_m2ps4, fields::stationary_accel_variance, set.stationary_accel_variance_m2ps4);
+  take(args.min_position_separation_rad, fields::min_position_separation, set.min_position_separation_rad);
+  flag(args.invert, fields::invert, set.invert);
+  return set;
+}
+}  // namespace
+
+DeviceCommand encodeCommand(const json::CommandArgs& arguments) {
+  return std::visit([](const auto& args) { return encode(args); }, arguments);
 }
 
 }  // namespace rams::gateway

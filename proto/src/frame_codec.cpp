@@ -1,6 +1,7 @@
 #include "rams/proto/frame_codec.hpp"
 
 #include "frame_assembly.hpp"
+#include "rams/proto/code_names.hpp"
 
 namespace rams::proto {
 namespace {
@@ -146,97 +147,33 @@ const char* messageTypeName(MessageType type) {
 }
 
 const char* describe(CalibrationRejectionCode code) {
-  switch (code) {
-    case CalibrationRejectionCode::none: return "accepted";
-    case CalibrationRejectionCode::positions_too_close: return "calibration positions are too close together";
-    case CalibrationRejectionCode::too_few_stationary_samples: return "too few stationary samples in a position";
-    case CalibrationRejectionCode::axis_too_steep: return "hinge axis too close to vertical to measure with gravity";
-    case CalibrationRejectionCode::inconsistent_positions: return "positions do not lie on one rotation about an axis";
-    case CalibrationRejectionCode::gyro_disagrees: return "gyroscope axis disagrees with the accelerometer axis";
-    case CalibrationRejectionCode::cancelled: return "calibration cancelled";
-    case CalibrationRejectionCode::too_few_positions: return "fewer than three distinct positions captured";
-    case CalibrationRejectionCode::not_finished: return "calibration has not finished";
-  }
-  return "unknown calibration rejection code";
+  const CodeEntry* entry = findCode(kCalibrationRejections, static_cast<unsigned>(code));
+  return entry ? entry->text : "unknown calibration rejection code";
 }
 
 const char* describe(ResultCode code) {
-  switch (code) {
-    case ResultCode::ok: return "ok";
-    case ResultCode::unknown_command: return "unknown command";
-    case ResultCode::malformed: return "malformed command payload";
-    case ResultCode::invalid_argument: return "invalid argument";
-    case ResultCode::busy: return "device busy";
-    case ResultCode::not_calibrated: return "no hinge axis set";
-    case ResultCode::storage_error: return "settings could not be stored";
-    case ResultCode::not_supported: return "not supported by this device";
-    case ResultCode::needs_confirmation: return "weak calibration result: accept it explicitly (accept anyway)";
-    case ResultCode::no_proposal: return "no calibration result is waiting for an answer";
-  }
-  return "unknown result code";
+  const CodeEntry* entry = findCode(kResultCodes, static_cast<unsigned>(code));
+  return entry ? entry->text : "unknown result code";
 }
 
 const char* describe(FaultCode code) {
-  switch (code) {
-    case FaultCode::accel_lost: return "accelerometer lost";
-    case FaultCode::gyro_lost: return "gyroscope lost";
-    case FaultCode::sample_overrun: return "sensor samples lost (overrun)";
-    case FaultCode::output_overrun: return "output frames dropped (transmit queue full)";
-    case FaultCode::watchdog_reset: return "reset by watchdog";
-    case FaultCode::brownout_reset: return "reset by supply brown-out";
-    case FaultCode::settings_corrupt: return "stored settings corrupt, defaults in use";
-    case FaultCode::sensor_saturated: return "sensor saturated";
-    case FaultCode::clock_fault: return "sample timing out of tolerance";
-    case FaultCode::angle_step: return "the angle jumped while the surface was stationary";
-  }
-  return "unknown fault code";
+  const CodeEntry* entry = findCode(kFaultCodes, static_cast<unsigned>(code));
+  return entry ? entry->text : "unknown fault code";
 }
 
 const char* codeName(CalibrationRejectionCode code) {
-  switch (code) {
-    case CalibrationRejectionCode::none: return "none";
-    case CalibrationRejectionCode::positions_too_close: return "positions_too_close";
-    case CalibrationRejectionCode::too_few_stationary_samples: return "too_few_stationary_samples";
-    case CalibrationRejectionCode::axis_too_steep: return "axis_too_steep";
-    case CalibrationRejectionCode::inconsistent_positions: return "inconsistent_positions";
-    case CalibrationRejectionCode::gyro_disagrees: return "gyro_disagrees";
-    case CalibrationRejectionCode::cancelled: return "cancelled";
-    case CalibrationRejectionCode::too_few_positions: return "too_few_positions";
-    case CalibrationRejectionCode::not_finished: return "not_finished";
-  }
-  return nullptr;
+  const CodeEntry* entry = findCode(kCalibrationRejections, static_cast<unsigned>(code));
+  return entry ? entry->name : nullptr;
 }
 
 const char* codeName(ResultCode code) {
-  switch (code) {
-    case ResultCode::ok: return "ok";
-    case ResultCode::unknown_command: return "unknown_command";
-    case ResultCode::malformed: return "malformed";
-    case ResultCode::invalid_argument: return "invalid_argument";
-    case ResultCode::busy: return "busy";
-    case ResultCode::not_calibrated: return "not_calibrated";
-    case ResultCode::storage_error: return "storage_error";
-    case ResultCode::not_supported: return "not_supported";
-    case ResultCode::needs_confirmation: return "needs_confirmation";
-    case ResultCode::no_proposal: return "no_proposal";
-  }
-  return nullptr;
+  const CodeEntry* entry = findCode(kResultCodes, static_cast<unsigned>(code));
+  return entry ? entry->name : nullptr;
 }
 
 const char* codeName(FaultCode code) {
-  switch (code) {
-    case FaultCode::accel_lost: return "accel_lost";
-    case FaultCode::gyro_lost: return "gyro_lost";
-    case FaultCode::sample_overrun: return "sample_overrun";
-    case FaultCode::output_overrun: return "output_overrun";
-    case FaultCode::watchdog_reset: return "watchdog_reset";
-    case FaultCode::brownout_reset: return "brownout_reset";
-    case FaultCode::settings_corrupt: return "settings_corrupt";
-    case FaultCode::sensor_saturated: return "sensor_saturated";
-    case FaultCode::clock_fault: return "clock_fault";
-    case FaultCode::angle_step: return "angle_step";
-  }
-  return nullptr;
+  const CodeEntry* entry = findCode(kFaultCodes, static_cast<unsigned>(code));
+  return entry ? entry->name : nullptr;
 }
 
 const char* zeroSourceName(ZeroSource source) {
@@ -269,46 +206,13 @@ const char* zeroActionName(ZeroAction action) {
 }
 
 const char* calibrationWarningName(uint16_t bit) {
-  namespace w = calibration_warnings;
-  switch (bit) {
-    case w::axis_steep: return "axis_steep";
-    case w::gyro_axis_used: return "gyro_axis_used";
-    case w::centre_poor: return "centre_poor";
-    case w::gyro_unchecked: return "gyro_unchecked";
-    case w::positions_merged: return "positions_merged";
-    case w::spread_small: return "spread_small";
-    case w::axis_uncertain: return "axis_uncertain";
-  }
-  return nullptr;
+  const BitEntry* entry = findBit(kCalibrationWarnings, bit);
+  return entry ? entry->name : nullptr;
 }
 
-// The one place these sentences live: ramsctl prints them, the gateway puts them into the JSON result, the
-// dashboard shows them.
 const char* describeCalibrationWarning(uint16_t bit) {
-  namespace w = calibration_warnings;
-  switch (bit) {
-    case w::axis_steep:
-      return "the hinge axis is steeper than 60 degrees above the horizontal: gravity changes little as the "
-             "surface turns, so angles are less accurate";
-    case w::gyro_axis_used:
-      return "the stops could not give an axis from gravity, so the axis comes from the gyroscope alone (about "
-             "1 degree uncertain); hold three positions at least 10 degrees apart and calibrate again";
-    case w::centre_poor:
-      return "the stops were too close together to measure the accelerometer offset; the datasheet model is "
-             "used";
-    case w::gyro_unchecked:
-      return "the moves between stops were too small to cross-check the axis with the gyroscope";
-    case w::positions_merged:
-      return "two of the stops were less than 10 degrees apart and were merged; hold positions at least 10 "
-             "degrees apart";
-    case w::spread_small:
-      return "the stops span less than 20 degrees, so the axis is poorly defined; spread the stops over 30 "
-             "degrees or more";
-    case w::axis_uncertain:
-      return "the predicted axis error is above 0.1 degree; hold each stop longer and spread them further "
-             "apart";
-  }
-  return nullptr;
+  const BitEntry* entry = findBit(kCalibrationWarnings, bit);
+  return entry ? entry->text : nullptr;
 }
 
 }  // namespace rams::proto

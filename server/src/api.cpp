@@ -359,7 +359,7 @@ json seriesJson(Call& call, const std::vector<Segment>& segments, int64_t max_po
 
 // ---- commands ----
 // A weak proposal is applied only on an explicit "accept anyway": the operator must have seen why it is weak.
-void checkAcceptable(Call& call, const std::string& serial, const json& args) {
+void checkAcceptable(Call& call, const std::string& serial, bool accept_weak) {
   const auto device = store::device(call.db, serial);
   if (!device) return;
   const json& proposal = (*device)["proposal"];
@@ -369,7 +369,7 @@ void checkAcceptable(Call& call, const std::string& serial, const json& args) {
     throw ApiError{http::status::conflict, "no_proposal",
                    "no calibration result of " + serial + " waits to be accepted: calibrate first"};
   }
-  if (!proposal.value("weak", false) || args.value("accept_weak", false)) return;
+  if (!proposal.value("weak", false) || accept_weak) return;
   std::string reasons;
   for (const auto& reason : proposal.value("weak_reasons", json::array())) {
     if (reason.is_string()) reasons += (reasons.empty() ? "" : ", ") + reason.get<std::string>();
@@ -421,16 +421,14 @@ ApiResult postCommand(Call& call) {
     }
     timeout_ms = body["timeout_ms"].get<int64_t>();
   }
-  // The gateway checks the arguments with the same codec; checking here answers a bad argument with 400 at once
-  // instead of a failed command later.
-  {
-    pj::Command probe{"0", serial, kind, args, static_cast<uint32_t>(timeout_ms)};
-    const auto parsed = pj::parseMessage(pj::serialize(probe));
-    if (const auto* error = std::get_if<pj::ParseError>(&parsed)) {
-      throw ApiError{http::status::bad_request, "bad_body", error->message};
-    }
+  // The arguments are read once, with the ranges the device checks too (rams/proto/command_limits.hpp): a bad
+  // one is answered 400 naming the field and its limit, instead of a failed command later.
+  const auto arguments = pj::parseCommandArgs(kind, args);
+  if (const auto* error = std::get_if<pj::ParseError>(&arguments)) {
+    throw ApiError{http::status::bad_request, "bad_body", error->message};
   }
-  if (kind == pj::CommandKind::accept_calibration) checkAcceptable(call, serial, args);
+  if (const auto* accept = std::get_if<pj::AcceptCalibrationArgs>(&std::get<pj::CommandArgs>(arguments)))
+    checkAcceptable(call, serial, accept->accept_weak);
   const std::string who = call.who.name;
   const std::string kind_name = pj::name(kind);
   const int64_t now = nowNs();

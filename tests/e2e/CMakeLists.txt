@@ -22,6 +22,7 @@ function(rams_e2e_test name script)
 endfunction()
 
 rams_e2e_test(chain test_chain.py)
+rams_e2e_test(commands test_commands.py)
 rams_e2e_test(bad_input test_bad_input.py)
 rams_e2e_test(soak test_soak.py)
 # A minute of floods on the 2-core machine: alone, so that its figures are the server's, not the neighbours'.

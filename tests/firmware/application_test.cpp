@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "device_rig.hpp"
+#include "rams/proto/command_limits.hpp"
 
 namespace rams::test {
 namespace {
@@ -62,6 +63,56 @@ TEST_F(ApplicationTest, FrozenGyroIsDetectedAndRecoveryIsReported) {
   EXPECT_EQ(faults.back().code, proto::FaultCode::gyro_lost);
   EXPECT_EQ(faults.back().active, 0);
   EXPECT_FALSE(link.all<proto::Measurement>().empty());
+}
+
+// The device checks set_config against the same ranges as the JSON parser (rams/proto/command_limits.hpp): the
+// largest value the server lets through is acked, the next float above it, zero and NaN are nacked.
+TEST_F(ApplicationTest, SetConfigRangesAreTheProtocolTables) {
+  namespace limits = proto::command_limits;
+  namespace fields = proto::config_fields;
+  boot();
+  run(0.1);
+  struct Row {
+    uint8_t bit;
+    float proto::SetConfig::*field;
+    const limits::Range& range;
+  };
+  const Row rows[] = {
+      {fields::stationary_rate_threshold, &proto::SetConfig::stationary_rate_threshold_radps,
+       limits::stationary_rate_threshold_radps},
+      {fields::stationary_accel_variance, &proto::SetConfig::stationary_accel_variance_m2ps4,
+       limits::stationary_accel_variance_m2ps4},
+      {fields::min_position_separation, &proto::SetConfig::min_position_separation_rad,
+       limits::min_position_separation_rad},
+  };
+  for (const Row& row : rows) {
+    const float largest = static_cast<float>(row.range.maximum);
+    for (const auto& [value, accepted] : std::vector<std::pair<float, bool>>{
+             {largest, true},
+             {std::nextafter(largest, 2 * largest), false},
+             {0.0f, false},
+             {std::nanf(""), false}}) {
+      proto::SetConfig set;
+      set.fields = row.bit;
+      set.*row.field = value;
+      const uint16_t sequence = link.command(set);
+      run(0.01);
+      EXPECT_EQ(link.answer(sequence).first, accepted ? MessageType::ack : MessageType::nack)
+          << row.range.field << " = " << value;
+    }
+  }
+  // Half a turn is the most two calibration stops can be apart; the device once allowed up to 3.2 rad.
+  proto::SetConfig beyond_half_turn;
+  beyond_half_turn.fields = fields::min_position_separation;
+  beyond_half_turn.min_position_separation_rad = 3.15f;
+  const uint16_t beyond = link.command(beyond_half_turn);
+  proto::SetConfig flag_two;
+  flag_two.fields = fields::raw_streaming;
+  flag_two.raw_streaming = 2;
+  const uint16_t two = link.command(flag_two);
+  run(0.01);
+  EXPECT_EQ(link.answer(beyond), std::make_pair(MessageType::nack, ResultCode::invalid_argument));
+  EXPECT_EQ(link.answer(two), std::make_pair(MessageType::nack, ResultCode::invalid_argument));
 }
 
 TEST_F(ApplicationTest, CommandsAreAnsweredWithAckOrTheRightNack) {

@@ -28,26 +28,30 @@ proto::CalibrationResult fit(std::uint16_t warnings, proto::CalibrationState sta
   return result;
 }
 
+// The path of a command's args through the gateway: parsed once (as the uplink's parseMessage does), encoded.
+std::variant<json::ParseError, json::CommandArgs> parsed(json::CommandKind kind, const nlohmann::json& args) {
+  return json::parseCommandArgs(kind, args);
+}
+
 template <class T>
-T encoded(const json::Command& command) {
-  auto out = encodeCommand(command);
-  if (const auto* error = std::get_if<std::string>(&out)) ADD_FAILURE() << "refused: " << *error;
-  const auto* device = std::get_if<DeviceCommand>(&out);
-  if (!device || !std::holds_alternative<T>(*device)) {
+T encoded(json::CommandKind kind, const nlohmann::json& args) {
+  const auto arguments = parsed(kind, args);
+  if (const auto* error = std::get_if<json::ParseError>(&arguments)) {
+    ADD_FAILURE() << "refused: " << error->message;
+    return T{};
+  }
+  const DeviceCommand device = encodeCommand(std::get<json::CommandArgs>(arguments));
+  if (!std::holds_alternative<T>(device)) {
     ADD_FAILURE() << "not the expected device command";
     return T{};
   }
-  return std::get<T>(*device);
+  return std::get<T>(device);
 }
 
-std::string refusal(const json::Command& command) {
-  auto out = encodeCommand(command);
-  const auto* error = std::get_if<std::string>(&out);
-  return error ? *error : std::string("(encoded)");
-}
-
-json::Command command(json::CommandKind kind, nlohmann::json args) {
-  return json::Command{"7", "RAMS-1", kind, std::move(args), 5000};
+std::string refusal(json::CommandKind kind, const nlohmann::json& args) {
+  const auto arguments = parsed(kind, args);
+  const auto* error = std::get_if<json::ParseError>(&arguments);
+  return error ? error->message : std::string("(encoded)");
 }
 
 TEST(Translate, HelloCarriesInvertProposalCalibratingAndWhoSetTheZero) {
@@ -136,36 +140,88 @@ TEST(Translate, StatesAndTheZeroActionAreRelayedAndAnUnknownStateIsNeverApplied)
 }
 
 TEST(Translate, AcceptAndDiscardAreEncodedAsRemoteRequests) {
-  const auto plain = encoded<proto::AcceptCalibration>(command(json::CommandKind::accept_calibration, nlohmann::json::object()));
+  const auto plain = encoded<proto::AcceptCalibration>(json::CommandKind::accept_calibration, nlohmann::json::object());
   EXPECT_EQ(plain.flags, 0);
   EXPECT_EQ(plain.source, proto::ZeroSource::remote);
   const auto anyway = encoded<proto::AcceptCalibration>(
-      command(json::CommandKind::accept_calibration, {{"accept_weak", true}, {"reset_zero", true}}));
+      json::CommandKind::accept_calibration, {{"accept_weak", true}, {"reset_zero", true}});
   EXPECT_EQ(anyway.flags, proto::accept_flags::accept_weak | proto::accept_flags::reset_zero);
   const auto weak_only =
-      encoded<proto::AcceptCalibration>(command(json::CommandKind::accept_calibration, {{"accept_weak", true}}));
+      encoded<proto::AcceptCalibration>(json::CommandKind::accept_calibration, {{"accept_weak", true}});
   EXPECT_EQ(weak_only.flags, proto::accept_flags::accept_weak);
-  encoded<proto::DiscardCalibration>(command(json::CommandKind::discard_calibration, nlohmann::json::object()));
-  EXPECT_EQ(encoded<proto::SetZero>(command(json::CommandKind::zero, nlohmann::json::object())).source,
+  encoded<proto::DiscardCalibration>(json::CommandKind::discard_calibration, nlohmann::json::object());
+  EXPECT_EQ(encoded<proto::SetZero>(json::CommandKind::zero, nlohmann::json::object()).source,
             proto::ZeroSource::remote);
-  EXPECT_NE(refusal(command(json::CommandKind::accept_calibration, {{"accept_weak", "yes"}})).find("accept_weak"),
+  EXPECT_NE(refusal(json::CommandKind::accept_calibration, {{"accept_weak", "yes"}}).find("accept_weak"),
             std::string::npos);
-  EXPECT_NE(refusal(command(json::CommandKind::accept_calibration, {{"reset_zero", 1}})).find("reset_zero"),
+  EXPECT_NE(refusal(json::CommandKind::accept_calibration, {{"reset_zero", 2}}).find("reset_zero"),
             std::string::npos);
+  // 0/1 are flags as well as true/false (proto/README.md, command args).
+  EXPECT_EQ(encoded<proto::AcceptCalibration>(json::CommandKind::accept_calibration, {{"reset_zero", 1}}).flags,
+            proto::accept_flags::reset_zero);
+}
+
+TEST(Translate, RawStreamingIsSetByTrueFalseZeroAndOne) {
+  for (const auto& [value, expected] : std::vector<std::pair<nlohmann::json, int>>{
+           {true, 1}, {false, 0}, {1, 1}, {0, 0}}) {
+    const auto set = encoded<proto::SetConfig>(json::CommandKind::set_config, {{"raw_streaming", value}});
+    EXPECT_EQ(set.fields, proto::config_fields::raw_streaming) << value;
+    EXPECT_EQ(set.raw_streaming, expected) << value;
+  }
+  for (const nlohmann::json bad : {nlohmann::json(2), nlohmann::json(-1), nlohmann::json("true"), nlohmann::json(0.5)}) {
+    EXPECT_EQ(refusal(json::CommandKind::set_config, {{"raw_streaming", bad}}),
+              "args.raw_streaming: must be true, false, 0 or 1") << bad;
+  }
+}
+
+TEST(Translate, EverySetConfigFieldGoesWithItsBitAndOutOfRangeNamesTheLimit) {
+  const auto set = encoded<proto::SetConfig>(
+      json::CommandKind::set_config,
+      {{"output_rate_hz", 50}, {"stationary_rate_threshold_radps", 0.02}, {"stationary_accel_variance_m2ps4", 0.01},
+       {"min_position_separation_rad", 3.14159}, {"invert", 0}});
+  namespace f = proto::config_fields;
+  EXPECT_EQ(set.fields, f::output_rate | f::stationary_rate_threshold | f::stationary_accel_variance |
+                            f::min_position_separation | f::invert);
+  EXPECT_EQ(set.output_rate_hz, 50.0f);
+  EXPECT_EQ(set.stationary_rate_threshold_radps, 0.02f);
+  EXPECT_EQ(set.stationary_accel_variance_m2ps4, 0.01f);
+  EXPECT_EQ(set.min_position_separation_rad, 3.14159f);
+  EXPECT_EQ(refusal(json::CommandKind::set_config, {{"min_position_separation_rad", 3.2}}),
+            "args.min_position_separation_rad: must be > 0 and <= 3.14159265 rad");
+  EXPECT_EQ(refusal(json::CommandKind::set_config, {{"output_rate_hz", 0}}),
+            "args.output_rate_hz: must be > 0 and <= 1000000 Hz");
+  EXPECT_NE(refusal(json::CommandKind::set_config, nlohmann::json::object()).find("at least one of"), std::string::npos);
+  EXPECT_EQ(refusal(json::CommandKind::calibrate, {{"positions_needed", 2}}),
+            "args.positions_needed: must be 0 (device default) or at least 3");
+  EXPECT_EQ(encoded<proto::StartCalibration>(json::CommandKind::calibrate, {{"positions_needed", 4}}).positions_needed, 4);
+}
+
+// Every rejection code the device sends reaches the server by its name, also the last ones (too_few_positions
+// was once forwarded as "unknown" by a gateway copy of the names that ended at cancelled).
+TEST(Translate, EveryRejectionCodeIsForwardedByItsName) {
+  auto rejected = fit(0, proto::CalibrationState::rejected);
+  rejected.reason = proto::CalibrationRejectionCode::too_few_positions;
+  EXPECT_EQ(calibrationResultToJson(rejected).reason, "too_few_positions");
+  rejected.reason = proto::CalibrationRejectionCode::not_finished;
+  EXPECT_EQ(calibrationResultToJson(rejected).reason, "not_finished");
+  for (unsigned code = 1; code <= static_cast<unsigned>(proto::CalibrationRejectionCode::not_finished); ++code) {
+    rejected.reason = static_cast<proto::CalibrationRejectionCode>(code);
+    EXPECT_NE(calibrationResultToJson(rejected).reason, "unknown") << code;
+  }
 }
 
 TEST(Translate, InvertTravelsInSetConfigAndSetAxis) {
-  const auto config = encoded<proto::SetConfig>(command(json::CommandKind::set_config, {{"invert", true}}));
+  const auto config = encoded<proto::SetConfig>(json::CommandKind::set_config, {{"invert", true}});
   EXPECT_EQ(config.fields, proto::config_fields::invert);
   EXPECT_EQ(config.invert, 1);
-  const auto off = encoded<proto::SetConfig>(command(json::CommandKind::set_config, {{"invert", false}, {"raw_streaming", true}}));
+  const auto off = encoded<proto::SetConfig>(json::CommandKind::set_config, {{"invert", false}, {"raw_streaming", true}});
   EXPECT_EQ(off.fields, proto::config_fields::invert | proto::config_fields::raw_streaming);
   EXPECT_EQ(off.invert, 0);
   EXPECT_EQ(off.raw_streaming, 1);
-  EXPECT_NE(refusal(command(json::CommandKind::set_config, {{"invert", "on"}})).find("invert"), std::string::npos);
-  const auto axis = encoded<proto::SetAxis>(command(json::CommandKind::set_axis, {{"axis", {0, 0, 1}}, {"invert", true}}));
+  EXPECT_NE(refusal(json::CommandKind::set_config, {{"invert", "on"}}).find("invert"), std::string::npos);
+  const auto axis = encoded<proto::SetAxis>(json::CommandKind::set_axis, {{"axis", {0, 0, 1}}, {"invert", true}});
   EXPECT_EQ(axis.invert, 1);
-  EXPECT_EQ(encoded<proto::SetAxis>(command(json::CommandKind::set_axis, {{"axis", {0, 0, 1}}})).invert, 0);
+  EXPECT_EQ(encoded<proto::SetAxis>(json::CommandKind::set_axis, {{"axis", {0, 0, 1}}}).invert, 0);
 }
 
 TEST(Translate, AngleStepFaultSaysHowBigTheStepWasInDegrees) {

@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include "rams/core/calibration_types.hpp"
+#include "rams/core/types.hpp"
+#include "rams/proto/code_names.hpp"
 #include "rams/proto/device_messages.hpp"
 
 namespace core = rams::core;
@@ -45,7 +47,41 @@ TEST(ProtoCoreMirror, EveryRejectionResultAndFaultCodeHasAName) {
     EXPECT_NE(proto::codeName(static_cast<proto::CalibrationRejectionCode>(code)), nullptr) << code;
   for (int code = 0; code <= static_cast<int>(proto::ResultCode::no_proposal); ++code)
     EXPECT_NE(proto::codeName(static_cast<proto::ResultCode>(code)), nullptr) << code;
-  for (int code = 1; code <= static_cast<int>(proto::FaultCode::angle_step); ++code)
+  for (int code = 1; code <= static_cast<int>(proto::FaultCode::settings_write_failed); ++code)
     EXPECT_NE(proto::codeName(static_cast<proto::FaultCode>(code)), nullptr) << code;
   EXPECT_EQ(proto::codeName(static_cast<proto::FaultCode>(0)), nullptr);
+  EXPECT_EQ(proto::codeName(static_cast<proto::FaultCode>(12)), nullptr);
+  // The fallbacks of JSON messages for a newer device's codes.
+  EXPECT_STREQ(proto::faultName(static_cast<proto::FaultCode>(200)), "unknown");
+  EXPECT_STREQ(proto::resultName(200), "device_error");
+  EXPECT_STREQ(proto::rejectionName(proto::CalibrationRejectionCode::too_few_positions), "too_few_positions");
+}
+
+// The status bits of a measurement sample, as the engine sets them (core) and as hosts name them (proto).
+#define RAMS_SAME_BIT(name) static_assert(static_cast<unsigned>(core::name) == proto::measurement_status::name)
+RAMS_SAME_BIT(axis_valid);
+RAMS_SAME_BIT(zero_set);
+RAMS_SAME_BIT(calibrating);
+RAMS_SAME_BIT(slip_suspected);
+RAMS_SAME_BIT(saturated);
+RAMS_SAME_BIT(gap);
+RAMS_SAME_BIT(input_rejected);
+RAMS_SAME_BIT(axis_steep);
+RAMS_SAME_BIT(gyro_axis_used);
+RAMS_SAME_BIT(centre_estimated);
+RAMS_SAME_BIT(awaiting_stop);
+RAMS_SAME_BIT(step_detected);
+RAMS_SAME_BIT(proposal_pending);
+RAMS_SAME_BIT(accel_refused);
+RAMS_SAME_BIT(zero_rate_refused);
+RAMS_SAME_BIT(onset_rolled_back);
+#undef RAMS_SAME_BIT
+
+TEST(ProtoCoreMirror, EveryStatusBitHasANameAndASentence) {
+  for (int bit = 0; bit < proto::measurement_status::kCount; ++bit) {
+    const auto* entry = proto::findBit(proto::kMeasurementStatusBits, static_cast<std::uint16_t>(1u << bit));
+    ASSERT_NE(entry, nullptr) << bit;
+    EXPECT_GT(std::string(entry->name).size(), 2u) << bit;
+    EXPECT_GT(std::string(entry->text).size(), 10u) << bit;
+  }
 }

@@ -9,6 +9,8 @@ endif()
 # The store without a browser (node's own test runner): fast, no processes.
 add_test(NAME web_store COMMAND ${RAMS_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/store.test.mjs)
 set_tests_properties(web_store PROPERTIES LABELS "browser;web" TIMEOUT 30)
+add_test(NAME web_format COMMAND ${RAMS_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/format.test.mjs)
+set_tests_properties(web_format PROPERTIES LABELS "browser;web" TIMEOUT 30)
 add_test(NAME web_live_connection COMMAND ${RAMS_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/live-connection.test.mjs)
 set_tests_properties(web_live_connection PROPERTIES LABELS "browser;web" TIMEOUT 30)
 

@@ -1,4 +1,7 @@
 // Display helpers: SI inside, degrees and local time only here, at the edge.
+// The device protocol's code and bit names come from proto's tables (proto/include/rams/proto/code_names.hpp),
+// generated at build time into generated/names.json (web/CMakeLists.txt): never copied here.
+import names from './generated/names.json' with { type: 'json' };
 
 export const RAD_TO_DEG = 180 / Math.PI;
 
@@ -46,17 +49,8 @@ export function vector(v, digits = 4) {
   return Array.isArray(v) ? `(${v.map((x) => Number(x).toFixed(digits)).join(', ')})` : '—';
 }
 
-// rams::proto::CalibrationRejectionCode names, in words an operator can act on.
-const REJECTIONS = {
-  positions_too_close: 'The positions were too close together. Move the surface further between the stops (at least a few degrees apart) and try again.',
-  too_few_stationary_samples: 'The surface did not stay still long enough at a position. Hold it still for about two seconds at each stop.',
-  axis_too_steep: 'The hinge axis is too close to vertical for gravity to show the rotation. This mounting cannot be calibrated with gravity alone.',
-  inconsistent_positions: 'The captured positions do not lie on one rotation about a single hinge. Check that the sensor clamp is tight and did not slip.',
-  gyro_disagrees: 'The gyroscope saw a rotation about a different axis than gravity did. Check the clamp and move only the surface.',
-  cancelled: 'The calibration was cancelled.',
-  too_few_positions: 'Not enough distinct positions were captured before the calibration ended.',
-  not_finished: 'The calibration did not finish in time.',
-};
+// rams::proto::CalibrationRejectionCode names, in words an operator can act on (the table's advice).
+const REJECTIONS = Object.fromEntries(names.calibration_rejections.map((entry) => [entry.name, entry.advice ?? entry.text]));
 
 export function rejectionText(reason) {
   return REJECTIONS[reason] ?? `Rejected by the device (${reason}).`;
@@ -74,13 +68,15 @@ export function calibrationState(result) {
   return result?.state ?? (result?.accepted ? 'applied' : 'rejected');
 }
 
-// rams::core::AngleStatus bits the operator must see on a card.
-export const STATUS = {
-  axisValid: 1 << 0, zeroSet: 1 << 1, calibrating: 1 << 2, slipSuspected: 1 << 3, saturated: 1 << 4,
-  awaitingStop: 1 << 10,     // axis known, no angle yet: the angle starts at the next stop (angle and sigma meaningless)
-  stepDetected: 1 << 11,     // the reading changed by more than 5 sigma within one sample while stationary
-  proposalPending: 1 << 12,  // a calibration result waits for accept or discard
-};
+// Every measurement status bit (rams::core::AngleStatus, mirrored in proto), by name: STATUS.axisValid,
+// STATUS.awaitingStop, ..., STATUS.onsetRolledBack.
+const camelCase = (name) => name.replace(/_([a-z])/g, (_, letter) => letter.toUpperCase());
+export const STATUS = Object.freeze(Object.fromEntries(names.status_bits.map((entry) => [camelCase(entry.name), entry.bit])));
+
+// The names of the bits set in a status word, e.g. ['axis_valid', 'zero_set'].
+export function statusNames(status) {
+  return names.status_bits.filter((entry) => (status & entry.bit) !== 0).map((entry) => entry.name);
+}
 
 export function element(tag, attributes = {}, ...children) {
   const node = document.createElement(tag);

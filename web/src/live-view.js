@@ -5,7 +5,7 @@ import uPlot from 'uplot';
 import { api } from './api.js';
 import { angleSeries, colour, eventMarkers, markerPlugin, plotDegrees, themedAxes, timeSeries, utcDate } from './chart-kit.js';
 import { createDial } from './dial.js';
-import { age, degrees, element, localTime, STATUS, utcTime, vector } from './format.js';
+import { age, degrees, element, localTime, STATUS, statusNames, utcTime, vector } from './format.js';
 import { setZero } from './calibration-view.js';
 import { drawLimits, editLimits, isOpenAlarm, limitState, limitsText, rangeWithLimits, rateState } from './limits.js';
 import { askName, notify, operatorAction } from './ui.js';
@@ -251,7 +251,9 @@ export class LiveView {
       if (status & STATUS.stepDetected) flags.push('Step in the reading while still');
       if (calibrated && !(status & STATUS.zeroSet) && device.status !== undefined) flags.push('No zero set');
       parts.flags.textContent = flags.join(' · ');
-      parts.flags.title = parts.flags.textContent;
+      // Every bit set, by its protocol name, for the one who hovers (the text shows only what needs acting on).
+      const bits = device.status !== undefined ? `status bits: ${statusNames(status).join(', ') || 'none'}` : '';
+      parts.flags.title = [parts.flags.textContent, bits].filter(Boolean).join('\n');
       parts.limits.textContent = limitsText(device.limits);
       // Amber inside the warning band, red beyond a limit or too fast: only for an angle that means something.
       const travel = numeric && !stale ? limitState(device.limits, device.angle_rad) : null;

@@ -6,10 +6,12 @@
 #include <new>
 
 #include "rams/app/engine_settings.hpp"
+#include "rams/proto/command_limits.hpp"
 
 namespace rams::app {
 namespace {
 using proto::ResultCode;
+namespace limits = proto::command_limits;
 
 void copyText(proto::TextField& field, const char* text) {
   field.fill('\0');
@@ -143,7 +145,9 @@ void Application::saveZeroWhenFinal() {
   settings_.zero_valid = 1;
   settings_.zero_source = static_cast<uint32_t>(pending_zero_source_);
   for (int i = 0; i < 3; ++i) settings_.zero_reference[i] = zero.accel[i];
-  if (!persist()) sendFault(proto::FaultCode::settings_corrupt, true, 1, 2);
+  if (!persist()) {
+    sendFault(proto::FaultCode::settings_write_failed, true, ++settings_write_failures_, proto::settings_write::zero);
+  }
   sendHello();  // the new zero and its source, for every host
 }
 
@@ -353,8 +357,7 @@ void Application::handleFrame(const proto::DecodedFrame& frame) {
     case MessageType::start_calibration: {
       proto::StartCalibration command;
       if (!proto::decodePayload(frame, command)) return nack(frame, ResultCode::malformed);
-      if (command.positions_needed != 0 && command.positions_needed < 3)
-        return nack(frame, ResultCode::invalid_argument);
+      if (!limits::positionsNeededValid(command.positions_needed)) return nack(frame, ResultCode::invalid_argument);
       if (engine_.calibrationProgress().active) return nack(frame, ResultCode::busy);
       if (sensors_.accelHealth() != SensorHealth::ok || sensors_.gyroHealth() != SensorHealth::ok)
         return nack(frame, ResultCode::busy);
@@ -404,7 +407,8 @@ void Application::handleFrame(const proto::DecodedFrame& frame) {
       for (float component : command.axis) norm_squared += component * component;
       bool all_finite = true;
       for (int i = 0; i < 3; ++i) all_finite = all_finite && finite(command.axis[i]) && finite(command.centre[i]);
-      if (!all_finite || std::fabs(std::sqrt(norm_squared) - 1.0f) > 1e-3f || command.invert > 1)
+      if (!all_finite || std::fabs(std::sqrt(norm_squared) - 1.0f) > static_cast<float>(limits::kAxisUnitTolerance) ||
+          !limits::flagValid(command.invert))
         return nack(frame, ResultCode::invalid_argument);
       if (engine_.calibrationProgress().active) return nack(frame, ResultCode::busy);
       const Settings previous = settings_;
@@ -430,34 +434,34 @@ void Application::handleFrame(const proto::DecodedFrame& frame) {
       namespace fields = proto::config_fields;
       Settings updated = settings_;
       if (command.fields & fields::output_rate) {
-        if (!finite(command.output_rate_hz) || command.output_rate_hz <= 0 || command.output_rate_hz > kSampleRateHz)
+        // The protocol's range, and at most this device's sample rate (it decimates, never interpolates).
+        if (!limits::output_rate_hz.contains(command.output_rate_hz) || command.output_rate_hz > kSampleRateHz)
           return nack(frame, ResultCode::invalid_argument);
         updated.output_rate_hz = command.output_rate_hz;
       }
       if (command.fields & fields::raw_streaming) {
-        if (command.raw_streaming > 1) return nack(frame, ResultCode::invalid_argument);
+        if (!limits::flagValid(command.raw_streaming)) return nack(frame, ResultCode::invalid_argument);
         updated.raw_streaming = command.raw_streaming;
       }
       if (command.fields & fields::invert) {
-        if (command.invert > 1) return nack(frame, ResultCode::invalid_argument);
+        if (!limits::flagValid(command.invert)) return nack(frame, ResultCode::invalid_argument);
         updated.invert = command.invert;
       }
       bool engine_changed = false;
       if (command.fields & fields::stationary_rate_threshold) {
-        if (!finite(command.stationary_rate_threshold_radps) || command.stationary_rate_threshold_radps <= 0)
+        if (!limits::stationary_rate_threshold_radps.contains(command.stationary_rate_threshold_radps))
           return nack(frame, ResultCode::invalid_argument);
         updated.stationary_rate_threshold_radps = command.stationary_rate_threshold_radps;
         engine_changed = true;
       }
       if (command.fields & fields::stationary_accel_variance) {
-        if (!finite(command.stationary_accel_variance_m2ps4) || command.stationary_accel_variance_m2ps4 <= 0)
+        if (!limits::stationary_accel_variance_m2ps4.contains(command.stationary_accel_variance_m2ps4))
           return nack(frame, ResultCode::invalid_argument);
         updated.stationary_accel_variance_m2ps4 = command.stationary_accel_variance_m2ps4;
         engine_changed = true;
       }
       if (command.fields & fields::min_position_separation) {
-        if (!finite(command.min_position_separation_rad) || command.min_position_separation_rad <= 0 ||
-            command.min_position_separation_rad > 3.2f)
+        if (!limits::min_position_separation_rad.contains(command.min_position_separation_rad))
           return nack(frame, ResultCode::invalid_argument);
         updated.min_position_separation_rad = command.min_position_separation_rad;
         engine_changed = true;

@@ -23,8 +23,9 @@ std::string faultMessage(const proto::Fault& fault);
 using DeviceCommand = std::variant<proto::StartCalibration, proto::CancelCalibration, proto::SetZero, proto::SetAxis,
                                    proto::SetConfig, proto::Reboot, proto::AcceptCalibration, proto::DiscardCalibration>;
 
-/// The binary command for a JSON command, or a sentence naming the bad argument. Commands from the server are a
-/// REST user's: zero and accept_calibration carry ZeroSource remote.
-std::variant<std::string, DeviceCommand> encodeCommand(const proto::json::Command& command);
+/// The binary command for a command's typed arguments (Command::arguments, checked by the JSON parser against
+/// rams/proto/command_limits.hpp). Commands from the server are a REST user's: zero and accept_calibration carry
+/// ZeroSource remote.
+DeviceCommand encodeCommand(const proto::json::CommandArgs& arguments);
 
 }  // namespace rams::gateway

@@ -62,7 +62,7 @@ enum class CalibrationRejectionCode : uint8_t {
 };
 const char* describe(CalibrationRejectionCode code);
 // The code's name as JSON, logs and ramsctl spell it ("positions_too_close"); nullptr for a value this version
-// does not name. The same holds for the codeName() overloads below.
+// does not name. The same holds for the codeName() overloads below. Names and sentences: code_names.hpp.
 const char* codeName(CalibrationRejectionCode code);
 
 // Result of a command, carried by ack (always ok) and nack (anything else).
@@ -93,7 +93,13 @@ enum class FaultCode : uint8_t {
   clock_fault = 9,        // sample timing outside tolerance
   angle_step = 10,        // event: the reading jumped by more than 5 sigma in one sample while stationary;
                           //   count = steps since boot, detail = size of the last step in microradians
+  settings_write_failed = 11,  // settings could not be written (flash); the new value is in use until the next
+                               //   reset; count = failed writes since boot, detail = settings_write::what
 };
+// Fault settings_write_failed: what was being stored.
+namespace settings_write {
+inline constexpr uint32_t zero = 1;  // the zero reference taken at a stop (set_zero)
+}  // namespace settings_write
 const char* describe(FaultCode code);
 const char* codeName(FaultCode code);
 

@@ -129,6 +129,7 @@ class Application {
 
   SensorHealth reported_accel_ = SensorHealth::ok, reported_gyro_ = SensorHealth::ok;
   uint32_t dropped_frames_ = 0, reported_dropped_frames_ = 0;
+  uint32_t settings_write_failures_ = 0;  // fault settings_write_failed: failed writes since boot
   uint64_t last_overrun_report_us_ = 0;
   bool have_last_sample_ = false;
   uint64_t last_sample_us_ = 0;

@@ -25,6 +25,11 @@ using ParseResult = std::variant<ParseError, Message>;
 // gateway can still negotiate (it carries min_version/max_version).
 ParseResult parseMessage(std::string_view text, const Limits& limits = {}) noexcept;
 
+// The typed arguments of a command of `kind` (command_args.hpp) from its `args` object (null = {}), checked
+// against the ranges of rams/proto/command_limits.hpp. The error's field is "args.<name>" (or "args") and its
+// message states the limit, e.g. "args.min_position_separation_rad: must be > 0 and <= 3.14159265 rad".
+std::variant<ParseError, CommandArgs> parseCommandArgs(CommandKind kind, const nlohmann::json& args);
+
 // Canonical JSON text (fixed key order, no spaces, shortest round-trip numbers), "v" = kProtocolVersion.
 // Non-finite doubles are written as null, which every receiver rejects: do not send them.
 std::string serialize(const Message& message);

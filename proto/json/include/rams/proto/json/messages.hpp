@@ -11,6 +11,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "rams/proto/json/command_args.hpp"
+
 namespace rams::proto::json {
 
 // Version this library writes, and the oldest version it still reads.
@@ -263,8 +265,18 @@ struct Command {
   CommandKind kind = CommandKind::zero;
   nlohmann::json args = nlohmann::json::object();  // kind-specific arguments (README §2), always an object
   std::uint32_t timeout_ms = 0;  // the gateway reports timed_out if the device has not answered by then, > 0
-  bool operator==(const Command&) const = default;
+  // `args` read for `kind` (parseCommandArgs); filled by the parser, not written by the serializer (which writes
+  // `args`): a receiver acts on this, never on the JSON.
+  CommandArgs arguments{};
+  // arguments follows from kind and args, so it is not compared.
+  bool operator==(const Command& other) const {
+    return id == other.id && device == other.device && kind == other.kind && args == other.args &&
+           timeout_ms == other.timeout_ms;
+  }
 };
+static_assert(std::variant_size_v<CommandArgs> == static_cast<std::size_t>(CommandKind::discard_calibration) + 1,
+              "one CommandArgs alternative per CommandKind, in the enum's order");
+inline CommandKind kindOf(const CommandArgs& arguments) { return static_cast<CommandKind>(arguments.index()); }
 
 // Sent by any side (also server -> browser). "ref" names what it refers to (a message type, command id
 // or batch seq as text), empty if nothing. min/max_version are set for unsupported_version.
