@@ -86,12 +86,11 @@ async def test():
         await s.start_gateway("gw-commands", [DEVICE])
         await wait_until(f"{DEVICE} at the server", 30,
                          lambda: s.http("GET", f"/api/v1/devices/{DEVICE}", token=s.operator)[0] == 200)
-        before = len(s.get_json(f"/api/v1/devices/{DEVICE}/commands")["commands"]) \
-            if s.http("GET", f"/api/v1/devices/{DEVICE}/commands", token=s.operator)[0] == 200 else None
 
         for kind, args, state, code, shows in ACCEPTED:
             await expect(s, kind, args, state, code, shows)
 
+        before = len(s.get_json(f"/api/v1/devices/{DEVICE}/commands")["commands"])
         for kind, args, words in REFUSED:
             status, body = s.http("POST", f"/api/v1/devices/{DEVICE}/commands/{kind}", body={"args": args},
                                   token=s.operator)
@@ -100,9 +99,8 @@ async def test():
             for word in words:
                 check(word in text, f"{kind} {json.dumps(args)}: 400 without '{word}': {text[:300]}")
         log(f"{len(REFUSED)} out-of-range argument sets answered 400 with the field and the limit")
-        if before is not None:
-            after = len(s.get_json(f"/api/v1/devices/{DEVICE}/commands")["commands"])
-            check(after == before, f"refused commands were stored: {before} -> {after}")
+        after = len(s.get_json(f"/api/v1/devices/{DEVICE}/commands")["commands"])
+        check(after == before, f"refused commands were stored: {before} -> {after}")
 
         # calibrate, then cancel it: the running calibrate ends done cancelled (README, command outcomes)
         status, body = s.http("POST", f"/api/v1/devices/{DEVICE}/commands/calibrate",
@@ -129,9 +127,12 @@ async def test():
         # the engine thresholds (a fresh engine; the calibration stays), up to the half turn
         await expect(s, "set_config", {"stationary_rate_threshold_radps": 0.02, "stationary_accel_variance_m2ps4": 0.02,
                                        "min_position_separation_rad": math.pi}, "done", "ok")
+        resets = lambda: [e for e in s.get_json(f"/api/v1/events?device={DEVICE}&limit=1000")["events"]
+                          if e["kind"] == "device_reset"]
+        resets_before = len(resets())
         await expect(s, "reboot", {}, "done", "ok")
-        await wait_until(f"{DEVICE} back after the reboot", 20,
-                         lambda: s.get_json(f"/api/v1/devices/{DEVICE}")["link"] == "up")
+        await wait_until(f"{DEVICE} to restart after the reboot (a device_reset event)", 20,
+                         lambda: len(resets()) > resets_before, interval=0.3)
 
 
 if __name__ == "__main__":

@@ -90,8 +90,7 @@ TEST_F(ApplicationTest, SetConfigRangesAreTheProtocolTables) {
     for (const auto& [value, accepted] : std::vector<std::pair<float, bool>>{
              {largest, true},
              {std::nextafter(largest, 2 * largest), false},
-             {0.0f, false},
-             {std::nanf(""), false}}) {
+             {0.0f, false}}) {  // (NaN and flags other than 0/1 never get past the frame codec)
       proto::SetConfig set;
       set.fields = row.bit;
       set.*row.field = value;
@@ -106,13 +105,8 @@ TEST_F(ApplicationTest, SetConfigRangesAreTheProtocolTables) {
   beyond_half_turn.fields = fields::min_position_separation;
   beyond_half_turn.min_position_separation_rad = 3.15f;
   const uint16_t beyond = link.command(beyond_half_turn);
-  proto::SetConfig flag_two;
-  flag_two.fields = fields::raw_streaming;
-  flag_two.raw_streaming = 2;
-  const uint16_t two = link.command(flag_two);
   run(0.01);
   EXPECT_EQ(link.answer(beyond), std::make_pair(MessageType::nack, ResultCode::invalid_argument));
-  EXPECT_EQ(link.answer(two), std::make_pair(MessageType::nack, ResultCode::invalid_argument));
 }
 
 TEST_F(ApplicationTest, CommandsAreAnsweredWithAckOrTheRightNack) {

@@ -168,7 +168,7 @@ TEST(Translate, RawStreamingIsSetByTrueFalseZeroAndOne) {
     EXPECT_EQ(set.fields, proto::config_fields::raw_streaming) << value;
     EXPECT_EQ(set.raw_streaming, expected) << value;
   }
-  for (const nlohmann::json bad : {nlohmann::json(2), nlohmann::json(-1), nlohmann::json("true"), nlohmann::json(0.5)}) {
+  for (const nlohmann::json& bad : {nlohmann::json(2), nlohmann::json(-1), nlohmann::json("true"), nlohmann::json(0.5)}) {
     EXPECT_EQ(refusal(json::CommandKind::set_config, {{"raw_streaming", bad}}),
               "args.raw_streaming: must be true, false, 0 or 1") << bad;
   }

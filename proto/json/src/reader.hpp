@@ -2,7 +2,6 @@
 // The field reader of the JSON parser (parse.cpp) and of the command arguments (command_args.cpp): reads the
 // fields of one JSON object, type- and range-checked, and remembers the first problem with the field's path.
 #include <array>
-#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdint>
@@ -163,9 +162,11 @@ class Reader {
     const json* value = find(key, false);
     if (value == nullptr) return std::nullopt;
     if (value->is_boolean()) return value->get<bool>();
-    if (value->is_number_integer() && value->is_number_unsigned() &&
-        command_limits::flagValid(static_cast<unsigned>(std::min<std::uint64_t>(value->get<std::uint64_t>(), 2)))) {
-      return value->get<std::uint64_t>() == 1;
+    if (value->is_number_integer()) {
+      // Parsed text gives unsigned for 0 and 1, a json built in code may hold them signed.
+      const bool zero = value->is_number_unsigned() ? value->get<std::uint64_t>() == 0 : value->get<std::int64_t>() == 0;
+      const bool one = value->is_number_unsigned() ? value->get<std::uint64_t>() == 1 : value->get<std::int64_t>() == 1;
+      if (zero || one) return one;
     }
     fail(value->is_number() ? ErrorCode::out_of_range : ErrorCode::wrong_type, path(key),
          "must be true, false, 0 or 1");
