@@ -14,6 +14,11 @@ add_library(rams::proto ALIAS rams_proto)
 target_include_directories(rams_proto PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_compile_features(rams_proto PUBLIC cxx_std_20)
 rams_project_target(rams_proto)
+if(CMAKE_CROSSCOMPILING)
+  # On the device the codec runs a few hundred times a second at most: size matters more than speed there
+  # (the images' 96 KiB flash budget, device/firmware/CMakeLists.txt).
+  target_compile_options(rams_proto PRIVATE -Os)
+endif()
 
 if(NOT CMAKE_CROSSCOMPILING)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/host/CMakeLists.txt)

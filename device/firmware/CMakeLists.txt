@@ -46,6 +46,9 @@ rams_firmware_image(rams-f411
   LIBS rams::usb DEFINITIONS RAMS_SERIAL_NUMBER="RAMS-0001" $<$<BOOL:${RAMS_F411_USART_LINK}>:RAMS_F411_USART_LINK>)
 
 set(qemu_sources src/main.cpp ${board_dir}/qemu-netduinoplus2/board.cpp ${board_dir}/stm32f4/usart_link.cpp)
+# The QEMU board simulates the sensors (rams::sim): outside the measured algorithm cost, so built for size
+# (the images' flash budget).
+set_source_files_properties(${board_dir}/qemu-netduinoplus2/board.cpp PROPERTIES COMPILE_OPTIONS -Os)
 rams_firmware_image(rams-qemu
   LINKER_SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/linker/qemu-netduinoplus2.ld
   SOURCES ${qemu_sources} LIBS rams::sim rams::drivers_models DEFINITIONS RAMS_SERIAL_NUMBER="RAMS-QEMU-0001")

@@ -1,7 +1,7 @@
 # Unit tests of the angle engine (device/core).
 rams_gtest(NAME core_tests
   SOURCES rotation_test.cpp axis_test.cpp zero_velocity_test.cpp engine_test.cpp sign_test.cpp
-          motion_onset_test.cpp
+          motion_onset_test.cpp lever_model_test.cpp
   LIBS rams::core rams::sim
   LABELS core
   TIMEOUT 120)

@@ -56,8 +56,11 @@ Trace runOnset(const AngleEngineParams<double>& params, uint64_t seed) {
 }
 
 TEST(MotionOnset, GivenSlowOnsetMovesThenRollbackKeepsTheBiasAndAngleOfTheStop) {
+  // The rollback alone: without the moving accelerometer update (lever_model_test.cpp), which also corrects
+  // what the onset did once the move is under way.
   AngleEngineParams<double> with;
-  AngleEngineParams<double> without;
+  with.improved.moving_accel_update = false;
+  AngleEngineParams<double> without = with;
   without.improved.onset_lag = 0;
   for (uint64_t seed = 1; seed <= 3; ++seed) {
     const Trace a = runOnset(with, seed);

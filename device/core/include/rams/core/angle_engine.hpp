@@ -12,6 +12,7 @@
 #include "rams/core/angle_ekf.hpp"
 #include "rams/core/calibration.hpp"
 #include "rams/core/cao_baseline.hpp"
+#include "rams/core/lever_model.hpp"
 #include "rams/core/onset_rollback.hpp"
 #include "rams/core/rotation.hpp"
 #include "rams/core/types.hpp"
@@ -38,6 +39,7 @@ template <class S> struct EkfParams {
   S max_time_step = S(0.05);             // s, longer steps are gaps: integration clipped, sigma inflated (0.05)
   S gap_rate_sigma = degrees(S(30));     // rad/s, angle uncertainty growth rate over a gap (30 °/s)
   S gap_restart_sigma = degrees(S(30));  // rad, improved: a gap losing more than this restarts at the next stop (30°)
+  bool keep_trace = false;               // keep AngleEngineState::trace for a smoother (host replay) (false)
 };
 
 template <class S> struct ImprovedParams {
@@ -52,6 +54,19 @@ template <class S> struct ImprovedParams {
   S innovation_gate = S(4);       // sigmas; a stationary update whose innovation is beyond this is refused (4)
   S reanchor_after = S(0.25);     // s, accelerometer updates refused this long at one stop: sigma was wrong, the
                                   //   angle is taken from the accelerometer again (step_detected shows it) (0.25)
+  // The accelerometer while moving: gravity plus the hinge's lever-arm terms, r learnt online (lever_model.hpp).
+  bool moving_accel_update = true;  // (true)
+  S rate_slope_window = S(0.01);    // s, half-width of the centred window dω/dt is the slope over (0.01)
+  S lever_sigma = S(0.5);           // m, 1-sigma of each lever-arm coordinate before it is learnt (0.5)
+  S lever_walk = S(1e-4);           // m/√s, drift of the lever arm allowed (an axis refit, a flexing clamp) (1e-4)
+  S motion_model_sigma = S(0.02);   // m/s², floor of what the hinge model leaves out while moving (0.02)
+  S motion_interval = S(0.01);      // s, a moving update this often: the windows do not overlap, so their rate-slope
+                                    //   noise is independent, and flutter is not counted as many samples (0.02)
+  S motion_gate = S(16);            // chi-square (2 degrees of freedom) beyond which a moving update is refused (16)
+  S noise_time = S(1);              // s, time constant of the sensor noise measured at stops: the filter uses it
+                                    //   where it exceeds SensorParams' densities (another sensor, vibration) (1)
+  S motion_noise_time = S(0.5);     // s, time constant of the moving update's excess noise, estimated from its
+                                    //   innovations (flutter, vibration: what the model leaves out) (0.5)
 };
 
 template <class S> struct AngleEngineParams {
@@ -131,6 +146,25 @@ template <class S> struct AngleEngineState {
   bool reference_changed = false;
   uint32_t steps = 0;  // step_detected samples since the engine started
   S last_step{};       // rad, size of the last one
+  // Accelerometer while moving (improved mode).
+  LeverWindow<S> lever_window{};  // cleared whenever the filter is reset or a gap breaks the samples
+  S motion_noise{};               // (m/s²)², excess variance of the moving update's innovations
+  S motion_wait{};                // s, since the last moving update
+  // Sensor noise measured at stops (improved mode): per-sample variance from consecutive differences, as a
+  // ratio to SensorParams' figure (at least 1).
+  S accel_noise_ratio = S(1), gyro_noise_ratio = S(1);
+  Vector3<S> last_accel = Vector3<S>::Zero();
+  // What a smoother needs of the forward pass (EkfParams::keep_trace): this sample's prediction, the filter's
+  // clock, and where the prediction came from. The filtered state is `ekf` after update().
+  struct Trace {
+    bool filtered = false;        // the filter ran at this sample (predicted and, where it could, updated)
+    AngleEkf<S> predicted{};      // after this sample's prediction (and gap inflation), before its updates
+    S clock{};                    // s, Σ of predicted steps since the engine started (transition times)
+    S increment{};                // rad, vᵀ rate dt integrated by this sample's prediction
+    uint32_t chain = 0;           // incremented whenever the filter is reset: a new chain has no predecessor
+    bool rolled_back = false;     // predicted from the snapshot taken at rolled_back_from, not the last sample
+    S rolled_back_from{};         // s, sample time of that snapshot (its prediction, not its updates, was kept)
+  } trace{};
   AngleOutput<S> output{};
 };
 
@@ -230,8 +264,7 @@ template <class S> class AngleEngine {
       const S bias_sigma = st.ekf_running
                                ? std::sqrt(st.ekf.covariance().template bottomRightCorner<3, 3>().trace() / S(3))
                                : params_.ekf.initial_bias_sigma;
-      st.ekf.reset(theta, bias, accelSampleSigma() / std::max(radius(), S(1e-3)) / std::sqrt(n), bias_sigma);
-      st.rollback.clear();
+      resetFilter(theta, bias, accelSampleSigma() / std::max(radius(), S(1e-3)) / std::sqrt(n), bias_sigma);
       st.ekf_running = params_.mode != EstimatorMode::cao;
     } else {
       if (st.ekf_running) {
@@ -274,6 +307,18 @@ template <class S> class AngleEngine {
   // axis; ends at the next sample or at setAxis().
   void startAtNextSample() { state_.start_at_next = true; }
 
+  // rad², what the calibrated model's own uncertainty (axis direction, gravity-circle centre) adds to θ at this
+  // angle: an error common to every sample at a position, so it is no measurement noise for the filter, but
+  // it is in sigma_deg (improved mode). Zero at the zero position, largest opposite it: (2 sin(θ/2))² (σ_v² +
+  // σ_c²/r²).
+  S modelAngleVariance(S theta) const {
+    if (!improved() || !state_.axis_valid) return S(0);
+    const S chord = S(2) * std::sin(S(0.5) * theta);
+    const S r = std::max(radius(), S(1e-3));
+    return chord * chord *
+           (state_.axis.axis_sigma * state_.axis.axis_sigma + state_.axis.centre_sigma * state_.axis.centre_sigma / (r * r));
+  }
+
   // Tare: theta := 0 at the current stationary position, or the next one if moving.
   void setZero() { state_.zero_pending = true; }
   bool zeroPending() const { return state_.zero_pending; }
@@ -313,6 +358,7 @@ template <class S> class AngleEngine {
     state_.robust_zvd.rebaseTime(offset);
     state_.rollback.rebaseTime(offset);
     state_.segment_history.rebaseTime(offset);
+    state_.lever_window.rebaseTime(offset);
   }
 
   AngleOutput<S> update(const ImuSample<S>& sample) {
@@ -324,9 +370,13 @@ template <class S> class AngleEngine {
       return rejected;
     }
     uint16_t status = 0;
+    st.trace.filtered = false;
+    st.trace.rolled_back = false;
     const S nominal_step = S(1) / params_.sensor.sample_rate;
     const S dt = st.has_last ? sample.t - st.last_t : nominal_step;
     const Vector3<S> previous_gyro = st.has_last ? st.last_gyro : sample.gyro;
+    const Vector3<S> previous_accel = st.has_last ? st.last_accel : sample.accel;
+    st.last_accel = sample.accel;
     st.has_last = true;
     st.last_t = sample.t;
     st.last_gyro = sample.gyro;
@@ -337,6 +387,7 @@ template <class S> class AngleEngine {
       if (st.was_stationary) closeSegment();
       st.paper_zvd.reset();
       st.robust_zvd.restart();
+      st.lever_window.clear();
       // Improved mode: after a gap that leaves the angle unknown (σ would pass gap_restart_sigma) the filter
       // starts again at the next stop from the accelerometer and the zero, keeping its bias; inflating σ that far
       // would break the float covariance (and with it the innovation gate).
@@ -362,10 +413,14 @@ template <class S> class AngleEngine {
       if (improved() && st.ekf_running && params_.improved.onset_lag > S(0) &&
           st.rollback.rollBack(st.ekf, st.axis.v, sample.t, params_.improved.onset_lag,
                                params_.sensor.gyro_noise_density * std::sqrt(S(0.5)), params_.sensor.gyro_bias_walk,
-                               rolled))
+                               rolled, st.trace.rolled_back_from)) {
         status |= onset_rolled_back;
+        st.trace.rolled_back = true;
+      }
       closeSegment();  // before this sample: the stop ended one sample ago
     }
+    if (stationary && st.was_stationary && !(status & gap) && improved())
+      measureNoise(sample.accel - previous_accel, sample.gyro - previous_gyro);
     if (stationary && !st.was_stationary) openSegment(sample);
     st.was_stationary = stationary;
     st.stationary_run = stationary ? st.stationary_run + 1 : 0;
@@ -592,15 +647,25 @@ template <class S> class AngleEngine {
       q.theta = angleAbout<S>(st.axis.v, st.zero_accel - c, q.accel - c);
     }
     if (params_.mode == EstimatorMode::cao) return;
-    st.ekf.reset(theta, plausibleBias(st.bias_hint), accelSampleSigma() / std::max(radius(), S(1e-3)) / std::sqrt(n),
-                 params_.ekf.initial_bias_sigma);
-    st.rollback.clear();
+    resetFilter(theta, plausibleBias(st.bias_hint), accelSampleSigma() / std::max(radius(), S(1e-3)) / std::sqrt(n),
+                params_.ekf.initial_bias_sigma);
     st.ekf_running = true;
     if (!improved()) st.positions.clear();
   }
 
+  // The filter starts afresh (θ, b; the lever arm is kept): nothing of before is rolled back or used.
+  void resetFilter(S theta, const Vector3<S>& bias, S theta_sigma, S bias_sigma) {
+    state_.ekf.reset(theta, bias, theta_sigma, bias_sigma);
+    state_.rollback.clear();
+    state_.lever_window.clear();
+    ++state_.trace.chain;
+  }
+  bool leverModel() const { return improved() && params_.improved.moving_accel_update; }
+
   // The sign is kept as given, except in paper mode (§2.1 as written).
   void acceptAxis(const AxisEstimate<S>& axis) {
+    state_.ekf.resetLever(leverModel() ? params_.improved.lever_sigma : S(0));
+    state_.motion_noise = S(0);
     state_.axis = axis;
     state_.axis.v = axis.v.normalized();
     if (params_.mode == EstimatorMode::paper) state_.axis.v = canonicalAxis<S>(state_.axis.v);
@@ -624,8 +689,7 @@ template <class S> class AngleEngine {
         running ? st.ekf.bias() : plausibleBias(st.has_bias_hint ? st.bias_hint : helperBias());
     const S bias_sigma = running ? std::sqrt(st.ekf.covariance().template bottomRightCorner<3, 3>().trace() / S(3))
                                  : params_.ekf.initial_bias_sigma;
-    st.ekf.reset(S(0), bias, S(1e-6), bias_sigma);
-    st.rollback.clear();
+    resetFilter(S(0), bias, S(1e-6), bias_sigma);
     st.ekf_running = true;
     // Stored stops keep their place relative to the new zero (online refinement merges by angle).
     for (int i = 0; i < st.positions.count; ++i) st.positions.items[static_cast<std::size_t>(i)].theta -= previous_theta;
@@ -643,8 +707,7 @@ template <class S> class AngleEngine {
     st.cao_previous = S(0);
     st.cao_turns = 0;
     if (params_.mode == EstimatorMode::cao) return;
-    st.ekf.reset(S(0), plausibleBias(helperBias()), S(1e-6), params_.ekf.initial_bias_sigma);
-    st.rollback.clear();
+    resetFilter(S(0), plausibleBias(helperBias()), S(1e-6), params_.ekf.initial_bias_sigma);
     st.ekf_running = true;
     st.started_here = true;  // θ = 0 at this very sample: runFilter does not integrate into it
   }
@@ -656,8 +719,7 @@ template <class S> class AngleEngine {
     const Vector3<S> c = modelCentre();
     const S theta = angleAbout<S>(st.axis.v, st.zero_accel - c, segmentMean() - c);
     const Vector3<S> bias = plausibleBias(st.has_bias_hint ? st.bias_hint : helperBias());
-    st.ekf.reset(theta, bias, accelSampleSigma() / std::max(radius(), S(1e-3)), params_.ekf.initial_bias_sigma);
-    st.rollback.clear();
+    resetFilter(theta, bias, accelSampleSigma() / std::max(radius(), S(1e-3)), params_.ekf.initial_bias_sigma);
     st.ekf_running = true;
   }
 
@@ -689,8 +751,10 @@ template <class S> class AngleEngine {
     const Vector3<S>& v = st.axis.v;
     const Vector3<S> rate =
         improved() && ip.trapezoidal_rate ? Vector3<S>(S(0.5) * (sample.gyro + previous_gyro)) : sample.gyro;
-    const S rate_density = sensor.gyro_noise_density * std::sqrt(S(0.5));
-    if (!st.started_here) st.ekf.predict(rate, v, step, rate_density, sensor.gyro_bias_walk);
+    const S rate_density = sensor.gyro_noise_density * std::sqrt(S(0.5) * st.gyro_noise_ratio);
+    const bool predicted = !st.started_here;
+    if (predicted) st.ekf.predict(rate, v, step, rate_density, sensor.gyro_bias_walk);
+    if (predicted && leverModel()) st.ekf.walkLever(ip.lever_walk, step);
     st.started_here = false;
     if (!stationary) st.rollback.clear();
     if (improved() && stationary && ip.onset_lag > S(0)) {
@@ -702,7 +766,25 @@ template <class S> class AngleEngine {
       const S lost = (dt - step) * params_.ekf.gap_rate_sigma;
       st.ekf.inflateAngleVariance(lost * lost);
     }
-    const S accel_variance = sensor.accel_noise_density * sensor.accel_noise_density / (S(2) * step);
+    const S accel_variance =
+        st.accel_noise_ratio * sensor.accel_noise_density * sensor.accel_noise_density / (S(2) * step);
+    if (params_.ekf.keep_trace) {
+      st.trace.filtered = true;
+      st.trace.predicted = st.ekf;
+      st.trace.increment = predicted ? v.dot(rate) * step : S(0);
+      if (predicted) st.trace.clock += step;
+    }
+    if (leverModel()) {
+      typename LeverWindow<S>::Row row;
+      row.t = sample.t;
+      row.gyro = sample.gyro;
+      row.accel = sample.accel;
+      row.increment = predicted ? v.dot(rate) * step : S(0);
+      row.step = predicted ? step : S(0);
+      row.usable = !stationary && !saturated_now;
+      st.lever_window.push(row);
+      movingUpdate(status, out);
+    }
     // Delayed zero-rate samples.
     const int delay = std::clamp(static_cast<int>(std::lround(params_.improved.zero_rate_delay * sensor.sample_rate)), 0,
                                  AngleEngineState<S>::delay_capacity - 1);
@@ -722,7 +804,8 @@ template <class S> class AngleEngine {
     } else if (stationary) {
       const int settle = static_cast<int>(std::lround(ip.zero_rate_settle * sensor.sample_rate));
       if (ip.zero_rate_update && st.stationary_run > delay + settle) {
-        const S gyro_variance = sensor.gyro_noise_density * sensor.gyro_noise_density / (S(2) * step);
+        const S gyro_variance =
+            st.gyro_noise_ratio * sensor.gyro_noise_density * sensor.gyro_noise_density / (S(2) * step);
         // Bias prior: a stop whose mean rate is beyond the sensor's bias limit is a slow turn.
         const Vector3<S> stop_rate = st.segment.gyro / std::max(st.segment.samples, S(1));
         if (stop_rate.cwiseAbs().maxCoeff() > sensor.gyro_bias_limit) {
@@ -773,8 +856,68 @@ template <class S> class AngleEngine {
     }
     out.theta = st.ekf.theta();
     out.theta_unwrapped = st.ekf.thetaUnwrapped();
-    out.sigma = st.ekf.thetaSigma();
+    out.sigma = std::sqrt(st.ekf.thetaSigma() * st.ekf.thetaSigma() + modelAngleVariance(out.theta));
     out.bias_along_axis = v.dot(st.ekf.bias());
+  }
+
+  // Consecutive differences at a stop hold twice the per-sample noise variance (the signal is constant): their
+  // running mean, as a ratio to the datasheet figure, clipped per sample so that a bump counts little.
+  void measureNoise(const Vector3<S>& accel_difference, const Vector3<S>& gyro_difference) {
+    AngleEngineState<S>& st = state_;
+    const SensorParams<S>& sensor = params_.sensor;
+    const S weight = std::min(S(1) / (params_.improved.noise_time * sensor.sample_rate), S(1));
+    const S accel_nominal = S(3) * accelSampleSigma() * accelSampleSigma();
+    const S gyro_nominal = S(1.5) * sensor.gyro_noise_density * sensor.gyro_noise_density * sensor.sample_rate;
+    const S a = std::min(S(0.5) * accel_difference.squaredNorm() / accel_nominal, S(9) * st.accel_noise_ratio);
+    const S g = std::min(S(0.5) * gyro_difference.squaredNorm() / gyro_nominal, S(9) * st.gyro_noise_ratio);
+    st.accel_noise_ratio = std::max(S(1), st.accel_noise_ratio + weight * (a - st.accel_noise_ratio));
+    st.gyro_noise_ratio = std::max(S(1), st.gyro_noise_ratio + weight * (g - st.gyro_noise_ratio));
+  }
+
+  // The delayed accelerometer update of the window's centre sample while moving (lever_model.hpp), gated by a
+  // chi-square test; its noise is the sensor's, the rate slope's and an excess estimated from the innovations.
+  void movingUpdate(uint16_t& status, AngleOutput<S>& out) {
+    AngleEngineState<S>& st = state_;
+    const ImprovedParams<S>& ip = params_.improved;
+    const int half = std::clamp(static_cast<int>(std::lround(ip.rate_slope_window * params_.sensor.sample_rate)), 1,
+                                LeverWindow<S>::max_half);
+    st.motion_wait += st.lever_window.back(0).step;
+    if (st.lever_window.count() < 2 * half + 1 || !st.lever_window.back(half).usable ||
+        st.motion_wait < ip.motion_interval)
+      return;
+    st.motion_wait = S(0);
+    for (int i = 0; i < 2 * half + 1; ++i) {
+      if (st.lever_window.back(i).gyro.cwiseAbs().maxCoeff() >= params_.sensor.gyro_range) {
+        status |= accel_refused;
+        out.refusal = UpdateRefusal::saturated_window;
+        return;
+      }
+    }
+    const SensorParams<S>& sensor = params_.sensor;
+    const S accel_sigma = accelSampleSigma() * std::sqrt(st.accel_noise_ratio);
+    const S rate_sigma = sensor.gyro_noise_density * std::sqrt(S(0.5) * sensor.sample_rate * st.gyro_noise_ratio);
+    const LeverMeasurement<S> m = leverMeasurement<S>(st.ekf, st.lever_window, half, st.axis.v, modelCentre(),
+                                                      st.zero_accel, accel_sigma * accel_sigma, rate_sigma * rate_sigma);
+    const S model = ip.motion_model_sigma * ip.motion_model_sigma + st.motion_noise;
+    S chi2{}, excess{};
+    for (int k = 0; k < 2; ++k) {
+      const S s = m.projected[k] + m.variance[k] + model;
+      chi2 += m.innovation[k] * m.innovation[k] / s;
+      // Clipped at the gate, so that one impact cannot blow the estimate up.
+      excess += std::min(m.innovation[k] * m.innovation[k], ip.motion_gate * s) - m.projected[k] - m.variance[k] -
+                ip.motion_model_sigma * ip.motion_model_sigma;
+    }
+    const S weight = std::min(ip.motion_interval / ip.motion_noise_time, S(1));
+    st.motion_noise = std::max(S(0), st.motion_noise + weight * (S(0.5) * excess - st.motion_noise));
+    if (!(chi2 <= ip.motion_gate)) {
+      status |= accel_refused;
+      out.refusal = UpdateRefusal::lever_model_misfit;
+      return;
+    }
+    const typename AngleEkf<S>::Vector before = st.ekf.state();
+    st.ekf.update(m.H[0], m.innovation[0], m.variance[0] + model);
+    const S moved = m.H[1].dot(st.ekf.state() - before);  // the first update moved the second's prediction
+    st.ekf.update(m.H[1], m.innovation[1] - moved, m.variance[1] + model);
   }
 
   // ---- online refinement and slip ----

@@ -43,9 +43,9 @@ template <class S> class OnsetRollback {
 
   // The stop has ended at time t: `ekf` goes back to the newest snapshot at least `lag` old (the oldest kept
   // when none is) and re-predicts to the last stationary sample with the mean rate since. Returns the change of
-  // θ it made (rad); false when there is nothing to roll back.
+  // θ it made (rad) and the time of the snapshot it went back to (s); false when there is nothing to roll back.
   bool rollBack(AngleEkf<S>& ekf, const Vector3<S>& v, S t, S lag, S rate_noise_density, S bias_walk,
-                S& theta_change) {
+                S& theta_change, S& snapshot_time) {
     if (count_ == 0) return false;
     int chosen = -1;
     for (int i = 0; i < count_; ++i) {
@@ -62,6 +62,7 @@ template <class S> class OnsetRollback {
       ekf.predict(mean_rate, v, span, rate_noise_density, bias_walk);
     }
     theta_change = ekf.thetaUnwrapped() - before;
+    snapshot_time = snapshot.t;
     count_ = 0;
     return true;
   }

@@ -46,8 +46,9 @@ enum AngleStatus : uint16_t {
                                  //   while stationary, with nothing (zero, refit, acceptance) to explain it
   proposal_pending = 1u << 12,   // a calibration result waits for acceptProposal/discardProposal; theta still
                                  //   uses the previous axis and zero
-  accel_refused = 1u << 13,      // stationary, but this sample's accelerometer update was refused (AngleOutput::
-                                 //   refusal says why): theta is carried by the gyroscope
+  accel_refused = 1u << 13,      // an accelerometer update was refused (AngleOutput::refusal says why): stationary,
+                                 //   this sample's; moving, the delayed one of lever_model.hpp. theta is carried
+                                 //   by the gyroscope
   zero_rate_refused = 1u << 14,  // stationary, but the zero-rate (gyro bias) update was refused (refusal says why)
   onset_rolled_back = 1u << 15,  // a stop ended: the updates of its last moments were undone (the move had begun
                                  //   before the detector saw it), theta may change by more than 5 sigma here
@@ -60,6 +61,9 @@ enum class UpdateRefusal : uint8_t {
   accel_innovation,    // the accelerometer's angle disagrees with the filter by more than the innovation gate
   bias_prior,          // the stop's mean rate is beyond the gyro's specified bias: the surface is turning slowly
   rate_innovation,     // the gyro sample disagrees with the bias estimate by more than the innovation gate
+  lever_model_misfit,  // moving: the reading is not gravity plus the hinge's lever-arm terms (chi-square gate):
+                       //   an impact, flutter or vibration beyond the estimated noise, or a surface not on a hinge
+  saturated_window,    // moving: a gyro channel saturated in the window the rate's slope is taken over
 };
 
 inline const char* describe(UpdateRefusal refusal) {
@@ -72,6 +76,9 @@ inline const char* describe(UpdateRefusal refusal) {
     case UpdateRefusal::bias_prior:
       return "mean rate of the stop beyond the gyro's specified bias: the surface was turning slowly";
     case UpdateRefusal::rate_innovation: return "gyro sample disagrees with the bias estimate beyond its gate";
+    case UpdateRefusal::lever_model_misfit:
+      return "accelerometer while moving is not gravity plus the hinge's lever-arm terms (impact, flutter or vibration)";
+    case UpdateRefusal::saturated_window: return "gyro saturated while moving: the rate's slope is unknown";
   }
   return "?";
 }
