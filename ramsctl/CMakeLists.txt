@@ -1,6 +1,6 @@
 # ramsctl: the RAMS command-line tool (host only). rams_replay holds the CSV reader and the replay passes,
 # shared with tests/replay and the benchmarks so they measure exactly what the tool does.
-add_library(rams_replay STATIC imu_csv.cpp replay.cpp atomic_output.cpp options.cpp)
+add_library(rams_replay STATIC imu_csv.cpp replay.cpp smoother.cpp atomic_output.cpp options.cpp)
 target_include_directories(rams_replay PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(rams_replay PUBLIC rams::sim)
 if(TARGET rams::core)

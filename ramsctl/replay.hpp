@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "rams/core/angle_engine.hpp"
+#include "smoother.hpp"
 
 namespace rams::ramsctl {
 
@@ -54,16 +55,21 @@ Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngin
 // Pass 2: sink(sample, output) for each input row, in order (filled-in rows are fed, not reported; the row after
 // a filled gap carries the gap status bit).
 // start_at_first_sample: the file has no usable stop, θ := 0 at its first sample (AngleEngine::startAtNextSample).
+// record: when given, every fed sample (filled-in ones too) is added to it (the engine keeps its trace).
 template <class Sink>
 void runWithAxis(std::span<const Sample> samples, const core::AngleEngineParams<double>& params,
-                 const core::AxisEstimate<double>& axis, Sink&& sink, bool start_at_first_sample = false) {
-  core::AngleEngine<double> engine(params);
+                 const core::AxisEstimate<double>& axis, Sink&& sink, bool start_at_first_sample = false,
+                 ForwardRecord* record = nullptr) {
+  core::AngleEngineParams<double> engine_params = params;
+  if (record) engine_params.ekf.keep_trace = true;
+  core::AngleEngine<double> engine(engine_params);
   engine.setAxis(axis);
   if (start_at_first_sample) engine.startAtNextSample();
   const Repaired repaired = repairRecording(samples, params);
   bool filled = false;
   for (std::size_t k = 0; k < repaired.samples.size(); ++k) {
     core::AngleOutput<double> output = engine.update(repaired.samples[k]);
+    if (record) record->add(engine, repaired.samples[k].t, output);
     if (repaired.source[k] == Repaired::npos) {
       filled = true;
       continue;
@@ -71,6 +77,31 @@ void runWithAxis(std::span<const Sample> samples, const core::AngleEngineParams<
     if (filled) output.status |= core::gap;
     filled = false;
     sink(samples[repaired.source[k]], output);
+  }
+}
+
+// Pass 2 of `replay --smooth`: the same forward pass, then the smoother over its record (smoother.hpp);
+// sink(sample, output) with the smoothed θ and sigma (status bits as live).
+template <class Sink>
+void smoothWithAxis(std::span<const Sample> samples, const core::AngleEngineParams<double>& params,
+                    const core::AxisEstimate<double>& axis, Sink&& sink, bool start_at_first_sample = false) {
+  ForwardRecord record;
+  std::vector<std::size_t> fed;  // per input row: its index in the record
+  std::vector<uint16_t> status;  // per input row: the status the live pass reported (gap after a filled gap)
+  fed.reserve(samples.size());
+  status.reserve(samples.size());
+  runWithAxis(
+      samples, params, axis,
+      [&](const Sample&, const core::AngleOutput<double>& output) {
+        fed.push_back(record.size() - 1);
+        status.push_back(output.status);
+      },
+      start_at_first_sample, &record);
+  const std::vector<core::AngleOutput<double>> smoothed = record.smooth();
+  for (std::size_t row = 0; row < fed.size(); ++row) {
+    core::AngleOutput<double> output = smoothed[fed[row]];
+    output.status = status[row];
+    sink(samples[row], output);
   }
 }
 

@@ -97,7 +97,7 @@ std::vector<sim::SimSample<double>> roughen(const std::vector<sim::SimSample<dou
 }
 
 RunResult evaluate(const Scenario& scenario, const std::vector<sim::SimSample<double>>& stream,
-                   const Eigen::Vector3d& axis_true, core::EstimatorMode mode) {
+                   const Eigen::Vector3d& axis_true, core::EstimatorMode mode, bool smooth) {
   std::vector<core::ImuSample<double>> imu;
   imu.reserve(stream.size());
   std::size_t calibration_samples = 0;
@@ -131,7 +131,7 @@ RunResult evaluate(const Scenario& scenario, const std::vector<sim::SimSample<do
   double nees_sum = 0;
   bool has_previous = false;
   double previous_theta = 0, previous_true = 0, previous_sigma = 0;
-  ramsctl::runWithAxis(imu, params, calibration.axis, [&](const core::ImuSample<double>&, const auto& output) {
+  const auto score = [&](const core::ImuSample<double>&, const auto& output) {
     const auto& truth = stream[k++];
     const bool has_angle = (output.status & core::axis_valid) && !(output.status & core::awaiting_stop);
     if (has_angle && truth.phase == sim::Phase::measuring && zero_found) {
@@ -170,7 +170,11 @@ RunResult evaluate(const Scenario& scenario, const std::vector<sim::SimSample<do
       result.static_max_deg = std::max(result.static_max_deg, std::abs(error));
       stop_max[truth.stop_index] = std::max(stop_max[truth.stop_index], std::abs(error));
     }
-  });
+  };
+  if (smooth)
+    ramsctl::smoothWithAxis(imu, params, calibration.axis, score);
+  else
+    ramsctl::runWithAxis(imu, params, calibration.axis, score);
   result.static_rmse_deg = static_count ? std::sqrt(static_square / static_count) : NAN;
   result.dynamic_rmse_deg = dynamic_count ? std::sqrt(dynamic_square / dynamic_count) : NAN;
   result.coverage = scored ? static_cast<double>(covered) / static_cast<double>(scored) : NAN;

@@ -41,7 +41,8 @@ std::vector<sim::SimSample<double>> roughen(const std::vector<sim::SimSample<dou
 // The simulated stream is shared by the modes: generate it once per seed (rough scenarios: roughened).
 std::vector<sim::SimSample<double>> simulate(const Scenario& scenario, uint64_t seed, Eigen::Vector3d& axis_true);
 
+// smooth: pass 2 as `ramsctl replay --smooth` (the forward pass, then the smoother over it).
 RunResult evaluate(const Scenario& scenario, const std::vector<sim::SimSample<double>>& stream,
-                   const Eigen::Vector3d& axis_true, core::EstimatorMode mode);
+                   const Eigen::Vector3d& axis_true, core::EstimatorMode mode, bool smooth = false);
 
 }  // namespace rams::bench

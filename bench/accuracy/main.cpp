@@ -1,4 +1,5 @@
-// rams-bench-accuracy: every scenario of issue 2 §4, modes improved/paper/cao, over several seeds.
+// rams-bench-accuracy: every scenario of issue 2 §4, modes improved/paper/cao and improved with replay --smooth,
+// over several seeds.
 // Prints a markdown table, writes CSV files and Fig. 11-like SVGs; with --check-factor F exits 1 when an
 // improved-mode median (or a paper-mode claim in the paper's setting) exceeds F times its target.
 #include <chrono>
@@ -70,13 +71,14 @@ int main(int argc, char** argv) {
     if (scenario.name.find(filter) == std::string::npos) continue;
     bench::ScenarioRuns scenario_runs{&scenario, {}};
     for (auto mode : {core::EstimatorMode::improved, core::EstimatorMode::paper, core::EstimatorMode::cao})
-      scenario_runs.modes.push_back({mode, {}, {}});
+      scenario_runs.modes.push_back({mode, false, {}, {}});
+    scenario_runs.modes.push_back({core::EstimatorMode::improved, true, {}, {}});
     for (int seed = 1; seed <= seeds; ++seed) {
       Eigen::Vector3d axis_true;
       const auto stream = bench::simulate(scenario, static_cast<uint64_t>(seed), axis_true);
       for (auto& mode_runs : scenario_runs.modes) {
         mode_runs.seeds.push_back(static_cast<uint64_t>(seed));
-        mode_runs.runs.push_back(bench::evaluate(scenario, stream, axis_true, mode_runs.mode));
+        mode_runs.runs.push_back(bench::evaluate(scenario, stream, axis_true, mode_runs.mode, mode_runs.smooth));
       }
     }
     std::fprintf(stderr, "bench accuracy: %s done (%d seeds)\n", scenario.name.c_str(), seeds);

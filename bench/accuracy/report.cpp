@@ -10,6 +10,8 @@
 namespace rams::bench {
 namespace {
 
+constexpr double coverage_target = 0.95;  // share within 2σ
+constexpr double nees_low = 0.5, nees_high = 2.0;
 constexpr double axis_error_target_deg = 0.05;   // three 1 s calibration stops, ADXL355 noise
 constexpr double paper_static_max_deg = 0.05;    // Fig. 11 / Fig. 14
 constexpr double paper_static_rmse_deg = 0.02;   // Table 5
@@ -66,6 +68,10 @@ bool hasAxisTarget(const Scenario& scenario) { return scenario.name.rfind("s7-ad
 
 }  // namespace
 
+std::string runLabel(const ModeRuns& runs) {
+  return std::string(modeName(runs.mode)) + (runs.smooth ? " --smooth" : "");
+}
+
 Statistic staticRmse(const ModeRuns& runs) { return over(runs, [](const RunResult& r) { return r.static_rmse_deg; }); }
 Statistic staticMax(const ModeRuns& runs) { return over(runs, [](const RunResult& r) { return r.static_max_deg; }); }
 Statistic dynamicRmse(const ModeRuns& runs) { return over(runs, [](const RunResult& r) { return r.dynamic_rmse_deg; }); }
@@ -89,8 +95,26 @@ std::vector<std::string> checkTargets(const std::vector<ScenarioRuns>& results, 
   for (const auto& scenario_runs : results) {
     const Scenario& scenario = *scenario_runs.scenario;
     for (const auto& mode_runs : scenario_runs.modes) {
-      const std::string prefix = scenario.name + " " + modeName(mode_runs.mode) + " ";
+      const std::string prefix = scenario.name + " " + runLabel(mode_runs) + " ";
       if (mode_runs.mode == core::EstimatorMode::improved && scenario.checked) {
+        // Honest sigma (coverage ≥ 95 %, NEES in [0.5, 2]), the same factor looser.
+        const auto honest = [&](const std::string& what, double value, double low, double high) {
+          if (!(value >= low && value <= high)) {
+            char line[256];
+            std::snprintf(line, sizeof line, "%s = %s, bounds [%.3f, %.3f]", what.c_str(), number(value).c_str(), low,
+                          high);
+            failures.emplace_back(line);
+          }
+        };
+        if (scenario.sigma_checked) {
+          honest(prefix + "sigma coverage median", coverage(mode_runs).median, 1 - factor * (1 - coverage_target), 1);
+          honest(prefix + "NEES median", nees(mode_runs).median, nees_low / factor, nees_high * factor);
+        }
+      }
+      if (mode_runs.mode == core::EstimatorMode::improved && mode_runs.smooth && scenario.checked &&
+          scenario.targets.smooth_dynamic_rmse_deg > 0)
+        check(prefix + "dynamic RMSE median", dynamicRmse(mode_runs).median, scenario.targets.smooth_dynamic_rmse_deg);
+      if (mode_runs.mode == core::EstimatorMode::improved && !mode_runs.smooth && scenario.checked) {
         check(prefix + "static RMSE median", staticRmse(mode_runs).median, scenario.targets.static_rmse_deg);
         check(prefix + "max static error median", staticMax(mode_runs).median, scenario.targets.static_max_deg);
         check(prefix + "dynamic RMSE median", dynamicRmse(mode_runs).median, scenario.targets.dynamic_rmse_deg);
@@ -121,11 +145,15 @@ std::string markdownTable(const std::vector<ScenarioRuns>& results) {
   for (const auto& scenario_runs : results) {
     const Scenario& scenario = *scenario_runs.scenario;
     for (const auto& mode_runs : scenario_runs.modes) {
-      out << "| " << scenario.name << " | " << modeName(mode_runs.mode) << " | " << pair(staticRmse(mode_runs))
+      out << "| " << scenario.name << " | " << runLabel(mode_runs) << " | " << pair(staticRmse(mode_runs))
           << " | " << pair(staticMax(mode_runs)) << " | " << pair(dynamicRmse(mode_runs)) << " | "
           << pair(axisError(mode_runs)) << " | " << ratio(coverage(mode_runs)) << " | " << ratio(nees(mode_runs))
           << " | " << count(unmarkedJumps(mode_runs)) << " | ";
-      if (mode_runs.mode == core::EstimatorMode::improved) {
+      if (mode_runs.smooth) {
+        if (scenario.targets.smooth_dynamic_rmse_deg > 0)
+          out << (scenario.checked ? "" : "(") << "dynamic ≤ " << scenario.targets.smooth_dynamic_rmse_deg
+              << (scenario.checked ? "" : ")");
+      } else if (mode_runs.mode == core::EstimatorMode::improved) {
         out << (scenario.checked ? "" : "(") << "≤ " << scenario.targets.static_rmse_deg << " / ≤ "
             << scenario.targets.static_max_deg << " / ≤ " << scenario.targets.dynamic_rmse_deg
             << (scenario.checked ? "" : ")");
@@ -165,7 +193,8 @@ void writeCsv(const std::vector<ScenarioRuns>& results, const std::string& direc
   for (const auto& scenario_runs : results) {
     const Scenario& scenario = *scenario_runs.scenario;
     for (const auto& mode_runs : scenario_runs.modes) {
-      const char* mode = modeName(mode_runs.mode);
+      const std::string label = runLabel(mode_runs);
+      const char* mode = label.c_str();
       for (std::size_t i = 0; i < mode_runs.runs.size(); ++i) {
         const RunResult& run = mode_runs.runs[i];
         runs << scenario.name << ',' << mode << ',' << mode_runs.seeds[i] << ',' << run.calibrated << ','
@@ -233,7 +262,7 @@ void writeSvg(const ScenarioRuns& results, const std::string& path) {
     const double legend_y = top + 20 + 20 * static_cast<double>(m);
     svg << "<line x1=\"" << left + plot_width + 12 << "\" y1=\"" << legend_y << "\" x2=\"" << left + plot_width + 36
         << "\" y2=\"" << legend_y << "\" stroke=\"" << colour << "\" stroke-width=\"2\"/>\n<text x=\""
-        << left + plot_width + 42 << "\" y=\"" << legend_y + 4 << "\">" << modeName(results.modes[m].mode)
+        << left + plot_width + 42 << "\" y=\"" << legend_y + 4 << "\">" << runLabel(results.modes[m])
         << "</text>\n";
   }
   const double y05 = y_of(0.05);

@@ -9,9 +9,13 @@ namespace rams::bench {
 
 struct ModeRuns {
   core::EstimatorMode mode;
+  bool smooth = false;  // pass 2 as replay --smooth
   std::vector<uint64_t> seeds;
   std::vector<RunResult> runs;  // one per seed
 };
+
+// The mode as the tables name it: "improved", "paper", "cao", "improved --smooth".
+std::string runLabel(const ModeRuns& runs);
 
 struct ScenarioRuns {
   const Scenario* scenario;

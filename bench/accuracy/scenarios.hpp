@@ -11,6 +11,7 @@ struct Targets {
   double static_rmse_deg;
   double static_max_deg;
   double dynamic_rmse_deg;
+  double smooth_dynamic_rmse_deg = 0;  // replay --smooth, where the issue sets one (0: none)
 };
 
 struct Scenario {
@@ -25,6 +26,8 @@ struct Scenario {
   // The improved-mode targets are checked by --check-factor only where the engine is meant to meet them today;
   // the continuous-motion targets are listed (and reported) before the engine meets them.
   bool checked = true;
+  // The same for the σ checks (coverage, NEES): off where the engine's σ is known not to meet them yet.
+  bool sigma_checked = true;
 };
 
 // The rough-logger variant of a scenario: same motion and sensors, rows as a cheap logger writes them.
@@ -32,6 +35,8 @@ inline Scenario roughVariant(Scenario scenario) {
   scenario.name += "-rough";
   scenario.description += "; rough logger: 100-170 Hz, ±1 ms step jitter, held rows, one 64 ms gap";
   scenario.rough = true;
+  scenario.targets.dynamic_rmse_deg *= 2;  // within 2x of the clean figures
+  scenario.targets.smooth_dynamic_rmse_deg *= 2;
   return scenario;
 }
 
@@ -82,29 +87,29 @@ inline std::vector<Scenario> scenarios(bool quick) {
   sim::Mounting onset_mounting = sim::Mounting::table4(1);
   onset_mounting.lever_arm = {0.0, 0.0, 0.15};
   Scenario onset{"onset-sweep", "§7 protocol at 40°/s peak (min-jerk: slow onset), 0.15 m lever arm, ADXL355/BMI088",
-                 onset_mounting, sim::SensorErrorModel::adxl355Bmi088(), section7(40 * degree), {0.012, 0.04, 0.03}};
-  onset.checked = false;
+                 onset_mounting, sim::SensorErrorModel::adxl355Bmi088(), section7(40 * degree), {0.012, 0.04, 0.03, 0.015}};
   sim::Mounting chirp_mounting = sim::Mounting::table4(1);
   chirp_mounting.lever_arm = {0.0, 0.0, 0.3};
   Scenario chirp{"chirp", "calibration, 1 s at 0°, then a ±15° chirp 0.2 → 3 Hz with no rest, 0.3 m lever arm, "
                           "0.2 m/s² flutter at 35 Hz",
-                 chirp_mounting, sim::SensorErrorModel::adxl355Bmi088(), {}, {0.012, 0.04, 0.10}};
+                 chirp_mounting, sim::SensorErrorModel::adxl355Bmi088(), {}, {0.012, 0.04, 0.10, 0.04}};
   chirp.profile.addCalibration(1.0, 30 * degree);
   chirp.profile.add({0, 1.0, 30 * degree, false});
   chirp.profile.tail = {sim::TailKind::chirp, quick ? 20.0 : 60.0, 15 * degree, 0.2, 3.0, 1.0, 0};
   chirp.profile.flutter.amplitude = 0.2;
   chirp.profile.flutter.frequency = 35;
-  chirp.checked = false;
   sim::Mounting swing_mounting = sim::Mounting::table4(2);
   swing_mounting.lever_arm = {0.0, 0.0, 0.5};
   Scenario swing{"free-swing", "calibration, 1 s at 0° and at 60°, then released: a 0.5 Hz swing decaying "
                                "(τ = 30 s) with no rest, 0.5 m lever arm",
-                 swing_mounting, sim::SensorErrorModel::adxl355Bmi088(), {}, {0.012, 0.04, 0.30}};
+                 swing_mounting, sim::SensorErrorModel::adxl355Bmi088(), {}, {0.012, 0.04, 0.30, 0.15}};
   swing.profile.addCalibration(1.0, 30 * degree);
   swing.profile.add({0, 1.0, 30 * degree, false});
   swing.profile.add({60 * degree, 1.0, 30 * degree, false});
   swing.profile.tail = {sim::TailKind::swing, quick ? 20.0 : 60.0, 0, 0.5, 0, 0, 30.0};
-  swing.checked = false;
+  // At its one measuring stop (60°, right after the calibration) the error is 3x that of other stops and
+  // above what the calibration's σ predicts: coverage 0.82 in the 20 s version.
+  swing.sigma_checked = false;
   for (const Scenario* continuous : {&onset, &chirp, &swing}) list.push_back(*continuous);
   for (const Scenario* continuous : {&onset, &chirp, &swing}) list.push_back(roughVariant(*continuous));
   return list;
