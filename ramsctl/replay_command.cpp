@@ -21,7 +21,7 @@ namespace rams::ramsctl {
 namespace {
 
 constexpr const char* replay_help = R"(usage: ramsctl replay --input raw.csv --output angles.csv [--mode improved|paper|cao]
-                      [--axis VX,VY,VZ] [--zero-at SECONDS]
+                      [--axis VX,VY,VZ] [--zero-at SECONDS] [--smooth]
 
 Estimates the rotation angle of a hinged surface from a recorded IMU file.
 
@@ -46,6 +46,9 @@ options:
                     no usable stops it is the gyroscope's principal direction (the file must turn about one
                     axis), and the angle's zero is the first sample.
   --zero-at SECONDS angle zero at the first row at or after this time (s, the file's own clock) instead
+  --smooth          offline smoothing: every angle also uses the samples after it (a Rauch-Tung-Striebel pass
+                    back over the live filter, the stops as anchors). Better while moving (about half the
+                    dynamic error on sweeps, chirps, swings); what the device would have shown live is without it.
   --help            this text
 
 A JSON summary (axis, its quality figures, positions used, warnings) goes to stderr.
@@ -53,7 +56,8 @@ Exit status: 0 done, 2 bad usage or bad input (nothing written), 1 output could 
 )";
 
 constexpr OptionSpec replay_options[] = {
-    {"input", true}, {"output", true}, {"mode", true}, {"axis", true}, {"zero-at", true}, {"help", false}};
+    {"input", true}, {"output", true}, {"mode", true}, {"axis", true}, {"zero-at", true}, {"smooth", false},
+    {"help", false}};
 
 int fail(const std::string& message) {
   std::fprintf(stderr, "ramsctl replay: %s\n", message.c_str());
@@ -166,8 +170,12 @@ int runReplay(std::span<const std::string_view> arguments) {
   // The outputs are kept so that --zero-at can move the zero to a later row.
   std::vector<core::AngleOutput<double>> outputs;
   outputs.reserve(samples.size());
-  runWithAxis(samples, params, axis, [&](const Sample&, const core::AngleOutput<double>& out) { outputs.push_back(out); },
-              start_at_first_sample);
+  const auto keep = [&](const Sample&, const core::AngleOutput<double>& out) { outputs.push_back(out); };
+  if (options.has("smooth"))
+    smoothWithAxis(samples, params, axis, keep, start_at_first_sample);
+  else
+    runWithAxis(samples, params, axis, keep, start_at_first_sample);
+  if (options.has("smooth")) warnings.push_back("angles smoothed offline (--smooth): each uses the samples after it");
   if (zero_at) {
     std::size_t row = 0;
     while (row < samples.size() && samples[row].t < *zero_at) ++row;
@@ -239,7 +247,7 @@ int runReplay(std::span<const std::string_view> arguments) {
                        std::to_string(static_cast<int>(max_filled_gap * 1000)) + " ms were filled in (" +
                        std::to_string(repaired.filled_rows) + " rows interpolated; the row after each has status gap)");
   if (refused_accel > 0 || refused_rate > 0 || rolled_back > 0)
-    warnings.push_back("stationary updates refused: " + std::to_string(refused_accel) + " accelerometer, " +
+    warnings.push_back("updates refused: " + std::to_string(refused_accel) + " accelerometer, " +
                        std::to_string(refused_rate) + " zero-rate; " + std::to_string(rolled_back) +
                        " stop ends rolled back (status bits accel_refused, zero_rate_refused, onset_rolled_back)");
   summary["output"] = output.path();

@@ -98,13 +98,15 @@ TEST_F(ReplayCommand, GivenBadUsageThenExit2WithReason) {
   EXPECT_EQ(ramsctl("frobnicate").status, 2);
 }
 
-// Rows t,a,g for a file that never rests; rate(t) is the gyro reading (rad/s) in B.
+// Rows t,a,g for a file that never rests; rate(t) is the gyro reading (rad/s) in B. The specific force is
+// gravity as seen from B turning at +1 rad/s about z (R(t, z)ᵀ g x̂, the engine's convention): consistent with a
+// spin of +1 rad/s about z, which improved mode's moving accelerometer update checks.
 template <class Rate> std::string neverStill(double seconds, Rate rate) {
   std::string text = header;
   for (int k = 0; k < static_cast<int>(seconds * 1000); ++k) {
     const double t = k * 1e-3;
     const auto g = rate(t);
-    text += std::to_string(t) + "," + std::to_string(9.8 * std::cos(t)) + "," + std::to_string(9.8 * std::sin(t)) +
+    text += std::to_string(t) + "," + std::to_string(9.8 * std::cos(t)) + "," + std::to_string(-9.8 * std::sin(t)) +
             ",0," + std::to_string(g[0]) + "," + std::to_string(g[1]) + "," + std::to_string(g[2]) + "\n";
   }
   return text;
@@ -234,6 +236,19 @@ TEST_F(ReplayCommand, GivenSimulatedRecordingThenReplayFollowsTheTruth) {
   ASSERT_EQ(run.status, 0) << run.err;
   EXPECT_NE(run.err.find("\"source\":\"--axis\""), std::string::npos) << run.err;
   EXPECT_LT(staticRmse(recording, readTable(path("given.csv"))), 0.03);
+}
+
+TEST_F(ReplayCommand, GivenSmoothThenEveryRowIsWrittenSmoothedAndSaidSo) {
+  const std::string raw = path("raw.csv");
+  Outcome run = ramsctl("simulate --output " + raw + " --seed 4 --axis 0.8070,-0.5864,0.0698 --rate-deg-s 60");
+  ASSERT_EQ(run.status, 0) << run.err;
+  const Table recording = readTable(raw);
+  run = ramsctl("replay --smooth --input " + raw + " --output " + path("smooth.csv"));
+  ASSERT_EQ(run.status, 0) << run.err;
+  EXPECT_NE(run.err.find("smoothed offline (--smooth)"), std::string::npos) << run.err;
+  const Table angles = readTable(path("smooth.csv"));
+  ASSERT_EQ(angles.rows.size(), recording.rows.size());
+  EXPECT_LT(staticRmse(recording, angles), 0.03);
 }
 
 // A simulated §7 recording made rough as a cheap logger writes it: every 7th row (143 Hz), held rows, a 64 ms gap.
