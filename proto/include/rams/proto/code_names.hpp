@@ -142,8 +142,8 @@ inline constexpr BitEntry kMeasurementStatusBits[] = {
      "the reading moved by more than 5 sigma within one sample while stationary"},
     {measurement_status::proposal_pending, "proposal_pending", "a calibration result waits for accept or discard"},
     {measurement_status::accel_refused, "accel_refused",
-     "stationary, but the accelerometer update was refused (off the gravity circle or beyond the innovation gate): "
-     "the gyroscope carries the angle"},
+     "an accelerometer update was refused (stationary: off the gravity circle or beyond the innovation gate; "
+     "moving: the hinge's lever-arm model did not fit, or the window saturated): the gyroscope carries the angle"},
     {measurement_status::zero_rate_refused, "zero_rate_refused",
      "stationary, but the gyro bias update was refused (the stop's rate is beyond the gyro's bias or the gate)"},
     {measurement_status::onset_rolled_back, "onset_rolled_back",
