@@ -11,7 +11,13 @@ add_library(rams_server_lib
   src/writer.cpp
   src/config.cpp
   src/log.cpp
+  src/live_fanout.cpp
+  src/device_registry.cpp
+  src/ingest_ledger.cpp
+  src/command_tracker.cpp
   src/hub.cpp
+  src/ingest.cpp
+  src/rest_json.cpp
   src/api.cpp
   src/static_files.cpp
   src/tls.cpp

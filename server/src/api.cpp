@@ -21,6 +21,7 @@
 #include "export_meta.hpp"
 #include "hub.hpp"
 #include "limits.hpp"
+#include "rest_json.hpp"
 #include "rams/proto/json/names.hpp"
 #include "rams/proto/json/codec.hpp"
 #include "rams/server/server.hpp"
@@ -201,6 +202,16 @@ json requireTest(Call& call) {
   return *test;
 }
 
+// The device as its detail page shows it: the stored row, its newest calibration, its live status when asked.
+std::optional<json> deviceDetail(Call& call, const std::string& serial) {
+  const auto row = store::device(call.db, serial);
+  if (!row) return std::nullopt;
+  json out = rest::toJson(*row);
+  json calibrations = store::listCalibrations(call.db, serial, 1);
+  out["last_calibration"] = calibrations.empty() ? json() : calibrations[0];
+  return out;
+}
+
 int64_t requireDevice(Call& call, const std::string& serial) {
   auto id = store::deviceId(call.db, serial);
   if (!id) throw ApiError{http::status::not_found, "not_found", "no device with serial '" + serial + "'"};
@@ -362,10 +373,10 @@ json seriesJson(Call& call, const std::vector<Segment>& segments, int64_t max_po
 void checkAcceptable(Call& call, const std::string& serial, const json& args) {
   const auto device = store::device(call.db, serial);
   if (!device) return;
-  const json& proposal = (*device)["proposal"];
+  const json& proposal = device->proposal;
   if (proposal.is_null()) {
     // The device is the judge when the server's view may be stale (its hello says a proposal waits).
-    if ((*device)["info"].value("proposal_pending", false)) return;
+    if (device->info.value("proposal_pending", false)) return;
     throw ApiError{http::status::conflict, "no_proposal",
                    "no calibration result of " + serial + " waits to be accepted: calibrate first"};
   }
@@ -440,7 +451,7 @@ ApiResult postCommand(Call& call) {
   ++call.context.metrics.commands;
   log(LogLevel::info, "command_submitted", {{"id", id}, {"device", serial}, {"kind", kind_name}, {"by", who}});
   net::post(call.context.io, [hub = call.context.hub.get(), id, serial, kind, args, timeout_ms, who] {
-    hub->dispatch(id, serial, kind, args, static_cast<uint32_t>(timeout_ms), who);
+    hub->commands.dispatch(id, serial, kind, args, static_cast<uint32_t>(timeout_ms), who);
   });
   json out{{"id", id}, {"device", serial}, {"kind", kind_name}, {"args", args}, {"timeout_ms", timeout_ms},
            {"state", "pending"}, {"requested_by", who}, {"created_ns", now}};
@@ -525,7 +536,7 @@ std::string metricsText(Context& context) {
   metric("rams_live_queue_bytes_per_browser_limit", "gauge", "--live-queue-bytes.", static_cast<double>(context.config.live_queue_bytes));
   metric("rams_live_browsers_cut_total", "counter", "Browsers closed: too slow or over their byte budget.", d(m.live_cut));
   metric("rams_subscribed_names", "gauge", "Device names subscribed over all live connections.",
-         static_cast<double>(context.hub->subscribedNames()));
+         static_cast<double>(context.hub->live.subscribedNames()));
   metric("rams_subscribed_names_limit", "gauge", "--max-subscribed-names.", static_cast<double>(context.config.max_subscribed_names));
   metric("rams_subscriptions_per_connection_limit", "gauge", "--max-subscriptions.", static_cast<double>(context.config.max_subscriptions));
   metric("rams_subscribe_refused_total", "counter", "Subscribes refused: --max-subscriptions or --max-subscribed-names.",
@@ -545,7 +556,7 @@ std::string metricsText(Context& context) {
 // ---- limits, alarms, audit, export metadata ----
 Segment deviceSegment(Call& call, const std::string& serial, int64_t id, const Window& window) {
   const auto device = store::device(call.db, serial);
-  return {serial, id, window.from_ns, window.to_ns, device ? device->value("name", "") : ""};
+  return {serial, id, window.from_ns, window.to_ns, device ? device->name : ""};
 }
 
 // A device's own limits (no {id} in the path), or a test's override for one of its surfaces.
@@ -636,15 +647,18 @@ const std::vector<Route>& routeTable() {
        }},
       {V::get, "/api/v1/devices", Role::viewer, false,
        [](Call& call) {
-         json devices = store::listDevices(call.db);
-         for (auto& device : devices) device["live"] = call.context.hub->liveStatus(device["serial"].get<std::string>());
+         json devices = json::array();
+         for (const auto& device : store::listDevices(call.db)) {
+           devices.push_back(rest::toJson(device));
+           devices.back()["live"] = rest::toJson(call.context.hub->devices.liveStatus(device.serial));
+         }
          return ok({{"devices", devices}}, call);
        }},
       {V::get, "/api/v1/devices/{serial}", Role::viewer, false,
        [](Call& call) {
-         auto device = store::device(call.db, call.path.at("serial"));
+         auto device = deviceDetail(call, call.path.at("serial"));
          if (!device) throw ApiError{http::status::not_found, "not_found", "no device with serial '" + call.path.at("serial") + "'"};
-         (*device)["live"] = call.context.hub->liveStatus(call.path.at("serial"));
+         (*device)["live"] = rest::toJson(call.context.hub->devices.liveStatus(call.path.at("serial")));
          return ok(*device, call);
        }},
       {V::patch, "/api/v1/devices/{serial}", Role::operator_, false,
@@ -662,20 +676,18 @@ const std::vector<Route>& routeTable() {
          if (body.contains("name")) {
            const std::string name = textField(body, "name", true, 128);
            write<bool>(call, [=](Database& db) { return store::renameDevice(db, serial, name); });
-           call.context.hub->deviceRenamed(serial, name);
+           call.context.hub->devices.deviceRenamed(serial, name);
          }
-         auto device = store::device(call.db, serial);
-         return ok(device.value_or(json::object()), call);
+         return ok(deviceDetail(call, serial).value_or(json::object()), call);
        }},
       {V::post, "/api/v1/devices/{serial}/release", Role::admin, false,
        [](Call& call) {
          const std::string serial = call.path.at("serial");
          requireDevice(call, serial);
          write<bool>(call, [=](Database& db) { return store::releaseDevice(db, serial); });
-         call.context.hub->releaseDevice(serial);
+         call.context.hub->devices.releaseDevice(serial);
          log(LogLevel::info, "device_released", {{"device", serial}, {"by", call.who.name}});
-         auto device = store::device(call.db, serial);
-         return ok(device.value_or(json::object()), call);
+         return ok(deviceDetail(call, serial).value_or(json::object()), call);
        }},
       {V::get, "/api/v1/devices/{serial}/measurements", Role::viewer, false,
        [](Call& call) {

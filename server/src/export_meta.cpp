@@ -34,16 +34,16 @@ json exportMetadata(Database& db, const std::optional<json>& test, const std::ve
            {"surfaces", json::array()}};
   const std::optional<int64_t> test_id = test ? std::optional<int64_t>((*test)["id"].get<int64_t>()) : std::nullopt;
   for (const auto& s : surfaces) {
-    const auto device = store::device(db, s.serial).value_or(json::object());
-    const json info = device.value("info", json::object());
+    const auto device = store::device(db, s.serial).value_or(DeviceRow{});
+    const json& info = device.info;
     const json limits = limits::effective(db, s.serial, test_id);
     out["surfaces"].push_back({{"device", s.serial},
                                {"surface", s.surface},
                                {"axis", info.value("axis", json())},
                                {"calibration", info.value("calibration", json())},
-                               {"zero", device.value("zero", json())},
-                               {"positive_direction", device.value("positive_direction", "")},
-                               {"invert", device.value("invert", false)},
+                               {"zero", device.zero},
+                               {"positive_direction", device.positive_direction},
+                               {"invert", device.invert},
                                {"limits", limits["limits"]},
                                {"limits_scope", limits["scope"]}});
   }

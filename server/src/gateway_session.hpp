@@ -1,11 +1,12 @@
-// Gateway ingest: gateway_hello (token) -> welcome, then batches, status, events and command results. A batch is
-// handed to the writer and its ack is sent only after commit; when the writer queue is full the session stops
-// reading (TCP backpressure reaches the gateway) instead of buffering. A template on the stream (ws:// or
-// wss://): included only by gateway_session_plain.cpp and gateway_session_tls.cpp.
+// Gateway ingest: gateway_hello (token) -> welcome, then batches, status, events and command results. A batch goes
+// one way (ingest.hpp): the ledger admits it, the writer stores it, and its ack is sent only after commit; when the
+// writer queue is full the session stops reading (TCP backpressure reaches the gateway) instead of buffering. A
+// template on the stream (ws:// or wss://): included only by gateway_session_plain.cpp and gateway_session_tls.cpp.
 #pragma once
 #include <chrono>
 
 #include "hub.hpp"
+#include "ingest.hpp"
 #include "rams/server/log.hpp"
 #include "rams/server/store.hpp"
 #include "sessions.hpp"
@@ -15,8 +16,6 @@ namespace rams::server::gateway_detail {
 // Gateways are trusted peers, but a connection that cannot keep up with its acks is closed rather than buffered.
 constexpr size_t kMaxGatewayQueue = 8192;
 constexpr auto kBackpressureRetry = std::chrono::milliseconds(2);
-// The error a job gets when its connection closed before the writer took it: not a storage failure.
-inline const std::string kNotQueued = "gateway connection closed while the writer queue was full";
 
 template <class Stream>
 class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this<GatewaySession<Stream>> {
@@ -112,7 +111,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
       ++context_.metrics.protocol_errors;
       log(LogLevel::warn, "gateway_message_too_big", {{"gateway", gateway_id_}, {"limit", context_.config.max_message_bytes}});
     }
-    if (!gateway_id_.empty()) context_.hub->gatewayDisconnected(gateway_id_, this);
+    if (!gateway_id_.empty()) context_.hub->devices.gatewayDisconnected(gateway_id_, this);
   }
 
   void sendError(pj::ErrorCode code, const std::string& message, const std::string& field = "",
@@ -154,11 +153,11 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
       onHello(message);
       return;
     }
-    // A gateway speaks only for the devices it owns (Hub::claimDevice), whatever the message.
+    // A gateway speaks only for the devices it owns (DeviceRegistry::claimDevice), whatever the message.
     const std::string refused_by = std::visit(
         [this](auto& m) -> std::string {
           if constexpr (requires { m.device; }) {
-            return context_.hub->claimDevice(m.device, gateway_id_);
+            return context_.hub->devices.claimDevice(m.device, gateway_id_);
           } else {
             return "";
           }
@@ -240,12 +239,17 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     gateway_id_ = hello->gateway_id;
     hello_deadline_.cancel();
     ++context_.metrics.gateways;
-    context_.hub->gatewayConnected(gateway_id_, this->shared_from_this());
+    // A gateway that reconnects before its old connection timed out: the new connection wins.
+    if (auto previous = context_.hub->devices.gatewayConnected(gateway_id_, this->shared_from_this())) {
+      previous->closeGoingAway();
+    }
     pj::Welcome welcome;
     welcome.version = std::min(hello->max_version, pj::kProtocolVersion);
     welcome.server_time_ns = nowNs();
     try {
-      welcome.committed = context_.hub->committedFor(gateway_id_);
+      // What the server already has for every device the gateway owns, so it can trim its outbox.
+      auto lease = context_.session_readers.acquire();
+      welcome.committed = store::committedFor(lease.db(), gateway_id_);
     } catch (const std::exception& error) {
       log(LogLevel::error, "gateway_welcome_failed", {{"reason", error.what()}});
     }
@@ -265,7 +269,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     retry_.expires_after(kBackpressureRetry);
     retry_.async_wait([self = this->shared_from_this(), job = std::move(job)](beast::error_code error) mutable {
       if (error || self->closing_) {
-        if (job.done) job.done(false, kNotQueued);
+        if (job.done) job.done(false, ingest::kNotQueued);
         return;
       }
       self->enqueue(std::move(job));
@@ -273,8 +277,8 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
   }
 
   void handle(pj::MeasurementBatch& batch) {
-    context_.hub->deviceOnGateway(batch.device, gateway_id_);
-    if (belowDiskReserve()) {
+    context_.hub->devices.deviceOnGateway(batch.device, gateway_id_);
+    if (ingest::belowDiskReserve(context_)) {
       ++context_.metrics.reserve_refused;
       sendError(pj::ErrorCode::internal,
                 "the server's disk is below its free-space reserve: batch seq " + std::to_string(batch.seq) + " of " +
@@ -283,18 +287,19 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
       read();
       return;
     }
-    uint64_t committed = 0, epoch = 0;
-    switch (context_.hub->admit(batch.device, batch.seq, committed, epoch)) {
-      case Hub::Admission::already_committed:
+    const auto decision = context_.hub->ledger.admit(batch.device, batch.seq);
+    const uint64_t committed = decision.committed_seq;
+    switch (decision.admission) {
+      case IngestLedger::Admission::already_committed:
         ++context_.metrics.duplicate_batches;
         send(std::make_shared<const std::string>(pj::serialize(pj::Ack{batch.device, committed})), false);
         read();
         return;
-      case Hub::Admission::in_flight:
+      case IngestLedger::Admission::in_flight:
         ++context_.metrics.duplicate_batches;  // its ack follows the commit already under way
         read();
         return;
-      case Hub::Admission::gap:
+      case IngestLedger::Admission::gap:
         // Not stored: storing it would let a later ack step over the missing batch. The gateway resends in order.
         ++context_.metrics.seq_refused;
         log(LogLevel::warn, "batch_out_of_order",
@@ -305,7 +310,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
                   "seq");
         read();
         return;
-      case Hub::Admission::too_far:
+      case IngestLedger::Admission::too_far:
         ++context_.metrics.seq_refused;
         ++context_.metrics.protocol_errors;
         log(LogLevel::warn, "batch_seq_too_far",
@@ -318,90 +323,15 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
                   "seq");
         closeWith(websocket::close_code::policy_error);
         return;
-      case Hub::Admission::accept:
+      case IngestLedger::Admission::accept:
         break;
     }
-    context_.hub->publishBatch(batch);
-    auto shared = std::make_shared<pj::MeasurementBatch>(std::move(batch));
-    auto outcome = std::make_shared<BatchOutcome>();
-    Context* context = &context_;
-    const std::string gateway = gateway_id_;
-    enqueue({[shared, outcome, gateway](Database& db) {
-               *outcome = store::writeBatch(db, shared->device, static_cast<int64_t>(shared->seq), shared->samples,
-                                            nowNs());
-               if (!outcome->gap) store::deviceSeen(db, shared->device, gateway, nowNs());
-             },
-             [context, shared, outcome, epoch](bool ok, const std::string& error) {
-               if (ok && outcome->gap) {
-                 // Behind a batch that failed: released by that failure, resent in order.
-                 context->hub->failed(shared->device, shared->seq, epoch, "a batch before it was not stored");
-                 return;
-               }
-               if (!ok && error == kNotQueued) {
-                 context->hub->failed(shared->device, shared->seq, epoch, error);
-                 return;
-               }
-               if (!ok) {
-                 batchFailed(*context, *shared, epoch, error);
-                 return;
-               }
-               if (auto ended = context->storage.committed(nowNs())) storageRecovered(*context, *ended);
-               if (outcome->duplicate_batch) {
-                 ++context->metrics.duplicate_batches;
-               } else {
-                 ++context->metrics.batches;
-               }
-               context->metrics.rows += static_cast<uint64_t>(outcome->inserted);
-               context->metrics.duplicate_rows += static_cast<uint64_t>(outcome->duplicates);
-               context->hub->committed(shared->device, shared->seq);
-             }});
-  }
-
-  // Free space below the reserve refuses new batches; logged when that starts and ends, not per batch.
-  bool belowDiskReserve() {
-    const uint64_t reserve = context_.config.disk_reserve_bytes;
-    const uint64_t free = context_.storage.freeBytes();
-    const bool below = reserve > 0 && free < reserve;
-    if (context_.storage.setBelowReserve(below)) {
-      log(below ? LogLevel::error : LogLevel::info, below ? "disk_reserve_reached" : "disk_reserve_clear",
-          {{"data_dir", context_.config.data_dir}, {"free_bytes", free}, {"reserve_bytes", reserve}});
-      const auto t = nowNs();
-      if (!below) {
-        context_.writer.tryPush({[free, reserve, t](Database& db) {
-                                   store::insertEvent(db, std::nullopt, "storage_reserve_reached",
-                                                      {{"free_bytes", free}, {"reserve_bytes", reserve}}, t);
-                                 },
-                                 nullptr});
-      }
-    }
-    return below;
-  }
-
-  static void batchFailed(Context& context, const pj::MeasurementBatch& batch, uint64_t epoch, const std::string& error) {
-    if (context.storage.failed(error, nowNs())) {
-      log(LogLevel::error, "storage_failing",
-          {{"device", batch.device}, {"seq", batch.seq}, {"reason", error},
-           {"detail", "batches are not stored and not acknowledged; gateways keep them and retry"}});
-    } else {
-      log(LogLevel::debug, "batch_write_failed", {{"device", batch.device}, {"seq", batch.seq}, {"reason", error}});
-    }
-    context.hub->failed(batch.device, batch.seq, epoch, error);
-  }
-
-  // The event is written once space is back: the commit that ended the period just proved it.
-  static void storageRecovered(Context& context, const StorageHealth::Period& period) {
-    log(LogLevel::info, "storage_recovered",
-        {{"failed_batches", period.failed_batches}, {"since_ns", period.since_ns}, {"reason", period.first_reason}});
-    const nlohmann::json detail{{"failed_batches", period.failed_batches}, {"since_ns", period.since_ns},
-                                {"until_ns", period.until_ns}, {"reason", period.first_reason},
-                                {"message", "batch writes failed; the gateways kept those batches and sent them again"}};
-    const auto t = period.since_ns;
-    context.writer.tryPush({[detail, t](Database& db) { store::insertEvent(db, std::nullopt, "storage_failed", detail, t); },
-                            nullptr});
+    context_.hub->batchAccepted(batch);
+    enqueue(ingest::storeBatch(context_, std::move(batch), gateway_id_, decision.epoch));
   }
 
   void handle(pj::DeviceHello& hello) {
-    context_.hub->deviceHello(hello, gateway_id_);
+    context_.hub->devices.deviceHello(hello, gateway_id_);
     nlohmann::json info{{"accel_chip_id", hello.accel_chip_id}, {"gyro_chip_id", hello.gyro_chip_id},
                         {"sample_rate_hz", hello.sample_rate_hz}, {"output_rate_hz", hello.output_rate_hz},
                         {"raw_streaming", hello.raw_streaming},
@@ -426,7 +356,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
   }
 
   void handle(pj::DeviceStatus& status) {
-    if (context_.hub->deviceStatus(status, gateway_id_)) {
+    if (context_.hub->devices.deviceStatus(status, gateway_id_)) {
       const auto t = status.t_ns;
       const auto device = status.device;
       const std::string kind = status.link == pj::LinkState::down ? "link_down" : "link_up";
@@ -438,14 +368,14 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
   }
 
   void handle(pj::CalibrationProgress& progress) {
-    context_.hub->publish(progress.device, progress, false);
+    context_.hub->live.publish(progress.device, progress, false);
     read();
   }
 
   void handle(pj::CalibrationResult& result) {
-    context_.hub->publish(result.device, result, false);
+    context_.hub->live.publish(result.device, result, false);
     // A proposal is not in use yet: the device measures about the new axis only once it is applied.
-    if (result.state == pj::CalibrationState::applied) context_.hub->deviceCalibrated(result.device, result.axis);
+    if (result.state == pj::CalibrationState::applied) context_.hub->devices.deviceCalibrated(result.device, result.axis);
     const std::string state = pj::name(result.state);
     nlohmann::json record{{"ok", result.accepted}, {"reason", result.reason}, {"axis", result.axis},
                           {"centre_mps2", result.centre_mps2},
@@ -479,11 +409,8 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
                  }
                }
                if (id) {
-                 auto& query = db.cached("SELECT requested_by FROM commands WHERE id=?");
-                 query.bind(1, *id);
-                 if (query.step()) who = query.columnText(0);
+                 if (auto requester = store::commandRequester(db, *id)) who = *requester;
                  else id.reset();
-                 query.reset();
                }
                store::recordCalibration(db, device, id, who, state, record, t);
              },
@@ -500,7 +427,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
   }
 
   void handle(pj::CommandResult& result) {
-    if (!context_.hub->commandResult(result, gateway_id_)) {
+    if (!context_.hub->commands.result(result, gateway_id_)) {
       ++context_.metrics.protocol_errors;
       log(LogLevel::warn, "command_result_refused", {{"gateway", gateway_id_}, {"command", result.id}});
       sendError(pj::ErrorCode::not_allowed, "command " + result.id + " was not sent to this gateway", "id", result.id);

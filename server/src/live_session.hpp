@@ -39,7 +39,7 @@ class LiveSession : public WebSocketPeer, public std::enable_shared_from_this<Li
       if (error) return;
       self->accepted_ = true;
       ++self->context_.metrics.browsers;
-      self->context_.hub->addBrowser(self);
+      self->context_.hub->live.addBrowser(self);
       self->read();
     });
   }
@@ -153,7 +153,7 @@ class LiveSession : public WebSocketPeer, public std::enable_shared_from_this<Li
     buffer_.clear();
     ws_.async_read(buffer_, [self = this->shared_from_this()](beast::error_code error, size_t) {
       if (error) {
-        self->context_.hub->removeBrowser(self.get());
+        self->context_.hub->live.removeBrowser(self.get());
         return;
       }
       self->onMessage();
@@ -194,7 +194,7 @@ class LiveSession : public WebSocketPeer, public std::enable_shared_from_this<Li
         refuse(pj::ErrorCode::too_large, refused);
       }
     } else if (auto* unsubscribe = std::get_if<pj::Unsubscribe>(&std::get<pj::Message>(parsed))) {
-      context_.hub->unsubscribe(this, unsubscribe->devices);
+      context_.hub->live.unsubscribe(this, unsubscribe->devices);
     } else {
       refuse(pj::ErrorCode::not_allowed, "browsers may send only subscribe and unsubscribe");
     }

@@ -15,18 +15,25 @@ json parseOr(const std::string& text, json fallback) {
   return value.is_discarded() ? fallback : value;
 }
 
-json deviceRow(Statement& row) {
-  return json{{"serial", row.columnText(0)},
-              {"name", row.columnText(1)},
-              {"firmware", row.columnText(2)},
-              {"info", parseOr(row.columnText(3), json::object())},
-              {"gateway_id", row.columnText(4)},
-              {"first_seen_ns", row.columnInt(5)},
-              {"last_seen_ns", row.columnInt(6)},
-              {"last_batch_seq", row.columnInt(7)},
-              {"positive_direction", row.columnText(8)},
-              {"zero", row.columnIsNull(9) ? json() : parseOr(row.columnText(9), json())},
-              {"proposal", row.columnIsNull(10) ? json() : parseOr(row.columnText(10), json())}};
+DeviceRow deviceRow(Statement& row) {
+  DeviceRow out;
+  out.serial = row.columnText(0);
+  out.name = row.columnText(1);
+  out.firmware = row.columnText(2);
+  out.info = parseOr(row.columnText(3), json::object());
+  out.gateway_id = row.columnText(4);
+  out.first_seen_ns = row.columnInt(5);
+  out.last_seen_ns = row.columnInt(6);
+  out.last_batch_seq = row.columnInt(7);
+  out.positive_direction = row.columnText(8);
+  out.zero = row.columnIsNull(9) ? json() : parseOr(row.columnText(9), json());
+  out.proposal = row.columnIsNull(10) ? json() : parseOr(row.columnText(10), json());
+  const json axis = out.info.is_object() ? out.info.value("axis", json()) : json();
+  if (axis.is_array() && axis.size() == 3 && axis[0].is_number() && axis[1].is_number() && axis[2].is_number()) {
+    out.axis = std::array<double, 3>{axis[0].get<double>(), axis[1].get<double>(), axis[2].get<double>()};
+  }
+  out.invert = out.info.is_object() && out.info.value("invert", false);
+  return out;
 }
 constexpr const char* kDeviceColumns =
     "SELECT serial, name, firmware, info, gateway_id, first_seen_ns, last_seen_ns, last_batch_seq, positive_direction, "
@@ -44,14 +51,6 @@ constexpr const char* kCommandColumns =
     "SELECT id, device_serial, kind, args, requested_by, timeout_ms, state, code, message, created_ns, updated_ns "
     "FROM commands ";
 }  // namespace
-
-std::vector<std::pair<std::string, int64_t>> committedSequences(Database& db) {
-  std::vector<std::pair<std::string, int64_t>> out;
-  auto& query = db.cached("SELECT serial, last_batch_seq FROM devices");
-  while (query.step()) out.emplace_back(query.columnText(0), query.columnInt(1));
-  query.reset();
-  return out;
-}
 
 std::optional<TokenInfo> findToken(Database& db, std::string_view token) {
   // Each row's hash has a salt of its own, so there is no index to look a token up by: every active token is
@@ -82,28 +81,38 @@ json listTokens(Database& db) {
   return out;
 }
 
-json listDevices(Database& db) {
-  json out = json::array();
+std::vector<DeviceRow> listDevices(Database& db) {
+  std::vector<DeviceRow> out;
   auto& query = db.cached(std::string(kDeviceColumns) + "ORDER BY serial");
-  while (query.step()) {
-    out.push_back(deviceRow(query));
-    out.back()["invert"] = out.back()["info"].value("invert", false);
-  }
+  while (query.step()) out.push_back(deviceRow(query));
   query.reset();
   return out;
 }
 
-std::optional<json> device(Database& db, const std::string& serial) {
+std::optional<DeviceRow> device(Database& db, const std::string& serial) {
   auto& query = db.cached(std::string(kDeviceColumns) + "WHERE serial=?");
   query.bind(1, serial);
-  std::optional<json> out;
+  std::optional<DeviceRow> out;
   if (query.step()) out = deviceRow(query);
   query.reset();
-  if (!out) return out;
-  (*out)["invert"] = (*out)["info"].value("invert", false);
-  // The newest calibration is part of what an operator wants on the detail page.
-  json calibrations = listCalibrations(db, serial, 1);
-  (*out)["last_calibration"] = calibrations.empty() ? json() : calibrations[0];
+  return out;
+}
+
+std::vector<proto::json::CommittedSeq> committedFor(Database& db, const std::string& gateway_id) {
+  auto& query = db.cached("SELECT serial, last_batch_seq FROM devices WHERE gateway_id=? AND last_batch_seq>0 ORDER BY serial");
+  query.bind(1, gateway_id);
+  std::vector<proto::json::CommittedSeq> out;
+  while (query.step()) out.push_back({query.columnText(0), static_cast<uint64_t>(query.columnInt(1))});
+  query.reset();
+  return out;
+}
+
+std::optional<std::string> commandRequester(Database& db, int64_t id) {
+  auto& query = db.cached("SELECT requested_by FROM commands WHERE id=?");
+  query.bind(1, id);
+  std::optional<std::string> out;
+  if (query.step()) out = query.columnText(0);
+  query.reset();
   return out;
 }
 

@@ -5,7 +5,7 @@ target_link_libraries(rams_server_test_support PUBLIC rams_server_lib GTest::gte
 rams_project_target(rams_server_test_support)
 
 rams_gtest(NAME rams_server_tests
-  SOURCES test_store.cpp test_ingest.cpp test_rest.cpp test_live_commands.cpp test_tls.cpp test_admission.cpp test_memory.cpp test_readers.cpp test_names.cpp test_identity.cpp test_defaults.cpp test_calibration.cpp
+  SOURCES test_store.cpp test_hub_parts.cpp test_ingest.cpp test_rest.cpp test_live_commands.cpp test_tls.cpp test_admission.cpp test_memory.cpp test_readers.cpp test_names.cpp test_identity.cpp test_defaults.cpp test_calibration.cpp
     test_limits.cpp test_limits_rest.cpp
   LIBS rams_server_test_support rams_test_support
   LABELS server

@@ -3,6 +3,7 @@
 #pragma once
 #include <nlohmann/json.hpp>
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -56,6 +57,20 @@ std::string newToken();
 /// Hex SHA-256 of salt || token (an empty salt: the plain SHA-256 that tokens made before schema v4 are kept as).
 std::string hashToken(std::string_view salt, std::string_view token);
 
+// One row of the devices table. info, zero and proposal are JSON documents as the device described them.
+struct DeviceRow {
+  std::string serial, name, firmware;
+  nlohmann::json info = nlohmann::json::object();  // the last hello's description: chip ids, rates, axis, zero, ...
+  std::string gateway_id;  // the owning gateway ("" when released or never announced)
+  int64_t first_seen_ns = 0, last_seen_ns = 0;
+  int64_t last_batch_seq = 0;  // highest batch sequence number committed
+  std::string positive_direction;
+  nlohmann::json zero;      // null when the device has no zero
+  nlohmann::json proposal;  // the calibration result waiting to be accepted; null when none
+  std::optional<std::array<double, 3>> axis;  // info.axis when it holds three numbers
+  bool invert = false;                         // info.invert
+};
+
 namespace store {
 
 // ---- writer side ----
@@ -101,12 +116,15 @@ bool revokeToken(Database& db, int64_t id);
 bool releaseDevice(Database& db, const std::string& serial);
 
 // ---- reader side ----
-// Highest committed batch sequence number per device serial (to seed the ingest deduplication).
-std::vector<std::pair<std::string, int64_t>> committedSequences(Database& db);
 std::optional<TokenInfo> findToken(Database& db, std::string_view token);
 nlohmann::json listTokens(Database& db);
-nlohmann::json listDevices(Database& db);
-std::optional<nlohmann::json> device(Database& db, const std::string& serial);
+std::vector<DeviceRow> listDevices(Database& db);
+std::optional<DeviceRow> device(Database& db, const std::string& serial);
+// What the server holds of each device the gateway owns (seq > 0 only), for its welcome: the gateway trims its
+// outbox to it.
+std::vector<proto::json::CommittedSeq> committedFor(Database& db, const std::string& gateway_id);
+// Who asked for a command; nullopt when there is no such command.
+std::optional<std::string> commandRequester(Database& db, int64_t id);
 std::optional<int64_t> deviceId(Database& db, const std::string& serial);
 struct TestFilter {
   std::optional<std::string> aircraft, operator_name, device, state;  // state: running|stopped

@@ -1,0 +1,96 @@
+// Which gateway is connected, which gateway holds and which owns each device, and each device's live status (link,
+// firmware, axis, last sample, link statistics). Every change of a device's status goes to its browsers as a
+// device_update through the live fan-out.
+#pragma once
+#include <array>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "live_fanout.hpp"
+#include "rams/proto/json/messages.hpp"
+#include "sessions.hpp"
+
+namespace rams::server {
+
+// What GET /api/v1/devices shows beside the stored row: the device as the connected gateways see it now.
+struct LiveStatus {
+  bool connected = false;  // a connected gateway holds the device
+  pj::LinkState link = pj::LinkState::down;  // down unless connected
+  bool known = false;      // the server has seen the device since it started (else only link and connected apply)
+  std::string gateway_id;
+  int64_t last_seen_ns = 0;
+  int64_t last_t_ns = 0;
+  double last_angle_rad = 0;
+  bool stationary = false;
+  pj::LinkStats link_stats;
+};
+
+class DeviceRegistry {
+ public:
+  explicit DeviceRegistry(LiveFanout& live) : live_(live) {}
+
+  // At start, from the store: the device's owner ("" when none), name, firmware, last_seen_ns and axis.
+  void seed(const std::string& serial, const std::string& owner, const std::string& name, const std::string& firmware,
+            int64_t last_seen_ns, const std::optional<std::array<double, 3>>& axis);
+
+  // ---- gateways ----
+  // Returns the connection this one replaces (a gateway that reconnects before its old connection timed out),
+  // which the caller closes; null when none.
+  std::shared_ptr<WebSocketPeer> gatewayConnected(const std::string& gateway_id, const std::shared_ptr<WebSocketPeer>& peer);
+  // Only the gateway's current connection counts; its devices go down.
+  void gatewayDisconnected(const std::string& gateway_id, const WebSocketPeer* peer);
+  std::vector<std::shared_ptr<WebSocketPeer>> gateways();
+  // The gateway holding the device and its connection: ("", null) when no connected gateway holds it.
+  std::pair<std::string, std::shared_ptr<WebSocketPeer>> holder(const std::string& serial);
+  // Sends to the gateway now holding the device, if any.
+  void sendToHolder(const std::string& serial, const pj::Message& message);
+
+  // ---- ownership ----
+  // A gateway speaks for a device it owns: the first gateway to announce a device owns it, until an admin
+  // releases it (releaseDevice; PATCH /api/v1/devices/{serial} {"gateway_id": ""}). Returns the owner when the
+  // claim is refused, "" when granted.
+  std::string claimDevice(const std::string& serial, const std::string& gateway_id);
+  void releaseDevice(const std::string& serial);
+
+  // ---- live status ----
+  void deviceOnGateway(const std::string& serial, const std::string& gateway_id);
+  void deviceHello(const pj::DeviceHello& hello, const std::string& gateway_id);
+  // Returns true when the reported link state changed (down after up, up after down, or the first report is
+  // down): one link event per unplug and per replug, however often the gateway repeats its status.
+  bool deviceStatus(const pj::DeviceStatus& status, const std::string& gateway_id);
+  void deviceRenamed(const std::string& serial, const std::string& name);
+  // An accepted calibration: the device now measures about this axis.
+  void deviceCalibrated(const std::string& serial, const std::array<double, 3>& axis);
+  // The newest sample of an accepted batch (no device_update: the live samples show it).
+  void sampleSeen(const std::string& serial, int64_t t_ns, double angle_rad, bool stationary);
+  LiveStatus liveStatus(const std::string& serial);
+  // The current device_update of each device named ("*": every device known), for a fresh subscriber.
+  std::vector<pj::DeviceUpdate> snapshot(const std::vector<std::string>& devices);
+
+ private:
+  struct Device {
+    pj::DeviceUpdate update;
+    pj::LinkStats stats;
+    double last_angle_rad = 0;
+    int64_t last_t_ns = 0;
+    bool stationary = false;
+    std::optional<pj::LinkState> reported_link;  // as the gateway last reported it (not our view of the gateway)
+  };
+
+  Device& device(const std::string& serial);  // mutex_ held
+  void push(const std::string& serial);       // mutex_ must NOT be held
+
+  LiveFanout& live_;
+  std::mutex mutex_;
+  std::map<std::string, std::weak_ptr<WebSocketPeer>> gateways_;
+  std::map<std::string, std::string> device_gateway_;
+  std::map<std::string, std::string> device_owner_;  // serial -> owning gateway id (devices.gateway_id at start)
+  std::map<std::string, Device> devices_;
+};
+
+}  // namespace rams::server

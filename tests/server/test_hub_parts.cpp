@@ -1,0 +1,203 @@
+// The hub's parts on their own, without sockets: the ingest ledger (exactly once per (device, seq), cumulative
+// acks) and the command tracker (phases, timeouts, which gateway may report). The whole-server tests in
+// test_ingest.cpp and test_live_commands.cpp cover them through the wire.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "hub.hpp"
+#include "ingest_ledger.hpp"
+#include "server_fixture.hpp"
+
+namespace rams::server::testing {
+namespace {
+
+using Admission = IngestLedger::Admission;
+
+TEST(IngestLedgerTest, AcceptsInOrderAndAcksCumulatively) {
+  IngestLedger ledger(100);
+  EXPECT_EQ(ledger.admit("dev-1", 1).admission, Admission::accept);
+  EXPECT_EQ(ledger.admit("dev-1", 2).admission, Admission::accept);
+  EXPECT_EQ(ledger.admit("dev-1", 3).admission, Admission::accept);
+  EXPECT_EQ(ledger.committed("dev-1", 1), 1u);
+  EXPECT_EQ(ledger.committed("dev-1", 2), 2u);
+  EXPECT_EQ(ledger.committedSeq("dev-1"), 2u);
+  // A late completion of an older seq never moves the ack back.
+  EXPECT_EQ(ledger.committed("dev-1", 3), 3u);
+  EXPECT_EQ(ledger.committed("dev-1", 2), 3u);
+  // Devices are independent.
+  EXPECT_EQ(ledger.committedSeq("dev-2"), 0u);
+  EXPECT_EQ(ledger.admit("dev-2", 1).admission, Admission::accept);
+}
+
+TEST(IngestLedgerTest, DuplicatesAreAckedAgainOrFollowTheirCommit) {
+  IngestLedger ledger(100);
+  ASSERT_EQ(ledger.admit("dev-1", 1).admission, Admission::accept);
+  ASSERT_EQ(ledger.admit("dev-1", 2).admission, Admission::accept);
+  // Reserved, not committed yet: its ack follows the commit under way.
+  EXPECT_EQ(ledger.admit("dev-1", 2).admission, Admission::in_flight);
+  ledger.committed("dev-1", 1);
+  const auto again = ledger.admit("dev-1", 1);
+  EXPECT_EQ(again.admission, Admission::already_committed);
+  EXPECT_EQ(again.committed_seq, 1u);  // the ack to send again
+  EXPECT_EQ(ledger.admit("dev-1", 0).admission, Admission::already_committed);
+}
+
+TEST(IngestLedgerTest, AGapIsRefusedAndReservesNothing) {
+  IngestLedger ledger(100);
+  ASSERT_EQ(ledger.admit("dev-1", 1).admission, Admission::accept);
+  const auto gap = ledger.admit("dev-1", 3);
+  EXPECT_EQ(gap.admission, Admission::gap);
+  EXPECT_EQ(gap.committed_seq, 0u);
+  // The missing seq is still the next one.
+  EXPECT_EQ(ledger.admit("dev-1", 2).admission, Admission::accept);
+  EXPECT_EQ(ledger.admit("dev-1", 3).admission, Admission::accept);
+}
+
+TEST(IngestLedgerTest, ASeqTooFarAheadIsRefusedWhateverCameBefore) {
+  IngestLedger ledger(10);
+  ledger.seed("dev-1", 5);
+  EXPECT_EQ(ledger.admit("dev-1", 16).admission, Admission::too_far);  // 11 past the committed 5
+  EXPECT_EQ(ledger.admit("dev-1", 15).admission, Admission::gap);      // within reach, but not the next
+  EXPECT_EQ(ledger.admit("dev-1", 6).admission, Admission::accept);
+  EXPECT_EQ(ledger.admit("dev-1", 5).admission, Admission::already_committed);  // seeded from the store
+}
+
+TEST(IngestLedgerTest, AFailureReleasesTheLaterReservationsOnce) {
+  IngestLedger ledger(100);
+  const auto first = ledger.admit("dev-1", 1);
+  ASSERT_EQ(first.admission, Admission::accept);
+  ledger.committed("dev-1", 1);
+  const auto second = ledger.admit("dev-1", 2);
+  const auto third = ledger.admit("dev-1", 3);
+  ASSERT_EQ(second.admission, Admission::accept);
+  ASSERT_EQ(third.admission, Admission::accept);
+  ASSERT_EQ(second.epoch, third.epoch);
+  // Seq 2 failed: 2 and 3 are released, the gateway is told committed = 1.
+  EXPECT_EQ(ledger.failed("dev-1", second.epoch), std::optional<uint64_t>(1));
+  // Seq 3, refused by the store behind the missing 2, reports a failure of the old epoch: nothing changes.
+  EXPECT_EQ(ledger.failed("dev-1", third.epoch), std::nullopt);
+  // The resends are accepted in order, in the new epoch.
+  const auto resent = ledger.admit("dev-1", 2);
+  EXPECT_EQ(resent.admission, Admission::accept);
+  EXPECT_NE(resent.epoch, second.epoch);
+  EXPECT_EQ(ledger.admit("dev-1", 3).admission, Admission::accept);
+  EXPECT_EQ(ledger.committed("dev-1", 2), 2u);
+}
+
+// A WebSocket as the hub sees it: records what it was sent.
+class RecordingPeer : public WebSocketPeer {
+ public:
+  void send(std::shared_ptr<const std::string> text, bool) override {
+    std::lock_guard lock(mutex_);
+    sent_.push_back(json::parse(*text));
+  }
+  void closeGoingAway() override {}
+  std::vector<json> sent() {
+    std::lock_guard lock(mutex_);
+    return sent_;
+  }
+  std::vector<json> ofType(const std::string& type) {
+    std::vector<json> out;
+    for (const auto& message : sent()) {
+      if (message["type"] == type) out.push_back(message);
+    }
+    return out;
+  }
+
+ private:
+  std::mutex mutex_;
+  std::vector<json> sent_;
+};
+
+class CommandTrackerTest : public ::testing::Test {
+ protected:
+  CommandTrackerTest() : context_(config()) {
+    setLogLevel("warn");  // each phase is logged at info
+    hub().live.addBrowser(browser_);
+    hub().subscribe(browser_.get(), {"*"});
+    hub().devices.gatewayConnected("gw-1", gateway_);
+    hub().devices.gatewayConnected("gw-2", other_);
+  }
+
+  ServerConfig config() {
+    ServerConfig config;
+    config.data_dir = (dir_.path() / "data").string();
+    return config;
+  }
+  Hub& hub() { return *context_.hub; }
+  // The phases the browser saw for the command, in order.
+  std::vector<std::string> phases(int64_t id) {
+    std::vector<std::string> out;
+    for (const auto& update : browser_->ofType("command_update")) {
+      if (update["id"] == std::to_string(id)) out.push_back(update["phase"]);
+    }
+    return out;
+  }
+  pj::CommandResult result(int64_t id, pj::CommandState state) {
+    pj::CommandResult out;
+    out.id = std::to_string(id);
+    out.device = "dev-1";
+    out.state = state;
+    return out;
+  }
+
+  TempDir dir_;
+  Context context_;
+  std::shared_ptr<RecordingPeer> browser_ = std::make_shared<RecordingPeer>();
+  std::shared_ptr<RecordingPeer> gateway_ = std::make_shared<RecordingPeer>();
+  std::shared_ptr<RecordingPeer> other_ = std::make_shared<RecordingPeer>();
+};
+
+TEST_F(CommandTrackerTest, ACommandForAnOfflineDeviceFailsAtOnce) {
+  hub().commands.dispatch(7, "dev-9", pj::CommandKind::zero, json::object(), 1000, "alice");
+  EXPECT_EQ(phases(7), (std::vector<std::string>{"pending", "failed"}));
+  EXPECT_EQ(browser_->ofType("command_update").back()["code"], "device_offline");
+  EXPECT_EQ(hub().commands.open(), 0u);
+  EXPECT_TRUE(gateway_->ofType("command").empty());
+}
+
+TEST_F(CommandTrackerTest, OnlyTheGatewayItWasSentToReportsOnIt) {
+  hub().devices.deviceOnGateway("dev-1", "gw-1");
+  hub().commands.dispatch(8, "dev-1", pj::CommandKind::zero, json::object(), 5000, "alice");
+  ASSERT_EQ(gateway_->ofType("command").size(), 1u);
+  EXPECT_EQ(gateway_->ofType("command")[0]["id"], "8");
+  EXPECT_TRUE(other_->ofType("command").empty());
+  // Another gateway's result is refused and changes nothing.
+  EXPECT_FALSE(hub().commands.result(result(8, pj::CommandState::done), "gw-2"));
+  EXPECT_EQ(phases(8), (std::vector<std::string>{"pending", "sent"}));
+  EXPECT_EQ(hub().commands.open(), 1u);
+  // Its own gateway's results move it on to the end.
+  EXPECT_TRUE(hub().commands.result(result(8, pj::CommandState::acknowledged), "gw-1"));
+  EXPECT_TRUE(hub().commands.result(result(8, pj::CommandState::done), "gw-1"));
+  EXPECT_EQ(phases(8), (std::vector<std::string>{"pending", "sent", "acknowledged", "done"}));
+  EXPECT_EQ(hub().commands.open(), 0u);
+  // A late result for a final command is harmless: accepted, nothing sent.
+  EXPECT_TRUE(hub().commands.result(result(8, pj::CommandState::failed), "gw-2"));
+  EXPECT_EQ(phases(8).size(), 4u);
+  // An id that is not a number names no command.
+  auto bad = result(8, pj::CommandState::done);
+  bad.id = "8x";
+  EXPECT_FALSE(hub().commands.result(bad, "gw-1"));
+}
+
+TEST_F(CommandTrackerTest, NoFinalResultInTimeIsTimedOutByTheServer) {
+  hub().devices.deviceOnGateway("dev-1", "gw-1");
+  hub().commands.dispatch(9, "dev-1", pj::CommandKind::zero, json::object(), 100, "alice");
+  EXPECT_TRUE(hub().commands.result(result(9, pj::CommandState::acknowledged), "gw-1"));
+  // Not before the command's own timeout plus the grace period for the gateway's timed_out.
+  context_.io.run_for(std::chrono::milliseconds(100) + CommandTracker::kGrace - std::chrono::milliseconds(300));
+  EXPECT_EQ(hub().commands.open(), 1u);
+  context_.io.run_for(std::chrono::milliseconds(600));
+  EXPECT_EQ(phases(9), (std::vector<std::string>{"pending", "sent", "acknowledged", "timed_out"}));
+  EXPECT_EQ(browser_->ofType("command_update").back()["code"], "no_response");
+  EXPECT_EQ(context_.metrics.commands_timed_out.load(), 1u);
+  EXPECT_EQ(hub().commands.open(), 0u);
+}
+
+}  // namespace
+}  // namespace rams::server::testing
