@@ -5,7 +5,7 @@ add_library(rams_server_lib
   src/schema.cpp
   src/store_write.cpp
   src/store_read.cpp
-  src/limits.cpp
+  src/store_limits.cpp
   src/compression.cpp
   src/export_meta.cpp
   src/writer.cpp
@@ -17,8 +17,21 @@ add_library(rams_server_lib
   src/command_tracker.cpp
   src/hub.cpp
   src/ingest.cpp
+  src/gateway_records.cpp
   src/rest_json.cpp
-  src/api.cpp
+  src/rest.cpp
+  src/url.cpp
+  src/auth.cpp
+  src/csv_export.cpp
+  src/metrics_text.cpp
+  src/handlers_health.cpp
+  src/handlers_devices.cpp
+  src/handlers_measurements.cpp
+  src/handlers_commands.cpp
+  src/handlers_tests.cpp
+  src/handlers_limits.cpp
+  src/handlers_exports.cpp
+  src/router.cpp
   src/static_files.cpp
   src/tls.cpp
   src/admission.cpp

@@ -6,6 +6,7 @@
 #include <condition_variable>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <vector>
 
 #include "admission.hpp"
@@ -84,6 +85,31 @@ struct Metrics {
   std::atomic<uint64_t> tls_reload_failures{0};     // reloads refused by the start checks: the old pair stays
 };
 
+// Rows committed per second, over the interval between two scrapes of /metrics at least a second apart (the
+// rams_ingest_rows_per_second gauge): one per server, so that servers in one process do not share a rate.
+class RowRate {
+ public:
+  // rows: the committed-rows counter now. Returns the rate of the last interval of at least one second.
+  double sample(uint64_t rows) {
+    std::lock_guard lock(mutex_);
+    const auto now = std::chrono::steady_clock::now();
+    if (!last_time_) last_time_ = now;  // the first scrape starts the first interval
+    const double seconds = std::chrono::duration<double>(now - *last_time_).count();
+    if (seconds >= 1.0) {
+      rate_ = static_cast<double>(rows - last_rows_) / seconds;
+      last_rows_ = rows;
+      last_time_ = now;
+    }
+    return rate_;
+  }
+
+ private:
+  std::mutex mutex_;
+  uint64_t last_rows_ = 0;
+  std::optional<std::chrono::steady_clock::time_point> last_time_;
+  double rate_ = 0;
+};
+
 // The server's certificate and key as last loaded: at start, then on each reload (Server::reloadTls, SIGHUP).
 // Each TLS connection takes the current pair when it is accepted and holds it for its whole life (ConnectionSlot),
 // so a reload changes only new connections. A shared_ptr: its deleter is bound in tls.cpp, so only the TLS
@@ -115,6 +141,7 @@ struct Context {
   ReaderPool session_readers;  // the network threads' lookups (token checks, a gateway's welcome): never wait for REST
   net::thread_pool query_pool;  // REST handlers and CSV export run here, never on the network threads
   Metrics metrics;
+  RowRate row_rate;
   StorageHealth storage{config.data_dir};
   Admission admission{config};
   std::unique_ptr<Hub> hub;

@@ -12,23 +12,11 @@
 #include <vector>
 
 #include "live_fanout.hpp"
+#include "live_status.hpp"
 #include "rams/proto/json/messages.hpp"
 #include "sessions.hpp"
 
 namespace rams::server {
-
-// What GET /api/v1/devices shows beside the stored row: the device as the connected gateways see it now.
-struct LiveStatus {
-  bool connected = false;  // a connected gateway holds the device
-  pj::LinkState link = pj::LinkState::down;  // down unless connected
-  bool known = false;      // the server has seen the device since it started (else only link and connected apply)
-  std::string gateway_id;
-  int64_t last_seen_ns = 0;
-  int64_t last_t_ns = 0;
-  double last_angle_rad = 0;
-  bool stationary = false;
-  pj::LinkStats link_stats;
-};
 
 class DeviceRegistry {
  public:

@@ -4,6 +4,7 @@
 
 #include "limits.hpp"
 #include "rams/server/store.hpp"
+#include "rest_json.hpp"
 
 namespace rams::server {
 
@@ -22,17 +23,17 @@ std::string isoUtc(int64_t t_ns) {
   return std::string(text, n) + tail;
 }
 
-json exportMetadata(Database& db, const std::optional<json>& test, const std::vector<ExportSurface>& surfaces,
+json exportMetadata(Database& db, const std::optional<TestRow>& test, const std::vector<ExportSurface>& surfaces,
                     int64_t from_ns, int64_t to_ns) {
   json out{{"from_ns", from_ns}, {"to_ns", to_ns}, {"from_utc", isoUtc(from_ns)}, {"to_utc", isoUtc(to_ns)},
-           {"test", test ? *test : json()},
+           {"test", test ? rest::toJson(*test) : json()},
            {"columns",
             {{"device", "serial"}, {"t_ns", "UTC, ns since 1970"}, {"angle_rad", "rad"}, {"angle_deg", "deg"},
              {"sigma_rad", "1-sigma, rad"}, {"stationary", "0/1"}, {"bias_radps", "gyro bias, rad/s"},
              {"status", "AngleStatus bits (proto/README.md)"}, {"time_utc", "ISO-8601 UTC"},
              {"surface", "the test's or the device's name"}}},
            {"surfaces", json::array()}};
-  const std::optional<int64_t> test_id = test ? std::optional<int64_t>((*test)["id"].get<int64_t>()) : std::nullopt;
+  const std::optional<int64_t> test_id = test ? std::optional<int64_t>(test->id) : std::nullopt;
   for (const auto& s : surfaces) {
     const auto device = store::device(db, s.serial).value_or(DeviceRow{});
     const json& info = device.info;

@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "rams/server/sqlite.hpp"
+#include "rams/server/store.hpp"
 
 namespace rams::server {
 
@@ -22,7 +22,7 @@ struct ExportSurface {
 
 /// The sidecar: {"test": {...}|null, "from_ns", "to_ns", "from_utc", "to_utc", "columns": {...},
 /// "surfaces": [{device, surface, axis, zero, positive_direction, invert, calibration, limits, limits_scope}]}.
-nlohmann::json exportMetadata(Database& db, const std::optional<nlohmann::json>& test,
+nlohmann::json exportMetadata(Database& db, const std::optional<TestRow>& test,
                               const std::vector<ExportSurface>& surfaces, int64_t from_ns, int64_t to_ns);
 
 }  // namespace rams::server

@@ -5,6 +5,7 @@
 #pragma once
 #include <chrono>
 
+#include "gateway_records.hpp"
 #include "hub.hpp"
 #include "ingest.hpp"
 #include "rams/server/log.hpp"
@@ -332,36 +333,13 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
 
   void handle(pj::DeviceHello& hello) {
     context_.hub->devices.deviceHello(hello, gateway_id_);
-    nlohmann::json info{{"accel_chip_id", hello.accel_chip_id}, {"gyro_chip_id", hello.gyro_chip_id},
-                        {"sample_rate_hz", hello.sample_rate_hz}, {"output_rate_hz", hello.output_rate_hz},
-                        {"raw_streaming", hello.raw_streaming},
-                        {"axis", hello.axis ? nlohmann::json(*hello.axis) : nlohmann::json()},
-                        {"centre_mps2", hello.centre_mps2 ? nlohmann::json(*hello.centre_mps2) : nlohmann::json()},
-                        {"zero_reference_mps2",
-                         hello.zero_reference_mps2 ? nlohmann::json(*hello.zero_reference_mps2) : nlohmann::json()},
-                        {"invert", hello.invert},
-                        {"proposal_pending", hello.proposal_pending},
-                        {"calibrating", hello.calibrating},
-                        {"zero_source", pj::name(hello.zero_source)}};
-    const std::string gateway = gateway_id_;
-    log(LogLevel::info, "device_hello", {{"gateway", gateway}, {"device", hello.device}, {"firmware", hello.firmware_version}});
-    enqueue({[hello, info, gateway](Database& db) {
-               store::deviceHello(db, hello.device, hello.firmware_version, info, gateway, nowNs());
-               store::followZero(db, hello.device, hello.zero_reference_mps2, pj::name(hello.zero_source), hello.t_ns);
-               // The device is the truth about its proposal: one it no longer holds is gone (answered by the
-               // field tool, expired while the link was down, lost in a restart).
-               if (!hello.proposal_pending) store::clearProposal(db, hello.device);
-             },
-             nullptr});
+    log(LogLevel::info, "device_hello", {{"gateway", gateway_id_}, {"device", hello.device}, {"firmware", hello.firmware_version}});
+    enqueue(records::deviceHello(hello, gateway_id_));
   }
 
   void handle(pj::DeviceStatus& status) {
     if (context_.hub->devices.deviceStatus(status, gateway_id_)) {
-      const auto t = status.t_ns;
-      const auto device = status.device;
-      const std::string kind = status.link == pj::LinkState::down ? "link_down" : "link_up";
-      enqueue({[device, kind, t](Database& db) { store::insertEvent(db, device, kind, nlohmann::json::object(), t); },
-               nullptr});
+      enqueue(records::linkChanged(status));
       return;
     }
     read();
@@ -376,54 +354,15 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     context_.hub->live.publish(result.device, result, false);
     // A proposal is not in use yet: the device measures about the new axis only once it is applied.
     if (result.state == pj::CalibrationState::applied) context_.hub->devices.deviceCalibrated(result.device, result.axis);
-    const std::string state = pj::name(result.state);
-    nlohmann::json record{{"ok", result.accepted}, {"reason", result.reason}, {"axis", result.axis},
-                          {"centre_mps2", result.centre_mps2},
-                          {"warnings", result.warnings},
-                          {"weak", result.weak},
-                          {"weak_reasons", result.weak_reasons},
-                          {"advice", result.advice},
-                          {"zero_action", pj::name(result.zero_action)},
-                          // The one-number quality: predicted 1-sigma direction error of the axis, rad.
-                          {"quality", result.quality.axis_sigma_rad},
-                          {"quality_figures",
-                           {{"plane_residual_mps2", result.quality.plane_residual_mps2},
-                            {"spread_rad", result.quality.spread_rad},
-                            {"axis_sigma_rad", result.quality.axis_sigma_rad},
-                            {"elevation_rad", result.quality.elevation_rad},
-                            {"gyro_axis_angle_rad", result.quality.gyro_axis_angle_rad},
-                            {"positions_used", result.quality.positions_used}}}};
-    const auto device = result.device;
-    const auto command_id = result.command_id;
-    const auto t = result.t_ns;
-    const std::string gateway = gateway_id_;
     log(LogLevel::info, "calibration_result",
-        {{"device", device}, {"state", state}, {"reason", result.reason}, {"weak", result.weak}});
-    enqueue({[device, command_id, t, record, gateway, state](Database& db) {
-               std::optional<int64_t> id;
-               std::string who = "gateway " + gateway + " (local)";
-               if (!command_id.empty()) {
-                 try {
-                   id = std::stoll(command_id);
-                 } catch (const std::exception&) {
-                 }
-               }
-               if (id) {
-                 if (auto requester = store::commandRequester(db, *id)) who = *requester;
-                 else id.reset();
-               }
-               store::recordCalibration(db, device, id, who, state, record, t);
-             },
-             nullptr});
+        {{"device", result.device}, {"state", pj::name(result.state)}, {"reason", result.reason}, {"weak", result.weak}});
+    enqueue(records::calibration(result, gateway_id_));
   }
 
   void handle(pj::Event& event) {
-    nlohmann::json detail{{"code", event.code}, {"count", event.count}, {"message", event.message}};
-    const std::string kind = pj::name(event.kind);
-    const auto device = event.device;
-    const auto t = event.t_ns;
-    log(LogLevel::info, "device_event", {{"device", device}, {"kind", kind}, {"code", event.code}, {"count", event.count}});
-    enqueue({[device, kind, detail, t](Database& db) { store::insertEvent(db, device, kind, detail, t); }, nullptr});
+    log(LogLevel::info, "device_event",
+        {{"device", event.device}, {"kind", pj::name(event.kind)}, {"code", event.code}, {"count", event.count}});
+    enqueue(records::deviceEvent(event));
   }
 
   void handle(pj::CommandResult& result) {

@@ -1,6 +1,7 @@
 // Travel and rate limits per surface (a device's own, or a test's override for one of its surfaces), the audit trail
 // of who changed them or acknowledged an alarm, and the excursions beyond them found as batches are written.
-// Angles in rad (SI) like every other REST field; the dashboard shows degrees.
+// Angles in rad (SI) like every other REST field; the dashboard shows degrees. Part of the store (store_limits.cpp):
+// its tables are read and written only here.
 #pragma once
 #include <nlohmann/json.hpp>
 

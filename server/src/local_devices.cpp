@@ -34,8 +34,8 @@ LocalDevices::LocalDevices(const ServerConfig& config) : impl_(std::make_unique<
   migrate(db);
   for (const auto& token : store::listTokens(db)) {
     // Also the token earlier versions issued under another name.
-    const bool ours = token["name"] == kTokenName || token["name"] == "local devices (rams-server --device)";
-    if (ours && !token["revoked"].get<bool>()) store::revokeToken(db, token["id"].get<int64_t>());
+    const bool ours = token.name == kTokenName || token.name == "local devices (rams-server --device)";
+    if (ours && !token.revoked) store::revokeToken(db, token.id);
   }
   store::addToken(db, kTokenName, Role::gateway, impl_->token, nowNs());
 }

@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "local_devices.hpp"
+#include "rest_json.hpp"
 #include "rams/proto/json/names.hpp"
 #include "rams/server/config.hpp"
 #include "rams/server/log.hpp"
@@ -83,7 +84,7 @@ int tokenCommand(std::vector<std::string> args) {
   }
   if (action == "list") {
     auto db = openMigrated(path);
-    std::cout << store::listTokens(*db).dump(2) << "\n";
+    std::cout << rest::toJson(store::listTokens(*db)).dump(2) << "\n";
     return 0;
   }
   if (action == "revoke") {
@@ -99,24 +100,13 @@ int tokenCommand(std::vector<std::string> args) {
   throw std::invalid_argument("token: unknown action '" + action + "'");
 }
 
-// SQLite's online backup copies pages in steps and restarts if the writer changes the source meanwhile, so it
-// is safe while the server runs and yields a consistent snapshot.
+// A consistent snapshot, safe while the server runs (backupDatabase, sqlite.hpp).
 int backupCommand(std::vector<std::string> args) {
   const std::string target = option(args, "--to", "");
   const std::string path = databaseArgument(args);
   if (target.empty()) throw std::invalid_argument("backup: --to FILE is required");
   if (!args.empty()) throw std::invalid_argument("backup: unexpected argument '" + args[0] + "'");
-  Database source(path, Database::Mode::read_only);
-  Database destination(target, Database::Mode::read_write);
-  sqlite3_backup* backup = sqlite3_backup_init(destination.handle(), "main", source.handle(), "main");
-  if (!backup) throw SqliteError(sqlite3_errcode(destination.handle()), sqlite3_errmsg(destination.handle()));
-  int rc = SQLITE_OK;
-  do {
-    rc = sqlite3_backup_step(backup, 1024);
-    if (rc == SQLITE_BUSY || rc == SQLITE_LOCKED) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  } while (rc == SQLITE_OK || rc == SQLITE_BUSY || rc == SQLITE_LOCKED);
-  sqlite3_backup_finish(backup);
-  if (rc != SQLITE_DONE) throw SqliteError(rc, std::string("backup failed: ") + sqlite3_errstr(rc));
+  backupDatabase(path, target);
   std::cerr << "backup of " << path << " written to " << target << "\n";
   return 0;
 }

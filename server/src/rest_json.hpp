@@ -3,12 +3,28 @@
 #pragma once
 #include <nlohmann/json.hpp>
 
-#include "device_registry.hpp"
+#include <vector>
+
+#include "live_status.hpp"
 #include "rams/server/store.hpp"
 
 namespace rams::server::rest {
 
 nlohmann::json toJson(const DeviceRow& device);
 nlohmann::json toJson(const LiveStatus& live);
+nlohmann::json toJson(const CommandRow& command);
+nlohmann::json toJson(const TestRow& test);
+nlohmann::json toJson(const CalibrationRow& calibration);
+nlohmann::json toJson(const EventRow& event);
+nlohmann::json toJson(const TokenRow& token);
+nlohmann::json toJson(const Series& series);
+
+// A JSON array of the rows, in order.
+template <class Row>
+nlohmann::json toJson(const std::vector<Row>& rows) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& row : rows) out.push_back(toJson(row));
+  return out;
+}
 
 }  // namespace rams::server::rest

@@ -3,6 +3,8 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <thread>
+
 namespace rams::server {
 
 namespace {
@@ -157,6 +159,29 @@ Transaction::~Transaction() {
 void Transaction::commit() {
   db_.exec("COMMIT");
   done_ = true;
+}
+
+Savepoint::Savepoint(Database& db) : db_(db) { db_.exec("SAVEPOINT job"); }
+void Savepoint::release() { db_.exec("RELEASE job"); }
+void Savepoint::rollback() {
+  db_.exec("ROLLBACK TO job");
+  db_.exec("RELEASE job");
+}
+
+void checkpointPassive(Database& db) { db.exec("PRAGMA wal_checkpoint(PASSIVE)"); }
+
+void backupDatabase(const std::string& source_path, const std::string& target_path) {
+  Database source(source_path, Database::Mode::read_only);
+  Database destination(target_path, Database::Mode::read_write);
+  sqlite3_backup* backup = sqlite3_backup_init(destination.handle(), "main", source.handle(), "main");
+  if (!backup) throw SqliteError(sqlite3_errcode(destination.handle()), sqlite3_errmsg(destination.handle()));
+  int rc = SQLITE_OK;
+  do {
+    rc = sqlite3_backup_step(backup, 1024);
+    if (rc == SQLITE_BUSY || rc == SQLITE_LOCKED) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  } while (rc == SQLITE_OK || rc == SQLITE_BUSY || rc == SQLITE_LOCKED);
+  sqlite3_backup_finish(backup);
+  if (rc != SQLITE_DONE) throw SqliteError(rc, std::string("backup failed: ") + sqlite3_errstr(rc));
 }
 
 }  // namespace rams::server

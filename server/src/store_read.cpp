@@ -39,13 +39,10 @@ constexpr const char* kDeviceColumns =
     "SELECT serial, name, firmware, info, gateway_id, first_seen_ns, last_seen_ns, last_batch_seq, positive_direction, "
     "zero, proposal FROM devices ";
 
-json commandRow(Statement& row) {
-  return json{{"id", row.columnInt(0)},         {"device", row.columnText(1)},
-              {"kind", row.columnText(2)},      {"args", parseOr(row.columnText(3), json::object())},
-              {"requested_by", row.columnText(4)}, {"timeout_ms", row.columnInt(5)},
-              {"state", row.columnText(6)},     {"code", row.columnText(7)},
-              {"message", row.columnText(8)},   {"created_ns", row.columnInt(9)},
-              {"updated_ns", row.columnInt(10)}};
+CommandRow commandRow(Statement& row) {
+  return {row.columnInt(0),  row.columnText(1), row.columnText(2), parseOr(row.columnText(3), json::object()),
+          row.columnText(4), row.columnInt(5),  row.columnText(6), row.columnText(7),
+          row.columnText(8), row.columnInt(9),  row.columnInt(10)};
 }
 constexpr const char* kCommandColumns =
     "SELECT id, device_serial, kind, args, requested_by, timeout_ms, state, code, message, created_ns, updated_ns "
@@ -69,13 +66,12 @@ std::optional<TokenInfo> findToken(Database& db, std::string_view token) {
   return out;
 }
 
-json listTokens(Database& db) {
-  json out = json::array();
+std::vector<TokenRow> listTokens(Database& db) {
+  std::vector<TokenRow> out;
   auto& query = db.cached("SELECT id, name, role, created_ns, revoked, salt != '' FROM tokens ORDER BY id");
   while (query.step()) {
-    out.push_back({{"id", query.columnInt(0)}, {"name", query.columnText(1)}, {"role", query.columnText(2)},
-                   {"created_ns", query.columnInt(3)}, {"revoked", query.columnInt(4) != 0},
-                   {"salted", query.columnInt(5) != 0}});
+    out.push_back({query.columnInt(0), query.columnText(1), query.columnText(2), query.columnInt(3),
+                   query.columnInt(4) != 0, query.columnInt(5) != 0});
   }
   query.reset();
   return out;
@@ -126,26 +122,24 @@ std::optional<int64_t> deviceId(Database& db, const std::string& serial) {
 }
 
 namespace {
-json testSurfaces(Database& db, int64_t id) {
-  json out = json::array();
+std::vector<TestSurface> testSurfaces(Database& db, int64_t id) {
+  std::vector<TestSurface> out;
   auto& query = db.cached("SELECT device_serial, surface FROM test_surfaces WHERE test_id=? ORDER BY device_serial");
   query.bind(1, id);
-  while (query.step()) out.push_back({{"device", query.columnText(0)}, {"surface", query.columnText(1)}});
+  while (query.step()) out.push_back({query.columnText(0), query.columnText(1)});
   query.reset();
   return out;
 }
 
-json testRow(Statement& row) {
-  json out{{"id", row.columnInt(0)},      {"name", row.columnText(1)},  {"aircraft", row.columnText(2)},
-           {"operator", row.columnText(3)}, {"notes", row.columnText(4)}, {"start_ns", row.columnInt(5)},
-           {"stop_ns", row.columnIsNull(6) ? json() : json(row.columnInt(6))},
-           {"state", row.columnIsNull(6) ? "running" : "stopped"}, {"created_ns", row.columnInt(7)}};
-  return out;
+TestRow testRow(Statement& row) {
+  return {row.columnInt(0),  row.columnText(1),        row.columnText(2), row.columnText(3),
+          row.columnText(4), row.columnInt(5),         row.columnOptionalInt(6), row.columnInt(7),
+          {}};
 }
 constexpr const char* kTestColumns = "SELECT id, name, aircraft, operator, notes, start_ns, stop_ns, created_ns FROM tests ";
 }  // namespace
 
-json listTests(Database& db, const TestFilter& filter) {
+std::vector<TestRow> listTests(Database& db, const TestFilter& filter) {
   // Every filter is bound; a NULL parameter disables its condition, so one prepared statement serves all queries.
   auto& query = db.cached(std::string(kTestColumns) +
                           "WHERE (?1 IS NULL OR aircraft=?1) AND (?2 IS NULL OR operator=?2) "
@@ -155,83 +149,70 @@ json listTests(Database& db, const TestFilter& filter) {
                           "ORDER BY start_ns DESC, id DESC LIMIT ?7 OFFSET ?8");
   query.bind(1, filter.aircraft).bind(2, filter.operator_name).bind(3, filter.device).bind(4, filter.state);
   query.bind(5, filter.from_ns).bind(6, filter.to_ns).bind(7, filter.limit).bind(8, filter.offset);
-  std::vector<json> rows;
+  std::vector<TestRow> rows;
   while (query.step()) rows.push_back(testRow(query));
   query.reset();
-  json out = json::array();
-  for (auto& row : rows) {
-    row["surfaces"] = testSurfaces(db, row["id"].get<int64_t>());
-    out.push_back(std::move(row));
-  }
-  return out;
+  for (auto& row : rows) row.surfaces = testSurfaces(db, row.id);
+  return rows;
 }
 
-std::optional<json> test(Database& db, int64_t id) {
+std::optional<TestRow> test(Database& db, int64_t id) {
   auto& query = db.cached(std::string(kTestColumns) + "WHERE id=?");
   query.bind(1, id);
-  std::optional<json> out;
+  std::optional<TestRow> out;
   if (query.step()) out = testRow(query);
   query.reset();
-  if (out) (*out)["surfaces"] = testSurfaces(db, id);
+  if (out) out->surfaces = testSurfaces(db, id);
   return out;
 }
 
-std::optional<json> command(Database& db, int64_t id) {
+std::optional<CommandRow> command(Database& db, int64_t id) {
   auto& query = db.cached(std::string(kCommandColumns) + "WHERE id=?");
   query.bind(1, id);
-  std::optional<json> out;
+  std::optional<CommandRow> out;
   if (query.step()) out = commandRow(query);
   query.reset();
   return out;
 }
 
-json listCommands(Database& db, const std::optional<std::string>& serial, int64_t limit) {
+std::vector<CommandRow> listCommands(Database& db, const std::optional<std::string>& serial, int64_t limit) {
   auto& query = db.cached(std::string(kCommandColumns) + "WHERE (?1 IS NULL OR device_serial=?1) ORDER BY id DESC LIMIT ?2");
   query.bind(1, serial).bind(2, limit);
-  json out = json::array();
+  std::vector<CommandRow> out;
   while (query.step()) out.push_back(commandRow(query));
   query.reset();
   return out;
 }
 
-json listCalibrations(Database& db, const std::string& serial, int64_t limit) {
+std::vector<CalibrationRow> listCalibrations(Database& db, const std::string& serial, int64_t limit) {
   auto& query = db.cached(
       "SELECT c.id, c.command_id, c.triggered_by, c.t_ns, c.ok, c.quality, c.axis, c.result FROM calibrations c "
       "JOIN devices d ON d.id=c.device_id WHERE d.serial=? ORDER BY c.t_ns DESC, c.id DESC LIMIT ?");
   query.bind(1, serial).bind(2, limit);
-  json out = json::array();
+  std::vector<CalibrationRow> out;
   while (query.step()) {
     json result = parseOr(query.columnText(7), json::object());
     // Rows stored before calibration became a transaction have no state: ok meant the axis was in use.
-    const std::string state = result.value("state", query.columnInt(4) != 0 ? "applied" : "rejected");
-    out.push_back({{"id", query.columnInt(0)},
-                   {"state", state},
-                   {"command_id", query.columnIsNull(1) ? json() : json(query.columnInt(1))},
-                   {"triggered_by", query.columnText(2)},
-                   {"t_ns", query.columnInt(3)},
-                   {"ok", query.columnInt(4) != 0},
-                   {"quality", query.columnIsNull(5) ? json() : json(query.columnDouble(5))},
-                   {"axis", query.columnIsNull(6) ? json() : parseOr(query.columnText(6), json())},
-                   {"result", std::move(result)}});
+    std::string state = result.value("state", query.columnInt(4) != 0 ? "applied" : "rejected");
+    out.push_back({query.columnInt(0), std::move(state), query.columnOptionalInt(1), query.columnText(2),
+                   query.columnInt(3), query.columnInt(4) != 0,
+                   query.columnIsNull(5) ? std::nullopt : std::optional<double>(query.columnDouble(5)),
+                   query.columnIsNull(6) ? json() : parseOr(query.columnText(6), json()), std::move(result)});
   }
   query.reset();
   return out;
 }
 
-json listEvents(Database& db, const std::optional<std::string>& serial, int64_t limit) {
+std::vector<EventRow> listEvents(Database& db, const std::optional<std::string>& serial, int64_t limit) {
   auto& query = db.cached(
       "SELECT id, device_serial, kind, detail, t_ns, acked_by, acked_ns FROM events WHERE (?1 IS NULL OR device_serial=?1) "
       "ORDER BY t_ns DESC, id DESC LIMIT ?2");
   query.bind(1, serial).bind(2, limit);
-  json out = json::array();
+  std::vector<EventRow> out;
   while (query.step()) {
-    out.push_back({{"id", query.columnInt(0)},
-                   {"device", query.columnIsNull(1) ? json() : json(query.columnText(1))},
-                   {"kind", query.columnText(2)},
-                   {"detail", parseOr(query.columnText(3), json::object())},
-                   {"t_ns", query.columnInt(4)},
-                   {"acked_by", query.columnIsNull(5) ? json() : json(query.columnText(5))},
-                   {"acked_ns", query.columnIsNull(6) ? json() : json(query.columnInt(6))}});
+    out.push_back({query.columnInt(0), query.columnOptionalText(1), query.columnText(2),
+                   parseOr(query.columnText(3), json::object()), query.columnInt(4), query.columnOptionalText(5),
+                   query.columnOptionalInt(6)});
   }
   query.reset();
   return out;
@@ -276,31 +257,39 @@ int64_t estimateRows(Database& db, int64_t device_id, int64_t from_ns, int64_t t
 }
 }  // namespace
 
-json measurements(Database& db, int64_t device_id, int64_t from_ns, int64_t to_ns, int64_t max_points) {
-  json out{{"from_ns", from_ns}, {"to_ns", to_ns}, {"max_points", max_points}};
-  if (estimateRows(db, device_id, from_ns, to_ns) <= max_points) {
-    json t = json::array(), angle = json::array(), sigma = json::array(), stationary = json::array(),
-         bias = json::array(), status = json::array();
-    auto& query = db.cached(kRawRange);
-    query.bind(1, device_id).bind(2, from_ns).bind(3, to_ns);
-    while (query.step()) {
-      t.push_back(query.columnInt(0));
-      angle.push_back(query.columnDouble(1));
-      sigma.push_back(query.columnDouble(2));
-      stationary.push_back(query.columnInt(3));
-      bias.push_back(query.columnDouble(4));
-      status.push_back(query.columnInt(5));
+bool forEachMeasurement(Database& db, int64_t device_id, int64_t from_ns, int64_t to_ns,
+                        const std::function<bool(const MeasurementRow&)>& row) {
+  auto& query = db.cached(kRawRange);
+  query.bind(1, device_id).bind(2, from_ns).bind(3, to_ns);
+  bool all = true;
+  while (query.step()) {
+    if (!row({query.columnInt(0), query.columnDouble(1), query.columnDouble(2), query.columnInt(3),
+              query.columnDouble(4), query.columnInt(5)})) {
+      all = false;
+      break;
     }
-    query.reset();
-    out["downsampled"] = false;
-    out["bucket_ns"] = 0;
-    out["count"] = t.size();
-    out["t_ns"] = std::move(t);
-    out["angle_rad"] = std::move(angle);
-    out["sigma_rad"] = std::move(sigma);
-    out["stationary"] = std::move(stationary);
-    out["bias_radps"] = std::move(bias);
-    out["status"] = std::move(status);
+  }
+  query.reset();
+  return all;
+}
+
+void ping(Database& db) {
+  auto& query = db.cached("SELECT 1");
+  query.step();
+  query.reset();
+}
+
+Series measurements(Database& db, int64_t device_id, int64_t from_ns, int64_t to_ns, int64_t max_points) {
+  Series out;
+  out.from_ns = from_ns;
+  out.to_ns = to_ns;
+  out.max_points = max_points;
+  if (estimateRows(db, device_id, from_ns, to_ns) <= max_points) {
+    forEachMeasurement(db, device_id, from_ns, to_ns, [&](const MeasurementRow& row) {
+      out.columns.push(row.t_ns, row.angle_rad, row.sigma_rad, row.stationary != 0, row.bias_radps,
+                       static_cast<std::uint16_t>(row.status));
+      return true;
+    });
     return out;
   }
 
@@ -356,7 +345,8 @@ json measurements(Database& db, int64_t device_id, int64_t from_ns, int64_t to_n
       addRaw(end_full, to_ns);
     }
   }
-  json t = json::array(), angle = json::array();
+  auto& t = out.columns.t_ns;
+  auto& angle = out.columns.angle_rad;
   for (const auto& bucket : buckets) {
     if (!bucket.used) continue;
     const bool min_first = bucket.min_t <= bucket.max_t;
@@ -367,12 +357,9 @@ json measurements(Database& db, int64_t device_id, int64_t from_ns, int64_t to_n
       angle.push_back(min_first ? bucket.max_angle : bucket.min_angle);
     }
   }
-  out["downsampled"] = true;
-  out["bucket_ns"] = width;
-  out["origin_ns"] = origin;  // bucket k covers [origin + k*width, origin + (k+1)*width)
-  out["count"] = t.size();
-  out["t_ns"] = std::move(t);
-  out["angle_rad"] = std::move(angle);
+  out.downsampled = true;
+  out.bucket_ns = width;
+  out.origin_ns = origin;
   return out;
 }
 

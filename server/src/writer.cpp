@@ -70,7 +70,7 @@ void Writer::run() {
         if (!not_empty_.wait_until(lock, last_checkpoint + kCheckpointInterval, ready)) {
           lock.unlock();
           try {
-            db_.exec("PRAGMA wal_checkpoint(PASSIVE)");
+            checkpointPassive(db_);
           } catch (const std::exception&) {
             // A full disk fails the checkpoint too; autocheckpoint and the next interval try again.
           }
@@ -97,15 +97,14 @@ void Writer::run() {
     try {
       Transaction transaction(db_);
       for (size_t i = 0; i < jobs.size(); ++i) {
-        db_.exec("SAVEPOINT job");
+        Savepoint savepoint(db_);
         try {
           jobs[i].apply(db_);
-          db_.exec("RELEASE job");
+          savepoint.release();
         } catch (const std::exception& error) {
           errors[i] = error.what();
           if (errors[i].empty()) errors[i] = "unknown error";
-          db_.exec("ROLLBACK TO job");
-          db_.exec("RELEASE job");
+          savepoint.rollback();
         }
       }
       transaction.commit();

@@ -2,6 +2,7 @@
 #include "export_meta.hpp"
 #include "limits.hpp"
 #include "rams/core/types.hpp"
+#include "rest_json.hpp"
 #include "server_fixture.hpp"
 
 namespace rams::server::testing {
@@ -19,7 +20,7 @@ class LimitsTest : public ::testing::Test {
   json events(const std::string& kind) {
     json out = json::array();
     for (const auto& e : store::listEvents(db_, std::string("dev-1"), 100)) {
-      if (e["kind"] == kind) out.push_back(e);
+      if (e.kind == kind) out.push_back(rest::toJson(e));
     }
     return out;
   }

@@ -4,6 +4,7 @@
 #include <set>
 
 #include "rams/server/writer.hpp"
+#include "rest_json.hpp"
 #include "server_fixture.hpp"
 
 namespace rams::server::testing {
@@ -139,14 +140,15 @@ TEST_F(StoreTest, DownsamplingKeepsMinimumAndMaximumOfEveryBucket) {
   for (const auto& [from, to] : ranges) {
     for (const int64_t max_points : {int64_t{200}, int64_t{2000}}) {
       SCOPED_TRACE(std::to_string(from - t0) + ".." + std::to_string(to - t0) + " max " + std::to_string(max_points));
-      checkDownsampled(store::measurements(db_, id, from, to, max_points), samples, from, to, max_points);
+      checkDownsampled(rest::toJson(store::measurements(db_, id, from, to, max_points)), samples, from, to, max_points);
     }
   }
   // Few rows: raw rows with every column.
-  const json raw = store::measurements(db_, id, t0, t0 + 100'000'000, 2000);
-  EXPECT_FALSE(raw["downsampled"].get<bool>());
-  EXPECT_EQ(raw["count"].get<int64_t>(), 100);
-  EXPECT_EQ(raw["sigma_rad"].size(), 100u);
+  const Series raw = store::measurements(db_, id, t0, t0 + 100'000'000, 2000);
+  EXPECT_FALSE(raw.downsampled);
+  EXPECT_EQ(raw.columns.size(), 100u);
+  EXPECT_EQ(raw.columns.sigma_rad.size(), 100u);
+  EXPECT_EQ(rest::toJson(raw)["count"].get<int64_t>(), 100);
 }
 
 TEST_F(StoreTest, RetentionRemovesOldRowsAndTheirSummaries) {
@@ -272,8 +274,8 @@ TEST_F(StoreTest, TokensFromBeforeSaltsStillWorkAndAreListedUnsalted) {
   EXPECT_EQ(found->name, "old");
   const auto list = store::listTokens(db_);
   ASSERT_EQ(list.size(), 2u);
-  EXPECT_FALSE(list[0]["salted"].get<bool>());
-  EXPECT_TRUE(list[1]["salted"].get<bool>());
+  EXPECT_FALSE(list[0].salted);
+  EXPECT_TRUE(list[1].salted);
 }
 
 }  // namespace

@@ -93,4 +93,23 @@ class Transaction {
   bool done_ = false;
 };
 
+// SAVEPOINT inside a transaction: release() keeps what ran since, rollback() undoes it; either ends it.
+class Savepoint {
+ public:
+  explicit Savepoint(Database& db);
+  void release();
+  void rollback();
+
+ private:
+  Database& db_;
+};
+
+// A passive WAL checkpoint: copies what it can into the database file without waiting for readers.
+void checkpointPassive(Database& db);
+
+// SQLite's online backup of the database at source_path into target_path: pages are copied in steps, restarted
+// when the writer changes the source meanwhile, so it is safe while the server runs and yields a consistent
+// snapshot.
+void backupDatabase(const std::string& source_path, const std::string& target_path);
+
 }  // namespace rams::server

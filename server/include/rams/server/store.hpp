@@ -1,10 +1,13 @@
-// The SQLite schema and every statement the server runs against it. Writes happen only on the writer thread
-// (see writer.hpp); reads run on reader connections of their own, so queries never stall ingest (WAL mode).
+// The SQLite schema and every statement the server runs against it (those of limits, alarms and audit in
+// limits.hpp, the connection, transaction and backup calls in sqlite.hpp): no other code holds SQL. Reads return
+// typed rows; the REST answers are made from them (rest_json.hpp). Writes happen only on the writer thread (see
+// writer.hpp); reads run on reader connections of their own, so queries never stall ingest (WAL mode).
 #pragma once
 #include <nlohmann/json.hpp>
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -71,6 +74,84 @@ struct DeviceRow {
   bool invert = false;                         // info.invert
 };
 
+// One row of the commands table; args is the JSON object the command was submitted with.
+struct CommandRow {
+  int64_t id = 0;
+  std::string device, kind;
+  nlohmann::json args = nlohmann::json::object();
+  std::string requested_by;
+  int64_t timeout_ms = 0;
+  std::string state, code, message;  // state: the phase name (proto command_update)
+  int64_t created_ns = 0, updated_ns = 0;
+};
+
+struct TestSurface {
+  std::string device;
+  std::string surface;  // the test's name for it ("" when none)
+};
+
+// One row of the tests table with its surfaces.
+struct TestRow {
+  int64_t id = 0;
+  std::string name, aircraft, operator_name, notes;
+  int64_t start_ns = 0;
+  std::optional<int64_t> stop_ns;  // none while running
+  int64_t created_ns = 0;
+  std::vector<TestSurface> surfaces;  // by device serial
+};
+
+// One row of the calibrations table; result is the stored calibration_result (state, axis, quality, ...).
+struct CalibrationRow {
+  int64_t id = 0;
+  std::string state;  // proposed | applied | rejected | discarded | expired (rows before states: applied/rejected)
+  std::optional<int64_t> command_id;
+  std::string triggered_by;
+  int64_t t_ns = 0;
+  bool ok = false;
+  std::optional<double> quality;  // predicted 1-sigma direction error of the axis, rad
+  nlohmann::json axis;            // null when none
+  nlohmann::json result = nlohmann::json::object();
+};
+
+// One row of the events table; detail is the kind's JSON document (proto/README.md lists the kinds).
+struct EventRow {
+  int64_t id = 0;
+  std::optional<std::string> device;  // none for server-wide events (storage)
+  std::string kind;
+  nlohmann::json detail = nlohmann::json::object();
+  int64_t t_ns = 0;
+  std::optional<std::string> acked_by;
+  std::optional<int64_t> acked_ns;
+};
+
+// One row of the tokens table, without its hash.
+struct TokenRow {
+  int64_t id = 0;
+  std::string name, role;
+  int64_t created_ns = 0;
+  bool revoked = false;
+  bool salted = false;  // made since schema v4 (a salt of its own)
+};
+
+// A device's measurements in a span as store::measurements returns them: every row when there are at most
+// max_points, else min and max of each bucket (only t_ns and angle_rad of columns are filled then).
+struct Series {
+  int64_t from_ns = 0, to_ns = 0, max_points = 0;
+  bool downsampled = false;
+  int64_t bucket_ns = 0;             // 0 when not downsampled
+  std::optional<int64_t> origin_ns;  // when downsampled: bucket k covers [origin + k*width, origin + (k+1)*width)
+  MeasurementColumns columns;
+};
+
+// One stored measurement, for walking a span row by row (CSV export).
+struct MeasurementRow {
+  int64_t t_ns = 0;
+  double angle_rad = 0, sigma_rad = 0;
+  int64_t stationary = 0;
+  double bias_radps = 0;
+  int64_t status = 0;
+};
+
 namespace store {
 
 // ---- writer side ----
@@ -117,7 +198,7 @@ bool releaseDevice(Database& db, const std::string& serial);
 
 // ---- reader side ----
 std::optional<TokenInfo> findToken(Database& db, std::string_view token);
-nlohmann::json listTokens(Database& db);
+std::vector<TokenRow> listTokens(Database& db);
 std::vector<DeviceRow> listDevices(Database& db);
 std::optional<DeviceRow> device(Database& db, const std::string& serial);
 // What the server holds of each device the gateway owns (seq > 0 only), for its welcome: the gateway trims its
@@ -131,16 +212,22 @@ struct TestFilter {
   std::optional<int64_t> from_ns, to_ns;  // tests overlapping this window
   int64_t limit = 100, offset = 0;
 };
-nlohmann::json listTests(Database& db, const TestFilter& filter);
-std::optional<nlohmann::json> test(Database& db, int64_t id);
-std::optional<nlohmann::json> command(Database& db, int64_t id);
-nlohmann::json listCommands(Database& db, const std::optional<std::string>& serial, int64_t limit);
-nlohmann::json listCalibrations(Database& db, const std::string& serial, int64_t limit);
-nlohmann::json listEvents(Database& db, const std::optional<std::string>& serial, int64_t limit);
+std::vector<TestRow> listTests(Database& db, const TestFilter& filter);
+std::optional<TestRow> test(Database& db, int64_t id);
+std::optional<CommandRow> command(Database& db, int64_t id);
+std::vector<CommandRow> listCommands(Database& db, const std::optional<std::string>& serial, int64_t limit);
+std::vector<CalibrationRow> listCalibrations(Database& db, const std::string& serial, int64_t limit);
+std::vector<EventRow> listEvents(Database& db, const std::optional<std::string>& serial, int64_t limit);
 
 // Measurements of one device in [from_ns, to_ns]. When more than max_points rows exist, returns min and max of
 // each time bucket (exact, from the raw rows or the summary tables), at most max_points points in time order.
-nlohmann::json measurements(Database& db, int64_t device_id, int64_t from_ns, int64_t to_ns, int64_t max_points);
+Series measurements(Database& db, int64_t device_id, int64_t from_ns, int64_t to_ns, int64_t max_points);
+// Calls row() for each measurement of the device in [from_ns, to_ns], in time order, until it returns false;
+// returns true when every row was visited. The read ends before it returns.
+bool forEachMeasurement(Database& db, int64_t device_id, int64_t from_ns, int64_t to_ns,
+                        const std::function<bool(const MeasurementRow&)>& row);
+// A trivial read: throws when the database cannot be read at all (GET /healthz).
+void ping(Database& db);
 
 }  // namespace store
 }  // namespace rams::server
