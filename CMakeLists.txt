@@ -29,12 +29,13 @@ find_package(nlohmann_json 3.11 REQUIRED)
 
 if(RAMS_FUZZ)
   add_subdirectory(proto)
+  add_subdirectory(host)  # only rams::host_codec here
   add_subdirectory(tests/fuzz)
   return()
 endif()
 
 find_package(Threads REQUIRED)
-find_package(Boost 1.81 REQUIRED CONFIG)
+find_package(Boost 1.81 REQUIRED CONFIG COMPONENTS program_options)
 find_package(SQLite3 REQUIRED)
 find_package(ZLIB REQUIRED)
 # Brotli has no CMake package on Debian 12, only pkg-config files (libbrotli-dev).
@@ -54,6 +55,7 @@ target_link_libraries(rams_asio INTERFACE Boost::headers OpenSSL::SSL OpenSSL::C
 target_compile_options(rams_asio INTERFACE ${RAMS_ASIO_COMPILE_OPTIONS})
 
 add_subdirectory(proto)
+add_subdirectory(host)  # between proto/ and the programs: device link, translation, logging, options, relay
 add_subdirectory(device)
 add_subdirectory(gateway)
 add_subdirectory(server)

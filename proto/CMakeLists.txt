@@ -1,7 +1,7 @@
 # proto/: the wire protocols. rams::proto is the binary device codec (host and firmware: no heap, no
-# exceptions); rams::proto_host wraps it in host types; proto/json (rams::proto_json) is the framed JSON.
+# exceptions); the host types around it are in host/ (rams::host_codec); proto/json (rams::proto_json) is the framed JSON.
 if(RAMS_FUZZ)
-  # Coverage instrumentation for libFuzzer (tests/fuzz), here and in host/ and json/.
+  # Coverage instrumentation for libFuzzer (tests/fuzz), here and in json/ (host/ does the same).
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined)
 endif()
 
@@ -16,9 +16,6 @@ target_compile_features(rams_proto PUBLIC cxx_std_20)
 rams_project_target(rams_proto)
 
 if(NOT CMAKE_CROSSCOMPILING)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/host/CMakeLists.txt)
-    add_subdirectory(host)
-  endif()
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/json/CMakeLists.txt)
     add_subdirectory(json)
   endif()

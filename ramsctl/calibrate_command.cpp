@@ -9,7 +9,7 @@
 #include <string>
 
 #include "field_common.hpp"
-#include "rams/gateway/device_names.hpp"
+#include "rams/host/device_names.hpp"
 
 namespace rams::ramsctl {
 using namespace std::chrono_literals;
@@ -91,7 +91,7 @@ std::optional<proto::CalibrationResult> calibrateOnce(DeviceSession& session, st
 
 void printResult(const proto::CalibrationResult& result) {
   if (!result.accepted) {
-    std::printf("calibration rejected: %s (%s)\n", gateway::rejectionName(result.reason), proto::describe(result.reason));
+    std::printf("calibration rejected: %s (%s)\n", host::rejectionName(result.reason), proto::describe(result.reason));
     return;
   }
   std::printf("proposed hinge axis v (B)  %s\n", vectorText(result.axis, 5).c_str());

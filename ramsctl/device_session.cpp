@@ -5,9 +5,9 @@
 #include <boost/asio/io_context.hpp>
 #include <csignal>
 
-#include "rams/gateway/device_link.hpp"
-#include "rams/gateway/device_names.hpp"
-#include "rams/gateway/log.hpp"
+#include "rams/host/device_link.hpp"
+#include "rams/host/device_names.hpp"
+#include "rams/host/log.hpp"
 
 namespace rams::ramsctl {
 
@@ -17,9 +17,9 @@ void onSignal(int) { g_interrupted = 1; }
 constexpr auto kSlice = std::chrono::milliseconds(20);  // longest stretch between checks of the signal flag
 }  // namespace
 
-struct DeviceSession::Impl final : gateway::DeviceLinkHandler {
+struct DeviceSession::Impl final : host::DeviceLinkHandler {
   boost::asio::io_context io;
-  std::unique_ptr<gateway::DeviceLink> link;
+  std::unique_ptr<host::DeviceLink> link;
   std::optional<proto::Hello> hello;
   std::uint64_t hellos = 0;
   std::string last_down_reason;
@@ -35,9 +35,9 @@ struct DeviceSession::Impl final : gateway::DeviceLinkHandler {
     answer.result = result;
     awaited.reset();
   }
-  void onLinkUp(gateway::DeviceLink& up) override { up.send(proto::GetInfo{}); }
-  void onLinkDown(gateway::DeviceLink&, const std::string& reason) override { last_down_reason = reason; }
-  void onFrame(gateway::DeviceLink&, const proto::DecodedFrame& frame) override {
+  void onLinkUp(host::DeviceLink& up) override { up.send(proto::GetInfo{}); }
+  void onLinkDown(host::DeviceLink&, const std::string& reason) override { last_down_reason = reason; }
+  void onFrame(host::DeviceLink&, const proto::DecodedFrame& frame) override {
     switch (frame.header.type) {
       case proto::MessageType::hello: {
         proto::Hello decoded;
@@ -66,25 +66,24 @@ struct DeviceSession::Impl final : gateway::DeviceLinkHandler {
 };
 
 DeviceSession::DeviceSession(std::string port) : port_(std::move(port)), impl_(std::make_unique<Impl>()) {
-  gateway::setLogLevel(gateway::LogLevel::warning);  // link transitions only when something goes wrong
   std::signal(SIGINT, onSignal);
   std::signal(SIGTERM, onSignal);
 }
 
 DeviceSession::~DeviceSession() {
   if (impl_->link) {
-    gateway::setLogLevel(gateway::LogLevel::error);  // the link's "down" at stop is ours, not news
+    host::setLogLevel(host::LogLevel::error);  // the link's "down" at stop is ours, not news
     impl_->link->stop();
     impl_->io.run_for(std::chrono::milliseconds(200));  // let the link loop end and queued writes go out
   }
 }
 
 std::string DeviceSession::open(std::chrono::milliseconds timeout) {
-  gateway::DeviceLinkOptions options;
+  host::DeviceLinkOptions options;
   options.path = port_;
   options.retry_min = std::chrono::milliseconds(100);
   options.retry_max = std::chrono::milliseconds(500);
-  impl_->link = std::make_unique<gateway::DeviceLink>(impl_->io, options, *impl_);
+  impl_->link = std::make_unique<host::DeviceLink>(impl_->io, options, *impl_);
   boost::asio::co_spawn(impl_->io, impl_->link->run(), boost::asio::detached);
   if (runUntil(timeout, [&] { return impl_->hello.has_value(); })) return {};
   if (interrupted()) return "interrupted";
@@ -124,7 +123,7 @@ DeviceSession::Answer DeviceSession::command(const proto::DiscardCalibration& m,
 std::string DeviceSession::Answer::describe() const {
   if (!answered) return "no answer from the device";
   if (ok) return "ok";
-  return std::string(gateway::resultName(result)) + ": " + proto::describe(static_cast<proto::ResultCode>(result));
+  return std::string(host::resultName(result)) + ": " + proto::describe(static_cast<proto::ResultCode>(result));
 }
 
 void DeviceSession::onFrame(std::function<void(const proto::DecodedFrame&)> handler) {

@@ -11,7 +11,7 @@
 
 #include "rams/proto/device_messages.hpp"
 #include "rams/proto/frame_codec.hpp"
-#include "rams/proto/host_codec.hpp"
+#include "rams/host/codec.hpp"
 
 namespace rams::ramsctl {
 
@@ -63,7 +63,7 @@ class DeviceSession {
 };
 
 /// Text of a fixed-size text field in a frame (up to the first NUL).
-inline std::string fieldText(const proto::TextField& field) { return proto::host::toString(field); }
+inline std::string fieldText(const proto::TextField& field) { return host::toString(field); }
 /// Device time of sample `offset_us` in a frame, s since the device booted.
 inline double deviceSeconds(const proto::DecodedFrame& frame, std::uint32_t offset_us) {
   return static_cast<double>(frame.header.device_time_us + offset_us) * 1e-6;

@@ -9,7 +9,7 @@
 #include "csv_format.hpp"
 #include "field_common.hpp"
 #include "rams/core/types.hpp"
-#include "rams/gateway/device_names.hpp"
+#include "rams/host/device_names.hpp"
 
 namespace rams::ramsctl {
 using namespace std::chrono_literals;
@@ -231,7 +231,7 @@ int runMonitor(std::span<const std::string_view> arguments) {
     } else if (frame.header.type == proto::MessageType::fault) {
       proto::Fault fault;
       if (proto::decodePayload(frame, fault))
-        std::printf("FAULT %s %s (count %u)\n", gateway::faultName(fault.code), fault.active ? "raised" : "cleared",
+        std::printf("FAULT %s %s (count %u)\n", host::faultName(fault.code), fault.active ? "raised" : "cleared",
                     fault.count);
     } else if (frame.header.type == proto::MessageType::calibration_progress) {
       proto::CalibrationProgress progress;

@@ -1,6 +1,9 @@
 #include "field_common.hpp"
 
 #include <cstdio>
+#include <vector>
+
+#include "rams/host/log.hpp"
 
 namespace rams::ramsctl {
 
@@ -9,14 +12,45 @@ int fail(const std::string& command, const std::string& message, int status) {
   return status;
 }
 
+namespace {
+// Every field command's logging options (the device link logs), as in every host program (rams/host/log.hpp).
+constexpr const char* kLogHelp =
+    "  --log-level LEVEL   debug, info, warn, error (default warn: the link logs only when something goes wrong)\n"
+    "  --log-format FORMAT text or json lines on stderr (default text)\n";
+
+void printHelp(const char* help) {
+  std::fputs(help, stdout);
+  std::fputs(kLogHelp, stdout);
+}
+
+// Sets the logger from --log-level/--log-format; an error sentence, or empty.
+std::string applyLogOptions(const Options& options) {
+  host::setLogLevel(host::LogLevel::warn);
+  if (const auto level = options.value("log-level")) {
+    const auto parsed = host::parseLogLevel(*level);
+    if (!parsed) return "option '--log-level': expected debug, info, warn or error, got '" + std::string(*level) + "'";
+    host::setLogLevel(*parsed);
+  }
+  if (const auto format = options.value("log-format")) {
+    const auto parsed = host::parseLogFormat(*format);
+    if (!parsed) return "option '--log-format': expected text or json, got '" + std::string(*format) + "'";
+    host::setLogFormat(*parsed);
+  }
+  return {};
+}
+}  // namespace
+
 FieldArguments parseField(const char* name, const char* help, std::span<const std::string_view> arguments,
-                          std::span<const OptionSpec> specs) {
+                          std::span<const OptionSpec> command_specs) {
   FieldArguments parsed;
   if (!arguments.empty() && (arguments[0] == "--help" || arguments[0] == "-h")) {
-    std::fputs(help, stdout);
+    printHelp(help);
     parsed.exit_now = exit_ok;
     return parsed;
   }
+  std::vector<OptionSpec> specs(command_specs.begin(), command_specs.end());
+  specs.push_back({"log-level", true});
+  specs.push_back({"log-format", true});
   if (arguments.empty() || arguments[0].substr(0, 2) == "--") {
     parsed.exit_now = fail(name, std::string("the device port comes first, e.g. ramsctl ") + name +
                                      " /dev/ttyACM0 (see ramsctl " + name + " --help)", exit_bad_input);
@@ -27,8 +61,10 @@ FieldArguments parseField(const char* name, const char* help, std::span<const st
   if (!parsed.options->ok()) {
     parsed.exit_now = fail(name, parsed.options->error() + " (see ramsctl " + name + " --help)", exit_bad_input);
   } else if (parsed.options->has("help")) {
-    std::fputs(help, stdout);
+    printHelp(help);
     parsed.exit_now = exit_ok;
+  } else if (const std::string error = applyLogOptions(*parsed.options); !error.empty()) {
+    parsed.exit_now = fail(name, error + " (see ramsctl " + name + " --help)", exit_bad_input);
   }
   return parsed;
 }

@@ -1,47 +1,40 @@
 #include "options.hpp"
 
+#include <boost/program_options/parsers.hpp>
+#include <boost/program_options/value_semantic.hpp>
 #include <charconv>
 #include <cmath>
 
+#include "rams/host/options.hpp"
+
 namespace rams::ramsctl {
 
+namespace po = boost::program_options;
+
 Options::Options(std::span<const std::string_view> arguments, std::span<const OptionSpec> specs) {
-  for (std::size_t i = 0; i < arguments.size(); ++i) {
-    std::string_view argument = arguments[i];
-    if (argument.substr(0, 2) != "--") {
-      error_ = "unexpected argument '" + std::string(argument) + "'";
-      return;
+  po::options_description description;
+  for (const auto& spec : specs) {
+    const std::string name(spec.name);
+    if (spec.takes_value) {
+      description.add_options()(name.c_str(), po::value<std::string>(), "");
+    } else {
+      description.add_options()(name.c_str(), "");
     }
-    argument.remove_prefix(2);
-    std::string_view name = argument;
-    std::optional<std::string_view> inline_value;
-    if (const auto equals = argument.find('='); equals != std::string_view::npos) {
-      name = argument.substr(0, equals);
-      inline_value = argument.substr(equals + 1);
-    }
-    const OptionSpec* spec = nullptr;
-    for (const auto& candidate : specs)
-      if (candidate.name == name) spec = &candidate;
-    if (spec == nullptr) {
-      error_ = "unknown option '--" + std::string(name) + "'";
-      return;
-    }
-    if (!spec->takes_value) {
-      if (inline_value) {
-        error_ = "option '--" + std::string(name) + "' takes no value";
+  }
+  try {
+    const auto parsed = po::command_line_parser(std::vector<std::string>(arguments.begin(), arguments.end()))
+                            .options(description)
+                            .style(host::kLongOptionStyle)
+                            .run();
+    for (const auto& option : parsed.options) {
+      if (option.position_key != -1 || option.string_key.empty()) {
+        error_ = "unexpected argument '" + (option.original_tokens.empty() ? "" : option.original_tokens.front()) + "'";
         return;
       }
-      given_.emplace_back(name, std::string_view{});
-      continue;
+      given_.emplace_back(option.string_key, option.value.empty() ? std::string{} : option.value.front());
     }
-    if (!inline_value) {
-      if (i + 1 >= arguments.size()) {
-        error_ = "option '--" + std::string(name) + "' needs a value";
-        return;
-      }
-      inline_value = arguments[++i];
-    }
-    given_.emplace_back(name, *inline_value);
+  } catch (const po::error& error) {
+    error_ = host::describeOptionError(error);
   }
 }
 

@@ -1,5 +1,6 @@
 #pragma once
-// Minimal `--name value` / `--name=value` / `--flag` parser shared by the subcommands.
+// The subcommands' `--name value` / `--name=value` / `--flag` options, read with Boost.Program_options in the
+// style and error wording of every host program (rams/host/options.hpp); a subcommand reads them in its own order.
 #include <Eigen/Core>
 #include <optional>
 #include <span>
@@ -25,7 +26,7 @@ class Options {
   std::optional<std::string_view> value(std::string_view name) const;
 
  private:
-  std::vector<std::pair<std::string_view, std::string_view>> given_;
+  std::vector<std::pair<std::string, std::string>> given_;
   std::string error_;
 };
 

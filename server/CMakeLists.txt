@@ -10,7 +10,6 @@ add_library(rams_server_lib
   src/export_meta.cpp
   src/writer.cpp
   src/config.cpp
-  src/log.cpp
   src/hub.cpp
   src/api.cpp
   src/static_files.cpp
@@ -31,13 +30,13 @@ target_include_directories(rams_server_lib PUBLIC include PRIVATE src)
 # The default --web-root falls back to web/dist of this checkout (see defaultWebRoot()).
 set_source_files_properties(src/config.cpp PROPERTIES COMPILE_DEFINITIONS RAMS_SERVER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(rams_server_lib PUBLIC
-  rams::proto_json rams::core SQLite::SQLite3 ZLIB::ZLIB PkgConfig::BROTLIENC rams_asio nlohmann_json::nlohmann_json)
+  rams::proto_json rams::host rams::core SQLite::SQLite3 ZLIB::ZLIB PkgConfig::BROTLIENC rams_asio nlohmann_json::nlohmann_json)
 rams_project_target(rams_server_lib)
 
-# --device: the gateway's library (device link, decoding, outbox) in the server process (local_devices.hpp).
-# Apart from rams_server_lib so the tests and benchmarks do not pull in the gateway.
+# --device: the gateway loop of host/ (device link, decoding, outbox) in the server process (local_devices.hpp).
+# Apart from rams_server_lib so the tests and benchmarks do not pull it in.
 add_library(rams_server_local_devices STATIC src/local_devices.cpp)
-target_link_libraries(rams_server_local_devices PUBLIC rams_server_lib rams_gateway_lib)
+target_link_libraries(rams_server_local_devices PUBLIC rams_server_lib rams::host_relay)
 rams_project_target(rams_server_local_devices)
 
 add_executable(rams-server src/main.cpp)

@@ -1,6 +1,6 @@
 # bench/gateway: gateway ingest (decode + outbox commit) and outbox drain rates. `bench/gateway/run <build dir> <results dir>`.
 add_executable(rams-bench-gateway gateway_bench.cpp)
-target_link_libraries(rams-bench-gateway PRIVATE rams_gateway_lib)
+target_link_libraries(rams-bench-gateway PRIVATE rams::host_relay)
 rams_project_target(rams-bench-gateway)
 # Smoke with loose bounds, ~3x below what was measured (CPU time, 4000 frames, loaded 2-core machine):
 # Debug -O0 40000 frames/s and 34000 drained batches/s; ci (ASan+UBSan) 22900 and 6400. Release is faster.

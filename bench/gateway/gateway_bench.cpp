@@ -11,7 +11,7 @@
 
 #include <unistd.h>
 
-#include "rams/gateway/outbox.hpp"
+#include "rams/host/outbox.hpp"
 #include "rams/proto/frame_codec.hpp"
 #include "rams/proto/json/codec.hpp"
 
@@ -56,7 +56,7 @@ int main(int argc, char** argv) {
   const auto dir = std::filesystem::temp_directory_path() / ("rams-bench-gateway-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
-  gateway::Outbox outbox(gateway::OutboxOptions{dir / "outbox.sqlite", 1ull << 32, false,
+  host::Outbox outbox(host::OutboxOptions{dir / "outbox.sqlite", 1ull << 32, false,
                                                 [](const std::string& device, std::uint64_t seq) {
                                                   return proto::json::serialize(proto::json::MeasurementBatch{device, seq, {}});
                                                 }});

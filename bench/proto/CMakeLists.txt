@@ -4,7 +4,7 @@ target_link_libraries(proto_bench_streams PUBLIC rams::proto)
 rams_project_target(proto_bench_streams)
 
 add_executable(rams-bench-proto codec_benchmark.cpp)
-target_link_libraries(rams-bench-proto PRIVATE proto_bench_streams rams::proto_host benchmark::benchmark)
+target_link_libraries(rams-bench-proto PRIVATE proto_bench_streams rams::host_codec benchmark::benchmark)
 rams_project_target(rams-bench-proto)
 
 add_executable(proto_decoder_speed_smoke smoke.cpp)

@@ -2,7 +2,7 @@
 #include <benchmark/benchmark.h>
 
 #include "rams/proto/frame_codec.hpp"
-#include "rams/proto/host_codec.hpp"
+#include "rams/host/codec.hpp"
 #include "streams.hpp"
 
 using namespace rams::proto;
@@ -45,7 +45,7 @@ BENCHMARK(BM_FrameDecoderAndPayload);
 
 void BM_HostStreamDecoder(benchmark::State& state) {
   const std::vector<uint8_t> stream = bench::deviceStream(4096);
-  host::StreamDecoder decoder;
+  rams::host::StreamDecoder decoder;
   size_t frames = 0;
   for (auto _ : state) frames += decoder.feed(stream).size();
   benchmark::DoNotOptimize(frames);

@@ -4,7 +4,7 @@
 #   rams-qemu-test.elf  QEMU test build: samples back to back, algorithm cost on USART2, semihosting
 #                       exit on the reboot command (never flash this one: BKPT faults without a debugger)
 add_library(rams_firmware_startup OBJECT src/startup.cpp)
-target_include_directories(rams_firmware_startup PUBLIC include)
+target_link_libraries(rams_firmware_startup PUBLIC rams::registers)
 rams_project_target(rams_firmware_startup)
 # The C part (calls main(), which ISO C++ may not): the project's warnings minus the C++-only one.
 add_library(rams_firmware_syscalls OBJECT src/syscalls.c)
@@ -21,11 +21,11 @@ function(rams_firmware_image name)
   add_executable(${name} ${I_SOURCES} $<TARGET_OBJECTS:rams_firmware_startup>
                          $<TARGET_OBJECTS:rams_firmware_syscalls>)
   set_target_properties(${name} PROPERTIES SUFFIX ".elf")
-  target_include_directories(${name} PRIVATE include ${CMAKE_CURRENT_SOURCE_DIR}/../board/include)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/device/board/include)
   # One version for the hello and the USB bcdDevice, from project(VERSION).
   target_compile_definitions(${name} PRIVATE RAMS_FIRMWARE_VERSION="${PROJECT_VERSION}" ${I_DEFINITIONS})
   target_compile_options(${name} PRIVATE -O2)
-  target_link_libraries(${name} PRIVATE rams::app ${I_LIBS} m)
+  target_link_libraries(${name} PRIVATE rams::app rams::registers ${I_LIBS} m)
   target_link_options(${name} PRIVATE -T${I_LINKER_SCRIPT} -L${CMAKE_CURRENT_SOURCE_DIR}/linker
                       -Wl,-Map=$<TARGET_FILE_DIR:${name}>/${name}.map)
   set_property(TARGET ${name} APPEND PROPERTY LINK_DEPENDS ${I_LINKER_SCRIPT}
@@ -45,11 +45,12 @@ rams_firmware_image(rams-f411
           ${board_dir}/stm32f411/usb_otg_fs.cpp ${board_dir}/stm32f4/usart_link.cpp
   LIBS rams::usb DEFINITIONS RAMS_SERIAL_NUMBER="RAMS-0001" $<$<BOOL:${RAMS_F411_USART_LINK}>:RAMS_F411_USART_LINK>)
 
-set(qemu_sources src/main.cpp ${board_dir}/qemu-netduinoplus2/board.cpp ${board_dir}/stm32f4/usart_link.cpp)
+# The QEMU board layer feeds simulated sensors, so it lives with the simulator (device/sim/).
+set(qemu_sources src/main.cpp ${PROJECT_SOURCE_DIR}/device/sim/qemu-netduinoplus2/board.cpp ${board_dir}/stm32f4/usart_link.cpp)
 rams_firmware_image(rams-qemu
   LINKER_SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/linker/qemu-netduinoplus2.ld
-  SOURCES ${qemu_sources} LIBS rams::sim rams::drivers_models DEFINITIONS RAMS_SERIAL_NUMBER="RAMS-QEMU-0001")
+  SOURCES ${qemu_sources} LIBS rams::sim_feed DEFINITIONS RAMS_SERIAL_NUMBER="RAMS-QEMU-0001")
 rams_firmware_image(rams-qemu-test
   LINKER_SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/linker/qemu-netduinoplus2.ld
-  SOURCES ${qemu_sources} LIBS rams::sim rams::drivers_models
+  SOURCES ${qemu_sources} LIBS rams::sim_feed
   DEFINITIONS RAMS_SERIAL_NUMBER="RAMS-QEMU-TEST" RAMS_FREE_RUNNING RAMS_SEMIHOSTING)

@@ -1,4 +1,6 @@
-# rams::sim: the IMU-on-a-hinge simulator (header-only; host and Cortex-M4F).
+# rams::sim: the IMU-on-a-hinge simulator (header-only; host and Cortex-M4F). Its glue to the chip models is in
+# feed/ (rams::sim_feed, added by device/CMakeLists.txt after drivers/), the QEMU board layer that runs it in
+# qemu-netduinoplus2/, the host simulated device in device/.
 add_library(rams_sim INTERFACE)
 add_library(rams::sim ALIAS rams_sim)
 target_include_directories(rams_sim INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -9,23 +9,24 @@
 #include <boost/asio/steady_timer.hpp>
 #include <optional>
 
-#include "rams/gateway/config.hpp"
-#include "rams/gateway/gateway.hpp"
-#include "rams/gateway/log.hpp"
+#include "rams/gateway/options.hpp"
 #include "rams/gateway/status_server.hpp"
+#include "rams/host/gateway.hpp"
+#include "rams/host/log.hpp"
 
 int main(int argc, char** argv) {
   using namespace rams::gateway;
-  GatewayConfig config;
-  bool help = false;
-  if (auto error = parseConfig(argc, argv, config, help)) {
-    std::fprintf(stderr, "rams-gateway: %s\n", error->c_str());
+  using namespace rams::host;
+  const auto options = parseOptions(argc, argv);
+  if (!options) {
+    std::fprintf(stderr, "rams-gateway: %s\n", options.error().c_str());
     return 2;
   }
-  if (help) {
-    std::fputs(kOptionHelp, stdout);
+  if (options->help) {
+    std::fputs(optionHelp().c_str(), stdout);
     return 0;
   }
+  const GatewayConfig& config = options->config;
   std::signal(SIGPIPE, SIG_IGN);
   // A file size limit (ulimit -f) must show up as a failed outbox write, counted as a drop, not kill the gateway.
   std::signal(SIGXFSZ, SIG_IGN);

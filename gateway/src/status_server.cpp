@@ -8,7 +8,7 @@
 #include <boost/beast/http.hpp>
 #include <stdexcept>
 
-#include "rams/gateway/log.hpp"
+#include "rams/host/log.hpp"
 
 namespace rams::gateway {
 
@@ -57,7 +57,7 @@ void StatusServer::stop() {
 }
 
 asio::awaitable<void> StatusServer::run() {
-  logInfo("status", "serving /status and /metrics on port " + std::to_string(port()));
+  host::logInfo("status", "serving /status and /metrics on port " + std::to_string(port()));
   while (acceptor_.is_open()) {
     auto [error, socket] = co_await acceptor_.async_accept(kNoThrow);
     if (error) {

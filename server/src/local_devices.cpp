@@ -6,7 +6,7 @@
 #include <optional>
 #include <thread>
 
-#include "rams/gateway/gateway.hpp"
+#include "rams/host/gateway.hpp"
 #include "rams/server/log.hpp"
 #include "rams/server/store.hpp"
 
@@ -21,7 +21,7 @@ struct LocalDevices::Impl {
   ServerConfig config;
   std::string token;
   boost::asio::io_context io;
-  std::optional<gateway::Gateway> gateway;
+  std::optional<host::Gateway> gateway;
   std::thread thread;
   bool stopped = false;
 };
@@ -44,7 +44,7 @@ LocalDevices::~LocalDevices() { stop(); }
 
 void LocalDevices::start(uint16_t server_port) {
   const auto& config = impl_->config;
-  gateway::GatewayConfig local;
+  host::GatewayConfig local;
   local.gateway_id = kTokenName;
   local.token = impl_->token;
   // The server listens on listen_address; loopback of the same family reaches it.

@@ -1,6 +1,7 @@
 // rams-server --device PATH (repeatable): a laptop plugged straight into sensors runs the whole dashboard on its
-// embedded SQLite. The gateway's own code (rams::gateway::Gateway over rams::gateway::DeviceLink: decoding, UTC
-// mapping, durable outbox, command routing and timeouts) runs in this process on a thread of its own and streams
+// embedded SQLite. The gateway loop of host/ (rams::host::Gateway, the code rams-gateway runs, over
+// rams::host::DeviceLink: decoding, UTC mapping, durable outbox, command routing and timeouts) runs in this
+// process on a thread of its own, logging through the server's logger in its format, and streams
 // into this server's /ws/gateway over loopback, so a local device behaves exactly like a remote one: same acks,
 // exactly-once storage, commands, live data.
 #pragma once

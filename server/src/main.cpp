@@ -125,6 +125,8 @@ Server* g_server = nullptr;
 
 int serve(const std::vector<std::string>& args) {
   const ServerConfig config = parseServeArguments(args);
+  setLogLevel(config.log_level);  // before the server opens, so LocalDevices logs in the chosen format too
+  setLogFormat(config.log_format);
   // A file size limit (ulimit -f) must show up as a failed write, which ingest reports and retries, not kill the
   // server with SIGXFSZ.
   std::signal(SIGXFSZ, SIG_IGN);

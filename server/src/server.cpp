@@ -121,6 +121,7 @@ Context::~Context() {
 struct Server::Impl {
   explicit Impl(ServerConfig config) : context(std::move(config)), acceptor(context.io), retention(context.io), stale(context.io) {
     setLogLevel(context.config.log_level);
+    setLogFormat(context.config.log_format);
     const auto address = net::ip::make_address(context.config.listen_address);
     const net::ip::tcp::endpoint endpoint(address, context.config.port);
     acceptor.open(endpoint.protocol());

@@ -13,7 +13,7 @@ STATUS_AWAITING_STOP = 1 << 10
 STATUS_STEP = 1 << 11
 SPEED = 10             # device time runs 10 x: 600 s of it in about 60 s
 DEVICE_SECONDS = 600
-STOPS_DEG = (0, 40, -40, 15, 60, -25, 25)  # the ground test (device/board/include/rams/board/ground_test.hpp)
+STOPS_DEG = (0, 40, -40, 15, 60, -25, 25)  # the ground test (device/sim/feed/include/rams/sim/ground_test.hpp)
 
 
 async def test():

@@ -193,7 +193,7 @@ TEST(CalibrationTransaction, GivenAxesAtVxZero_WhenTenSeedsCalibrateOnTheGroundT
     for (uint64_t seed = 1; seed <= 10; ++seed) {
       sim::Mounting mounting;
       mounting.axis_in_body = {vx, 0.70710678, 0.70710678};
-      auto rig = std::make_unique<DeviceRig>(board::groundTestProfile(), mounting, seed);
+      auto rig = std::make_unique<DeviceRig>(sim::groundTestProfile(), mounting, seed);
       rig->boot();
       ASSERT_TRUE(rig->calibrate()) << "vx " << vx << " seed " << seed;
       // The first stop after 30 s of device time that is 5 degrees or more from the zero, 0.3 s into it.

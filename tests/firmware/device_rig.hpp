@@ -8,8 +8,8 @@
 
 #include "fake_flash.hpp"
 #include "rams/app/application.hpp"
-#include "rams/board/ground_test.hpp"
-#include "rams/board/sensor_feed.hpp"
+#include "rams/sim/ground_test.hpp"
+#include "rams/sim/sensor_feed.hpp"
 
 namespace rams::test {
 
@@ -139,7 +139,7 @@ struct DeviceRig {
   RecordingLink link;
   drivers::models::SimulatedSpiBus bus;
   FakeFlash flash;
-  board::SensorFeed feed{bus, board::groundTestProfile()};
+  sim::SensorFeed feed{bus, sim::groundTestProfile()};
   std::optional<app::Application> application;
   std::optional<app::SampleScheduler> scheduler;
   app::DataReadyPoller data_ready;

@@ -8,8 +8,8 @@
 #include "fake_flash.hpp"
 #include "fake_usb_host.hpp"
 #include "rams/app/application.hpp"
-#include "rams/board/ground_test.hpp"
-#include "rams/board/sensor_feed.hpp"
+#include "rams/sim/ground_test.hpp"
+#include "rams/sim/sensor_feed.hpp"
 #include "rams/usb/cdc_acm.hpp"
 
 namespace rams::test {
@@ -218,7 +218,7 @@ TEST(UsbCdc, ApplicationFramesRoundTripThroughTheLink) {
   ManualPlatform platform;
   drivers::models::SimulatedSpiBus bus;
   FakeFlash flash;
-  board::SensorFeed feed{bus, board::groundTestProfile()};
+  sim::SensorFeed feed{bus, sim::groundTestProfile()};
   app::Application application(platform, port.cdc, bus, flash, app::DeviceIdentity{"RAMS-USB-TEST", "0.1.0"});
   application.boot();
 

@@ -37,6 +37,6 @@ function(rams_fuzzer)
   set_tests_properties(${F_NAME} PROPERTIES FIXTURES_REQUIRED ${F_NAME}_corpus LABELS fuzz TIMEOUT ${timeout})
 endfunction()
 
-rams_fuzzer(NAME frame_decoder_fuzzer SOURCES frame_decoder_fuzzer.cpp LIBS rams::proto_host
+rams_fuzzer(NAME frame_decoder_fuzzer SOURCES frame_decoder_fuzzer.cpp LIBS rams::host_codec
             CORPUS ${PROJECT_SOURCE_DIR}/proto/vectors/frames HEX_CORPUS)
 rams_fuzzer(NAME json_message_fuzzer SOURCES json_message_fuzzer.cpp LIBS rams::proto_json CORPUS ${PROJECT_SOURCE_DIR}/proto/vectors/json)

@@ -7,7 +7,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "rams/proto/host_codec.hpp"
+#include "rams/host/codec.hpp"
 
 namespace {
 
@@ -43,13 +43,13 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     const size_t n = chunk < size - at ? chunk : size - at;
     decoder.feed(data + at, n, [&](const DecodedFrame& frame) {
       ++delivered;
-      const host::Frame decoded = host::toFrame(frame);  // throws (= crash) if the decoder let a bad payload by
-      const std::vector<uint8_t> again = host::encodeFrame(decoded.header, decoded.message);
-      host::StreamDecoder check;
-      const std::vector<host::Frame> round = check.feed(again);
+      const rams::host::Frame decoded = rams::host::toFrame(frame);  // throws (= crash) if the decoder let a bad payload by
+      const std::vector<uint8_t> again = rams::host::encodeFrame(decoded.header, decoded.message);
+      rams::host::StreamDecoder check;
+      const std::vector<rams::host::Frame> round = check.feed(again);
       require(round.size() == 1);
       require(round[0].message == decoded.message);
-      require(host::encodeFrame(round[0].header, round[0].message) == again);
+      require(rams::host::encodeFrame(round[0].header, round[0].message) == again);
     });
   }
 

@@ -1,4 +1,4 @@
-#include "rams/gateway/config.hpp"
+#include "rams/gateway/options.hpp"
 
 #include <gtest/gtest.h>
 
@@ -8,14 +8,17 @@
 namespace rams::gateway {
 namespace {
 
-std::optional<std::string> parse(std::vector<const char*> args, GatewayConfig& config) {
+// The error sentence, or nullopt with `config` set.
+std::optional<std::string> parse(std::vector<const char*> args, host::GatewayConfig& config) {
   args.insert(args.begin(), "rams-gateway");
-  bool help = false;
-  return parseConfig(static_cast<int>(args.size()), args.data(), config, help);
+  auto parsed = parseOptions(static_cast<int>(args.size()), args.data());
+  if (!parsed) return parsed.error();
+  config = parsed->config;
+  return std::nullopt;
 }
 
 TEST(GatewayConfig, FlagsInBothFormsAndRepeatedDevices) {
-  GatewayConfig config;
+  host::GatewayConfig config;
   const auto error = parse({"--server", "ws://127.0.0.1:9000/gateway", "--token=abc", "--device", "/dev/ttyACM0",
                             "--device=tcp:127.0.0.1:4000", "--outbox_max_bytes", "2048", "--ack_timeout=1500"},
                            config);
@@ -33,7 +36,7 @@ TEST(GatewayConfig, FileThenFlagsOverride) {
     std::ofstream out(path);
     out << "# comment\nserver = wss://example.org/gw\ntoken=from-file  # trailing comment\ndevice=/dev/a\n";
   }
-  GatewayConfig config;
+  host::GatewayConfig config;
   const std::string config_arg = "--config=" + path.string();
   const auto error = parse({config_arg.c_str(), "--token", "from-flag"}, config);
   std::filesystem::remove(path);
@@ -44,7 +47,7 @@ TEST(GatewayConfig, FileThenFlagsOverride) {
 }
 
 TEST(GatewayConfig, BadValuesAreNamed) {
-  GatewayConfig config;
+  host::GatewayConfig config;
   auto error = parse({"--write_timeout", "soon"}, config);
   ASSERT_TRUE(error);
   EXPECT_NE(error->find("write_timeout"), std::string::npos);
@@ -54,7 +57,7 @@ TEST(GatewayConfig, BadValuesAreNamed) {
   error = parse({"--colour", "red"}, config);
   ASSERT_TRUE(error);
   EXPECT_NE(error->find("colour"), std::string::npos);
-  GatewayConfig fresh;
+  host::GatewayConfig fresh;
   error = parse({"--server", "ws://127.0.0.1:1/"}, fresh);
   ASSERT_TRUE(error);
   EXPECT_NE(error->find("token"), std::string::npos);
@@ -65,8 +68,8 @@ TEST(GatewayConfig, HelpMentionsEveryOption) {
                           "baud", "outbox", "outbox_max_bytes", "outbox_sync", "status_listen", "inflight_batches",
                           "max_batch_measurements", "connect_timeout", "handshake_timeout", "write_timeout",
                           "idle_timeout", "ack_timeout", "reconnect_min", "reconnect_max", "device_retry_min",
-                          "device_retry_max", "command_timeout", "status_interval"}) {
-    EXPECT_NE(std::string(kOptionHelp).find(std::string("--") + key + " "), std::string::npos) << key;
+                          "device_retry_max", "command_timeout", "status_interval", "log-level", "log-format"}) {
+    EXPECT_NE(optionHelp().find(std::string("--") + key + " "), std::string::npos) << key;
   }
 }
 

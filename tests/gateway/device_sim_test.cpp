@@ -15,7 +15,7 @@
 #include "rams/proto/device_messages.hpp"
 #include "test_directory.hpp"
 
-namespace rams::gateway::test {
+namespace rams::host::test {
 namespace {
 
 using namespace std::chrono_literals;
@@ -280,4 +280,4 @@ TEST_F(DeviceSim, ExactCountsIntoTheRealServerThroughItsRestart) {
 #endif
 
 }  // namespace
-}  // namespace rams::gateway::test
+}  // namespace rams::host::test

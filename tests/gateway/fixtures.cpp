@@ -33,7 +33,7 @@
 #include "rams/proto/frame_codec.hpp"
 #include "rams/proto/json/codec.hpp"
 
-namespace rams::gateway::test {
+namespace rams::host::test {
 
 namespace asio = boost::asio;
 namespace beast = boost::beast;
@@ -503,4 +503,4 @@ unsigned short freePort() {
   return ntohs(address.sin_port);
 }
 
-}  // namespace rams::gateway::test
+}  // namespace rams::host::test

@@ -19,7 +19,7 @@
 #include "rams/proto/device_messages.hpp"
 #include "rams/proto/json/messages.hpp"
 
-namespace rams::gateway::test {
+namespace rams::host::test {
 
 /// Polls `condition` until true or the timeout passes.
 bool waitUntil(const std::function<bool()>& condition, std::chrono::milliseconds timeout);
@@ -133,4 +133,4 @@ std::string httpGet(unsigned short port, const std::string& path);
 /// A currently free loopback TCP port.
 unsigned short freePort();
 
-}  // namespace rams::gateway::test
+}  // namespace rams::host::test

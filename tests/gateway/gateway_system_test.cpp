@@ -15,7 +15,7 @@
 #include "fixtures.hpp"
 #include "rams/proto/frame_codec.hpp"
 
-namespace rams::gateway::test {
+namespace rams::host::test {
 namespace {
 
 using namespace std::chrono_literals;
@@ -424,4 +424,4 @@ TEST_F(GatewaySystem, TcpByteStreamDevice) {
 }
 
 }  // namespace
-}  // namespace rams::gateway::test
+}  // namespace rams::host::test

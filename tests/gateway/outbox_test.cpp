@@ -1,4 +1,4 @@
-#include "rams/gateway/outbox.hpp"
+#include "rams/host/outbox.hpp"
 
 #include <gtest/gtest.h>
 
@@ -9,7 +9,7 @@
 
 #include "test_directory.hpp"
 
-namespace rams::gateway {
+namespace rams::host {
 namespace {
 
 class OutboxTest : public ::testing::Test {
@@ -251,4 +251,4 @@ TEST_F(OutboxTest, TheClockOfTheLastAppendSurvivesARestart) {
 }
 
 }  // namespace
-}  // namespace rams::gateway
+}  // namespace rams::host

@@ -6,7 +6,7 @@
 #include <filesystem>
 #include <string>
 
-namespace rams::gateway::test {
+namespace rams::host::test {
 
 inline std::filesystem::path freshTestDirectory(const std::string& prefix) {
   const auto directory = std::filesystem::temp_directory_path() /
@@ -17,4 +17,4 @@ inline std::filesystem::path freshTestDirectory(const std::string& prefix) {
   return directory;
 }
 
-}  // namespace rams::gateway::test
+}  // namespace rams::host::test

@@ -1,4 +1,4 @@
-#include "rams/gateway/time_mapper.hpp"
+#include "rams/host/time_mapper.hpp"
 
 #include <gtest/gtest.h>
 
@@ -6,7 +6,7 @@
 #include <random>
 #include <vector>
 
-namespace rams::gateway {
+namespace rams::host {
 namespace {
 
 constexpr std::int64_t kEpochNs = 1'800'000'000'000'000'000;
@@ -174,4 +174,4 @@ TEST(TimeMapper, ARestartedGatewayContinuesFromTheStoredMapping) {
 }
 
 }  // namespace
-}  // namespace rams::gateway
+}  // namespace rams::host

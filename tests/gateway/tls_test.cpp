@@ -22,7 +22,7 @@
 #include "fixtures.hpp"
 #include "rams/proto/json/codec.hpp"
 
-namespace rams::gateway::test {
+namespace rams::host::test {
 namespace {
 
 using namespace std::chrono_literals;
@@ -149,4 +149,4 @@ TEST(GatewayTls, VerifiedWssSessionDeliversAndAnUnknownCaIsRefused) {
 }
 
 }  // namespace
-}  // namespace rams::gateway::test
+}  // namespace rams::host::test

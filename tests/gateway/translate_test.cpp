@@ -3,10 +3,10 @@
 
 #include <cstring>
 
-#include "rams/gateway/translate.hpp"
+#include "rams/host/translate.hpp"
 #include "rams/proto/json/codec.hpp"
 
-namespace rams::gateway {
+namespace rams::host {
 namespace {
 
 namespace json = proto::json;
@@ -179,4 +179,4 @@ TEST(Translate, AngleStepFaultSaysHowBigTheStepWasInDegrees) {
 }
 
 }  // namespace
-}  // namespace rams::gateway
+}  // namespace rams::host

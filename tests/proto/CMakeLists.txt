@@ -1,11 +1,11 @@
-# Tests of the binary device codec (rams::proto, rams::proto_host) against proto/vectors/frames.
+# Tests of the binary device codec (rams::proto, rams::host_codec) against proto/vectors/frames.
 set(frame_vectors ${PROJECT_SOURCE_DIR}/proto/vectors/frames)
 if(NOT EXISTS ${frame_vectors})
   set(frame_vectors ${CMAKE_CURRENT_SOURCE_DIR}/../../proto/vectors/frames)
 endif()
 
 add_library(proto_golden_cases STATIC golden_cases.cpp)
-target_link_libraries(proto_golden_cases PUBLIC rams::proto_host)
+target_link_libraries(proto_golden_cases PUBLIC rams::host_codec)
 target_compile_definitions(proto_golden_cases PUBLIC RAMS_FRAME_VECTOR_DIR="${frame_vectors}")
 rams_project_target(proto_golden_cases)
 

@@ -14,10 +14,10 @@ FrameHeader header(uint16_t sequence, uint64_t device_time_us) {
   return h;
 }
 
-host::Message hello() {
+rams::host::Message hello() {
   Hello m;
-  m.serial_number = host::toTextField("RAMS-000123");
-  m.firmware_version = host::toTextField("0.1.0");
+  m.serial_number = rams::host::toTextField("RAMS-000123");
+  m.firmware_version = rams::host::toTextField("0.1.0");
   m.accel_chip_id = 0xED;
   m.gyro_chip_id = 0x0F;
   m.flags = hello_flags::axis_valid | hello_flags::zero_valid;
@@ -30,21 +30,21 @@ host::Message hello() {
   return m;
 }
 
-host::Message measurement() {
-  host::Measurement m;
+rams::host::Message measurement() {
+  rams::host::Measurement m;
   m.samples.push_back({0, 0.5f, 0.0001f, -0.0002f, 0x0003, kMeasurementStationary});
   m.samples.push_back({10000, -3.1f, 0.00015f, 0.0001f, 0x0013, 0});
   return m;
 }
 
-host::Message rawImu() {
-  host::RawImu m;
+rams::host::Message rawImu() {
+  rams::host::RawImu m;
   m.samples.push_back({0, {0.1f, -0.2f, 9.81f}, {0.001f, -0.002f, 0.5f}});
   m.samples.push_back({1000, {0.11f, -0.21f, 9.8f}, {0.0f, 0.0f, -0.5f}});
   return m;
 }
 
-host::Message calibrationResult() {
+rams::host::Message calibrationResult() {
   CalibrationResult m;
   m.accepted = 1;
   m.reason = CalibrationRejectionCode::none;
@@ -62,7 +62,7 @@ host::Message calibrationResult() {
   return m;
 }
 
-host::Message calibrationRejected() {
+rams::host::Message calibrationRejected() {
   CalibrationResult m;
   m.accepted = 0;
   m.reason = CalibrationRejectionCode::positions_too_close;
@@ -73,7 +73,7 @@ host::Message calibrationRejected() {
   return m;
 }
 
-host::Message setConfig() {
+rams::host::Message setConfig() {
   SetConfig m;
   m.fields = config_fields::output_rate | config_fields::raw_streaming | config_fields::stationary_rate_threshold;
   m.output_rate_hz = 50.0f;
@@ -82,7 +82,7 @@ host::Message setConfig() {
   return m;
 }
 
-host::Message setConfigInvert() {
+rams::host::Message setConfigInvert() {
   SetConfig m;
   m.fields = config_fields::invert;
   m.invert = 1;

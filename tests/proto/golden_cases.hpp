@@ -6,14 +6,14 @@
 #include <vector>
 
 #include "hex_text.hpp"
-#include "rams/proto/host_codec.hpp"
+#include "rams/host/codec.hpp"
 
 namespace rams::proto::golden {
 
 struct GoldenCase {
   std::string name;          // file name without .hex
   FrameHeader header;
-  host::Message message;
+  rams::host::Message message;
   std::string fields;        // human description written as comments into the file
 };
 

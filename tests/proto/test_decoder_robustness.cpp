@@ -4,21 +4,21 @@
 
 #include <random>
 
-#include "rams/proto/host_codec.hpp"
+#include "rams/host/codec.hpp"
 
 using namespace rams::proto;
 
 namespace {
 
-std::vector<uint8_t> frameOf(const host::Message& message, uint16_t sequence = 1) {
+std::vector<uint8_t> frameOf(const rams::host::Message& message, uint16_t sequence = 1) {
   FrameHeader header;
   header.sequence = sequence;
   header.device_time_us = 1000u * sequence;
-  return host::encodeFrame(header, message);
+  return rams::host::encodeFrame(header, message);
 }
 
-host::Measurement sampleBatch() {
-  host::Measurement m;
+rams::host::Measurement sampleBatch() {
+  rams::host::Measurement m;
   for (uint32_t i = 0; i < 4; ++i) m.samples.push_back({i * 10000, 0.25f * i, 1e-4f, 0, 1, 0});
   return m;
 }
@@ -38,12 +38,12 @@ std::vector<uint8_t> customFrame(uint8_t version, uint8_t type, const std::vecto
 }
 
 struct Collected {
-  std::vector<host::Frame> frames;
+  std::vector<rams::host::Frame> frames;
   DecoderStats stats;
 };
 
 Collected decodeAll(const std::vector<uint8_t>& stream, size_t chunk = 0) {
-  host::StreamDecoder decoder;
+  rams::host::StreamDecoder decoder;
   Collected out;
   if (chunk == 0) chunk = stream.size() ? stream.size() : 1;
   for (size_t at = 0; at < stream.size(); at += chunk) {
@@ -97,7 +97,7 @@ TEST(Decoder, RandomGarbageNeverYieldsFrames) {
 }
 
 TEST(Decoder, EverySingleBitFlipInTheFrameIsCaughtByTheCrc) {
-  host::Measurement m = sampleBatch();
+  rams::host::Measurement m = sampleBatch();
   FrameHeader header;
   header.sequence = 9;
   uint8_t payload[kMaxPayloadSize];
@@ -251,7 +251,7 @@ TEST(Decoder, StatisticsAreExact) {
 
 TEST(Decoder, ResetDropsThePartialFrame) {
   const std::vector<uint8_t> frame = frameOf(Ping{5});
-  host::StreamDecoder decoder;
+  rams::host::StreamDecoder decoder;
   decoder.feed(std::span(frame).first(6));
   decoder.reset();
   const auto frames = decoder.feed(frame);
@@ -262,8 +262,8 @@ TEST(Decoder, ResetDropsThePartialFrame) {
 // A v2 sender appends fields at the end of the payload and of each batch element; a v1 decoder keeps working.
 TEST(Versioning, NewerSenderWithLongerPayloadsIsUnderstood) {
   std::vector<uint8_t> payload = {2, 23};  // count 2, element size 23 (19 known + 4 new bytes)
-  const host::Measurement expected = [] {
-    host::Measurement m;
+  const rams::host::Measurement expected = [] {
+    rams::host::Measurement m;
     m.samples.push_back({100, 0.5f, 0.01f, 0.002f, 0x0102, 1});
     m.samples.push_back({200, -0.5f, 0.02f, -0.002f, 0x0304, 0});
     return m;
@@ -283,7 +283,7 @@ TEST(Versioning, NewerSenderWithLongerPayloadsIsUnderstood) {
   const Collected got = decodeAll(stream);
   ASSERT_EQ(got.frames.size(), 2u);
   EXPECT_EQ(got.frames[0].header.version, 2);
-  EXPECT_TRUE(got.frames[0].message == host::Message(expected));
+  EXPECT_TRUE(got.frames[0].message == rams::host::Message(expected));
   EXPECT_EQ(std::get<Ping>(got.frames[1].message).nonce, 0x01020304u);
 }
 

@@ -54,19 +54,19 @@ class GoldenVector : public ::testing::TestWithParam<GoldenCase> {};
 
 TEST_P(GoldenVector, EncoderProducesTheFile) {
   const GoldenCase& golden = GetParam();
-  EXPECT_EQ(host::encodeFrame(golden.header, golden.message), readVector(golden.name));
+  EXPECT_EQ(rams::host::encodeFrame(golden.header, golden.message), readVector(golden.name));
 }
 
 TEST_P(GoldenVector, DecoderReproducesTheStruct) {
   const GoldenCase& golden = GetParam();
   const std::vector<uint8_t> bytes = readVector(golden.name);
-  host::StreamDecoder decoder;
-  const std::vector<host::Frame> frames = decoder.feed(bytes);
+  rams::host::StreamDecoder decoder;
+  const std::vector<rams::host::Frame> frames = decoder.feed(bytes);
   ASSERT_EQ(frames.size(), 1u);
   EXPECT_EQ(frames[0].header.version, kProtocolVersion);
   EXPECT_EQ(frames[0].header.sequence, golden.header.sequence);
   EXPECT_EQ(frames[0].header.device_time_us, golden.header.device_time_us);
-  EXPECT_EQ(frames[0].header.type, host::typeOf(golden.message));
+  EXPECT_EQ(frames[0].header.type, rams::host::typeOf(golden.message));
   EXPECT_TRUE(frames[0].message == golden.message);
   EXPECT_EQ(decoder.stats().frames, 1u);
   EXPECT_EQ(decoder.stats().dropped_bytes, 0u);
@@ -86,7 +86,7 @@ TEST_P(GoldenVector, IndependentFramingCheck) {
   raw.resize(raw.size() - 4);
   EXPECT_EQ(referenceCrc32c(raw), crc);
   EXPECT_EQ(raw[0], 1);
-  EXPECT_EQ(raw[1], static_cast<uint8_t>(host::typeOf(golden.message)));
+  EXPECT_EQ(raw[1], static_cast<uint8_t>(rams::host::typeOf(golden.message)));
   EXPECT_EQ(raw[2] | raw[3] << 8, golden.header.sequence);
 }
 
@@ -95,7 +95,7 @@ INSTANTIATE_TEST_SUITE_P(Frames, GoldenVector, ::testing::ValuesIn(golden::golde
 
 TEST(GoldenVectors, EveryMessageTypeHasOne) {
   std::set<MessageType> covered;
-  for (const GoldenCase& golden : golden::goldenCases()) covered.insert(host::typeOf(golden.message));
+  for (const GoldenCase& golden : golden::goldenCases()) covered.insert(rams::host::typeOf(golden.message));
   for (unsigned type = 0; type < 256; ++type) {
     if (isKnownMessageType(static_cast<uint8_t>(type))) {
       EXPECT_TRUE(covered.count(static_cast<MessageType>(type))) << messageTypeName(static_cast<MessageType>(type));

@@ -6,7 +6,7 @@
 #include <limits>
 #include <random>
 
-#include "rams/proto/host_codec.hpp"
+#include "rams/host/codec.hpp"
 
 using namespace rams::proto;
 
@@ -16,7 +16,7 @@ class RandomMessages {
  public:
   explicit RandomMessages(uint32_t seed) : rng_(seed) {}
 
-  host::Message make(MessageType type) {
+  rams::host::Message make(MessageType type) {
     switch (type) {
       case MessageType::hello: {
         Hello m;
@@ -34,13 +34,13 @@ class RandomMessages {
         return m;
       }
       case MessageType::measurement: {
-        host::Measurement m;
+        rams::host::Measurement m;
         m.samples.resize(count(kMaxMeasurementSamples));
         for (auto& s : m.samples) s = {u32(), real(), real(), real(), u16(), u8()};
         return m;
       }
       case MessageType::raw_imu: {
-        host::RawImu m;
+        rams::host::RawImu m;
         m.samples.resize(count(kMaxRawImuSamples));
         for (auto& s : m.samples) s = {u32(), vec(), vec()};
         return m;
@@ -124,10 +124,10 @@ std::vector<MessageType> allTypes() {
   return types;
 }
 
-bool bitwiseEqual(const host::Message& a, const host::Message& b) {
+bool bitwiseEqual(const rams::host::Message& a, const rams::host::Message& b) {
   // Floats compared as values would call -0 == +0 equal; the wire must keep the exact bits.
-  const auto ha = host::encodeFrame(FrameHeader{}, a);
-  const auto hb = host::encodeFrame(FrameHeader{}, b);
+  const auto ha = rams::host::encodeFrame(FrameHeader{}, a);
+  const auto hb = rams::host::encodeFrame(FrameHeader{}, b);
   return ha == hb;
 }
 
@@ -140,10 +140,10 @@ TEST(RoundTrip, EveryTypeManyRandomMessages) {
   for (int round = 0; round < 200; ++round) {
     for (MessageType type : types) {
       const FrameHeader header = random.header();
-      const host::Message message = random.make(type);
-      const std::vector<uint8_t> bytes = host::encodeFrame(header, message);
+      const rams::host::Message message = random.make(type);
+      const std::vector<uint8_t> bytes = rams::host::encodeFrame(header, message);
       ASSERT_LE(bytes.size(), kMaxFrameSize);
-      host::StreamDecoder decoder;
+      rams::host::StreamDecoder decoder;
       const auto frames = decoder.feed(bytes);
       ASSERT_EQ(frames.size(), 1u) << messageTypeName(type) << " round " << round;
       EXPECT_EQ(frames[0].header.type, type);
@@ -214,7 +214,7 @@ TEST(RoundTrip, EncoderRespectsCapacityExactly) {
 TEST(RoundTrip, HeaderTypeComesFromTheMessage) {
   FrameHeader header;
   header.type = MessageType::reboot;
-  const auto frames = host::StreamDecoder().feed(host::encodeFrame(header, Ping{1}));
+  const auto frames = rams::host::StreamDecoder().feed(rams::host::encodeFrame(header, Ping{1}));
   ASSERT_EQ(frames.size(), 1u);
   EXPECT_EQ(frames[0].header.type, MessageType::ping);
 }

@@ -12,7 +12,7 @@ int main(int argc, char** argv) {
   }
   using namespace rams::proto;
   for (const golden::GoldenCase& golden : golden::goldenCases()) {
-    const std::vector<uint8_t> bytes = host::encodeFrame(golden.header, golden.message);
+    const std::vector<uint8_t> bytes = rams::host::encodeFrame(golden.header, golden.message);
     std::ofstream(golden::vectorPath(golden.name)) << golden::formatHex(bytes, golden);
     std::cout << "wrote " << golden::vectorPath(golden.name) << " (" << bytes.size() << " bytes)\n";
   }

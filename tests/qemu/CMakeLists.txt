@@ -31,7 +31,6 @@ rams_firmware_image(rams-qemu-data-ready-test
   SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/data_ready_test.cpp ${PROJECT_SOURCE_DIR}/device/board/stm32f411/data_ready.cpp
           ${PROJECT_SOURCE_DIR}/device/board/stm32f4/usart_link.cpp
   DEFINITIONS RAMS_SEMIHOSTING)
-target_include_directories(rams-qemu-data-ready-test PRIVATE ${PROJECT_SOURCE_DIR}/device/firmware/include)
 # rams_firmware_image() takes its linker folder from the calling directory: point it at the firmware's.
 target_link_options(rams-qemu-data-ready-test PRIVATE -L${PROJECT_SOURCE_DIR}/device/firmware/linker)
 set_property(TARGET rams-qemu-data-ready-test PROPERTY LINK_DEPENDS

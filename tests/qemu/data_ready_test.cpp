@@ -10,7 +10,7 @@
 
 #include "../../device/board/stm32f4/usart_link.hpp"
 #include "../../device/board/stm32f411/data_ready.hpp"
-#include "rams/firmware/semihosting.hpp"
+#include "rams/registers/semihosting.hpp"
 
 extern "C" void EXTI0_IRQHandler();
 extern "C" void EXTI1_IRQHandler();
@@ -22,13 +22,13 @@ using app::DataReadySensor;
 board::stm32f411::DataReadyLines g_lines;
 board::Timer2 g_timer;
 
-void pend(unsigned irq) { firmware::reg(0xE000E200 + 4 * (irq / 32)) = 1u << (irq % 32); }
+void pend(unsigned irq) { registers::reg(0xE000E200 + 4 * (irq / 32)) = 1u << (irq % 32); }
 
 constexpr int kPeriods = 300;
 constexpr int kAccelStopFrom = 100, kAccelStopTo = 150;  // periods without accelerometer edges
 constexpr uint64_t kAccelOffsetUs = 300;                   // accelerometer edge 300 µs after the gyro's
 
-[[noreturn]] void finish(uint32_t status) { firmware::semihostingExit(status); }
+[[noreturn]] void finish(uint32_t status) { registers::semihostingExit(status); }
 }  // namespace
 
 extern "C" void EXTI0_IRQHandler() { g_lines.onEdge(DataReadySensor::gyro, board::stm32f411::kGyroInt3Pin); }
@@ -38,9 +38,9 @@ int main() {
   g_timer.start(999, 1);  // QEMU's TIM2 counts 1 per ns: /1000 = the F411's 1 MHz
   g_lines.start();
   // The table the core uses (VTOR; 0 = flash aliased at address 0): entries 16 + IRQ number.
-  const uint32_t table = firmware::scb::vtor();
-  if (firmware::reg(table + 4 * (16 + firmware::exti::irq_exti0)) != reinterpret_cast<uint32_t>(&EXTI0_IRQHandler) ||
-      firmware::reg(table + 4 * (16 + firmware::exti::irq_exti1)) != reinterpret_cast<uint32_t>(&EXTI1_IRQHandler))
+  const uint32_t table = registers::scb::vtor();
+  if (registers::reg(table + 4 * (16 + registers::exti::irq_exti0)) != reinterpret_cast<uint32_t>(&EXTI0_IRQHandler) ||
+      registers::reg(table + 4 * (16 + registers::exti::irq_exti1)) != reinterpret_cast<uint32_t>(&EXTI1_IRQHandler))
     finish(2);
 
   app::SampleScheduler scheduler;
@@ -55,11 +55,11 @@ int main() {
     // The main loop's work between edges: drain, ask the scheduler, sample.
     for (uint64_t now_us = g_timer.nowMicroseconds(); now_us < edge_us + 950; now_us = g_timer.nowMicroseconds()) {
       if (!gyro_pended && now_us >= edge_us) {
-        pend(firmware::exti::irq_exti0);
+        pend(registers::exti::irq_exti0);
         gyro_pended = true;
       }
       if (accel_on && !accel_pended && now_us >= edge_us + kAccelOffsetUs) {
-        pend(firmware::exti::irq_exti1);
+        pend(registers::exti::irq_exti1);
         accel_pended = true;
       }
       g_lines.drain(scheduler, now_us);

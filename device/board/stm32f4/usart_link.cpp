@@ -1,7 +1,7 @@
 #include "usart_link.hpp"
 
 namespace rams::board {
-using namespace firmware;
+using namespace registers;
 
 void UsartLink::start(uint32_t clock_hz, uint32_t baud, bool receive_interrupt) {
   port_.brr() = (clock_hz + baud / 2) / baud;  // oversampling by 16: BRR = f / baud

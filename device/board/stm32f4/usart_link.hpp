@@ -3,13 +3,13 @@
 #pragma once
 #include "rams/app/byte_ring.hpp"
 #include "rams/app/platform.hpp"
-#include "rams/firmware/registers.hpp"
+#include "rams/registers/stm32f4.hpp"
 
 namespace rams::board {
 
 class UsartLink final : public app::ByteLink {
  public:
-  explicit UsartLink(firmware::usart::Port port) : port_(port) {}
+  explicit UsartLink(registers::usart::Port port) : port_(port) {}
   // 8N1 at `baud` from a peripheral clock of `clock_hz`; enables the receive interrupt when asked.
   void start(uint32_t clock_hz, uint32_t baud, bool receive_interrupt);
   size_t write(const uint8_t* data, size_t size) override { return transmit_.write(data, size); }
@@ -20,7 +20,7 @@ class UsartLink final : public app::ByteLink {
   uint32_t overruns() const { return overruns_; }
 
  private:
-  firmware::usart::Port port_;
+  registers::usart::Port port_;
   app::ByteRing<4096> transmit_;
   app::ByteRing<512> receive_;
   volatile uint32_t overruns_ = 0;
@@ -31,7 +31,7 @@ class UsartLink final : public app::ByteLink {
 class Timer2 {
  public:
   void start(uint32_t prescaler, uint32_t ticks_per_microsecond);
-  uint32_t count() const { return firmware::tim2::cnt(); }
+  uint32_t count() const { return registers::tim2::cnt(); }
   uint64_t nowMicroseconds();
 
  private:

@@ -11,7 +11,7 @@
 #include "../stm32f4/usart_link.hpp"
 #include "data_ready.hpp"
 #include "rams/board/board.hpp"
-#include "rams/firmware/registers.hpp"
+#include "rams/registers/stm32f4.hpp"
 #include "rams/usb/cdc_acm.hpp"
 #include "usb_otg_fs.hpp"
 
@@ -23,7 +23,7 @@ extern "C" uint8_t _settings_slot0[], _settings_slot1[];
 
 namespace rams::board {
 namespace {
-using namespace firmware;
+using namespace registers;
 constexpr uint32_t kWaitLimit = 1000000;  // polls before a hardware flag counts as stuck
 
 template <class Condition>

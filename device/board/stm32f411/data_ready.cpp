@@ -4,7 +4,7 @@
 namespace rams::board::stm32f411 {
 
 void DataReadyLines::start() {
-  using namespace firmware;
+  using namespace registers;
   rcc::apb2enr() = rcc::apb2enr() | rcc::apb2_syscfg;
   const unsigned pins[] = {kGyroInt3Pin, kAccelDrdyPin};
   for (unsigned pin : pins) {
@@ -24,7 +24,7 @@ void DataReadyLines::start() {
 }
 
 void DataReadyLines::drain(app::SampleScheduler& scheduler, uint64_t now_us) {
-  queue_.drainInto(scheduler, now_us, firmware::tim2::cnt(), 1);
+  queue_.drainInto(scheduler, now_us, registers::tim2::cnt(), 1);
 }
 
 }  // namespace rams::board::stm32f411

@@ -19,7 +19,7 @@
 
 #include "rams/app/data_ready_queue.hpp"
 #include "rams/app/sample_scheduler.hpp"
-#include "rams/firmware/registers.hpp"
+#include "rams/registers/stm32f4.hpp"
 
 namespace rams::board::stm32f411 {
 
@@ -33,8 +33,8 @@ class DataReadyLines {
   void start();
   // Interrupt side: one edge on `line` (inline: the TIM2 latch is the first thing the handler does).
   void onEdge(app::DataReadySensor sensor, unsigned line) {
-    const uint32_t count = firmware::tim2::cnt();
-    firmware::exti::pr() = 1u << line;
+    const uint32_t count = registers::tim2::cnt();
+    registers::exti::pr() = 1u << line;
     queue_.push(sensor, count);
   }
   // Main-loop side: the edges since the last call into `scheduler` (bounded work).

@@ -1,11 +1,11 @@
 #include "usb_otg_fs.hpp"
 
-#include "rams/firmware/otg_fs_registers.hpp"
-#include "rams/firmware/registers.hpp"
+#include "rams/registers/otg_fs.hpp"
+#include "rams/registers/stm32f4.hpp"
 
 namespace rams::board {
 namespace {
-using namespace firmware;
+using namespace registers;
 
 constexpr uint32_t kRxFifoWords = 128, kEp0TxWords = 32, kEp1TxWords = 128, kEp2TxWords = 16, kEp3TxWords = 16;
 static_assert(kRxFifoWords + kEp0TxWords + kEp1TxWords + kEp2TxWords + kEp3TxWords <= 320, "OTG_FS has 1.25 KB");

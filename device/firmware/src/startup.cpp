@@ -3,7 +3,7 @@
 // before the C++ constructors and main().
 #include <cstdint>
 
-#include "rams/firmware/registers.hpp"
+#include "rams/registers/stm32f4.hpp"
 
 extern "C" {
 extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _estack;
@@ -45,9 +45,9 @@ constexpr VectorTable makeTable() {
                     {}};
   for (auto& entry : table.external) entry = Default_Handler;
   // Positions as in RM0383 table 37 (the F405's are the same): EXTI0 6, EXTI1 7, USART1 37, OTG_FS 67.
-  table.external[rams::firmware::exti::irq_exti0] = EXTI0_IRQHandler;
-  table.external[rams::firmware::exti::irq_exti1] = EXTI1_IRQHandler;
-  table.external[rams::firmware::usart::irq_usart1] = USART1_IRQHandler;
+  table.external[rams::registers::exti::irq_exti0] = EXTI0_IRQHandler;
+  table.external[rams::registers::exti::irq_exti1] = EXTI1_IRQHandler;
+  table.external[rams::registers::usart::irq_usart1] = USART1_IRQHandler;
   table.external[67] = OTG_FS_IRQHandler;
   return table;
 }
@@ -57,7 +57,7 @@ __attribute__((section(".isr_vector"), used)) const VectorTable g_vector_table =
 
 extern "C" __attribute__((noreturn)) void Reset_Handler() {
   // CP10/CP11 full access, then barriers so that the next instruction sees the FPU enabled.
-  rams::firmware::scb::cpacr() = rams::firmware::scb::cpacr() | rams::firmware::scb::cpacr_cp10_cp11_full;
+  rams::registers::scb::cpacr() = rams::registers::scb::cpacr() | rams::registers::scb::cpacr_cp10_cp11_full;
   asm volatile("dsb\n isb" ::: "memory");
   for (uint32_t *source = &_sidata, *destination = &_sdata; destination < &_edata;) *destination++ = *source++;
   for (uint32_t* destination = &_sbss; destination < &_ebss;) *destination++ = 0;

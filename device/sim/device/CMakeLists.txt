@@ -1,7 +1,6 @@
 # rams-device-sim: the firmware's application on the host with simulated sensors (see --help).
 add_executable(rams-device-sim main.cpp host_link.cpp)
-target_include_directories(rams-device-sim PRIVATE ${PROJECT_SOURCE_DIR}/device/board/include)
 # The hello's firmware version, as in the firmware images (device/firmware/CMakeLists.txt).
 target_compile_definitions(rams-device-sim PRIVATE RAMS_FIRMWARE_VERSION="${PROJECT_VERSION}")
-target_link_libraries(rams-device-sim PRIVATE rams::app rams::sim rams::drivers_models)
+target_link_libraries(rams-device-sim PRIVATE rams::app rams::sim_feed)
 rams_project_target(rams-device-sim)

@@ -18,8 +18,8 @@
 
 #include "host_link.hpp"
 #include "rams/app/application.hpp"
-#include "rams/board/ground_test.hpp"
-#include "rams/board/sensor_feed.hpp"
+#include "rams/sim/ground_test.hpp"
+#include "rams/sim/sensor_feed.hpp"
 #include "rams/sim/motion_profile.hpp"
 
 namespace {
@@ -188,8 +188,8 @@ std::string parse(int argc, char** argv, Options& options) {
 sim::MotionProfile profileFor(const Options& options) {
   sim::MotionProfile profile = options.scenario == "section5"   ? sim::MotionProfile::section5()
                                : options.scenario == "section7" ? sim::MotionProfile::section7()
-                               : options.scenario == "close-stops" ? board::closeStopsProfile(options.hold)
-                                                                : board::groundTestProfile(options.hold);
+                               : options.scenario == "close-stops" ? sim::closeStopsProfile(options.hold)
+                                                                : sim::groundTestProfile(options.hold);
   profile.loop = options.loop;
   return profile;
 }
@@ -239,7 +239,7 @@ int main(int argc, char** argv) {
   sim::Mounting mounting;
   mounting.axis_in_body = options.axis;
   mounting.axis_elevation = options.elevation_deg * sim::degree;
-  board::SensorFeed feed(bus, profileFor(options), mounting, options.seed);
+  sim::SensorFeed feed(bus, profileFor(options), mounting, options.seed);
   HostPlatform platform;
   const app::DeviceIdentity identity{options.serial.c_str(), RAMS_FIRMWARE_VERSION};
   std::optional<app::Application> application;

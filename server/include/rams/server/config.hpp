@@ -1,9 +1,12 @@
-// Everything an operator can set, from a JSON config file (--config) and/or command-line flags (flags win).
+// Everything an operator can set, from a JSON config file (--config) and/or command-line flags (flags win),
+// read by the host options layer (rams/host/options.hpp).
 #pragma once
 #include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
+
+#include "rams/host/log.hpp"
 
 namespace rams::server {
 
@@ -69,6 +72,7 @@ struct ServerConfig {
   // non-loopback address; any other Host is refused (400), which stops DNS rebinding. Empty: IPs and localhost.
   std::vector<std::string> allowed_hosts;
   std::string log_level = "info";          // debug, info, warn, error
+  host::LogFormat log_format = host::LogFormat::json;  // --log-format: JSON lines unless text is asked for
   // Local devices read in this process (serial port, pty or tcp:HOST:PORT; --device, repeatable): see
   // local_devices.hpp. Empty = none.
   std::vector<std::string> devices;

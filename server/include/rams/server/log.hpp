@@ -1,16 +1,14 @@
-// Structured logs: one JSON object per line on stderr, {"t": UTC ISO time, "level", "event", ...fields}.
+// The server logs through the host logger (rams/host/log.hpp): structured records, JSON lines by default
+// (--log-format), the same module and formats as every other host program.
 #pragma once
-#include <nlohmann/json.hpp>
-
-#include <cstdint>
-#include <string>
+#include "rams/host/log.hpp"
 
 namespace rams::server {
 
-enum class LogLevel { debug = 0, info = 1, warn = 2, error = 3 };
-void setLogLevel(const std::string& level);
-void log(LogLevel level, const std::string& event, nlohmann::json fields = nlohmann::json::object());
-
-int64_t nowNs();  // UTC nanoseconds
+using host::log;
+using host::LogLevel;
+using host::nowNs;
+using host::setLogFormat;
+using host::setLogLevel;
 
 }  // namespace rams::server

@@ -1,0 +1,30 @@
+#pragma once
+// Binary device messages <-> JSON protocol messages: what the gateway relays up and the commands it encodes down.
+// Pure functions (no I/O), so that every field's translation is tested on its own (tests/gateway/translate_test).
+#include <cstdint>
+#include <string>
+#include <variant>
+
+#include "rams/proto/device_messages.hpp"
+#include "rams/proto/json/messages.hpp"
+
+namespace rams::host {
+
+/// The hello's fields as device_hello (device = its serial, t_ns = when the gateway received it).
+proto::json::DeviceHello helloToJson(const proto::Hello& hello, std::int64_t t_ns);
+
+/// A calibration result as calibration_result, without device, command_id and t_ns (the caller's). A state this
+/// gateway does not name is never reported as applied: a fit with an axis is at most a proposal.
+proto::json::CalibrationResult calibrationResultToJson(const proto::CalibrationResult& result);
+
+/// The sentence stored with a fault event (degrees where a person reads an angle).
+std::string faultMessage(const proto::Fault& fault);
+
+using DeviceCommand = std::variant<proto::StartCalibration, proto::CancelCalibration, proto::SetZero, proto::SetAxis,
+                                   proto::SetConfig, proto::Reboot, proto::AcceptCalibration, proto::DiscardCalibration>;
+
+/// The binary command for a JSON command, or a sentence naming the bad argument. Commands from the server are a
+/// REST user's: zero and accept_calibration carry ZeroSource remote.
+std::variant<std::string, DeviceCommand> encodeCommand(const proto::json::Command& command);
+
+}  // namespace rams::host

@@ -1,0 +1,271 @@
+#include "rams/host/uplink.hpp"
+
+#include <boost/asio/as_tuple.hpp>
+#include <boost/asio/use_awaitable.hpp>
+
+#include "rams/host/log.hpp"
+#include "rams/proto/json/codec.hpp"
+
+namespace rams::host {
+
+namespace asio = boost::asio;
+namespace json = proto::json;
+
+namespace {
+constexpr auto kNoThrow = asio::as_tuple(asio::use_awaitable);
+constexpr const char* kLog = "uplink";
+}  // namespace
+
+const char* name(UplinkState state) {
+  switch (state) {
+    case UplinkState::disconnected: return "disconnected";
+    case UplinkState::connecting: return "connecting";
+    case UplinkState::connected: return "connected";
+  }
+  return "?";
+}
+
+Uplink::Uplink(asio::io_context& io, UplinkOptions options, Outbox& outbox, UplinkHandler& handler)
+    : io_(io),
+      options_(std::move(options)),
+      outbox_(outbox),
+      handler_(handler),
+      backoff_(options_.reconnect_min, options_.reconnect_max),
+      wake_(io),
+      retry_timer_(io) {}
+
+std::optional<Uplink::ServerAddress> Uplink::parseUrl(const std::string& url) {
+  ServerAddress parsed;
+  std::string rest;
+  if (url.rfind("ws://", 0) == 0) {
+    rest = url.substr(5);
+  } else if (url.rfind("wss://", 0) == 0) {
+    parsed.tls = true;
+    rest = url.substr(6);
+  } else {
+    return std::nullopt;
+  }
+  const auto slash = rest.find('/');
+  std::string authority = rest.substr(0, slash);
+  parsed.target = slash == std::string::npos ? "/" : rest.substr(slash);
+  parsed.port = parsed.tls ? "443" : "80";
+  if (!authority.empty() && authority.front() == '[') {  // [IPv6]:port
+    const auto close = authority.find(']');
+    if (close == std::string::npos) return std::nullopt;
+    parsed.host = authority.substr(1, close - 1);
+    if (close + 1 < authority.size() && authority[close + 1] == ':') parsed.port = authority.substr(close + 2);
+  } else if (const auto colon = authority.rfind(':'); colon != std::string::npos) {
+    parsed.host = authority.substr(0, colon);
+    parsed.port = authority.substr(colon + 1);
+  } else {
+    parsed.host = authority;
+  }
+  if (parsed.host.empty() || parsed.port.empty()) return std::nullopt;
+  return parsed;
+}
+
+std::uint64_t Uplink::lastAckSeq(const std::string& device) const {
+  const auto found = last_ack_seq_.find(device);
+  return found == last_ack_seq_.end() ? 0 : found->second;
+}
+
+void Uplink::sendControl(std::string text, bool durable_across_reconnect) {
+  if (control_.size() >= options_.max_control_messages) {
+    control_.pop_front();
+    ++control_dropped_;
+  }
+  control_.push_back(Control{std::move(text), durable_across_reconnect});
+  notify();
+}
+
+void Uplink::notify() { wake_.cancel(); }
+
+void Uplink::stop() {
+  stopped_ = true;
+  retry_timer_.cancel();
+  wake_.cancel();
+}
+
+void Uplink::endSession(const std::string& reason) {
+  if (!session_over_) {
+    session_over_ = true;
+    session_reason_ = reason;
+  }
+  wake_.cancel();
+}
+
+void Uplink::acknowledge(const std::string& device, std::uint64_t seq) {
+  try {
+    outbox_.acknowledge(device, seq);
+  } catch (const std::exception& error) {
+    // The rows stay (a later ack deletes them, a resend is a duplicate the server ignores); the upload goes on.
+    logWarning(kLog, "outbox: acknowledged batches of " + device + " not deleted yet: " + error.what());
+  }
+  auto& last = last_ack_seq_[device];
+  last = std::max(last, seq);
+  last_ack_utc_ns_ = nowNs();
+  auto& flight = flights_[device];
+  while (!flight.unacked.empty() && flight.unacked.front().first <= seq) flight.unacked.pop_front();
+  notify();  // the in-flight window has room again
+}
+
+void Uplink::handleMessage(const std::string& text) {
+  auto parsed = json::parseMessage(text);
+  if (const auto* error = std::get_if<json::ParseError>(&parsed)) {
+    logWarning(kLog, "ignoring bad message from server: " + error->message);
+    return;
+  }
+  const auto& message = std::get<json::Message>(parsed);
+  if (const auto* ack = std::get_if<json::Ack>(&message)) {
+    const auto& flight = flights_[ack->device];
+    if (ack->seq > flight.sent_seq) {
+      logWarning(kLog, "server acknowledged " + ack->device + " seq " + std::to_string(ack->seq) +
+                           " beyond the last sent (" + std::to_string(flight.sent_seq) + "); clamped");
+    }
+    const std::uint64_t seq = std::min(ack->seq, flight.sent_seq);
+    if (seq > 0) acknowledge(ack->device, seq);
+    if (storage_refused_) {
+      storage_refused_ = false;
+      backoff_.succeeded();
+    }
+  } else if (const auto* command = std::get_if<json::Command>(&message)) {
+    handler_.onCommand(*command);
+  } else if (const auto* error = std::get_if<json::Error>(&message)) {
+    logWarning(kLog, std::string("server error ") + json::name(error->code) + ": " + error->message +
+                         (error->ref.empty() ? "" : " (ref " + error->ref + ")"));
+    if (error->code == json::ErrorCode::unauthorized || error->code == json::ErrorCode::unsupported_version) {
+      endSession(std::string("server refused the gateway: ") + json::name(error->code) + ": " + error->message);
+    } else if (error->field == "seq") {
+      // A batch was not stored (the server's disk, or it followed one that was not): the server acknowledges
+      // nothing past it, so everything after the last ack goes again, in order, on a new connection.
+      storage_refused_ = true;
+      endSession(std::string("server did not store a batch: ") + error->message);
+    }
+  } else if (const auto* welcome = std::get_if<json::Welcome>(&message)) {
+    if (welcomed_) return;
+    welcomed_ = true;
+    for (const auto& committed : welcome->committed) {
+      // Never trust a committed seq past what this gateway ever assigned: that would delete unsent rows.
+      const std::uint64_t seq = std::min(committed.seq, outbox_.lastSeq(committed.device));
+      if (seq > 0) acknowledge(committed.device, seq);
+    }
+    state_ = UplinkState::connected;
+    ++connects_;
+    if (!storage_refused_) backoff_.succeeded();
+    logInfo(kLog, "connected to " + options_.url + " as " + options_.gateway_id + "; outbox holds " +
+                      std::to_string(outbox_.storedMeasurements()) + " measurements in " +
+                      std::to_string(outbox_.storedBatches()) + " batches");
+    // Whatever was queued for the previous connection and is regenerated on connect goes away.
+    std::erase_if(control_, [](const Control& control) { return !control.durable; });
+    handler_.onUplinkConnected();
+    notify();
+  } else {
+    logWarning(kLog, std::string("ignoring unexpected message type ") + json::typeName(message));
+  }
+}
+
+std::string Uplink::startSession() {
+  welcomed_ = false;
+  welcome_deadline_ = std::chrono::steady_clock::now() + options_.handshake_timeout;
+  flights_.clear();
+  last_event_sent_ = 0;
+  json::GatewayHello hello;
+  hello.gateway_id = options_.gateway_id;
+  hello.token = options_.token;
+  hello.software_version = options_.software_version;
+  return json::serialize(hello);
+}
+
+std::optional<std::string> Uplink::expiredDeadline() const {
+  const auto now = std::chrono::steady_clock::now();
+  if (!welcomed_ && now > welcome_deadline_)
+    return "no welcome from the server within " + std::to_string(options_.handshake_timeout.count()) + " ms";
+  if (writing_ && now - write_started_ > options_.write_timeout)
+    return "write timed out after " + std::to_string(options_.write_timeout.count()) + " ms";
+  for (const auto& [device, flight] : flights_) {
+    if (!flight.unacked.empty() && now - flight.unacked.front().second > options_.ack_timeout) {
+      return "no ack for " + device + " seq " + std::to_string(flight.unacked.front().first) + " within " +
+             std::to_string(options_.ack_timeout.count()) + " ms";
+    }
+  }
+  return std::nullopt;
+}
+
+void Uplink::reportDrops() {
+  std::vector<UnreportedDrop> reported;
+  try {
+    reported = outbox_.reportDrops([](const UnreportedDrop& drop) {
+      json::Event event;
+      event.device = drop.device;
+      event.kind = json::EventKind::measurements_dropped;
+      event.code = "outbox_full";
+      event.count = drop.measurements;
+      event.message = std::to_string(drop.measurements) + " measurements in " + std::to_string(drop.batches) +
+                      " batches dropped unsent: the gateway outbox was full, or its disk";
+      event.t_ns = nowNs();
+      return json::serialize(event);
+    });
+  } catch (const std::exception& error) {
+    // A full disk: the counts stay (in the outbox or in memory) and are reported once it can be written;
+    // sending and acknowledging go on meanwhile.
+    if (!drop_report_failed_) logWarning(kLog, std::string("outbox: drop report not written yet: ") + error.what());
+    drop_report_failed_ = true;
+    return;
+  }
+  drop_report_failed_ = false;
+  for (const auto& drop : reported) {
+    logWarning(kLog, "outbox full: " + std::to_string(drop.measurements) + " measurements of " + drop.device +
+                         " dropped unsent; reporting it to the server");
+  }
+}
+
+asio::awaitable<void> Uplink::resolveAndServe() {
+  const auto address = parseUrl(options_.url);
+  if (!address) {
+    endSession("bad server URL '" + options_.url + "'");
+    co_return;
+  }
+  asio::ip::tcp::resolver resolver(io_);
+  auto [resolve_error, endpoints] = co_await resolver.async_resolve(address->host, address->port, kNoThrow);
+  if (resolve_error) {
+    endSession("resolve " + address->host + ": " + resolve_error.message());
+    co_return;
+  }
+  if (address->tls) {
+    co_await serveTls(endpoints, *address);
+  } else {
+    co_await servePlain(endpoints, *address);
+  }
+}
+
+asio::awaitable<void> Uplink::run() {
+  if (options_.url.rfind("wss://", 0) == 0 && options_.insecure) {
+    logWarning(kLog, "--insecure: the server certificate is NOT verified; anyone on the path can read and inject data");
+  }
+  while (!stopped_) {
+    session_over_ = false;
+    session_reason_.clear();
+    state_ = UplinkState::connecting;
+    try {
+      co_await resolveAndServe();
+    } catch (const std::exception& error) {  // e.g. the outbox failed; the link is dropped and retried
+      endSession(std::string("internal error: ") + error.what());
+    }
+    const bool was_connected = state_ == UplinkState::connected;
+    state_ = UplinkState::disconnected;
+    last_error_ = session_reason_;
+    if (was_connected) {
+      std::erase_if(control_, [](const Control& control) { return !control.durable; });
+      handler_.onUplinkDisconnected(session_reason_);
+    }
+    if (stopped_) break;
+    const auto delay = backoff_.next();
+    logWarning(kLog, (was_connected ? "disconnected: " : "connection failed: ") + session_reason_ + "; retry in " +
+                         std::to_string(delay.count()) + " ms (attempt " + std::to_string(backoff_.attempts()) + ")");
+    retry_timer_.expires_after(delay);
+    co_await retry_timer_.async_wait(kNoThrow);
+  }
+  state_ = UplinkState::disconnected;
+}
+
+}  // namespace rams::host
