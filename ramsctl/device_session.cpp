@@ -6,8 +6,8 @@
 #include <csignal>
 
 #include "rams/host/device_link.hpp"
-#include "rams/host/device_names.hpp"
 #include "rams/host/log.hpp"
+#include "rams/proto/code_names.hpp"
 
 namespace rams::ramsctl {
 
@@ -123,7 +123,7 @@ DeviceSession::Answer DeviceSession::command(const proto::DiscardCalibration& m,
 std::string DeviceSession::Answer::describe() const {
   if (!answered) return "no answer from the device";
   if (ok) return "ok";
-  return std::string(host::resultName(result)) + ": " + proto::describe(static_cast<proto::ResultCode>(result));
+  return std::string(proto::resultName(result)) + ": " + proto::describe(static_cast<proto::ResultCode>(result));
 }
 
 void DeviceSession::onFrame(std::function<void(const proto::DecodedFrame&)> handler) {
