@@ -1,7 +1,7 @@
 # The portable device application (host and target): settings persistence, sensor front end,
 # command handling, output. Built at -O2: Eigen is slow at -Os.
 add_library(rams_app STATIC src/settings_store.cpp src/sensor_front_end.cpp src/sample_scheduler.cpp
-                           src/application.cpp src/calibration_transaction.cpp)
+                           src/application.cpp src/command_handler.cpp src/calibration_transaction.cpp)
 add_library(rams::app ALIAS rams_app)
 target_include_directories(rams_app PUBLIC include)
 target_link_libraries(rams_app PUBLIC rams::proto rams::drivers rams::core)

@@ -23,3 +23,5 @@ rams_gtest(NAME firmware_sample_scheduler_test SOURCES sample_scheduler_test.cpp
 # The USB CDC-ACM device against a fake endpoint layer (enumeration, control requests, bulk flow control).
 rams_gtest(NAME firmware_usb_test SOURCES usb_control_test.cpp usb_cdc_test.cpp
            LIBS rams::usb rams::app rams::sim_feed LABELS firmware)
+# The one rate limit of the counted faults (sample_overrun, output_overrun, angle_step).
+rams_gtest(NAME firmware_rate_limited_fault_test SOURCES rate_limited_fault_test.cpp LIBS rams::app LABELS firmware)

@@ -1,18 +1,14 @@
-// The sample step, output and fault reporting, and the command dispatch (calibration_transaction.cpp holds the
-// calibration's answers). Over 400 lines because handleFrame() checks every command's arguments in one place.
+// The sample step, output batching and fault reporting. The commands are in command_handler.cpp, the
+// calibration's answers in calibration_transaction.cpp.
 #include "rams/app/application.hpp"
 
 #include <cmath>
 #include <new>
 
 #include "rams/app/engine_settings.hpp"
-#include "rams/proto/command_limits.hpp"
 
 namespace rams::app {
 namespace {
-using proto::ResultCode;
-namespace limits = proto::command_limits;
-
 void copyText(proto::TextField& field, const char* text) {
   field.fill('\0');
   for (size_t i = 0; i < field.size() && text[i] != '\0'; ++i) {
@@ -23,13 +19,6 @@ void copyText(proto::TextField& field, const char* text) {
 
 bool finite(float value) { return std::isfinite(value); }
 
-core::AxisEstimate<float> axisFromSettings(const Settings& settings) {
-  core::AxisEstimate<float> axis;
-  axis.v = core::Vector3<float>(settings.axis[0], settings.axis[1], settings.axis[2]);
-  axis.centre = core::Vector3<float>(settings.centre[0], settings.centre[1], settings.centre[2]);
-  axis.centre_estimated = axis.centre.squaredNorm() > 0;
-  return axis;
-}
 }  // namespace
 
 Application::Application(Platform& platform, ByteLink& link, drivers::SpiBus& bus, SettingsFlash& flash,
@@ -130,11 +119,7 @@ void Application::countSkippedTicks() {
   }
   have_last_sample_ = true;
   last_sample_us_ = now_us_;
-  if (skipped_samples_ != reported_skipped_samples_ && now_us_ - last_skip_report_us_ >= 1000000) {
-    last_skip_report_us_ = now_us_;
-    reported_skipped_samples_ = skipped_samples_;
-    sendFault(proto::FaultCode::sample_overrun, true, skipped_samples_, 0);
-  }
+  if (skip_fault_.due(skipped_samples_, now_us_)) sendFault(proto::FaultCode::sample_overrun, true, skipped_samples_, 0);
 }
 
 void Application::saveZeroWhenFinal() {
@@ -244,13 +229,9 @@ void Application::sample(uint64_t now_us) {
   reportCalibration();
   expireProposal();
   reportSteps();
-  addMeasurement(output, now_us_);
-  if (settings_.raw_streaming) addRaw(corrected, now_us_);
-  if (dropped_frames_ != reported_dropped_frames_ && now_us_ - last_overrun_report_us_ >= 1000000) {
-    last_overrun_report_us_ = now_us_;
-    reported_dropped_frames_ = dropped_frames_;
-    sendFault(proto::FaultCode::output_overrun, true, dropped_frames_, 0);
-  }
+  addMeasurement(output);
+  if (settings_.raw_streaming) addRaw(corrected);
+  if (overrun_fault_.due(dropped_frames_, now_us_)) sendFault(proto::FaultCode::output_overrun, true, dropped_frames_, 0);
 }
 
 void Application::sample(const SampleTiming& timing) {
@@ -258,12 +239,12 @@ void Application::sample(const SampleTiming& timing) {
   sample(timing.time_us);
 }
 
-void Application::addMeasurement(const core::AngleOutput<float>& output, uint64_t now_us) {
+void Application::addMeasurement(const core::AngleOutput<float>& output) {
   if (++decimation_counter_ < decimation()) return;
   decimation_counter_ = 0;
-  if (measurement_.count == 0) measurement_time_us_ = now_us;
+  if (measurement_.count == 0) measurement_time_us_ = now_us_;
   proto::MeasurementSample& sample = measurement_.samples[measurement_.count++];
-  sample.time_offset_us = static_cast<uint32_t>(now_us - measurement_time_us_);
+  sample.time_offset_us = static_cast<uint32_t>(now_us_ - measurement_time_us_);
   // Inverted: θ (and the bias along v) are measured about −v; the engine keeps the calibrated sign.
   const float sign = settings_.invert ? -1.0f : 1.0f;
   sample.angle_rad = finite(output.theta) ? sign * output.theta : 0;
@@ -289,10 +270,10 @@ void Application::sendRawBatch() {
   raw_.count = 0;
 }
 
-void Application::addRaw(const CorrectedSample& corrected, uint64_t now_us) {
-  if (raw_.count == 0) raw_time_us_ = now_us;
+void Application::addRaw(const CorrectedSample& corrected) {
+  if (raw_.count == 0) raw_time_us_ = now_us_;
   proto::RawImuSample& sample = raw_.samples[raw_.count++];
-  sample.time_offset_us = static_cast<uint32_t>(now_us - raw_time_us_);
+  sample.time_offset_us = static_cast<uint32_t>(now_us_ - raw_time_us_);
   for (int i = 0; i < 3; ++i) {
     sample.accel[i] = corrected.accel[i];
     sample.gyro[i] = corrected.gyro[i];
@@ -303,201 +284,16 @@ void Application::addRaw(const CorrectedSample& corrected, uint64_t now_us) {
 // Steps are rare and each one matters: the first is reported at once, later ones at most once a second.
 void Application::reportSteps() {
   const uint32_t steps = engine_.steps();
-  if (steps == reported_steps_ || (reported_steps_ != 0 && now_us_ - last_step_report_us_ < 1000000)) return;
-  reported_steps_ = steps;
-  last_step_report_us_ = now_us_;
+  if (!step_fault_.due(steps, now_us_)) return;
   const float microradians = engine_.lastStep() * 1e6f;
   sendFault(proto::FaultCode::angle_step, true, steps,
             microradians >= 4.0e9f ? 0xFFFFFFFFu : static_cast<uint32_t>(microradians));
 }
 
-void Application::poll() {
-  if (reboot_pending_) return;
-  uint8_t chunk[64];
-  // Bounded: at most 8 chunks per call, the rest waits for the next call.
-  for (int round = 0; round < 8; ++round) {
-    const size_t count = link_.read(chunk, sizeof chunk);
-    if (count == 0) break;
-    decoder_.feed(chunk, count, [this](const proto::DecodedFrame& frame) { handleFrame(frame); });
-    if (reboot_pending_) break;
-  }
-}
-
-void Application::ack(const proto::DecodedFrame& frame) {
-  proto::Ack message;
-  message.command_sequence = frame.header.sequence;
-  message.command_type = frame.header.type;
-  send(message, now_us_);
-}
-
-void Application::nack(const proto::DecodedFrame& frame, ResultCode result) {
-  proto::Nack message;
-  message.command_sequence = frame.header.sequence;
-  message.command_type = frame.header.type;
-  message.result = result;
-  send(message, now_us_);
-}
-
-void Application::handleFrame(const proto::DecodedFrame& frame) {
-  using proto::MessageType;
-  switch (frame.header.type) {
-    case MessageType::ping: {
-      proto::Ping ping;
-      if (!proto::decodePayload(frame, ping)) return nack(frame, ResultCode::malformed);
-      ack(frame);
-      proto::Pong pong;
-      pong.nonce = ping.nonce;
-      send(pong, now_us_);
-      return;
-    }
-    case MessageType::get_info:
-      ack(frame);
-      sendHello();
-      return;
-    case MessageType::start_calibration: {
-      proto::StartCalibration command;
-      if (!proto::decodePayload(frame, command)) return nack(frame, ResultCode::malformed);
-      if (!limits::positionsNeededValid(command.positions_needed)) return nack(frame, ResultCode::invalid_argument);
-      if (engine_.calibrationProgress().active) return nack(frame, ResultCode::busy);
-      if (sensors_.accelHealth() != SensorHealth::ok || sensors_.gyroHealth() != SensorHealth::ok)
-        return nack(frame, ResultCode::busy);
-      ack(frame);
-      if (engine_.proposalPending()) discardProposal(proto::CalibrationState::discarded);
-      if (command.positions_needed != 0 &&
-          command.positions_needed != engine_.params().calibration.positions_needed) {
-        // Other thresholds need another engine: it resumes from the stored axis and zero at the next stop.
-        applySettings(command.positions_needed);
-      }
-      engine_.startCalibration();
-      zero_save_pending_ = false;
-      last_progress_ = {};
-      last_progress_us_ = 0;
-      return;
-    }
-    case MessageType::cancel_calibration:
-      // Cancelling while the result waits for an answer is a discard: either way the previous axis stays.
-      if (engine_.proposalPending()) {
-        ack(frame);
-        return discardProposal(proto::CalibrationState::discarded);
-      }
-      if (!engine_.calibrationProgress().active) return nack(frame, ResultCode::invalid_argument);
-      ack(frame);
-      engine_.cancelCalibration();
-      return;
-    case MessageType::accept_calibration:
-      return acceptCalibration(frame);
-    case MessageType::discard_calibration:
-      if (!engine_.proposalPending()) return nack(frame, ResultCode::no_proposal);
-      ack(frame);
-      return discardProposal(proto::CalibrationState::discarded);
-    case MessageType::set_zero: {
-      proto::SetZero command;
-      if (!proto::decodePayload(frame, command)) return nack(frame, ResultCode::malformed);
-      if (!settings_.axis_valid) return nack(frame, ResultCode::not_calibrated);
-      ack(frame);
-      engine_.setZero();
-      zero_save_pending_ = true;
-      pending_zero_source_ = command.source;
-      return;
-    }
-    case MessageType::set_axis: {
-      proto::SetAxis command;
-      if (!proto::decodePayload(frame, command)) return nack(frame, ResultCode::malformed);
-      float norm_squared = 0;
-      for (float component : command.axis) norm_squared += component * component;
-      bool all_finite = true;
-      for (int i = 0; i < 3; ++i) all_finite = all_finite && finite(command.axis[i]) && finite(command.centre[i]);
-      if (!all_finite || std::fabs(std::sqrt(norm_squared) - 1.0f) > static_cast<float>(limits::kAxisUnitTolerance) ||
-          !limits::flagValid(command.invert))
-        return nack(frame, ResultCode::invalid_argument);
-      if (engine_.calibrationProgress().active) return nack(frame, ResultCode::busy);
-      const Settings previous = settings_;
-      settings_.axis_valid = 1;
-      settings_.axis = command.axis;
-      settings_.centre = command.centre;
-      settings_.invert = command.invert;
-      settings_.zero_valid = 0;
-      settings_.zero_source = 0;
-      if (!persist()) {
-        settings_ = previous;
-        return nack(frame, ResultCode::storage_error);
-      }
-      ack(frame);
-      if (engine_.proposalPending()) discardProposal(proto::CalibrationState::discarded);
-      engine_.setAxis(axisFromSettings(settings_));
-      zero_save_pending_ = false;
-      return;
-    }
-    case MessageType::set_config: {
-      proto::SetConfig command;
-      if (!proto::decodePayload(frame, command)) return nack(frame, ResultCode::malformed);
-      namespace fields = proto::config_fields;
-      Settings updated = settings_;
-      if (command.fields & fields::output_rate) {
-        // The protocol's range, and at most this device's sample rate (it decimates, never interpolates).
-        if (!limits::output_rate_hz.contains(command.output_rate_hz) || command.output_rate_hz > kSampleRateHz)
-          return nack(frame, ResultCode::invalid_argument);
-        updated.output_rate_hz = command.output_rate_hz;
-      }
-      if (command.fields & fields::raw_streaming) {
-        if (!limits::flagValid(command.raw_streaming)) return nack(frame, ResultCode::invalid_argument);
-        updated.raw_streaming = command.raw_streaming;
-      }
-      if (command.fields & fields::invert) {
-        if (!limits::flagValid(command.invert)) return nack(frame, ResultCode::invalid_argument);
-        updated.invert = command.invert;
-      }
-      bool engine_changed = false;
-      if (command.fields & fields::stationary_rate_threshold) {
-        if (!limits::stationary_rate_threshold_radps.contains(command.stationary_rate_threshold_radps))
-          return nack(frame, ResultCode::invalid_argument);
-        updated.stationary_rate_threshold_radps = command.stationary_rate_threshold_radps;
-        engine_changed = true;
-      }
-      if (command.fields & fields::stationary_accel_variance) {
-        if (!limits::stationary_accel_variance_m2ps4.contains(command.stationary_accel_variance_m2ps4))
-          return nack(frame, ResultCode::invalid_argument);
-        updated.stationary_accel_variance_m2ps4 = command.stationary_accel_variance_m2ps4;
-        engine_changed = true;
-      }
-      if (command.fields & fields::min_position_separation) {
-        if (!limits::min_position_separation_rad.contains(command.min_position_separation_rad))
-          return nack(frame, ResultCode::invalid_argument);
-        updated.min_position_separation_rad = command.min_position_separation_rad;
-        engine_changed = true;
-      }
-      if (engine_changed && engine_.calibrationProgress().active) return nack(frame, ResultCode::busy);
-      const Settings previous = settings_;
-      settings_ = updated;
-      if (!persist()) {
-        settings_ = previous;
-        return nack(frame, ResultCode::storage_error);
-      }
-      ack(frame);
-      if (engine_changed) {
-        applySettings();  // new thresholds: a fresh engine with the stored axis; the zero is re-taken
-      }
-      decimation_counter_ = 0;
-      if (command.fields & fields::invert) sendHello();
-      return;
-    }
-    case MessageType::reboot: {
-      proto::Reboot command;
-      if (!proto::decodePayload(frame, command) || command.magic != proto::Reboot::kMagic)
-        return nack(frame, ResultCode::malformed);
-      ack(frame);
-      // Give the link time to carry the ack out before the reset.
-      reboot_pending_ = true;
-      reboot_at_us_ = now_us_ + 200000;
-      return;
-    }
-    default:
-      // Device -> host types (or anything this firmware has no handler for).
-      return nack(frame, ResultCode::unknown_command);
-  }
-}
-
-// calibration_transaction.cpp sends these.
+// command_handler.cpp and calibration_transaction.cpp send these.
+template bool Application::send<proto::Ack>(const proto::Ack&, uint64_t, size_t);
+template bool Application::send<proto::Nack>(const proto::Nack&, uint64_t, size_t);
+template bool Application::send<proto::Pong>(const proto::Pong&, uint64_t, size_t);
 template bool Application::send<proto::CalibrationProgress>(const proto::CalibrationProgress&, uint64_t, size_t);
 template bool Application::send<proto::CalibrationResult>(const proto::CalibrationResult&, uint64_t, size_t);
 

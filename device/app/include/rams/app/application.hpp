@@ -1,12 +1,15 @@
 // The device application, identical on the target (STM32F411, QEMU) and the host simulated device:
 // boot self-test, the 1 kHz sample step (sensors -> calibration -> frame B -> angle engine), output
 // decimation, raw streaming, calibration progress and results, every protocol command with ack/nack,
-// settings persistence, faults. No heap, no I/O other than the interfaces it is given.
+// settings persistence, faults. No heap, no I/O other than the interfaces it is given. The sample step and
+// output are in application.cpp, the commands in command_handler.cpp, the calibration's answers in
+// calibration_transaction.cpp.
 #pragma once
 #include <cstddef>
 #include <cstdint>
 
 #include "rams/app/platform.hpp"
+#include "rams/app/rate_limited_fault.hpp"
 #include "rams/app/sample_scheduler.hpp"
 #include "rams/app/sensor_front_end.hpp"
 #include "rams/app/settings.hpp"
@@ -74,9 +77,19 @@ class Application {
   bool send(const Message& message, uint64_t time_us, size_t reserve = 0);
   void sendHello();
   void sendFault(proto::FaultCode code, bool active, uint32_t count, uint32_t detail);
+  // command_handler.cpp
   void handleFrame(const proto::DecodedFrame& frame);
   void ack(const proto::DecodedFrame& frame);
   void nack(const proto::DecodedFrame& frame, proto::ResultCode result);
+  void ping(const proto::DecodedFrame& frame);
+  void startCalibration(const proto::DecodedFrame& frame);
+  void cancelCalibration(const proto::DecodedFrame& frame);
+  void setZero(const proto::DecodedFrame& frame);
+  void setAxis(const proto::DecodedFrame& frame);
+  void setConfig(const proto::DecodedFrame& frame);
+  // The settings a set_config asks for, in `updated`: ok, or why not (engine_changed: thresholds changed).
+  proto::ResultCode configured(const proto::SetConfig& command, Settings& updated, bool& engine_changed) const;
+  void rebootSoon(const proto::DecodedFrame& frame);
   void applySettings(uint8_t positions_needed = 0);
   void resetEngine(const core::AngleEngineParams<float>& params);
   bool persist();
@@ -90,8 +103,8 @@ class Application {
   void reportSteps();
   void acceptCalibration(const proto::DecodedFrame& frame);
   void discardProposal(proto::CalibrationState state);
-  void addMeasurement(const core::AngleOutput<float>& output, uint64_t now_us);
-  void addRaw(const CorrectedSample& sample, uint64_t now_us);
+  void addMeasurement(const core::AngleOutput<float>& output);
+  void addRaw(const CorrectedSample& sample);
   void sendMeasurementBatch();
   void sendRawBatch();
   uint32_t decimation() const;
@@ -121,20 +134,19 @@ class Application {
 
   bool calibration_active_ = false;
   uint64_t proposal_since_us_ = 0;        // when the pending proposal was made (it expires after kProposalTimeoutUs)
-  uint32_t reported_steps_ = 0;
-  uint64_t last_step_report_us_ = 0;
+  RateLimitedFault step_fault_{true};  // angle_step: the first at once
   proto::ZeroSource pending_zero_source_ = proto::ZeroSource::unknown;  // of the set_zero being captured
   proto::CalibrationProgress last_progress_{};
   uint64_t last_progress_us_ = 0;
 
   SensorHealth reported_accel_ = SensorHealth::ok, reported_gyro_ = SensorHealth::ok;
-  uint32_t dropped_frames_ = 0, reported_dropped_frames_ = 0;
+  uint32_t dropped_frames_ = 0;
+  RateLimitedFault overrun_fault_{false};  // output_overrun: dropped_frames_
   uint32_t settings_write_failures_ = 0;  // fault settings_write_failed: failed writes since boot
-  uint64_t last_overrun_report_us_ = 0;
   bool have_last_sample_ = false;
   uint64_t last_sample_us_ = 0;
-  uint32_t skipped_samples_ = 0, reported_skipped_samples_ = 0;
-  uint64_t last_skip_report_us_ = 0;
+  uint32_t skipped_samples_ = 0;
+  RateLimitedFault skip_fault_{false};  // sample_overrun: skipped_samples_
   bool zero_save_pending_ = false;  // set_zero accepted: persist ā₀ once the engine's zero is final
   bool reboot_pending_ = false, reboot_requested_ = false;
   uint64_t reboot_at_us_ = 0;

@@ -26,6 +26,15 @@ inline core::AngleEngineParams<float> engineParams(const Settings& settings, uin
   return params;
 }
 
+// The stored axis (and hinge centre) as the engine takes it.
+inline core::AxisEstimate<float> axisFromSettings(const Settings& settings) {
+  core::AxisEstimate<float> axis;
+  axis.v = core::Vector3<float>(settings.axis[0], settings.axis[1], settings.axis[2]);
+  axis.centre = core::Vector3<float>(settings.centre[0], settings.centre[1], settings.centre[2]);
+  axis.centre_estimated = axis.centre.squaredNorm() > 0;
+  return axis;
+}
+
 // Engine time, s since the application's time origin. The application moves the origin forward in whole
 // seconds (AngleEngine::rebaseTime) so the value stays below 2 s: float resolution 0.12 µs, i.e. 1 ms steps
 // exact to 0.01 %, however long the device runs (device time stays uint64 µs outside the engine).
