@@ -33,7 +33,10 @@ rams_project_target(rams_host)
 target_compile_options(rams_host PUBLIC -Wno-mismatched-new-delete)
 
 add_library(rams_host_relay STATIC
+  src/batcher.cpp
+  src/command_tracker.cpp
   src/gateway.cpp
+  src/gateway_status.cpp
   src/outbox.cpp
   src/uplink.cpp
   src/uplink_plain.cpp

@@ -78,20 +78,20 @@ DeviceSession::~DeviceSession() {
   }
 }
 
-std::string DeviceSession::open(std::chrono::milliseconds timeout) {
+host::Result<void> DeviceSession::open(std::chrono::milliseconds timeout) {
   host::DeviceLinkOptions options;
   options.path = port_;
   options.retry_min = std::chrono::milliseconds(100);
   options.retry_max = std::chrono::milliseconds(500);
   impl_->link = std::make_unique<host::DeviceLink>(impl_->io, options, *impl_);
   boost::asio::co_spawn(impl_->io, impl_->link->run(), boost::asio::detached);
-  if (runUntil(timeout, [&] { return impl_->hello.has_value(); })) return {};
-  if (interrupted()) return "interrupted";
+  if (runUntil(timeout, [&] { return impl_->hello.has_value(); })) return host::Result<void>{};
+  if (interrupted()) return host::Error{"interrupted"};
   if (!impl_->link->isUp())
-    return "cannot open " + port_ + (impl_->last_down_reason.empty() ? "" : ": " + impl_->last_down_reason) +
-           " (is the device plugged in, and is no other program, e.g. rams-gateway, holding the port?)";
-  return "no hello from the device on " + port_ + " within " + std::to_string(timeout.count()) +
-         " ms (is it a RAMS device?)";
+    return host::Error{"cannot open " + port_ + (impl_->last_down_reason.empty() ? "" : ": " + impl_->last_down_reason) +
+           " (is the device plugged in, and is no other program, e.g. rams-gateway, holding the port?)"};
+  return host::Error{"no hello from the device on " + port_ + " within " + std::to_string(timeout.count()) +
+         " ms (is it a RAMS device?)"};
 }
 
 const proto::Hello& DeviceSession::hello() const { return *impl_->hello; }

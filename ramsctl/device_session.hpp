@@ -1,6 +1,6 @@
 #pragma once
-// One RAMS device opened by a ramsctl field command, through the gateway's DeviceLink (one way to open a port:
-// serial device, pseudo-terminal or tcp:HOST:PORT). Blocking calls with deadlines for a command-line tool;
+// One RAMS device opened by a ramsctl field command, through host/'s DeviceLink (the gateway's one way to open
+// a port: serial device, pseudo-terminal or tcp:HOST:PORT). Blocking calls with deadlines for a command-line tool;
 // SIGINT/SIGTERM end any wait (interrupted()) so a command can tidy up (restore settings, commit a file).
 #include <chrono>
 #include <cstdint>
@@ -12,6 +12,7 @@
 #include "rams/proto/device_messages.hpp"
 #include "rams/proto/frame_codec.hpp"
 #include "rams/host/codec.hpp"
+#include "rams/host/result.hpp"
 
 namespace rams::ramsctl {
 
@@ -23,8 +24,8 @@ class DeviceSession {
   DeviceSession(const DeviceSession&) = delete;
   DeviceSession& operator=(const DeviceSession&) = delete;
 
-  /// Opens the port and waits for the device's hello. Empty on success, else why not (names the port).
-  std::string open(std::chrono::milliseconds timeout);
+  /// Opens the port and waits for the device's hello; the error names the port.
+  host::Result<void> open(std::chrono::milliseconds timeout);
   const proto::Hello& hello() const;
   /// Asks for a fresh hello and waits for it (after the device changed its settings). False on timeout.
   bool refreshHello(std::chrono::milliseconds timeout);

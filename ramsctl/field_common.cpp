@@ -89,8 +89,8 @@ std::string vectorText(const std::array<float, 3>& v, int decimals) {
 }
 
 int openOrFail(const char* command, DeviceSession& session, double timeout_s) {
-  const std::string problem = session.open(millis(timeout_s));
-  return problem.empty() ? exit_ok : fail(command, problem);
+  const auto opened = session.open(millis(timeout_s));
+  return opened ? exit_ok : fail(command, opened.error());
 }
 
 }  // namespace rams::ramsctl

@@ -41,22 +41,22 @@ bool baudConstant(unsigned baud, speed_t& out) {
   return false;
 }
 
-std::string errnoText(const std::string& what) { return what + ": " + std::strerror(errno); }
+Error errnoError(const std::string& what) { return Error{what + ": " + std::strerror(errno)}; }
 
 // Raw 8N1, no flow control, no echo or line editing: the bytes are binary frames.
-std::string makeRaw(int fd, unsigned baud) {
+Result<void> makeRaw(int fd, unsigned baud) {
   termios settings{};
-  if (tcgetattr(fd, &settings) != 0) return errnoText("tcgetattr");
+  if (tcgetattr(fd, &settings) != 0) return errnoError("tcgetattr");
   cfmakeraw(&settings);
   settings.c_cflag |= CLOCAL | CREAD;
   settings.c_cflag &= ~static_cast<tcflag_t>(CRTSCTS);
   settings.c_cc[VMIN] = 1;
   settings.c_cc[VTIME] = 0;
   speed_t speed = B115200;
-  if (!baudConstant(baud, speed)) return "unsupported baud rate " + std::to_string(baud);
+  if (!baudConstant(baud, speed)) return Error{"unsupported baud rate " + std::to_string(baud)};
   cfsetispeed(&settings, speed);
   cfsetospeed(&settings, speed);
-  if (tcsetattr(fd, TCSANOW, &settings) != 0) return errnoText("tcsetattr");
+  if (tcsetattr(fd, TCSANOW, &settings) != 0) return errnoError("tcsetattr");
   return {};
 }
 }  // namespace
@@ -68,45 +68,45 @@ DeviceLink::DeviceLink(asio::io_context& io, DeviceLinkOptions options, DeviceLi
       backoff_(options_.retry_min, options_.retry_max),
       retry_timer_(io) {}
 
-asio::awaitable<std::string> DeviceLink::open() {
+asio::awaitable<Result<void>> DeviceLink::open() {
   const std::string& path = options_.path;
   if (path.rfind("tcp:", 0) == 0) {
     const auto colon = path.rfind(':');
-    if (colon <= 4) co_return "expected tcp:HOST:PORT";
+    if (colon <= 4) co_return Error{"expected tcp:HOST:PORT"};
     const std::string host = path.substr(4, colon - 4), port = path.substr(colon + 1);
     asio::ip::tcp::resolver resolver(io_);
     auto [resolve_error, endpoints] = co_await resolver.async_resolve(host, port, kNoThrow);
-    if (resolve_error) co_return "resolve " + host + ": " + resolve_error.message();
+    if (resolve_error) co_return Error{"resolve " + host + ": " + resolve_error.message()};
     asio::ip::tcp::socket socket(io_);
     asio::steady_timer timeout(io_, options_.connect_timeout);
     auto outcome = co_await (asio::async_connect(socket, endpoints, kNoThrow) || timeout.async_wait(kNoThrow));
-    if (outcome.index() == 1) co_return "connect timed out";
+    if (outcome.index() == 1) co_return Error{"connect timed out"};
     const auto [connect_error, endpoint] = std::get<0>(outcome);
-    if (connect_error) co_return "connect: " + connect_error.message();
+    if (connect_error) co_return Error{"connect: " + connect_error.message()};
     socket.set_option(asio::ip::tcp::no_delay(true));
     tcp_.emplace(std::move(socket));
-    co_return std::string();
+    co_return Result<void>{};
   }
   const int fd = ::open(path.c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK | O_CLOEXEC);
-  if (fd < 0) co_return errnoText("open");
+  if (fd < 0) co_return errnoError("open");
   // One RAMS program per port: a second reader would steal bytes. An flock, not TIOCEXCL: the kernel drops it
   // when its holder dies (kill -9 included), while TIOCEXCL stays on a tty that another process keeps open
   // (rams-device-sim's pty) and root ignores it.
   if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
-    const std::string error = errno == EWOULDBLOCK ? "in use by another program (rams-gateway, ramsctl or rams-server "
-                                                     "--device holds its lock)"
-                                                   : errnoText("flock");
+    const Error error = errno == EWOULDBLOCK ? Error{"in use by another program (rams-gateway, ramsctl or "
+                                                     "rams-server --device holds its lock)"}
+                                             : errnoError("flock");
     ::close(fd);
     co_return error;
   }
   if (isatty(fd)) {
-    if (std::string error = makeRaw(fd, options_.baud); !error.empty()) {
+    if (auto raw = makeRaw(fd, options_.baud); !raw) {
       ::close(fd);
-      co_return error;
+      co_return Error{raw.error()};
     }
   }
   serial_.emplace(io_, fd);
-  co_return std::string();
+  co_return Result<void>{};
 }
 
 void DeviceLink::closeStream() {
@@ -144,10 +144,10 @@ asio::awaitable<std::string> DeviceLink::readLoop() {
 asio::awaitable<void> DeviceLink::run() {
   bool reported_failure = false;
   while (!stopped_) {
-    std::string failure;
+    std::string failure;  // empty once open
     try {
-      failure = co_await open();
-    } catch (const std::exception& error) {
+      if (auto opened = co_await open(); !opened) failure = opened.error();
+    } catch (const std::exception& error) {  // Asio's own (a socket option): the link's edge
       closeStream();
       failure = error.what();
     }

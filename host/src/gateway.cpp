@@ -5,11 +5,6 @@
 #include <boost/asio/detached.hpp>
 #include <boost/asio/use_awaitable.hpp>
 #include <cmath>
-#include <nlohmann/json.hpp>
-#include <sstream>
-#include <sys/statvfs.h>
-
-#include <filesystem>
 
 #include "rams/host/log.hpp"
 #include "rams/host/translate.hpp"
@@ -33,6 +28,7 @@ Gateway::Gateway(asio::io_context& io, GatewayConfig config)
                             [](const std::string& device, std::uint64_t seq) {
                               return json::serialize(json::MeasurementBatch{device, seq, {}});
                             }}),
+      batcher_(outbox_, config_),
       ticker_(io) {
   for (const auto& path : config_.devices) {
     auto& device = devices_.emplace_back();
@@ -101,11 +97,8 @@ void Gateway::stop(std::function<void()> finished) {
     flush(device, true);
     device.link->stop();
   }
-  for (const auto& command : commands_) {
-    commandResult(command.id, command.device->serial, json::CommandState::failed, "gateway_stopping",
-                  "the gateway shut down before the device answered");
-  }
-  commands_.clear();
+  for (const auto& outcome : commands_.failAll("gateway_stopping", "the gateway shut down before the device answered"))
+    commandResult(outcome);
   if (uplink_) uplink_->stop();
   ticker_.cancel();
   logInfo(kLog, "stopping; outbox holds " + std::to_string(outbox_.storedMeasurements()) + " measurements");
@@ -127,15 +120,9 @@ void Gateway::onLinkUp(DeviceLink& link) {
 void Gateway::onLinkDown(DeviceLink& link, const std::string& reason) {
   auto& device = deviceOf(link);
   flush(device, true);
-  for (auto it = commands_.begin(); it != commands_.end();) {
-    if (it->device == &device) {
-      commandResult(it->id, device.serial, json::CommandState::failed, "device_disconnected",
-                    "device link went down before the device answered: " + reason);
-      it = commands_.erase(it);
-    } else {
-      ++it;
-    }
-  }
+  for (const auto& outcome : commands_.failDevice(&link, "device_disconnected",
+                                                  "device link went down before the device answered: " + reason))
+    commandResult(outcome);
   if (!device.serial.empty()) sendStatus(device);
 }
 
@@ -155,13 +142,9 @@ void Gateway::onFrame(DeviceLink& link, const proto::DecodedFrame& frame) {
     case proto::MessageType::calibration_progress: {
       proto::CalibrationProgress progress;
       if (device.serial.empty() || !proto::decodePayload(frame, progress) || !uplink_) break;
-      json::CalibrationProgress out;
+      json::CalibrationProgress out = calibrationProgressToJson(progress);
       out.device = device.serial;
-      if (auto* calibration = activeCalibration(device)) out.command_id = calibration->id;
-      out.positions_captured = progress.positions_captured;
-      out.positions_needed = std::max<std::uint32_t>(1, progress.positions_needed);
-      out.stationary = (progress.flags & proto::progress_flags::stationary) != 0;
-      out.active = (progress.flags & proto::progress_flags::active) != 0;
+      if (const auto* calibration = commands_.activeCalibration(device.link.get())) out.command_id = calibration->id;
       out.t_ns = nowNs();
       uplink_->sendControl(json::serialize(out), false);
       break;
@@ -200,7 +183,7 @@ void Gateway::onFrame(DeviceLink& link, const proto::DecodedFrame& frame) {
 void Gateway::handleCalibrationResult(Device& device, const proto::CalibrationResult& result) {
   json::CalibrationResult out = calibrationResultToJson(result);
   out.device = device.serial;
-  auto* calibration = activeCalibration(device);
+  const auto* calibration = commands_.activeCalibration(device.link.get());
   // The answer to a proposal (applied, discarded, expired) belongs to the calibration that proposed it.
   if (calibration) {
     out.command_id = calibration->id;
@@ -225,9 +208,8 @@ void Gateway::handleCalibrationResult(Device& device, const proto::CalibrationRe
     const char* done_text = out.state == json::CalibrationState::applied ? "axis found and in use"
                             : out.weak ? "axis proposed (weak): accept anyway or discard it"
                                        : "axis proposed: accept or discard it";
-    commandResult(calibration->id, device.serial, json::CommandState::done, out.accepted ? "ok" : out.reason,
-                  out.accepted ? done_text : proto::describe(result.reason));
-    commands_.remove_if([&](const PendingCommand& command) { return &command == calibration; });
+    commandResult(commands_.finishCalibration(*calibration, out.accepted ? "ok" : out.reason,
+                                              out.accepted ? done_text : proto::describe(result.reason)));
   }
 }
 
@@ -262,11 +244,11 @@ void Gateway::handleHello(Device& device, const proto::DecodedFrame& frame) {
     } catch (const std::exception& error) {
       logWarning(kLog, std::string("outbox: no stored clock of ") + serial + ": " + error.what());
     }
-    if (device.dropped_before_hello > 0) {
-      durableEvent(device, json::EventKind::measurements_dropped, "before_hello", device.dropped_before_hello,
-                   std::to_string(device.dropped_before_hello) +
+    if (const std::uint64_t dropped = device.buffer.dropped_before_hello; dropped > 0) {
+      durableEvent(device, json::EventKind::measurements_dropped, "before_hello", dropped,
+                   std::to_string(dropped) +
                        " measurements arrived before the device said who it is and did not fit the buffer");
-      device.dropped_before_hello = 0;
+      device.buffer.dropped_before_hello = 0;
     }
     flush(device);
   }
@@ -289,118 +271,17 @@ void Gateway::handleMeasurement(Device& device, const proto::DecodedFrame& frame
       durableEvent(device, json::EventKind::device_reset, "time_went_back",
                    0, "device clock went back: the device restarted");
   }
-  if (device.pending.size() == 0) device.oldest_pending = std::chrono::steady_clock::now();
-  for (std::size_t i = 0; i < measurement.count; ++i) {
-    const auto& sample = measurement.samples[i];
-    if (device.serial.empty() && device.pending.size() >= kMaxSamplesBeforeHello) {
-      ++device.dropped_before_hello;
-      continue;
-    }
-    device.pending_device_us.push_back(base + sample.time_offset_us);
-    device.pending.push(0, sample.angle_rad, std::max(0.0f, sample.sigma_rad),
-                        (sample.flags & proto::kMeasurementStationary) != 0, sample.bias_radps, sample.status);
-    ++device.measurements;
-  }
-  if (!device.serial.empty() && device.pending.size() >= config_.max_batch_measurements) {
+  device.measurements += device.buffer.add(base, measurement, !device.serial.empty());
+  if (!device.serial.empty() && device.buffer.size() >= config_.max_batch_measurements) {
     // Held while the time estimate settles, but never more than the before-hello bound.
-    flush(device, device.pending.size() >= kMaxSamplesBeforeHello);
+    flush(device, device.buffer.size() >= kMaxSamplesBeforeHello);
   }
 }
 
 void Gateway::onChunkDecoded(DeviceLink&) {}
 
 void Gateway::flush(Device& device, bool force) {
-  if (device.serial.empty() || device.pending.size() == 0) return;
-  if (!force && !device.time.settled() && std::chrono::steady_clock::now() - device.oldest_pending < kMaxTimeHold) return;
-  for (std::size_t i = 0; i < device.pending.size(); ++i) {
-    device.pending.t_ns[i] = device.time.toUtcNs(device.pending_device_us[i]);
-  }
-  const DeviceClock clock{static_cast<double>(device.pending_device_us.back()), device.time.appliedOffsetNs()};
-  const std::size_t total = device.pending.size();
-  std::size_t start = 0;
-  while (start < total) {
-    const std::size_t count = std::min(config_.max_batch_measurements, total - start);
-    json::MeasurementBatch batch;
-    batch.device = device.serial;
-    auto& columns = batch.samples;
-    const auto& pending = device.pending;
-    auto slice = [&](const auto& column) {
-      using Column = std::decay_t<decltype(column)>;
-      return Column(column.begin() + static_cast<std::ptrdiff_t>(start),
-                    column.begin() + static_cast<std::ptrdiff_t>(start + count));
-    };
-    columns.t_ns = slice(pending.t_ns);
-    columns.angle_rad = slice(pending.angle_rad);
-    columns.sigma_rad = slice(pending.sigma_rad);
-    columns.stationary = slice(pending.stationary);
-    columns.bias_radps = slice(pending.bias_radps);
-    columns.status = slice(pending.status);
-    if (belowReserve()) {
-      appendFailed(device, count, "free space on the outbox's file system is below the reserve of " +
-                                      std::to_string(config_.outbox_reserve_bytes) + " bytes");
-      start += count;
-      continue;
-    }
-    try {
-      outbox_.append(device.serial, static_cast<std::uint32_t>(count), [&](std::uint64_t seq) {
-        batch.seq = seq;
-        std::string payload;
-        json::serializeTo(payload, batch);
-        return payload;
-      }, start + count == total ? &clock : nullptr);
-      appendWorked();
-    } catch (const std::exception& error) {
-      // Disk full or I/O error: the samples are lost, and counted like those of a full outbox.
-      appendFailed(device, count, error.what());
-    }
-    start += count;
-  }
-  device.pending.clear();
-  device.pending_device_us.clear();
-  if (uplink_) uplink_->notify();
-}
-
-namespace {
-constexpr auto kLossSummaryInterval = std::chrono::seconds(10);
-}  // namespace
-
-bool Gateway::belowReserve() {
-  const auto now = std::chrono::steady_clock::now();
-  if (config_.outbox_reserve_bytes == 0) return false;
-  if (now - free_checked_ >= std::chrono::milliseconds(500)) {
-    free_checked_ = now;
-    auto directory = std::filesystem::path(config_.outbox_path).parent_path();
-    if (directory.empty()) directory = ".";
-    struct statvfs fs {};
-    below_reserve_ = statvfs(directory.c_str(), &fs) == 0 &&
-                     static_cast<std::uint64_t>(fs.f_bavail) * fs.f_frsize < config_.outbox_reserve_bytes;
-  }
-  disk_low_ = below_reserve_;
-  return below_reserve_;
-}
-
-void Gateway::appendFailed(const Device& device, std::size_t count, const std::string& reason) {
-  outbox_.countLost(device.serial, count);
-  lost_while_failing_ += count;
-  const auto now = std::chrono::steady_clock::now();
-  if (append_failure_.empty()) {
-    append_failure_ = reason;
-    last_loss_summary_ = now;
-    logError(kLog, "outbox append failed (" + reason + "): new measurements are dropped and counted in "
-                   "dropped_measurements, and reported to the server, until appends work again");
-  } else if (now - last_loss_summary_ >= kLossSummaryInterval) {
-    last_loss_summary_ = now;
-    logError(kLog, "outbox appends still failing (" + reason + "): " + std::to_string(lost_while_failing_) +
-                       " measurements dropped so far");
-  }
-}
-
-void Gateway::appendWorked() {
-  if (append_failure_.empty()) return;
-  logInfo(kLog, "outbox appends work again; " + std::to_string(lost_while_failing_) +
-                    " measurements were dropped while they failed (" + append_failure_ + ")");
-  append_failure_.clear();
-  lost_while_failing_ = 0;
+  if (batcher_.flush(device.serial, device.buffer, device.time, force) && uplink_) uplink_->notify();
 }
 
 void Gateway::durableEvent(Device& device, json::EventKind kind, std::string code, std::uint64_t count,
@@ -420,48 +301,24 @@ void Gateway::durableEvent(Device& device, json::EventKind kind, std::string cod
   if (uplink_) uplink_->notify();
 }
 
-void Gateway::commandResult(const std::string& id, const std::string& device, json::CommandState state,
-                            std::string code, std::string message) {
-  logInfo("command " + id, std::string(json::name(state)) + " " + code + (message.empty() ? "" : ": " + message));
+void Gateway::commandResult(const CommandOutcome& outcome) {
+  logInfo("command " + outcome.id, std::string(json::name(outcome.state)) + " " + outcome.code +
+                                       (outcome.message.empty() ? "" : ": " + outcome.message));
   if (!uplink_) return;
   json::CommandResult result;
-  result.id = id;
-  result.device = device;
-  result.state = state;
-  result.code = std::move(code);
-  result.message = std::move(message);
+  result.id = outcome.id;
+  result.device = outcome.device;
+  result.state = outcome.state;
+  result.code = outcome.code;
+  result.message = outcome.message;
   uplink_->sendControl(json::serialize(result), true);
 }
 
-Gateway::PendingCommand* Gateway::activeCalibration(Device& device) {
-  for (auto& command : commands_) {
-    if (command.device == &device && command.kind == json::CommandKind::calibrate) return &command;
-  }
-  return nullptr;
-}
-
 void Gateway::handleCommandAnswer(Device& device, std::uint16_t sequence, bool ok, std::uint8_t result) {
-  for (auto it = commands_.begin(); it != commands_.end(); ++it) {
-    if (it->device != &device || it->sequence != sequence || it->acknowledged) continue;
-    if (!ok) {
-      commandResult(it->id, device.serial, json::CommandState::failed, proto::resultName(result),
-                    proto::describe(static_cast<proto::ResultCode>(result)));
-      commands_.erase(it);
-    } else if (it->kind == json::CommandKind::calibrate) {
-      it->acknowledged = true;
-      it->deadline = std::chrono::steady_clock::now() + kCalibrationResultTimeout;
-      commandResult(it->id, device.serial, json::CommandState::acknowledged, "ok", "calibration started");
-    } else {
-      commandResult(it->id, device.serial, json::CommandState::done, "ok", "");
-      // Axis, zero and configuration live in the hello: ask for a fresh one so the server's view follows.
-      if (it->kind == json::CommandKind::set_axis || it->kind == json::CommandKind::zero ||
-          it->kind == json::CommandKind::set_config || it->kind == json::CommandKind::accept_calibration ||
-          it->kind == json::CommandKind::discard_calibration)
-        device.link->send(proto::GetInfo{});
-      commands_.erase(it);
-    }
-    return;
-  }
+  const auto answered = commands_.answer(device.link.get(), sequence, ok, result, std::chrono::steady_clock::now());
+  if (!answered) return;
+  commandResult(answered->outcome);
+  if (answered->refresh_hello) device.link->send(proto::GetInfo{});
 }
 
 void Gateway::onCommand(const json::Command& command) {
@@ -471,11 +328,11 @@ void Gateway::onCommand(const json::Command& command) {
     if (device.serial == command.device) target = &device;
   }
   auto fail = [&](const char* code, const std::string& message) {
-    commandResult(command.id, command.device, json::CommandState::failed, code, message);
+    commandResult({command.id, command.device, json::CommandState::failed, code, message});
   };
   if (!target) return fail("unknown_device", "no device " + command.device + " on this gateway");
   if (!target->link->isUp()) return fail("device_offline", "device " + command.device + " is not connected");
-  if (command.kind == json::CommandKind::calibrate && activeCalibration(*target))
+  if (command.kind == json::CommandKind::calibrate && commands_.activeCalibration(target->link.get()))
     return fail("busy", "a calibration is already running on " + command.device);
   // Commands arrive parsed (parseMessage fills arguments for kind); one built otherwise must say what it is.
   if (json::kindOf(command.arguments) != command.kind)
@@ -484,8 +341,8 @@ void Gateway::onCommand(const json::Command& command) {
                                                            encodeCommand(command.arguments));
   if (!sequence) return fail("busy", "device write queue full or command not encodable");
   const auto timeout = command.timeout_ms > 0 ? std::chrono::milliseconds(command.timeout_ms) : config_.command_timeout;
-  commands_.push_back(PendingCommand{command.id, target, command.kind, *sequence, false,
-                                     std::chrono::steady_clock::now() + timeout});
+  commands_.add(PendingCommand{command.id, target->link.get(), command.device, command.kind, *sequence, false,
+                               std::chrono::steady_clock::now() + timeout});
   logInfo("command " + command.id, std::string("sent ") + json::name(command.kind) + " to " + command.device);
 }
 
@@ -494,13 +351,7 @@ void Gateway::sendStatus(const Device& device) {
   json::DeviceStatus status;
   status.device = device.serial;
   status.link = device.link->isUp() ? json::LinkState::up : json::LinkState::down;
-  const auto& stats = device.link->stats();
-  status.stats.frames = stats.frames;
-  status.stats.crc_errors = stats.crc_errors;
-  status.stats.oversize = stats.oversize;
-  status.stats.unknown_type = stats.unknown_type;
-  status.stats.malformed = stats.malformed + stats.bad_version + stats.cobs_errors + stats.runts;
-  status.stats.dropped_bytes = stats.dropped_bytes;
+  status.stats = linkStatsToJson(device.link->stats());
   status.t_ns = nowNs();
   uplink_->sendControl(json::serialize(status), false);
 }
@@ -522,118 +373,14 @@ asio::awaitable<void> Gateway::housekeeping() {
     if (stopped_) break;
     const auto now = std::chrono::steady_clock::now();
     for (auto& device : devices_) {
-      if (device.pending.size() > 0 && now - device.oldest_pending >= kBatchInterval) flush(device);
+      if (device.buffer.size() > 0 && now - device.buffer.oldest >= kBatchInterval) flush(device);
     }
-    for (auto it = commands_.begin(); it != commands_.end();) {
-      if (now < it->deadline) {
-        ++it;
-        continue;
-      }
-      ++commands_timed_out_;
-      commandResult(it->id, it->device->serial, json::CommandState::timed_out, "no_response",
-                    it->acknowledged ? "no calibration result in time" : "the device did not answer in time");
-      it = commands_.erase(it);
-    }
+    for (const auto& outcome : commands_.expire(now)) commandResult(outcome);
     if (now >= next_status) {
       next_status = now + config_.status_interval;
       for (const auto& device : devices_) sendStatus(device);
     }
   }
-}
-
-std::string Gateway::statusJson() const {
-  nlohmann::json status;
-  status["gateway_id"] = config_.gateway_id;
-  status["utc_ns"] = nowNs();
-  nlohmann::json uplink;
-  uplink["url"] = config_.server_url;
-  if (uplink_) {
-    uplink["state"] = name(uplink_->state());
-    uplink["connects"] = uplink_->connects();
-    uplink["batches_sent"] = uplink_->batchesSent();
-    uplink["last_ack_utc_ns"] = uplink_->lastAckUtcNs();
-    uplink["last_error"] = uplink_->lastError();
-    uplink["control_messages_dropped"] = uplink_->controlDropped();
-  } else {
-    uplink["state"] = "off";
-  }
-  status["uplink"] = uplink;
-  status["outbox"] = {{"path", config_.outbox_path},
-                      {"batches", outbox_.storedBatches()},
-                      {"measurements", outbox_.storedMeasurements()},
-                      {"events", outbox_.storedEvents()},
-                      {"bytes", outbox_.storedBytes()},
-                      {"max_bytes", config_.outbox_max_bytes},
-                      {"dropped_measurements", outbox_.droppedMeasurementsTotal()},
-                      {"reserve_bytes", config_.outbox_reserve_bytes},
-                      {"disk_low", disk_low_},
-                      {"append_failing", !append_failure_.empty()},
-                      {"append_error", append_failure_}};
-  status["devices"] = nlohmann::json::array();
-  for (const auto& device : devices_) {
-    const auto& stats = device.link->stats();
-    status["devices"].push_back({{"path", device.link->path()},
-                                 {"serial", device.serial},
-                                 {"link", device.link->isUp() ? "up" : "down"},
-                                 {"opens", device.link->reopenCount()},
-                                 {"bytes", device.link->bytesReceived()},
-                                 {"frames", stats.frames},
-                                 {"crc_errors", stats.crc_errors},
-                                 {"oversize", stats.oversize},
-                                 {"unknown_type", stats.unknown_type},
-                                 {"malformed", stats.malformed + stats.bad_version + stats.cobs_errors + stats.runts},
-                                 {"dropped_bytes", stats.dropped_bytes},
-                                 {"measurements", device.measurements},
-                                 {"raw_imu_frames", device.raw_imu_frames},
-                                 {"resets", device.resets},
-                                 {"time_synchronised", device.time.synchronised()},
-                                 // Measurements held until the time estimate settles after a (re)start.
-                                 {"time_settled", device.time.settled()},
-                                 // Started from the mapping the previous run stored (no step across a restart).
-                                 {"time_continued", device.time.continued()},
-                                 {"measurements_waiting", device.pending.size()},
-                                 {"clock_drift_ppm", device.time.drift() * 1e6},
-                                 {"last_ack_seq", uplink_ ? uplink_->lastAckSeq(device.serial) : 0},
-                                 {"last_frame_utc_ns", device.last_frame_utc_ns}});
-  }
-  status["commands_pending"] = commands_.size();
-  status["commands_received"] = commands_received_;
-  status["commands_timed_out"] = commands_timed_out_;
-  return status.dump();
-}
-
-std::string Gateway::metricsText() const {
-  std::ostringstream out;
-  auto metric = [&](const char* name, const char* type, const char* help) {
-    out << "# HELP " << name << ' ' << help << "\n# TYPE " << name << ' ' << type << '\n';
-  };
-  metric("rams_gateway_uplink_connected", "gauge", "1 when the WebSocket link to the server is up");
-  out << "rams_gateway_uplink_connected " << (uplink_ && uplink_->state() == UplinkState::connected ? 1 : 0) << '\n';
-  metric("rams_gateway_outbox_measurements", "gauge", "measurements stored and not yet acknowledged");
-  out << "rams_gateway_outbox_measurements " << outbox_.storedMeasurements() << '\n';
-  metric("rams_gateway_outbox_bytes", "gauge", "payload bytes stored in the outbox");
-  out << "rams_gateway_outbox_bytes " << outbox_.storedBytes() << '\n';
-  metric("rams_gateway_outbox_dropped_measurements_total", "counter", "measurements dropped: outbox full, its disk full or below the reserve");
-  out << "rams_gateway_outbox_dropped_measurements_total " << outbox_.droppedMeasurementsTotal() << '\n';
-  metric("rams_gateway_outbox_disk_low", "gauge", "1 while free space is below --outbox_reserve_bytes (measurements dropped)");
-  out << "rams_gateway_outbox_disk_low " << (disk_low_ ? 1 : 0) << '\n';
-  metric("rams_gateway_outbox_append_failing", "gauge", "1 while outbox appends fail (disk full, I/O error; measurements dropped)");
-  out << "rams_gateway_outbox_append_failing " << (append_failure_.empty() ? 0 : 1) << '\n';
-  metric("rams_gateway_last_ack_utc_seconds", "gauge", "time of the last acknowledgement from the server");
-  out << "rams_gateway_last_ack_utc_seconds " << (uplink_ ? uplink_->lastAckUtcNs() / 1e9 : 0) << '\n';
-  metric("rams_gateway_device_link_up", "gauge", "1 when the device link is open");
-  for (const auto& device : devices_)
-    out << "rams_gateway_device_link_up{path=\"" << device.link->path() << "\"} " << (device.link->isUp() ? 1 : 0) << '\n';
-  metric("rams_gateway_device_frames_total", "counter", "valid frames decoded");
-  for (const auto& device : devices_)
-    out << "rams_gateway_device_frames_total{path=\"" << device.link->path() << "\"} " << device.link->stats().frames << '\n';
-  metric("rams_gateway_device_crc_errors_total", "counter", "frames dropped for a bad CRC");
-  for (const auto& device : devices_)
-    out << "rams_gateway_device_crc_errors_total{path=\"" << device.link->path() << "\"} " << device.link->stats().crc_errors << '\n';
-  metric("rams_gateway_device_measurements_total", "counter", "measurements received");
-  for (const auto& device : devices_)
-    out << "rams_gateway_device_measurements_total{path=\"" << device.link->path() << "\"} " << device.measurements << '\n';
-  return out.str();
 }
 
 }  // namespace rams::host

@@ -1,5 +1,6 @@
 #include "rams/host/translate.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <iomanip>
 #include <numbers>
@@ -94,6 +95,26 @@ json::CalibrationResult calibrationResultToJson(const proto::CalibrationResult& 
   out.quality.gyro_axis_angle_rad = result.gyro_axis_angle_rad < 0 ? -1.0 : result.gyro_axis_angle_rad;
   out.quality.axis_sigma_rad = result.axis_sigma_rad;
   out.quality.positions_used = result.positions_used;
+  return out;
+}
+
+json::CalibrationProgress calibrationProgressToJson(const proto::CalibrationProgress& progress) {
+  json::CalibrationProgress out;
+  out.positions_captured = progress.positions_captured;
+  out.positions_needed = std::max<std::uint32_t>(1, progress.positions_needed);
+  out.stationary = (progress.flags & proto::progress_flags::stationary) != 0;
+  out.active = (progress.flags & proto::progress_flags::active) != 0;
+  return out;
+}
+
+json::LinkStats linkStatsToJson(const proto::DecoderStats& stats) {
+  json::LinkStats out;
+  out.frames = stats.frames;
+  out.crc_errors = stats.crc_errors;
+  out.oversize = stats.oversize;
+  out.unknown_type = stats.unknown_type;
+  out.malformed = stats.malformed + stats.bad_version + stats.cobs_errors + stats.runts;
+  out.dropped_bytes = stats.dropped_bytes;
   return out;
 }
 

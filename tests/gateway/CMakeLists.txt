@@ -1,7 +1,7 @@
 # tests/gateway: unit tests of the gateway library, and system tests that run the real rams-gateway between a
 # fake device on a pseudo-terminal and a scripted WebSocket server (loopback only, each test bounded in time).
 rams_gtest(NAME gateway_unit_tests
-  SOURCES outbox_test.cpp time_mapper_test.cpp config_test.cpp translate_test.cpp
+  SOURCES outbox_test.cpp time_mapper_test.cpp config_test.cpp translate_test.cpp command_tracker_test.cpp
   LIBS rams_gateway_lib
   LABELS gateway TIMEOUT 60)
 

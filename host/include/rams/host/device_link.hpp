@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "rams/host/backoff.hpp"
+#include "rams/host/result.hpp"
 #include "rams/proto/frame_codec.hpp"
 
 namespace rams::host {
@@ -77,7 +78,7 @@ class DeviceLink {
   std::uint64_t framesRejectedQueueFull() const { return rejected_writes_; }
 
  private:
-  boost::asio::awaitable<std::string> open();  // "" on success, else why not
+  boost::asio::awaitable<Result<void>> open();  // or why not
   boost::asio::awaitable<std::string> readLoop();
   bool queueFrame(std::vector<std::uint8_t> frame);
   void writeNext();

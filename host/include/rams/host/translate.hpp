@@ -17,6 +17,13 @@ proto::json::DeviceHello helloToJson(const proto::Hello& hello, std::int64_t t_n
 /// gateway does not name is never reported as applied: a fit with an axis is at most a proposal.
 proto::json::CalibrationResult calibrationResultToJson(const proto::CalibrationResult& result);
 
+/// Calibration progress as calibration_progress, without device, command_id and t_ns (the caller's).
+proto::json::CalibrationProgress calibrationProgressToJson(const proto::CalibrationProgress& progress);
+
+/// A device link's decoder counters as device_status's stats: bad versions, cut COBS blocks and runts count as
+/// malformed there.
+proto::json::LinkStats linkStatsToJson(const proto::DecoderStats& stats);
+
 /// The sentence stored with a fault event (degrees where a person reads an angle).
 std::string faultMessage(const proto::Fault& fault);
 
