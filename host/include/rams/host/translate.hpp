@@ -6,6 +6,7 @@
 #include <variant>
 
 #include "rams/proto/device_messages.hpp"
+#include "rams/proto/frame_codec.hpp"
 #include "rams/proto/json/messages.hpp"
 
 namespace rams::host {
