@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "rams/proto/device_messages.hpp"
+
 namespace rams::host {
 namespace {
 
