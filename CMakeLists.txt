@@ -47,7 +47,11 @@ find_package(benchmark REQUIRED)
 # Asio and Beast (with OpenSSL for TLS): every target that instantiates them links rams_asio. Their templates
 # dominate the build under the sanitizers, so the ci preset compiles that code at -O0 through
 # RAMS_ASIO_COMPILE_OPTIONS: one TLS session unit with ASan + UBSan takes 182 s at -O1 and 107 s at -O0 (54 s at -O1
-# without sanitizers). The algorithm code keeps -O1 there, and release builds are not affected.
+# without sanitizers). UBSan's null, alignment, vptr, object-size, pointer-overflow and nonnull checks then still
+# take half of that unit's 90 s of CPU (47 s without UBSan, 55 s without just these): the ci preset drops them for
+# these targets only. ASan still stops on a null or out-of-bounds access there, and the checks that find logic
+# errors (signed overflow, shifts, bounds, enums, bools, unreachable) stay on. The algorithm code keeps -O1 and every
+# UBSan check, and release builds are not affected.
 set(RAMS_ASIO_COMPILE_OPTIONS "" CACHE STRING "Extra compile options for the targets that use Asio and Beast")
 add_library(rams_asio INTERFACE)
 target_link_libraries(rams_asio INTERFACE Boost::headers OpenSSL::SSL OpenSSL::Crypto Threads::Threads)
