@@ -1,4 +1,4 @@
-// `ramsctl replay`: angles from a recorded raw IMU file (issue 2 §3).
+// `ramsctl replay`: angles from a recorded raw IMU file.
 #include <algorithm>
 #include <chrono>
 #include <cmath>

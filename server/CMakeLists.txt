@@ -1,4 +1,4 @@
-# rams-server: gateway ingest, SQLite storage, REST, live fan-out (issue 6). The library carries everything
+# rams-server: gateway ingest, SQLite storage, REST, live fan-out. The library carries everything
 # but main(), for the tests and benchmarks.
 add_library(rams_server_lib
   src/sqlite.cpp

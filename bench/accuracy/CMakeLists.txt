@@ -1,4 +1,4 @@
-# Accuracy benchmark (issue 2 §4): bench/accuracy/run for the figures, ctest label bench-smoke for CI.
+# Accuracy benchmark: bench/accuracy/run for the figures, ctest label bench-smoke for CI.
 add_executable(rams-bench-accuracy main.cpp evaluation.cpp report.cpp)
 target_link_libraries(rams-bench-accuracy PRIVATE rams_replay)
 rams_project_target(rams-bench-accuracy)

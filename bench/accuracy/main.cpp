@@ -1,4 +1,4 @@
-// rams-bench-accuracy: every scenario of issue 2 §4, modes improved/paper/cao and improved with replay --smooth,
+// rams-bench-accuracy: every scenario of scenarios.hpp, modes improved/paper/cao and improved with replay --smooth,
 // over several seeds.
 // Prints a markdown table, writes CSV files and Fig. 11-like SVGs; with --check-factor F exits 1 when an
 // improved-mode median (or a paper-mode claim in the paper's setting) exceeds F times its target.

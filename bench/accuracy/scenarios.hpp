@@ -1,5 +1,6 @@
 #pragma once
-// The scenarios of issue 2 §4 and their improved-mode targets (median over seeds).
+// The accuracy scenarios (the paper's §5 and §7 protocols, other mountings, continuous motion) and their
+// improved-mode targets (median over seeds).
 #include <string>
 #include <vector>
 

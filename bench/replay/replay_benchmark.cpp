@@ -1,4 +1,4 @@
-// Replay speed (issue 2 §3: >= 3 million samples/s single-threaded in improved mode). The engine update loop
+// Replay speed (target >= 3 million samples/s single-threaded in improved mode). The engine update loop
 // and the CSV parsing path are measured separately, then the whole in-memory replay.
 //   --smoke-min-rate=R   no Google Benchmark: time the improved-mode loop once (thread CPU time) and exit 1
 //                        below R samples/s

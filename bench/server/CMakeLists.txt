@@ -1,4 +1,4 @@
-# bench/server: ingest rate and memory, live latency, history query (issue 6 §5). bench/server/run for the figures.
+# bench/server: ingest rate and memory, live latency, history query. bench/server/run for the figures.
 add_executable(rams-server-bench server_bench.cpp)
 target_link_libraries(rams-server-bench PRIVATE rams_server_lib)
 rams_project_target(rams-server-bench)

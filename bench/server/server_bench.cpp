@@ -1,4 +1,4 @@
-// Figures for issue 6 §5, against an in-process rams-server on 127.0.0.1 with a temporary data directory:
+// Server figures (bench/README.md), against an in-process rams-server on 127.0.0.1 with a temporary data directory:
 //   ingest   sustained measurements/s through the gateway protocol (WebSocket, JSON batches, acks after commit)
 //   latency  gateway send -> browser receive, 64 devices x 100 Hz, 20 browsers (p50/p99)
 //   query    history of 1 h at 1 kHz downsampled to 2,000 points (p50/p95)

@@ -1,5 +1,5 @@
 """rams-server --device: a simulated device on a pseudo-terminal read by the server itself (the gateway's device
-link in-process, issue 5 §2), no separate gateway. Checked: the device appears (gateway "local"), every sample the
+link in-process), no separate gateway. Checked: the device appears (gateway "local"), every sample the
 device sent is stored exactly once, a REST calibrate command reaches the device and finishes done (a proposal,
 then accepted), the accepted axis shows in the device list, and the server exits cleanly on SIGTERM. Uses the e2e harness (tests/e2e)."""
 import asyncio
