@@ -3,6 +3,7 @@
 //   latency  gateway send -> browser receive, 64 devices x 100 Hz, 20 browsers (p50/p99)
 //   query    history of 1 h at 1 kHz downsampled to 2,000 points (p50/p95)
 // Each mode prints one table row; --min-* bounds make it a pass/fail check (ctest smoke runs with loose bounds).
+// Over 400 lines: the three modes share the in-process server, the clients and the table printing.
 #include <unistd.h>
 
 #include <algorithm>

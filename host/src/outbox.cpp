@@ -1,3 +1,5 @@
+// The gateway's durable outbox on SQLite (outbox.hpp). Over 400 lines: one schema, its migrations and every
+// statement on it, kept together so that each transaction's invariants (counts, fences, placeholders) read in one place.
 #include "rams/host/outbox.hpp"
 
 #include <sqlite3.h>

@@ -2,6 +2,8 @@
 // one way (ingest.hpp): the ledger admits it, the writer stores it, and its ack is sent only after commit; when the
 // writer queue is full the session stops reading (TCP backpressure reaches the gateway) instead of buffering. A
 // template on the stream (ws:// or wss://): included only by gateway_session_plain.cpp and gateway_session_tls.cpp.
+// Over 400 lines: one session's state on one strand, as http_session.hpp; what needs no session state is in
+// ingest.cpp and gateway_records.cpp.
 #pragma once
 #include <chrono>
 

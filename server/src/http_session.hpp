@@ -2,6 +2,8 @@
 // body), then either upgrades to a WebSocket (/ws/gateway, /ws/live), answers a REST call on the query pool,
 // streams a CSV export chunk by chunk, or serves a static file. Requests on one connection are handled one at a
 // time. A template on the stream: included only by http_session_plain.cpp and http_session_tls.cpp.
+// Over 400 lines: one connection's state machine on one strand (read, dispatch, one outstanding write, upgrade);
+// split, its members would be shared across files.
 #pragma once
 #include <algorithm>
 #include <fstream>

@@ -1,3 +1,5 @@
+// Every statement that changes the server's database outside limits (store_limits.cpp): over 400 lines because
+// the writes of one schema (schema.cpp) stay together, each a short function over the same prepared statements.
 #include <openssl/evp.h>
 #include <openssl/rand.h>
 

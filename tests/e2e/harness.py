@@ -1,6 +1,7 @@
 """Real RAMS processes on loopback for the end-to-end tests: rams-server, rams-gateway, rams-device-sim, and a
 TCP proxy between gateway and server that a test can cut. Everything lives in a temporary directory; every
 wait has a deadline; every process is killed when the test ends, also on failure.
+Over 400 lines: one System and the process wrappers every e2e test shares.
 
 Binaries come from the environment (set by tests/e2e/CMakeLists.txt): RAMS_SERVER, RAMS_GATEWAY, RAMS_DEVICE_SIM.
 """

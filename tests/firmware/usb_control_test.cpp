@@ -1,6 +1,7 @@
 // The USB control pipe and descriptors against a fake endpoint layer: a Linux enumeration replayed
 // step by step (USB 2.0 ch. 9, CDC 1.2), every reply parsed back and checked byte for byte, the
 // standard and CDC requests, and hostile SETUP packets (wrong direction, absurd wLength, bad indices).
+// Over 400 lines: one enumeration, step by step; split, the steps would lose their order.
 #include <gtest/gtest.h>
 
 #include <random>

@@ -1,3 +1,5 @@
+// Test fixtures of the gateway suites: a pseudo-terminal device, a scripted WebSocket server and process helpers.
+// Over 400 lines: each fixture is small, and the suites share them all.
 #include "fixtures.hpp"
 
 #include <arpa/inet.h>

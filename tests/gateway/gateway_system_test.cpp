@@ -1,4 +1,5 @@
 // The real rams-gateway process between a fake device on a pseudo-terminal and a scripted WebSocket server.
+// Over 400 lines: one fixture (process, device, server) and the behaviours a gateway shows between them.
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>

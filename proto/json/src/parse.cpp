@@ -1,5 +1,7 @@
 // Strict parser for hostile input: every field is type- and range-checked, every size is bounded, and the
 // first problem found is reported with the path of the field. Nothing escapes as an exception.
+// Over 400 lines: one short reader per message of proto/README.md §2 on the shared field reader (reader.hpp);
+// a file per message would be twenty files of twenty lines.
 #include <cmath>
 #include <cstdint>
 #include <limits>

@@ -1,5 +1,6 @@
 // Canonical serializer: fixed key order, no whitespace, shortest round-trip numbers. Written by hand (not
 // through nlohmann::json) so that batches go straight from the columns into the output buffer.
+// Over 400 lines: one short writer per message of proto/README.md §2 on one output buffer, as parse.cpp.
 #include <charconv>
 #include <cmath>
 #include <cstdint>
