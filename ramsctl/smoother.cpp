@@ -78,11 +78,18 @@ std::vector<core::AngleOutput<double>> ForwardRecord::smooth() const {
     const std::size_t base = dead_base[i];
     if (!dead[i] || base == none) continue;
     double increment = 0;
-    for (std::size_t j = base + 1; j <= i; ++j) increment += nodes_[j].increment;
+    // The process noise the forward pass added over the branch (its predictions' P minus the propagated P of
+    // the sample before): without it the branch would be as certain as its base however far it runs.
+    Matrix noise = Matrix::Zero();
+    for (std::size_t j = base + 1; j <= i; ++j) {
+      increment += nodes_[j].increment;
+      const Matrix Fj = core::AngleEkf<double>::transition(nodes_[j].v, nodes_[j].clock - nodes_[j - 1].clock);
+      noise += nodes_[j].P_predicted - Fj * nodes_[j - 1].P_filtered * Fj.transpose();
+    }
     const Matrix F = core::AngleEkf<double>::transition(nodes_[i].v, nodes_[i].clock - nodes_[base].clock);
     x[i] = F * x[base];
     x[i](0) += increment;
-    P[i] = F * P[base] * F.transpose();
+    P[i] = F * P[base] * F.transpose() + noise;
   }
   std::vector<core::AngleOutput<double>> out(n);
   for (std::size_t k = 0; k < n; ++k) {
