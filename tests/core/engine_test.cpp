@@ -1,6 +1,7 @@
 // The angle engine end to end on synthetic data: calibration, switching EKF, bias, centre, baseline, slip, zero.
 #include <cmath>
 #include <limits>
+#include <random>
 
 #include <gtest/gtest.h>
 
@@ -117,6 +118,32 @@ TEST(Engine, GivenAGyroBias_WhenStationaryPeriodsRecur_ThenTheFullBiasAndItsAxis
   EXPECT_LT((engine.state().ekf.bias() - c.gyro_bias).norm(), degrees(0.02));
   EXPECT_LT(last.sigma, degrees(0.01));
   EXPECT_GT(last.sigma, 0.0);
+}
+
+// The bias random walk the filter assumes is the datasheet's until the stops show more: each stop's zero-rate
+// mean against the bias brought into it (AngleEngine::stopBiasInnovation).
+TEST(Engine, GivenAGyroBiasWalkingFasterThanTheDatasheetSays_WhenStopsRecur_ThenTheFilterWidensItsBiasWalk) {
+  const SyntheticConfig c = adxlBmi();
+  std::vector<SyntheticSample> steady = generate(c, testing::sweep(5, 1.0));  // ~85 s of walk between stops
+  std::vector<SyntheticSample> walking = steady;
+  std::mt19937 rng(7);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  const AngleEngineParams<double> params = paramsFor(EstimatorMode::improved);
+  const double walk = 10 * params.sensor.gyro_bias_walk;  // rad/s/√s
+  Vector3<double> drift = Vector3<double>::Zero();
+  for (std::size_t k = 1; k < walking.size(); ++k) {
+    const double dt = walking[k].imu.t - walking[k - 1].imu.t;
+    drift += walk * std::sqrt(dt) * Vector3<double>(normal(rng), normal(rng), normal(rng));
+    walking[k].imu.gyro += drift;
+  }
+  AngleEngine<double> steady_engine(params), walking_engine(params);
+  steady_engine.startCalibration();
+  walking_engine.startCalibration();
+  for (const auto& s : steady) steady_engine.update(s.imu);
+  for (const auto& s : walking) walking_engine.update(s.imu);
+  const double datasheet = params.sensor.gyro_bias_walk * params.sensor.gyro_bias_walk;
+  EXPECT_LT(steady_engine.state().bias_walk_excess, datasheet);  // a bias that keeps still adds (almost) nothing
+  EXPECT_GT(walking_engine.state().bias_walk_excess, 10 * datasheet);  // 100x the variance: most of it found
 }
 
 TEST(Engine, GivenAKnownAxis_WhenTheFilterStartsWithAnUnknownBias_ThenTheAngleConvergesAndStaysPut) {

@@ -153,6 +153,18 @@ template <class S> struct AngleEngineState {
   // Sensor noise measured at stops (improved mode): per-sample variance from consecutive differences, as a
   // ratio to SensorParams' figure (at least 1).
   S accel_noise_ratio = S(1), gyro_noise_ratio = S(1);
+  // Gyro bias random walk beyond SensorParams' (improved mode): (rad/s)²/s, from each stop's zero-rate samples
+  // against the bias the filter brought into the stop (stopBiasInnovation), with its evidence (Σ of walk
+  // variance shown, (rad/s)², over Σ of time, s; both start as the datasheet's walk over walk_prior_time).
+  S bias_walk_excess{};
+  S walk_evidence{}, walk_time{};
+  Vector3<S> stop_bias_prior = Vector3<S>::Zero();  // rad/s, filter bias at the stop's first zero-rate sample
+  S stop_bias_variance{};                           // (rad/s)², its variance (mean of the three)
+  Vector3<S> stop_rate_sum = Vector3<S>::Zero();    // rad/s, sum of the stop's zero-rate samples
+  int32_t stop_rate_count = 0;
+  S stop_rate_start{};                              // s, time of the stop's first zero-rate sample
+  S last_bias_stop{};                               // s, when the last such stop ended
+  bool has_bias_stop = false;
   Vector3<S> last_accel = Vector3<S>::Zero();
   // What a smoother needs of the forward pass (EkfParams::keep_trace): this sample's prediction, the filter's
   // clock, and where the prediction came from. The filtered state is `ekf` after update().
@@ -264,7 +276,7 @@ template <class S> class AngleEngine {
       const S bias_sigma = st.ekf_running
                                ? std::sqrt(st.ekf.covariance().template bottomRightCorner<3, 3>().trace() / S(3))
                                : params_.ekf.initial_bias_sigma;
-      resetFilter(theta, bias, accelSampleSigma() / std::max(radius(), S(1e-3)) / std::sqrt(n), bias_sigma);
+      resetFilter(theta, bias, accelNoiseSigma() / std::max(radius(), S(1e-3)) / std::sqrt(n), bias_sigma);
       st.ekf_running = params_.mode != EstimatorMode::cao;
     } else {
       if (st.ekf_running) {
@@ -412,7 +424,7 @@ template <class S> class AngleEngine {
       S rolled{};
       if (improved() && st.ekf_running && params_.improved.onset_lag > S(0) &&
           st.rollback.rollBack(st.ekf, st.axis.v, sample.t, params_.improved.onset_lag,
-                               params_.sensor.gyro_noise_density * std::sqrt(S(0.5)), params_.sensor.gyro_bias_walk,
+                               rateNoiseDensity(), biasWalk(),
                                rolled, st.trace.rolled_back_from)) {
         status |= onset_rolled_back;
         st.trace.rolled_back = true;
@@ -490,7 +502,19 @@ template <class S> class AngleEngine {
   S accelSampleSigma() const {
     return params_.sensor.accel_noise_density * std::sqrt(S(0.5) * params_.sensor.sample_rate);
   }
+  // The same as measured at stops (accel_noise_ratio; the datasheet's until a stop is seen, and in the modes that
+  // do not measure): what the stop means, the calibration's fits and the filter's starts are uncertain by.
+  S accelNoiseSigma() const { return accelSampleSigma() * std::sqrt(state_.accel_noise_ratio); }
   bool improved() const { return params_.mode == EstimatorMode::improved; }
+  // rad/s/√Hz, the gyro's white noise as the prediction integrates it (measured at stops where it exceeds the
+  // datasheet's; trapezoidal rate halves the variance); rad/s/√s, the bias random walk, the datasheet's plus
+  // what the stops' bias innovations showed beyond it (stopBiasInnovation).
+  S rateNoiseDensity() const {
+    return params_.sensor.gyro_noise_density * std::sqrt(S(0.5) * state_.gyro_noise_ratio);
+  }
+  S biasWalk() const {
+    return std::sqrt(params_.sensor.gyro_bias_walk * params_.sensor.gyro_bias_walk + state_.bias_walk_excess);
+  }
 
   // Bias for the helpers that run without the filter (gyro axis, calibration handover).
   // Improved mode, where the filter starts: a bias component beyond the gyro's specified limit came from a stop
@@ -546,6 +570,8 @@ template <class S> class AngleEngine {
     st.segment = SegmentSums<S>{};
     st.segment_history.clear();
     st.segment_start = sample.t;
+    st.stop_rate_sum.setZero();
+    st.stop_rate_count = 0;
     st.rate_integral.setZero();
     st.after_last_position = false;
     checkMotionAxis();
@@ -587,6 +613,7 @@ template <class S> class AngleEngine {
     if (n < S(1)) return;
     st.bias_hint = st.segment.gyro / n;
     st.has_bias_hint = true;
+    stopBiasInnovation();
     const S duration = n / params_.sensor.sample_rate;
     const bool long_enough = duration >= params_.calibration.min_position_duration;
     PositionMean<S> position;
@@ -611,6 +638,45 @@ template <class S> class AngleEngine {
     }
   }
 
+  // Covariance matching of the bias walk: the mean of a stop's zero-rate samples against the bias the filter
+  // brought into the stop has variance P_b + σ_g²/n, P_b holding the walk variance the filter added since the
+  // last stop (its walk × the time). The square's excess over that, plus what the filter added, is the walk
+  // variance this interval showed: summed over stops and divided by their time (a ratio of sums, so that a short
+  // interval counts little), it estimates the walk; the datasheet's stands for walk_prior_time of evidence, so a
+  // few stops cannot move it far. Beyond the datasheet's (at most 100x its variance) it is added to the walk.
+  static constexpr S walk_prior_time = S(30);  // s
+  void stopBiasInnovation() {
+    AngleEngineState<S>& st = state_;
+    const int minimum = static_cast<int>(std::lround(params_.calibration.min_position_duration * params_.sensor.sample_rate / S(4)));
+    if (!improved() || !st.ekf_running || st.stop_rate_count < std::max(minimum, 1)) return;
+    const bool previous = st.has_bias_stop;
+    const S elapsed = st.stop_rate_start - st.last_bias_stop;
+    st.has_bias_stop = true;
+    st.last_bias_stop = st.last_t;
+    if (!previous || !(elapsed > S(0))) return;
+    const SensorParams<S>& sensor = params_.sensor;
+    const S count = S(st.stop_rate_count);
+    const Vector3<S> innovation = st.stop_rate_sum / count - st.stop_bias_prior;
+    const S sample_variance = st.gyro_noise_ratio * sensor.gyro_noise_density * sensor.gyro_noise_density *
+                              S(0.5) * sensor.sample_rate;
+    const S expected = st.stop_bias_variance + sample_variance / count;
+    const S datasheet = sensor.gyro_bias_walk * sensor.gyro_bias_walk;
+    const S used = biasWalk() * biasWalk();
+    if (!(st.walk_time > S(0))) {
+      st.walk_time = walk_prior_time;
+      st.walk_evidence = datasheet * walk_prior_time;
+    }
+    // The filter's walk variance grew from the last kept update of the previous stop (the onset rollback undid
+    // its last onset_lag) to this stop's first zero-rate sample.
+    const S grown = elapsed + params_.improved.onset_lag;
+    st.walk_evidence += innovation.squaredNorm() / S(3) - expected + used * grown;
+    st.walk_time += grown;
+    // Used once the stops hold as much evidence as the prior: a handful of stops (a calibration, then no rest)
+    // tells noise, not walk.
+    if (st.walk_time >= S(2) * walk_prior_time)
+      st.bias_walk_excess = std::clamp(st.walk_evidence / st.walk_time - datasheet, S(0), S(99) * datasheet);
+  }
+
   void decideCalibration() {
     AngleEngineState<S>& st = state_;
     st.calibrating = false;
@@ -621,7 +687,7 @@ template <class S> class AngleEngine {
     }
     st.after_last_position = true;
     const bool exact_three = params_.mode == EstimatorMode::paper && st.calibration_positions.count == 3;
-    st.result = evaluateCalibration(st.calibration_positions, st.calibration_gyro, p, accelSampleSigma(),
+    st.result = evaluateCalibration(st.calibration_positions, st.calibration_gyro, p, accelNoiseSigma(),
                                     st.short_segments, exact_three);
     if (!st.result.accepted) return;
     // A recalibration of the same hinge keeps its positive direction; the first-move rule is for new ones.
@@ -647,7 +713,7 @@ template <class S> class AngleEngine {
       q.theta = angleAbout<S>(st.axis.v, st.zero_accel - c, q.accel - c);
     }
     if (params_.mode == EstimatorMode::cao) return;
-    resetFilter(theta, plausibleBias(st.bias_hint), accelSampleSigma() / std::max(radius(), S(1e-3)) / std::sqrt(n),
+    resetFilter(theta, plausibleBias(st.bias_hint), accelNoiseSigma() / std::max(radius(), S(1e-3)) / std::sqrt(n),
                 params_.ekf.initial_bias_sigma);
     st.ekf_running = true;
     if (!improved()) st.positions.clear();
@@ -719,7 +785,7 @@ template <class S> class AngleEngine {
     const Vector3<S> c = modelCentre();
     const S theta = angleAbout<S>(st.axis.v, st.zero_accel - c, segmentMean() - c);
     const Vector3<S> bias = plausibleBias(st.has_bias_hint ? st.bias_hint : helperBias());
-    resetFilter(theta, bias, accelSampleSigma() / std::max(radius(), S(1e-3)), params_.ekf.initial_bias_sigma);
+    resetFilter(theta, bias, accelNoiseSigma() / std::max(radius(), S(1e-3)), params_.ekf.initial_bias_sigma);
     st.ekf_running = true;
   }
 
@@ -751,9 +817,8 @@ template <class S> class AngleEngine {
     const Vector3<S>& v = st.axis.v;
     const Vector3<S> rate =
         improved() && ip.trapezoidal_rate ? Vector3<S>(S(0.5) * (sample.gyro + previous_gyro)) : sample.gyro;
-    const S rate_density = sensor.gyro_noise_density * std::sqrt(S(0.5) * st.gyro_noise_ratio);
     const bool predicted = !st.started_here;
-    if (predicted) st.ekf.predict(rate, v, step, rate_density, sensor.gyro_bias_walk);
+    if (predicted) st.ekf.predict(rate, v, step, rateNoiseDensity(), biasWalk());
     if (predicted && leverModel()) st.ekf.walkLever(ip.lever_walk, step);
     st.started_here = false;
     if (!stationary) st.rollback.clear();
@@ -812,6 +877,13 @@ template <class S> class AngleEngine {
           status |= zero_rate_refused;
           out.refusal = UpdateRefusal::bias_prior;
         } else {
+          if (st.stop_rate_count == 0) {
+            st.stop_rate_start = st.last_t;
+            st.stop_bias_prior = st.ekf.bias();
+            st.stop_bias_variance = st.ekf.covariance().template block<3, 3>(1, 1).trace() / S(3);
+          }
+          st.stop_rate_sum += delayed;
+          ++st.stop_rate_count;
           for (int i = 0; i < 3; ++i) {
             const S innovation = delayed(i) - st.ekf.bias()(i);
             const S s = st.ekf.covariance()(1 + i, 1 + i) + gyro_variance;
@@ -894,7 +966,7 @@ template <class S> class AngleEngine {
       }
     }
     const SensorParams<S>& sensor = params_.sensor;
-    const S accel_sigma = accelSampleSigma() * std::sqrt(st.accel_noise_ratio);
+    const S accel_sigma = accelNoiseSigma();
     const S rate_sigma = sensor.gyro_noise_density * std::sqrt(S(0.5) * sensor.sample_rate * st.gyro_noise_ratio);
     const LeverMeasurement<S> m = leverMeasurement<S>(st.ekf, st.lever_window, half, st.axis.v, modelCentre(),
                                                       st.zero_accel, accel_sigma * accel_sigma, rate_sigma * rate_sigma);
@@ -941,7 +1013,7 @@ template <class S> class AngleEngine {
       return;  // merging distinct stops would pull the circle inwards; max_positions is plenty for the fit
     if (set.count < 3) return;
     const CalibrationParams<S>& p = params_.calibration;
-    const S sigma = accelSampleSigma();
+    const S sigma = accelNoiseSigma();
     const PlaneFit<S> plane = fitPlane(set, sigma);
     if (!plane.valid) return;
     AxisEstimate<S> next = st.axis;
