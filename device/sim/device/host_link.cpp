@@ -15,6 +15,8 @@
 #include <cstring>
 #include <fstream>
 
+#include "rams/host/log.hpp"
+
 namespace rams::device_sim {
 namespace {
 void setNonBlocking(int fd) { fcntl(fd, F_SETFL, fcntl(fd, F_GETFL) | O_NONBLOCK); }
@@ -104,13 +106,13 @@ void HostLink::acceptClient() {
   setNonBlocking(fd);
   client_fd_ = fd;
   new_connection_ = true;
-  std::fprintf(stderr, "rams-device-sim: gateway connected on %s\n", path_.c_str());
+  host::logInfo("device_sim", "gateway connected on " + path_);
 }
 
 void HostLink::closeClient() {
   close(client_fd_);
   client_fd_ = -1;
-  std::fprintf(stderr, "rams-device-sim: gateway disconnected from %s\n", path_.c_str());
+  host::logInfo("device_sim", "gateway disconnected from " + path_);
 }
 
 void HostLink::corruptBytes(double fraction, uint64_t seed) {

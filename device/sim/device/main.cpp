@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <optional>
 #include <random>
 #include <string>
@@ -17,6 +18,8 @@
 #include <vector>
 
 #include "host_link.hpp"
+#include "rams/host/log.hpp"
+#include "rams/host/options.hpp"
 #include "rams/app/application.hpp"
 #include "rams/sim/ground_test.hpp"
 #include "rams/sim/sensor_feed.hpp"
@@ -24,6 +27,13 @@
 
 namespace {
 using namespace rams;
+
+// One number in printf's format, for the log's sentences.
+std::string deviceText(const char* format, double value) {
+  char text[64];
+  std::snprintf(text, sizeof text, format, value);
+  return text;
+}
 
 volatile std::sig_atomic_t g_stop = 0;
 void onSignal(int) { g_stop = 1; }
@@ -34,32 +44,10 @@ The RAMS device firmware running on the host with simulated ADXL355 + BMI088 sen
 device protocol (proto/README.md section 1) on a pseudo-terminal (its path is printed on stdout as
 "pty /dev/pts/N") or on a TCP port on 127.0.0.1 ("tcp 127.0.0.1:PORT").
 
-Link:
-  --tcp PORT              listen on 127.0.0.1:PORT instead of a pty (0 = any free port)
-  --pty-link PATH         also make PATH a symlink to the pty (a stale one is replaced, removed at exit),
-                          so a restarted simulator ("unplugged and replugged") reappears at the same path
-  --serial TEXT           serial number in hello (default RAMS-SIM-0001, at most 16 characters)
-  --settings FILE         keep the settings flash in FILE (default: in memory, lost at exit)
-Motion and mounting:
-  --scenario NAME         ground-test (default: looped stops 0,40,-40,15,60,-25,25 deg), close-stops (looped
-                          0,8,16,24,32,24,16,8 deg: a calibration from it is weak), section5, section7
-  --hold S                hold time per stop of the ground test, s (default 2)
-  --loop / --no-loop      repeat the scenario forever (default: loop)
-  --axis X,Y,Z            hinge axis in the IMU frame B (default 0.1734,0.9835,-0.0523)
-  --elevation DEG         hinge axis elevation above horizontal, degrees (default 0)
-  --seed N                random seed of the sensor errors (default 1)
-Time:
-  --speed FACTOR          device seconds per wall second (default 1 = real time; 0 = as fast as possible)
-  --duration S            stop after S device seconds (default 0 = run until SIGTERM/SIGINT)
-Fault injection (times in device seconds since start):
-  --noise-bytes RATE      random bytes per second written onto the line between/into frames (default 0)
-  --corrupt-bytes FRACTION  flip one random bit in this fraction (0..1) of the bytes the device sends
-                          (seeded by --seed; the count is in the summary line)
-  --stop-sensor accel|gyro@T   the chip stops answering at T (MISO floats high, no data-ready edges:
-                          reported as fault accel_lost/gyro_lost with detail 6, data-ready line dead)
-  --freeze-sensor accel|gyro@T the chip keeps answering but its data freezes at T
-  --reboot-at T           the device reboots at T (like a power cut: the settings flash survives)
-  --help                  this text
+)";
+
+constexpr const char* kEpilogue = R"(
+Fault injection times (--stop-sensor, --freeze-sensor, --reboot-at) are device seconds since start.
 
 Output: stdout's first line is the link ("pty /dev/pts/N" or "tcp 127.0.0.1:PORT"). On SIGTERM/SIGINT or at
 --duration the device stops, flushes what it queued (up to 2 s; on a pty until the reader has read it)
@@ -82,6 +70,7 @@ struct Options {
   std::string scenario = "ground-test";
   double hold = 2;
   bool loop = true;
+  bool no_loop = false;  // --no-loop: the same as --loop false
   Eigen::Vector3d axis{0.1734, 0.9835, -0.0523};
   double elevation_deg = 0;
   uint64_t seed = 1;
@@ -95,94 +84,88 @@ struct Options {
   double reboot_at = -1;
 };
 
-bool parseNumber(const char* text, double& value) {
-  char* end = nullptr;
-  value = std::strtod(text, &end);
-  return end != text && *end == '\0' && std::isfinite(value);
-}
-
-bool parseSensorFault(const char* text, Options::SensorFault& fault) {
-  const std::string value = text;
+host::Result<void> parseSensorFault(const std::string& value, Options::SensorFault& fault) {
   const size_t at = value.find('@');
-  if (at == std::string::npos) return false;
   const std::string which = value.substr(0, at);
-  if (which != "accel" && which != "gyro") return false;
+  if (at == std::string::npos || (which != "accel" && which != "gyro"))
+    return host::Error{"expected accel@T or gyro@T, got '" + value + "'"};
+  auto time = host::parseReal(value.substr(at + 1), 0, 1e9);
+  if (!time) return host::Error{"the time after @: " + time.error()};
   fault.accel = which == "accel";
-  return parseNumber(value.c_str() + at + 1, fault.at) && fault.at >= 0;
+  fault.at = *time;
+  return {};
 }
 
-// Returns an error message, empty when the options are good.
-std::string parse(int argc, char** argv, Options& options) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    auto value = [&](const char*& out) {
-      if (i + 1 >= argc) return false;
-      out = argv[++i];
-      return true;
-    };
-    const char* text = nullptr;
-    double number = 0;
-    if (flag == "--help" || flag == "-h") return "help";
-    if (flag == "--loop") {
-      options.loop = true;
-    } else if (flag == "--no-loop") {
-      options.loop = false;
-    } else if (!value(text)) {
-      return "unknown option or missing value: " + flag;
-    } else if (flag == "--tcp") {
-      if (!parseNumber(text, number) || number < 0 || number > 65535) return "--tcp needs a port 0..65535";
-      options.tcp = true;
-      options.port = static_cast<uint16_t>(number);
-    } else if (flag == "--pty-link") {
-      options.pty_link = text;
-      if (options.pty_link.empty()) return "--pty-link needs a path";
-    } else if (flag == "--corrupt-bytes") {
-      if (!parseNumber(text, options.corrupt_fraction) || options.corrupt_fraction < 0 || options.corrupt_fraction > 1)
-        return "--corrupt-bytes needs a fraction 0..1";
-    } else if (flag == "--serial") {
-      options.serial = text;
-      if (options.serial.empty() || options.serial.size() > 16) return "--serial must be 1..16 characters";
-      for (char c : options.serial)
-        if (c < 0x20 || c > 0x7E) return "--serial must be printable ASCII";
-    } else if (flag == "--settings") {
-      options.settings_path = text;
-    } else if (flag == "--scenario") {
-      options.scenario = text;
-      if (options.scenario != "ground-test" && options.scenario != "section5" && options.scenario != "section7" &&
-          options.scenario != "close-stops")
-        return "--scenario must be ground-test, close-stops, section5 or section7";
-    } else if (flag == "--hold") {
-      if (!parseNumber(text, options.hold) || options.hold < 0.2 || options.hold > 3600) return "--hold: 0.2..3600 s";
-    } else if (flag == "--axis") {
-      double x, y, z;
-      if (std::sscanf(text, "%lf,%lf,%lf", &x, &y, &z) != 3 || Eigen::Vector3d(x, y, z).norm() < 1e-6)
-        return "--axis needs X,Y,Z (a non-zero vector)";
-      options.axis = {x, y, z};
-    } else if (flag == "--elevation") {
-      if (!parseNumber(text, options.elevation_deg) || std::abs(options.elevation_deg) > 90)
-        return "--elevation: -90..90 degrees";
-    } else if (flag == "--seed") {
-      if (!parseNumber(text, number) || number < 0) return "--seed needs a non-negative integer";
-      options.seed = static_cast<uint64_t>(number);
-    } else if (flag == "--speed") {
-      if (!parseNumber(text, options.speed) || options.speed < 0 || options.speed > 1000) return "--speed: 0..1000";
-    } else if (flag == "--duration") {
-      if (!parseNumber(text, options.duration) || options.duration < 0) return "--duration must be >= 0 s";
-    } else if (flag == "--noise-bytes") {
-      if (!parseNumber(text, options.noise_rate) || options.noise_rate < 0 || options.noise_rate > 100000)
-        return "--noise-bytes: 0..100000 per second";
-    } else if (flag == "--stop-sensor") {
-      if (!parseSensorFault(text, options.stop_fault)) return "--stop-sensor needs accel@T or gyro@T";
-    } else if (flag == "--freeze-sensor") {
-      if (!parseSensorFault(text, options.freeze_fault)) return "--freeze-sensor needs accel@T or gyro@T";
-    } else if (flag == "--reboot-at") {
-      if (!parseNumber(text, options.reboot_at) || options.reboot_at < 0) return "--reboot-at needs T >= 0 s";
-    } else {
-      return "unknown option: " + flag;
-    }
-  }
-  if (options.tcp && !options.pty_link.empty()) return "--pty-link is for the pty, not with --tcp";
-  return {};
+// The options of rams-device-sim on the options layer every host program shares (rams/host/options.hpp).
+void describe(host::OptionTable& table, Options& options) {
+  table
+      .value("tcp", "PORT", "listen on 127.0.0.1:PORT instead of a pty (0 = any free port)",
+             [&options](const std::string& text) -> host::Result<void> {
+               auto port = host::parseInteger(text, 0, 65535);
+               if (!port) return host::Error{port.error()};
+               options.tcp = true;
+               options.port = static_cast<uint16_t>(*port);
+               return {};
+             })
+      .text("pty-link", "PATH", &options.pty_link,
+            "also make PATH a symlink to the pty (a stale one is replaced, removed at exit), so a restarted "
+            "simulator (\"unplugged and replugged\") reappears at the same path",
+            [](const std::string& path) -> host::Result<void> {
+              if (path.empty()) return host::Error{"needs a path"};
+              return {};
+            })
+      .text("serial", "TEXT", &options.serial, "serial number in hello (default RAMS-SIM-0001, at most 16 characters)",
+            [](const std::string& serial) -> host::Result<void> {
+              if (serial.empty() || serial.size() > 16) return host::Error{"must be 1..16 characters"};
+              for (char c : serial)
+                if (c < 0x20 || c > 0x7E) return host::Error{"must be printable ASCII"};
+              return {};
+            })
+      .text("settings", "FILE", &options.settings_path,
+            "keep the settings flash in FILE (default: in memory, lost at exit)")
+      .text("scenario", "NAME", &options.scenario,
+            "ground-test (default: looped stops 0,40,-40,15,60,-25,25 deg), close-stops (looped "
+            "0,8,16,24,32,24,16,8 deg: a calibration from it is weak), section5, section7 (the paper's protocols)",
+            [](const std::string& name) -> host::Result<void> {
+              if (name != "ground-test" && name != "section5" && name != "section7" && name != "close-stops")
+                return host::Error{"must be ground-test, close-stops, section5 or section7"};
+              return {};
+            })
+      .number("hold", "S", &options.hold, 0.2, 3600.0, "hold time per stop of the ground test, s (default 2)")
+      .boolean("loop", "true|false", &options.loop, "repeat the scenario forever (default true)", true)
+      .boolean("no-loop", "true|false", &options.no_loop, "play the scenario once (the same as --loop false)", true)
+      .value("axis", "X,Y,Z", "hinge axis in the IMU frame B (default 0.1734,0.9835,-0.0523)",
+             [&options](const std::string& text) -> host::Result<void> {
+               double x, y, z;
+               char rest;
+               if (std::sscanf(text.c_str(), "%lf,%lf,%lf%c", &x, &y, &z, &rest) != 3 ||
+                   !(Eigen::Vector3d(x, y, z).norm() >= 1e-6) || !Eigen::Vector3d(x, y, z).allFinite())
+                 return host::Error{"expected X,Y,Z (a non-zero vector), got '" + text + "'"};
+               options.axis = {x, y, z};
+               return {};
+             })
+      .number("elevation", "DEG", &options.elevation_deg, -90.0, 90.0,
+              "hinge axis elevation above horizontal, degrees (default 0)")
+      .number("seed", "N", &options.seed, uint64_t{0}, std::numeric_limits<uint64_t>::max(),
+              "random seed of the sensor errors (default 1)")
+      .number("speed", "FACTOR", &options.speed, 0.0, 1000.0,
+              "device seconds per wall second (default 1 = real time; 0 = as fast as possible)")
+      .number("duration", "S", &options.duration, 0.0, 1e9,
+              "stop after S device seconds (default 0 = run until SIGTERM/SIGINT)")
+      .number("noise-bytes", "RATE", &options.noise_rate, 0.0, 100000.0,
+              "random bytes per second written onto the line between/into frames (default 0)")
+      .number("corrupt-bytes", "FRACTION", &options.corrupt_fraction, 0.0, 1.0,
+              "flip one random bit in this fraction (0..1) of the bytes the device sends (seeded by --seed; the "
+              "count is in the summary line)")
+      .value("stop-sensor", "accel|gyro@T",
+             "the chip stops answering at T (MISO floats high, no data-ready edges: reported as fault "
+             "accel_lost/gyro_lost with detail 6, data-ready line dead)",
+             [&options](const std::string& text) { return parseSensorFault(text, options.stop_fault); })
+      .value("freeze-sensor", "accel|gyro@T", "the chip keeps answering but its data freezes at T",
+             [&options](const std::string& text) { return parseSensorFault(text, options.freeze_fault); })
+      .number("reboot-at", "T", &options.reboot_at, 0.0, 1e9,
+              "the device reboots at T (like a power cut: the settings flash survives)")
+      .logging(host::LogFormat::text);
 }
 
 sim::MotionProfile profileFor(const Options& options) {
@@ -208,15 +191,20 @@ class HostPlatform final : public app::Platform {
 
 int main(int argc, char** argv) {
   Options options;
-  const std::string problem = parse(argc, argv, options);
-  if (problem == "help") {
-    std::fputs(kUsage, stdout);
+  host::OptionTable table(kUsage, kEpilogue, 26);
+  describe(table, options);
+  const auto parsed = table.parse(argc, argv);
+  if (parsed && *parsed) {
+    std::fputs(table.help().c_str(), stdout);
     return 0;
   }
-  if (!problem.empty()) {
-    std::fprintf(stderr, "rams-device-sim: %s (see --help)\n", problem.c_str());
+  if (!parsed || (options.tcp && !options.pty_link.empty())) {
+    std::fprintf(stderr, "rams-device-sim: %s\n",
+                 parsed ? "option '--pty-link' is for the pty, not with --tcp (see --help)" : parsed.error().c_str());
     return 2;
   }
+  table.applyLogging();
+  if (options.no_loop) options.loop = false;
   std::signal(SIGTERM, onSignal);
   std::signal(SIGINT, onSignal);
   std::signal(SIGPIPE, SIG_IGN);
@@ -224,13 +212,13 @@ int main(int argc, char** argv) {
   device_sim::HostLink link;
   std::string error;
   if (!(options.tcp ? link.listenTcp(options.port, error) : link.openPty(options.pty_link, error))) {
-    std::fprintf(stderr, "rams-device-sim: %s\n", error.c_str());
+    host::logError("device_sim", "cannot open the link: " + error);
     return 1;
   }
   std::printf("%s %s\n", options.tcp ? "tcp" : "pty", link.path().c_str());
   std::fflush(stdout);
   if (!options.pty_link.empty())
-    std::fprintf(stderr, "rams-device-sim: %s -> %s\n", options.pty_link.c_str(), link.path().c_str());
+    host::logInfo("device_sim", options.pty_link + " -> " + link.path());
   // Its own stream (seed + 1): adding corruption leaves the sensor errors and the noise as they were.
   link.corruptBytes(options.corrupt_fraction, options.seed + 1);
 
@@ -249,8 +237,8 @@ int main(int argc, char** argv) {
   application.emplace(platform, link, bus, flash, identity);
   application->boot();
   scheduler.emplace();
-  std::fprintf(stderr, "rams-device-sim: %s booted (scenario %s, speed %g)\n", options.serial.c_str(),
-               options.scenario.c_str(), options.speed);
+  host::logInfo("device_sim", options.serial + " booted (scenario " + options.scenario + ", speed " +
+                                  deviceText("%g", options.speed) + ")");
 
   std::mt19937 random(static_cast<uint32_t>(options.seed));
   double noise_credit = 0;
@@ -269,18 +257,20 @@ int main(int argc, char** argv) {
       stop_done = true;
       if (options.stop_fault.accel) bus.adxl355.setFault(drivers::models::Adxl355Model::Fault::silent);
       else bus.bmi088.setFault(drivers::models::Bmi088Model::Fault::silent);
-      std::fprintf(stderr, "rams-device-sim: t=%.3f s: %s stops answering\n", t, options.stop_fault.accel ? "ADXL355" : "BMI088");
+      host::logInfo("device_sim", deviceText("t=%.3f s: ", t) + (options.stop_fault.accel ? "ADXL355" : "BMI088") +
+                                      " stops answering");
     }
     if (!freeze_done && options.freeze_fault.at >= 0 && t >= options.freeze_fault.at) {
       freeze_done = true;
       if (options.freeze_fault.accel) bus.adxl355.setFault(drivers::models::Adxl355Model::Fault::frozen);
       else bus.bmi088.setFault(drivers::models::Bmi088Model::Fault::frozen);
-      std::fprintf(stderr, "rams-device-sim: t=%.3f s: %s data frozen\n", t, options.freeze_fault.accel ? "ADXL355" : "BMI088");
+      host::logInfo("device_sim", deviceText("t=%.3f s: ", t) + (options.freeze_fault.accel ? "ADXL355" : "BMI088") +
+                                      " data frozen");
     }
     const bool power_cut = !reboot_done && options.reboot_at >= 0 && t >= options.reboot_at;
     if (power_cut || application->rebootRequested()) {
       reboot_done = reboot_done || power_cut;
-      std::fprintf(stderr, "rams-device-sim: t=%.3f s: %s\n", t, power_cut ? "power cut, rebooting" : "reboot command");
+      host::logInfo("device_sim", deviceText("t=%.3f s: ", t) + (power_cut ? "power cut, rebooting" : "reboot command"));
       platform.cause = power_cut ? app::ResetCause::power_on : app::ResetCause::software;
       boot_sim_us = sim_us;
       platform.now_us = 0;
@@ -319,8 +309,9 @@ int main(int argc, char** argv) {
   const size_t unsent = link.flush(2000);
   dropped_frames += application->droppedFrames();
   const double device_seconds = static_cast<double>(sim_us) * 1e-6;
-  std::fprintf(stderr, "rams-device-sim: stopped at t=%.3f s (frames dropped %u, bytes nobody read %llu)\n",
-               device_seconds, dropped_frames, static_cast<unsigned long long>(link.droppedBytes() + unsent));
+  host::logInfo("device_sim", deviceText("stopped at t=%.3f s", device_seconds) + " (frames dropped " +
+                                  std::to_string(dropped_frames) + ", bytes nobody read " +
+                                  std::to_string(link.droppedBytes() + unsent) + ")");
   const device_sim::HostLink::Delivery& delivery = link.delivery();
   std::printf("summary measurements_sent=%llu measurement_samples_sent=%llu frames_dropped=%u corrupted_bytes=%llu "
               "bytes_unsent=%zu reboots=%u device_seconds=%.3f\n",
