@@ -1,15 +1,16 @@
 // rams-server: serve (default), token add|list|revoke, backup, migrate. See --help.
-#include <sqlite3.h>
-
 #include <csignal>
 #include <cstring>
 #include <filesystem>
 #include <iostream>
+#include <limits>
 #include <memory>
+#include <span>
 #include <thread>
 
 #include "local_devices.hpp"
 #include "rest_json.hpp"
+#include "rams/host/options.hpp"
 #include "rams/proto/json/names.hpp"
 #include "rams/server/config.hpp"
 #include "rams/server/log.hpp"
@@ -20,35 +21,33 @@ using namespace rams::server;
 
 namespace {
 
-// --db FILE or --data-dir DIR (default data directory) for the maintenance subcommands.
-std::string databaseArgument(std::vector<std::string>& args) {
-  std::string db, dir;
-  std::vector<std::string> rest;
-  for (size_t i = 0; i < args.size(); ++i) {
-    if ((args[i] == "--db" || args[i] == "--data-dir") && i + 1 < args.size()) {
-      (args[i] == "--db" ? db : dir) = args[i + 1];
-      ++i;
-    } else {
-      rest.push_back(args[i]);
-    }
-  }
-  args = rest;
-  if (!db.empty()) return db;
-  ServerConfig config;
-  config.data_dir = dir.empty() ? defaultDataDir() : dir;
-  std::filesystem::create_directories(config.data_dir);
-  return config.databasePath();
-}
+// The maintenance subcommands read their options through the same layer as serve (rams/host/options.hpp): the
+// same --key value / --key=value forms, the same errors naming the option, their own --help.
+namespace host = rams::host;
 
-std::string option(std::vector<std::string>& args, const std::string& name, const std::string& fallback) {
-  for (size_t i = 0; i + 1 < args.size(); ++i) {
-    if (args[i] == name) {
-      std::string value = args[i + 1];
-      args.erase(args.begin() + static_cast<long>(i), args.begin() + static_cast<long>(i) + 2);
-      return value;
-    }
+// --db FILE or --data-dir DIR (default data directory).
+struct DatabaseChoice {
+  std::string db, data_dir;
+  void addTo(host::OptionTable& table) {
+    table.text("db", "FILE", &db, "the database file (default: the one in --data-dir)");
+    table.text("data-dir", "DIR", &data_dir, "the data directory (default: the server's, see rams-server --help)");
   }
-  return fallback;
+  std::string path() const {
+    if (!db.empty()) return db;
+    ServerConfig config;
+    config.data_dir = data_dir.empty() ? defaultDataDir() : data_dir;
+    std::filesystem::create_directories(config.data_dir);
+    return config.databasePath();
+  }
+};
+
+// Parses `arguments` into `table`; prints its help and returns false for --help; throws the error naming the
+// option (main turns it into exit status 2).
+bool parseOrHelp(host::OptionTable& table, const std::string& command, std::span<const std::string> arguments) {
+  auto parsed = table.parse(arguments);
+  if (!parsed) throw std::invalid_argument(command + ": " + parsed.error());
+  if (*parsed) std::cout << table.help();
+  return !*parsed;
 }
 
 std::unique_ptr<Database> openMigrated(const std::string& path) {
@@ -58,56 +57,101 @@ std::unique_ptr<Database> openMigrated(const std::string& path) {
   return db;
 }
 
-int tokenCommand(std::vector<std::string> args) {
-  if (args.empty()) throw std::invalid_argument("token: expected add, list or revoke");
-  const std::string action = args[0];
-  args.erase(args.begin());
-  const std::string path = databaseArgument(args);
-  if (action == "add") {
-    const std::string role_text = option(args, "--role", "");
-    const auto role = parseRole(role_text);
-    if (!role) throw std::invalid_argument("token add: --role must be viewer, operator, admin or gateway");
-    const std::string name = option(args, "--name", role_text);
-    // A gateway token speaks for the gateway id it is named after, so the name follows that id's rule.
-    if (*role == Role::gateway && !rams::proto::json::isValidName(name)) {
-      throw std::invalid_argument("token add --role gateway: --name is the gateway id it speaks for and must be " +
-                                  std::string(rams::proto::json::kNameRule));
-    }
-    if (!args.empty()) throw std::invalid_argument("token add: unexpected argument '" + args[0] + "'");
-    auto db = openMigrated(path);
-    const std::string token = newToken();
-    const int64_t id = store::addToken(*db, name, *role, token, nowNs());
-    std::cerr << "token " << id << " (" << name << ", " << role_text
-              << ") created; it is shown only now, the server stores only a salted SHA-256 of it:\n";
-    std::cout << token << "\n";
+int tokenAdd(std::span<const std::string> arguments) {
+  std::string role_text, name;
+  DatabaseChoice database;
+  host::OptionTable table(
+      "usage: rams-server token add --role viewer|operator|admin|gateway [--name NAME] [--data-dir DIR | --db FILE]\n"
+      "Creates a token and prints it once (the server keeps only a salted SHA-256 of it).\n\n",
+      "");
+  table.text("role", "ROLE", &role_text, "viewer, operator, admin or gateway (required)")
+      .text("name", "NAME", &name, "who holds it; for a gateway token, the gateway id it speaks for (default: the role)");
+  database.addTo(table);
+  if (!parseOrHelp(table, "token add", arguments)) return 0;
+  const auto role = parseRole(role_text);
+  if (!role) throw std::invalid_argument("token add: --role must be viewer, operator, admin or gateway");
+  if (name.empty()) name = role_text;
+  // A gateway token speaks for the gateway id it is named after, so the name follows that id's rule.
+  if (*role == Role::gateway && !rams::proto::json::isValidName(name)) {
+    throw std::invalid_argument("token add --role gateway: --name is the gateway id it speaks for and must be " +
+                                std::string(rams::proto::json::kNameRule));
+  }
+  auto db = openMigrated(database.path());
+  const std::string token = newToken();
+  const int64_t id = store::addToken(*db, name, *role, token, nowNs());
+  std::cerr << "token " << id << " (" << name << ", " << role_text
+            << ") created; it is shown only now, the server stores only a salted SHA-256 of it:\n";
+  std::cout << token << "\n";
+  return 0;
+}
+
+int tokenList(std::span<const std::string> arguments) {
+  DatabaseChoice database;
+  host::OptionTable table("usage: rams-server token list [--data-dir DIR | --db FILE]\n\n", "");
+  database.addTo(table);
+  if (!parseOrHelp(table, "token list", arguments)) return 0;
+  auto db = openMigrated(database.path());
+  std::cout << rest::toJson(store::listTokens(*db)).dump(2) << "\n";
+  return 0;
+}
+
+int tokenRevoke(std::span<const std::string> arguments) {
+  // The token id comes first (token revoke ID [options]), as token list prints it.
+  if (arguments.empty() || arguments[0] == "--help" || arguments[0] == "-h") {
+    std::cout << "usage: rams-server token revoke ID [--data-dir DIR | --db FILE]\n";
+    if (arguments.empty()) throw std::invalid_argument("token revoke: expected one token id");
     return 0;
   }
-  if (action == "list") {
-    auto db = openMigrated(path);
-    std::cout << rest::toJson(store::listTokens(*db)).dump(2) << "\n";
-    return 0;
+  const auto id = host::parseInteger(arguments[0], 1, std::numeric_limits<std::int64_t>::max());
+  if (!id) throw std::invalid_argument("token revoke: the token id " + id.error());
+  DatabaseChoice database;
+  host::OptionTable table("usage: rams-server token revoke ID [--data-dir DIR | --db FILE]\n\n", "");
+  database.addTo(table);
+  if (!parseOrHelp(table, "token revoke", arguments.subspan(1))) return 0;
+  auto db = openMigrated(database.path());
+  if (!store::revokeToken(*db, *id)) {
+    std::cerr << "no active token with id " << *id << "\n";
+    return 1;
   }
-  if (action == "revoke") {
-    if (args.size() != 1) throw std::invalid_argument("token revoke: expected one token id");
-    auto db = openMigrated(path);
-    if (!store::revokeToken(*db, std::stoll(args[0]))) {
-      std::cerr << "no active token with id " << args[0] << "\n";
-      return 1;
-    }
-    std::cerr << "token " << args[0] << " revoked\n";
-    return 0;
-  }
-  throw std::invalid_argument("token: unknown action '" + action + "'");
+  std::cerr << "token " << *id << " revoked\n";
+  return 0;
+}
+
+int tokenCommand(std::span<const std::string> arguments) {
+  if (arguments.empty()) throw std::invalid_argument("token: expected add, list or revoke");
+  const std::string& action = arguments[0];
+  if (action == "add") return tokenAdd(arguments.subspan(1));
+  if (action == "list") return tokenList(arguments.subspan(1));
+  if (action == "revoke") return tokenRevoke(arguments.subspan(1));
+  throw std::invalid_argument("token: unknown action '" + action + "' (expected add, list or revoke)");
 }
 
 // A consistent snapshot, safe while the server runs (backupDatabase, sqlite.hpp).
-int backupCommand(std::vector<std::string> args) {
-  const std::string target = option(args, "--to", "");
-  const std::string path = databaseArgument(args);
+int backupCommand(std::span<const std::string> arguments) {
+  std::string target;
+  DatabaseChoice database;
+  host::OptionTable table("usage: rams-server backup --to FILE [--data-dir DIR | --db FILE]\n"
+                          "A consistent copy of the database, safe while the server runs.\n\n",
+                          "");
+  table.text("to", "FILE", &target, "where the copy goes (required)");
+  database.addTo(table);
+  if (!parseOrHelp(table, "backup", arguments)) return 0;
   if (target.empty()) throw std::invalid_argument("backup: --to FILE is required");
-  if (!args.empty()) throw std::invalid_argument("backup: unexpected argument '" + args[0] + "'");
+  const std::string path = database.path();
   backupDatabase(path, target);
   std::cerr << "backup of " << path << " written to " << target << "\n";
+  return 0;
+}
+
+int migrateCommand(std::span<const std::string> arguments) {
+  DatabaseChoice database;
+  host::OptionTable table("usage: rams-server migrate [--data-dir DIR | --db FILE]\n"
+                          "Brings the database to this version's schema.\n\n",
+                          "");
+  database.addTo(table);
+  if (!parseOrHelp(table, "migrate", arguments)) return 0;
+  openMigrated(database.path());
+  std::cerr << "schema at version " << kSchemaVersion << "\n";
   return 0;
 }
 
@@ -146,20 +190,16 @@ int serve(const std::vector<std::string>& args) {
 
 int main(int argc, char** argv) {
   std::vector<std::string> args(argv + 1, argv + argc);
-  for (const auto& arg : args) {
-    if (arg == "--help" || arg == "-h" || arg == "help") {
-      std::cout << serveHelp();
-      return 0;
-    }
-  }
   try {
-    if (!args.empty() && args[0] == "token") return tokenCommand({args.begin() + 1, args.end()});
-    if (!args.empty() && args[0] == "backup") return backupCommand({args.begin() + 1, args.end()});
-    if (!args.empty() && args[0] == "migrate") {
-      std::vector<std::string> rest(args.begin() + 1, args.end());
-      openMigrated(databaseArgument(rest));
-      std::cerr << "schema at version " << kSchemaVersion << "\n";
-      return 0;
+    const std::span<const std::string> rest = args.empty() ? std::span<const std::string>() : std::span(args).subspan(1);
+    if (!args.empty() && args[0] == "token") return tokenCommand(rest);
+    if (!args.empty() && args[0] == "backup") return backupCommand(rest);
+    if (!args.empty() && args[0] == "migrate") return migrateCommand(rest);
+    for (const auto& arg : args) {
+      if (arg == "--help" || arg == "-h" || arg == "help") {
+        std::cout << serveHelp();
+        return 0;
+      }
     }
     if (!args.empty() && args[0] == "serve") args.erase(args.begin());
     return serve(args);

@@ -25,4 +25,9 @@ if(RAMS_SERVER_TEST_PYTHON)
   add_test(NAME server.local_device COMMAND ${RAMS_SERVER_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_local_device.py)
   set_tests_properties(server.local_device PROPERTIES LABELS server TIMEOUT 150 ENVIRONMENT
     "RAMS_SERVER=$<TARGET_FILE:rams-server>;RAMS_GATEWAY=$<TARGET_FILE:rams-gateway>;RAMS_DEVICE_SIM=$<TARGET_FILE:rams-device-sim>;PYTHONDONTWRITEBYTECODE=1;E2E_TIMEOUT=140")
+  # token add|list|revoke, backup and migrate on the shared options layer.
+  add_test(NAME server.maintenance_commands
+           COMMAND ${RAMS_SERVER_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_maintenance_commands.py)
+  set_tests_properties(server.maintenance_commands PROPERTIES LABELS server TIMEOUT 60 ENVIRONMENT
+    "RAMS_SERVER=$<TARGET_FILE:rams-server>;PYTHONDONTWRITEBYTECODE=1")
 endif()
