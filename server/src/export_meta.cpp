@@ -37,7 +37,7 @@ json exportMetadata(Database& db, const std::optional<TestRow>& test, const std:
   for (const auto& s : surfaces) {
     const auto device = store::device(db, s.serial).value_or(DeviceRow{});
     const json& info = device.info;
-    const json limits = limits::effective(db, s.serial, test_id);
+    const json limits = rest::toJson(limits::effective(db, s.serial, test_id));
     out["surfaces"].push_back({{"device", s.serial},
                                {"surface", s.surface},
                                {"axis", info.value("axis", json())},

@@ -26,7 +26,7 @@ std::optional<int64_t> limitsScope(Call& call, const std::string& serial) {
 
 ApiResult getLimits(Call& call) {
   const std::string serial = call.path.at("serial");
-  return ok(limits::effective(call.db, serial, limitsScope(call, serial)), call);
+  return ok(rest::toJson(limits::effective(call.db, serial, limitsScope(call, serial))), call);
 }
 
 ApiResult putLimits(Call& call) {
@@ -40,9 +40,10 @@ ApiResult putLimits(Call& call) {
   }
   const std::string who = call.who.name;
   const int64_t now = nowNs();
-  const json stored = write<json>(call, [=](Database& db) { return limits::set(db, serial, scope, values, who, now); });
+  const auto stored =
+      write<limits::StoredLimits>(call, [=](Database& db) { return limits::set(db, serial, scope, values, who, now); });
   log(LogLevel::info, "limits_set", {{"device", serial}, {"test", scope ? json(*scope) : json()}, {"by", who}});
-  return ok({{"limits", stored}, {"scope", scope ? "test" : "device"}}, call);
+  return ok(rest::toJson(limits::EffectiveLimits{stored, scope ? "test" : "device"}), call);
 }
 
 ApiResult deleteLimits(Call& call) {
@@ -86,7 +87,7 @@ std::vector<Route> limitRoutes() {
       {V::get, "/api/v1/audit", Role::viewer, false,
        [](Call& call) {
          const int64_t limit = queryInteger(call, "limit", 1, 1000).value_or(100);
-         return ok({{"audit", limits::auditList(call.db, limit)}}, call);
+         return ok({{"audit", rest::toJson(limits::auditList(call.db, limit))}}, call);
        }},
   };
 }

@@ -9,6 +9,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "rams/server/sqlite.hpp"
 #include "rams/server/store.hpp"
@@ -31,20 +32,45 @@ struct Invalid : std::invalid_argument {
 inline constexpr double kMaxRateRadps = 100.0;
 Limits parse(const nlohmann::json& body);
 
-/// The limits stored for exactly this scope (test_id empty: the device's own), as JSON with updated_ns/_by.
-std::optional<nlohmann::json> get(Database& db, const std::string& serial, std::optional<int64_t> test_id);
-/// What applies: the test's override, else the device's own; {"limits": ..|null, "scope": "test"|"device"|null}.
-nlohmann::json effective(Database& db, const std::string& serial, std::optional<int64_t> test_id);
+/// Limits as stored for one scope, with who set them last and when.
+struct StoredLimits {
+  Limits limits;
+  int64_t updated_ns = 0;  // UTC ns
+  std::string updated_by;  // the token's name
+};
+/// What applies to a surface: the test's override ("test"), else the device's own ("device"), or none (null).
+struct EffectiveLimits {
+  std::optional<StoredLimits> stored;
+  const char* scope = nullptr;
+};
+/// One entry of the audit trail. before/after are the documents stored with it (document() of the limits, or
+/// null), as they were then.
+struct AuditRow {
+  int64_t id = 0;
+  int64_t t_ns = 0;
+  std::string who, action, target;
+  nlohmann::json before, after;
+};
+
+/// The one JSON form of a set of limits, for the REST answers and the audit trail's documents: min_rad, max_rad,
+/// tolerance_rad, and max_rate_radps (null when there is no rate limit).
+nlohmann::json document(const Limits& limits);
+
+/// The limits stored for exactly this scope (test_id empty: the device's own).
+std::optional<StoredLimits> get(Database& db, const std::string& serial, std::optional<int64_t> test_id);
+/// What applies: the test's override, else the device's own.
+EffectiveLimits effective(Database& db, const std::string& serial, std::optional<int64_t> test_id);
 /// Stores and audits (before and after); returns the stored limits.
-nlohmann::json set(Database& db, const std::string& serial, std::optional<int64_t> test_id, const Limits& limits,
-                   const std::string& who, int64_t now_ns);
+StoredLimits set(Database& db, const std::string& serial, std::optional<int64_t> test_id, const Limits& limits,
+                 const std::string& who, int64_t now_ns);
 /// Removes and audits; false when there were none.
 bool remove(Database& db, const std::string& serial, std::optional<int64_t> test_id, const std::string& who,
             int64_t now_ns);
 
 void audit(Database& db, const std::string& who, const std::string& action, const std::string& target,
            const nlohmann::json& before, const nlohmann::json& after, int64_t now_ns);
-nlohmann::json auditList(Database& db, int64_t limit);
+/// The newest `limit` entries, newest first.
+std::vector<AuditRow> auditList(Database& db, int64_t limit);
 
 /// Sets acked_by/acked_ns of an event and audits it. nullopt: no such event; false: acknowledged before.
 std::optional<bool> acknowledge(Database& db, int64_t event_id, const std::string& who, int64_t now_ns);

@@ -108,4 +108,21 @@ json toJson(const Series& s) {
   return out;
 }
 
+json toJson(const limits::StoredLimits& stored) {
+  json out = limits::document(stored.limits);
+  out["updated_ns"] = stored.updated_ns;
+  out["updated_by"] = stored.updated_by;
+  return out;
+}
+
+json toJson(const limits::EffectiveLimits& effective) {
+  return {{"limits", effective.stored ? toJson(*effective.stored) : json()},
+          {"scope", effective.scope ? json(effective.scope) : json()}};
+}
+
+json toJson(const limits::AuditRow& entry) {
+  return {{"id", entry.id},         {"t_ns", entry.t_ns},     {"who", entry.who},    {"action", entry.action},
+          {"target", entry.target}, {"before", entry.before}, {"after", entry.after}};
+}
+
 }  // namespace rams::server::rest

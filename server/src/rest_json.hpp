@@ -5,6 +5,7 @@
 
 #include <vector>
 
+#include "limits.hpp"
 #include "live_status.hpp"
 #include "rams/server/store.hpp"
 
@@ -18,6 +19,10 @@ nlohmann::json toJson(const CalibrationRow& calibration);
 nlohmann::json toJson(const EventRow& event);
 nlohmann::json toJson(const TokenRow& token);
 nlohmann::json toJson(const Series& series);
+nlohmann::json toJson(const limits::StoredLimits& stored);
+/// {"limits": ..|null, "scope": "test"|"device"|null}
+nlohmann::json toJson(const limits::EffectiveLimits& effective);
+nlohmann::json toJson(const limits::AuditRow& entry);
 
 // A JSON array of the rows, in order.
 template <class Row>

@@ -30,16 +30,14 @@ std::string target(const std::string& serial, std::optional<int64_t> test_id) {
   return test_id ? "test " + std::to_string(*test_id) + " surface " + serial : "device " + serial;
 }
 
-// max_rate_radps is null when no rate limit is set.
-json limitsJson(const Limits& l) {
+}  // namespace
+
+json document(const Limits& l) {
   return {{"min_rad", l.min_rad}, {"max_rad", l.max_rad}, {"tolerance_rad", l.tolerance_rad},
           {"max_rate_radps", l.max_rate_radps > 0 ? json(l.max_rate_radps) : json()}};
 }
 
-Limits fromJson(const json& stored) {
-  const json rate = stored.value("max_rate_radps", json());
-  return {stored["min_rad"], stored["max_rad"], stored["tolerance_rad"], rate.is_number() ? rate.get<double>() : 0.0};
-}
+namespace {
 
 // The limits that apply to samples now: a running test's override of this surface, else the device's own.
 std::optional<Limits> current(Database& db, const std::string& serial) {
@@ -156,33 +154,31 @@ Limits parse(const json& body) {
   return l;
 }
 
-std::optional<json> get(Database& db, const std::string& serial, std::optional<int64_t> test_id) {
+std::optional<StoredLimits> get(Database& db, const std::string& serial, std::optional<int64_t> test_id) {
   auto& query = db.cached(
       "SELECT min_rad, max_rad, tolerance_rad, updated_ns, updated_by, max_rate_radps FROM limits "
       "WHERE device_serial=? AND test_id=?");
   query.bind(1, serial).bind(2, scopeKey(test_id));
-  std::optional<json> out;
+  std::optional<StoredLimits> out;
   if (query.step()) {
-    json entry = limitsJson({query.columnDouble(0), query.columnDouble(1), query.columnDouble(2), query.columnDouble(5)});
-    entry["updated_ns"] = query.columnInt(3);
-    entry["updated_by"] = query.columnText(4);
-    out = std::move(entry);
+    out = StoredLimits{{query.columnDouble(0), query.columnDouble(1), query.columnDouble(2), query.columnDouble(5)},
+                       query.columnInt(3), query.columnText(4)};
   }
   query.reset();
   return out;
 }
 
-json effective(Database& db, const std::string& serial, std::optional<int64_t> test_id) {
+EffectiveLimits effective(Database& db, const std::string& serial, std::optional<int64_t> test_id) {
   if (test_id) {
-    if (auto own = get(db, serial, test_id)) return {{"limits", *own}, {"scope", "test"}};
+    if (auto own = get(db, serial, test_id)) return {std::move(own), "test"};
   }
-  if (auto device = get(db, serial, std::nullopt)) return {{"limits", *device}, {"scope", "device"}};
-  return {{"limits", nullptr}, {"scope", nullptr}};
+  if (auto device = get(db, serial, std::nullopt)) return {std::move(device), "device"};
+  return {};
 }
 
-json set(Database& db, const std::string& serial, std::optional<int64_t> test_id, const Limits& l,
-         const std::string& who, int64_t now_ns) {
-  const json before = get(db, serial, test_id).value_or(json());
+StoredLimits set(Database& db, const std::string& serial, std::optional<int64_t> test_id, const Limits& l,
+                 const std::string& who, int64_t now_ns) {
+  const auto before = get(db, serial, test_id);
   db.cached(
         "INSERT INTO limits(device_serial, test_id, min_rad, max_rad, tolerance_rad, updated_ns, updated_by, "
         "max_rate_radps) VALUES(?1,?2,?3,?4,?5,?6,?7,?8) ON CONFLICT(device_serial, test_id) DO UPDATE SET "
@@ -196,8 +192,7 @@ json set(Database& db, const std::string& serial, std::optional<int64_t> test_id
       .bind(7, who)
       .bind(8, l.max_rate_radps)
       .run();
-  const json after = limitsJson(l);
-  audit(db, who, "limits_set", target(serial, test_id), before.is_null() ? json() : limitsJson(fromJson(before)), after, now_ns);
+  audit(db, who, "limits_set", target(serial, test_id), before ? document(before->limits) : json(), document(l), now_ns);
   return *get(db, serial, test_id);
 }
 
@@ -206,8 +201,7 @@ bool remove(Database& db, const std::string& serial, std::optional<int64_t> test
   const auto before = get(db, serial, test_id);
   if (!before) return false;
   db.cached("DELETE FROM limits WHERE device_serial=? AND test_id=?").bind(1, serial).bind(2, scopeKey(test_id)).run();
-  audit(db, who, "limits_deleted", target(serial, test_id),
-        limitsJson(fromJson(*before)), json(), now_ns);
+  audit(db, who, "limits_deleted", target(serial, test_id), document(before->limits), json(), now_ns);
   return true;
 }
 
@@ -223,18 +217,14 @@ void audit(Database& db, const std::string& who, const std::string& action, cons
       .run();
 }
 
-json auditList(Database& db, int64_t limit) {
+std::vector<AuditRow> auditList(Database& db, int64_t limit) {
   auto& query = db.cached("SELECT id, t_ns, who, action, target, before, after FROM audit ORDER BY id DESC LIMIT ?");
   query.bind(1, limit);
-  json out = json::array();
+  std::vector<AuditRow> out;
   while (query.step()) {
-    out.push_back({{"id", query.columnInt(0)},
-                   {"t_ns", query.columnInt(1)},
-                   {"who", query.columnText(2)},
-                   {"action", query.columnText(3)},
-                   {"target", query.columnText(4)},
-                   {"before", json::parse(query.columnText(5), nullptr, false)},
-                   {"after", json::parse(query.columnText(6), nullptr, false)}});
+    out.push_back({query.columnInt(0), query.columnInt(1), query.columnText(2), query.columnText(3),
+                   query.columnText(4), json::parse(query.columnText(5), nullptr, false),
+                   json::parse(query.columnText(6), nullptr, false)});
   }
   query.reset();
   return out;

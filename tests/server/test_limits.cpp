@@ -63,25 +63,35 @@ TEST_F(LimitsTest, ParseNamesWhatIsWrong) {
 }
 
 TEST_F(LimitsTest, DeviceAndTestScopesWithAuditTrail) {
-  EXPECT_TRUE(limits::effective(db_, "dev-1", std::nullopt)["limits"].is_null());
+  EXPECT_FALSE(limits::effective(db_, "dev-1", std::nullopt).stored.has_value());
   limits::set(db_, "dev-1", std::nullopt, {-0.5, 0.5, 0.05}, "alice", 100);
   limits::set(db_, "dev-1", std::nullopt, {-0.4, 0.5, 0.05}, "bob", 200);
   const int64_t test = store::createTest(db_, {{"name", "sweep"}, {"surfaces", {{{"device", "dev-1"}, {"surface", "left aileron"}}}}}, 300);
   limits::set(db_, "dev-1", test, {-0.2, 0.2, 0.0}, "carol", 400);
 
-  const json device = limits::effective(db_, "dev-1", std::nullopt);
-  EXPECT_EQ(device["scope"], "device");
-  EXPECT_DOUBLE_EQ(device["limits"]["min_rad"].get<double>(), -0.4);
-  EXPECT_EQ(device["limits"]["updated_by"], "bob");
-  const json override = limits::effective(db_, "dev-1", test);
-  EXPECT_EQ(override["scope"], "test");
-  EXPECT_DOUBLE_EQ(override["limits"]["max_rad"].get<double>(), 0.2);
+  const auto device = limits::effective(db_, "dev-1", std::nullopt);
+  ASSERT_TRUE(device.stored.has_value());
+  EXPECT_STREQ(device.scope, "device");
+  EXPECT_DOUBLE_EQ(device.stored->limits.min_rad, -0.4);
+  EXPECT_EQ(device.stored->updated_by, "bob");
+  EXPECT_EQ(device.stored->updated_ns, 200);
+  const auto override = limits::effective(db_, "dev-1", test);
+  ASSERT_TRUE(override.stored.has_value());
+  EXPECT_STREQ(override.scope, "test");
+  EXPECT_DOUBLE_EQ(override.stored->limits.max_rad, 0.2);
+  // The REST form of the same answer.
+  const json answer = rest::toJson(override);
+  EXPECT_EQ(answer["scope"], "test");
+  EXPECT_DOUBLE_EQ(answer["limits"]["max_rad"].get<double>(), 0.2);
+  EXPECT_EQ(answer["limits"]["updated_by"], "carol");
+  EXPECT_TRUE(answer["limits"]["max_rate_radps"].is_null());
+  EXPECT_EQ(rest::toJson(limits::EffectiveLimits{}), json({{"limits", nullptr}, {"scope", nullptr}}));
 
   EXPECT_TRUE(limits::remove(db_, "dev-1", test, "carol", 500));
   EXPECT_FALSE(limits::remove(db_, "dev-1", test, "carol", 600));  // nothing left: no audit entry either
-  EXPECT_EQ(limits::effective(db_, "dev-1", test)["scope"], "device");
+  EXPECT_STREQ(limits::effective(db_, "dev-1", test).scope, "device");
 
-  const json trail = limits::auditList(db_, 10);
+  const json trail = rest::toJson(limits::auditList(db_, 10));
   ASSERT_EQ(trail.size(), 4u);  // newest first
   EXPECT_EQ(trail[0]["action"], "limits_deleted");
   EXPECT_EQ(trail[0]["who"], "carol");
@@ -124,8 +134,8 @@ TEST_F(LimitsTest, ExcursionHasStartPeakEndAcrossBatches) {
 // Samples 10 ns apart here, so an angle step of 1e-8 rad is a rate of 1 rad/s.
 TEST_F(LimitsTest, RateExcursionHasStartSignedPeakEndAcrossBatches) {
   const auto stored = limits::set(db_, "dev-1", std::nullopt, {-0.5, 0.5, 0.0, 1.0}, "alice", 1);
-  EXPECT_DOUBLE_EQ(stored["max_rate_radps"].get<double>(), 1.0);
-  EXPECT_DOUBLE_EQ(limits::auditList(db_, 1)[0]["after"]["max_rate_radps"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(stored.limits.max_rate_radps, 1.0);
+  EXPECT_DOUBLE_EQ(limits::auditList(db_, 1)[0].after["max_rate_radps"].get<double>(), 1.0);
   batch({{0.0, kValid}, {1e-9, kValid}, {6e-8, kValid}, {1.3e-7, kValid}}, 1000);  // 0.1, 5.9, 7 rad/s
   json open = events("rate_excursion");
   ASSERT_EQ(open.size(), 1u);
@@ -153,7 +163,8 @@ TEST_F(LimitsTest, RateExcursionHasStartSignedPeakEndAcrossBatches) {
   EXPECT_EQ(after[0]["detail"]["end_ns"], 2000);
   // Without a rate limit nothing is looked at.
   limits::set(db_, "dev-1", std::nullopt, {-0.5, 0.5, 0.0, 0.0}, "alice", 2);
-  EXPECT_TRUE(limits::get(db_, "dev-1", std::nullopt).value()["max_rate_radps"].is_null());
+  EXPECT_EQ(limits::get(db_, "dev-1", std::nullopt).value().limits.max_rate_radps, 0.0);
+  EXPECT_TRUE(rest::toJson(*limits::get(db_, "dev-1", std::nullopt))["max_rate_radps"].is_null());
   batch({{0.0, kValid}, {0.4, kValid}}, 3000);
   EXPECT_EQ(events("rate_excursion").size(), 2u);
 }
@@ -166,10 +177,10 @@ TEST_F(LimitsTest, AcknowledgeOnceAndAudited) {
   const json fault = events("fault")[0];
   EXPECT_EQ(fault["acked_by"], "alice");
   EXPECT_EQ(fault["acked_ns"], 60);
-  const json trail = limits::auditList(db_, 10);
+  const auto trail = limits::auditList(db_, 10);
   ASSERT_EQ(trail.size(), 1u);
-  EXPECT_EQ(trail[0]["action"], "event_acknowledged");
-  EXPECT_EQ(trail[0]["target"], "event " + std::to_string(id) + " (fault dev-1)");
+  EXPECT_EQ(trail[0].action, "event_acknowledged");
+  EXPECT_EQ(trail[0].target, "event " + std::to_string(id) + " (fault dev-1)");
 }
 
 TEST_F(LimitsTest, StaleDataIsOneAlarmPerSilence) {
