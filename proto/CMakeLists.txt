@@ -24,5 +24,9 @@ if(NOT CMAKE_CROSSCOMPILING)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/json/CMakeLists.txt)
     add_subdirectory(json)
   endif()
-  add_subdirectory(tools)
+  # The tables for the web build; the fuzz preset builds only what its fuzzers link (its flags leave executables
+  # that are not fuzzers without the sanitizer runtime).
+  if(NOT RAMS_FUZZ)
+    add_subdirectory(tools)
+  endif()
 endif()
