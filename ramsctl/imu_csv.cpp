@@ -150,28 +150,22 @@ bool ImuCsvParser::parseLine(std::string_view line) {
   return true;
 }
 
-bool readImuCsvFile(const std::string& path, std::vector<core::ImuSample<double>>& samples, std::string& error) {
+host::Result<std::vector<core::ImuSample<double>>> readImuCsvFile(const std::string& path) {
   const std::unique_ptr<std::FILE, int (*)(std::FILE*)> file(std::fopen(path.c_str(), "rb"), &std::fclose);
-  if (!file) {
-    error = path + ": cannot open for reading";
-    return false;
-  }
+  if (!file) return host::Error{path + ": cannot open for reading"};
+  std::vector<core::ImuSample<double>> samples;
   ImuCsvParser parser(samples);
   std::vector<char> buffer(1 << 20);
   while (true) {
     const std::size_t got = std::fread(buffer.data(), 1, buffer.size(), file.get());
     if (got > 0 && !parser.feed(std::string_view(buffer.data(), got))) break;
     if (got < buffer.size()) {
-      if (std::ferror(file.get())) {
-        error = path + ": read error";
-        return false;
-      }
-      if (parser.finish()) return true;
+      if (std::ferror(file.get())) return host::Error{path + ": read error"};
+      if (parser.finish()) return samples;
       break;
     }
   }
-  error = path + ": " + parser.error();
-  return false;
+  return host::Error{path + ": " + parser.error()};
 }
 
 }  // namespace rams::ramsctl

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "rams/core/types.hpp"
+#include "rams/host/result.hpp"
 
 namespace rams::ramsctl {
 
@@ -41,7 +42,7 @@ class ImuCsvParser {
   std::string error_;
 };
 
-// Reads a whole file; false with a message naming the file and line on any error.
-bool readImuCsvFile(const std::string& path, std::vector<core::ImuSample<double>>& samples, std::string& error);
+// Reads a whole file; on any error, one naming the file and the line.
+host::Result<std::vector<core::ImuSample<double>>> readImuCsvFile(const std::string& path);
 
 }  // namespace rams::ramsctl

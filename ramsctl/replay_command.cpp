@@ -103,9 +103,9 @@ int runReplay(std::span<const std::string_view> arguments) {
     zero_at = seconds;
   }
 
-  std::vector<Sample> samples;
-  std::string error;
-  if (!readImuCsvFile(std::string(*input), samples, error)) return fail(error);
+  auto read = readImuCsvFile(std::string(*input));
+  if (!read) return fail(read.error());
+  std::vector<Sample> samples = std::move(*read);
   params.sensor.sample_rate = estimateSampleRate(samples);
 
   nlohmann::json summary;
