@@ -276,7 +276,8 @@ std::string OptionTable::help() const {
     bool first = true;
     while (words >> word) {
       if (!first && at + 1 + word.size() > kWidth) {
-        head += "\n" + std::string(column_, ' ');
+        head += '\n';
+        head.append(column_, ' ');
         at = column_;
         first = true;
       }
