@@ -4,6 +4,10 @@ target_link_libraries(rams-bench-accuracy PRIVATE rams_replay)
 rams_project_target(rams-bench-accuracy)
 
 # Short version: 3 seeds, -60..60° sweeps, bounds 3x the targets, so that an accuracy regression fails CI.
+# The smoke checks accuracy and speed bounds, so its own code (the header-only engine and simulator included) is
+# built optimised and without sanitizers even in the ci preset, as a release build runs it: under ASan at -O1 the
+# engine's moving update made it 4x slower, past any useful bound.
+target_compile_options(rams-bench-accuracy PRIVATE -O2 -fno-sanitize=all)
 add_test(NAME bench.accuracy_smoke
   COMMAND rams-bench-accuracy --quick --seeds 3 --check-factor 3 --output ${CMAKE_CURRENT_BINARY_DIR}/smoke)
 set_tests_properties(bench.accuracy_smoke PROPERTIES RUN_SERIAL TRUE LABELS bench-smoke TIMEOUT 240)

@@ -49,7 +49,9 @@ std::vector<Route> exportRoutes() {
          const int64_t expires_s = nowNs() / 1'000'000'000 + kExportLinkSeconds;
          std::string span_query;
          for (size_t i = 0; i < span.size(); ++i) {
-           if (!span[i].empty()) span_query += "&" + std::string(kSignedSpanKeys[i]) + "=" + percentEncode(span[i]);
+           if (span[i].empty()) continue;
+           (span_query += '&') += kSignedSpanKeys[i];  // appended, not "&" + std::string: GCC 12 -O3 -Wrestrict
+           (span_query += '=') += percentEncode(span[i]);
          }
          auto link = [&](const std::string& kind) {
            const std::string path = "/api/v1/tests/" + call.path.at("id") + "/export." + kind;
