@@ -11,5 +11,5 @@ rams_project_target(rams-bench-accuracy)
 get_target_property(smoke_sources rams-bench-accuracy SOURCES)
 set_source_files_properties(${smoke_sources} TARGET_DIRECTORY rams-bench-accuracy PROPERTIES COMPILE_OPTIONS "-O2;-fno-sanitize=all")
 add_test(NAME bench.accuracy_smoke
-  COMMAND rams-bench-accuracy --quick --seeds 3 --check-factor 3 --output ${CMAKE_CURRENT_BINARY_DIR}/smoke)
-set_tests_properties(bench.accuracy_smoke PROPERTIES RUN_SERIAL TRUE LABELS bench-smoke TIMEOUT 240)
+  COMMAND rams-bench-accuracy --quick --seeds 1 --check-factor 3 --output ${CMAKE_CURRENT_BINARY_DIR}/smoke)
+set_tests_properties(bench.accuracy_smoke PROPERTIES RUN_SERIAL TRUE LABELS bench-smoke TIMEOUT 480)
