@@ -12,4 +12,6 @@ get_target_property(smoke_sources rams-bench-accuracy SOURCES)
 set_source_files_properties(${smoke_sources} TARGET_DIRECTORY rams-bench-accuracy PROPERTIES COMPILE_OPTIONS "-O2;-fno-sanitize=all")
 add_test(NAME bench.accuracy_smoke
   COMMAND rams-bench-accuracy --quick --seeds 1 --check-factor 3 --output ${CMAKE_CURRENT_BINARY_DIR}/smoke)
-set_tests_properties(bench.accuracy_smoke PROPERTIES RUN_SERIAL TRUE LABELS bench-smoke TIMEOUT 480)
+# It checks accuracy, not speed, so it need not run alone; its cost makes ctest start it first, beside the others,
+# instead of last and alone (three minutes on one core of two).
+set_tests_properties(bench.accuracy_smoke PROPERTIES LABELS bench-smoke TIMEOUT 480 COST 1000)

@@ -131,8 +131,9 @@ await run('proposal', async () => {
   const bare = page.locator(`.card[data-serial="${BARE}"]`);
   await waitFor('a device without an axis shows no number', async () => (await bare.locator('[data-testid=angle]').textContent()) === 'no axis: calibrate', 10000, 100);
   await waitFor('the card shows the angle', async () => (await card.locator('[data-testid=angle]').textContent()) === '11.46', 10000, 100);
-  check(/Zero: .* by field tool, raw \(0\.100, 0\.200, 9\.800\) m\/s²/.test(await card.locator('[data-testid=zero]').textContent()), 'zero: when, by whom, raw position');
-  check((await card.locator('[data-testid=direction]').textContent()) === 'Positive: trailing edge left', 'positive direction on the card');
+  // The angle comes with live data, the zero and the direction with the device's record: either may render first.
+  await waitFor('zero: when, by whom, raw position', async () => /Zero: .* by field tool, raw \(0\.100, 0\.200, 9\.800\) m\/s²/.test(await card.locator('[data-testid=zero]').textContent()), 5000, 100);
+  await waitFor('positive direction on the card', async () => (await card.locator('[data-testid=direction]').textContent()) === 'Positive: trailing edge left', 5000, 100);
 
   await page.getByRole('tab', { name: 'Calibration' }).click();
   const panel = page.locator(`.calibration[data-serial="${SERIAL}"]`);
