@@ -42,6 +42,8 @@ find_package(ZLIB REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(BROTLIENC REQUIRED IMPORTED_TARGET libbrotlienc)
 pkg_check_modules(BROTLIDEC REQUIRED IMPORTED_TARGET libbrotlidec)
+# The PostgreSQL backend of the server's store (libpqxx 6.4 over libpq, Debian 12).
+pkg_check_modules(PQXX REQUIRED IMPORTED_TARGET libpqxx>=6.4 libpq)
 find_package(OpenSSL REQUIRED)
 find_package(benchmark REQUIRED)
 

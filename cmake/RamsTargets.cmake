@@ -12,7 +12,7 @@ endfunction()
 # A GoogleTest executable registered with ctest, one ctest entry per test case.
 #   rams_gtest(NAME name SOURCES ... LIBS ... [LABELS ...] [TIMEOUT s])
 function(rams_gtest)
-  cmake_parse_arguments(T "" "NAME;TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "" "NAME;TIMEOUT" "SOURCES;LIBS;LABELS;PROPERTIES" ${ARGN})
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 120)
   endif()
@@ -21,6 +21,6 @@ function(rams_gtest)
   rams_project_target(${T_NAME})
   include(GoogleTest)
   gtest_discover_tests(${T_NAME}
-    PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}"
+    PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}" ${T_PROPERTIES}
     DISCOVERY_TIMEOUT 60)
 endfunction()

@@ -1,14 +1,29 @@
-# rams-server: gateway ingest, SQLite storage, REST, live fan-out. The library carries everything
+# rams-server: gateway ingest, storage (SQLite, or PostgreSQL through libpqxx), REST, live fan-out. The library carries everything
 # but main(), for the tests and benchmarks.
-add_library(rams_server_lib
+# The store (storage.hpp) with both backends, and the typed rows' JSON: apart, so the store tests build without
+# the network code.
+add_library(rams_server_store
   src/sqlite.cpp
   src/schema.cpp
   src/store_write.cpp
   src/store_read.cpp
   src/store_limits.cpp
-  src/compression.cpp
-  src/export_meta.cpp
+  src/sql_store.cpp
+  src/pg_database.cpp
+  src/pg_schema.cpp
+  src/pg_store.cpp
+  src/storage.cpp
   src/writer.cpp
+  src/rest_json.cpp
+  src/export_meta.cpp
+)
+target_include_directories(rams_server_store PUBLIC include PRIVATE src)
+target_link_libraries(rams_server_store PUBLIC
+  rams::proto_json rams::core SQLite::SQLite3 PkgConfig::PQXX OpenSSL::Crypto nlohmann_json::nlohmann_json)
+rams_project_target(rams_server_store)
+
+add_library(rams_server_lib
+  src/compression.cpp
   src/config.cpp
   src/live_fanout.cpp
   src/device_registry.cpp
@@ -17,7 +32,6 @@ add_library(rams_server_lib
   src/hub.cpp
   src/ingest.cpp
   src/gateway_records.cpp
-  src/rest_json.cpp
   src/rest.cpp
   src/url.cpp
   src/auth.cpp
@@ -49,7 +63,7 @@ target_include_directories(rams_server_lib PUBLIC include PRIVATE src)
 # The default --web-root falls back to web/dist of this checkout (see defaultWebRoot()).
 set_source_files_properties(src/config.cpp PROPERTIES COMPILE_DEFINITIONS RAMS_SERVER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(rams_server_lib PUBLIC
-  rams::proto_json rams::host rams::core SQLite::SQLite3 ZLIB::ZLIB PkgConfig::BROTLIENC rams_asio nlohmann_json::nlohmann_json)
+  rams_server_store rams::proto_json rams::host rams::core ZLIB::ZLIB PkgConfig::BROTLIENC rams_asio nlohmann_json::nlohmann_json)
 rams_project_target(rams_server_lib)
 
 # --device: the gateway loop of host/ (device link, decoding, outbox) in the server process (local_devices.hpp).

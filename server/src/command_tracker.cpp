@@ -86,7 +86,7 @@ void CommandTracker::setPhase(int64_t id, pj::CommandPhase phase, const std::str
   }
   const std::string state = pj::name(phase);
   const int64_t t = update.t_ns;
-  context_.writer.push({[id, state, code, message, t](Database& db) { store::updateCommand(db, id, state, code, message, t); },
+  context_.writer.push({[id, state, code, message, t](Store& db) { db.updateCommand(id, state, code, message, t); },
                         nullptr},
                        std::chrono::seconds(5));
   log(LogLevel::info, "command_state", {{"id", id}, {"device", update.device}, {"state", state}, {"code", code}});

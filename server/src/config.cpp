@@ -48,6 +48,9 @@ void describe(host::OptionTable& table, ServerConfig& c) {
       .text("data-dir", "DIR", &c.data_dir,
           "database directory, holds rams.db (default $RAMS_DATA_DIR, else $XDG_DATA_HOME/rams, else "
           "./data)")
+      .text("database", "PATH|URI", &c.database,
+          "the store: a SQLite file (default rams.db in --data-dir), or a libpq connection URI "
+          "postgresql://[user[:password]@]host[:port]/dbname[?param=value] for PostgreSQL (deploy/README.md)")
       .text("web-root", "DIR", &c.web_root,
           "static files of the dashboard (default: ./web/dist if present, else web/dist of the source "
           "checkout the server was built from)")

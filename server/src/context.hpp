@@ -11,8 +11,8 @@
 
 #include "admission.hpp"
 #include "rams/server/config.hpp"
-#include "rams/server/sqlite.hpp"
 #include "rams/server/writer.hpp"
+#include "storage.hpp"
 #include "storage_health.hpp"
 
 namespace boost::asio::ssl {
@@ -25,32 +25,32 @@ namespace net = boost::asio;
 
 class Hub;
 
-// Read-only SQLite connections for queries, one per concurrent reader; a Lease hands one out exclusively, for
+// Reader connections to the store (storage.hpp) for queries, one per concurrent reader; a Lease hands one out exclusively, for
 // one request (or one chunk of a CSV export), never for as long as a client takes to read.
 class ReaderPool {
  public:
   // wait: how long acquire() waits for a free connection; query_timeout: how long a lease's statements may run.
-  ReaderPool(const std::string& path, size_t count, std::chrono::milliseconds wait, std::chrono::milliseconds query_timeout);
+  ReaderPool(const std::string& location, size_t count, std::chrono::milliseconds wait, std::chrono::milliseconds query_timeout);
   class Lease {
    public:
-    Lease(ReaderPool& pool, std::unique_ptr<Database> db) : pool_(&pool), db_(std::move(db)) {}
+    Lease(ReaderPool& pool, std::unique_ptr<Store> db) : pool_(&pool), db_(std::move(db)) {}
     Lease(Lease&&) = default;
     Lease& operator=(Lease&&) = default;
     ~Lease();
-    Database& db() { return *db_; }
+    Store& db() { return *db_; }
 
    private:
     ReaderPool* pool_;
-    std::unique_ptr<Database> db_;
+    std::unique_ptr<Store> db_;
   };
   // Throws WriterError("database busy ...") when none is free within the wait; statements on the lease are
-  // interrupted after the query timeout (Database::interrupted).
+  // cancelled after the query timeout (queryTimedOut).
   Lease acquire();
 
  private:
   std::mutex mutex_;
   std::condition_variable available_;
-  std::vector<std::unique_ptr<Database>> idle_;
+  std::vector<std::unique_ptr<Store>> idle_;
   std::chrono::milliseconds wait_, query_timeout_;
 };
 

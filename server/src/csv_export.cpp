@@ -39,8 +39,8 @@ class StoreCsvCursor : public CsvCursor {
     while (out.size() < max_bytes && index_ < segments_.size()) {
       const auto& segment = segments_[index_];
       // The read transaction ends with the walk, before the lease goes back.
-      const bool segment_done = store::forEachMeasurement(
-          lease.db(), segment.device_id, resume_ns_, segment.to_ns, [&](const MeasurementRow& row) {
+      const bool segment_done = lease.db().forEachMeasurement(
+          segment.device_id, resume_ns_, segment.to_ns, [&](const MeasurementRow& row) {
             if (out.size() >= max_bytes) return false;
             const int n = std::snprintf(line, sizeof line, ",%lld,%.17g,%.15g,%.17g,%lld,%.17g,%lld,",
                                         static_cast<long long>(row.t_ns), row.angle_rad,

@@ -23,7 +23,7 @@ std::string isoUtc(int64_t t_ns) {
   return std::string(text, n) + tail;
 }
 
-json exportMetadata(Database& db, const std::optional<TestRow>& test, const std::vector<ExportSurface>& surfaces,
+json exportMetadata(Store& db, const std::optional<TestRow>& test, const std::vector<ExportSurface>& surfaces,
                     int64_t from_ns, int64_t to_ns) {
   json out{{"from_ns", from_ns}, {"to_ns", to_ns}, {"from_utc", isoUtc(from_ns)}, {"to_utc", isoUtc(to_ns)},
            {"test", test ? rest::toJson(*test) : json()},
@@ -35,9 +35,9 @@ json exportMetadata(Database& db, const std::optional<TestRow>& test, const std:
            {"surfaces", json::array()}};
   const std::optional<int64_t> test_id = test ? std::optional<int64_t>(test->id) : std::nullopt;
   for (const auto& s : surfaces) {
-    const auto device = store::device(db, s.serial).value_or(DeviceRow{});
+    const auto device = db.device(s.serial).value_or(DeviceRow{});
     const json& info = device.info;
-    const json limits = rest::toJson(limits::effective(db, s.serial, test_id));
+    const json limits = rest::toJson(db.effectiveLimits(s.serial, test_id));
     out["surfaces"].push_back({{"device", s.serial},
                                {"surface", s.surface},
                                {"axis", info.value("axis", json())},

@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "rams/server/store.hpp"
+#include "storage.hpp"
 
 namespace rams::server {
 
@@ -22,7 +22,7 @@ struct ExportSurface {
 
 /// The sidecar: {"test": {...}|null, "from_ns", "to_ns", "from_utc", "to_utc", "columns": {...},
 /// "surfaces": [{device, surface, axis, zero, positive_direction, invert, calibration, limits, limits_scope}]}.
-nlohmann::json exportMetadata(Database& db, const std::optional<TestRow>& test,
+nlohmann::json exportMetadata(Store& db, const std::optional<TestRow>& test,
                               const std::vector<ExportSurface>& surfaces, int64_t from_ns, int64_t to_ns);
 
 }  // namespace rams::server

@@ -20,12 +20,12 @@ Writer::Job deviceHello(const pj::DeviceHello& hello, const std::string& gateway
                       {"proposal_pending", hello.proposal_pending},
                       {"calibrating", hello.calibrating},
                       {"zero_source", pj::name(hello.zero_source)}};
-  return {[hello, info, gateway = gateway_id](Database& db) {
-            store::deviceHello(db, hello.device, hello.firmware_version, info, gateway, nowNs());
-            store::followZero(db, hello.device, hello.zero_reference_mps2, pj::name(hello.zero_source), hello.t_ns);
+  return {[hello, info, gateway = gateway_id](Store& db) {
+            db.deviceHello(hello.device, hello.firmware_version, info, gateway, nowNs());
+            db.followZero(hello.device, hello.zero_reference_mps2, pj::name(hello.zero_source), hello.t_ns);
             // The device is the truth about its proposal: one it no longer holds is gone (answered by the
             // field tool, expired while the link was down, lost in a restart).
-            if (!hello.proposal_pending) store::clearProposal(db, hello.device);
+            if (!hello.proposal_pending) db.clearProposal(hello.device);
           },
           nullptr};
 }
@@ -49,7 +49,7 @@ Writer::Job calibration(const pj::CalibrationResult& result, const std::string& 
                           {"gyro_axis_angle_rad", result.quality.gyro_axis_angle_rad},
                           {"positions_used", result.quality.positions_used}}}};
   return {[device = result.device, command_id = result.command_id, t = result.t_ns, record, gateway = gateway_id,
-           state](Database& db) {
+           state](Store& db) {
             std::optional<int64_t> id;
             std::string who = "gateway " + gateway + " (local)";
             if (!command_id.empty()) {
@@ -59,26 +59,26 @@ Writer::Job calibration(const pj::CalibrationResult& result, const std::string& 
               }
             }
             if (id) {
-              if (auto requester = store::commandRequester(db, *id)) who = *requester;
+              if (auto requester = db.commandRequester(*id)) who = *requester;
               else id.reset();
             }
-            store::recordCalibration(db, device, id, who, state, record, t);
+            db.recordCalibration(device, id, who, state, record, t);
           },
           nullptr};
 }
 
 Writer::Job linkChanged(const pj::DeviceStatus& status) {
   const std::string kind = status.link == pj::LinkState::down ? "link_down" : "link_up";
-  return {[device = status.device, kind, t = status.t_ns](Database& db) {
-            store::insertEvent(db, device, kind, nlohmann::json::object(), t);
+  return {[device = status.device, kind, t = status.t_ns](Store& db) {
+            db.insertEvent(device, kind, nlohmann::json::object(), t);
           },
           nullptr};
 }
 
 Writer::Job deviceEvent(const pj::Event& event) {
   nlohmann::json detail{{"code", event.code}, {"count", event.count}, {"message", event.message}};
-  return {[device = event.device, kind = std::string(pj::name(event.kind)), detail, t = event.t_ns](Database& db) {
-            store::insertEvent(db, device, kind, detail, t);
+  return {[device = event.device, kind = std::string(pj::name(event.kind)), detail, t = event.t_ns](Store& db) {
+            db.insertEvent(device, kind, detail, t);
           },
           nullptr};
 }

@@ -206,7 +206,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     std::optional<TokenInfo> token;
     try {
       auto lease = context_.session_readers.acquire();
-      token = store::findToken(lease.db(), hello->token);
+      token = lease.db().findToken(hello->token);
     } catch (const std::exception& error) {
       log(LogLevel::error, "gateway_auth_failed", {{"reason", error.what()}});
     }
@@ -252,7 +252,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     try {
       // What the server already has for every device the gateway owns, so it can trim its outbox.
       auto lease = context_.session_readers.acquire();
-      welcome.committed = store::committedFor(lease.db(), gateway_id_);
+      welcome.committed = lease.db().committedFor(gateway_id_);
     } catch (const std::exception& error) {
       log(LogLevel::error, "gateway_welcome_failed", {{"reason", error.what()}});
     }

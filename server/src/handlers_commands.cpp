@@ -15,7 +15,7 @@ namespace {
 
 // A weak proposal is applied only on an explicit "accept anyway": the operator must have seen why it is weak.
 void checkAcceptable(Call& call, const std::string& serial, bool accept_weak) {
-  const auto device = store::device(call.db, serial);
+  const auto device = call.db.device(serial);
   if (!device) return;
   const json& proposal = device->proposal;
   if (proposal.is_null()) {
@@ -87,8 +87,8 @@ ApiResult postCommand(Call& call) {
   const std::string who = call.who.name;
   const std::string kind_name = pj::name(kind);
   const int64_t now = nowNs();
-  const int64_t id = write<int64_t>(call, [=](Database& db) {
-    return store::insertCommand(db, serial, kind_name, args, who, timeout_ms, now);
+  const int64_t id = write<int64_t>(call, [=](Store& db) {
+    return db.insertCommand(serial, kind_name, args, who, timeout_ms, now);
   });
   ++call.context.metrics.commands;
   log(LogLevel::info, "command_submitted", {{"id", id}, {"device", serial}, {"kind", kind_name}, {"by", who}});
@@ -109,18 +109,18 @@ std::vector<Route> commandRoutes() {
        [](Call& call) {
          requireDevice(call, call.path.at("serial"));
          const int64_t limit = queryInteger(call, "limit", 1, 1000).value_or(100);
-         return ok({{"commands", toJson(store::listCommands(call.db, call.path.at("serial"), limit))}}, call);
+         return ok({{"commands", toJson(call.db.listCommands(call.path.at("serial"), limit))}}, call);
        }},
       {V::post, "/api/v1/devices/{serial}/commands/{kind}", Role::operator_, false, postCommand},
       {V::get, "/api/v1/commands", Role::viewer, false,
        [](Call& call) {
          const int64_t limit = queryInteger(call, "limit", 1, 1000).value_or(100);
-         return ok({{"commands", toJson(store::listCommands(call.db, queryText(call, "device"), limit))}}, call);
+         return ok({{"commands", toJson(call.db.listCommands(queryText(call, "device"), limit))}}, call);
        }},
       {V::get, "/api/v1/commands/{id}", Role::viewer, false,
        [](Call& call) {
          const int64_t id = parseInteger("command id", call.path.at("id"), 1, std::numeric_limits<int64_t>::max());
-         auto command = store::command(call.db, id);
+         auto command = call.db.command(id);
          if (!command) throw ApiError{http::status::not_found, "not_found", "no command with id " + call.path.at("id")};
          return ok(toJson(*command), call);
        }},

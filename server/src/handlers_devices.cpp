@@ -33,7 +33,7 @@ std::vector<Route> deviceRoutes() {
       {V::get, "/api/v1/devices", Role::viewer, false,
        [](Call& call) {
          json devices = json::array();
-         for (const auto& device : store::listDevices(call.db)) {
+         for (const auto& device : call.db.listDevices()) {
            devices.push_back(rest::toJson(device));
            devices.back()["live"] = rest::toJson(call.context.hub->devices.liveStatus(device.serial));
          }
@@ -56,11 +56,11 @@ std::vector<Route> deviceRoutes() {
          }
          if (body.contains("positive_direction")) {
            const std::string label = positiveDirection(body);
-           write<bool>(call, [=](Database& db) { return store::setPositiveDirection(db, serial, label); });
+           write<bool>(call, [=](Store& db) { return db.setPositiveDirection(serial, label); });
          }
          if (body.contains("name")) {
            const std::string name = textField(body, "name", true, 128);
-           write<bool>(call, [=](Database& db) { return store::renameDevice(db, serial, name); });
+           write<bool>(call, [=](Store& db) { return db.renameDevice(serial, name); });
            call.context.hub->devices.deviceRenamed(serial, name);
          }
          return ok(deviceDetail(call, serial).value_or(json::object()), call);
@@ -69,7 +69,7 @@ std::vector<Route> deviceRoutes() {
        [](Call& call) {
          const std::string serial = call.path.at("serial");
          requireDevice(call, serial);
-         write<bool>(call, [=](Database& db) { return store::releaseDevice(db, serial); });
+         write<bool>(call, [=](Store& db) { return db.releaseDevice(serial); });
          call.context.hub->devices.releaseDevice(serial);
          log(LogLevel::info, "device_released", {{"device", serial}, {"by", call.who.name}});
          return ok(deviceDetail(call, serial).value_or(json::object()), call);
@@ -78,7 +78,7 @@ std::vector<Route> deviceRoutes() {
        [](Call& call) {
          requireDevice(call, call.path.at("serial"));
          const int64_t limit = queryInteger(call, "limit", 1, 1000).value_or(100);
-         return ok({{"calibrations", toJson(store::listCalibrations(call.db, call.path.at("serial"), limit))}}, call);
+         return ok({{"calibrations", toJson(call.db.listCalibrations(call.path.at("serial"), limit))}}, call);
        }},
   };
 }

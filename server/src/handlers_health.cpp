@@ -12,7 +12,7 @@ std::vector<Route> healthRoutes() {
   return {
       {V::get, "/healthz", Role::viewer, true,
        [](Call& call) {
-         store::ping(call.db);
+         call.db.ping();
          auto& storage = call.context.storage;
          const bool failing = storage.failing() || storage.belowReserve();
          json health{{"status", failing ? "degraded" : "ok"}, {"schema_version", kSchemaVersion}, {"time_ns", nowNs()},

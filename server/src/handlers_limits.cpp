@@ -26,7 +26,7 @@ std::optional<int64_t> limitsScope(Call& call, const std::string& serial) {
 
 ApiResult getLimits(Call& call) {
   const std::string serial = call.path.at("serial");
-  return ok(rest::toJson(limits::effective(call.db, serial, limitsScope(call, serial))), call);
+  return ok(rest::toJson(call.db.effectiveLimits(serial, limitsScope(call, serial))), call);
 }
 
 ApiResult putLimits(Call& call) {
@@ -41,7 +41,7 @@ ApiResult putLimits(Call& call) {
   const std::string who = call.who.name;
   const int64_t now = nowNs();
   const auto stored =
-      write<limits::StoredLimits>(call, [=](Database& db) { return limits::set(db, serial, scope, values, who, now); });
+      write<limits::StoredLimits>(call, [=](Store& db) { return db.setLimits(serial, scope, values, who, now); });
   log(LogLevel::info, "limits_set", {{"device", serial}, {"test", scope ? json(*scope) : json()}, {"by", who}});
   return ok(rest::toJson(limits::EffectiveLimits{stored, scope ? "test" : "device"}), call);
 }
@@ -51,7 +51,7 @@ ApiResult deleteLimits(Call& call) {
   const auto scope = limitsScope(call, serial);
   const std::string who = call.who.name;
   const int64_t now = nowNs();
-  if (!write<bool>(call, [=](Database& db) { return limits::remove(db, serial, scope, who, now); })) {
+  if (!write<bool>(call, [=](Store& db) { return db.removeLimits(serial, scope, who, now); })) {
     throw ApiError{http::status::not_found, "not_found", "no limits are set there"};
   }
   return ok({{"deleted", true}}, call);
@@ -61,7 +61,7 @@ ApiResult acknowledgeEvent(Call& call) {
   const int64_t id = parseInteger("event id", call.path.at("id"), 1, std::numeric_limits<int64_t>::max());
   const std::string who = call.who.name;
   const int64_t now = nowNs();
-  const auto done = write<std::optional<bool>>(call, [=](Database& db) { return limits::acknowledge(db, id, who, now); });
+  const auto done = write<std::optional<bool>>(call, [=](Store& db) { return db.acknowledge(id, who, now); });
   if (!done) throw ApiError{http::status::not_found, "not_found", "no event with id " + call.path.at("id")};
   if (!*done) throw ApiError{http::status::conflict, "conflict", "event " + call.path.at("id") + " is already acknowledged"};
   return ok({{"id", id}, {"acked_by", who}, {"acked_ns", now}}, call);
@@ -75,7 +75,7 @@ std::vector<Route> limitRoutes() {
       {V::get, "/api/v1/events", Role::viewer, false,
        [](Call& call) {
          const int64_t limit = queryInteger(call, "limit", 1, 1000).value_or(100);
-         return ok({{"events", toJson(store::listEvents(call.db, queryText(call, "device"), limit))}}, call);
+         return ok({{"events", toJson(call.db.listEvents(queryText(call, "device"), limit))}}, call);
        }},
       {V::get, "/api/v1/devices/{serial}/limits", Role::viewer, false, getLimits},
       {V::put, "/api/v1/devices/{serial}/limits", Role::operator_, false, putLimits},
@@ -87,7 +87,7 @@ std::vector<Route> limitRoutes() {
       {V::get, "/api/v1/audit", Role::viewer, false,
        [](Call& call) {
          const int64_t limit = queryInteger(call, "limit", 1, 1000).value_or(100);
-         return ok({{"audit", rest::toJson(limits::auditList(call.db, limit))}}, call);
+         return ok({{"audit", rest::toJson(call.db.auditList(limit))}}, call);
        }},
   };
 }

@@ -12,7 +12,7 @@ namespace {
 json seriesJson(Call& call, const std::vector<Segment>& segments, int64_t max_points) {
   json series = json::array();
   for (const auto& segment : segments) {
-    json one = toJson(store::measurements(call.db, segment.device_id, segment.from_ns, segment.to_ns, max_points));
+    json one = toJson(call.db.measurements(segment.device_id, segment.from_ns, segment.to_ns, max_points));
     one["device"] = segment.serial;
     series.push_back(std::move(one));
   }

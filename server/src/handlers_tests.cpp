@@ -25,7 +25,7 @@ std::vector<Route> testRoutes() {
          filter.to_ns = queryInteger(call, "to_ns", 0, std::numeric_limits<int64_t>::max());
          filter.limit = queryInteger(call, "limit", 1, 1000).value_or(100);
          filter.offset = queryInteger(call, "offset", 0, 1'000'000'000).value_or(0);
-         return ok({{"tests", toJson(store::listTests(call.db, filter))}}, call);
+         return ok({{"tests", toJson(call.db.listTests(filter))}}, call);
        }},
       {V::post, "/api/v1/tests", Role::operator_, false,
        [](Call& call) {
@@ -69,9 +69,9 @@ std::vector<Route> testRoutes() {
            }
          }
          const int64_t now = nowNs();
-         const int64_t id = write<int64_t>(call, [=](Database& db) { return store::createTest(db, clean, now); });
+         const int64_t id = write<int64_t>(call, [=](Store& db) { return db.createTest(clean, now); });
          log(LogLevel::info, "test_started", {{"id", id}, {"name", clean["name"]}, {"by", call.who.name}});
-         const auto test = store::test(call.db, id);
+         const auto test = call.db.test(id);
          return ok(test ? toJson(*test) : json{{"id", id}}, call, http::status::created);
        }},
       {V::get, "/api/v1/tests/{id}", Role::viewer, false, [](Call& call) { return ok(toJson(requireTest(call)), call); }},
@@ -79,7 +79,7 @@ std::vector<Route> testRoutes() {
        [](Call& call) {
          const int64_t id = testIdFrom(call);
          requireTest(call);
-         write<bool>(call, [=](Database& db) { return store::deleteTest(db, id); });
+         write<bool>(call, [=](Store& db) { return db.deleteTest(id); });
          log(LogLevel::info, "test_deleted", {{"id", id}, {"by", call.who.name}});
          return ok({{"deleted", id}}, call);
        }},
@@ -89,8 +89,8 @@ std::vector<Route> testRoutes() {
          const TestRow test = requireTest(call);
          if (test.stop_ns) throw ApiError{http::status::conflict, "conflict", "test " + std::to_string(id) + " is already stopped"};
          const int64_t now = nowNs();
-         write<bool>(call, [=](Database& db) { return store::stopTest(db, id, now); });
-         return ok(toJson(store::test(call.db, id).value_or(test)), call);
+         write<bool>(call, [=](Store& db) { return db.stopTest(id, now); });
+         return ok(toJson(call.db.test(id).value_or(test)), call);
        }},
   };
 }

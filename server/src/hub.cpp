@@ -11,7 +11,7 @@ Hub::Hub(Context& context)
       ledger(context.config.max_seq_ahead),
       commands(context, devices, live) {
   auto lease = context.readers.acquire();
-  for (const auto& device : store::listDevices(lease.db())) {
+  for (const auto& device : lease.db().listDevices()) {
     ledger.seed(device.serial, device.last_batch_seq > 0 ? static_cast<uint64_t>(device.last_batch_seq) : 0);
     devices.seed(device.serial, device.gateway_id, device.name, device.firmware, device.last_seen_ns, device.axis);
   }

@@ -42,7 +42,7 @@ void storageRecovered(Context& context, const StorageHealth::Period& period) {
                               {"until_ns", period.until_ns}, {"reason", period.first_reason},
                               {"message", "batch writes failed; the gateways kept those batches and sent them again"}};
   const auto t = period.since_ns;
-  context.writer.tryPush({[detail, t](Database& db) { store::insertEvent(db, std::nullopt, "storage_failed", detail, t); },
+  context.writer.tryPush({[detail, t](Store& db) { db.insertEvent(std::nullopt, "storage_failed", detail, t); },
                           nullptr});
 }
 
@@ -80,9 +80,9 @@ Writer::Job storeBatch(Context& context, pj::MeasurementBatch batch, const std::
   auto shared = std::make_shared<const pj::MeasurementBatch>(std::move(batch));
   auto outcome = std::make_shared<BatchOutcome>();
   Context* where = &context;
-  return {[shared, outcome, gateway_id](Database& db) {
-            *outcome = store::writeBatch(db, shared->device, static_cast<int64_t>(shared->seq), shared->samples, nowNs());
-            if (!outcome->gap) store::deviceSeen(db, shared->device, gateway_id, nowNs());
+  return {[shared, outcome, gateway_id](Store& db) {
+            *outcome = db.writeBatch(shared->device, static_cast<int64_t>(shared->seq), shared->samples, nowNs());
+            if (!outcome->gap) db.deviceSeen(shared->device, gateway_id, nowNs());
           },
           [where, shared, outcome, epoch](bool ok, const std::string& error) {
             settle(*where, *shared, *outcome, epoch, ok, error);
@@ -98,8 +98,8 @@ bool belowDiskReserve(Context& context) {
         {{"data_dir", context.config.data_dir}, {"free_bytes", free}, {"reserve_bytes", reserve}});
     const auto t = nowNs();
     if (!below) {
-      context.writer.tryPush({[free, reserve, t](Database& db) {
-                                store::insertEvent(db, std::nullopt, "storage_reserve_reached",
+      context.writer.tryPush({[free, reserve, t](Store& db) {
+                                db.insertEvent(std::nullopt, "storage_reserve_reached",
                                                    {{"free_bytes", free}, {"reserve_bytes", reserve}}, t);
                               },
                               nullptr});

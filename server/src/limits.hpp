@@ -57,33 +57,39 @@ struct AuditRow {
 nlohmann::json document(const Limits& limits);
 
 /// The limits stored for exactly this scope (test_id empty: the device's own).
-std::optional<StoredLimits> get(Database& db, const std::string& serial, std::optional<int64_t> test_id);
-/// What applies: the test's override, else the device's own.
-EffectiveLimits effective(Database& db, const std::string& serial, std::optional<int64_t> test_id);
+template <class Db>
+std::optional<StoredLimits> get(Db& db, const std::string& serial, std::optional<int64_t> test_id);
 /// Stores and audits (before and after); returns the stored limits.
-StoredLimits set(Database& db, const std::string& serial, std::optional<int64_t> test_id, const Limits& limits,
+template <class Db>
+StoredLimits set(Db& db, const std::string& serial, std::optional<int64_t> test_id, const Limits& limits,
                  const std::string& who, int64_t now_ns);
 /// Removes and audits; false when there were none.
-bool remove(Database& db, const std::string& serial, std::optional<int64_t> test_id, const std::string& who,
+template <class Db>
+bool remove(Db& db, const std::string& serial, std::optional<int64_t> test_id, const std::string& who,
             int64_t now_ns);
 
-void audit(Database& db, const std::string& who, const std::string& action, const std::string& target,
+template <class Db>
+void audit(Db& db, const std::string& who, const std::string& action, const std::string& target,
            const nlohmann::json& before, const nlohmann::json& after, int64_t now_ns);
 /// The newest `limit` entries, newest first.
-std::vector<AuditRow> auditList(Database& db, int64_t limit);
+template <class Db>
+std::vector<AuditRow> auditList(Db& db, int64_t limit);
 
 /// Sets acked_by/acked_ns of an event and audits it. nullopt: no such event; false: acknowledged before.
-std::optional<bool> acknowledge(Database& db, int64_t event_id, const std::string& who, int64_t now_ns);
+template <class Db>
+std::optional<bool> acknowledge(Db& db, int64_t event_id, const std::string& who, int64_t now_ns);
 
 /// Writer side, after a batch is stored: samples with a valid angle beyond the effective limits open a
 /// limit_excursion event (start, surface, limit); while it lasts its peak follows, and the first sample back
 /// inside sets end_ns. Likewise the rate between consecutive valid samples above max_rate_radps opens a
 /// rate_excursion (start, surface, limit_radps, peak_radps signed, end). A rising slip flag stores slip_suspected.
-void observe(Database& db, const std::string& serial, const MeasurementColumns& columns);
+template <class Db>
+void observe(Db& db, const std::string& serial, const MeasurementColumns& columns);
 
 /// Writer side, every second: a device whose newest batch arrived more than stale_ns ago (server clock) gets a
 /// data_stale alarm (once per silence, detail {last_batch_ns: that arrival, end_ns: null}); its next batch sets
 /// end_ns.
-void checkStale(Database& db, int64_t now_ns, int64_t stale_ns);
+template <class Db>
+void checkStale(Db& db, int64_t now_ns, int64_t stale_ns);
 
 }  // namespace rams::server::limits

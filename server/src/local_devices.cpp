@@ -29,15 +29,14 @@ struct LocalDevices::Impl {
 LocalDevices::LocalDevices(const ServerConfig& config) : impl_(std::make_unique<Impl>()) {
   impl_->config = config;
   impl_->token = newToken();
-  Database db(config.databasePath(), Database::Mode::read_write);
-  configureConnection(db, true);
-  migrate(db);
-  for (const auto& token : store::listTokens(db)) {
+  migrateStore(config.databasePath());
+  const auto db = openStore(config.databasePath(), Store::Mode::writer);
+  for (const auto& token : db->listTokens()) {
     // Also the token earlier versions issued under another name.
     const bool ours = token.name == kTokenName || token.name == "local devices (rams-server --device)";
-    if (ours && !token.revoked) store::revokeToken(db, token.id);
+    if (ours && !token.revoked) db->revokeToken(token.id);
   }
-  store::addToken(db, kTokenName, Role::gateway, impl_->token, nowNs());
+  db->addToken(kTokenName, Role::gateway, impl_->token, nowNs());
 }
 
 LocalDevices::~LocalDevices() { stop(); }

@@ -16,6 +16,8 @@
 #include "rams/server/log.hpp"
 #include "rams/server/server.hpp"
 #include "rams/server/store.hpp"
+#include "pg_store.hpp"
+#include "storage.hpp"
 
 using namespace rams::server;
 
@@ -25,11 +27,12 @@ namespace {
 // same --key value / --key=value forms, the same errors naming the option, their own --help.
 namespace host = rams::host;
 
-// --db FILE or --data-dir DIR (default data directory).
+// --db FILE|URI or --data-dir DIR (default data directory).
 struct DatabaseChoice {
   std::string db, data_dir;
   void addTo(host::OptionTable& table) {
-    table.text("db", "FILE", &db, "the database file (default: the one in --data-dir)");
+    table.text("db", "FILE|URI", &db,
+               "the database file, or a PostgreSQL URI postgresql://... (default: the file in --data-dir)");
     table.text("data-dir", "DIR", &data_dir, "the data directory (default: the server's, see rams-server --help)");
   }
   std::string path() const {
@@ -50,11 +53,9 @@ bool parseOrHelp(host::OptionTable& table, const std::string& command, std::span
   return !*parsed;
 }
 
-std::unique_ptr<Database> openMigrated(const std::string& path) {
-  auto db = std::make_unique<Database>(path, Database::Mode::read_write);
-  configureConnection(*db, true);
-  migrate(*db);
-  return db;
+std::unique_ptr<Store> openMigrated(const std::string& location) {
+  migrateStore(location);
+  return openStore(location, Store::Mode::writer);
 }
 
 int tokenAdd(std::span<const std::string> arguments) {
@@ -78,7 +79,7 @@ int tokenAdd(std::span<const std::string> arguments) {
   }
   auto db = openMigrated(database.path());
   const std::string token = newToken();
-  const int64_t id = store::addToken(*db, name, *role, token, nowNs());
+  const int64_t id = db->addToken(name, *role, token, nowNs());
   std::cerr << "token " << id << " (" << name << ", " << role_text
             << ") created; it is shown only now, the server stores only a salted SHA-256 of it:\n";
   std::cout << token << "\n";
@@ -91,7 +92,7 @@ int tokenList(std::span<const std::string> arguments) {
   database.addTo(table);
   if (!parseOrHelp(table, "token list", arguments)) return 0;
   auto db = openMigrated(database.path());
-  std::cout << rest::toJson(store::listTokens(*db)).dump(2) << "\n";
+  std::cout << rest::toJson(db->listTokens()).dump(2) << "\n";
   return 0;
 }
 
@@ -109,7 +110,7 @@ int tokenRevoke(std::span<const std::string> arguments) {
   database.addTo(table);
   if (!parseOrHelp(table, "token revoke", arguments.subspan(1))) return 0;
   auto db = openMigrated(database.path());
-  if (!store::revokeToken(*db, *id)) {
+  if (!db->revokeToken(*id)) {
     std::cerr << "no active token with id " << *id << "\n";
     return 1;
   }
@@ -138,6 +139,9 @@ int backupCommand(std::span<const std::string> arguments) {
   if (!parseOrHelp(table, "backup", arguments)) return 0;
   if (target.empty()) throw std::invalid_argument("backup: --to FILE is required");
   const std::string path = database.path();
+  if (isPostgresLocation(path)) {
+    throw std::invalid_argument("backup: a PostgreSQL store is backed up with pg_dump or pg_basebackup (deploy/README.md)");
+  }
   backupDatabase(path, target);
   std::cerr << "backup of " << path << " written to " << target << "\n";
   return 0;
@@ -150,8 +154,9 @@ int migrateCommand(std::span<const std::string> arguments) {
                           "");
   database.addTo(table);
   if (!parseOrHelp(table, "migrate", arguments)) return 0;
-  openMigrated(database.path());
-  std::cerr << "schema at version " << kSchemaVersion << "\n";
+  const std::string location = database.path();
+  migrateStore(location);
+  std::cerr << "schema at version " << (isPostgresLocation(location) ? kPgSchemaVersion : kSchemaVersion) << "\n";
   return 0;
 }
 

@@ -78,22 +78,22 @@ int64_t testIdFrom(const Call& call) {
 }
 
 TestRow requireTest(Call& call) {
-  auto test = store::test(call.db, testIdFrom(call));
+  auto test = call.db.test(testIdFrom(call));
   if (!test) throw ApiError{http::status::not_found, "not_found", "no test with id " + call.path.at("id")};
   return *test;
 }
 
 std::optional<json> deviceDetail(Call& call, const std::string& serial) {
-  const auto row = store::device(call.db, serial);
+  const auto row = call.db.device(serial);
   if (!row) return std::nullopt;
   json out = toJson(*row);
-  const auto calibrations = store::listCalibrations(call.db, serial, 1);
+  const auto calibrations = call.db.listCalibrations(serial, 1);
   out["last_calibration"] = calibrations.empty() ? json() : toJson(calibrations[0]);
   return out;
 }
 
 int64_t requireDevice(Call& call, const std::string& serial) {
-  auto id = store::deviceId(call.db, serial);
+  auto id = call.db.deviceId(serial);
   if (!id) throw ApiError{http::status::not_found, "not_found", "no device with serial '" + serial + "'"};
   return *id;
 }
@@ -126,7 +126,7 @@ std::vector<Segment> testSegments(Call& call, const TestRow& test) {
     const std::string& serial = surface.device;
     if (only && *only != serial) continue;
     const std::string& name = surface.surface;
-    if (auto id = store::deviceId(call.db, serial)) segments.push_back({serial, *id, window.from_ns, window.to_ns, name});
+    if (auto id = call.db.deviceId(serial)) segments.push_back({serial, *id, window.from_ns, window.to_ns, name});
   }
   if (only && segments.empty()) {
     throw ApiError{http::status::not_found, "not_found", "device '" + *only + "' is not a surface of this test"};
@@ -135,7 +135,7 @@ std::vector<Segment> testSegments(Call& call, const TestRow& test) {
 }
 
 Segment deviceSegment(Call& call, const std::string& serial, int64_t id, const Window& window) {
-  const auto device = store::device(call.db, serial);
+  const auto device = call.db.device(serial);
   return {serial, id, window.from_ns, window.to_ns, device ? device->name : ""};
 }
 

@@ -29,7 +29,7 @@ struct Call {
   Principal who;
   std::map<std::string, std::string> path;
   std::map<std::string, std::string> query;
-  Database& db;  // this request's reader, leased for the handler's run
+  Store& db;  // this request's reader, leased for the handler's run
 };
 
 using Handler = std::function<ApiResult(Call&)>;
@@ -73,7 +73,7 @@ std::optional<json> deviceDetail(Call& call, const std::string& serial);
 
 // Runs fn on the writer thread; a full or stalled writer answers 503.
 template <class T>
-T write(Call& call, std::function<T(Database&)> fn) {
+T write(Call& call, std::function<T(Store&)> fn) {
   try {
     return call.context.writer.call<T>(std::move(fn));
   } catch (const WriterError& error) {

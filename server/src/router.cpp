@@ -133,8 +133,8 @@ ApiResult Api::handle(const http::request<http::string_body>& request) {
     return {errorResponse(error.status, error.code, error.message, version, keep_alive), nullptr};
   } catch (const WriterError& error) {
     return {errorResponse(http::status::service_unavailable, "unavailable", error.what(), version, keep_alive), nullptr};
-  } catch (const SqliteError& error) {
-    if (!Database::interrupted(error)) {
+  } catch (const std::exception& error) {
+    if (!queryTimedOut(error)) {
       log(LogLevel::error, "api_internal_error", {{"path", path}, {"reason", error.what()}});
       return {errorResponse(http::status::internal_server_error, "internal", "internal error; see the server log", version, keep_alive), nullptr};
     }
@@ -144,9 +144,6 @@ ApiResult Api::handle(const http::request<http::string_body>& request) {
                               ": ask for a shorter time range",
                           version, keep_alive),
             nullptr};
-  } catch (const std::exception& error) {
-    log(LogLevel::error, "api_internal_error", {{"path", path}, {"reason", error.what()}});
-    return {errorResponse(http::status::internal_server_error, "internal", "internal error; see the server log", version, keep_alive), nullptr};
   }
 }
 

@@ -13,7 +13,7 @@
 #include "hub.hpp"
 #include "limits.hpp"
 #include "rams/server/log.hpp"
-#include "rams/server/store.hpp"
+#include "storage.hpp"
 #include "sessions.hpp"
 #include "tls.hpp"
 
@@ -24,6 +24,10 @@ namespace {
 std::string prepareDatabase(const ServerConfig& config) {
   std::filesystem::create_directories(config.data_dir);
   const std::string path = config.databasePath();
+  if (isPostgresLocation(path)) {
+    migrateStore(path);
+    return path;
+  }
   // Files made before new databases were created 0600: close them to group and others too.
   for (const std::string& file : {path, path + "-wal", path + "-shm"}) {
     namespace fs = std::filesystem;
@@ -33,20 +37,16 @@ std::string prepareDatabase(const ServerConfig& config) {
     fs::permissions(file, fs::perms::owner_read | fs::perms::owner_write, fs::perm_options::replace, error);
     log(LogLevel::warn, "database_mode_fixed", {{"file", file}, {"mode", "0600"}, {"ok", !error}});
   }
-  Database db(path, Database::Mode::read_write);
-  configureConnection(db, true);
-  migrate(db);
+  migrateStore(path);
   return path;
 }
 }  // namespace
 
-ReaderPool::ReaderPool(const std::string& path, size_t count, std::chrono::milliseconds wait,
+ReaderPool::ReaderPool(const std::string& location, size_t count, std::chrono::milliseconds wait,
                        std::chrono::milliseconds query_timeout)
     : wait_(wait), query_timeout_(query_timeout) {
   for (size_t i = 0; i < count; ++i) {
-    auto db = std::make_unique<Database>(path, Database::Mode::read_only);
-    configureConnection(*db, false);
-    idle_.push_back(std::move(db));
+    idle_.push_back(openStore(location, Store::Mode::reader));
   }
 }
 
@@ -161,8 +161,8 @@ struct Server::Impl {
     retention.async_wait([this](beast::error_code error) {
       if (error) return;
       const int64_t cutoff = nowNs() - static_cast<int64_t>(context.config.retention_days) * 86'400'000'000'000;
-      context.writer.tryPush({[cutoff](Database& db) {
-                                const int64_t removed = store::applyRetention(db, cutoff);
+      context.writer.tryPush({[cutoff](Store& db) {
+                                const int64_t removed = db.applyRetention(cutoff);
                                 if (removed > 0) log(LogLevel::info, "retention", {{"removed_rows", removed}, {"cutoff_ns", cutoff}});
                               },
                               nullptr});
@@ -181,7 +181,7 @@ struct Server::Impl {
       if (error) return;
       const int64_t now = nowNs();
       const int64_t after = static_cast<int64_t>(context.config.stale_alarm_s) * 1'000'000'000;
-      context.writer.tryPush({[now, after](Database& db) { limits::checkStale(db, now, after); }, nullptr});
+      context.writer.tryPush({[now, after](Store& db) { db.checkStale(now, after); }, nullptr});
       scheduleStaleCheck();
     });
   }
@@ -223,7 +223,7 @@ void Server::start() {
   }
   log(LogLevel::info, "server_started",
       {{"listen", impl_->context.config.listen_address}, {"port", impl_->port},
-       {"database", impl_->context.config.databasePath()}, {"web_root", impl_->context.config.web_root},
+       {"database", locationForLog(impl_->context.config.databasePath())}, {"web_root", impl_->context.config.web_root},
        {"tls", impl_->context.tls.enabled() ? (impl_->context.config.tls_required ? "required" : "optional") : "off"}});
 }
 

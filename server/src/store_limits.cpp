@@ -5,8 +5,11 @@
 #include <utility>
 
 #include "rams/core/types.hpp"
+#include "rams/server/pg_database.hpp"
 
 namespace rams::server::limits {
+
+using store::dialect;
 
 using nlohmann::json;
 
@@ -40,7 +43,8 @@ json document(const Limits& l) {
 namespace {
 
 // The limits that apply to samples now: a running test's override of this surface, else the device's own.
-std::optional<Limits> current(Database& db, const std::string& serial) {
+template <class Db>
+std::optional<Limits> current(Db& db, const std::string& serial) {
   auto& query = db.cached(
       "SELECT l.min_rad, l.max_rad, l.tolerance_rad, l.max_rate_radps FROM limits l "
       "LEFT JOIN test_surfaces s ON s.test_id = l.test_id AND s.device_serial = l.device_serial "
@@ -54,7 +58,8 @@ std::optional<Limits> current(Database& db, const std::string& serial) {
   return out;
 }
 
-std::string surfaceName(Database& db, const std::string& serial) {
+template <class Db>
+std::string surfaceName(Db& db, const std::string& serial) {
   auto& query = db.cached("SELECT name FROM devices WHERE serial = ?");
   query.bind(1, serial);
   std::string name = query.step() ? query.columnText(0) : std::string();
@@ -63,10 +68,13 @@ std::string surfaceName(Database& db, const std::string& serial) {
 }
 
 // The open excursion of this kind (end_ns still null), if any.
-std::optional<std::pair<int64_t, json>> openExcursion(Database& db, const std::string& serial, const char* kind) {
-  auto& open = db.cached(
+template <class Db>
+std::optional<std::pair<int64_t, json>> openExcursion(Db& db, const std::string& serial, const char* kind) {
+  auto& open = db.cached(dialect<Db>(
       "SELECT id, detail FROM events WHERE device_serial=? AND kind=? "
-      "AND json_extract(detail, '$.end_ns') IS NULL ORDER BY id DESC LIMIT 1");
+      "AND json_extract(detail, '$.end_ns') IS NULL ORDER BY id DESC LIMIT 1",
+      "SELECT id, detail FROM events WHERE device_serial=? AND kind=? "
+      "AND detail::jsonb->>'end_ns' IS NULL ORDER BY id DESC LIMIT 1"));
   open.bind(1, serial).bind(2, std::string(kind));
   std::optional<std::pair<int64_t, json>> out;
   if (open.step()) out.emplace(open.columnInt(0), json::parse(open.columnText(1), nullptr, false));
@@ -77,7 +85,8 @@ std::optional<std::pair<int64_t, json>> openExcursion(Database& db, const std::s
 // Rate between consecutive samples with a meaningful angle (a sample without one breaks the chain), beyond
 // max_rate_radps: one rate_excursion while it lasts, its peak (signed, rad/s) following, ended by the first rate
 // back within. The previous batch's last sample pairs with this batch's first.
-void observeRate(Database& db, const std::string& serial, const MeasurementColumns& columns, const Limits& l) {
+template <class Db>
+void observeRate(Db& db, const std::string& serial, const MeasurementColumns& columns, const Limits& l) {
   using core::AngleStatus;
   const auto meaningful = [](int64_t status) {
     return (status & AngleStatus::axis_valid) && !(status & AngleStatus::awaiting_stop);
@@ -154,7 +163,8 @@ Limits parse(const json& body) {
   return l;
 }
 
-std::optional<StoredLimits> get(Database& db, const std::string& serial, std::optional<int64_t> test_id) {
+template <class Db>
+std::optional<StoredLimits> get(Db& db, const std::string& serial, std::optional<int64_t> test_id) {
   auto& query = db.cached(
       "SELECT min_rad, max_rad, tolerance_rad, updated_ns, updated_by, max_rate_radps FROM limits "
       "WHERE device_serial=? AND test_id=?");
@@ -168,15 +178,8 @@ std::optional<StoredLimits> get(Database& db, const std::string& serial, std::op
   return out;
 }
 
-EffectiveLimits effective(Database& db, const std::string& serial, std::optional<int64_t> test_id) {
-  if (test_id) {
-    if (auto own = get(db, serial, test_id)) return {std::move(own), "test"};
-  }
-  if (auto device = get(db, serial, std::nullopt)) return {std::move(device), "device"};
-  return {};
-}
-
-StoredLimits set(Database& db, const std::string& serial, std::optional<int64_t> test_id, const Limits& l,
+template <class Db>
+StoredLimits set(Db& db, const std::string& serial, std::optional<int64_t> test_id, const Limits& l,
                  const std::string& who, int64_t now_ns) {
   const auto before = get(db, serial, test_id);
   db.cached(
@@ -196,7 +199,8 @@ StoredLimits set(Database& db, const std::string& serial, std::optional<int64_t>
   return *get(db, serial, test_id);
 }
 
-bool remove(Database& db, const std::string& serial, std::optional<int64_t> test_id, const std::string& who,
+template <class Db>
+bool remove(Db& db, const std::string& serial, std::optional<int64_t> test_id, const std::string& who,
             int64_t now_ns) {
   const auto before = get(db, serial, test_id);
   if (!before) return false;
@@ -205,7 +209,8 @@ bool remove(Database& db, const std::string& serial, std::optional<int64_t> test
   return true;
 }
 
-void audit(Database& db, const std::string& who, const std::string& action, const std::string& what,
+template <class Db>
+void audit(Db& db, const std::string& who, const std::string& action, const std::string& what,
            const json& before, const json& after, int64_t now_ns) {
   db.cached("INSERT INTO audit(t_ns, who, action, target, before, after) VALUES(?,?,?,?,?,?)")
       .bind(1, now_ns)
@@ -217,7 +222,8 @@ void audit(Database& db, const std::string& who, const std::string& action, cons
       .run();
 }
 
-std::vector<AuditRow> auditList(Database& db, int64_t limit) {
+template <class Db>
+std::vector<AuditRow> auditList(Db& db, int64_t limit) {
   auto& query = db.cached("SELECT id, t_ns, who, action, target, before, after FROM audit ORDER BY id DESC LIMIT ?");
   query.bind(1, limit);
   std::vector<AuditRow> out;
@@ -230,7 +236,8 @@ std::vector<AuditRow> auditList(Database& db, int64_t limit) {
   return out;
 }
 
-std::optional<bool> acknowledge(Database& db, int64_t event_id, const std::string& who, int64_t now_ns) {
+template <class Db>
+std::optional<bool> acknowledge(Db& db, int64_t event_id, const std::string& who, int64_t now_ns) {
   auto& query = db.cached("SELECT kind, device_serial, acked_by FROM events WHERE id=?");
   query.bind(1, event_id);
   if (!query.step()) {
@@ -249,12 +256,15 @@ std::optional<bool> acknowledge(Database& db, int64_t event_id, const std::strin
   return true;
 }
 
-void observe(Database& db, const std::string& serial, const MeasurementColumns& columns) {
+template <class Db>
+void observe(Db& db, const std::string& serial, const MeasurementColumns& columns) {
   using core::AngleStatus;
   const auto l = current(db, serial);
-  auto& open = db.cached(
+  auto& open = db.cached(dialect<Db>(
       "SELECT id, detail FROM events WHERE device_serial=? AND kind='limit_excursion' "
-      "AND json_extract(detail, '$.end_ns') IS NULL ORDER BY id DESC LIMIT 1");
+      "AND json_extract(detail, '$.end_ns') IS NULL ORDER BY id DESC LIMIT 1",
+      "SELECT id, detail FROM events WHERE device_serial=? AND kind='limit_excursion' "
+      "AND detail::jsonb->>'end_ns' IS NULL ORDER BY id DESC LIMIT 1"));
   open.bind(1, serial);
   std::optional<int64_t> open_id;
   json detail;
@@ -313,13 +323,17 @@ void observe(Database& db, const std::string& serial, const MeasurementColumns& 
   if (l && l->max_rate_radps > 0 && columns.size() > 0) observeRate(db, serial, columns, *l);
 }
 
-void checkStale(Database& db, int64_t now_ns, int64_t stale_ns) {
+template <class Db>
+void checkStale(Db& db, int64_t now_ns, int64_t stale_ns) {
   // When the newest batch arrived, by the server's clock (device times can be anything; hellos and link status
   // move last_seen_ns but bring no sample).
-  auto& devices = db.cached(
+  auto& devices = db.cached(dialect<Db>(
       "SELECT d.serial, d.last_batch_ns, "
       "(SELECT e.id FROM events e WHERE e.device_serial = d.serial AND e.kind = 'data_stale' "
-      " AND json_extract(e.detail, '$.end_ns') IS NULL ORDER BY e.id DESC LIMIT 1) FROM devices d");
+      " AND json_extract(e.detail, '$.end_ns') IS NULL ORDER BY e.id DESC LIMIT 1) FROM devices d",
+      "SELECT d.serial, d.last_batch_ns, "
+      "(SELECT e.id FROM events e WHERE e.device_serial = d.serial AND e.kind = 'data_stale' "
+      " AND e.detail::jsonb->>'end_ns' IS NULL ORDER BY e.id DESC LIMIT 1) FROM devices d"));
   struct Row {
     std::string serial;
     int64_t last;
@@ -339,9 +353,31 @@ void checkStale(Database& db, int64_t now_ns, int64_t stale_ns) {
                          {{"last_batch_ns", row.last}, {"stale_after_s", static_cast<double>(stale_ns) / 1e9}, {"end_ns", nullptr}},
                          row.last + stale_ns);
     } else if (!quiet && row.open) {
-      db.cached("UPDATE events SET detail = json_set(detail, '$.end_ns', ?) WHERE id = ?").bind(1, row.last).bind(2, *row.open).run();
+      db.cached(dialect<Db>("UPDATE events SET detail = json_set(detail, '$.end_ns', ?) WHERE id = ?",
+                            "UPDATE events SET detail = jsonb_set(detail::jsonb, '{end_ns}', to_jsonb(?::bigint))::text "
+                            "WHERE id = ?"))
+          .bind(1, row.last).bind(2, *row.open).run();
     }
   }
 }
+
+
+// Both backends run these statements (storage.hpp): SQLite's connection and PostgreSQL's (pg_database.hpp).
+template std::optional<StoredLimits> get(Database&, const std::string& serial, std::optional<int64_t> test_id);
+template StoredLimits set(Database&, const std::string& serial, std::optional<int64_t> test_id, const Limits& limits, const std::string& who, int64_t now_ns);
+template bool remove(Database&, const std::string& serial, std::optional<int64_t> test_id, const std::string& who, int64_t now_ns);
+template void audit(Database&, const std::string& who, const std::string& action, const std::string& target, const nlohmann::json& before, const nlohmann::json& after, int64_t now_ns);
+template std::vector<AuditRow> auditList(Database&, int64_t limit);
+template std::optional<bool> acknowledge(Database&, int64_t event_id, const std::string& who, int64_t now_ns);
+template void observe(Database&, const std::string& serial, const MeasurementColumns& columns);
+template void checkStale(Database&, int64_t now_ns, int64_t stale_ns);
+template std::optional<StoredLimits> get(PgDatabase&, const std::string& serial, std::optional<int64_t> test_id);
+template StoredLimits set(PgDatabase&, const std::string& serial, std::optional<int64_t> test_id, const Limits& limits, const std::string& who, int64_t now_ns);
+template bool remove(PgDatabase&, const std::string& serial, std::optional<int64_t> test_id, const std::string& who, int64_t now_ns);
+template void audit(PgDatabase&, const std::string& who, const std::string& action, const std::string& target, const nlohmann::json& before, const nlohmann::json& after, int64_t now_ns);
+template std::vector<AuditRow> auditList(PgDatabase&, int64_t limit);
+template std::optional<bool> acknowledge(PgDatabase&, int64_t event_id, const std::string& who, int64_t now_ns);
+template void observe(PgDatabase&, const std::string& serial, const MeasurementColumns& columns);
+template void checkStale(PgDatabase&, int64_t now_ns, int64_t stale_ns);
 
 }  // namespace rams::server::limits

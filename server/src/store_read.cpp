@@ -15,7 +15,8 @@ json parseOr(const std::string& text, json fallback) {
   return value.is_discarded() ? fallback : value;
 }
 
-DeviceRow deviceRow(Statement& row) {
+template <class S>
+DeviceRow deviceRow(S& row) {
   DeviceRow out;
   out.serial = row.columnText(0);
   out.name = row.columnText(1);
@@ -39,7 +40,8 @@ constexpr const char* kDeviceColumns =
     "SELECT serial, name, firmware, info, gateway_id, first_seen_ns, last_seen_ns, last_batch_seq, positive_direction, "
     "zero, proposal FROM devices ";
 
-CommandRow commandRow(Statement& row) {
+template <class S>
+CommandRow commandRow(S& row) {
   return {row.columnInt(0),  row.columnText(1), row.columnText(2), parseOr(row.columnText(3), json::object()),
           row.columnText(4), row.columnInt(5),  row.columnText(6), row.columnText(7),
           row.columnText(8), row.columnInt(9),  row.columnInt(10)};
@@ -49,7 +51,8 @@ constexpr const char* kCommandColumns =
     "FROM commands ";
 }  // namespace
 
-std::optional<TokenInfo> findToken(Database& db, std::string_view token) {
+template <class Db>
+std::optional<TokenInfo> findToken(Db& db, std::string_view token) {
   // Each row's hash has a salt of its own, so there is no index to look a token up by: every active token is
   // hashed with its row's salt and compared in constant time. A deployment has tens of tokens, so this costs
   // microseconds per request. Rows from before schema v4 have no salt (plain SHA-256) and keep working.
@@ -66,7 +69,8 @@ std::optional<TokenInfo> findToken(Database& db, std::string_view token) {
   return out;
 }
 
-std::vector<TokenRow> listTokens(Database& db) {
+template <class Db>
+std::vector<TokenRow> listTokens(Db& db) {
   std::vector<TokenRow> out;
   auto& query = db.cached("SELECT id, name, role, created_ns, revoked, salt != '' FROM tokens ORDER BY id");
   while (query.step()) {
@@ -77,7 +81,8 @@ std::vector<TokenRow> listTokens(Database& db) {
   return out;
 }
 
-std::vector<DeviceRow> listDevices(Database& db) {
+template <class Db>
+std::vector<DeviceRow> listDevices(Db& db) {
   std::vector<DeviceRow> out;
   auto& query = db.cached(std::string(kDeviceColumns) + "ORDER BY serial");
   while (query.step()) out.push_back(deviceRow(query));
@@ -85,7 +90,8 @@ std::vector<DeviceRow> listDevices(Database& db) {
   return out;
 }
 
-std::optional<DeviceRow> device(Database& db, const std::string& serial) {
+template <class Db>
+std::optional<DeviceRow> device(Db& db, const std::string& serial) {
   auto& query = db.cached(std::string(kDeviceColumns) + "WHERE serial=?");
   query.bind(1, serial);
   std::optional<DeviceRow> out;
@@ -94,7 +100,8 @@ std::optional<DeviceRow> device(Database& db, const std::string& serial) {
   return out;
 }
 
-std::vector<proto::json::CommittedSeq> committedFor(Database& db, const std::string& gateway_id) {
+template <class Db>
+std::vector<proto::json::CommittedSeq> committedFor(Db& db, const std::string& gateway_id) {
   auto& query = db.cached("SELECT serial, last_batch_seq FROM devices WHERE gateway_id=? AND last_batch_seq>0 ORDER BY serial");
   query.bind(1, gateway_id);
   std::vector<proto::json::CommittedSeq> out;
@@ -103,7 +110,8 @@ std::vector<proto::json::CommittedSeq> committedFor(Database& db, const std::str
   return out;
 }
 
-std::optional<std::string> commandRequester(Database& db, int64_t id) {
+template <class Db>
+std::optional<std::string> commandRequester(Db& db, int64_t id) {
   auto& query = db.cached("SELECT requested_by FROM commands WHERE id=?");
   query.bind(1, id);
   std::optional<std::string> out;
@@ -112,7 +120,8 @@ std::optional<std::string> commandRequester(Database& db, int64_t id) {
   return out;
 }
 
-std::optional<int64_t> deviceId(Database& db, const std::string& serial) {
+template <class Db>
+std::optional<int64_t> deviceId(Db& db, const std::string& serial) {
   auto& query = db.cached("SELECT id FROM devices WHERE serial=?");
   query.bind(1, serial);
   std::optional<int64_t> out;
@@ -122,7 +131,8 @@ std::optional<int64_t> deviceId(Database& db, const std::string& serial) {
 }
 
 namespace {
-std::vector<TestSurface> testSurfaces(Database& db, int64_t id) {
+template <class Db>
+std::vector<TestSurface> testSurfaces(Db& db, int64_t id) {
   std::vector<TestSurface> out;
   auto& query = db.cached("SELECT device_serial, surface FROM test_surfaces WHERE test_id=? ORDER BY device_serial");
   query.bind(1, id);
@@ -131,7 +141,8 @@ std::vector<TestSurface> testSurfaces(Database& db, int64_t id) {
   return out;
 }
 
-TestRow testRow(Statement& row) {
+template <class S>
+TestRow testRow(S& row) {
   return {row.columnInt(0),  row.columnText(1),        row.columnText(2), row.columnText(3),
           row.columnText(4), row.columnInt(5),         row.columnOptionalInt(6), row.columnInt(7),
           {}};
@@ -139,13 +150,15 @@ TestRow testRow(Statement& row) {
 constexpr const char* kTestColumns = "SELECT id, name, aircraft, operator, notes, start_ns, stop_ns, created_ns FROM tests ";
 }  // namespace
 
-std::vector<TestRow> listTests(Database& db, const TestFilter& filter) {
+template <class Db>
+std::vector<TestRow> listTests(Db& db, const TestFilter& filter) {
   // Every filter is bound; a NULL parameter disables its condition, so one prepared statement serves all queries.
+  // The CASTs give PostgreSQL each parameter's type where "? IS NULL" alone cannot (SQLite: no change).
   auto& query = db.cached(std::string(kTestColumns) +
-                          "WHERE (?1 IS NULL OR aircraft=?1) AND (?2 IS NULL OR operator=?2) "
-                          "AND (?3 IS NULL OR id IN (SELECT test_id FROM test_surfaces WHERE device_serial=?3)) "
-                          "AND (?4 IS NULL OR (?4='running' AND stop_ns IS NULL) OR (?4='stopped' AND stop_ns IS NOT NULL)) "
-                          "AND (?5 IS NULL OR stop_ns IS NULL OR stop_ns>=?5) AND (?6 IS NULL OR start_ns<=?6) "
+                          "WHERE (CAST(?1 AS TEXT) IS NULL OR aircraft=?1) AND (CAST(?2 AS TEXT) IS NULL OR operator=?2) "
+                          "AND (CAST(?3 AS TEXT) IS NULL OR id IN (SELECT test_id FROM test_surfaces WHERE device_serial=?3)) "
+                          "AND (CAST(?4 AS TEXT) IS NULL OR (?4='running' AND stop_ns IS NULL) OR (?4='stopped' AND stop_ns IS NOT NULL)) "
+                          "AND (CAST(?5 AS BIGINT) IS NULL OR stop_ns IS NULL OR stop_ns>=?5) AND (CAST(?6 AS BIGINT) IS NULL OR start_ns<=?6) "
                           "ORDER BY start_ns DESC, id DESC LIMIT ?7 OFFSET ?8");
   query.bind(1, filter.aircraft).bind(2, filter.operator_name).bind(3, filter.device).bind(4, filter.state);
   query.bind(5, filter.from_ns).bind(6, filter.to_ns).bind(7, filter.limit).bind(8, filter.offset);
@@ -156,7 +169,8 @@ std::vector<TestRow> listTests(Database& db, const TestFilter& filter) {
   return rows;
 }
 
-std::optional<TestRow> test(Database& db, int64_t id) {
+template <class Db>
+std::optional<TestRow> test(Db& db, int64_t id) {
   auto& query = db.cached(std::string(kTestColumns) + "WHERE id=?");
   query.bind(1, id);
   std::optional<TestRow> out;
@@ -166,7 +180,8 @@ std::optional<TestRow> test(Database& db, int64_t id) {
   return out;
 }
 
-std::optional<CommandRow> command(Database& db, int64_t id) {
+template <class Db>
+std::optional<CommandRow> command(Db& db, int64_t id) {
   auto& query = db.cached(std::string(kCommandColumns) + "WHERE id=?");
   query.bind(1, id);
   std::optional<CommandRow> out;
@@ -175,8 +190,9 @@ std::optional<CommandRow> command(Database& db, int64_t id) {
   return out;
 }
 
-std::vector<CommandRow> listCommands(Database& db, const std::optional<std::string>& serial, int64_t limit) {
-  auto& query = db.cached(std::string(kCommandColumns) + "WHERE (?1 IS NULL OR device_serial=?1) ORDER BY id DESC LIMIT ?2");
+template <class Db>
+std::vector<CommandRow> listCommands(Db& db, const std::optional<std::string>& serial, int64_t limit) {
+  auto& query = db.cached(std::string(kCommandColumns) + "WHERE (CAST(?1 AS TEXT) IS NULL OR device_serial=?1) ORDER BY id DESC LIMIT ?2");
   query.bind(1, serial).bind(2, limit);
   std::vector<CommandRow> out;
   while (query.step()) out.push_back(commandRow(query));
@@ -184,7 +200,8 @@ std::vector<CommandRow> listCommands(Database& db, const std::optional<std::stri
   return out;
 }
 
-std::vector<CalibrationRow> listCalibrations(Database& db, const std::string& serial, int64_t limit) {
+template <class Db>
+std::vector<CalibrationRow> listCalibrations(Db& db, const std::string& serial, int64_t limit) {
   auto& query = db.cached(
       "SELECT c.id, c.command_id, c.triggered_by, c.t_ns, c.ok, c.quality, c.axis, c.result FROM calibrations c "
       "JOIN devices d ON d.id=c.device_id WHERE d.serial=? ORDER BY c.t_ns DESC, c.id DESC LIMIT ?");
@@ -203,9 +220,10 @@ std::vector<CalibrationRow> listCalibrations(Database& db, const std::string& se
   return out;
 }
 
-std::vector<EventRow> listEvents(Database& db, const std::optional<std::string>& serial, int64_t limit) {
+template <class Db>
+std::vector<EventRow> listEvents(Db& db, const std::optional<std::string>& serial, int64_t limit) {
   auto& query = db.cached(
-      "SELECT id, device_serial, kind, detail, t_ns, acked_by, acked_ns FROM events WHERE (?1 IS NULL OR device_serial=?1) "
+      "SELECT id, device_serial, kind, detail, t_ns, acked_by, acked_ns FROM events WHERE (CAST(?1 AS TEXT) IS NULL OR device_serial=?1) "
       "ORDER BY t_ns DESC, id DESC LIMIT ?2");
   query.bind(1, serial).bind(2, limit);
   std::vector<EventRow> out;
@@ -245,7 +263,8 @@ struct Bucket {
   }
 };
 
-int64_t estimateRows(Database& db, int64_t device_id, int64_t from_ns, int64_t to_ns) {
+template <class Db>
+int64_t estimateRows(Db& db, int64_t device_id, int64_t from_ns, int64_t to_ns) {
   auto& query = db.cached(
       "SELECT coalesce(sum(n),0) FROM measurement_summary WHERE device_id=? AND level_ns=? AND bucket_ns>=? AND "
       "bucket_ns<=?");
@@ -257,29 +276,55 @@ int64_t estimateRows(Database& db, int64_t device_id, int64_t from_ns, int64_t t
 }
 }  // namespace
 
-bool forEachMeasurement(Database& db, int64_t device_id, int64_t from_ns, int64_t to_ns,
+template <class Db>
+bool forEachMeasurement(Db& db, int64_t device_id, int64_t from_ns, int64_t to_ns,
                         const std::function<bool(const MeasurementRow&)>& row) {
-  auto& query = db.cached(kRawRange);
-  query.bind(1, device_id).bind(2, from_ns).bind(3, to_ns);
-  bool all = true;
-  while (query.step()) {
-    if (!row({query.columnInt(0), query.columnDouble(1), query.columnDouble(2), query.columnInt(3),
-              query.columnDouble(4), query.columnInt(5)})) {
-      all = false;
-      break;
+  if constexpr (Db::kPostgres) {
+    // A result comes whole from the server: the span is read in pages, each from after the last row of the one
+    // before (t_ns is unique per device), so memory stays bounded however long the span.
+    constexpr int64_t kPage = 10'000;
+    auto& page = db.cached(std::string(kRawRange) + " LIMIT " + std::to_string(kPage));
+    for (int64_t from = from_ns;;) {
+      page.bind(1, device_id).bind(2, from).bind(3, to_ns);
+      int64_t rows = 0;
+      while (page.step()) {
+        ++rows;
+        const MeasurementRow one{page.columnInt(0), page.columnDouble(1), page.columnDouble(2), page.columnInt(3),
+                                 page.columnDouble(4), page.columnInt(5)};
+        if (!row(one)) {
+          page.reset();
+          return false;
+        }
+        from = one.t_ns + 1;
+      }
+      page.reset();
+      if (rows < kPage) return true;
     }
+  } else {
+    auto& query = db.cached(kRawRange);
+    query.bind(1, device_id).bind(2, from_ns).bind(3, to_ns);
+    bool all = true;
+    while (query.step()) {
+      if (!row({query.columnInt(0), query.columnDouble(1), query.columnDouble(2), query.columnInt(3),
+                query.columnDouble(4), query.columnInt(5)})) {
+        all = false;
+        break;
+      }
+    }
+    query.reset();
+    return all;
   }
-  query.reset();
-  return all;
 }
 
-void ping(Database& db) {
+template <class Db>
+void ping(Db& db) {
   auto& query = db.cached("SELECT 1");
   query.step();
   query.reset();
 }
 
-Series measurements(Database& db, int64_t device_id, int64_t from_ns, int64_t to_ns, int64_t max_points) {
+template <class Db>
+Series measurements(Db& db, int64_t device_id, int64_t from_ns, int64_t to_ns, int64_t max_points) {
   Series out;
   out.from_ns = from_ns;
   out.to_ns = to_ns;
@@ -362,5 +407,40 @@ Series measurements(Database& db, int64_t device_id, int64_t from_ns, int64_t to
   out.origin_ns = origin;
   return out;
 }
+
+
+// Both backends run these statements (storage.hpp): SQLite's connection and PostgreSQL's (pg_database.hpp).
+template std::optional<TokenInfo> findToken(Database&, std::string_view token);
+template std::vector<TokenRow> listTokens(Database&);
+template std::vector<DeviceRow> listDevices(Database&);
+template std::optional<DeviceRow> device(Database&, const std::string& serial);
+template std::vector<proto::json::CommittedSeq> committedFor(Database&, const std::string& gateway_id);
+template std::optional<std::string> commandRequester(Database&, int64_t id);
+template std::optional<int64_t> deviceId(Database&, const std::string& serial);
+template std::vector<TestRow> listTests(Database&, const TestFilter& filter);
+template std::optional<TestRow> test(Database&, int64_t id);
+template std::optional<CommandRow> command(Database&, int64_t id);
+template std::vector<CommandRow> listCommands(Database&, const std::optional<std::string>& serial, int64_t limit);
+template std::vector<CalibrationRow> listCalibrations(Database&, const std::string& serial, int64_t limit);
+template std::vector<EventRow> listEvents(Database&, const std::optional<std::string>& serial, int64_t limit);
+template Series measurements(Database&, int64_t device_id, int64_t from_ns, int64_t to_ns, int64_t max_points);
+template bool forEachMeasurement(Database&, int64_t device_id, int64_t from_ns, int64_t to_ns, const std::function<bool(const MeasurementRow&)>& row);
+template void ping(Database&);
+template std::optional<TokenInfo> findToken(PgDatabase&, std::string_view token);
+template std::vector<TokenRow> listTokens(PgDatabase&);
+template std::vector<DeviceRow> listDevices(PgDatabase&);
+template std::optional<DeviceRow> device(PgDatabase&, const std::string& serial);
+template std::vector<proto::json::CommittedSeq> committedFor(PgDatabase&, const std::string& gateway_id);
+template std::optional<std::string> commandRequester(PgDatabase&, int64_t id);
+template std::optional<int64_t> deviceId(PgDatabase&, const std::string& serial);
+template std::vector<TestRow> listTests(PgDatabase&, const TestFilter& filter);
+template std::optional<TestRow> test(PgDatabase&, int64_t id);
+template std::optional<CommandRow> command(PgDatabase&, int64_t id);
+template std::vector<CommandRow> listCommands(PgDatabase&, const std::optional<std::string>& serial, int64_t limit);
+template std::vector<CalibrationRow> listCalibrations(PgDatabase&, const std::string& serial, int64_t limit);
+template std::vector<EventRow> listEvents(PgDatabase&, const std::optional<std::string>& serial, int64_t limit);
+template Series measurements(PgDatabase&, int64_t device_id, int64_t from_ns, int64_t to_ns, int64_t max_points);
+template bool forEachMeasurement(PgDatabase&, int64_t device_id, int64_t from_ns, int64_t to_ns, const std::function<bool(const MeasurementRow&)>& row);
+template void ping(PgDatabase&);
 
 }  // namespace rams::server::store

@@ -70,7 +70,8 @@ std::string hashToken(std::string_view salt, std::string_view token) {
 
 namespace store {
 
-int64_t ensureDevice(Database& db, const std::string& serial, int64_t now_ns) {
+template <class Db>
+int64_t ensureDevice(Db& db, const std::string& serial, int64_t now_ns) {
   auto& find = db.cached("SELECT id FROM devices WHERE serial=?");
   find.bind(1, serial);
   if (find.step()) {
@@ -79,9 +80,20 @@ int64_t ensureDevice(Database& db, const std::string& serial, int64_t now_ns) {
     return id;
   }
   find.reset();
-  auto& insert = db.cached("INSERT INTO devices(serial, first_seen_ns, last_seen_ns) VALUES(?,?,?)");
-  insert.bind(1, serial).bind(2, now_ns).bind(3, now_ns).run();
-  return db.lastInsertId();
+  if constexpr (Db::kPostgres) {
+    // Another instance may add the same device meanwhile: keep its row.
+    db.cached("INSERT OR IGNORE INTO devices(serial, first_seen_ns, last_seen_ns) VALUES(?,?,?)")
+        .bind(1, serial).bind(2, now_ns).bind(3, now_ns).run();
+    find.bind(1, serial);
+    find.step();
+    const int64_t id = find.columnInt(0);
+    find.reset();
+    return id;
+  } else {
+    auto& insert = db.cached("INSERT INTO devices(serial, first_seen_ns, last_seen_ns) VALUES(?,?,?)");
+    insert.bind(1, serial).bind(2, now_ns).bind(3, now_ns).run();
+    return db.lastInsertId();
+  }
 }
 
 namespace {
@@ -107,11 +119,15 @@ void addToSummary(std::map<std::pair<int64_t, int64_t>, SummaryBucket>& buckets,
 }
 }  // namespace
 
-BatchOutcome writeBatch(Database& db, const std::string& serial, int64_t seq, const MeasurementColumns& columns,
+template <class Db>
+BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const MeasurementColumns& columns,
                         int64_t now_ns) {
   BatchOutcome outcome;
   const int64_t device_id = ensureDevice(db, serial, now_ns);
-  auto& last = db.cached("SELECT last_batch_seq FROM devices WHERE id=?");
+  // PostgreSQL: the device's row stays locked to the end of the transaction, so another instance with the same
+  // batch waits here and then finds it committed (exactly once across instances).
+  auto& last = db.cached(dialect<Db>("SELECT last_batch_seq FROM devices WHERE id=?",
+                                     "SELECT last_batch_seq FROM devices WHERE id=? FOR UPDATE"));
   last.bind(1, device_id);
   last.step();
   const int64_t committed = std::max<int64_t>(0, last.columnInt(0));  // -1: a device with no batch yet
@@ -126,10 +142,19 @@ BatchOutcome writeBatch(Database& db, const std::string& serial, int64_t seq, co
     outcome.gap = true;
     return outcome;
   }
+  std::map<std::pair<int64_t, int64_t>, SummaryBucket> buckets;
+  if constexpr (Db::kPostgres) {
+    // One multi-row statement into the day partitions (created first when new); it returns the rows it stored.
+    for (const auto& [t, angle] : insertMeasurements(db, device_id, columns)) {
+      ++outcome.inserted;
+      addToSummary(buckets, kSummaryFineNs, t, angle);
+      addToSummary(buckets, kSummaryCoarseNs, t, angle);
+    }
+    outcome.duplicates = static_cast<int64_t>(columns.size()) - outcome.inserted;
+  } else {
   auto& insert = db.cached(
       "INSERT OR IGNORE INTO measurements(device_id, t_ns, angle_rad, sigma_rad, stationary, bias_radps, status) "
       "VALUES(?,?,?,?,?,?,?)");
-  std::map<std::pair<int64_t, int64_t>, SummaryBucket> buckets;
   for (size_t i = 0; i < columns.size(); ++i) {
     insert.bind(1, device_id)
         .bind(2, columns.t_ns[i])
@@ -148,15 +173,23 @@ BatchOutcome writeBatch(Database& db, const std::string& serial, int64_t seq, co
       ++outcome.duplicates;
     }
   }
+  }
   // In an upsert's SET clause every column reference is the row's old value, so the CASEs compare old vs new.
-  auto& summary = db.cached(
+  auto& summary = db.cached(dialect<Db>(
       "INSERT INTO measurement_summary(device_id, level_ns, bucket_ns, n, min_angle, min_t_ns, max_angle, max_t_ns) "
       "VALUES(?1,?2,?3,?4,?5,?6,?7,?8) ON CONFLICT(device_id, level_ns, bucket_ns) DO UPDATE SET "
       "n = n + excluded.n, "
       "min_t_ns = CASE WHEN excluded.min_angle < min_angle THEN excluded.min_t_ns ELSE min_t_ns END, "
       "min_angle = min(min_angle, excluded.min_angle), "
       "max_t_ns = CASE WHEN excluded.max_angle > max_angle THEN excluded.max_t_ns ELSE max_t_ns END, "
-      "max_angle = max(max_angle, excluded.max_angle)");
+      "max_angle = max(max_angle, excluded.max_angle)",
+      "INSERT INTO measurement_summary AS s(device_id, level_ns, bucket_ns, n, min_angle, min_t_ns, max_angle, "
+      "max_t_ns) VALUES(?1,?2,?3,?4,?5,?6,?7,?8) ON CONFLICT(device_id, level_ns, bucket_ns) DO UPDATE SET "
+      "n = s.n + excluded.n, "
+      "min_t_ns = CASE WHEN excluded.min_angle < s.min_angle THEN excluded.min_t_ns ELSE s.min_t_ns END, "
+      "min_angle = least(s.min_angle, excluded.min_angle), "
+      "max_t_ns = CASE WHEN excluded.max_angle > s.max_angle THEN excluded.max_t_ns ELSE s.max_t_ns END, "
+      "max_angle = greatest(s.max_angle, excluded.max_angle)"));
   for (const auto& [key, bucket] : buckets) {
     summary.bind(1, device_id)
         .bind(2, key.first)
@@ -168,8 +201,9 @@ BatchOutcome writeBatch(Database& db, const std::string& serial, int64_t seq, co
         .bind(8, bucket.max_t)
         .run();
   }
-  auto& update = db.cached(
-      "UPDATE devices SET last_batch_seq=?1, last_seen_ns=max(last_seen_ns, ?2), last_batch_ns=?2 WHERE id=?3");
+  auto& update = db.cached(dialect<Db>(
+      "UPDATE devices SET last_batch_seq=?1, last_seen_ns=max(last_seen_ns, ?2), last_batch_ns=?2 WHERE id=?3",
+      "UPDATE devices SET last_batch_seq=?1, last_seen_ns=greatest(last_seen_ns, ?2), last_batch_ns=?2 WHERE id=?3"));
   update.bind(1, seq).bind(2, now_ns).bind(3, device_id).run();
   // Excursions and the slip flag are stored in the batch's own transaction: an acknowledged batch has its events.
   if (outcome.inserted > 0) limits::observe(db, serial, columns);
@@ -177,14 +211,18 @@ BatchOutcome writeBatch(Database& db, const std::string& serial, int64_t seq, co
   return outcome;
 }
 
-void deviceHello(Database& db, const std::string& serial, const std::string& firmware, const nlohmann::json& info,
+template <class Db>
+void deviceHello(Db& db, const std::string& serial, const std::string& firmware, const nlohmann::json& info,
                  const std::string& gateway_id, int64_t now_ns) {
   const int64_t id = ensureDevice(db, serial, now_ns);
   // The stored calibration summary survives a hello that still reports an axis (the same one, from the device).
-  db.cached(
+  db.cached(dialect<Db>(
         "UPDATE devices SET firmware=?1, gateway_id=?3, last_seen_ns=?4, info=CASE "
         "WHEN json_type(?2, '$.axis') = 'array' AND json_valid(info) AND json_type(info, '$.calibration') = 'object' "
-        "THEN json_set(?2, '$.calibration', json_extract(info, '$.calibration')) ELSE ?2 END WHERE id=?5")
+        "THEN json_set(?2, '$.calibration', json_extract(info, '$.calibration')) ELSE ?2 END WHERE id=?5",
+        "UPDATE devices SET firmware=?1, gateway_id=?3, last_seen_ns=?4, info=CASE "
+        "WHEN jsonb_typeof(?2::jsonb->'axis') = 'array' AND jsonb_typeof(info::jsonb->'calibration') = 'object' "
+        "THEN jsonb_set(?2::jsonb, '{calibration}', info::jsonb->'calibration')::text ELSE ?2 END WHERE id=?5"))
       .bind(1, firmware)
       .bind(2, info.dump())
       .bind(3, gateway_id)
@@ -193,26 +231,31 @@ void deviceHello(Database& db, const std::string& serial, const std::string& fir
       .run();
 }
 
-void deviceSeen(Database& db, const std::string& serial, const std::string& gateway_id, int64_t now_ns) {
+template <class Db>
+void deviceSeen(Db& db, const std::string& serial, const std::string& gateway_id, int64_t now_ns) {
   const int64_t id = ensureDevice(db, serial, now_ns);
-  db.cached("UPDATE devices SET gateway_id=?, last_seen_ns=max(last_seen_ns, ?) WHERE id=?")
+  db.cached(dialect<Db>("UPDATE devices SET gateway_id=?, last_seen_ns=max(last_seen_ns, ?) WHERE id=?",
+                        "UPDATE devices SET gateway_id=?, last_seen_ns=greatest(last_seen_ns, ?) WHERE id=?"))
       .bind(1, gateway_id)
       .bind(2, now_ns)
       .bind(3, id)
       .run();
 }
 
-bool releaseDevice(Database& db, const std::string& serial) {
+template <class Db>
+bool releaseDevice(Db& db, const std::string& serial) {
   db.cached("UPDATE devices SET gateway_id='' WHERE serial=?").bind(1, serial).run();
   return db.changes() == 1;
 }
 
-bool renameDevice(Database& db, const std::string& serial, const std::string& name) {
+template <class Db>
+bool renameDevice(Db& db, const std::string& serial, const std::string& name) {
   db.cached("UPDATE devices SET name=? WHERE serial=?").bind(1, name).bind(2, serial).run();
   return db.changes() == 1;
 }
 
-int64_t insertEvent(Database& db, const std::optional<std::string>& serial, const std::string& kind,
+template <class Db>
+int64_t insertEvent(Db& db, const std::optional<std::string>& serial, const std::string& kind,
                     const nlohmann::json& detail, int64_t t_ns) {
   db.cached("INSERT OR IGNORE INTO events(device_serial, kind, detail, t_ns) VALUES(?,?,?,?)")
       .bind(1, serial)
@@ -223,7 +266,8 @@ int64_t insertEvent(Database& db, const std::optional<std::string>& serial, cons
   return db.changes() == 1 ? db.lastInsertId() : 0;
 }
 
-int64_t insertCommand(Database& db, const std::string& serial, const std::string& kind, const nlohmann::json& args,
+template <class Db>
+int64_t insertCommand(Db& db, const std::string& serial, const std::string& kind, const nlohmann::json& args,
                       const std::string& requested_by, int64_t timeout_ms, int64_t now_ns) {
   db.cached(
         "INSERT INTO commands(device_serial, kind, args, requested_by, timeout_ms, state, created_ns, updated_ns) "
@@ -239,7 +283,8 @@ int64_t insertCommand(Database& db, const std::string& serial, const std::string
   return db.lastInsertId();
 }
 
-void updateCommand(Database& db, int64_t id, const std::string& state, const std::string& code,
+template <class Db>
+void updateCommand(Db& db, int64_t id, const std::string& state, const std::string& code,
                    const std::string& message, int64_t now_ns) {
   db.cached("UPDATE commands SET state=?, code=?, message=?, updated_ns=? WHERE id=?")
       .bind(1, state)
@@ -250,7 +295,8 @@ void updateCommand(Database& db, int64_t id, const std::string& state, const std
       .run();
 }
 
-int64_t insertCalibration(Database& db, const std::string& serial, std::optional<int64_t> command_id,
+template <class Db>
+int64_t insertCalibration(Db& db, const std::string& serial, std::optional<int64_t> command_id,
                           const std::string& triggered_by, const nlohmann::json& result, int64_t t_ns) {
   const int64_t device_id = ensureDevice(db, serial, t_ns);
   std::optional<std::string> axis;
@@ -275,9 +321,11 @@ int64_t insertCalibration(Database& db, const std::string& serial, std::optional
                                      {"quality", result.value("quality", nlohmann::json())},
                                      {"quality_figures", result.value("quality_figures", nlohmann::json::object())},
                                      {"triggered_by", triggered_by}};
-    db.cached(
+    db.cached(dialect<Db>(
           "UPDATE devices SET info=json_set(CASE WHEN json_valid(info) THEN info ELSE '{}' END, "
-          "'$.axis', json(?), '$.centre_mps2', json(?), '$.calibration', json(?)) WHERE id=?")
+          "'$.axis', json(?), '$.centre_mps2', json(?), '$.calibration', json(?)) WHERE id=?",
+          "UPDATE devices SET info=(info::jsonb || jsonb_build_object('axis', ?::jsonb, 'centre_mps2', ?::jsonb, "
+          "'calibration', ?::jsonb))::text WHERE id=?"))
         .bind(1, *axis)
         .bind(2, result.value("centre_mps2", nlohmann::json()).dump())
         .bind(3, calibration.dump())
@@ -287,12 +335,14 @@ int64_t insertCalibration(Database& db, const std::string& serial, std::optional
   return id;
 }
 
-bool setPositiveDirection(Database& db, const std::string& serial, const std::string& label) {
+template <class Db>
+bool setPositiveDirection(Db& db, const std::string& serial, const std::string& label) {
   db.cached("UPDATE devices SET positive_direction=? WHERE serial=?").bind(1, label).bind(2, serial).run();
   return db.changes() == 1;
 }
 
-bool followZero(Database& db, const std::string& serial, const std::optional<std::array<double, 3>>& reference,
+template <class Db>
+bool followZero(Db& db, const std::string& serial, const std::optional<std::array<double, 3>>& reference,
                 const std::string& source, int64_t t_ns) {
   const int64_t device_id = ensureDevice(db, serial, t_ns);
   auto& read = db.cached("SELECT zero FROM devices WHERE id=?");
@@ -313,11 +363,15 @@ bool followZero(Database& db, const std::string& serial, const std::optional<std
   // previous change did; none means it was set without the server (ramsctl, the field tool).
   // A zero at the first calibration stop comes from accepting (also without reset_zero, when there was no zero).
   const int64_t since = old.is_null() ? 0 : old.value("set_ns", int64_t{0});
-  auto& command = db.cached(
+  auto& command = db.cached(dialect<Db>(
       "SELECT requested_by, updated_ns FROM commands WHERE device_serial=?1 AND state='done' AND updated_ns>=?2 AND "
       "?3 <> 'field_tool' AND ((?3 <> 'calibration' AND kind='zero') OR (kind='accept_calibration' AND "
       "(?3 = 'calibration' OR (json_valid(args) AND json_extract(args, '$.reset_zero') = 1)))) "
-      "ORDER BY updated_ns DESC, id DESC LIMIT 1");
+      "ORDER BY updated_ns DESC, id DESC LIMIT 1",
+      "SELECT requested_by, updated_ns FROM commands WHERE device_serial=?1 AND state='done' AND updated_ns>=?2 AND "
+      "?3::text <> 'field_tool' AND ((?3 <> 'calibration' AND kind='zero') OR (kind='accept_calibration' AND "
+      "(?3 = 'calibration' OR args::jsonb->'reset_zero' IN ('true'::jsonb, '1'::jsonb)))) "
+      "ORDER BY updated_ns DESC, id DESC LIMIT 1"));
   command.bind(1, serial).bind(2, since).bind(3, source);
   std::string set_by = "field tool";
   int64_t set_ns = t_ns;
@@ -332,7 +386,8 @@ bool followZero(Database& db, const std::string& serial, const std::optional<std
   return true;
 }
 
-int64_t recordCalibration(Database& db, const std::string& serial, std::optional<int64_t> command_id,
+template <class Db>
+int64_t recordCalibration(Db& db, const std::string& serial, std::optional<int64_t> command_id,
                           const std::string& triggered_by, const std::string& state, const nlohmann::json& result,
                           int64_t t_ns) {
   nlohmann::json row = result;
@@ -379,11 +434,13 @@ int64_t recordCalibration(Database& db, const std::string& serial, std::optional
   return id;
 }
 
-void clearProposal(Database& db, const std::string& serial) {
+template <class Db>
+void clearProposal(Db& db, const std::string& serial) {
   db.cached("UPDATE devices SET proposal=NULL WHERE serial=? AND proposal IS NOT NULL").bind(1, serial).run();
 }
 
-int64_t createTest(Database& db, const nlohmann::json& body, int64_t now_ns) {
+template <class Db>
+int64_t createTest(Db& db, const nlohmann::json& body, int64_t now_ns) {
   const int64_t start = body.value("start_ns", now_ns);
   db.cached("INSERT INTO tests(name, aircraft, operator, notes, start_ns, created_ns) VALUES(?,?,?,?,?,?)")
       .bind(1, body.value("name", std::string()))
@@ -402,18 +459,28 @@ int64_t createTest(Database& db, const nlohmann::json& body, int64_t now_ns) {
   return id;
 }
 
-bool stopTest(Database& db, int64_t id, int64_t now_ns) {
+template <class Db>
+bool stopTest(Db& db, int64_t id, int64_t now_ns) {
   db.cached("UPDATE tests SET stop_ns=? WHERE id=? AND stop_ns IS NULL").bind(1, now_ns).bind(2, id).run();
   return db.changes() == 1;
 }
 
-bool deleteTest(Database& db, int64_t id) {
+template <class Db>
+bool deleteTest(Db& db, int64_t id) {
   db.cached("DELETE FROM test_surfaces WHERE test_id=?").bind(1, id).run();
   db.cached("DELETE FROM tests WHERE id=?").bind(1, id).run();
   return db.changes() == 1;
 }
 
-int64_t applyRetention(Database& db, int64_t cutoff_ns) {
+template <class Db>
+int64_t applyRetention(Db& db, int64_t cutoff_ns) {
+  if constexpr (Db::kPostgres) {
+    // Whole days only: a day's partition goes once all of it is older than the cutoff; its summaries with it.
+    const auto [removed, dropped_until] = dropDaysBefore(db, cutoff_ns);
+    db.cached("DELETE FROM measurement_summary WHERE bucket_ns+level_ns<=?").bind(1, dropped_until).run();
+    db.cached("DELETE FROM events WHERE t_ns<?").bind(1, cutoff_ns).run();
+    return removed;
+  }
   auto& devices = db.cached("SELECT id FROM devices");
   std::vector<int64_t> ids;
   while (devices.step()) ids.push_back(devices.columnInt(0));
@@ -431,7 +498,8 @@ int64_t applyRetention(Database& db, int64_t cutoff_ns) {
   return removed;
 }
 
-int64_t addToken(Database& db, const std::string& name, Role role, std::string_view token, int64_t now_ns) {
+template <class Db>
+int64_t addToken(Db& db, const std::string& name, Role role, std::string_view token, int64_t now_ns) {
   unsigned char salt[16];
   if (RAND_bytes(salt, sizeof salt) != 1) throw std::runtime_error("RAND_bytes failed: no entropy for a token salt");
   const std::string salt_hex = hex(salt, sizeof salt);
@@ -445,10 +513,54 @@ int64_t addToken(Database& db, const std::string& name, Role role, std::string_v
   return db.lastInsertId();
 }
 
-bool revokeToken(Database& db, int64_t id) {
+template <class Db>
+bool revokeToken(Db& db, int64_t id) {
   db.cached("UPDATE tokens SET revoked=1 WHERE id=? AND revoked=0").bind(1, id).run();
   return db.changes() == 1;
 }
+
+
+// Both backends run these statements (storage.hpp): SQLite's connection and PostgreSQL's (pg_database.hpp).
+template int64_t ensureDevice(Database&, const std::string& serial, int64_t now_ns);
+template BatchOutcome writeBatch(Database&, const std::string& serial, int64_t seq, const MeasurementColumns& columns, int64_t now_ns);
+template void deviceHello(Database&, const std::string& serial, const std::string& firmware, const nlohmann::json& info, const std::string& gateway_id, int64_t now_ns);
+template void deviceSeen(Database&, const std::string& serial, const std::string& gateway_id, int64_t now_ns);
+template bool renameDevice(Database&, const std::string& serial, const std::string& name);
+template bool setPositiveDirection(Database&, const std::string& serial, const std::string& label);
+template bool followZero(Database&, const std::string& serial, const std::optional<std::array<double, 3>>& reference, const std::string& source, int64_t t_ns);
+template int64_t recordCalibration(Database&, const std::string& serial, std::optional<int64_t> command_id, const std::string& triggered_by, const std::string& state, const nlohmann::json& result, int64_t t_ns);
+template void clearProposal(Database&, const std::string& serial);
+template int64_t insertEvent(Database&, const std::optional<std::string>& serial, const std::string& kind, const nlohmann::json& detail, int64_t t_ns);
+template int64_t insertCommand(Database&, const std::string& serial, const std::string& kind, const nlohmann::json& args, const std::string& requested_by, int64_t timeout_ms, int64_t now_ns);
+template void updateCommand(Database&, int64_t id, const std::string& state, const std::string& code, const std::string& message, int64_t now_ns);
+template int64_t insertCalibration(Database&, const std::string& serial, std::optional<int64_t> command_id, const std::string& triggered_by, const nlohmann::json& result, int64_t t_ns);
+template int64_t createTest(Database&, const nlohmann::json& body, int64_t now_ns);
+template bool stopTest(Database&, int64_t id, int64_t now_ns);
+template bool deleteTest(Database&, int64_t id);
+template int64_t applyRetention(Database&, int64_t cutoff_ns);
+template int64_t addToken(Database&, const std::string& name, Role role, std::string_view token, int64_t now_ns);
+template bool revokeToken(Database&, int64_t id);
+template bool releaseDevice(Database&, const std::string& serial);
+template int64_t ensureDevice(PgDatabase&, const std::string& serial, int64_t now_ns);
+template BatchOutcome writeBatch(PgDatabase&, const std::string& serial, int64_t seq, const MeasurementColumns& columns, int64_t now_ns);
+template void deviceHello(PgDatabase&, const std::string& serial, const std::string& firmware, const nlohmann::json& info, const std::string& gateway_id, int64_t now_ns);
+template void deviceSeen(PgDatabase&, const std::string& serial, const std::string& gateway_id, int64_t now_ns);
+template bool renameDevice(PgDatabase&, const std::string& serial, const std::string& name);
+template bool setPositiveDirection(PgDatabase&, const std::string& serial, const std::string& label);
+template bool followZero(PgDatabase&, const std::string& serial, const std::optional<std::array<double, 3>>& reference, const std::string& source, int64_t t_ns);
+template int64_t recordCalibration(PgDatabase&, const std::string& serial, std::optional<int64_t> command_id, const std::string& triggered_by, const std::string& state, const nlohmann::json& result, int64_t t_ns);
+template void clearProposal(PgDatabase&, const std::string& serial);
+template int64_t insertEvent(PgDatabase&, const std::optional<std::string>& serial, const std::string& kind, const nlohmann::json& detail, int64_t t_ns);
+template int64_t insertCommand(PgDatabase&, const std::string& serial, const std::string& kind, const nlohmann::json& args, const std::string& requested_by, int64_t timeout_ms, int64_t now_ns);
+template void updateCommand(PgDatabase&, int64_t id, const std::string& state, const std::string& code, const std::string& message, int64_t now_ns);
+template int64_t insertCalibration(PgDatabase&, const std::string& serial, std::optional<int64_t> command_id, const std::string& triggered_by, const nlohmann::json& result, int64_t t_ns);
+template int64_t createTest(PgDatabase&, const nlohmann::json& body, int64_t now_ns);
+template bool stopTest(PgDatabase&, int64_t id, int64_t now_ns);
+template bool deleteTest(PgDatabase&, int64_t id);
+template int64_t applyRetention(PgDatabase&, int64_t cutoff_ns);
+template int64_t addToken(PgDatabase&, const std::string& name, Role role, std::string_view token, int64_t now_ns);
+template bool revokeToken(PgDatabase&, int64_t id);
+template bool releaseDevice(PgDatabase&, const std::string& serial);
 
 }  // namespace store
 }  // namespace rams::server

@@ -3,21 +3,20 @@
 #include <chrono>
 #include <vector>
 
-#include "rams/server/store.hpp"
+#include "storage.hpp"
 
 namespace rams::server {
 
 namespace {
 // Upper bound of jobs per transaction: keeps a commit short enough that acks and REST writes stay prompt.
 constexpr size_t kMaxJobsPerTransaction = 512;
-// The WAL is also checkpointed this long after the last one when writes have paused, so a quiet server does not
-// keep up to wal_autocheckpoint pages in it (a passive checkpoint: it never waits for readers).
+// Store::idle() runs this long after the last time when writes have paused: SQLite checkpoints its WAL then, so a
+// quiet server does not keep up to wal_autocheckpoint pages in it (a passive checkpoint: it never waits for readers).
 constexpr auto kCheckpointInterval = std::chrono::seconds(1);
 }  // namespace
 
-Writer::Writer(const std::string& path, size_t capacity)
-    : db_(path, Database::Mode::read_write), capacity_(capacity == 0 ? 1 : capacity) {
-  configureConnection(db_, true);
+Writer::Writer(const std::string& location, size_t capacity)
+    : store_(openStore(location, Store::Mode::writer)), capacity_(capacity == 0 ? 1 : capacity) {
   thread_ = std::thread([this] { run(); });
 }
 
@@ -70,7 +69,7 @@ void Writer::run() {
         if (!not_empty_.wait_until(lock, last_checkpoint + kCheckpointInterval, ready)) {
           lock.unlock();
           try {
-            checkpointPassive(db_);
+            store_->idle();
           } catch (const std::exception&) {
             // A full disk fails the checkpoint too; autocheckpoint and the next interval try again.
           }
@@ -95,20 +94,29 @@ void Writer::run() {
     bool committed = false;
     std::string commit_error;
     try {
-      Transaction transaction(db_);
-      for (size_t i = 0; i < jobs.size(); ++i) {
-        Savepoint savepoint(db_);
-        try {
-          jobs[i].apply(db_);
-          savepoint.release();
-        } catch (const std::exception& error) {
-          errors[i] = error.what();
-          if (errors[i].empty()) errors[i] = "unknown error";
-          savepoint.rollback();
+      store_->begin();
+      try {
+        for (size_t i = 0; i < jobs.size(); ++i) {
+          store_->savepoint();
+          try {
+            jobs[i].apply(*store_);
+            store_->releaseSavepoint();
+          } catch (const std::exception& error) {
+            errors[i] = error.what();
+            if (errors[i].empty()) errors[i] = "unknown error";
+            store_->rollbackSavepoint();
+          }
         }
+        store_->commit();
+        committed = true;
+      } catch (...) {
+        try {
+          store_->rollback();
+        } catch (const std::exception&) {
+          // The connection is gone: the next begin() fails too and says why.
+        }
+        throw;
       }
-      transaction.commit();
-      committed = true;
     } catch (const std::exception& error) {
       commit_error = std::string("transaction failed: ") + error.what();
     }

@@ -1,15 +1,33 @@
 # The Beast test clients and the server fixture, compiled once (each test file sees only declarations); the
 # clients' TLS instantiations in a unit of their own (clients.hpp).
-add_library(rams_server_test_support STATIC server_fixture.cpp tls_clients.cpp)
+add_library(rams_server_test_support STATIC server_fixture.cpp tls_clients.cpp temp_dir.cpp)
 target_link_libraries(rams_server_test_support PUBLIC rams_server_lib GTest::gtest)
 rams_project_target(rams_server_test_support)
 
 rams_gtest(NAME rams_server_tests
-  SOURCES test_store.cpp test_hub_parts.cpp test_ingest.cpp test_rest.cpp test_live_commands.cpp test_tls.cpp test_admission.cpp test_memory.cpp test_readers.cpp test_names.cpp test_identity.cpp test_defaults.cpp test_calibration.cpp
-    test_limits.cpp test_limits_rest.cpp
+  SOURCES test_hub_parts.cpp test_ingest.cpp test_rest.cpp test_live_commands.cpp test_tls.cpp test_admission.cpp test_memory.cpp test_readers.cpp test_names.cpp test_identity.cpp test_defaults.cpp test_calibration.cpp
+    test_limits_rest.cpp
   LIBS rams_server_test_support rams_test_support
   LABELS server
   TIMEOUT 120)
+
+# The store suites on both backends (store_backends.hpp). ctest starts one PostgreSQL cluster for all their cases
+# (a fixture: started before the first, stopped and removed after the last, failed or not); run alone, the binary
+# starts its own. It listens on a unix socket in the build tree only.
+set(RAMS_PG_TEST_CLUSTER ${CMAKE_BINARY_DIR}/pg-test-cluster)
+add_test(NAME server.pg_cluster_start COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/pg_cluster.sh start ${RAMS_PG_TEST_CLUSTER})
+add_test(NAME server.pg_cluster_stop COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/pg_cluster.sh stop ${RAMS_PG_TEST_CLUSTER})
+set_tests_properties(server.pg_cluster_start PROPERTIES FIXTURES_SETUP pg_cluster LABELS server TIMEOUT 90)
+set_tests_properties(server.pg_cluster_stop PROPERTIES FIXTURES_CLEANUP pg_cluster LABELS server TIMEOUT 60)
+rams_gtest(NAME rams_store_tests
+  SOURCES test_store.cpp test_limits.cpp store_backends.cpp temp_dir.cpp
+  LIBS rams_server_store
+  LABELS server
+  TIMEOUT 120
+  PROPERTIES FIXTURES_REQUIRED pg_cluster
+    ENVIRONMENT "RAMS_TEST_PG_URI=postgresql:///postgres?host=${RAMS_PG_TEST_CLUSTER}&user=rams")
+target_include_directories(rams_store_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
+target_compile_definitions(rams_store_tests PRIVATE RAMS_PG_CLUSTER_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/pg_cluster.sh")
 # test_limits.cpp reaches the limits and compression units directly (server/src).
 target_include_directories(rams_server_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 target_link_libraries(rams_server_tests PRIVATE PkgConfig::BROTLIDEC)  # decodes the brotli responses

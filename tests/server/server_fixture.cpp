@@ -21,17 +21,6 @@ namespace rams::server::testing {
 
 using namespace clients;
 
-TempDir::TempDir() {
-  std::random_device random;
-  path_ = std::filesystem::temp_directory_path() / ("rams-server-test-" + std::to_string(random()) + std::to_string(random()));
-  std::filesystem::create_directories(path_);
-}
-
-TempDir::~TempDir() {
-  std::error_code ignored;
-  std::filesystem::remove_all(path_, ignored);
-}
-
 namespace clients {
 
 http::request<http::string_body> makeRequest(const std::string& method, const std::string& target,

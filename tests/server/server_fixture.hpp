@@ -18,23 +18,12 @@
 #include "rams/server/log.hpp"
 #include "rams/server/server.hpp"
 #include "rams/server/store.hpp"
+#include "temp_dir.hpp"
 
 namespace rams::server::testing {
 
 namespace pj = rams::proto::json;
 using nlohmann::json;
-
-class TempDir {
- public:
-  TempDir();
-  ~TempDir();
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  const std::filesystem::path& path() const { return path_; }
-
- private:
-  std::filesystem::path path_;
-};
 
 struct HttpResult {
   unsigned status = 0;  // 0 = no complete response before the deadline

@@ -1,71 +1,76 @@
-// Storage without the network: schema, exactly-once batch writes, downsampling that keeps extrema exactly.
+// Storage without the network, on both backends (store_backends.hpp): schema, exactly-once batch writes (also
+// from two connections at once, as two instances), downsampling that keeps extrema exactly.
 #include <algorithm>
+#include <barrier>
 #include <random>
 #include <set>
+#include <thread>
 
+#include "pg_store.hpp"
 #include "rams/server/writer.hpp"
 #include "rest_json.hpp"
-#include "server_fixture.hpp"
+#include "store_backends.hpp"
 
 namespace rams::server::testing {
 namespace {
 
-class StoreTest : public ::testing::Test {
- protected:
-  StoreTest() : db_((dir_.path() / "t.db").string(), Database::Mode::read_write) {
-    configureConnection(db_, true);
-    migrate(db_);
-  }
-  TempDir dir_;
-  Database db_;
-};
+using nlohmann::json;
 
-TEST_F(StoreTest, MigrationSetsUserVersionAndIsIdempotent) {
-  migrate(db_);
-  auto& query = db_.cached("PRAGMA user_version");
-  ASSERT_TRUE(query.step());
-  EXPECT_EQ(query.columnInt(0), kSchemaVersion);
-  query.reset();
-  auto& mode = db_.cached("PRAGMA journal_mode");
+using StoreTest = BackendTest;
+
+TEST_P(StoreTest, MigrationSetsTheSchemaVersionAndIsIdempotent) {
+  migrateStore(location_);
+  if (postgres()) {
+    EXPECT_EQ(postgresSchemaVersion(location_), kPgSchemaVersion);
+    EXPECT_EQ(scalar("SELECT count(*) FROM pg_partitioned_table WHERE partrelid = 'measurements'::regclass"), 1);
+    return;
+  }
+  EXPECT_EQ(scalar("PRAGMA user_version"), kSchemaVersion);
+  Database db(location_, Database::Mode::read_only);
+  auto& mode = db.cached("PRAGMA journal_mode");
   ASSERT_TRUE(mode.step());
   EXPECT_EQ(mode.columnText(0), "wal");
 }
 
-TEST_F(StoreTest, NewerSchemaIsRefused) {
-  db_.exec("PRAGMA user_version=99");
-  EXPECT_THROW(migrate(db_), SqliteError);
+TEST_P(StoreTest, NewerSchemaIsRefused) {
+  db_.reset();
+  if (postgres()) {
+    PgDatabase(location_).exec("UPDATE schema_version SET version = 99");
+  } else {
+    Database(location_, Database::Mode::read_write).exec("PRAGMA user_version=99");
+  }
+  try {
+    migrateStore(location_);
+    ADD_FAILURE() << "a newer schema was accepted";
+  } catch (const std::exception& error) {
+    EXPECT_NE(std::string(error.what()).find("newer than this server understands"), std::string::npos) << error.what();
+  }
 }
 
-TEST_F(StoreTest, BatchWritesAreExactlyOnce) {
+TEST_P(StoreTest, BatchWritesAreExactlyOnce) {
   MeasurementColumns columns;
   for (int i = 0; i < 10; ++i) columns.push(1000 + i, 0.1 * i, 0.01, true, 0.0, 0);
-  auto first = store::writeBatch(db_, "dev-1", 1, columns, 5);
+  auto first = db_->writeBatch("dev-1", 1, columns, 5);
   EXPECT_EQ(first.inserted, 10);
   EXPECT_FALSE(first.duplicate_batch);
-  auto again = store::writeBatch(db_, "dev-1", 1, columns, 6);
+  auto again = db_->writeBatch("dev-1", 1, columns, 6);
   EXPECT_TRUE(again.duplicate_batch);
   EXPECT_EQ(again.inserted, 0);
   EXPECT_EQ(again.committed_seq, 1);
   // A new sequence number whose rows overlap (same device and t_ns) stores only the new rows.
   columns.push(2000, 1.0, 0.01, false, 0.0, 0);
-  auto overlap = store::writeBatch(db_, "dev-1", 2, columns, 7);
+  auto overlap = db_->writeBatch("dev-1", 2, columns, 7);
   EXPECT_EQ(overlap.inserted, 1);
   EXPECT_EQ(overlap.duplicates, 10);
-  auto& count = db_.cached("SELECT count(*) FROM measurements");
-  ASSERT_TRUE(count.step());
-  EXPECT_EQ(count.columnInt(0), 11);
+  EXPECT_EQ(scalar("SELECT count(*) FROM measurements"), 11);
 }
 
-TEST_F(StoreTest, SummaryCountsMatchRows) {
+TEST_P(StoreTest, SummaryCountsMatchRows) {
   MeasurementColumns columns;
   for (int64_t i = 0; i < 5000; ++i) columns.push(int64_t{7'000'000'000} + i * 1'000'000, std::sin(i * 0.01), 0, 0, 0, 0);
-  store::writeBatch(db_, "dev-1", 1, columns, 1);
+  db_->writeBatch("dev-1", 1, columns, 1);
   for (const int64_t level : {kSummaryFineNs, kSummaryCoarseNs}) {
-    auto& query = db_.cached("SELECT sum(n) FROM measurement_summary WHERE level_ns=?");
-    query.bind(1, level);
-    ASSERT_TRUE(query.step());
-    EXPECT_EQ(query.columnInt(0), 5000) << level;
-    query.reset();
+    EXPECT_EQ(scalar("SELECT sum(n) FROM measurement_summary WHERE level_ns=" + std::to_string(level)), 5000) << level;
   }
 }
 
@@ -112,7 +117,7 @@ void checkDownsampled(const json& out, const std::vector<std::pair<int64_t, doub
   EXPECT_TRUE(std::find(a.begin(), a.end(), json(global_max)) != a.end());
 }
 
-TEST_F(StoreTest, DownsamplingKeepsMinimumAndMaximumOfEveryBucket) {
+TEST_P(StoreTest, DownsamplingKeepsMinimumAndMaximumOfEveryBucket) {
   std::mt19937_64 random(42);
   std::normal_distribution<double> step(0.0, 0.001);
   std::vector<std::pair<int64_t, double>> samples;
@@ -130,9 +135,9 @@ TEST_F(StoreTest, DownsamplingKeepsMinimumAndMaximumOfEveryBucket) {
       columns.push(t, value, 0, 0, 0, 0);
       samples.emplace_back(t, value);
     }
-    store::writeBatch(db_, "dev-1", static_cast<int64_t>(++seq), columns, t0);
+    db_->writeBatch("dev-1", static_cast<int64_t>(++seq), columns, t0);
   }
-  const int64_t id = *store::deviceId(db_, "dev-1");
+  const int64_t id = *db_->deviceId("dev-1");
   // Whole range (summary path), an unaligned sub-range (summary plus raw edges), a short range (raw bucketing).
   const std::vector<std::pair<int64_t, int64_t>> ranges = {{t0, t0 + 120'000'000'000},
                                                            {t0 + 1'234'567'891, t0 + 97'654'321'012},
@@ -140,44 +145,90 @@ TEST_F(StoreTest, DownsamplingKeepsMinimumAndMaximumOfEveryBucket) {
   for (const auto& [from, to] : ranges) {
     for (const int64_t max_points : {int64_t{200}, int64_t{2000}}) {
       SCOPED_TRACE(std::to_string(from - t0) + ".." + std::to_string(to - t0) + " max " + std::to_string(max_points));
-      checkDownsampled(rest::toJson(store::measurements(db_, id, from, to, max_points)), samples, from, to, max_points);
+      checkDownsampled(rest::toJson(db_->measurements(id, from, to, max_points)), samples, from, to, max_points);
     }
   }
   // Few rows: raw rows with every column.
-  const Series raw = store::measurements(db_, id, t0, t0 + 100'000'000, 2000);
+  const Series raw = db_->measurements(id, t0, t0 + 100'000'000, 2000);
   EXPECT_FALSE(raw.downsampled);
   EXPECT_EQ(raw.columns.size(), 100u);
   EXPECT_EQ(raw.columns.sigma_rad.size(), 100u);
   EXPECT_EQ(rest::toJson(raw)["count"].get<int64_t>(), 100);
 }
 
-TEST_F(StoreTest, RetentionRemovesOldRowsAndTheirSummaries) {
+TEST_P(StoreTest, RetentionRemovesOldRowsAndTheirSummaries) {
+  // 50 s at 10 Hz at the start of UTC day 0 and again of day 1; the cutoff 25 s into day 1.
   MeasurementColumns columns;
-  for (int i = 0; i < 1000; ++i) columns.push(int64_t{i} * 100'000'000, 0.0, 0, 0, 0, 0);  // 100 s at 10 Hz
-  store::writeBatch(db_, "dev-1", 1, columns, 1);
-  EXPECT_EQ(store::applyRetention(db_, 50'000'000'000), 500);
-  auto& query = db_.cached("SELECT sum(n) FROM measurement_summary WHERE level_ns=?");
-  query.bind(1, kSummaryFineNs);
-  ASSERT_TRUE(query.step());
-  EXPECT_EQ(query.columnInt(0), 500);
+  for (const int64_t day : {int64_t{0}, kDayNs}) {
+    for (int i = 0; i < 500; ++i) columns.push(day + int64_t{i} * 100'000'000, 0.0, 0, 0, 0, 0);
+  }
+  db_->writeBatch("dev-1", 1, columns, 1);
+  const auto fine = [&] {
+    return scalar("SELECT sum(n) FROM measurement_summary WHERE level_ns=" + std::to_string(kSummaryFineNs));
+  };
+  if (postgres()) {
+    // Whole days: day 0 is dropped with its partition, day 1 stays whole.
+    EXPECT_EQ(scalar("SELECT count(*) FROM pg_inherits WHERE inhparent = 'measurements'::regclass"), 2);
+    EXPECT_EQ(db_->applyRetention(kDayNs + 25'000'000'000), 500);
+    EXPECT_EQ(fine(), 500);
+    EXPECT_EQ(scalar("SELECT count(*) FROM pg_inherits WHERE inhparent = 'measurements'::regclass"), 1);
+    EXPECT_EQ(scalar("SELECT count(*) FROM measurements"), 500);
+    // And a batch into the dropped day makes its partition again.
+    MeasurementColumns late;
+    late.push(10, 0.0, 0, 0, 0, 0);
+    EXPECT_EQ(db_->writeBatch("dev-1", 2, late, 2).inserted, 1);
+  } else {
+    EXPECT_EQ(db_->applyRetention(kDayNs + 25'000'000'000), 750);
+    EXPECT_EQ(fine(), 250);
+  }
 }
 
-TEST_F(StoreTest, BatchAfterAGapIsNotWrittenSoTheCommittedSeqNeverSkipsOne) {
+// Two connections stand for two instances that both received the same batch (a gateway failed over with it in
+// flight): each stores it in a transaction of its own at the same moment; it is stored once, and the one that
+// came second sees it as already committed.
+TEST_P(StoreTest, TheSameBatchFromTwoInstancesAtOnceIsStoredOnce) {
+  MeasurementColumns columns;
+  for (int i = 0; i < 2000; ++i) columns.push(int64_t{5'000'000'000} + i * 1'000'000, 0.001 * i, 0.01, false, 0.0, 0);
+  db_->writeBatch("dev-X", 1, columns, 1);
+  for (auto& t : columns.t_ns) t += 10'000'000'000;
+  for (int round = 0; round < 5; ++round) {
+    const int64_t seq = 2 + round;
+    for (auto& t : columns.t_ns) t += 10'000'000'000;
+    std::barrier start(2);
+    BatchOutcome outcomes[2];
+    auto instance = [&](int which) {
+      auto store = openStore(location_, Store::Mode::writer);
+      start.arrive_and_wait();
+      store->begin();
+      outcomes[which] = store->writeBatch("dev-X", seq, columns, 2);
+      store->commit();
+    };
+    std::thread a(instance, 0), b(instance, 1);
+    a.join();
+    b.join();
+    EXPECT_NE(outcomes[0].duplicate_batch, outcomes[1].duplicate_batch) << "round " << round;
+    EXPECT_EQ(outcomes[0].inserted + outcomes[1].inserted, 2000) << "round " << round;
+    EXPECT_EQ(outcomes[0].committed_seq, seq);
+    EXPECT_EQ(outcomes[1].committed_seq, seq);
+  }
+  EXPECT_EQ(scalar("SELECT count(*) FROM measurements"), 2000 * 6);
+  EXPECT_EQ(scalar("SELECT last_batch_seq FROM devices WHERE serial='dev-X'"), 6);
+  EXPECT_EQ(scalar("SELECT sum(n) FROM measurement_summary WHERE level_ns=" + std::to_string(kSummaryCoarseNs)), 2000 * 6);
+}
+
+TEST_P(StoreTest, BatchAfterAGapIsNotWrittenSoTheCommittedSeqNeverSkipsOne) {
   MeasurementColumns columns;
   for (int i = 0; i < 10; ++i) columns.push(1000 + i, 0.1 * i, 0.01, true, 0.0, 0);
-  EXPECT_EQ(store::writeBatch(db_, "dev-1", 1, columns, 5).inserted, 10);
+  EXPECT_EQ(db_->writeBatch("dev-1", 1, columns, 5).inserted, 10);
   for (auto& t : columns.t_ns) t += 100;
-  const auto gap = store::writeBatch(db_, "dev-1", 3, columns, 6);
+  const auto gap = db_->writeBatch("dev-1", 3, columns, 6);
   EXPECT_TRUE(gap.gap);
   EXPECT_EQ(gap.inserted, 0);
   EXPECT_EQ(gap.committed_seq, 1);
-  auto& count = db_.cached("SELECT count(*), (SELECT last_batch_seq FROM devices WHERE serial='dev-1') FROM measurements");
-  ASSERT_TRUE(count.step());
-  EXPECT_EQ(count.columnInt(0), 10);
-  EXPECT_EQ(count.columnInt(1), 1);
-  count.reset();
+  EXPECT_EQ(scalar("SELECT count(*) FROM measurements"), 10);
+  EXPECT_EQ(scalar("SELECT last_batch_seq FROM devices WHERE serial='dev-1'"), 1);
   // A device's first batch is seq 1 like every other: nothing is taken on trust.
-  EXPECT_TRUE(store::writeBatch(db_, "dev-2", 7, columns, 7).gap);
+  EXPECT_TRUE(db_->writeBatch("dev-2", 7, columns, 7).gap);
 }
 
 TEST(WriterTest, WalStaysWithinAFewMegabytes) {
@@ -195,18 +246,13 @@ TEST(WriterTest, WalStaysWithinAFewMegabytes) {
   for (int64_t seq = 1; seq <= 200; ++seq) {
     auto columns = std::make_shared<MeasurementColumns>();
     for (int i = 0; i < 2000; ++i) columns->push(t += 1'000'000, 0.001 * i, 0.01, false, 0.0, 0);
-    ASSERT_TRUE(writer.push({[columns, seq](Database& db) { store::writeBatch(db, "dev-W", seq, *columns, 1); }, nullptr},
+    ASSERT_TRUE(writer.push({[columns, seq](Store& db) { db.writeBatch("dev-W", seq, *columns, 1); }, nullptr},
                             std::chrono::seconds(20)));
     std::error_code error;
     largest_wal = std::max(largest_wal, std::filesystem::file_size(path + "-wal", error) * !error);
   }
-  EXPECT_EQ(writer.call<int64_t>([](Database& db) {
-    auto& count = db.cached("SELECT count(*) FROM measurements");
-    count.step();
-    const int64_t n = count.columnInt(0);
-    count.reset();
-    return n;
-  }), 400'000);
+  writer.stop();
+  EXPECT_EQ(scalarAt(path, "SELECT count(*) FROM measurements"), 400'000);
   // THEN the WAL never held more than a few MB (wal_autocheckpoint, journal_size_limit)
   EXPECT_GT(largest_wal, 0u);
   EXPECT_LT(largest_wal, std::uintmax_t{6} << 20);
@@ -223,60 +269,59 @@ TEST(TokenTest, HashIsSaltedSha256AndRolesRank) {
   EXPECT_FALSE(roleAllows(Role::gateway, Role::viewer));
 }
 
-TEST_F(StoreTest, TokensAreStoredSaltedAndFoundOnlyByThemselves) {
+TEST_P(StoreTest, TokensAreStoredSaltedAndFoundOnlyByThemselves) {
   // GIVEN the same token added twice (two rows) and a second token
   const std::string token = newToken();
   const std::string other = newToken();
-  const int64_t first = store::addToken(db_, "ops", Role::operator_, token, 1);
-  store::addToken(db_, "ops-again", Role::operator_, token, 2);
-  const int64_t second = store::addToken(db_, "gw-1", Role::gateway, other, 3);
+  const int64_t first = db_->addToken("ops", Role::operator_, token, 1);
+  db_->addToken("ops-again", Role::operator_, token, 2);
+  const int64_t second = db_->addToken("gw-1", Role::gateway, other, 3);
   // THEN no row holds the token, its plain SHA-256, or a hash another row has: every salt is 128 random bits
-  auto& rows = db_.cached("SELECT sha256, salt FROM tokens");
   std::set<std::string> hashes;
   std::set<std::string> salts;
-  while (rows.step()) {
-    const std::string hash = rows.columnText(0);
+  for (int64_t id = first; id <= second; ++id) {
+    const std::string hash = text("SELECT sha256 FROM tokens WHERE id=" + std::to_string(id));
+    const std::string salt = text("SELECT salt FROM tokens WHERE id=" + std::to_string(id));
     EXPECT_EQ(hash.find(token.substr(5)), std::string::npos);
     EXPECT_NE(hash, hashToken("", token));
     EXPECT_NE(hash, hashToken("", other));
-    EXPECT_EQ(rows.columnText(1).size(), 32u);
+    EXPECT_EQ(salt.size(), 32u);
     hashes.insert(hash);
-    salts.insert(rows.columnText(1));
+    salts.insert(salt);
   }
-  rows.reset();
   EXPECT_EQ(hashes.size(), 3u);
   EXPECT_EQ(salts.size(), 3u);
   // AND each token finds its own row, with its role; a changed or truncated token finds nothing
-  auto found = store::findToken(db_, token);
+  auto found = db_->findToken(token);
   ASSERT_TRUE(found);
   EXPECT_EQ(found->id, first);
   EXPECT_EQ(found->role, Role::operator_);
-  ASSERT_TRUE(store::findToken(db_, other));
-  EXPECT_EQ(store::findToken(db_, other)->id, second);
-  EXPECT_FALSE(store::findToken(db_, token + "0"));
-  EXPECT_FALSE(store::findToken(db_, token.substr(0, token.size() - 1)));
-  EXPECT_FALSE(store::findToken(db_, ""));
+  ASSERT_TRUE(db_->findToken(other));
+  EXPECT_EQ(db_->findToken(other)->id, second);
+  EXPECT_FALSE(db_->findToken(token + "0"));
+  EXPECT_FALSE(db_->findToken(token.substr(0, token.size() - 1)));
+  EXPECT_FALSE(db_->findToken(""));
   // AND a revoked token is not found
-  ASSERT_TRUE(store::revokeToken(db_, second));
-  EXPECT_FALSE(store::findToken(db_, other));
+  ASSERT_TRUE(db_->revokeToken(second));
+  EXPECT_FALSE(db_->findToken(other));
 }
 
-TEST_F(StoreTest, TokensFromBeforeSaltsStillWorkAndAreListedUnsalted) {
+TEST_P(StoreTest, TokensFromBeforeSaltsStillWorkAndAreListedUnsalted) {
   // GIVEN a row as schema v3 stored it: the plain SHA-256, no salt
   const std::string token = newToken();
-  db_.cached("INSERT INTO tokens(name, role, sha256, created_ns) VALUES('old', 'viewer', ?, 1)")
-      .bind(1, hashToken("", token))
-      .run();
-  store::addToken(db_, "new", Role::viewer, newToken(), 2);
+  execAt(location_, "INSERT INTO tokens(name, role, sha256, created_ns) VALUES('old', 'viewer', ?, 1)", hashToken("", token));
+  db_->addToken("new", Role::viewer, newToken(), 2);
   // THEN the old token still authenticates, and the list says which rows should be reissued
-  auto found = store::findToken(db_, token);
+  auto found = db_->findToken(token);
   ASSERT_TRUE(found);
   EXPECT_EQ(found->name, "old");
-  const auto list = store::listTokens(db_);
+  const auto list = db_->listTokens();
   ASSERT_EQ(list.size(), 2u);
   EXPECT_FALSE(list[0].salted);
   EXPECT_TRUE(list[1].salted);
 }
+
+RAMS_STORE_BACKENDS(StoreTest);
 
 }  // namespace
 }  // namespace rams::server::testing

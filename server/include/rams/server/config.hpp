@@ -18,6 +18,9 @@ struct ServerConfig {
   uint16_t port = 8080;                    // TCP port for HTTP and WebSocket; 0 = any free port (tests)
   // Directory holding rams.db (+ WAL). Default: $RAMS_DATA_DIR, else $XDG_DATA_HOME/rams, else ./data.
   std::string data_dir;
+  // The store (storage.hpp): a SQLite file (empty: rams.db in data_dir) or a libpq URI postgresql://... for the
+  // PostgreSQL backend. The data directory is still where the disk reserve is measured and local outboxes live.
+  std::string database;
   // Static files (the dashboard built by Vite); index.html served at /. Empty = defaultWebRoot().
   std::string web_root;
   unsigned io_threads = 2;                 // threads running the network event loop
@@ -85,7 +88,8 @@ struct ServerConfig {
   // Tests only: false treats loopback peers like remote ones for tls_required (tests cannot connect from elsewhere).
   bool tls_plain_loopback_allowed = true;
 
-  std::string databasePath() const { return data_dir + "/rams.db"; }
+  // The store's location as given to openStore(): --database, else rams.db in the data directory.
+  std::string databasePath() const { return database.empty() ? data_dir + "/rams.db" : database; }
 };
 
 // Default data directory as documented on ServerConfig::data_dir.

@@ -59,6 +59,8 @@ class Statement {
 
 class Database {
  public:
+  static constexpr bool kPostgres = false;
+  using Stmt = Statement;
   enum class Mode { read_write, read_only };
   Database(const std::string& path, Mode mode);
   ~Database();

@@ -1,5 +1,8 @@
-// The SQLite schema and every statement the server runs against it (those of limits, alarms and audit in
-// limits.hpp, the connection, transaction and backup calls in sqlite.hpp): no other code holds SQL. Reads return
+// The SQLite schema and every statement the server runs against its store (those of limits, alarms and audit in
+// limits.hpp, the connection, transaction and backup calls in sqlite.hpp): no other code holds SQL. Each function
+// runs on either backend's connection (Db: Database, SQLite; PgDatabase, PostgreSQL, pg_database.hpp), where the
+// SQL of the two dialects differs both are written at the statement; the server reaches them through Store
+// (storage.hpp). Reads return
 // typed rows; the REST answers are made from them (rest_json.hpp). Writes happen only on the writer thread (see
 // writer.hpp); reads run on reader connections of their own, so queries never stall ingest (WAL mode).
 #pragma once
@@ -13,6 +16,7 @@
 #include <vector>
 
 #include "rams/proto/json/messages.hpp"
+#include "rams/server/pg_database.hpp"
 #include "rams/server/sqlite.hpp"
 
 namespace rams::server {
@@ -154,80 +158,122 @@ struct MeasurementRow {
 
 namespace store {
 
+// The statement text of Db's dialect, where SQLite's and PostgreSQL's differ.
+template <class Db>
+constexpr const char* dialect(const char* sqlite, const char* postgres) {
+  return Db::kPostgres ? postgres : sqlite;
+}
+
 // ---- writer side ----
-int64_t ensureDevice(Database& db, const std::string& serial, int64_t now_ns);
-BatchOutcome writeBatch(Database& db, const std::string& serial, int64_t seq, const MeasurementColumns& columns,
+template <class Db>
+int64_t ensureDevice(Db& db, const std::string& serial, int64_t now_ns);
+template <class Db>
+BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const MeasurementColumns& columns,
                         int64_t now_ns);
-void deviceHello(Database& db, const std::string& serial, const std::string& firmware, const nlohmann::json& info,
+template <class Db>
+void deviceHello(Db& db, const std::string& serial, const std::string& firmware, const nlohmann::json& info,
                  const std::string& gateway_id, int64_t now_ns);
-void deviceSeen(Database& db, const std::string& serial, const std::string& gateway_id, int64_t now_ns);
-bool renameDevice(Database& db, const std::string& serial, const std::string& name);
-bool setPositiveDirection(Database& db, const std::string& serial, const std::string& label);
+template <class Db>
+void deviceSeen(Db& db, const std::string& serial, const std::string& gateway_id, int64_t now_ns);
+template <class Db>
+bool renameDevice(Db& db, const std::string& serial, const std::string& name);
+template <class Db>
+bool setPositiveDirection(Db& db, const std::string& serial, const std::string& label);
 /// Follows the zero the device reports in its hello (absent: no zero). A changed zero is attributed to the newest
 /// server command that set one (zero or accept_calibration with reset_zero; for source calibration any
 /// accept_calibration) finished since the last change, else (and always for source field_tool) to "field tool";
 /// each change is stored as a zero_changed event. Returns true when the zero changed.
-bool followZero(Database& db, const std::string& serial, const std::optional<std::array<double, 3>>& reference,
+template <class Db>
+bool followZero(Db& db, const std::string& serial, const std::optional<std::array<double, 3>>& reference,
                 const std::string& source, int64_t t_ns);
 /// Stores a calibration result: the calibrations row, a calibration_<state> event, and the device's pending
 /// proposal (set by proposed, cleared by applied, discarded, expired). Only an applied result changes info.axis.
-int64_t recordCalibration(Database& db, const std::string& serial, std::optional<int64_t> command_id,
+template <class Db>
+int64_t recordCalibration(Db& db, const std::string& serial, std::optional<int64_t> command_id,
                           const std::string& triggered_by, const std::string& state, const nlohmann::json& result,
                           int64_t t_ns);
 /// Clears a proposal the device no longer holds (its hello says none is pending).
-void clearProposal(Database& db, const std::string& serial);
+template <class Db>
+void clearProposal(Db& db, const std::string& serial);
 /// Returns the new event's id, or 0 when the same event (device, kind, time, detail) is already stored.
-int64_t insertEvent(Database& db, const std::optional<std::string>& serial, const std::string& kind,
+template <class Db>
+int64_t insertEvent(Db& db, const std::optional<std::string>& serial, const std::string& kind,
                     const nlohmann::json& detail, int64_t t_ns);
-int64_t insertCommand(Database& db, const std::string& serial, const std::string& kind, const nlohmann::json& args,
+template <class Db>
+int64_t insertCommand(Db& db, const std::string& serial, const std::string& kind, const nlohmann::json& args,
                       const std::string& requested_by, int64_t timeout_ms, int64_t now_ns);
-void updateCommand(Database& db, int64_t id, const std::string& state, const std::string& code,
+template <class Db>
+void updateCommand(Db& db, int64_t id, const std::string& state, const std::string& code,
                    const std::string& message, int64_t now_ns);
-int64_t insertCalibration(Database& db, const std::string& serial, std::optional<int64_t> command_id,
+template <class Db>
+int64_t insertCalibration(Db& db, const std::string& serial, std::optional<int64_t> command_id,
                           const std::string& triggered_by, const nlohmann::json& result, int64_t t_ns);
-int64_t createTest(Database& db, const nlohmann::json& body, int64_t now_ns);
-bool stopTest(Database& db, int64_t id, int64_t now_ns);
-bool deleteTest(Database& db, int64_t id);
+template <class Db>
+int64_t createTest(Db& db, const nlohmann::json& body, int64_t now_ns);
+template <class Db>
+bool stopTest(Db& db, int64_t id, int64_t now_ns);
+template <class Db>
+bool deleteTest(Db& db, int64_t id);
 // Deletes measurements, summaries and events older than cutoff; returns measurement rows removed.
-int64_t applyRetention(Database& db, int64_t cutoff_ns);
+template <class Db>
+int64_t applyRetention(Db& db, int64_t cutoff_ns);
 /// Stores a salted hash of `token` (never the token).
-int64_t addToken(Database& db, const std::string& name, Role role, std::string_view token, int64_t now_ns);
-bool revokeToken(Database& db, int64_t id);
+template <class Db>
+int64_t addToken(Db& db, const std::string& name, Role role, std::string_view token, int64_t now_ns);
+template <class Db>
+bool revokeToken(Db& db, int64_t id);
 // Clears the device's owning gateway: the next gateway to announce it owns it.
-bool releaseDevice(Database& db, const std::string& serial);
+template <class Db>
+bool releaseDevice(Db& db, const std::string& serial);
 
 // ---- reader side ----
-std::optional<TokenInfo> findToken(Database& db, std::string_view token);
-std::vector<TokenRow> listTokens(Database& db);
-std::vector<DeviceRow> listDevices(Database& db);
-std::optional<DeviceRow> device(Database& db, const std::string& serial);
+template <class Db>
+std::optional<TokenInfo> findToken(Db& db, std::string_view token);
+template <class Db>
+std::vector<TokenRow> listTokens(Db& db);
+template <class Db>
+std::vector<DeviceRow> listDevices(Db& db);
+template <class Db>
+std::optional<DeviceRow> device(Db& db, const std::string& serial);
 // What the server holds of each device the gateway owns (seq > 0 only), for its welcome: the gateway trims its
 // outbox to it.
-std::vector<proto::json::CommittedSeq> committedFor(Database& db, const std::string& gateway_id);
+template <class Db>
+std::vector<proto::json::CommittedSeq> committedFor(Db& db, const std::string& gateway_id);
 // Who asked for a command; nullopt when there is no such command.
-std::optional<std::string> commandRequester(Database& db, int64_t id);
-std::optional<int64_t> deviceId(Database& db, const std::string& serial);
+template <class Db>
+std::optional<std::string> commandRequester(Db& db, int64_t id);
+template <class Db>
+std::optional<int64_t> deviceId(Db& db, const std::string& serial);
 struct TestFilter {
   std::optional<std::string> aircraft, operator_name, device, state;  // state: running|stopped
   std::optional<int64_t> from_ns, to_ns;  // tests overlapping this window
   int64_t limit = 100, offset = 0;
 };
-std::vector<TestRow> listTests(Database& db, const TestFilter& filter);
-std::optional<TestRow> test(Database& db, int64_t id);
-std::optional<CommandRow> command(Database& db, int64_t id);
-std::vector<CommandRow> listCommands(Database& db, const std::optional<std::string>& serial, int64_t limit);
-std::vector<CalibrationRow> listCalibrations(Database& db, const std::string& serial, int64_t limit);
-std::vector<EventRow> listEvents(Database& db, const std::optional<std::string>& serial, int64_t limit);
+template <class Db>
+std::vector<TestRow> listTests(Db& db, const TestFilter& filter);
+template <class Db>
+std::optional<TestRow> test(Db& db, int64_t id);
+template <class Db>
+std::optional<CommandRow> command(Db& db, int64_t id);
+template <class Db>
+std::vector<CommandRow> listCommands(Db& db, const std::optional<std::string>& serial, int64_t limit);
+template <class Db>
+std::vector<CalibrationRow> listCalibrations(Db& db, const std::string& serial, int64_t limit);
+template <class Db>
+std::vector<EventRow> listEvents(Db& db, const std::optional<std::string>& serial, int64_t limit);
 
 // Measurements of one device in [from_ns, to_ns]. When more than max_points rows exist, returns min and max of
 // each time bucket (exact, from the raw rows or the summary tables), at most max_points points in time order.
-Series measurements(Database& db, int64_t device_id, int64_t from_ns, int64_t to_ns, int64_t max_points);
+template <class Db>
+Series measurements(Db& db, int64_t device_id, int64_t from_ns, int64_t to_ns, int64_t max_points);
 // Calls row() for each measurement of the device in [from_ns, to_ns], in time order, until it returns false;
 // returns true when every row was visited. The read ends before it returns.
-bool forEachMeasurement(Database& db, int64_t device_id, int64_t from_ns, int64_t to_ns,
+template <class Db>
+bool forEachMeasurement(Db& db, int64_t device_id, int64_t from_ns, int64_t to_ns,
                         const std::function<bool(const MeasurementRow&)>& row);
 // A trivial read: throws when the database cannot be read at all (GET /healthz).
-void ping(Database& db);
+template <class Db>
+void ping(Db& db);
 
 }  // namespace store
 }  // namespace rams::server

@@ -1,4 +1,4 @@
-// The one writer thread: jobs from a bounded queue are applied in batched transactions (one BEGIN/COMMIT for
+// The one writer thread: jobs from a bounded queue are applied to its Store (storage.hpp) in batched transactions (one BEGIN/COMMIT for
 // everything that queued up meanwhile, each job inside its own SAVEPOINT so one bad job cannot undo the others).
 // A job's completion runs on the writer thread only after its transaction committed: acks to gateways are sent
 // from there, so nothing is acknowledged that is not on disk.
@@ -14,7 +14,11 @@
 #include <string>
 #include <thread>
 
-#include "rams/server/sqlite.hpp"
+#include <memory>
+
+namespace rams::server {
+class Store;
+}
 
 namespace rams::server {
 
@@ -30,13 +34,14 @@ struct WriterStats {
 class Writer {
  public:
   struct Job {
-    std::function<void(Database&)> apply;  // runs inside the transaction; throw to fail this job only
+    std::function<void(Store&)> apply;  // runs inside the transaction; throw to fail this job only
     // Runs after COMMIT (ok) or after the job failed (ok=false with the reason). Must not block.
     std::function<void(bool ok, const std::string& error)> done;
   };
 
-  // Opens its own connection to path (the schema must already be migrated). capacity bounds the queue in jobs.
-  Writer(const std::string& path, size_t capacity);
+  // Opens its own connection to location (a SQLite path or a PostgreSQL URI, storage.hpp; the schema must already
+  // be migrated). capacity bounds the queue in jobs.
+  Writer(const std::string& location, size_t capacity);
   ~Writer();
   Writer(const Writer&) = delete;
   Writer& operator=(const Writer&) = delete;
@@ -47,7 +52,7 @@ class Writer {
   bool push(Job job, std::chrono::milliseconds timeout);
   // Runs fn on the writer and returns its result, or throws on timeout / failure.
   template <class T>
-  T call(std::function<T(Database&)> fn, std::chrono::milliseconds timeout = std::chrono::seconds(10));
+  T call(std::function<T(Store&)> fn, std::chrono::milliseconds timeout = std::chrono::seconds(10));
 
   // Finishes the queued jobs, then stops the thread.
   void stop();
@@ -57,7 +62,7 @@ class Writer {
  private:
   void run();
 
-  Database db_;
+  std::unique_ptr<Store> store_;
   size_t capacity_;
   std::mutex mutex_;
   std::condition_variable not_empty_, not_full_;
@@ -73,11 +78,11 @@ class WriterError : public std::runtime_error {
 };
 
 template <class T>
-T Writer::call(std::function<T(Database&)> fn, std::chrono::milliseconds timeout) {
+T Writer::call(std::function<T(Store&)> fn, std::chrono::milliseconds timeout) {
   auto promise = std::make_shared<std::promise<T>>();
   auto future = promise->get_future();
   auto result = std::make_shared<std::optional<T>>();
-  Job job{[fn = std::move(fn), result](Database& db) { *result = fn(db); },
+  Job job{[fn = std::move(fn), result](Store& store) { *result = fn(store); },
           [promise, result](bool ok, const std::string& error) {
             if (ok) {
               promise->set_value(std::move(**result));

@@ -1,0 +1,118 @@
+// A PostgreSQL connection (libpqxx) with the same statement API as the SQLite wrapper (sqlite.hpp), so the
+// store's functions (store.hpp, limits.hpp) run on either: SQLite's "?"/"?N" placeholders become "$N" and
+// "INSERT OR IGNORE" becomes "... ON CONFLICT DO NOTHING"; statements whose SQL differs further are written in
+// both dialects where they are used (kPostgres). Values travel as text, so doubles are sent shortest round-trip.
+#pragma once
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <set>
+#include <string>
+#include <string_view>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include "rams/proto/json/messages.hpp"
+
+namespace pqxx {
+class result;
+}  // namespace pqxx
+
+namespace rams::server {
+
+class PgDatabase;
+
+class PgStatement {
+ public:
+  PgStatement(PgDatabase& db, std::string sql);
+  ~PgStatement();
+  PgStatement(const PgStatement&) = delete;
+  PgStatement& operator=(const PgStatement&) = delete;
+
+  PgStatement& bind(int index, int64_t value);
+  PgStatement& bind(int index, double value);
+  PgStatement& bind(int index, std::string_view value);
+  PgStatement& bind(int index, const std::string& value) { return bind(index, std::string_view(value)); }
+  PgStatement& bind(int index, const char* value) { return bind(index, std::string_view(value)); }
+  PgStatement& bindNull(int index);
+  PgStatement& bind(int index, const std::optional<std::string>& value);
+  PgStatement& bind(int index, const std::optional<int64_t>& value);
+
+  // The first step() runs the statement; each step moves to the next row of its result.
+  bool step();
+  void run();
+  void reset();
+
+  int64_t columnInt(int column) const;
+  double columnDouble(int column) const;
+  std::string columnText(int column) const;
+  bool columnIsNull(int column) const;
+  std::optional<int64_t> columnOptionalInt(int column) const;
+  std::optional<std::string> columnOptionalText(int column) const;
+
+ private:
+  PgDatabase& db_;
+  std::string sql_;
+  std::vector<std::optional<std::string>> params_;
+  std::unique_ptr<pqxx::result> result_;
+  long row_ = -1;
+};
+
+class PgDatabase {
+ public:
+  static constexpr bool kPostgres = true;
+  using Stmt = PgStatement;
+
+  explicit PgDatabase(const std::string& uri);
+  ~PgDatabase();
+  PgDatabase(const PgDatabase&) = delete;
+  PgDatabase& operator=(const PgDatabase&) = delete;
+
+  void exec(std::string_view sql);
+  PgStatement& cached(const std::string& sql);
+  int64_t changes() const { return changes_; }
+  int64_t lastInsertId();
+  // Runs sql with text parameters (nullopt: NULL) as given; for the backend's own statements.
+  pqxx::result query(const std::string& sql, const std::vector<std::optional<std::string>>& params = {});
+  // Each statement after this is cancelled by the server at the deadline (statement_timeout); nullopt: none.
+  void setDeadline(std::optional<std::chrono::steady_clock::time_point> deadline);
+
+  // The writer's transaction (see SqlStore): a day partition made in it is known to exist once it commits.
+  void begin();
+  void commit();
+  void rollback();
+  bool inTransaction() const { return in_transaction_; }
+  // Creates the partition of each UTC day in [first_day, last_day] not known to exist, inside the transaction.
+  void ensureDays(int64_t first_day, int64_t last_day);
+  void forgetDay(int64_t day) { days_.erase(day); }
+
+ private:
+  friend class PgStatement;
+  bool in_transaction_ = false;
+  std::set<int64_t> days_, new_days_;  // partitions known to exist; made in the open transaction
+  struct Session;  // the libpqxx connection and the statement runner on it
+  std::unique_ptr<Session> session_;
+  int64_t changes_ = 0;
+  std::unordered_map<std::string, std::unique_ptr<PgStatement>> statements_;
+};
+
+inline constexpr int64_t kDayNs = 86'400'000'000'000;
+// The UTC day (days since 1970-01-01, floor) of t_ns, and the name of its measurements partition.
+int64_t dayOf(int64_t t_ns);
+std::string dayPartition(int64_t day);
+
+// Stores a batch's rows into their day partitions (made first when new) with one multi-row INSERT ... ON
+// CONFLICT DO NOTHING; returns (t_ns, angle_rad) of the rows it stored, in batch order (the first of equal t_ns).
+std::vector<std::pair<int64_t, double>> insertMeasurements(PgDatabase& db, int64_t device_id,
+                                                           const proto::json::MeasurementColumns& columns);
+// Drops every day partition whose day ended at or before cutoff_ns; returns the rows they held and the end of the
+// last day dropped (INT64_MIN: none).
+std::pair<int64_t, int64_t> dropDaysBefore(PgDatabase& db, int64_t cutoff_ns);
+
+// SQLite's statement text in PostgreSQL's: "?" and "?N" outside quotes become "$N", and "INSERT OR IGNORE INTO"
+// gets "ON CONFLICT DO NOTHING" at its end.
+std::string toPostgresSql(std::string_view sqlite);
+
+}  // namespace rams::server

@@ -1,0 +1,301 @@
+#include "rams/server/pg_database.hpp"
+
+#include <pqxx/pqxx>
+
+#include <algorithm>
+#include <charconv>
+#include <limits>
+#include <stdexcept>
+#include <unordered_map>
+
+namespace rams::server {
+
+std::string toPostgresSql(std::string_view sqlite) {
+  std::string out;
+  out.reserve(sqlite.size() + 32);
+  constexpr std::string_view kIgnore = "INSERT OR IGNORE INTO";
+  const bool ignore = sqlite.starts_with(kIgnore);
+  if (ignore) {
+    out += "INSERT INTO";
+    sqlite.remove_prefix(kIgnore.size());
+  }
+  int highest = 0;
+  bool quoted = false;
+  for (size_t i = 0; i < sqlite.size(); ++i) {
+    const char c = sqlite[i];
+    if (c == '\'') quoted = !quoted;
+    if (quoted || c != '?') {
+      out += c;
+      continue;
+    }
+    size_t end = i + 1;
+    while (end < sqlite.size() && sqlite[end] >= '0' && sqlite[end] <= '9') ++end;
+    int index = highest + 1;
+    if (end > i + 1) std::from_chars(sqlite.data() + i + 1, sqlite.data() + end, index);
+    highest = std::max(highest, index);
+    out += '$';
+    out += std::to_string(index);
+    i = end - 1;
+  }
+  if (ignore) out += " ON CONFLICT DO NOTHING";
+  return out;
+}
+
+PgStatement::PgStatement(PgDatabase& db, std::string sql) : db_(db), sql_(std::move(sql)) {}
+PgStatement::~PgStatement() = default;
+
+namespace {
+std::optional<std::string>& slot(std::vector<std::optional<std::string>>& params, int index) {
+  if (index < 1) throw std::out_of_range("statement parameter index " + std::to_string(index) + " is below 1");
+  if (params.size() < static_cast<size_t>(index)) params.resize(static_cast<size_t>(index));
+  return params[static_cast<size_t>(index - 1)];
+}
+}  // namespace
+
+PgStatement& PgStatement::bind(int index, int64_t value) {
+  slot(params_, index) = std::to_string(value);
+  return *this;
+}
+PgStatement& PgStatement::bind(int index, double value) {
+  char text[32];
+  const auto [end, error] = std::to_chars(text, text + sizeof text, value);
+  slot(params_, index) = std::string(text, end);
+  return *this;
+}
+PgStatement& PgStatement::bind(int index, std::string_view value) {
+  slot(params_, index) = std::string(value);
+  return *this;
+}
+PgStatement& PgStatement::bindNull(int index) {
+  slot(params_, index).reset();
+  return *this;
+}
+PgStatement& PgStatement::bind(int index, const std::optional<std::string>& value) {
+  return value ? bind(index, std::string_view(*value)) : bindNull(index);
+}
+PgStatement& PgStatement::bind(int index, const std::optional<int64_t>& value) {
+  return value ? bind(index, *value) : bindNull(index);
+}
+
+bool PgStatement::step() {
+  if (!result_) {
+    result_ = std::make_unique<pqxx::result>(db_.query(sql_, params_));
+    row_ = -1;
+  }
+  ++row_;
+  return row_ < static_cast<long>(result_->size());
+}
+
+void PgStatement::run() {
+  step();
+  reset();
+}
+
+void PgStatement::reset() {
+  result_.reset();
+  row_ = -1;
+}
+
+std::string PgStatement::columnText(int column) const {
+  const auto field = (*result_)[static_cast<pqxx::result::size_type>(row_)][column];
+  return field.is_null() ? std::string() : std::string(field.c_str(), field.size());
+}
+bool PgStatement::columnIsNull(int column) const {
+  return (*result_)[static_cast<pqxx::result::size_type>(row_)][column].is_null();
+}
+int64_t PgStatement::columnInt(int column) const {
+  const auto field = (*result_)[static_cast<pqxx::result::size_type>(row_)][column];
+  if (field.is_null()) return 0;
+  const char* text = field.c_str();
+  if (text[0] == 't') return 1;  // boolean
+  if (text[0] == 'f') return 0;
+  int64_t value = 0;
+  std::from_chars(text, text + field.size(), value);
+  return value;
+}
+double PgStatement::columnDouble(int column) const {
+  const auto field = (*result_)[static_cast<pqxx::result::size_type>(row_)][column];
+  return field.is_null() ? 0.0 : std::strtod(field.c_str(), nullptr);
+}
+std::optional<int64_t> PgStatement::columnOptionalInt(int column) const {
+  return columnIsNull(column) ? std::nullopt : std::optional<int64_t>(columnInt(column));
+}
+std::optional<std::string> PgStatement::columnOptionalText(int column) const {
+  return columnIsNull(column) ? std::nullopt : std::optional<std::string>(columnText(column));
+}
+
+struct PgDatabase::Session {
+  explicit Session(const std::string& uri) : connection(uri), runner(connection) {}
+  pqxx::connection connection;
+  // Statements run as they are sent; BEGIN, COMMIT and SAVEPOINT are sent like any other (PgDatabase::begin).
+  pqxx::nontransaction runner;
+};
+
+PgDatabase::PgDatabase(const std::string& uri) : session_(std::make_unique<Session>(uri)) {
+  exec("SET client_min_messages = warning");
+}
+
+PgDatabase::~PgDatabase() { statements_.clear(); }
+
+void PgDatabase::exec(std::string_view sql) { session_->runner.exec(std::string(sql)); }
+
+PgStatement& PgDatabase::cached(const std::string& sql) {
+  auto& statement = statements_[sql];
+  if (!statement) statement = std::make_unique<PgStatement>(*this, toPostgresSql(sql));
+  statement->reset();
+  return *statement;
+}
+
+int64_t PgDatabase::lastInsertId() {
+  const auto result = session_->runner.exec("SELECT lastval()");
+  return result[0][0].as<int64_t>();
+}
+
+pqxx::result PgDatabase::query(const std::string& sql, const std::vector<std::optional<std::string>>& params) {
+  std::vector<const char*> values;
+  values.reserve(params.size());
+  for (const auto& param : params) values.push_back(param ? param->c_str() : nullptr);
+  pqxx::result result = session_->runner.exec_params(sql, pqxx::prepare::make_dynamic_params(values));
+  changes_ = static_cast<int64_t>(result.affected_rows());
+  return result;
+}
+
+void PgDatabase::setDeadline(std::optional<std::chrono::steady_clock::time_point> deadline) {
+  int64_t ms = 0;
+  if (deadline) {
+    ms = std::max<int64_t>(1, std::chrono::duration_cast<std::chrono::milliseconds>(
+                                  *deadline - std::chrono::steady_clock::now()).count());
+  }
+  session_->runner.exec("SET statement_timeout = " + std::to_string(ms));
+}
+
+}  // namespace rams::server
+
+namespace rams::server {
+
+void PgDatabase::begin() {
+  exec("BEGIN");
+  in_transaction_ = true;
+  new_days_.clear();
+}
+
+void PgDatabase::commit() {
+  exec("COMMIT");
+  in_transaction_ = false;
+  days_.insert(new_days_.begin(), new_days_.end());
+  new_days_.clear();
+}
+
+void PgDatabase::rollback() {
+  in_transaction_ = false;
+  new_days_.clear();
+  exec("ROLLBACK");
+}
+
+int64_t dayOf(int64_t t_ns) { return t_ns >= 0 ? t_ns / kDayNs : -((-t_ns + kDayNs - 1) / kDayNs); }
+
+std::string dayPartition(int64_t day) {
+  return day >= 0 ? "measurements_d" + std::to_string(day) : "measurements_dm" + std::to_string(-day);
+}
+
+void PgDatabase::ensureDays(int64_t first_day, int64_t last_day) {
+  for (int64_t day = first_day; day <= last_day; ++day) {
+    if (days_.count(day) || new_days_.count(day)) continue;
+    // In a savepoint of its own: another instance making the same day at the same moment is no error here.
+    exec("SAVEPOINT day");
+    try {
+      exec("CREATE TABLE IF NOT EXISTS " + dayPartition(day) + " PARTITION OF measurements FOR VALUES FROM (" +
+           std::to_string(day * kDayNs) + ") TO (" + std::to_string((day + 1) * kDayNs) + ")");
+      exec("RELEASE day");
+    } catch (const pqxx::sql_error& error) {
+      exec("ROLLBACK TO day");
+      exec("RELEASE day");
+      if (error.sqlstate() != "42P07" && error.sqlstate() != "23505") throw;  // duplicate_table, unique_violation
+    }
+    new_days_.insert(day);
+  }
+}
+
+namespace {
+template <class T>
+void appendNumber(std::string& out, T value) {
+  char text[32];
+  const auto [end, error] = std::to_chars(text, text + sizeof text, value);
+  out.append(text, end);
+  out += ',';
+}
+
+template <class C>
+std::string arrayLiteral(const C& values) {
+  std::string out = "{";
+  out.reserve(values.size() * 12 + 2);
+  for (const auto value : values) appendNumber(out, value);
+  if (out.size() > 1) out.pop_back();
+  out += '}';
+  return out;
+}
+
+template <class C>
+std::string integerArray(const C& values) {
+  std::string out = "{";
+  for (const auto value : values) appendNumber(out, static_cast<int64_t>(value));
+  if (out.size() > 1) out.pop_back();
+  out += '}';
+  return out;
+}
+}  // namespace
+
+std::vector<std::pair<int64_t, double>> insertMeasurements(PgDatabase& db, int64_t device_id,
+                                                           const proto::json::MeasurementColumns& columns) {
+  std::vector<std::pair<int64_t, double>> stored;
+  if (columns.size() == 0) return stored;
+  const auto [lo, hi] = std::minmax_element(columns.t_ns.begin(), columns.t_ns.end());
+  db.ensureDays(dayOf(*lo), dayOf(*hi));
+  const pqxx::result result = db.query(
+      "INSERT INTO measurements(device_id, t_ns, angle_rad, sigma_rad, stationary, bias_radps, status) "
+      "SELECT $1, * FROM unnest($2::bigint[], $3::float8[], $4::float8[], $5::bigint[], $6::float8[], $7::bigint[]) "
+      "ON CONFLICT DO NOTHING RETURNING t_ns",
+      {std::to_string(device_id), arrayLiteral(columns.t_ns), arrayLiteral(columns.angle_rad),
+       arrayLiteral(columns.sigma_rad), integerArray(columns.stationary), arrayLiteral(columns.bias_radps),
+       integerArray(columns.status)});
+  // RETURNING does not promise an order: walk the batch, so summaries see the rows as SQLite's loop does.
+  std::unordered_map<int64_t, bool> inserted;
+  inserted.reserve(result.size());
+  for (const auto& row : result) inserted.emplace(row[0].as<int64_t>(), true);
+  stored.reserve(result.size());
+  for (size_t i = 0; i < columns.size(); ++i) {
+    const auto found = inserted.find(columns.t_ns[i]);
+    if (found == inserted.end() || !found->second) continue;
+    found->second = false;  // a later sample with the same t_ns was the duplicate
+    stored.emplace_back(columns.t_ns[i], columns.angle_rad[i]);
+  }
+  return stored;
+}
+
+std::pair<int64_t, int64_t> dropDaysBefore(PgDatabase& db, int64_t cutoff_ns) {
+  const pqxx::result children = db.query(
+      "SELECT c.relname FROM pg_inherits i JOIN pg_class c ON c.oid = i.inhrelid "
+      "WHERE i.inhparent = 'measurements'::regclass");
+  int64_t removed = 0;
+  int64_t dropped_until = std::numeric_limits<int64_t>::min();
+  for (const auto& child : children) {
+    const std::string name = child[0].as<std::string>();
+    constexpr std::string_view kPrefix = "measurements_d";
+    if (!std::string_view(name).starts_with(kPrefix)) continue;
+    std::string_view digits = std::string_view(name).substr(kPrefix.size());
+    const bool negative = digits.starts_with('m');
+    if (negative) digits.remove_prefix(1);
+    int64_t day = 0;
+    if (std::from_chars(digits.data(), digits.data() + digits.size(), day).ec != std::errc()) continue;
+    if (negative) day = -day;
+    const int64_t end = (day + 1) * kDayNs;
+    if (end > cutoff_ns) continue;
+    removed += db.query("SELECT count(*) FROM " + name)[0][0].as<int64_t>();
+    db.exec("DROP TABLE " + name);
+    db.forgetDay(day);
+    dropped_until = std::max(dropped_until, end);
+  }
+  return {removed, dropped_until};
+}
+
+}  // namespace rams::server
