@@ -11,6 +11,7 @@
 
 #include "api.hpp"
 #include "rams/server/log.hpp"
+#include "storage.hpp"
 
 namespace rams::server {
 

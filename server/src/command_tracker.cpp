@@ -3,6 +3,7 @@
 #include "rams/proto/json/codec.hpp"
 #include "rams/server/log.hpp"
 #include "rams/server/store.hpp"
+#include "storage.hpp"
 
 namespace rams::server {
 

@@ -5,6 +5,7 @@
 #include <numbers>
 
 #include "export_meta.hpp"
+#include "storage.hpp"
 
 namespace rams::server::rest {
 

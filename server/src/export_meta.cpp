@@ -5,6 +5,7 @@
 #include "limits.hpp"
 #include "rams/server/store.hpp"
 #include "rest_json.hpp"
+#include "storage.hpp"
 
 namespace rams::server {
 

@@ -2,6 +2,7 @@
 #include "metrics_text.hpp"
 #include "rams/server/log.hpp"
 #include "rest.hpp"
+#include "storage.hpp"
 
 namespace rams::server::rest {
 

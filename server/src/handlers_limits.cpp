@@ -4,6 +4,7 @@
 #include "rams/server/log.hpp"
 #include "rest.hpp"
 #include "rest_json.hpp"
+#include "storage.hpp"
 
 namespace rams::server::rest {
 

@@ -2,6 +2,7 @@
 // than max_points (store::measurements).
 #include "rest.hpp"
 #include "rest_json.hpp"
+#include "storage.hpp"
 
 namespace rams::server::rest {
 

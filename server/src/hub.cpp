@@ -2,6 +2,7 @@
 
 #include "rams/proto/json/codec.hpp"
 #include "rams/server/store.hpp"
+#include "storage.hpp"
 
 namespace rams::server {
 

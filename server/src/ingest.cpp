@@ -5,6 +5,7 @@
 #include "hub.hpp"
 #include "rams/server/log.hpp"
 #include "rams/server/store.hpp"
+#include "storage.hpp"
 
 namespace rams::server::ingest {
 

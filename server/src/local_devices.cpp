@@ -9,6 +9,7 @@
 #include "rams/host/gateway.hpp"
 #include "rams/server/log.hpp"
 #include "rams/server/store.hpp"
+#include "storage.hpp"
 
 namespace rams::server {
 

@@ -363,21 +363,17 @@ void checkStale(Db& db, int64_t now_ns, int64_t stale_ns) {
 
 
 // Both backends run these statements (storage.hpp): SQLite's connection and PostgreSQL's (pg_database.hpp).
-template std::optional<StoredLimits> get(Database&, const std::string& serial, std::optional<int64_t> test_id);
-template StoredLimits set(Database&, const std::string& serial, std::optional<int64_t> test_id, const Limits& limits, const std::string& who, int64_t now_ns);
-template bool remove(Database&, const std::string& serial, std::optional<int64_t> test_id, const std::string& who, int64_t now_ns);
-template void audit(Database&, const std::string& who, const std::string& action, const std::string& target, const nlohmann::json& before, const nlohmann::json& after, int64_t now_ns);
-template std::vector<AuditRow> auditList(Database&, int64_t limit);
-template std::optional<bool> acknowledge(Database&, int64_t event_id, const std::string& who, int64_t now_ns);
-template void observe(Database&, const std::string& serial, const MeasurementColumns& columns);
-template void checkStale(Database&, int64_t now_ns, int64_t stale_ns);
-template std::optional<StoredLimits> get(PgDatabase&, const std::string& serial, std::optional<int64_t> test_id);
-template StoredLimits set(PgDatabase&, const std::string& serial, std::optional<int64_t> test_id, const Limits& limits, const std::string& who, int64_t now_ns);
-template bool remove(PgDatabase&, const std::string& serial, std::optional<int64_t> test_id, const std::string& who, int64_t now_ns);
-template void audit(PgDatabase&, const std::string& who, const std::string& action, const std::string& target, const nlohmann::json& before, const nlohmann::json& after, int64_t now_ns);
-template std::vector<AuditRow> auditList(PgDatabase&, int64_t limit);
-template std::optional<bool> acknowledge(PgDatabase&, int64_t event_id, const std::string& who, int64_t now_ns);
-template void observe(PgDatabase&, const std::string& serial, const MeasurementColumns& columns);
-template void checkStale(PgDatabase&, int64_t now_ns, int64_t stale_ns);
+#define RAMS_INSTANTIATE_STORE_LIMITS(Db) \
+  template std::optional<StoredLimits> get(Db&, const std::string& serial, std::optional<int64_t> test_id); \
+  template StoredLimits set(Db&, const std::string& serial, std::optional<int64_t> test_id, const Limits& limits, const std::string& who, int64_t now_ns); \
+  template bool remove(Db&, const std::string& serial, std::optional<int64_t> test_id, const std::string& who, int64_t now_ns); \
+  template void audit(Db&, const std::string& who, const std::string& action, const std::string& target, const nlohmann::json& before, const nlohmann::json& after, int64_t now_ns); \
+  template std::vector<AuditRow> auditList(Db&, int64_t limit); \
+  template std::optional<bool> acknowledge(Db&, int64_t event_id, const std::string& who, int64_t now_ns); \
+  template void observe(Db&, const std::string& serial, const MeasurementColumns& columns); \
+  template void checkStale(Db&, int64_t now_ns, int64_t stale_ns);
+RAMS_INSTANTIATE_STORE_LIMITS(Database)
+RAMS_INSTANTIATE_STORE_LIMITS(PgDatabase)
+#undef RAMS_INSTANTIATE_STORE_LIMITS
 
 }  // namespace rams::server::limits

@@ -410,37 +410,25 @@ Series measurements(Db& db, int64_t device_id, int64_t from_ns, int64_t to_ns, i
 
 
 // Both backends run these statements (storage.hpp): SQLite's connection and PostgreSQL's (pg_database.hpp).
-template std::optional<TokenInfo> findToken(Database&, std::string_view token);
-template std::vector<TokenRow> listTokens(Database&);
-template std::vector<DeviceRow> listDevices(Database&);
-template std::optional<DeviceRow> device(Database&, const std::string& serial);
-template std::vector<proto::json::CommittedSeq> committedFor(Database&, const std::string& gateway_id);
-template std::optional<std::string> commandRequester(Database&, int64_t id);
-template std::optional<int64_t> deviceId(Database&, const std::string& serial);
-template std::vector<TestRow> listTests(Database&, const TestFilter& filter);
-template std::optional<TestRow> test(Database&, int64_t id);
-template std::optional<CommandRow> command(Database&, int64_t id);
-template std::vector<CommandRow> listCommands(Database&, const std::optional<std::string>& serial, int64_t limit);
-template std::vector<CalibrationRow> listCalibrations(Database&, const std::string& serial, int64_t limit);
-template std::vector<EventRow> listEvents(Database&, const std::optional<std::string>& serial, int64_t limit);
-template Series measurements(Database&, int64_t device_id, int64_t from_ns, int64_t to_ns, int64_t max_points);
-template bool forEachMeasurement(Database&, int64_t device_id, int64_t from_ns, int64_t to_ns, const std::function<bool(const MeasurementRow&)>& row);
-template void ping(Database&);
-template std::optional<TokenInfo> findToken(PgDatabase&, std::string_view token);
-template std::vector<TokenRow> listTokens(PgDatabase&);
-template std::vector<DeviceRow> listDevices(PgDatabase&);
-template std::optional<DeviceRow> device(PgDatabase&, const std::string& serial);
-template std::vector<proto::json::CommittedSeq> committedFor(PgDatabase&, const std::string& gateway_id);
-template std::optional<std::string> commandRequester(PgDatabase&, int64_t id);
-template std::optional<int64_t> deviceId(PgDatabase&, const std::string& serial);
-template std::vector<TestRow> listTests(PgDatabase&, const TestFilter& filter);
-template std::optional<TestRow> test(PgDatabase&, int64_t id);
-template std::optional<CommandRow> command(PgDatabase&, int64_t id);
-template std::vector<CommandRow> listCommands(PgDatabase&, const std::optional<std::string>& serial, int64_t limit);
-template std::vector<CalibrationRow> listCalibrations(PgDatabase&, const std::string& serial, int64_t limit);
-template std::vector<EventRow> listEvents(PgDatabase&, const std::optional<std::string>& serial, int64_t limit);
-template Series measurements(PgDatabase&, int64_t device_id, int64_t from_ns, int64_t to_ns, int64_t max_points);
-template bool forEachMeasurement(PgDatabase&, int64_t device_id, int64_t from_ns, int64_t to_ns, const std::function<bool(const MeasurementRow&)>& row);
-template void ping(PgDatabase&);
+#define RAMS_INSTANTIATE_STORE_READ(Db) \
+  template std::optional<TokenInfo> findToken(Db&, std::string_view token); \
+  template std::vector<TokenRow> listTokens(Db&); \
+  template std::vector<DeviceRow> listDevices(Db&); \
+  template std::optional<DeviceRow> device(Db&, const std::string& serial); \
+  template std::vector<proto::json::CommittedSeq> committedFor(Db&, const std::string& gateway_id); \
+  template std::optional<std::string> commandRequester(Db&, int64_t id); \
+  template std::optional<int64_t> deviceId(Db&, const std::string& serial); \
+  template std::vector<TestRow> listTests(Db&, const TestFilter& filter); \
+  template std::optional<TestRow> test(Db&, int64_t id); \
+  template std::optional<CommandRow> command(Db&, int64_t id); \
+  template std::vector<CommandRow> listCommands(Db&, const std::optional<std::string>& serial, int64_t limit); \
+  template std::vector<CalibrationRow> listCalibrations(Db&, const std::string& serial, int64_t limit); \
+  template std::vector<EventRow> listEvents(Db&, const std::optional<std::string>& serial, int64_t limit); \
+  template Series measurements(Db&, int64_t device_id, int64_t from_ns, int64_t to_ns, int64_t max_points); \
+  template bool forEachMeasurement(Db&, int64_t device_id, int64_t from_ns, int64_t to_ns, const std::function<bool(const MeasurementRow&)>& row); \
+  template void ping(Db&);
+RAMS_INSTANTIATE_STORE_READ(Database)
+RAMS_INSTANTIATE_STORE_READ(PgDatabase)
+#undef RAMS_INSTANTIATE_STORE_READ
 
 }  // namespace rams::server::store

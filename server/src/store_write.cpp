@@ -521,46 +521,30 @@ bool revokeToken(Db& db, int64_t id) {
 
 
 // Both backends run these statements (storage.hpp): SQLite's connection and PostgreSQL's (pg_database.hpp).
-template int64_t ensureDevice(Database&, const std::string& serial, int64_t now_ns);
-template BatchOutcome writeBatch(Database&, const std::string& serial, int64_t seq, const MeasurementColumns& columns, int64_t now_ns);
-template void deviceHello(Database&, const std::string& serial, const std::string& firmware, const nlohmann::json& info, const std::string& gateway_id, int64_t now_ns);
-template void deviceSeen(Database&, const std::string& serial, const std::string& gateway_id, int64_t now_ns);
-template bool renameDevice(Database&, const std::string& serial, const std::string& name);
-template bool setPositiveDirection(Database&, const std::string& serial, const std::string& label);
-template bool followZero(Database&, const std::string& serial, const std::optional<std::array<double, 3>>& reference, const std::string& source, int64_t t_ns);
-template int64_t recordCalibration(Database&, const std::string& serial, std::optional<int64_t> command_id, const std::string& triggered_by, const std::string& state, const nlohmann::json& result, int64_t t_ns);
-template void clearProposal(Database&, const std::string& serial);
-template int64_t insertEvent(Database&, const std::optional<std::string>& serial, const std::string& kind, const nlohmann::json& detail, int64_t t_ns);
-template int64_t insertCommand(Database&, const std::string& serial, const std::string& kind, const nlohmann::json& args, const std::string& requested_by, int64_t timeout_ms, int64_t now_ns);
-template void updateCommand(Database&, int64_t id, const std::string& state, const std::string& code, const std::string& message, int64_t now_ns);
-template int64_t insertCalibration(Database&, const std::string& serial, std::optional<int64_t> command_id, const std::string& triggered_by, const nlohmann::json& result, int64_t t_ns);
-template int64_t createTest(Database&, const nlohmann::json& body, int64_t now_ns);
-template bool stopTest(Database&, int64_t id, int64_t now_ns);
-template bool deleteTest(Database&, int64_t id);
-template int64_t applyRetention(Database&, int64_t cutoff_ns);
-template int64_t addToken(Database&, const std::string& name, Role role, std::string_view token, int64_t now_ns);
-template bool revokeToken(Database&, int64_t id);
-template bool releaseDevice(Database&, const std::string& serial);
-template int64_t ensureDevice(PgDatabase&, const std::string& serial, int64_t now_ns);
-template BatchOutcome writeBatch(PgDatabase&, const std::string& serial, int64_t seq, const MeasurementColumns& columns, int64_t now_ns);
-template void deviceHello(PgDatabase&, const std::string& serial, const std::string& firmware, const nlohmann::json& info, const std::string& gateway_id, int64_t now_ns);
-template void deviceSeen(PgDatabase&, const std::string& serial, const std::string& gateway_id, int64_t now_ns);
-template bool renameDevice(PgDatabase&, const std::string& serial, const std::string& name);
-template bool setPositiveDirection(PgDatabase&, const std::string& serial, const std::string& label);
-template bool followZero(PgDatabase&, const std::string& serial, const std::optional<std::array<double, 3>>& reference, const std::string& source, int64_t t_ns);
-template int64_t recordCalibration(PgDatabase&, const std::string& serial, std::optional<int64_t> command_id, const std::string& triggered_by, const std::string& state, const nlohmann::json& result, int64_t t_ns);
-template void clearProposal(PgDatabase&, const std::string& serial);
-template int64_t insertEvent(PgDatabase&, const std::optional<std::string>& serial, const std::string& kind, const nlohmann::json& detail, int64_t t_ns);
-template int64_t insertCommand(PgDatabase&, const std::string& serial, const std::string& kind, const nlohmann::json& args, const std::string& requested_by, int64_t timeout_ms, int64_t now_ns);
-template void updateCommand(PgDatabase&, int64_t id, const std::string& state, const std::string& code, const std::string& message, int64_t now_ns);
-template int64_t insertCalibration(PgDatabase&, const std::string& serial, std::optional<int64_t> command_id, const std::string& triggered_by, const nlohmann::json& result, int64_t t_ns);
-template int64_t createTest(PgDatabase&, const nlohmann::json& body, int64_t now_ns);
-template bool stopTest(PgDatabase&, int64_t id, int64_t now_ns);
-template bool deleteTest(PgDatabase&, int64_t id);
-template int64_t applyRetention(PgDatabase&, int64_t cutoff_ns);
-template int64_t addToken(PgDatabase&, const std::string& name, Role role, std::string_view token, int64_t now_ns);
-template bool revokeToken(PgDatabase&, int64_t id);
-template bool releaseDevice(PgDatabase&, const std::string& serial);
+#define RAMS_INSTANTIATE_STORE_WRITE(Db) \
+  template int64_t ensureDevice(Db&, const std::string& serial, int64_t now_ns); \
+  template BatchOutcome writeBatch(Db&, const std::string& serial, int64_t seq, const MeasurementColumns& columns, int64_t now_ns); \
+  template void deviceHello(Db&, const std::string& serial, const std::string& firmware, const nlohmann::json& info, const std::string& gateway_id, int64_t now_ns); \
+  template void deviceSeen(Db&, const std::string& serial, const std::string& gateway_id, int64_t now_ns); \
+  template bool renameDevice(Db&, const std::string& serial, const std::string& name); \
+  template bool setPositiveDirection(Db&, const std::string& serial, const std::string& label); \
+  template bool followZero(Db&, const std::string& serial, const std::optional<std::array<double, 3>>& reference, const std::string& source, int64_t t_ns); \
+  template int64_t recordCalibration(Db&, const std::string& serial, std::optional<int64_t> command_id, const std::string& triggered_by, const std::string& state, const nlohmann::json& result, int64_t t_ns); \
+  template void clearProposal(Db&, const std::string& serial); \
+  template int64_t insertEvent(Db&, const std::optional<std::string>& serial, const std::string& kind, const nlohmann::json& detail, int64_t t_ns); \
+  template int64_t insertCommand(Db&, const std::string& serial, const std::string& kind, const nlohmann::json& args, const std::string& requested_by, int64_t timeout_ms, int64_t now_ns); \
+  template void updateCommand(Db&, int64_t id, const std::string& state, const std::string& code, const std::string& message, int64_t now_ns); \
+  template int64_t insertCalibration(Db&, const std::string& serial, std::optional<int64_t> command_id, const std::string& triggered_by, const nlohmann::json& result, int64_t t_ns); \
+  template int64_t createTest(Db&, const nlohmann::json& body, int64_t now_ns); \
+  template bool stopTest(Db&, int64_t id, int64_t now_ns); \
+  template bool deleteTest(Db&, int64_t id); \
+  template int64_t applyRetention(Db&, int64_t cutoff_ns); \
+  template int64_t addToken(Db&, const std::string& name, Role role, std::string_view token, int64_t now_ns); \
+  template bool revokeToken(Db&, int64_t id); \
+  template bool releaseDevice(Db&, const std::string& serial);
+RAMS_INSTANTIATE_STORE_WRITE(Database)
+RAMS_INSTANTIATE_STORE_WRITE(PgDatabase)
+#undef RAMS_INSTANTIATE_STORE_WRITE
 
 }  // namespace store
 }  // namespace rams::server

@@ -26,6 +26,10 @@ import urllib.request
 # The ci preset's programs run under AddressSanitizer, whose quarantine keeps up to 256 MiB of freed memory
 # resident by design: a smaller one lets the RSS bounds measure the programs, not the sanitizer.
 CHILD_ENVIRONMENT = dict(os.environ)
+# A PostgreSQL cluster of the tests' own (tests/server/pg_cluster.sh): when given, each System stores in a new
+# database there (rams-server --database URI) instead of SQLite in its data directory.
+PG_URI = os.environ.get("RAMS_E2E_PG_URI")
+PG_BIN = os.environ.get("PG_BIN", "/usr/lib/postgresql/15/bin")
 CHILD_ENVIRONMENT.setdefault("ASAN_OPTIONS", "quarantine_size_mb=16")
 
 
@@ -222,6 +226,14 @@ class System:
         self.client_tls = None
         self.binaries = {key: os.environ[key] for key in ("RAMS_SERVER", "RAMS_GATEWAY", "RAMS_DEVICE_SIM")}
         self.directory = tempfile.mkdtemp(prefix=f"rams-e2e-{name}-")
+        self.database = None
+        if PG_URI:
+            name_in_cluster = f"e2e_{os.getpid()}_{time.monotonic_ns()}"
+            created = subprocess.run([os.path.join(PG_BIN, "psql"), PG_URI, "-qc", f"CREATE DATABASE {name_in_cluster}"],
+                                     capture_output=True, text=True, timeout=60)
+            check(created.returncode == 0, f"CREATE DATABASE failed: {created.stderr}")
+            head, _, query = PG_URI.partition("?")
+            self.database = head[: head.rindex("/") + 1] + name_in_cluster + ("?" + query if query else "")
         self.processes = []
         self.proxy = None
         self.server = None
@@ -285,12 +297,14 @@ class System:
     # --- server ---
     def server_args(self, extra=()):
         tls = ["--tls-cert", self.server_cert, "--tls-key", self.server_key] if self.tls else []
+        database = ["--database", self.database] if self.database else []
         return [self.binaries["RAMS_SERVER"], "--listen", "127.0.0.1", "--port", "0", "--data-dir", self.path("server"),
-                "--web-root", self.path("no-web"), "--io-threads", "2", "--reader-threads", "2", *tls, *extra]
+                "--web-root", self.path("no-web"), "--io-threads", "2", "--reader-threads", "2", *database, *tls, *extra]
 
     def token(self, role, name):
-        result = subprocess.run([self.binaries["RAMS_SERVER"], "token", "add", "--role", role, "--name", name,
-                                 "--data-dir", self.path("server")], capture_output=True, text=True, timeout=60)
+        where = ["--db", self.database] if self.database else ["--data-dir", self.path("server")]
+        result = subprocess.run([self.binaries["RAMS_SERVER"], "token", "add", "--role", role, "--name", name, *where],
+                                capture_output=True, text=True, timeout=60)
         check(result.returncode == 0, f"token add failed: {result.stderr}")
         return result.stdout.strip().splitlines()[0]
 

@@ -43,6 +43,11 @@ if(RAMS_SERVER_TEST_PYTHON)
   add_test(NAME server.local_device COMMAND ${RAMS_SERVER_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_local_device.py)
   set_tests_properties(server.local_device PROPERTIES LABELS server TIMEOUT 150 ENVIRONMENT
     "RAMS_SERVER=$<TARGET_FILE:rams-server>;RAMS_GATEWAY=$<TARGET_FILE:rams-gateway>;RAMS_DEVICE_SIM=$<TARGET_FILE:rams-device-sim>;PYTHONDONTWRITEBYTECODE=1;E2E_TIMEOUT=140")
+  # The same on the PostgreSQL backend, in the tests' cluster (a new database): ingest exactly once, commands,
+  # calibration through the server's store on PostgreSQL.
+  add_test(NAME server.local_device_postgres COMMAND ${RAMS_SERVER_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_local_device.py)
+  set_tests_properties(server.local_device_postgres PROPERTIES LABELS server TIMEOUT 150 FIXTURES_REQUIRED pg_cluster ENVIRONMENT
+    "RAMS_SERVER=$<TARGET_FILE:rams-server>;RAMS_GATEWAY=$<TARGET_FILE:rams-gateway>;RAMS_DEVICE_SIM=$<TARGET_FILE:rams-device-sim>;PYTHONDONTWRITEBYTECODE=1;E2E_TIMEOUT=140;RAMS_E2E_PG_URI=postgresql:///postgres?host=${RAMS_PG_TEST_CLUSTER}&user=rams")
   # token add|list|revoke, backup and migrate on the shared options layer.
   add_test(NAME server.maintenance_commands
            COMMAND ${RAMS_SERVER_TEST_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_maintenance_commands.py)

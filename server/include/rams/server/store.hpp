@@ -1,10 +1,10 @@
 // The SQLite schema and every statement the server runs against its store (those of limits, alarms and audit in
-// limits.hpp, the connection, transaction and backup calls in sqlite.hpp): no other code holds SQL. Each function
-// runs on either backend's connection (Db: Database, SQLite; PgDatabase, PostgreSQL, pg_database.hpp), where the
-// SQL of the two dialects differs both are written at the statement; the server reaches them through Store
-// (storage.hpp). Reads return
-// typed rows; the REST answers are made from them (rest_json.hpp). Writes happen only on the writer thread (see
-// writer.hpp); reads run on reader connections of their own, so queries never stall ingest (WAL mode).
+// limits.hpp, the connection, transaction and backup calls in sqlite.hpp; PostgreSQL's schema and partitions in
+// pg_schema.cpp and pg_database.hpp): no other code holds SQL. Each function runs on either backend's connection
+// (Db: Database for SQLite, PgDatabase for PostgreSQL); where the two dialects differ, both texts are written at
+// the statement (store::dialect). The server reaches them through Store (storage.hpp). Reads return typed rows;
+// the REST answers are made from them (rest_json.hpp). Writes happen only on the writer thread (see writer.hpp);
+// reads run on reader connections of their own, so queries never stall ingest (SQLite: WAL mode).
 #pragma once
 #include <nlohmann/json.hpp>
 
