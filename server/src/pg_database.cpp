@@ -79,7 +79,7 @@ PgStatement& PgStatement::bind(int index, const std::optional<int64_t>& value) {
 
 bool PgStatement::step() {
   if (!result_) {
-    result_ = std::make_unique<pqxx::result>(db_.query(sql_, params_));
+    result_ = std::make_unique<pqxx::result>(db_.queryPrepared(name_, params_));
     row_ = -1;
   }
   ++row_;
@@ -141,7 +141,11 @@ void PgDatabase::exec(std::string_view sql) { session_->runner.exec(std::string(
 
 PgStatement& PgDatabase::cached(const std::string& sql) {
   auto& statement = statements_[sql];
-  if (!statement) statement = std::make_unique<PgStatement>(*this, toPostgresSql(sql));
+  if (!statement) {
+    statement = std::make_unique<PgStatement>(*this, toPostgresSql(sql));
+    statement->name_ = "rams_" + std::to_string(prepared_++);
+    session_->connection.prepare(statement->name_, statement->sql_);
+  }
   statement->reset();
   return *statement;
 }
@@ -156,6 +160,15 @@ pqxx::result PgDatabase::query(const std::string& sql, const std::vector<std::op
   values.reserve(params.size());
   for (const auto& param : params) values.push_back(param ? param->c_str() : nullptr);
   pqxx::result result = session_->runner.exec_params(sql, pqxx::prepare::make_dynamic_params(values));
+  changes_ = static_cast<int64_t>(result.affected_rows());
+  return result;
+}
+
+pqxx::result PgDatabase::queryPrepared(const std::string& name, const std::vector<std::optional<std::string>>& params) {
+  std::vector<const char*> values;
+  values.reserve(params.size());
+  for (const auto& param : params) values.push_back(param ? param->c_str() : nullptr);
+  pqxx::result result = session_->runner.exec_prepared(name, pqxx::prepare::make_dynamic_params(values));
   changes_ = static_cast<int64_t>(result.affected_rows());
   return result;
 }
@@ -244,6 +257,9 @@ std::string integerArray(const C& values) {
   return out;
 }
 }  // namespace
+
+std::string pgArray(const std::vector<int64_t>& values) { return arrayLiteral(values); }
+std::string pgArray(const std::vector<double>& values) { return arrayLiteral(values); }
 
 std::vector<std::pair<int64_t, double>> insertMeasurements(PgDatabase& db, int64_t device_id,
                                                            const proto::json::MeasurementColumns& columns) {

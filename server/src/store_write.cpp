@@ -183,13 +183,33 @@ BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const Me
       "min_angle = min(min_angle, excluded.min_angle), "
       "max_t_ns = CASE WHEN excluded.max_angle > max_angle THEN excluded.max_t_ns ELSE max_t_ns END, "
       "max_angle = max(max_angle, excluded.max_angle)",
+      // PostgreSQL: every bucket of the batch in one statement, a column array each.
       "INSERT INTO measurement_summary AS s(device_id, level_ns, bucket_ns, n, min_angle, min_t_ns, max_angle, "
-      "max_t_ns) VALUES(?1,?2,?3,?4,?5,?6,?7,?8) ON CONFLICT(device_id, level_ns, bucket_ns) DO UPDATE SET "
+      "max_t_ns) SELECT ?1, * FROM unnest(?2::bigint[], ?3::bigint[], ?4::bigint[], ?5::float8[], ?6::bigint[], "
+      "?7::float8[], ?8::bigint[]) ON CONFLICT(device_id, level_ns, bucket_ns) DO UPDATE SET "
       "n = s.n + excluded.n, "
       "min_t_ns = CASE WHEN excluded.min_angle < s.min_angle THEN excluded.min_t_ns ELSE s.min_t_ns END, "
       "min_angle = least(s.min_angle, excluded.min_angle), "
       "max_t_ns = CASE WHEN excluded.max_angle > s.max_angle THEN excluded.max_t_ns ELSE s.max_t_ns END, "
       "max_angle = greatest(s.max_angle, excluded.max_angle)"));
+  if constexpr (Db::kPostgres) {
+    std::vector<int64_t> level, start, n, min_t, max_t;
+    std::vector<double> min_angle, max_angle;
+    for (const auto& [key, bucket] : buckets) {
+      level.push_back(key.first);
+      start.push_back(key.second);
+      n.push_back(bucket.n);
+      min_angle.push_back(bucket.min_angle);
+      min_t.push_back(bucket.min_t);
+      max_angle.push_back(bucket.max_angle);
+      max_t.push_back(bucket.max_t);
+    }
+    if (!buckets.empty()) {
+      summary.bind(1, device_id).bind(2, pgArray(level)).bind(3, pgArray(start)).bind(4, pgArray(n));
+      summary.bind(5, pgArray(min_angle)).bind(6, pgArray(min_t)).bind(7, pgArray(max_angle)).bind(8, pgArray(max_t));
+      summary.run();
+    }
+  } else {
   for (const auto& [key, bucket] : buckets) {
     summary.bind(1, device_id)
         .bind(2, key.first)
@@ -200,6 +220,7 @@ BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const Me
         .bind(7, bucket.max_angle)
         .bind(8, bucket.max_t)
         .run();
+  }
   }
   auto& update = db.cached(dialect<Db>(
       "UPDATE devices SET last_batch_seq=?1, last_seen_ns=max(last_seen_ns, ?2), last_batch_ns=?2 WHERE id=?3",

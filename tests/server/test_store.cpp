@@ -258,6 +258,26 @@ TEST(WriterTest, WalStaysWithinAFewMegabytes) {
   EXPECT_LT(largest_wal, std::uintmax_t{6} << 20);
 }
 
+TEST(PgSqlTest, SqlitePlaceholdersAndInsertOrIgnoreBecomePostgres) {
+  EXPECT_EQ(toPostgresSql("SELECT a FROM t WHERE b=? AND c=?"), "SELECT a FROM t WHERE b=$1 AND c=$2");
+  // Numbered ones keep their number; a bare one after them takes the next after the highest (SQLite's rule).
+  EXPECT_EQ(toPostgresSql("UPDATE t SET a=?2, b=?1 WHERE c=?"), "UPDATE t SET a=$2, b=$1 WHERE c=$3");
+  // Inside quotes a '?' is text (JSON paths, literals).
+  EXPECT_EQ(toPostgresSql("SELECT '?x' FROM t WHERE a=?"), "SELECT '?x' FROM t WHERE a=$1");
+  EXPECT_EQ(toPostgresSql("INSERT OR IGNORE INTO t(a) VALUES(?)"), "INSERT INTO t(a) VALUES($1) ON CONFLICT DO NOTHING");
+}
+
+TEST(StorageLocationTest, TheBackendFollowsTheLocationAndLogsHideThePassword) {
+  EXPECT_TRUE(isPostgresLocation("postgresql://rams@db/rams"));
+  EXPECT_TRUE(isPostgresLocation("postgres://rams@db/rams"));
+  EXPECT_FALSE(isPostgresLocation("/var/lib/rams/rams.db"));
+  EXPECT_FALSE(isPostgresLocation("postgresql.db"));
+  EXPECT_EQ(locationForLog("postgresql://rams:s3cret@db:5432/rams?sslmode=require"),
+            "postgresql://rams:***@db:5432/rams?sslmode=require");
+  EXPECT_EQ(locationForLog("postgresql://rams@db/rams"), "postgresql://rams@db/rams");
+  EXPECT_EQ(locationForLog("/var/lib/rams/rams.db"), "/var/lib/rams/rams.db");
+}
+
 TEST(TokenTest, HashIsSaltedSha256AndRolesRank) {
   EXPECT_EQ(hashToken("", "abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
   EXPECT_EQ(hashToken("ab", "c"), hashToken("", "abc"));  // the salt is a prefix of what is hashed

@@ -26,6 +26,7 @@ class PgDatabase;
 
 class PgStatement {
  public:
+  friend class PgDatabase;
   PgStatement(PgDatabase& db, std::string sql);
   ~PgStatement();
   PgStatement(const PgStatement&) = delete;
@@ -54,7 +55,7 @@ class PgStatement {
 
  private:
   PgDatabase& db_;
-  std::string sql_;
+  std::string sql_, name_;  // name_: prepared on the connection under it
   std::vector<std::optional<std::string>> params_;
   std::unique_ptr<pqxx::result> result_;
   long row_ = -1;
@@ -76,6 +77,8 @@ class PgDatabase {
   int64_t lastInsertId();
   // Runs sql with text parameters (nullopt: NULL) as given; for the backend's own statements.
   pqxx::result query(const std::string& sql, const std::vector<std::optional<std::string>>& params = {});
+  // The same for a statement prepared on this connection under name (cached(): parsed and planned once).
+  pqxx::result queryPrepared(const std::string& name, const std::vector<std::optional<std::string>>& params);
   // Each statement after this is cancelled by the server at the deadline (statement_timeout); nullopt: none.
   void setDeadline(std::optional<std::chrono::steady_clock::time_point> deadline);
 
@@ -96,12 +99,17 @@ class PgDatabase {
   std::unique_ptr<Session> session_;
   int64_t changes_ = 0;
   std::unordered_map<std::string, std::unique_ptr<PgStatement>> statements_;
+  int64_t prepared_ = 0;  // statements prepared so far: the next one's name
 };
 
 inline constexpr int64_t kDayNs = 86'400'000'000'000;
 // The UTC day (days since 1970-01-01, floor) of t_ns, and the name of its measurements partition.
 int64_t dayOf(int64_t t_ns);
 std::string dayPartition(int64_t day);
+
+// A PostgreSQL array literal ("{1,2,3}") of the values, doubles shortest round-trip: one parameter for unnest().
+std::string pgArray(const std::vector<int64_t>& values);
+std::string pgArray(const std::vector<double>& values);
 
 // Stores a batch's rows into their day partitions (made first when new) with one multi-row INSERT ... ON
 // CONFLICT DO NOTHING; returns (t_ns, angle_rad) of the rows it stored, in batch order (the first of equal t_ns).
