@@ -155,19 +155,25 @@ int64_t PgDatabase::lastInsertId() {
   return result[0][0].as<int64_t>();
 }
 
-pqxx::result PgDatabase::query(const std::string& sql, const std::vector<std::optional<std::string>>& params) {
+namespace {
+// Text parameters as libpq takes them (a null pointer: NULL).
+std::vector<const char*> parameterValues(const std::vector<std::optional<std::string>>& params) {
   std::vector<const char*> values;
   values.reserve(params.size());
   for (const auto& param : params) values.push_back(param ? param->c_str() : nullptr);
+  return values;
+}
+}  // namespace
+
+pqxx::result PgDatabase::query(const std::string& sql, const std::vector<std::optional<std::string>>& params) {
+  const auto values = parameterValues(params);
   pqxx::result result = session_->runner.exec_params(sql, pqxx::prepare::make_dynamic_params(values));
   changes_ = static_cast<int64_t>(result.affected_rows());
   return result;
 }
 
 pqxx::result PgDatabase::queryPrepared(const std::string& name, const std::vector<std::optional<std::string>>& params) {
-  std::vector<const char*> values;
-  values.reserve(params.size());
-  for (const auto& param : params) values.push_back(param ? param->c_str() : nullptr);
+  const auto values = parameterValues(params);
   pqxx::result result = session_->runner.exec_prepared(name, pqxx::prepare::make_dynamic_params(values));
   changes_ = static_cast<int64_t>(result.affected_rows());
   return result;
