@@ -30,7 +30,7 @@ std::string runCluster(const std::string& action, const std::string& dir) {
 // A cluster this process started (no ctest fixture): stopped and removed at exit, failed tests or not.
 struct OwnCluster {
   std::string dir, uri;
-  OwnCluster() : dir(std::filesystem::temp_directory_path() / ("rams-pg-" + std::to_string(::getpid()))) {
+  OwnCluster() : dir(std::filesystem::temp_directory_path() / std::string("rams-pg-").append(std::to_string(::getpid()))) {
     uri = runCluster("start", dir);
   }
   ~OwnCluster() {
@@ -65,7 +65,9 @@ std::string newStoreLocation(const std::string& backend, const TempDir& dir) {
     location = (dir.path() / "t.db").string();
   } else if (backend == "postgres") {
     static std::atomic<int> counter{0};
-    const std::string name = "t" + std::to_string(::getpid()) + "_" + std::to_string(counter++);
+    // Appended piece by piece: GCC 12 at -O3 reports a false -Wrestrict for "literal" + std::string&&.
+    std::string name = "t";
+    name.append(std::to_string(::getpid())).append("_").append(std::to_string(counter++));
     PgDatabase admin(clusterUri());
     admin.exec("CREATE DATABASE " + name);
     location = withDatabase(clusterUri(), name);
