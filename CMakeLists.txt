@@ -57,6 +57,8 @@ set(RAMS_ASIO_COMPILE_OPTIONS "" CACHE STRING "Extra compile options for the tar
 add_library(rams_asio INTERFACE)
 target_link_libraries(rams_asio INTERFACE Boost::headers OpenSSL::SSL OpenSSL::Crypto Threads::Threads)
 target_compile_options(rams_asio INTERFACE ${RAMS_ASIO_COMPILE_OPTIONS})
+# GCC 12 false positive on Asio coroutine frames (operator new/delete of awaitable_frame_base).
+target_compile_options(rams_asio INTERFACE $<$<CXX_COMPILER_ID:GNU>:-Wno-mismatched-new-delete>)
 
 add_subdirectory(proto)
 add_subdirectory(host)  # between proto/ and the programs: device link, translation, logging, options, relay

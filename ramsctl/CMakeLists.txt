@@ -11,5 +11,5 @@ rams_project_target(rams_replay)
 # The field commands open devices with host/'s DeviceLink (one way to open a port, as the gateway).
 add_executable(ramsctl main.cpp replay_command.cpp simulate_command.cpp field_commands.cpp field_common.cpp calibrate_command.cpp
                device_session.cpp)
-target_link_libraries(ramsctl PRIVATE rams_replay rams::host nlohmann_json::nlohmann_json)
+target_link_libraries(ramsctl PRIVATE rams_replay rams::host_link nlohmann_json::nlohmann_json)
 rams_project_target(ramsctl)

@@ -7,9 +7,7 @@ rams_project_target(rams-bench-accuracy)
 # The smoke checks accuracy and speed bounds, so its own code (the header-only engine and simulator included) is
 # built optimised and without sanitizers even in the ci preset, as a release build runs it: under ASan at -O1 the
 # engine's moving update made it 4x slower, past any useful bound.
-# (On the sources: their options come after the -O0 that rams_asio's users get in the ci preset.)
-get_target_property(smoke_sources rams-bench-accuracy SOURCES)
-set_source_files_properties(${smoke_sources} TARGET_DIRECTORY rams-bench-accuracy PROPERTIES COMPILE_OPTIONS "-O2;-fno-sanitize=all")
+target_compile_options(rams-bench-accuracy PRIVATE -O2 -fno-sanitize=all)
 add_test(NAME bench.accuracy_smoke
   COMMAND rams-bench-accuracy --quick --seeds 1 --check-factor 3 --output ${CMAKE_CURRENT_BINARY_DIR}/smoke)
 # It checks accuracy, not speed, so it need not run alone; its cost makes ctest start it first, beside the others,

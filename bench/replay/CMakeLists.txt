@@ -9,8 +9,6 @@ rams_project_target(rams-bench-replay)
 # The smoke checks accuracy and speed bounds, so its own code (the header-only engine and simulator included) is
 # built optimised and without sanitizers even in the ci preset, as a release build runs it: under ASan at -O1 the
 # engine's moving update made it 4x slower, past any useful bound.
-# (On the sources: their options come after the -O0 that rams_asio's users get in the ci preset.)
-get_target_property(smoke_sources rams-bench-replay SOURCES)
-set_source_files_properties(${smoke_sources} TARGET_DIRECTORY rams-bench-replay PROPERTIES COMPILE_OPTIONS "-O2;-fno-sanitize=all")
+target_compile_options(rams-bench-replay PRIVATE -O2 -fno-sanitize=all)
 add_test(NAME bench.replay_smoke COMMAND rams-bench-replay --smoke-min-rate=100000)
 set_tests_properties(bench.replay_smoke PROPERTIES RUN_SERIAL TRUE LABELS bench-smoke TIMEOUT 120)
