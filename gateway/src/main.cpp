@@ -56,7 +56,7 @@ int main(int argc, char** argv) {
         io.stop();
       });
     });
-    logInfo("main", "rams-gateway " + config.gateway_id + " starting with " + std::to_string(config.devices.size()) +
+    logInfo("main", "rams-gateway " + config.uplink.gateway_id + " starting with " + std::to_string(config.devices.size()) +
                         " device(s)");
     gateway.start();
     io.run();

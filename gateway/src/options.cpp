@@ -5,6 +5,7 @@
 #include <fstream>
 
 #include "rams/host/options.hpp"
+#include "rams/host/uplink_options.hpp"
 
 namespace rams::gateway {
 
@@ -49,29 +50,31 @@ void describe(host::OptionTable& table, host::GatewayConfig& config) {
     return {};
   };
   table.configFile(host::ConfigFileFormat::key_value, "read KEY=VALUE lines from FILE (flags override them)")
-      .text("gateway_id", "NAME", &config.gateway_id, "gateway name sent in gateway_hello (default: host name)",
+      .text("gateway_id", "NAME", &config.uplink.gateway_id, "gateway name sent in gateway_hello (default: host name)",
             [](const std::string& value) -> Result<void> {
               if (value.empty() || value.size() > 128) return Error{"1..128 characters"};
               return {};
             })
-      .text("token", "SECRET", &config.token, "per-gateway token sent in gateway_hello")
+      .text("token", "SECRET", &config.uplink.token, "per-gateway token sent in gateway_hello")
       .value("token_file", "FILE", "read the token from FILE (first line), keeps it out of the process list",
              [&config](const std::string& path) -> Result<void> {
                std::ifstream in(path);
                std::string line;
                if (!in || !std::getline(in, line)) return Error{"cannot read '" + path + "'"};
-               config.token = trim(line);
+               config.uplink.token = trim(line);
                return {};
              })
-      .text("server", "URL", &config.server_url,
-            "ws://HOST:PORT/PATH or wss://HOST:PORT/PATH; without it data only accumulates",
-            [](const std::string& value) -> Result<void> {
-              if (!value.empty() && value.rfind("ws://", 0) != 0 && value.rfind("wss://", 0) != 0)
-                return Error{"expected ws://HOST:PORT/PATH or wss://HOST:PORT/PATH, got '" + value + "'"};
-              return {};
-            })
-      .text("ca_file", "FILE", &config.ca_file, "PEM CA certificates for wss:// (default: the system store)")
-      .boolean("insecure", "true|false", &config.insecure,
+      .itemList("server", "URL[,URL...]", &config.uplink.servers,
+                "ws://HOST:PORT/PATH or wss://HOST:PORT/PATH; repeatable, or a comma-separated list: the servers "
+                "are tried in that order, the next one (wrapping) at once after a failure, with backoff once every "
+                "one failed; without it data only accumulates",
+                [](const std::string& value) -> Result<void> {
+                  if (!host::parseServerUrl(value))
+                    return Error{"expected ws://HOST[:PORT][/PATH] or wss://HOST[:PORT][/PATH], got '" + value + "'"};
+                  return {};
+                })
+      .text("ca_file", "FILE", &config.uplink.ca_file, "PEM CA certificates for wss:// (default: the system store)")
+      .boolean("insecure", "true|false", &config.uplink.insecure,
                "wss:// without certificate verification (default false; logged as a warning)")
       .list("device", "PATH", &config.devices,
             "device to read, repeatable: /dev/ttyACM0, /dev/serial/by-id/..., a pty path, or tcp:HOST:PORT (QEMU "
@@ -102,22 +105,22 @@ void describe(host::OptionTable& table, host::GatewayConfig& config) {
                 return Error{"expected HOST:PORT, got '" + value + "'"};
               return {};
             })
-      .number("inflight_batches", "N", &config.inflight_batches, std::size_t{1}, std::size_t{4096},
+      .number("inflight_batches", "N", &config.uplink.inflight_batches, std::size_t{1}, std::size_t{4096},
               "unacknowledged batches in flight per device (default 64)")
       .number("max_batch_measurements", "N", &config.max_batch_measurements, std::size_t{1}, std::size_t{4096},
               "measurements per batch (default 1000, at most 4096)")
-      .milliseconds("connect_timeout", &config.connect_timeout, 1, kMaxMilliseconds,
+      .milliseconds("connect_timeout", &config.uplink.connect_timeout, 1, kMaxMilliseconds,
                     "TCP connect and TLS handshake (default 5000)")
-      .milliseconds("handshake_timeout", &config.handshake_timeout, 1, kMaxMilliseconds,
+      .milliseconds("handshake_timeout", &config.uplink.handshake_timeout, 1, kMaxMilliseconds,
                     "WebSocket handshake and welcome (default 5000)")
-      .milliseconds("write_timeout", &config.write_timeout, 1, kMaxMilliseconds, "one WebSocket write (default 10000)")
-      .milliseconds("idle_timeout", &config.idle_timeout, 1, kMaxMilliseconds,
+      .milliseconds("write_timeout", &config.uplink.write_timeout, 1, kMaxMilliseconds, "one WebSocket write (default 10000)")
+      .milliseconds("idle_timeout", &config.uplink.idle_timeout, 1, kMaxMilliseconds,
                     "server silence before the link counts as dead; pings at half (default 20000)")
-      .milliseconds("ack_timeout", &config.ack_timeout, 1, kMaxMilliseconds,
+      .milliseconds("ack_timeout", &config.uplink.ack_timeout, 1, kMaxMilliseconds,
                     "oldest unacknowledged batch waits at most this before reconnecting (default 30000)")
-      .milliseconds("reconnect_min", &config.reconnect_min, 1, kMaxMilliseconds,
+      .milliseconds("reconnect_min", &config.uplink.reconnect_min, 1, kMaxMilliseconds,
                     "first reconnect delay (default 500); doubles per failure, with full jitter")
-      .milliseconds("reconnect_max", &config.reconnect_max, 1, kMaxMilliseconds, "largest reconnect delay (default 30000)")
+      .milliseconds("reconnect_max", &config.uplink.reconnect_max, 1, kMaxMilliseconds, "largest reconnect delay (default 30000)")
       .milliseconds("device_retry_min", &config.device_retry_min, 1, kMaxMilliseconds,
                     "first device reopen delay (default 200)")
       .milliseconds("device_retry_max", &config.device_retry_max, 1, kMaxMilliseconds,
@@ -141,8 +144,8 @@ Result<ParsedOptions> parseOptions(int argc, const char* const* argv) {
   if (parsed.help) return parsed;
   table.applyLogging();
   auto& config = parsed.config;
-  if (config.gateway_id.empty()) config.gateway_id = hostName();
-  if (!config.server_url.empty() && config.token.empty())
+  if (config.uplink.gateway_id.empty()) config.uplink.gateway_id = hostName();
+  if (!config.uplink.servers.empty() && config.uplink.token.empty())
     return Error{"option '--token': required when --server is set (or --token_file)"};
   return parsed;
 }

@@ -37,26 +37,10 @@ Gateway::Gateway(asio::io_context& io, GatewayConfig config)
     options.baud = config_.baud;
     options.retry_min = config_.device_retry_min;
     options.retry_max = config_.device_retry_max;
-    options.connect_timeout = config_.connect_timeout;
+    options.connect_timeout = config_.uplink.connect_timeout;
     device.link = std::make_unique<DeviceLink>(io_, options, *this);
   }
-  if (!config_.server_url.empty()) {
-    UplinkOptions options;
-    options.url = config_.server_url;
-    options.gateway_id = config_.gateway_id;
-    options.token = config_.token;
-    options.ca_file = config_.ca_file;
-    options.insecure = config_.insecure;
-    options.inflight_batches = config_.inflight_batches;
-    options.connect_timeout = config_.connect_timeout;
-    options.handshake_timeout = config_.handshake_timeout;
-    options.write_timeout = config_.write_timeout;
-    options.idle_timeout = config_.idle_timeout;
-    options.ack_timeout = config_.ack_timeout;
-    options.reconnect_min = config_.reconnect_min;
-    options.reconnect_max = config_.reconnect_max;
-    uplink_.emplace(io_, options, outbox_, *this);
-  }
+  if (!config_.uplink.servers.empty()) uplink_.emplace(io_, config_.uplink, outbox_, *this);
   logInfo(kLog, "outbox " + config_.outbox_path + " holds " + std::to_string(outbox_.storedMeasurements()) +
                     " measurements in " + std::to_string(outbox_.storedBatches()) + " batches (" +
                     std::to_string(outbox_.storedBytes()) + " of " + std::to_string(config_.outbox_max_bytes) +

@@ -11,10 +11,13 @@ namespace rams::host {
 
 std::string Gateway::statusJson() const {
   nlohmann::json status;
-  status["gateway_id"] = config_.gateway_id;
+  status["gateway_id"] = config_.uplink.gateway_id;
   status["utc_ns"] = nowNs();
   nlohmann::json uplink;
-  uplink["url"] = config_.server_url;
+  // url: the server being tried or talked to; servers: the configured list, in failover order.
+  uplink["url"] = uplink_ ? uplink_->currentServer() : "";
+  uplink["servers"] = config_.uplink.servers;
+  uplink["failovers"] = uplink_ ? uplink_->failovers() : 0;
   if (uplink_) {
     uplink["state"] = name(uplink_->state());
     uplink["connects"] = uplink_->connects();
@@ -77,6 +80,11 @@ std::string Gateway::metricsText() const {
   };
   metric("rams_gateway_uplink_connected", "gauge", "1 when the WebSocket link to the server is up");
   out << "rams_gateway_uplink_connected " << (uplink_ && uplink_->state() == UplinkState::connected ? 1 : 0) << '\n';
+  metric("rams_gateway_uplink_server", "gauge", "1 for the configured server the uplink is trying or talking to, 0 for the others");
+  for (const auto& url : config_.uplink.servers)
+    out << "rams_gateway_uplink_server{url=\"" << url << "\"} " << (uplink_ && uplink_->currentServer() == url ? 1 : 0) << '\n';
+  metric("rams_gateway_uplink_failovers_total", "counter", "times the uplink moved to the next server of its list");
+  out << "rams_gateway_uplink_failovers_total " << (uplink_ ? uplink_->failovers() : 0) << '\n';
   metric("rams_gateway_outbox_measurements", "gauge", "measurements stored and not yet acknowledged");
   out << "rams_gateway_outbox_measurements " << outbox_.storedMeasurements() << '\n';
   metric("rams_gateway_outbox_bytes", "gauge", "payload bytes stored in the outbox");

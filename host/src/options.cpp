@@ -43,6 +43,14 @@ void keepLast(po::parsed_options& parsed, const po::options_description& descrip
   parsed.options = std::move(kept);
 }
 
+// The file's values of the options in `replaced` (item lists) that the flags already gave are not used.
+void dropOverridden(po::parsed_options& from_file, const po::variables_map& from_flags,
+                    const std::set<std::string>& replaced) {
+  std::erase_if(from_file.options, [&](const po::option& option) {
+    return replaced.count(option.string_key) > 0 && from_flags.count(option.string_key) > 0;
+  });
+}
+
 }  // namespace
 
 Result<std::int64_t> parseInteger(const std::string& text, std::int64_t minimum, std::int64_t maximum) {
@@ -138,6 +146,35 @@ OptionTable& OptionTable::list(const char* name, const char* placeholder, std::v
   return add(name, placeholder, help, true, semantic);
 }
 
+OptionTable& OptionTable::itemList(const char* name, const char* placeholder, std::vector<std::string>* target,
+                                   const char* help, std::function<Result<void>(const std::string&)> check) {
+  flags_replace_file_.insert(name);
+  auto* semantic = po::value<std::vector<std::string>>()->composing()->notifier(
+      [name = std::string(name), target, check](const std::vector<std::string>& values) {
+        std::vector<std::string> items;
+        for (const auto& value : values) {
+          std::size_t start = 0;
+          while (true) {
+            const auto comma = value.find(',', start);
+            const std::string raw = value.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+            const auto first = raw.find_first_not_of(" \t");
+            const std::string item = first == std::string::npos ? "" : raw.substr(first, raw.find_last_not_of(" \t") - first + 1);
+            const std::string where = "option '--" + name + "'";
+            if (item.empty()) throw OptionFailure(where + ": empty item in '" + value + "'");
+            if (std::find(items.begin(), items.end(), item) != items.end())
+              throw OptionFailure(where + ": '" + item + "' given twice");
+            if (check)
+              if (auto checked = check(item); !checked) throw OptionFailure(where + ": " + checked.error());
+            items.push_back(item);
+            if (comma == std::string::npos) break;
+            start = comma + 1;
+          }
+        }
+        *target = std::move(items);
+      });
+  return add(name, placeholder, help, true, semantic);
+}
+
 OptionTable& OptionTable::milliseconds(const char* name, std::chrono::milliseconds* target, std::int64_t minimum,
                                        std::int64_t maximum, const char* help) {
   return value(name, "MS", help, [target, minimum, maximum](const std::string& text) -> Result<void> {
@@ -200,6 +237,7 @@ Result<void> OptionTable::loadConfigFile(const std::string& path, po::variables_
     if (config_format_ == ConfigFileFormat::key_value) {
       auto parsed = po::parse_config_file(in, *description_);
       keepLast(parsed, *description_);
+      dropOverridden(parsed, values, flags_replace_file_);
       po::store(parsed, values);
       return {};
     }
@@ -219,6 +257,7 @@ Result<void> OptionTable::loadConfigFile(const std::string& path, po::variables_
         add(value);
       }
     }
+    dropOverridden(parsed, values, flags_replace_file_);
     po::store(parsed, values);
   } catch (const po::error& error) {
     return Error{"config file '" + path + "': " + describeOptionError(error)};

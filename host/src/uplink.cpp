@@ -1,5 +1,8 @@
 #include "rams/host/uplink.hpp"
 
+#include <algorithm>
+#include <stdexcept>
+
 #include <boost/asio/as_tuple.hpp>
 #include <boost/asio/use_awaitable.hpp>
 
@@ -31,10 +34,16 @@ Uplink::Uplink(asio::io_context& io, UplinkOptions options, Outbox& outbox, Upli
       outbox_(outbox),
       handler_(handler),
       backoff_(options_.reconnect_min, options_.reconnect_max),
+      schedule_(options_.servers.size(), backoff_),
       wake_(io),
-      retry_timer_(io) {}
+      retry_timer_(io) {
+  if (options_.servers.empty()) throw std::invalid_argument("uplink: no server URL");
+}
 
-std::optional<Uplink::ServerAddress> Uplink::parseUrl(const std::string& url) {
+std::optional<ServerAddress> parseServerUrl(const std::string& url) {
+  // No spaces, control characters, quotes or backslashes: the URL is also a label value in /metrics.
+  if (std::any_of(url.begin(), url.end(), [](char c) { return static_cast<unsigned char>(c) <= ' ' || c == '"' || c == '\\' || c == 0x7f; }))
+    return std::nullopt;
   ServerAddress parsed;
   std::string rest;
   if (url.rfind("ws://", 0) == 0) {
@@ -60,7 +69,10 @@ std::optional<Uplink::ServerAddress> Uplink::parseUrl(const std::string& url) {
   } else {
     parsed.host = authority;
   }
-  if (parsed.host.empty() || parsed.port.empty()) return std::nullopt;
+  if (parsed.host.empty() || parsed.port.empty() || parsed.port.size() > 5) return std::nullopt;
+  if (!std::all_of(parsed.port.begin(), parsed.port.end(), [](char c) { return c >= '0' && c <= '9'; }) ||
+      std::stoul(parsed.port) == 0 || std::stoul(parsed.port) > 65535)
+    return std::nullopt;
   return parsed;
 }
 
@@ -127,6 +139,7 @@ void Uplink::handleMessage(const std::string& text) {
     if (storage_refused_) {
       storage_refused_ = false;
       backoff_.succeeded();
+      welcomed_at_ = std::chrono::steady_clock::now();  // the session counts as healthy from now on
     }
   } else if (const auto* command = std::get_if<json::Command>(&message)) {
     handler_.onCommand(*command);
@@ -151,8 +164,13 @@ void Uplink::handleMessage(const std::string& text) {
     }
     state_ = UplinkState::connected;
     ++connects_;
-    if (!storage_refused_) backoff_.succeeded();
-    logInfo(kLog, "connected to " + options_.url + " as " + options_.gateway_id + "; outbox holds " +
+    // A server that refused to store (its disk) does not make the session healthy until it acknowledges again:
+    // otherwise servers that all refuse would be visited one after the other without any backoff.
+    if (!storage_refused_) {
+      backoff_.succeeded();
+      welcomed_at_ = std::chrono::steady_clock::now();
+    }
+    logInfo(kLog, "connected to " + currentServer() + " as " + options_.gateway_id + "; outbox holds " +
                       std::to_string(outbox_.storedMeasurements()) + " measurements in " +
                       std::to_string(outbox_.storedBatches()) + " batches");
     // Whatever was queued for the previous connection and is regenerated on connect goes away.
@@ -166,6 +184,7 @@ void Uplink::handleMessage(const std::string& text) {
 
 std::string Uplink::startSession() {
   welcomed_ = false;
+  welcomed_at_ = {};
   welcome_deadline_ = std::chrono::steady_clock::now() + options_.handshake_timeout;
   flights_.clear();
   last_event_sent_ = 0;
@@ -220,9 +239,10 @@ void Uplink::reportDrops() {
 }
 
 asio::awaitable<void> Uplink::resolveAndServe() {
-  const auto address = parseUrl(options_.url);
+  const std::string& url = currentServer();
+  const auto address = parseServerUrl(url);
   if (!address) {
-    endSession("bad server URL '" + options_.url + "'");
+    endSession("bad server URL '" + url + "'");
     co_return;
   }
   asio::ip::tcp::resolver resolver(io_);
@@ -238,8 +258,40 @@ asio::awaitable<void> Uplink::resolveAndServe() {
   }
 }
 
+asio::awaitable<void> Uplink::moveOn(bool was_connected) {
+  // Healthy: welcomed (and storing) for at least the shortest reconnect delay; the next round starts afresh.
+  const bool healthy = welcomed_at_ != std::chrono::steady_clock::time_point{} &&
+                       std::chrono::steady_clock::now() - welcomed_at_ >= options_.reconnect_min;
+  const std::string& left = currentServer();
+  const auto step = schedule_.sessionEnded(healthy);
+  std::string message = (was_connected ? "disconnected from " : "connection to ") + left +
+                        (was_connected ? ": " : " failed: ") + session_reason_;
+  if (options_.servers.size() > 1) {
+    // The switch and its reason in one line, as operators search for it.
+    message = "switching to server ";
+    message += currentServer();
+    message += " after: ";
+    message += session_reason_;
+    message += " (";
+    message += left;
+    message += ")";
+  }
+  if (step.round_over) {
+    message += options_.servers.size() > 1 ? "; every server failed in this round" : "";
+    message += "; retry in " + std::to_string(step.delay.count()) + " ms (attempt " +
+               std::to_string(backoff_.attempts()) + ")";
+  }
+  logWarning(kLog, message);
+  if (step.delay.count() > 0) {
+    retry_timer_.expires_after(step.delay);
+    co_await retry_timer_.async_wait(kNoThrow);
+  }
+}
+
 asio::awaitable<void> Uplink::run() {
-  if (options_.url.rfind("wss://", 0) == 0 && options_.insecure) {
+  const bool any_tls = std::any_of(options_.servers.begin(), options_.servers.end(),
+                                   [](const std::string& url) { return url.rfind("wss://", 0) == 0; });
+  if (any_tls && options_.insecure) {
     logWarning(kLog, "--insecure: the server certificate is NOT verified; anyone on the path can read and inject data");
   }
   while (!stopped_) {
@@ -259,11 +311,7 @@ asio::awaitable<void> Uplink::run() {
       handler_.onUplinkDisconnected(session_reason_);
     }
     if (stopped_) break;
-    const auto delay = backoff_.next();
-    logWarning(kLog, (was_connected ? "disconnected: " : "connection failed: ") + session_reason_ + "; retry in " +
-                         std::to_string(delay.count()) + " ms (attempt " + std::to_string(backoff_.attempts()) + ")");
-    retry_timer_.expires_after(delay);
-    co_await retry_timer_.async_wait(kNoThrow);
+    co_await moveOn(was_connected);
   }
   state_ = UplinkState::disconnected;
 }

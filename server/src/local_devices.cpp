@@ -45,15 +45,18 @@ LocalDevices::~LocalDevices() { stop(); }
 void LocalDevices::start(uint16_t server_port) {
   const auto& config = impl_->config;
   host::GatewayConfig local;
-  local.gateway_id = kTokenName;
-  local.token = impl_->token;
+  local.uplink.gateway_id = kTokenName;
+  local.uplink.token = impl_->token;
   // The server listens on listen_address; loopback of the same family reaches it.
   const bool v6 = config.listen_address.find(':') != std::string::npos;
-  local.server_url = std::string("ws://") + (v6 ? "[::1]" : "127.0.0.1") + ":" + std::to_string(server_port) + "/ws/gateway";
+  std::string url = "ws://";  // appended piecewise: GCC 12 -O3 reports "lit" + std::string&& as a false -Wrestrict
+  url += v6 ? "[::1]" : "127.0.0.1";
+  url += ":" + std::to_string(server_port) + "/ws/gateway";
+  local.uplink.servers = {url};
   local.devices = config.devices;
   local.outbox_path = config.data_dir + "/local-devices-outbox.sqlite";
-  local.reconnect_min = std::chrono::milliseconds(100);
-  local.reconnect_max = std::chrono::milliseconds(2000);
+  local.uplink.reconnect_min = std::chrono::milliseconds(100);
+  local.uplink.reconnect_max = std::chrono::milliseconds(2000);
   impl_->gateway.emplace(impl_->io, local);
   impl_->gateway->start();
   impl_->thread = std::thread([impl = impl_.get()] { impl->io.run(); });

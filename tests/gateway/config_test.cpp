@@ -23,11 +23,11 @@ TEST(GatewayConfig, FlagsInBothFormsAndRepeatedDevices) {
                             "--device=tcp:127.0.0.1:4000", "--outbox_max_bytes", "2048", "--ack_timeout=1500"},
                            config);
   ASSERT_FALSE(error) << *error;
-  EXPECT_EQ(config.server_url, "ws://127.0.0.1:9000/gateway");
-  EXPECT_EQ(config.token, "abc");
+  EXPECT_EQ(config.uplink.servers, std::vector<std::string>{"ws://127.0.0.1:9000/gateway"});
+  EXPECT_EQ(config.uplink.token, "abc");
   EXPECT_EQ(config.devices, (std::vector<std::string>{"/dev/ttyACM0", "tcp:127.0.0.1:4000"}));
   EXPECT_EQ(config.outbox_max_bytes, 2048u);
-  EXPECT_EQ(config.ack_timeout, std::chrono::milliseconds(1500));
+  EXPECT_EQ(config.uplink.ack_timeout, std::chrono::milliseconds(1500));
 }
 
 TEST(GatewayConfig, FileThenFlagsOverride) {
@@ -41,8 +41,8 @@ TEST(GatewayConfig, FileThenFlagsOverride) {
   const auto error = parse({config_arg.c_str(), "--token", "from-flag"}, config);
   std::filesystem::remove(path);
   ASSERT_FALSE(error) << *error;
-  EXPECT_EQ(config.server_url, "wss://example.org/gw");
-  EXPECT_EQ(config.token, "from-flag");
+  EXPECT_EQ(config.uplink.servers, std::vector<std::string>{"wss://example.org/gw"});
+  EXPECT_EQ(config.uplink.token, "from-flag");
   EXPECT_EQ(config.devices, std::vector<std::string>{"/dev/a"});
 }
 
@@ -61,6 +61,55 @@ TEST(GatewayConfig, BadValuesAreNamed) {
   error = parse({"--server", "ws://127.0.0.1:1/"}, fresh);
   ASSERT_TRUE(error);
   EXPECT_NE(error->find("token"), std::string::npos);
+}
+
+TEST(GatewayConfig, ServersRepeatedAndCommaListedInOrder) {
+  host::GatewayConfig config;
+  auto error = parse({"--token", "t", "--server", "ws://a:1/gw, wss://[::1]:8443/gw", "--server=ws://c/gw"}, config);
+  ASSERT_FALSE(error) << *error;
+  EXPECT_EQ(config.uplink.servers,
+            (std::vector<std::string>{"ws://a:1/gw", "wss://[::1]:8443/gw", "ws://c/gw"}));
+}
+
+TEST(GatewayConfig, ServerListsInTheFileAndFlagsReplacingThem) {
+  const auto path = std::filesystem::temp_directory_path() / ("rams-gateway-servers-" + std::to_string(::getpid()));
+  {
+    std::ofstream out(path);
+    out << "token = t\nserver = ws://a:1/gw,ws://b:2/gw\nserver = ws://c:3/gw  # the third\n";
+  }
+  const std::string config_arg = "--config=" + path.string();
+  host::GatewayConfig from_file;
+  auto error = parse({config_arg.c_str()}, from_file);
+  ASSERT_FALSE(error) << *error;
+  EXPECT_EQ(from_file.uplink.servers, (std::vector<std::string>{"ws://a:1/gw", "ws://b:2/gw", "ws://c:3/gw"}));
+  // A flag replaces the file's list, as flags override the file's other keys.
+  host::GatewayConfig overridden;
+  error = parse({config_arg.c_str(), "--server", "ws://d:4/gw"}, overridden);
+  std::filesystem::remove(path);
+  ASSERT_FALSE(error) << *error;
+  EXPECT_EQ(overridden.uplink.servers, std::vector<std::string>{"ws://d:4/gw"});
+}
+
+TEST(GatewayConfig, ABadServerInAListIsNamed) {
+  struct Case {
+    std::vector<const char*> args;
+    const char* named;
+  };
+  for (const auto& [args, named] : std::vector<Case>{
+           {{"--server", "ws://a:1/gw,http://b:2/gw"}, "'http://b:2/gw'"},
+           {{"--server", "ws://a:1/gw", "--server", "ws://b:port/gw"}, "'ws://b:port/gw'"},
+           {{"--server", "ws://a:1/gw,,ws://c/gw"}, "empty item"},
+           {{"--server", "ws://a:1/gw", "--server", "ws://a:1/gw"}, "'ws://a:1/gw' given twice"},
+           {{"--server", "ws://:1/gw"}, "'ws://:1/gw'"},
+       }) {
+    host::GatewayConfig config;
+    std::vector<const char*> all = {"--token", "t"};
+    all.insert(all.end(), args.begin(), args.end());
+    const auto error = parse(all, config);
+    ASSERT_TRUE(error) << named;
+    EXPECT_NE(error->find("option '--server'"), std::string::npos) << *error;
+    EXPECT_NE(error->find(named), std::string::npos) << *error;
+  }
 }
 
 TEST(GatewayConfig, HelpMentionsEveryOption) {

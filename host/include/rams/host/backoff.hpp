@@ -1,6 +1,8 @@
 #pragma once
-// Exponential backoff with full jitter: the n-th retry waits uniformly in [min, min(max, min * 2^n)].
+// Exponential backoff with full jitter: the n-th retry waits uniformly in [min, min(max, min * 2^n)]; and the
+// schedule over a list of servers that applies it once per round.
 #include <algorithm>
+#include <cstddef>
 #include <chrono>
 #include <cstdint>
 #include <random>
@@ -26,6 +28,42 @@ class Backoff {
   std::chrono::milliseconds maximum_;
   int attempt_ = 0;
   std::mt19937_64 random_;
+};
+
+/// When to try which server of a list of `servers` after a session ended: the next one, wrapping; at once while a
+/// round (one try of every server) is not over, after the backoff once it is. The round starts again after a
+/// healthy session (welcomed and up for at least the backoff's minimum, so that servers that welcome and then
+/// drop the gateway at once are still tried at most once per round and backoff).
+class FailoverSchedule {
+ public:
+  FailoverSchedule(std::size_t servers, Backoff& backoff) : servers_(servers), backoff_(backoff) {}
+  struct Step {
+    std::size_t next;                 ///< index of the server to try now
+    std::chrono::milliseconds delay;  ///< wait this long first (zero: at once)
+    bool round_over;                  ///< every server failed since the last healthy session
+  };
+  /// The session with the current server ended; `healthy`: it was welcomed and lasted long enough.
+  Step sessionEnded(bool healthy) {
+    if (healthy) failed_in_round_ = 0;
+    ++failed_in_round_;
+    const bool round_over = failed_in_round_ >= servers_;
+    if (round_over) failed_in_round_ = 0;
+    if (servers_ > 1) {
+      current_ = (current_ + 1) % servers_;
+      ++failovers_;
+    }
+    return Step{current_, round_over ? backoff_.next() : std::chrono::milliseconds(0), round_over};
+  }
+  std::size_t current() const { return current_; }
+  std::uint64_t failovers() const { return failovers_; }
+  std::size_t failedInRound() const { return failed_in_round_; }
+
+ private:
+  std::size_t servers_;
+  Backoff& backoff_;
+  std::size_t current_ = 0;
+  std::size_t failed_in_round_ = 0;
+  std::uint64_t failovers_ = 0;
 };
 
 }  // namespace rams::host

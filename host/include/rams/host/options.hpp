@@ -2,7 +2,8 @@
 // The options layer of every host program: Boost.Program_options reads the flags (--key=value or --key value)
 // and the config file (--config FILE: KEY=VALUE lines, '#' starts a comment; or a JSON object for rams-server),
 // an OptionTable says what each key is, checks its value and prints --help. Flags override the file; a flag
-// given twice keeps the last value; list options (--device) collect every value from the file and the flags.
+// given twice keeps the last value; list options (--device) collect every value from the file and the flags;
+// item lists (--server a,b --server c) collect the flags' items, or else the file's.
 // Every error names the option ("option '--baud': expected an integer in 50..4000000, got 'fast'").
 // --log-level and --log-format (logging()) are the same in every program and set up rams/host/log.hpp.
 #include <boost/program_options/cmdline.hpp>
@@ -12,6 +13,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <set>
 #include <span>
 #include <string>
 #include <vector>
@@ -41,6 +43,11 @@ class OptionTable {
                     std::function<Result<void>(const std::string&)> check = {});
   /// Repeatable: every value from the file and the flags, in that order of the flags, then the file.
   OptionTable& list(const char* name, const char* placeholder, std::vector<std::string>* target, const char* help);
+  /// Repeatable, each value also a comma-separated list (blanks around an item ignored): the items of every flag in
+  /// order, or the file's when no flag gives the option (flags override the file, as for a scalar). An empty item,
+  /// one given twice, or one `check` refuses is an error naming it.
+  OptionTable& itemList(const char* name, const char* placeholder, std::vector<std::string>* target, const char* help,
+                        std::function<Result<void>(const std::string&)> check = {});
   /// An integer or a number in [minimum, maximum].
   template <class T>
   OptionTable& number(const char* name, const char* placeholder, T* target, T minimum, T maximum, const char* help);
@@ -90,6 +97,7 @@ class OptionTable {
   LogLevel log_level_ = LogLevel::info;
   LogFormat log_format_ = LogFormat::text;
   std::string format_help_;  // --log-format's help names the program's default
+  std::set<std::string> flags_replace_file_;  // item lists: the file's values count only without a flag
 };
 
 /// An integer in [minimum, maximum] from its decimal text, or why not ("expected an integer in 1..64, got 'x'").

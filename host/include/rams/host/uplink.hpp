@@ -2,8 +2,10 @@
 // WebSocket client to the RAMS server (ws:// or wss://). Sends gateway_hello with the token, waits for welcome,
 // then streams the outbox per device in seq order with a bounded in-flight window while reading acks and
 // commands. Every wait has a deadline (connect, TLS and WebSocket handshake, welcome, each write, server
-// silence via keep-alive pings, acks); any failure closes the connection and reconnects with exponential
-// backoff and full jitter. Single-threaded.
+// silence via keep-alive pings, acks); any failure closes the connection and goes to the next server of the list
+// (wrapping): at once to each other server, with exponential backoff and full jitter once every server of a round
+// failed (FailoverSchedule). Unacknowledged batches stay in the outbox and go again to whichever server is next;
+// its welcome trims them. Single-threaded.
 #include <boost/asio/awaitable.hpp>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
@@ -14,30 +16,14 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "rams/host/backoff.hpp"
 #include "rams/host/outbox.hpp"
+#include "rams/host/uplink_options.hpp"
 #include "rams/proto/json/messages.hpp"
 
 namespace rams::host {
-
-struct UplinkOptions {
-  std::string url;                 ///< ws://HOST[:PORT][/PATH] or wss://...
-  std::string gateway_id;          ///< sent in gateway_hello
-  std::string token;               ///< sent in gateway_hello
-  std::string software_version = "rams-gateway 0.1.0";
-  std::string ca_file;             ///< PEM CA file for wss:// (empty: system store)
-  bool insecure = false;           ///< skip certificate verification (wss:// only)
-  std::size_t inflight_batches = 64;               ///< unacknowledged batches per device, at most
-  std::size_t max_control_messages = 1024;         ///< queued non-batch messages, at most (oldest dropped)
-  std::chrono::milliseconds connect_timeout{5000};
-  std::chrono::milliseconds handshake_timeout{5000};
-  std::chrono::milliseconds write_timeout{10000};
-  std::chrono::milliseconds idle_timeout{20000};
-  std::chrono::milliseconds ack_timeout{30000};
-  std::chrono::milliseconds reconnect_min{500};
-  std::chrono::milliseconds reconnect_max{30000};
-};
 
 class UplinkHandler {
  public:
@@ -70,6 +56,10 @@ class Uplink {
   void notify();
 
   UplinkState state() const { return state_; }
+  /// The server being tried or talked to, the configured list, and how often the uplink moved to another server.
+  const std::string& currentServer() const { return options_.servers[schedule_.current()]; }
+  const std::vector<std::string>& servers() const { return options_.servers; }
+  std::uint64_t failovers() const { return schedule_.failovers(); }
   std::uint64_t connects() const { return connects_; }
   std::uint64_t batchesSent() const { return batches_sent_; }
   std::int64_t lastAckUtcNs() const { return last_ack_utc_ns_; }
@@ -87,13 +77,6 @@ class Uplink {
     bool durable;
   };
   using Endpoints = boost::asio::ip::tcp::resolver::results_type;
-  struct ServerAddress {
-    bool tls = false;
-    std::string host;
-    std::string port;
-    std::string target;
-  };
-  static std::optional<ServerAddress> parseUrl(const std::string& url);
 
   // Stream-type dependent parts, one translation unit per stream type (uplink_plain.cpp, uplink_tls.cpp).
   boost::asio::awaitable<void> servePlain(const Endpoints& endpoints, const ServerAddress& address);
@@ -119,12 +102,15 @@ class Uplink {
   void handleMessage(const std::string& text);
   void acknowledge(const std::string& device, std::uint64_t seq);
   void endSession(const std::string& reason);
+  /// After a session: logs why and where next, waits as the schedule says.
+  boost::asio::awaitable<void> moveOn(bool was_connected);
 
   boost::asio::io_context& io_;
   UplinkOptions options_;
   Outbox& outbox_;
   UplinkHandler& handler_;
   Backoff backoff_;
+  FailoverSchedule schedule_;
   boost::asio::steady_timer wake_;
   boost::asio::steady_timer retry_timer_;
   UplinkState state_ = UplinkState::disconnected;
@@ -138,6 +124,7 @@ class Uplink {
   std::string session_reason_;
   std::string last_error_;
   std::chrono::steady_clock::time_point welcome_deadline_{};
+  std::chrono::steady_clock::time_point welcomed_at_{};
   std::chrono::steady_clock::time_point write_started_{};
   bool writing_ = false;
   std::map<std::string, Flight> flights_;
