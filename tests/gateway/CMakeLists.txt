@@ -13,7 +13,7 @@ rams_project_target(gateway_test_fixtures)
 add_dependencies(gateway_test_fixtures rams-gateway)
 
 rams_gtest(NAME gateway_system_tests
-  SOURCES gateway_system_test.cpp tls_test.cpp
+  SOURCES gateway_system_test.cpp failover_test.cpp tls_test.cpp
   LIBS gateway_test_fixtures
   LABELS gateway TIMEOUT 60)
 

@@ -283,6 +283,7 @@ struct ScriptedServer::Impl {
   }
 
   const std::atomic<bool>* discarding = nullptr;
+  const std::atomic<bool>* refusing_storage = nullptr;
 
   asio::awaitable<void> accept(const std::string& token, const std::atomic<bool>& acking) {
     while (acceptor && acceptor->is_open()) {
@@ -334,6 +335,14 @@ struct ScriptedServer::Impl {
       std::lock_guard lock(mutex);
       if (auto* batch = std::get_if<json::MeasurementBatch>(in)) {
         auto& data = devices[batch->device];
+        if (*refusing_storage) {
+          json::Error refusal;
+          refusal.code = json::ErrorCode::internal;
+          refusal.field = "seq";
+          refusal.message = "below the disk reserve: batch seq " + std::to_string(batch->seq) + " not stored";
+          send(session, json::serialize(refusal));
+          continue;
+        }
         if (data.batches.count(batch->seq)) {
           ++duplicates;
         } else {
@@ -363,6 +372,7 @@ struct ScriptedServer::Impl {
 
 ScriptedServer::ScriptedServer(std::string token) : impl_(std::make_unique<Impl>()), token_(std::move(token)) {
   impl_->discarding = &discarding_;
+  impl_->refusing_storage = &refusing_storage_;
   impl_->thread = std::thread([this] { impl_->io.run(); });
   start();
 }
@@ -424,6 +434,21 @@ std::vector<std::uint64_t> ScriptedServer::sampleIndices(const std::string& devi
   std::vector<std::uint64_t> all;
   for (const auto& [seq, indices] : impl_->devices[device].batches) all.insert(all.end(), indices.begin(), indices.end());
   return all;
+}
+
+std::vector<std::uint64_t> ScriptedServer::sampleIndices(const std::string& device, std::uint64_t max_seq) {
+  std::lock_guard lock(impl_->mutex);
+  std::vector<std::uint64_t> all;
+  for (const auto& [seq, indices] : impl_->devices[device].batches)
+    if (seq <= max_seq) all.insert(all.end(), indices.begin(), indices.end());
+  return all;
+}
+
+void ScriptedServer::setCommitted(const std::string& device, std::uint64_t seq) {
+  std::lock_guard lock(impl_->mutex);
+  auto& data = impl_->devices[device];
+  data.committed = std::max(data.committed, seq);
+  while (data.batches.count(data.committed + 1)) ++data.committed;
 }
 
 std::vector<std::uint64_t> ScriptedServer::seqsInFirstArrivalOrder(const std::string& device) {

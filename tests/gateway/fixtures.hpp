@@ -95,11 +95,17 @@ class ScriptedServer {
   void setAcking(bool acking) { acking_ = acking; }
   /// Every message that arrives is thrown away unprocessed, as if lost with a connection about to die.
   void setDiscarding(bool discarding) { discarding_ = discarding; }
+  /// Every batch is answered with an error on field "seq" and not stored, as a server below its disk reserve does.
+  void setRefusingStorage(bool refusing) { refusing_storage_ = refusing; }
+  /// The server holds the device's batches up to `seq` already, as if another instance had stored them in a shared
+  /// database: its welcome says so, and its acks count from there.
+  void setCommitted(const std::string& device, std::uint64_t seq);
   void sendCommand(const proto::json::Command& command);
 
   // Snapshots (thread-safe).
   std::size_t uniqueSamples(const std::string& device);
   std::vector<std::uint64_t> sampleIndices(const std::string& device);  // in seq order
+  std::vector<std::uint64_t> sampleIndices(const std::string& device, std::uint64_t max_seq);  // of seqs <= max_seq
   std::vector<std::uint64_t> seqsInFirstArrivalOrder(const std::string& device);
   std::uint64_t duplicateBatches();
   std::uint64_t helloCount();
@@ -118,6 +124,7 @@ class ScriptedServer {
   unsigned short port_ = 0;
   std::atomic<bool> acking_{true};
   std::atomic<bool> discarding_{false};
+  std::atomic<bool> refusing_storage_{false};
 };
 
 using test_support::ChildProcess;
