@@ -37,15 +37,6 @@ def memory_kib(pid, key):
     return 0
 
 
-def metric(s, name):
-    status, body = s.http("GET", "/metrics", token=s.viewer)
-    check(status == 200, "/metrics")
-    for line in body.decode().splitlines():
-        if line.startswith(name + " ") or line.startswith(name + "{"):
-            return float(line.rsplit(" ", 1)[1])
-    raise TestFailure(f"no metric {name}")
-
-
 async def browser(port, token, latencies, measuring):
     async with websockets.connect(f"ws://127.0.0.1:{port}/ws/live?token={token}", max_size=2**24) as ws:
         await ws.send(json.dumps({"v": 1, "type": "subscribe", "devices": ["*"], "max_rate_hz": 1000}))
@@ -89,7 +80,7 @@ async def run(options):
         await asyncio.sleep(2)
         processes = [s.server.pid] + [g.pid for g in gateways]
         cpu0 = {pid: cpu_seconds(pid) for pid in processes}
-        rows0, wall0 = metric(s, "rams_ingest_rows_total"), time.monotonic()
+        rows0, wall0 = s.server_metric("rams_ingest_rows_total"), time.monotonic()
         measuring.set()
         rss_peak = {pid: 0 for pid in processes}
         while time.monotonic() - wall0 < options.seconds:
@@ -98,7 +89,7 @@ async def run(options):
                 rss_peak[pid] = max(rss_peak[pid], memory_kib(pid, "VmRSS"))
         measuring.clear()
         elapsed = time.monotonic() - wall0
-        rows1 = metric(s, "rams_ingest_rows_total")
+        rows1 = s.server_metric("rams_ingest_rows_total")
         cpu = {pid: (cpu_seconds(pid) - cpu0[pid]) / elapsed * 100 for pid in processes}
         live.cancel()
 

@@ -28,7 +28,7 @@ rams_e2e_test(soak test_soak.py)
 # A minute of floods on the 2-core machine: alone, so that its figures are the server's, not the neighbours'.
 set_tests_properties(e2e.soak PROPERTIES RUN_SERIAL TRUE)
 rams_e2e_test(rudder test_rudder.py)
-foreach(fault server-kill gateway-kill link-cut replug corrupt)
+foreach(fault server-kill gateway-kill link-cut replug corrupt failover)
   rams_e2e_test(fault.${fault} test_faults.py ${fault})
 endforeach()
 foreach(case server-disk-full gateway-disk-full gateway-kill-times resets small-outbox)

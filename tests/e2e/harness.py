@@ -283,9 +283,9 @@ class System:
         return process
 
     # --- server ---
-    def server_args(self, extra=()):
+    def server_args(self, extra=(), port=0):
         tls = ["--tls-cert", self.server_cert, "--tls-key", self.server_key] if self.tls else []
-        return [self.binaries["RAMS_SERVER"], "--listen", "127.0.0.1", "--port", "0", "--data-dir", self.path("server"),
+        return [self.binaries["RAMS_SERVER"], "--listen", "127.0.0.1", "--port", port, "--data-dir", self.path("server"),
                 "--web-root", self.path("no-web"), "--io-threads", "2", "--reader-threads", "2", *tls, *extra]
 
     def token(self, role, name):
@@ -294,13 +294,16 @@ class System:
         check(result.returncode == 0, f"token add failed: {result.stderr}")
         return result.stdout.strip().splitlines()[0]
 
-    async def start_server(self, extra=()):
+    async def start_server(self, extra=(), name="server", port=0):
+        """Starts (or restarts) the server process `name` on the test's database; another name is another process
+        on the same data directory (a standby, see fail_over). The REST helpers talk to the one started last."""
         os.makedirs(self.path("server"), exist_ok=True)
-        if self.server is None:
+        if not hasattr(self, "operator"):
             self.operator = self.token("operator", "e2e-operator")
             self.viewer = self.token("viewer", "e2e-viewer")
             self.gateway_tokens = {}
-            self.server = self.add("server", self.server_args(extra))
+        existing = next((p for p in self.processes if p.name == name), None)
+        self.server = existing or self.add(name, self.server_args(extra, port))
         # a restart appends to the same stdout file: look only at what this start printed
         offset = os.path.getsize(self.server.stdout_path) if os.path.exists(self.server.stdout_path) else 0
         self.server.start()
@@ -329,14 +332,44 @@ class System:
                 f.write(self.gateway_tokens[gateway_id] + "\n")
         return path
 
-    async def start_gateway(self, name, devices, extra=()):
-        if self.proxy is None:
+    async def fail_over(self, gateway, standby, standby_port, poll=0.02):
+        """kill -9 of the server `gateway` streams to, then `standby` started at once on the same database at
+        standby_port (one of the gateway's --server URLs). Returns the seconds from the kill to: the standby
+        listening, the gateway connected to it, the standby's first ack (the gateway streams to it again)."""
+        killed = self.server
+        urls = self.gateway_status(gateway)["uplink"]["servers"]
+        check(self.server.running() and any(f":{self.server_port}/" in url for url in urls),
+              f"the gateway's servers {urls} do not include the running one ({self.server_port})")
+        start = time.monotonic()
+        killed.kill9()
+        await self.start_server(name=standby, port=standby_port)
+        listening = time.monotonic() - start
+        target = self.url("ws", "/ws/gateway", port=standby_port)
+
+        def uplink():
+            status = self.gateway_status(gateway)["uplink"]
+            return status if status["url"] == target and status["state"] == "connected" else None
+
+        await wait_until(f"{gateway.name} to connect to {target}", 30, uplink, interval=poll)
+        connected = time.monotonic() - start
+        # Streaming: the standby committed a batch (it counts from zero at its start; one gateway in these tests).
+        await wait_until(f"{gateway.name} to stream to {target}", 30,
+                         lambda: self.server_metric("rams_ingest_batches_total") > 0, interval=poll)
+        streaming = time.monotonic() - start
+        log(f"fail-over to {standby}: listening {listening:.2f} s, gateway connected {connected:.2f} s, "
+            f"streaming {streaming:.2f} s after the kill -9")
+        return {"listening_s": listening, "connected_s": connected, "streaming_s": streaming}
+
+    async def start_gateway(self, name, devices, extra=(), servers=None):
+        """servers: the --server list (default: the server, through the proxy a test can cut)."""
+        if servers is None and self.proxy is None:
             self.proxy = await Proxy().start()
             self.proxy.target_port = self.server_port
         status_port = free_port()
         tls = ["--ca_file", self.ca_cert] if self.tls else []
+        server = ",".join(servers) if servers else self.url("ws", "/ws/gateway", port=self.proxy.port)
         args = [self.binaries["RAMS_GATEWAY"], "--gateway_id", name, "--server",
-                self.url("ws", "/ws/gateway", port=self.proxy.port), *tls, "--token_file", self.gateway_token_file(name),
+                server, *tls, "--token_file", self.gateway_token_file(name),
                 "--outbox", self.path(f"{name}.outbox.sqlite"), "--outbox_sync", "normal",
                 "--status_listen", f"127.0.0.1:{status_port}", "--reconnect_min", "100", "--reconnect_max", "1000",
                 "--idle_timeout", "4000", "--ack_timeout", "5000", "--device_retry_max", "500", *extra]
@@ -430,6 +463,15 @@ class System:
         again = self.stored_count(serial)
         check(again == expected, f"{serial}: {again} rows 1.5 s after reaching {expected}")
         return expected
+
+    def server_metric(self, name):
+        """The value of one metric of the server's /metrics (the first series of it)."""
+        status, body = self.http("GET", "/metrics", token=self.viewer, timeout=5)
+        check(status == 200, f"/metrics -> {status}")
+        for line in body.decode().splitlines():
+            if line.startswith(name + " ") or line.startswith(name + "{"):
+                return float(line.rsplit(" ", 1)[1])
+        raise TestFailure(f"no metric {name}")
 
     def server_ingest_metrics(self):
         try:

@@ -1,12 +1,12 @@
 """Faults on the full chain, each followed by an exact count: the rows the server stored for the device equal the
 samples the device sent (or, with corrupted serial bytes, the samples the gateway decoded), stored times strictly
-increasing (nothing duplicated). Usage: test_faults.py server-kill|gateway-kill|link-cut|replug|corrupt"""
+increasing (nothing duplicated). Usage: test_faults.py server-kill|gateway-kill|link-cut|replug|corrupt|failover"""
 import asyncio
 import os
 import signal
 import sys
 
-from harness import System, check, log, main, skip, wait_until
+from harness import System, check, free_port, log, main, skip, wait_until
 
 SERIAL = "RAMS-E2E-F"
 
@@ -116,8 +116,39 @@ async def corrupt(s):
     await finish(s, gateway, decoded)
 
 
+async def failover(s):
+    """Two devices behind one gateway given two servers; kill -9 of the one it streams to during ingest. Two live
+    rams-server processes cannot share the SQLite database (each keeps the committed seqs it read at its start in
+    its ingest ledger, so the second would refuse every batch after the first's commits as a gap): the second is a
+    standby started on the same database when the first dies, at the gateway's other URL."""
+    serials = [SERIAL + "1", SERIAL + "2"]
+    ports = [free_port(), free_port()]
+    urls = [s.url("ws", "/ws/gateway", port=port) for port in ports]
+    await s.start_server(name="server-a", port=ports[0])
+    sims = [s.start_sim(serial, seed=index + 1) for index, serial in enumerate(serials)]
+    gateway = await s.start_gateway("gw-failover", serials, servers=urls)
+    for serial in serials:
+        await wait_until(f"first rows of {serial}", 30, lambda serial=serial: s.stored_count(serial) > 0, interval=0.3)
+    await asyncio.sleep(2)
+    timing = await s.fail_over(gateway, "server-b", ports[1])
+    await asyncio.sleep(2)
+    sent = {serial: (await s.stop_sim(sim))["measurement_samples_sent"] for serial, sim in zip(serials, sims)}
+    for serial in serials:
+        await s.wait_stored(serial, sent[serial], timeout=60)
+        rows = s.stored_rows(serial)
+        s.check_rows_unique_and_ordered(serial, rows)
+        log(f"{serial}: exactly {sent[serial]} rows stored, none twice")
+    uplink = s.gateway_status(gateway)["uplink"]
+    check(uplink["url"] == urls[1] and uplink["failovers"] >= 1, f"gateway uplink after the fail-over: {uplink}")
+    with open(gateway.stderr_path) as f:
+        check(f"switching to server {urls[1]} after: " in f.read(), "the gateway log does not name the switch")
+    check(timing["streaming_s"] < 15, f"streaming to the standby {timing['streaming_s']:.1f} s after the kill")
+    check(await gateway.stop() == 0, "gateway exit status")
+    check(await s.server.stop() == 0, "server exit status")
+
+
 CASES = {"server-kill": server_kill, "gateway-kill": gateway_kill, "link-cut": link_cut, "replug": replug,
-         "corrupt": corrupt}
+         "corrupt": corrupt, "failover": failover}
 
 
 async def run():
