@@ -272,14 +272,17 @@ asio::awaitable<void> Uplink::moveOn(bool was_connected) {
     message += currentServer();
     message += " after: ";
     message += session_reason_;
-    message += " (";
+    message += " (from ";
     message += left;
     message += ")";
   }
   if (step.round_over) {
     message += options_.servers.size() > 1 ? "; every server failed in this round" : "";
-    message += "; retry in " + std::to_string(step.delay.count()) + " ms (attempt " +
-               std::to_string(backoff_.attempts()) + ")";
+    message += "; retry in ";  // appended piecewise: GCC 12 -O3 reports "lit" + std::string&& as a false -Wrestrict
+    message += std::to_string(step.delay.count());
+    message += " ms (attempt ";
+    message += std::to_string(backoff_.attempts());
+    message += ")";
   }
   logWarning(kLog, message);
   if (step.delay.count() > 0) {

@@ -51,7 +51,9 @@ void LocalDevices::start(uint16_t server_port) {
   const bool v6 = config.listen_address.find(':') != std::string::npos;
   std::string url = "ws://";  // appended piecewise: GCC 12 -O3 reports "lit" + std::string&& as a false -Wrestrict
   url += v6 ? "[::1]" : "127.0.0.1";
-  url += ":" + std::to_string(server_port) + "/ws/gateway";
+  url += ':';
+  url += std::to_string(server_port);
+  url += "/ws/gateway";
   local.uplink.servers = {url};
   local.devices = config.devices;
   local.outbox_path = config.data_dir + "/local-devices-outbox.sqlite";

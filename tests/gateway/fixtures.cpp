@@ -339,7 +339,8 @@ struct ScriptedServer::Impl {
           json::Error refusal;
           refusal.code = json::ErrorCode::internal;
           refusal.field = "seq";
-          refusal.message = "below the disk reserve: batch seq " + std::to_string(batch->seq) + " not stored";
+          refusal.message = "below the disk reserve: batch not stored, seq ";
+          refusal.message += std::to_string(batch->seq);
           send(session, json::serialize(refusal));
           continue;
         }
