@@ -42,8 +42,8 @@ Uplink::Uplink(asio::io_context& io, UplinkOptions options, Outbox& outbox, Upli
 
 std::optional<ServerAddress> parseServerUrl(const std::string& url) {
   // No spaces, control characters, quotes or backslashes: the URL is also a label value in /metrics.
-  if (std::any_of(url.begin(), url.end(), [](char c) { return static_cast<unsigned char>(c) <= ' ' || c == '"' || c == '\\' || c == 0x7f; }))
-    return std::nullopt;
+  const auto unfit = [](char c) { return static_cast<unsigned char>(c) <= ' ' || c == '"' || c == '\\' || c == 0x7f; };
+  if (std::any_of(url.begin(), url.end(), unfit)) return std::nullopt;
   ServerAddress parsed;
   std::string rest;
   if (url.rfind("ws://", 0) == 0) {
