@@ -56,7 +56,6 @@ class FailoverSchedule {
   }
   std::size_t current() const { return current_; }
   std::uint64_t failovers() const { return failovers_; }
-  std::size_t failedInRound() const { return failed_in_round_; }
 
  private:
   std::size_t servers_;
