@@ -108,6 +108,9 @@ RunResult evaluate(const Scenario& scenario, const std::vector<sim::SimSample<do
   core::AngleEngineParams<double> params;
   params.mode = mode;
   params.sensor.sample_rate = ramsctl::estimateSampleRate(imu);  // as ramsctl replay does
+  // The accelerometer's bias random walk is a sensor figure the engine cannot measure at stops (a drift common to
+  // a stop): it is told the simulated sensor's, as a user sets their datasheet's (only improved mode uses it).
+  params.sensor.accel_bias_walk = scenario.errors.accel.bias_random_walk;
 
   RunResult result;
   const auto calibration =

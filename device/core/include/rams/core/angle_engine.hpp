@@ -26,6 +26,10 @@ template <class S> struct SensorParams {
   S accel_noise_density = S(22.5e-6) * standard_gravity<S>;  // m/s²/√Hz (ADXL355: 22.5 µg/√Hz)
   S gyro_noise_density = degrees(S(0.014));                  // rad/s/√Hz (BMI088: 0.014 °/s/√Hz)
   S gyro_bias_walk = degrees(S(0.005));                      // rad/s/√s, gyro bias random walk (0.005 °/s/√s)
+  // m/s²/√s, accelerometer bias random walk (1 µg/√s: the ADXL355 datasheet gives none; its offset drift over
+  // temperature is far larger, so this is the floor of a settled sensor). A drift common to a whole stop, which
+  // no averaging removes: it is in sigma as it grows from the zero's time (AngleEngine::accelWalkVariance).
+  S accel_bias_walk = S(1e-6) * standard_gravity<S>;
   S accel_range = S(8) * standard_gravity<S>;                // m/s², a channel at this magnitude is saturated (8 g)
   S gyro_range = degrees(S(2000));                           // rad/s, likewise (2000 °/s)
   // rad/s, the largest gyro bias the sensor can have: a stop whose mean rate is beyond it is a slow turn, not a
@@ -118,6 +122,7 @@ template <class S> struct AngleEngineState {
   // Zero reference ā₀.
   Vector3<S> zero_accel = Vector3<S>::Zero();
   bool zero_set = false, zero_capturing = false, zero_pending = false;
+  S zero_time{};  // s, when ā₀ was read: the accelerometer bias walk since then is in sigma
   // Current stationary segment.
   bool was_stationary = false;
   Vector3<S> segment_reference = Vector3<S>::Zero();  // first reading, sums are relative to it (float precision)
@@ -246,6 +251,7 @@ template <class S> class AngleEngine {
     st.slip = false;
     if (!keep_zero) {
       st.zero_accel = st.calibration_positions.items[0].accel;
+      st.zero_time = st.last_t;  // a few seconds late (the first calibration stop's time is not kept)
       st.zero_capturing = false;
     }
     st.zero_set = true;
@@ -319,16 +325,30 @@ template <class S> class AngleEngine {
   // axis; ends at the next sample or at setAxis().
   void startAtNextSample() { state_.start_at_next = true; }
 
-  // rad², what the calibrated model's own uncertainty (axis direction, gravity-circle centre) adds to θ at this
-  // angle: an error common to every sample at a position, so it is no measurement noise for the filter, but
-  // it is in sigma_deg (improved mode). Zero at the zero position, largest opposite it: (2 sin(θ/2))² (σ_v² +
-  // σ_c²/r²).
+  // rad², what the measurement model's own uncertainty adds to θ at this angle: the calibration's (axis
+  // direction, gravity-circle centre) and the accelerometer bias walk since the zero. Errors common to every
+  // sample at a position, so they are no measurement noise for the filter, but they are in sigma_deg (improved
+  // mode).
   S modelAngleVariance(S theta) const {
     if (!improved() || !state_.axis_valid) return S(0);
+    return calibrationAngleVariance(theta) + accelWalkVariance();
+  }
+  // rad², the calibration's part: zero at the zero position, largest opposite it: (2 sin(θ/2))² (σ_v² + σ_c²/r²).
+  S calibrationAngleVariance(S theta) const {
     const S chord = S(2) * std::sin(S(0.5) * theta);
     const S r = std::max(radius(), S(1e-3));
     return chord * chord *
            (state_.axis.axis_sigma * state_.axis.axis_sigma + state_.axis.centre_sigma * state_.axis.centre_sigma / (r * r));
+  }
+
+  // rad², the accelerometer bias walk since ā₀ was read: each channel's bias has moved by walk² (t - t₀) in
+  // variance, and the reading's component along the circle's tangent turns θ by it over the radius r. Common to
+  // every sample of a stop (no measurement noise for the filter, as the calibration's): walk² (t - t₀) / r².
+  S accelWalkVariance() const {
+    if (!improved() || !state_.zero_set) return S(0);
+    const S walk = params_.sensor.accel_bias_walk;
+    const S r = std::max(radius(), S(1e-3));
+    return walk * walk * std::max(state_.last_t - state_.zero_time, S(0)) / (r * r);
   }
 
   // Tare: theta := 0 at the current stationary position, or the next one if moving.
@@ -352,6 +372,7 @@ template <class S> class AngleEngine {
         state_.calibrating)
       return false;
     state_.zero_accel = zero.accel;
+    state_.zero_time = state_.last_t;  // the stored zero's age is unknown: the walk counts from the restore
     state_.zero_set = true;
     state_.zero_capturing = false;
     state_.zero_pending = false;
@@ -365,6 +386,7 @@ template <class S> class AngleEngine {
   // small (float resolution) on a device that runs for weeks. Samples after the call use the new origin.
   void rebaseTime(S offset) {
     state_.last_t -= offset;
+    state_.zero_time -= offset;
     state_.segment_start -= offset;
     state_.paper_zvd.rebaseTime(offset);
     state_.robust_zvd.rebaseTime(offset);
@@ -701,6 +723,7 @@ template <class S> class AngleEngine {
     acceptAxis(st.result.axis);
     // Zero at the first calibration position; the angle now is that of the last position plus the gyro since.
     st.zero_accel = st.positions.items[0].accel;
+    st.zero_time = st.last_t;  // a few seconds late (the first calibration stop's time is not kept)
     st.zero_set = true;
     st.zero_capturing = false;
     const PositionMean<S>& last = st.positions.items[static_cast<std::size_t>(st.positions.count - 1)];
@@ -747,6 +770,7 @@ template <class S> class AngleEngine {
     st.zero_set = true;
     st.zero_capturing = true;
     st.zero_accel = segmentMean();
+    st.zero_time = st.last_t;
     st.cao_previous = S(0);
     st.cao_turns = 0;
     const bool running = st.ekf_running;
@@ -767,6 +791,7 @@ template <class S> class AngleEngine {
     st.start_at_next = false;
     st.reference_changed = true;
     st.zero_accel = sample.accel;
+    st.zero_time = sample.t;
     st.zero_set = true;
     st.zero_capturing = false;
     st.zero_pending = false;
