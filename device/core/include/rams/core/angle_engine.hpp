@@ -49,7 +49,8 @@ template <class S> struct EkfParams {
 template <class S> struct ImprovedParams {
   bool zero_rate_update = true;   // full 3-axis gyro bias update while stationary (true)
   S zero_rate_delay = S(0.25);    // s, ZARU uses samples this old, so a motion onset the ZVD sees late is left out
-  S zero_rate_settle = S(0.2);    // s, nor the first samples of a stop (the slow tail of a long move looks still)
+  S zero_rate_settle = S(0.2);    // s, nor the first samples of a stop (the slow tail of a long move looks still),
+                                  //   which the stop's means leave out as well (AngleEngine::settledSegment)
   bool trapezoidal_rate = true;   // integrate the mean of consecutive gyro samples (true)
   S model_gate = S(0.05);         // m/s², stationary reading this far off the gravity circle is not used (0.05)
   S onset_lag = S(0.4);           // s, at the end of a stop its updates of this long are undone (onset_rollback.hpp;
@@ -128,6 +129,8 @@ template <class S> struct AngleEngineState {
   Vector3<S> segment_reference = Vector3<S>::Zero();  // first reading, sums are relative to it (float precision)
   SegmentSums<S> segment{};
   SegmentHistory<S> segment_history{};  // improved mode: the stop's sums without its last onset_lag
+  SegmentSums<S> segment_head{};        // improved mode: the stop's first zero_rate_settle (settledSegment)
+  bool segment_head_set = false;
   S segment_start{};
   Vector3<S> rate_integral = Vector3<S>::Zero();  // ∫(ω - b)dt since the segment started (calibration handover)
   Vector3<S> bias_hint = Vector3<S>::Zero();      // gyro mean of the last stationary segment
@@ -466,7 +469,14 @@ template <class S> class AngleEngine {
       st.segment.gyro += sample.gyro;
       st.segment.integral += st.rate_integral;
       st.segment.samples += S(1);
-      if (improved()) st.segment_history.add(st.segment, sample.t, params_.improved.snapshot_interval);
+      if (improved()) {
+        st.segment_history.add(st.segment, sample.t, params_.improved.snapshot_interval);
+        if (!st.segment_head_set &&
+            st.segment.samples >= std::round(params_.improved.zero_rate_settle * params_.sensor.sample_rate)) {
+          st.segment_head = st.segment;
+          st.segment_head_set = true;
+        }
+      }
     } else {
       if (st.calibrating && st.has_bias_hint) st.calibration_gyro.add(rate, step, params_.calibration.gyro_min_rate);
       if (st.axis_valid) st.motion_gyro.add(rate, step, params_.calibration.gyro_min_rate);
@@ -591,6 +601,7 @@ template <class S> class AngleEngine {
     st.segment_reference = sample.accel;
     st.segment = SegmentSums<S>{};
     st.segment_history.clear();
+    st.segment_head_set = false;
     st.segment_start = sample.t;
     st.stop_rate_sum.setZero();
     st.stop_rate_count = 0;
@@ -600,14 +611,16 @@ template <class S> class AngleEngine {
   }
   // Improved mode: the stop's last onset_lag seconds may already be the next move (onset_rollback.hpp): its
   // averages leave them out. A zero still being captured at this stop moves with them, and θ with the zero.
+  // Its first zero_rate_settle seconds go too (settledSegment).
   void trimSegment() {
     AngleEngineState<S>& st = state_;
     const ImprovedParams<S>& ip = params_.improved;
-    SegmentSums<S> trimmed;
-    if (!improved() || !(ip.onset_lag > S(0)) ||
-        !st.segment_history.trimmed(st.last_t, ip.onset_lag,
-                                    params_.calibration.min_position_duration * params_.sensor.sample_rate, trimmed))
-      return;
+    SegmentSums<S> trimmed = st.segment;
+    const bool tail = improved() && ip.onset_lag > S(0) &&
+                      st.segment_history.trimmed(st.last_t, ip.onset_lag, minimumSegmentSamples(), trimmed);
+    const bool head = improved() && settledSegment(trimmed, trimmed);
+    st.segment_head_set = false;
+    if (!tail && !head) return;
     const Vector3<S> old_zero = st.zero_accel;
     st.segment = trimmed;
     if (!st.zero_capturing || !st.axis_valid) return;
@@ -620,9 +633,28 @@ template <class S> class AngleEngine {
     st.rollback.clear();
     st.reference_changed = true;
   }
+  // A stop's means leave out its first zero_rate_settle seconds, where the slow tail of the move that led to it
+  // may still be turning (the detector's thresholds pass it): with a lever arm r its tangential acceleration
+  // α r is in the accelerometer, and a few such samples bend the stop's mean, the calibration's circle and the
+  // zero. Only while what remains is min_position_duration long. False: the sums stay whole.
+  bool settledSegment(const SegmentSums<S>& sums, SegmentSums<S>& out) const {
+    const SegmentSums<S>& h = state_.segment_head;
+    if (!state_.segment_head_set || sums.samples - h.samples < minimumSegmentSamples()) return false;
+    out = sums;
+    out.accel -= h.accel;
+    out.gyro -= h.gyro;
+    out.integral -= h.integral;
+    out.samples -= h.samples;
+    out.theta -= h.theta;
+    out.theta_samples -= h.theta_samples;
+    return true;
+  }
+  S minimumSegmentSamples() const { return params_.calibration.min_position_duration * params_.sensor.sample_rate; }
   Vector3<S> segmentMean() const {
-    const S n = std::max(state_.segment.samples, S(1));
-    return state_.segment_reference + state_.segment.accel / n;
+    SegmentSums<S> sums = state_.segment;
+    if (improved()) settledSegment(state_.segment, sums);
+    const S n = std::max(sums.samples, S(1));
+    return state_.segment_reference + sums.accel / n;
   }
 
   // A stop has ended: it becomes a calibration position, or refines the axis while measuring.
