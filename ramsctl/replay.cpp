@@ -31,6 +31,21 @@ namespace {
 
 bool sameReading(const Sample& a, const Sample& b) { return a.accel == b.accel && a.gyro == b.gyro; }
 
+// The rate between rows a and b (h = b.t - a.t apart) at fraction s of the way: cubic Hermite through both with
+// the slopes da, db at their ends ((rad/s)/s), so that a fast oscillation's curvature is kept (a straight line
+// between the rows cuts it: at 3 Hz and ±15° over 30 ms, 0.2° of angle).
+Eigen::Vector3d hermiteRate(const Sample& a, const Sample& b, const Eigen::Vector3d& da, const Eigen::Vector3d& db,
+                            double s) {
+  const double h = b.t - a.t;
+  const double h00 = (1 + 2 * s) * (1 - s) * (1 - s), h10 = s * (1 - s) * (1 - s);
+  const double h01 = s * s * (3 - 2 * s), h11 = s * s * (s - 1);
+  return h00 * a.gyro + h10 * h * da + h01 * b.gyro + h11 * h * db;
+}
+// The rate's slope at a row from its neighbour on one side ((rad/s)/s).
+Eigen::Vector3d slope(const Sample& from, const Sample& to) {
+  return (to.gyro - from.gyro) / std::max(to.t - from.t, 1e-9);
+}
+
 }  // namespace
 
 Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngineParams<double>& params) {
@@ -43,13 +58,17 @@ Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngin
     while (end < n && sameReading(samples[end], samples[first])) ++end;
     const std::size_t length = end - first;
     if (length >= 2 && length <= 4 && end < n) {
-      // The repeats lie between the reading at `first` and the next distinct reading at `end`.
+      // The repeats lie between the reading at `first` and the next distinct reading at `end`: the rate on the
+      // cubic through both (slopes from the rows outside the run, or the chord where there is none), the
+      // specific force on the straight line.
       const Sample& a = samples[first];
       const Sample& b = samples[end];
+      const Eigen::Vector3d da = first > 0 ? slope(samples[first - 1], a) : slope(a, b);
+      const Eigen::Vector3d db = end + 1 < n ? slope(b, samples[end + 1]) : slope(a, b);
       for (std::size_t k = first + 1; k < end; ++k) {
         const double w = (b.t - a.t) > 0 ? (samples[k].t - a.t) / (b.t - a.t) : 0.0;
         rows[k].accel = a.accel + w * (b.accel - a.accel);
-        rows[k].gyro = a.gyro + w * (b.gyro - a.gyro);
+        rows[k].gyro = hermiteRate(a, b, da, db, w);
       }
       out.held_rows += length - 1;
     }
@@ -65,16 +84,14 @@ Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngin
       const double h = b.t - a.t;
       if (h > params.ekf.max_time_step && h <= max_filled_gap && k >= 2 && k + 1 < n) {
         // Cubic Hermite through the rates at both ends with slopes from the rows outside the gap.
-        const Eigen::Vector3d da = (a.gyro - rows[k - 2].gyro) / std::max(a.t - rows[k - 2].t, 1e-9);
-        const Eigen::Vector3d db = (rows[k + 1].gyro - b.gyro) / std::max(rows[k + 1].t - b.t, 1e-9);
+        const Eigen::Vector3d da = slope(rows[k - 2], a);
+        const Eigen::Vector3d db = slope(b, rows[k + 1]);
         const int count = static_cast<int>(std::ceil(h / step)) - 1;
         for (int i = 1; i <= count; ++i) {
           const double s = static_cast<double>(i) / (count + 1);
-          const double h00 = (1 + 2 * s) * (1 - s) * (1 - s), h10 = s * (1 - s) * (1 - s);
-          const double h01 = s * s * (3 - 2 * s), h11 = s * s * (s - 1);
           Sample filled;
           filled.t = a.t + s * h;
-          filled.gyro = h00 * a.gyro + h10 * h * da + h01 * b.gyro + h11 * h * db;
+          filled.gyro = hermiteRate(a, b, da, db, s);
           filled.accel = a.accel + s * (b.accel - a.accel);
           out.samples.push_back(filled);
           out.source.push_back(Repaired::npos);
