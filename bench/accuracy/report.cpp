@@ -106,10 +106,8 @@ std::vector<std::string> checkTargets(const std::vector<ScenarioRuns>& results, 
             failures.emplace_back(line);
           }
         };
-        if (scenario.sigma_checked) {
-          honest(prefix + "sigma coverage median", coverage(mode_runs).median, 1 - factor * (1 - coverage_target), 1);
-          honest(prefix + "NEES median", nees(mode_runs).median, nees_low / factor, nees_high * factor);
-        }
+        honest(prefix + "sigma coverage median", coverage(mode_runs).median, 1 - factor * (1 - coverage_target), 1);
+        honest(prefix + "NEES median", nees(mode_runs).median, nees_low / factor, nees_high * factor);
       }
       if (mode_runs.mode == core::EstimatorMode::improved && mode_runs.smooth && scenario.checked &&
           scenario.targets.smooth_dynamic_rmse_deg > 0)

@@ -27,8 +27,6 @@ struct Scenario {
   // The improved-mode targets are checked by --check-factor only where the engine is meant to meet them today;
   // the continuous-motion targets are listed (and reported) before the engine meets them.
   bool checked = true;
-  // The same for the σ checks (coverage, NEES): off where the engine's σ is known not to meet them yet.
-  bool sigma_checked = true;
 };
 
 // The rough-logger variant of a scenario: same motion and sensors, rows as a cheap logger writes them.
@@ -108,9 +106,6 @@ inline std::vector<Scenario> scenarios(bool quick) {
   swing.profile.add({0, 1.0, 30 * degree, false});
   swing.profile.add({60 * degree, 1.0, 30 * degree, false});
   swing.profile.tail = {sim::TailKind::swing, quick ? 20.0 : 60.0, 0, 0.5, 0, 0, 30.0};
-  // At its one measuring stop (60°, right after the calibration) the error is 3x that of other stops and
-  // above what the calibration's σ predicts: coverage 0.82 in the 20 s version.
-  swing.sigma_checked = false;
   for (const Scenario* continuous : {&onset, &chirp, &swing}) list.push_back(*continuous);
   for (const Scenario* continuous : {&onset, &chirp, &swing}) list.push_back(roughVariant(*continuous));
   return list;
