@@ -3,7 +3,7 @@ add_executable(rams-bench-accuracy main.cpp evaluation.cpp report.cpp)
 target_link_libraries(rams-bench-accuracy PRIVATE rams_replay)
 rams_project_target(rams-bench-accuracy)
 
-# Short version: 3 seeds, -60..60° sweeps, bounds 3x the targets, so that an accuracy regression fails CI.
+# Short version: 1 seed, -60..60° sweeps, bounds 3x the targets, so that an accuracy regression fails CI.
 # The smoke checks accuracy and speed bounds, so its own code (the header-only engine and simulator included) is
 # built optimised and without sanitizers even in the ci preset, as a release build runs it: under ASan at -O1 the
 # engine's moving update made it 4x slower, past any useful bound.
