@@ -41,7 +41,14 @@ Eigen::Vector3d hermiteRate(const Sample& a, const Sample& b, const Eigen::Vecto
   const double h01 = s * s * (3 - 2 * s), h11 = s * s * (s - 1);
   return h00 * a.gyro + h10 * h * da + h01 * b.gyro + h11 * h * db;
 }
-// The rate's slope at a row from its neighbour on one side ((rad/s)/s).
+// The rate's slope at row `at` from the rows before and after it ((rad/s)/s): the derivative of the parabola
+// through the three (exact to second order on uneven steps, where a one-sided difference is off by h ω'').
+Eigen::Vector3d slope(const Sample& before, const Sample& at, const Sample& after) {
+  const double h0 = std::max(at.t - before.t, 1e-9), h1 = std::max(after.t - at.t, 1e-9);
+  return (-h1 / (h0 * (h0 + h1))) * before.gyro + ((h1 - h0) / (h0 * h1)) * at.gyro +
+         (h0 / (h1 * (h0 + h1))) * after.gyro;
+}
+// The chord's slope where a row has no neighbour on one side.
 Eigen::Vector3d slope(const Sample& from, const Sample& to) {
   return (to.gyro - from.gyro) / std::max(to.t - from.t, 1e-9);
 }
@@ -63,8 +70,8 @@ Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngin
       // specific force on the straight line.
       const Sample& a = samples[first];
       const Sample& b = samples[end];
-      const Eigen::Vector3d da = first > 0 ? slope(samples[first - 1], a) : slope(a, b);
-      const Eigen::Vector3d db = end + 1 < n ? slope(b, samples[end + 1]) : slope(a, b);
+      const Eigen::Vector3d da = first > 0 ? slope(samples[first - 1], a, b) : slope(a, b);
+      const Eigen::Vector3d db = end + 1 < n ? slope(a, b, samples[end + 1]) : slope(a, b);
       for (std::size_t k = first + 1; k < end; ++k) {
         const double w = (b.t - a.t) > 0 ? (samples[k].t - a.t) / (b.t - a.t) : 0.0;
         rows[k].accel = a.accel + w * (b.accel - a.accel);
@@ -84,6 +91,7 @@ Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngin
       const double h = b.t - a.t;
       if (h > params.ekf.max_time_step && h <= max_filled_gap && k >= 2 && k + 1 < n) {
         // Cubic Hermite through the rates at both ends with slopes from the rows outside the gap.
+        // (One-sided: a parabola through the far side of the gap would bend the slope more than it helps.)
         const Eigen::Vector3d da = slope(rows[k - 2], a);
         const Eigen::Vector3d db = slope(b, rows[k + 1]);
         const int count = static_cast<int>(std::ceil(h / step)) - 1;
