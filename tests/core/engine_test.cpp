@@ -146,6 +146,45 @@ TEST(Engine, GivenAGyroBiasWalkingFasterThanTheDatasheetSays_WhenStopsRecur_Then
   EXPECT_GT(walking_engine.state().bias_walk_excess, 10 * datasheet);  // 100x the variance: most of it found
 }
 
+// The accelerometer's bias random walk moves every reading of a stop alike, so no averaging removes it: sigma
+// carries walk² (t - t₀) / r² from the zero's time on (AngleEngine::accelWalkVariance), beside the filter's own
+// variance, which it leaves alone; paper mode has no such term.
+TEST(Engine, GivenAnAccelerometerBiasWalk_WhenHoldingLongAfterTheZero_ThenSigmaGrowsByTheWalkSinceTheZero) {
+  const SyntheticConfig c = adxlBmi();
+  const std::vector<SyntheticSample> data = generate(c, {{0, 2}, {30, 60}});
+  AxisEstimate<double> axis;
+  axis.v = c.axis;
+  for (EstimatorMode mode : {EstimatorMode::improved, EstimatorMode::paper}) {
+    AngleEngineParams<double> walking = paramsFor(mode), still = walking;
+    walking.sensor.accel_bias_walk = 10e-6 * 9.80665;  // m/s²/√s, the paper's Table 3 accelerometer
+    still.sensor.accel_bias_walk = 0;
+    AngleEngine<double> a(walking), b(still);
+    a.setAxis(axis);
+    b.setAxis(axis);
+    AngleOutput<double> out_a, out_b;
+    double zero_time = -1;
+    for (const auto& s : data) {
+      out_a = a.update(s.imu);
+      out_b = b.update(s.imu);
+      if (zero_time < 0 && (out_a.status & zero_set)) zero_time = s.imu.t;
+    }
+    ASSERT_GE(zero_time, 0);
+    ASSERT_TRUE(out_a.stationary);
+    EXPECT_EQ(a.state().ekf.covariance()(0, 0), b.state().ekf.covariance()(0, 0));  // the filter is untouched
+    const double added = out_a.sigma * out_a.sigma - out_b.sigma * out_b.sigma;
+    if (mode == EstimatorMode::paper) {
+      EXPECT_EQ(added, 0.0);
+      continue;
+    }
+    const double r = c.gravity * std::cos(degrees(c.elevation_deg));
+    const double expected = walking.sensor.accel_bias_walk * walking.sensor.accel_bias_walk *
+                            (data.back().imu.t - zero_time) / (r * r);
+    EXPECT_NEAR(added, expected, 0.02 * expected);
+    // 60 s of Table 3's walk is 0.0045°: as large as the 1 s stop's noise, so it matters to coverage.
+    EXPECT_GT(std::sqrt(expected) / pi<double> * 180, 0.004);
+  }
+}
+
 TEST(Engine, GivenAKnownAxis_WhenTheFilterStartsWithAnUnknownBias_ThenTheAngleConvergesAndStaysPut) {
   SyntheticConfig c = adxlBmi();
   c.gyro_bias *= 3;

@@ -105,6 +105,48 @@ TEST(MotionOnset, GivenTimeRebasedEverySecondThenRollbackAndTrimmingAreUnchanged
   EXPECT_LT(largest, 1e-9);
 }
 
+// A move's slow tail looks still to the detector while its tangential acceleration α r is in the accelerometer
+// (0.5 m lever arm): a stop's means leave out its first zero_rate_settle (AngleEngine::settledSegment), so the
+// calibration's circle and the zero keep it out. Measured at a 60° stop, outside the calibrated ±45°, where a
+// bent circle shows most; the engine with no settle time (its means from the first still sample) against it.
+double stopError(double settle, uint64_t seed) {
+  sim::Mounting mounting = sim::Mounting::table4(2);
+  mounting.lever_arm = {0, 0, 0.5};
+  sim::MotionProfile profile;
+  profile.addCalibration(1.0, 30 * deg);
+  profile.add({0, 1.0, 30 * deg, false});
+  profile.add({60 * deg, 2.0, 30 * deg, false});
+  sim::ImuSimulator<double> simulator(mounting, sim::SensorErrorModel::adxl355Bmi088(), profile, seed);
+  AngleEngineParams<double> params;
+  params.improved.zero_rate_settle = settle;
+  AngleEngine<double> engine(params);
+  engine.startCalibration();
+  double hold = 0, largest = 0, zero = 0;
+  bool zero_found = false;
+  sim::SimSample<double> sample;
+  while (simulator.next(sample)) {
+    const AngleOutput<double> out = engine.update(sample.imu);
+    hold = sample.stationary_true ? hold + 1e-3 : 0;
+    if (sample.stationary_true && !zero_found) {
+      zero = sample.theta_true;
+      zero_found = true;
+    }
+    if (sample.stationary_true && hold > 0.2 && std::abs(sample.theta_true - 60 * deg) < 1e-9)
+      largest = std::max(largest, std::abs(wrapAngle(out.theta - (sample.theta_true - zero))) / deg);
+  }
+  EXPECT_TRUE(engine.calibrationResult().accepted) << describe(engine.calibrationResult().reason);
+  return largest;
+}
+
+TEST(MotionOnset, GivenALeverArmAndSlowArrivalsThenTheStopsMeansLeaveTheArrivalOut) {
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    const double settled = stopError(AngleEngineParams<double>{}.improved.zero_rate_settle, seed);
+    const double whole = stopError(0, seed);
+    EXPECT_LT(settled, 0.012) << seed;
+    EXPECT_LT(settled, 0.6 * whole) << seed;
+  }
+}
+
 // A constructed hinge: gravity in the plane normal to v = z, no lever arm, 1 kHz, ADXL355/BMI088 noise.
 struct Hinge {
   std::mt19937_64 random{7};
