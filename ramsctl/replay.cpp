@@ -70,7 +70,8 @@ Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngin
       // specific force on the straight line.
       const Sample& a = samples[first];
       const Sample& b = samples[end];
-      const Eigen::Vector3d da = first > 0 ? slope(samples[first - 1], a, b) : slope(a, b);
+      // (The row before is taken repaired: it may end a held run of its own.)
+      const Eigen::Vector3d da = first > 0 ? slope(rows[first - 1], a, b) : slope(a, b);
       const Eigen::Vector3d db = end + 1 < n ? slope(a, b, samples[end + 1]) : slope(a, b);
       for (std::size_t k = first + 1; k < end; ++k) {
         const double w = (b.t - a.t) > 0 ? (samples[k].t - a.t) / (b.t - a.t) : 0.0;
