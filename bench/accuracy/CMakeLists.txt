@@ -4,7 +4,7 @@ target_link_libraries(rams-bench-accuracy PRIVATE rams_replay)
 rams_project_target(rams-bench-accuracy)
 
 # Short version: 1 seed, -60..60° sweeps, bounds 3x the targets, so that an accuracy regression fails CI.
-# The smoke checks accuracy and speed bounds, so its own code (the header-only engine and simulator included) is
+# The smoke runs the engine over minutes of simulated data, so its own code (the header-only engine and simulator included) is
 # built optimised and without sanitizers even in the ci preset, as a release build runs it: under ASan at -O1 the
 # engine's moving update made it 4x slower, past any useful bound.
 target_compile_options(rams-bench-accuracy PRIVATE -O2 -fno-sanitize=all)

@@ -65,8 +65,9 @@ template <class S> struct ImprovedParams {
   S lever_sigma = S(0.5);           // m, 1-sigma of each lever-arm coordinate before it is learnt (0.5)
   S lever_walk = S(1e-4);           // m/√s, drift of the lever arm allowed (an axis refit, a flexing clamp) (1e-4)
   S motion_model_sigma = S(0.02);   // m/s², floor of what the hinge model leaves out while moving (0.02)
-  S motion_interval = S(0.01);      // s, a moving update this often: the windows do not overlap, so their rate-slope
-                                    //   noise is independent, and flutter is not counted as many samples (0.02)
+  S motion_interval = S(0.01);      // s, a moving update this often. Its ±rate_slope_window windows overlap, so
+                                    //   their rate-slope noise is correlated across updates, which each update's
+                                    //   variance does not count: sigma is pessimistic under fast flutter (0.01)
   S motion_gate = S(16);            // chi-square (2 degrees of freedom) beyond which a moving update is refused (16)
   S noise_time = S(1);              // s, time constant of the sensor noise measured at stops: the filter uses it
                                     //   where it exceeds SensorParams' densities (another sensor, vibration) (1)
