@@ -36,12 +36,6 @@ std::string hostName() {
   return name;
 }
 
-std::string trim(const std::string& text) {
-  const auto first = text.find_first_not_of(" \t\r");
-  if (first == std::string::npos) return {};
-  return text.substr(first, text.find_last_not_of(" \t\r") - first + 1);
-}
-
 // The table of every key; `config` receives the values.
 void describe(host::OptionTable& table, host::GatewayConfig& config) {
   using std::chrono::milliseconds;
@@ -61,7 +55,7 @@ void describe(host::OptionTable& table, host::GatewayConfig& config) {
                std::ifstream in(path);
                std::string line;
                if (!in || !std::getline(in, line)) return Error{"cannot read '" + path + "'"};
-               config.uplink.token = trim(line);
+               config.uplink.token = host::trimBlanks(line);
                return {};
              })
       .itemList("server", "URL[,URL...]", &config.uplink.servers,

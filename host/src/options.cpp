@@ -53,6 +53,12 @@ void dropOverridden(po::parsed_options& from_file, const po::variables_map& from
 
 }  // namespace
 
+std::string trimBlanks(const std::string& text) {
+  const auto first = text.find_first_not_of(" \t\r");
+  if (first == std::string::npos) return {};
+  return text.substr(first, text.find_last_not_of(" \t\r") - first + 1);
+}
+
 Result<std::int64_t> parseInteger(const std::string& text, std::int64_t minimum, std::int64_t maximum) {
   std::int64_t value = 0;
   const auto [end, error] = std::from_chars(text.data(), text.data() + text.size(), value);
@@ -157,8 +163,7 @@ OptionTable& OptionTable::itemList(const char* name, const char* placeholder, st
           while (true) {
             const auto comma = value.find(',', start);
             const std::string raw = value.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
-            const auto first = raw.find_first_not_of(" \t");
-            const std::string item = first == std::string::npos ? "" : raw.substr(first, raw.find_last_not_of(" \t") - first + 1);
+            const std::string item = trimBlanks(raw);
             const std::string where = "option '--" + name + "'";
             if (item.empty()) throw OptionFailure(where + ": empty item in '" + value + "'");
             if (std::find(items.begin(), items.end(), item) != items.end())

@@ -105,6 +105,8 @@ Result<std::int64_t> parseInteger(const std::string& text, std::int64_t minimum,
 Result<std::uint64_t> parseUnsigned(const std::string& text, std::uint64_t minimum, std::uint64_t maximum);
 Result<double> parseReal(const std::string& text, double minimum, double maximum);
 Result<bool> parseBoolean(const std::string& text);
+/// `text` without the blanks (space, tab, carriage return) at either end.
+std::string trimBlanks(const std::string& text);
 
 /// The command-line style of every program: long options only (--key=value, --key value), no abbreviations, so
 /// a typo is an error and never another option.
