@@ -70,9 +70,9 @@ std::optional<ServerAddress> parseServerUrl(const std::string& url) {
     parsed.host = authority;
   }
   if (parsed.host.empty() || parsed.port.empty() || parsed.port.size() > 5) return std::nullopt;
-  if (!std::all_of(parsed.port.begin(), parsed.port.end(), [](char c) { return c >= '0' && c <= '9'; }) ||
-      std::stoul(parsed.port) == 0 || std::stoul(parsed.port) > 65535)
+  if (!std::all_of(parsed.port.begin(), parsed.port.end(), [](char c) { return c >= '0' && c <= '9'; }))
     return std::nullopt;
+  if (const auto port = std::stoul(parsed.port); port == 0 || port > 65535) return std::nullopt;
   return parsed;
 }
 
@@ -264,8 +264,7 @@ asio::awaitable<void> Uplink::moveOn(bool was_connected) {
                        std::chrono::steady_clock::now() - welcomed_at_ >= options_.reconnect_min;
   const std::string& left = currentServer();
   const auto step = schedule_.sessionEnded(healthy);
-  std::string message = (was_connected ? "disconnected from " : "connection to ") + left +
-                        (was_connected ? ": " : " failed: ") + session_reason_;
+  std::string message;
   if (options_.servers.size() > 1) {
     // The switch and its reason in one line, as operators search for it.
     message = "switching to server ";
@@ -275,6 +274,9 @@ asio::awaitable<void> Uplink::moveOn(bool was_connected) {
     message += " (from ";
     message += left;
     message += ")";
+  } else {
+    message = (was_connected ? "disconnected from " : "connection to ") + left +
+              (was_connected ? ": " : " failed: ") + session_reason_;
   }
   if (step.round_over) {
     message += options_.servers.size() > 1 ? "; every server failed in this round" : "";
