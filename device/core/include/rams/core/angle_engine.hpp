@@ -26,6 +26,10 @@ template <class S> struct SensorParams {
   S accel_noise_density = S(22.5e-6) * standard_gravity<S>;  // m/s²/√Hz (ADXL355: 22.5 µg/√Hz)
   S gyro_noise_density = degrees(S(0.014));                  // rad/s/√Hz (BMI088: 0.014 °/s/√Hz)
   S gyro_bias_walk = degrees(S(0.005));                      // rad/s/√s, gyro bias random walk (0.005 °/s/√s)
+  // m/s²/√s, accelerometer bias random walk (1 µg/√s: the ADXL355 datasheet gives none; its offset drift over
+  // temperature is far larger, so this is the floor of a settled sensor). A drift common to a whole stop, which
+  // no averaging removes: it is in sigma as it grows from the zero's time (AngleEngine::accelWalkVariance).
+  S accel_bias_walk = S(1e-6) * standard_gravity<S>;
   S accel_range = S(8) * standard_gravity<S>;                // m/s², a channel at this magnitude is saturated (8 g)
   S gyro_range = degrees(S(2000));                           // rad/s, likewise (2000 °/s)
   // rad/s, the largest gyro bias the sensor can have: a stop whose mean rate is beyond it is a slow turn, not a
@@ -45,7 +49,8 @@ template <class S> struct EkfParams {
 template <class S> struct ImprovedParams {
   bool zero_rate_update = true;   // full 3-axis gyro bias update while stationary (true)
   S zero_rate_delay = S(0.25);    // s, ZARU uses samples this old, so a motion onset the ZVD sees late is left out
-  S zero_rate_settle = S(0.2);    // s, nor the first samples of a stop (the slow tail of a long move looks still)
+  S zero_rate_settle = S(0.2);    // s, nor the first samples of a stop (the slow tail of a long move looks still),
+                                  //   which the stop's means leave out as well (AngleEngine::settledSegment)
   bool trapezoidal_rate = true;   // integrate the mean of consecutive gyro samples (true)
   S model_gate = S(0.05);         // m/s², stationary reading this far off the gravity circle is not used (0.05)
   S onset_lag = S(0.4);           // s, at the end of a stop its updates of this long are undone (onset_rollback.hpp;
@@ -60,8 +65,9 @@ template <class S> struct ImprovedParams {
   S lever_sigma = S(0.5);           // m, 1-sigma of each lever-arm coordinate before it is learnt (0.5)
   S lever_walk = S(1e-4);           // m/√s, drift of the lever arm allowed (an axis refit, a flexing clamp) (1e-4)
   S motion_model_sigma = S(0.02);   // m/s², floor of what the hinge model leaves out while moving (0.02)
-  S motion_interval = S(0.01);      // s, a moving update this often: the windows do not overlap, so their rate-slope
-                                    //   noise is independent, and flutter is not counted as many samples (0.02)
+  S motion_interval = S(0.01);      // s, a moving update this often. Its ±rate_slope_window windows overlap, so
+                                    //   their rate-slope noise is correlated across updates, which each update's
+                                    //   variance does not count: sigma is pessimistic under fast flutter (0.01)
   S motion_gate = S(16);            // chi-square (2 degrees of freedom) beyond which a moving update is refused (16)
   S noise_time = S(1);              // s, time constant of the sensor noise measured at stops: the filter uses it
                                     //   where it exceeds SensorParams' densities (another sensor, vibration) (1)
@@ -118,11 +124,14 @@ template <class S> struct AngleEngineState {
   // Zero reference ā₀.
   Vector3<S> zero_accel = Vector3<S>::Zero();
   bool zero_set = false, zero_capturing = false, zero_pending = false;
+  S zero_time{};  // s, when ā₀ was read: the accelerometer bias walk since then is in sigma
   // Current stationary segment.
   bool was_stationary = false;
   Vector3<S> segment_reference = Vector3<S>::Zero();  // first reading, sums are relative to it (float precision)
   SegmentSums<S> segment{};
   SegmentHistory<S> segment_history{};  // improved mode: the stop's sums without its last onset_lag
+  SegmentSums<S> segment_head{};        // improved mode: the stop's first zero_rate_settle (settledSegment)
+  bool segment_head_set = false;
   S segment_start{};
   Vector3<S> rate_integral = Vector3<S>::Zero();  // ∫(ω - b)dt since the segment started (calibration handover)
   Vector3<S> bias_hint = Vector3<S>::Zero();      // gyro mean of the last stationary segment
@@ -246,6 +255,7 @@ template <class S> class AngleEngine {
     st.slip = false;
     if (!keep_zero) {
       st.zero_accel = st.calibration_positions.items[0].accel;
+      st.zero_time = st.last_t;  // a few seconds late (the first calibration stop's time is not kept)
       st.zero_capturing = false;
     }
     st.zero_set = true;
@@ -319,16 +329,30 @@ template <class S> class AngleEngine {
   // axis; ends at the next sample or at setAxis().
   void startAtNextSample() { state_.start_at_next = true; }
 
-  // rad², what the calibrated model's own uncertainty (axis direction, gravity-circle centre) adds to θ at this
-  // angle: an error common to every sample at a position, so it is no measurement noise for the filter, but
-  // it is in sigma_deg (improved mode). Zero at the zero position, largest opposite it: (2 sin(θ/2))² (σ_v² +
-  // σ_c²/r²).
+  // rad², what the measurement model's own uncertainty adds to θ at this angle: the calibration's (axis
+  // direction, gravity-circle centre) and the accelerometer bias walk since the zero. Errors common to every
+  // sample at a position, so they are no measurement noise for the filter, but they are in sigma_deg (improved
+  // mode).
   S modelAngleVariance(S theta) const {
     if (!improved() || !state_.axis_valid) return S(0);
+    return calibrationAngleVariance(theta) + accelWalkVariance();
+  }
+  // rad², the calibration's part: zero at the zero position, largest opposite it: (2 sin(θ/2))² (σ_v² + σ_c²/r²).
+  S calibrationAngleVariance(S theta) const {
     const S chord = S(2) * std::sin(S(0.5) * theta);
     const S r = std::max(radius(), S(1e-3));
     return chord * chord *
            (state_.axis.axis_sigma * state_.axis.axis_sigma + state_.axis.centre_sigma * state_.axis.centre_sigma / (r * r));
+  }
+
+  // rad², the accelerometer bias walk since ā₀ was read: each channel's bias has moved by walk² (t - t₀) in
+  // variance, and the reading's component along the circle's tangent turns θ by it over the radius r. Common to
+  // every sample of a stop (no measurement noise for the filter, as the calibration's): walk² (t - t₀) / r².
+  S accelWalkVariance() const {
+    if (!improved() || !state_.zero_set) return S(0);
+    const S walk = params_.sensor.accel_bias_walk;
+    const S r = std::max(radius(), S(1e-3));
+    return walk * walk * std::max(state_.last_t - state_.zero_time, S(0)) / (r * r);
   }
 
   // Tare: theta := 0 at the current stationary position, or the next one if moving.
@@ -352,6 +376,7 @@ template <class S> class AngleEngine {
         state_.calibrating)
       return false;
     state_.zero_accel = zero.accel;
+    state_.zero_time = state_.last_t;  // the stored zero's age is unknown: the walk counts from the restore
     state_.zero_set = true;
     state_.zero_capturing = false;
     state_.zero_pending = false;
@@ -365,6 +390,7 @@ template <class S> class AngleEngine {
   // small (float resolution) on a device that runs for weeks. Samples after the call use the new origin.
   void rebaseTime(S offset) {
     state_.last_t -= offset;
+    state_.zero_time -= offset;
     state_.segment_start -= offset;
     state_.paper_zvd.rebaseTime(offset);
     state_.robust_zvd.rebaseTime(offset);
@@ -444,7 +470,14 @@ template <class S> class AngleEngine {
       st.segment.gyro += sample.gyro;
       st.segment.integral += st.rate_integral;
       st.segment.samples += S(1);
-      if (improved()) st.segment_history.add(st.segment, sample.t, params_.improved.snapshot_interval);
+      if (improved()) {
+        st.segment_history.add(st.segment, sample.t, params_.improved.snapshot_interval);
+        if (!st.segment_head_set &&
+            st.segment.samples >= std::round(params_.improved.zero_rate_settle * params_.sensor.sample_rate)) {
+          st.segment_head = st.segment;
+          st.segment_head_set = true;
+        }
+      }
     } else {
       if (st.calibrating && st.has_bias_hint) st.calibration_gyro.add(rate, step, params_.calibration.gyro_min_rate);
       if (st.axis_valid) st.motion_gyro.add(rate, step, params_.calibration.gyro_min_rate);
@@ -569,6 +602,7 @@ template <class S> class AngleEngine {
     st.segment_reference = sample.accel;
     st.segment = SegmentSums<S>{};
     st.segment_history.clear();
+    st.segment_head_set = false;
     st.segment_start = sample.t;
     st.stop_rate_sum.setZero();
     st.stop_rate_count = 0;
@@ -578,14 +612,16 @@ template <class S> class AngleEngine {
   }
   // Improved mode: the stop's last onset_lag seconds may already be the next move (onset_rollback.hpp): its
   // averages leave them out. A zero still being captured at this stop moves with them, and θ with the zero.
+  // Its first zero_rate_settle seconds go too (settledSegment).
   void trimSegment() {
     AngleEngineState<S>& st = state_;
     const ImprovedParams<S>& ip = params_.improved;
-    SegmentSums<S> trimmed;
-    if (!improved() || !(ip.onset_lag > S(0)) ||
-        !st.segment_history.trimmed(st.last_t, ip.onset_lag,
-                                    params_.calibration.min_position_duration * params_.sensor.sample_rate, trimmed))
-      return;
+    SegmentSums<S> trimmed = st.segment;
+    const bool tail = improved() && ip.onset_lag > S(0) &&
+                      st.segment_history.trimmed(st.last_t, ip.onset_lag, minimumSegmentSamples(), trimmed);
+    const bool head = improved() && settledSegment(trimmed, trimmed);
+    st.segment_head_set = false;
+    if (!tail && !head) return;
     const Vector3<S> old_zero = st.zero_accel;
     st.segment = trimmed;
     if (!st.zero_capturing || !st.axis_valid) return;
@@ -598,9 +634,28 @@ template <class S> class AngleEngine {
     st.rollback.clear();
     st.reference_changed = true;
   }
+  // A stop's means leave out its first zero_rate_settle seconds, where the slow tail of the move that led to it
+  // may still be turning (the detector's thresholds pass it): with a lever arm r its tangential acceleration
+  // α r is in the accelerometer, and a few such samples bend the stop's mean, the calibration's circle and the
+  // zero. Only while what remains is min_position_duration long. False: the sums stay whole.
+  bool settledSegment(const SegmentSums<S>& sums, SegmentSums<S>& out) const {
+    const SegmentSums<S>& h = state_.segment_head;
+    if (!state_.segment_head_set || sums.samples - h.samples < minimumSegmentSamples()) return false;
+    out = sums;
+    out.accel -= h.accel;
+    out.gyro -= h.gyro;
+    out.integral -= h.integral;
+    out.samples -= h.samples;
+    out.theta -= h.theta;
+    out.theta_samples -= h.theta_samples;
+    return true;
+  }
+  S minimumSegmentSamples() const { return params_.calibration.min_position_duration * params_.sensor.sample_rate; }
   Vector3<S> segmentMean() const {
-    const S n = std::max(state_.segment.samples, S(1));
-    return state_.segment_reference + state_.segment.accel / n;
+    SegmentSums<S> sums = state_.segment;
+    if (improved()) settledSegment(state_.segment, sums);
+    const S n = std::max(sums.samples, S(1));
+    return state_.segment_reference + sums.accel / n;
   }
 
   // A stop has ended: it becomes a calibration position, or refines the axis while measuring.
@@ -701,6 +756,7 @@ template <class S> class AngleEngine {
     acceptAxis(st.result.axis);
     // Zero at the first calibration position; the angle now is that of the last position plus the gyro since.
     st.zero_accel = st.positions.items[0].accel;
+    st.zero_time = st.last_t;  // a few seconds late (the first calibration stop's time is not kept)
     st.zero_set = true;
     st.zero_capturing = false;
     const PositionMean<S>& last = st.positions.items[static_cast<std::size_t>(st.positions.count - 1)];
@@ -747,6 +803,7 @@ template <class S> class AngleEngine {
     st.zero_set = true;
     st.zero_capturing = true;
     st.zero_accel = segmentMean();
+    st.zero_time = st.last_t;
     st.cao_previous = S(0);
     st.cao_turns = 0;
     const bool running = st.ekf_running;
@@ -767,6 +824,7 @@ template <class S> class AngleEngine {
     st.start_at_next = false;
     st.reference_changed = true;
     st.zero_accel = sample.accel;
+    st.zero_time = sample.t;
     st.zero_set = true;
     st.zero_capturing = false;
     st.zero_pending = false;
