@@ -19,7 +19,7 @@ add_library(rams_server_store
 )
 target_include_directories(rams_server_store PUBLIC include PRIVATE src)
 target_link_libraries(rams_server_store PUBLIC
-  rams::proto_json rams::core SQLite::SQLite3 PkgConfig::PQXX OpenSSL::Crypto nlohmann_json::nlohmann_json)
+  rams::proto_json rams::core rams::host SQLite::SQLite3 PkgConfig::PQXX OpenSSL::Crypto nlohmann_json::nlohmann_json)
 rams_project_target(rams_server_store)
 
 add_library(rams_server_lib

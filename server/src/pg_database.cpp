@@ -1,5 +1,8 @@
 #include "rams/server/pg_database.hpp"
 
+#include "rams/server/log.hpp"
+#include "storage.hpp"
+
 #include <pqxx/pqxx>
 
 #include <algorithm>
@@ -79,7 +82,7 @@ PgStatement& PgStatement::bind(int index, const std::optional<int64_t>& value) {
 
 bool PgStatement::step() {
   if (!result_) {
-    result_ = std::make_unique<pqxx::result>(db_.queryPrepared(name_, params_));
+    result_ = std::make_unique<pqxx::result>(db_.queryPrepared(*this));
     row_ = -1;
   }
   ++row_;
@@ -131,28 +134,102 @@ struct PgDatabase::Session {
   pqxx::nontransaction runner;
 };
 
-PgDatabase::PgDatabase(const std::string& uri) : session_(std::make_unique<Session>(uri)) {
-  exec("SET client_min_messages = warning");
+namespace {
+// Every wait on the server is bounded: a connection attempt, and (over TCP) a peer that stopped answering, which
+// keepalives find. A URI that sets any of these keeps its own.
+std::string withTimeouts(std::string uri) {
+  for (const std::string_view parameter :
+       {"connect_timeout=5", "keepalives_idle=10", "keepalives_interval=5", "keepalives_count=3"}) {
+    const std::string key(parameter.substr(0, parameter.find('=') + 1));
+    if (uri.find(key) != std::string::npos) continue;
+    uri += uri.find('?') == std::string::npos ? '?' : '&';
+    uri += parameter;
+  }
+  return uri;
+}
+}  // namespace
+
+PgDatabase::PgDatabase(const std::string& uri)
+    : uri_(withTimeouts(uri)), session_(std::make_unique<Session>(uri_)) {
+  applySettings();
 }
 
 PgDatabase::~PgDatabase() { statements_.clear(); }
 
-void PgDatabase::exec(std::string_view sql) { session_->runner.exec(std::string(sql)); }
+void PgDatabase::applySettings() {
+  session_->runner.exec("SET client_min_messages = warning");
+  if (read_only_) session_->runner.exec("SET default_transaction_read_only = on");
+  session_->runner.exec("SET statement_timeout = " + std::to_string(statement_timeout_ms_));
+}
+
+void PgDatabase::setReadOnly() {
+  read_only_ = true;
+  exec("SET default_transaction_read_only = on");
+}
+
+void PgDatabase::ensureConnected() {
+  if (!broken_) return;
+  if (in_transaction_) {
+    throw pqxx::broken_connection("the connection to PostgreSQL was lost inside a transaction; it is rolled back");
+  }
+  const auto now = std::chrono::steady_clock::now();
+  if (now - last_attempt_ < kReconnectInterval) {
+    throw pqxx::broken_connection("no connection to PostgreSQL (" + locationForLog(uri_) +
+                                  "); the next attempt is at most 1 s away");
+  }
+  last_attempt_ = now;
+  session_.reset();
+  try {
+    session_ = std::make_unique<Session>(uri_);
+    applySettings();
+  } catch (const std::exception& error) {
+    session_.reset();
+    log(LogLevel::warn, "database_reconnect_failed", {{"database", locationForLog(uri_)}, {"error", error.what()}});
+    throw pqxx::broken_connection(std::string("cannot reconnect to PostgreSQL: ") + error.what());
+  }
+  broken_ = false;
+  ++connection_epoch_;
+  log(LogLevel::info, "database_reconnected", {{"database", locationForLog(uri_)}});
+}
+
+template <class F>
+auto PgDatabase::guarded(F&& run) {
+  ensureConnected();
+  try {
+    return run();
+  } catch (const pqxx::broken_connection& error) {
+    if (!broken_) {
+      log(LogLevel::warn, "database_connection_lost",
+          {{"database", locationForLog(uri_)}, {"in_transaction", in_transaction_}, {"error", error.what()}});
+    }
+    broken_ = true;
+    last_attempt_ = {};
+    throw;
+  }
+}
+
+void PgDatabase::exec(std::string_view sql) {
+  guarded([&] { return session_->runner.exec(std::string(sql)); });
+}
 
 PgStatement& PgDatabase::cached(const std::string& sql) {
   auto& statement = statements_[sql];
   if (!statement) {
     statement = std::make_unique<PgStatement>(*this, toPostgresSql(sql));
     statement->name_ = "rams_" + std::to_string(prepared_++);
-    session_->connection.prepare(statement->name_, statement->sql_);
   }
   statement->reset();
   return *statement;
 }
 
+void PgDatabase::prepareOnConnection(PgStatement& statement) {
+  if (statement.epoch_ == connection_epoch_) return;
+  session_->connection.prepare(statement.name_, statement.sql_);
+  statement.epoch_ = connection_epoch_;
+}
+
 int64_t PgDatabase::lastInsertId() {
-  const auto result = session_->runner.exec("SELECT lastval()");
-  return result[0][0].as<int64_t>();
+  return guarded([&] { return session_->runner.exec("SELECT lastval()")[0][0].as<int64_t>(); });
 }
 
 namespace {
@@ -166,17 +243,32 @@ std::vector<const char*> parameterValues(const std::vector<std::optional<std::st
 }  // namespace
 
 pqxx::result PgDatabase::query(const std::string& sql, const std::vector<std::optional<std::string>>& params) {
-  const auto values = parameterValues(params);
-  pqxx::result result = session_->runner.exec_params(sql, pqxx::prepare::make_dynamic_params(values));
-  changes_ = static_cast<int64_t>(result.affected_rows());
-  return result;
+  return guarded([&] {
+    const auto values = parameterValues(params);
+    pqxx::result result = session_->runner.exec_params(sql, pqxx::prepare::make_dynamic_params(values));
+    changes_ = static_cast<int64_t>(result.affected_rows());
+    return result;
+  });
 }
 
-pqxx::result PgDatabase::queryPrepared(const std::string& name, const std::vector<std::optional<std::string>>& params) {
-  const auto values = parameterValues(params);
-  pqxx::result result = session_->runner.exec_prepared(name, pqxx::prepare::make_dynamic_params(values));
-  changes_ = static_cast<int64_t>(result.affected_rows());
-  return result;
+pqxx::result PgDatabase::queryPrepared(PgStatement& statement) {
+  return guarded([&] {
+    prepareOnConnection(statement);
+    const auto values = parameterValues(statement.params_);
+    pqxx::result result = session_->runner.exec_prepared(statement.name_, pqxx::prepare::make_dynamic_params(values));
+    changes_ = static_cast<int64_t>(result.affected_rows());
+    return result;
+  });
+}
+
+void PgDatabase::copy(const std::string& table, const std::vector<std::string>& columns,
+                      const std::function<void(pqxx::stream_to&)>& rows) {
+  guarded([&] {
+    pqxx::stream_to stream(session_->runner, table, columns);
+    rows(stream);
+    stream.complete();
+    return 0;
+  });
 }
 
 void PgDatabase::setDeadline(std::optional<std::chrono::steady_clock::time_point> deadline) {
@@ -185,12 +277,9 @@ void PgDatabase::setDeadline(std::optional<std::chrono::steady_clock::time_point
     ms = std::max<int64_t>(1, std::chrono::duration_cast<std::chrono::milliseconds>(
                                   *deadline - std::chrono::steady_clock::now()).count());
   }
-  session_->runner.exec("SET statement_timeout = " + std::to_string(ms));
+  statement_timeout_ms_ = ms;
+  exec("SET statement_timeout = " + std::to_string(ms));
 }
-
-}  // namespace rams::server
-
-namespace rams::server {
 
 void PgDatabase::begin() {
   exec("BEGIN");
@@ -206,9 +295,11 @@ void PgDatabase::commit() {
 }
 
 void PgDatabase::rollback() {
+  const bool open = in_transaction_;
   in_transaction_ = false;
   new_days_.clear();
-  exec("ROLLBACK");
+  // A lost connection took its transaction with it; the next statement connects again.
+  if (open && !broken_) exec("ROLLBACK");
 }
 
 int64_t dayOf(int64_t t_ns) { return t_ns >= 0 ? t_ns / kDayNs : -((-t_ns + kDayNs - 1) / kDayNs); }
@@ -267,24 +358,53 @@ std::string integerArray(const C& values) {
 std::string pgArray(const std::vector<int64_t>& values) { return arrayLiteral(values); }
 std::string pgArray(const std::vector<double>& values) { return arrayLiteral(values); }
 
+namespace {
+// COPY's text format: one tab-separated line per row, numbers as to_chars writes them (shortest round trip).
+void copyRows(PgDatabase& db, int64_t device_id, const proto::json::MeasurementColumns& columns) {
+  db.copy("measurements", {"device_id", "t_ns", "angle_rad", "sigma_rad", "stationary", "bias_radps", "status"},
+          [&](pqxx::stream_to& stream) {
+            for (size_t i = 0; i < columns.size(); ++i) {
+              stream << std::make_tuple(device_id, columns.t_ns[i], columns.angle_rad[i], columns.sigma_rad[i],
+                                        static_cast<int64_t>(columns.stationary[i]), columns.bias_radps[i],
+                                        static_cast<int64_t>(columns.status[i]));
+            }
+          });
+}
+}  // namespace
+
 std::vector<std::pair<int64_t, double>> insertMeasurements(PgDatabase& db, int64_t device_id,
                                                            const proto::json::MeasurementColumns& columns) {
   std::vector<std::pair<int64_t, double>> stored;
   if (columns.size() == 0) return stored;
   const auto [lo, hi] = std::minmax_element(columns.t_ns.begin(), columns.t_ns.end());
   db.ensureDays(dayOf(*lo), dayOf(*hi));
-  const pqxx::result result = db.query(
+  // The usual batch: times strictly increasing, none stored yet. The caller holds the device's row FOR UPDATE, so
+  // no other connection stores this device's rows before the COPY: nothing can conflict, and COPY is the fastest
+  // way in. Anything else (a resent range, repeated times) takes the INSERT that skips what is already there.
+  if (std::adjacent_find(columns.t_ns.begin(), columns.t_ns.end(), std::greater_equal<>()) == columns.t_ns.end()) {
+    auto& clash = db.cached("SELECT 1 FROM measurements WHERE device_id=? AND t_ns BETWEEN ? AND ? LIMIT 1");
+    clash.bind(1, device_id).bind(2, *lo).bind(3, *hi);
+    const bool any = clash.step();
+    clash.reset();
+    if (!any) {
+      copyRows(db, device_id, columns);
+      stored.reserve(columns.size());
+      for (size_t i = 0; i < columns.size(); ++i) stored.emplace_back(columns.t_ns[i], columns.angle_rad[i]);
+      return stored;
+    }
+  }
+  auto& insert = db.cached(
       "INSERT INTO measurements(device_id, t_ns, angle_rad, sigma_rad, stationary, bias_radps, status) "
-      "SELECT $1, * FROM unnest($2::bigint[], $3::float8[], $4::float8[], $5::bigint[], $6::float8[], $7::bigint[]) "
-      "ON CONFLICT DO NOTHING RETURNING t_ns",
-      {std::to_string(device_id), arrayLiteral(columns.t_ns), arrayLiteral(columns.angle_rad),
-       arrayLiteral(columns.sigma_rad), integerArray(columns.stationary), arrayLiteral(columns.bias_radps),
-       integerArray(columns.status)});
+      "SELECT ?1, * FROM unnest(?2::bigint[], ?3::float8[], ?4::float8[], ?5::bigint[], ?6::float8[], ?7::bigint[]) "
+      "ON CONFLICT DO NOTHING RETURNING t_ns");
+  insert.bind(1, device_id).bind(2, arrayLiteral(columns.t_ns)).bind(3, arrayLiteral(columns.angle_rad));
+  insert.bind(4, arrayLiteral(columns.sigma_rad)).bind(5, integerArray(columns.stationary));
+  insert.bind(6, arrayLiteral(columns.bias_radps)).bind(7, integerArray(columns.status));
   // RETURNING does not promise an order: walk the batch, so summaries see the rows as SQLite's loop does.
   std::unordered_map<int64_t, bool> inserted;
-  inserted.reserve(result.size());
-  for (const auto& row : result) inserted.emplace(row[0].as<int64_t>(), true);
-  stored.reserve(result.size());
+  while (insert.step()) inserted.emplace(insert.columnInt(0), true);
+  insert.reset();
+  stored.reserve(inserted.size());
   for (size_t i = 0; i < columns.size(); ++i) {
     const auto found = inserted.find(columns.t_ns[i]);
     if (found == inserted.end() || !found->second) continue;

@@ -11,7 +11,7 @@ namespace {
 class PgStore final : public SqlStore<PgDatabase> {
  public:
   PgStore(const std::string& uri, Mode mode) : SqlStore(uri) {
-    if (mode == Mode::reader) db_.exec("SET default_transaction_read_only = on");
+    if (mode == Mode::reader) db_.setReadOnly();
   }
   void begin() override { db_.begin(); }
   void commit() override { db_.commit(); }

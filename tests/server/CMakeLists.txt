@@ -20,7 +20,7 @@ add_test(NAME server.pg_cluster_stop COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/pg_clus
 set_tests_properties(server.pg_cluster_start PROPERTIES FIXTURES_SETUP pg_cluster LABELS server TIMEOUT 90)
 set_tests_properties(server.pg_cluster_stop PROPERTIES FIXTURES_CLEANUP pg_cluster LABELS server TIMEOUT 60)
 rams_gtest(NAME rams_store_tests
-  SOURCES test_store.cpp test_limits.cpp store_backends.cpp temp_dir.cpp
+  SOURCES test_store.cpp test_limits.cpp test_pg_connection.cpp store_backends.cpp temp_dir.cpp
   LIBS rams_server_store
   LABELS server
   TIMEOUT 120

@@ -51,13 +51,16 @@ const std::string& clusterUri() {
   return uri;
 }
 
-std::string withDatabase(const std::string& uri, const std::string& name) {
+}  // namespace
+
+static std::string withDatabase(const std::string& uri, const std::string& name) {
   // postgresql:///postgres?host=...: the database is the path between "//" + host and '?'.
   const size_t slash = uri.find('/', uri.find("//") + 2);
   const size_t query = uri.find('?', slash);
   return uri.substr(0, slash + 1) + name + (query == std::string::npos ? "" : uri.substr(query));
 }
-}  // namespace
+
+std::string clusterDatabase(const std::string& name) { return withDatabase(clusterUri(), name); }
 
 std::string newStoreLocation(const std::string& backend, const TempDir& dir) {
   std::string location;

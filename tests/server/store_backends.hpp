@@ -15,6 +15,8 @@ namespace rams::server::testing {
 
 // A new, migrated store of the backend ("sqlite" or "postgres"); SQLite's file lies in dir.
 std::string newStoreLocation(const std::string& backend, const TempDir& dir);
+// The PostgreSQL URI of the tests' cluster with its database set to name ("postgres": the maintenance one).
+std::string clusterDatabase(const std::string& name);
 // The first column of the first row of sql (valid on both backends), read on a connection of its own.
 int64_t scalarAt(const std::string& location, const std::string& sql);
 std::string textAt(const std::string& location, const std::string& sql);

@@ -216,6 +216,31 @@ TEST_P(StoreTest, TheSameBatchFromTwoInstancesAtOnceIsStoredOnce) {
   EXPECT_EQ(scalar("SELECT sum(n) FROM measurement_summary WHERE level_ns=" + std::to_string(kSummaryCoarseNs)), 2000 * 6);
 }
 
+// PostgreSQL COPYs a batch whose times increase and are new, and inserts anything else row by row, skipping
+// what is stored: both ways must store the same rows and summaries as SQLite.
+TEST_P(StoreTest, GivenRepeatedOrInterleavedTimesWhenStoredThenEveryNewRowIsStoredOnceWithItsSummary) {
+  MeasurementColumns first;
+  for (int i = 0; i < 10; ++i) first.push(1000 + 2 * i, 0.1 * i, 0.01, true, 0.0, 0);  // even times
+  EXPECT_EQ(db_->writeBatch("dev-1", 1, first, 1).inserted, 10);
+  // WHEN a batch interleaves the stored times (odd ones, inside the stored range, none equal)
+  MeasurementColumns interleaved;
+  for (int i = 0; i < 10; ++i) interleaved.push(1001 + 2 * i, -0.1 * i, 0.01, false, 0.0, 0);
+  const auto second = db_->writeBatch("dev-1", 2, interleaved, 2);
+  EXPECT_EQ(second.inserted, 10);
+  EXPECT_EQ(second.duplicates, 0);
+  // WHEN a batch repeats a time inside itself and runs backwards
+  MeasurementColumns repeated;
+  for (const int64_t t : {5003, 5001, 5002, 5002, 5001}) repeated.push(t, 0.5, 0.01, false, 0.0, 0);
+  const auto third = db_->writeBatch("dev-1", 3, repeated, 3);
+  EXPECT_EQ(third.inserted, 3);
+  EXPECT_EQ(third.duplicates, 2);
+  // THEN every distinct time is stored once, and the summaries count exactly those rows
+  EXPECT_EQ(scalar("SELECT count(*) FROM measurements"), 23);
+  EXPECT_EQ(scalar("SELECT count(DISTINCT t_ns) FROM measurements"), 23);
+  EXPECT_EQ(scalar("SELECT sum(n) FROM measurement_summary WHERE level_ns=" + std::to_string(kSummaryFineNs)), 23);
+  EXPECT_EQ(scalar("SELECT count(*) FROM measurements WHERE angle_rad < 0"), 9);
+}
+
 TEST_P(StoreTest, BatchAfterAGapIsNotWrittenSoTheCommittedSeqNeverSkipsOne) {
   MeasurementColumns columns;
   for (int i = 0; i < 10; ++i) columns.push(1000 + i, 0.1 * i, 0.01, true, 0.0, 0);

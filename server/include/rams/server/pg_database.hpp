@@ -5,6 +5,7 @@
 #pragma once
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <set>
@@ -18,6 +19,7 @@
 
 namespace pqxx {
 class result;
+class stream_to;
 }  // namespace pqxx
 
 namespace rams::server {
@@ -56,6 +58,7 @@ class PgStatement {
  private:
   PgDatabase& db_;
   std::string sql_, name_;  // name_: prepared on the connection under it
+  int64_t epoch_ = -1;      // the connection it was prepared on (PgDatabase::connection_epoch_)
   std::vector<std::optional<std::string>> params_;
   std::unique_ptr<pqxx::result> result_;
   long row_ = -1;
@@ -77,8 +80,14 @@ class PgDatabase {
   int64_t lastInsertId();
   // Runs sql with text parameters (nullopt: NULL) as given; for the backend's own statements.
   pqxx::result query(const std::string& sql, const std::vector<std::optional<std::string>>& params = {});
-  // The same for a statement prepared on this connection under name (cached(): parsed and planned once).
-  pqxx::result queryPrepared(const std::string& name, const std::vector<std::optional<std::string>>& params);
+  // A cached() statement with its bound parameters, prepared on this connection first if it is not yet (parsed and
+  // planned once per connection).
+  pqxx::result queryPrepared(PgStatement& statement);
+  // Readers' connections: every transaction read-only (kept across reconnects).
+  void setReadOnly();
+  // COPY into table's columns of the rows that rows() writes to the stream (as tuples).
+  void copy(const std::string& table, const std::vector<std::string>& columns,
+            const std::function<void(pqxx::stream_to&)>& rows);
   // Each statement after this is cancelled by the server at the deadline (statement_timeout); nullopt: none.
   void setDeadline(std::optional<std::chrono::steady_clock::time_point> deadline);
 
@@ -87,12 +96,29 @@ class PgDatabase {
   void commit();
   void rollback();
   bool inTransaction() const { return in_transaction_; }
+  // False once a statement found the connection lost. Outside a transaction the next statement connects again
+  // (at most once per kReconnectInterval; prepared statements are prepared again); inside one it fails, since the
+  // transaction's statements so far are gone with the connection.
+  bool connected() const { return !broken_; }
+  static constexpr std::chrono::seconds kReconnectInterval{1};
   // Creates the partition of each UTC day in [first_day, last_day] not known to exist, inside the transaction.
   void ensureDays(int64_t first_day, int64_t last_day);
   void forgetDay(int64_t day) { days_.erase(day); }
 
  private:
   friend class PgStatement;
+  // Reconnects when the connection was lost and no transaction is open; throws when that fails or is too soon.
+  void ensureConnected();
+  void applySettings();  // what a new connection needs: message level, read-only mode, statement timeout
+  void prepareOnConnection(PgStatement& statement);
+  template <class F>
+  auto guarded(F&& run);
+  std::string uri_;
+  bool broken_ = false;
+  std::chrono::steady_clock::time_point last_attempt_{};
+  int64_t connection_epoch_ = 0;  // counts connections: a statement prepared in an older one is prepared again
+  bool read_only_ = false;
+  int64_t statement_timeout_ms_ = 0;
   bool in_transaction_ = false;
   std::set<int64_t> days_, new_days_;  // partitions known to exist; made in the open transaction
   struct Session;  // the libpqxx connection and the statement runner on it
