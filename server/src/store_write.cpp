@@ -123,14 +123,19 @@ template <class Db>
 BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const MeasurementColumns& columns,
                         int64_t now_ns) {
   BatchOutcome outcome;
-  const int64_t device_id = ensureDevice(db, serial, now_ns);
   // PostgreSQL: the device's row stays locked to the end of the transaction, so another instance with the same
   // batch waits here and then finds it committed (exactly once across instances).
-  auto& last = db.cached(dialect<Db>("SELECT last_batch_seq FROM devices WHERE id=?",
-                                     "SELECT last_batch_seq FROM devices WHERE id=? FOR UPDATE"));
-  last.bind(1, device_id);
-  last.step();
-  const int64_t committed = std::max<int64_t>(0, last.columnInt(0));  // -1: a device with no batch yet
+  auto& last = db.cached(dialect<Db>("SELECT id, last_batch_seq FROM devices WHERE serial=?",
+                                     "SELECT id, last_batch_seq FROM devices WHERE serial=? FOR UPDATE"));
+  last.bind(1, serial);
+  if (!last.step()) {
+    last.reset();
+    ensureDevice(db, serial, now_ns);
+    last.bind(1, serial);
+    last.step();
+  }
+  const int64_t device_id = last.columnInt(0);
+  const int64_t committed = std::max<int64_t>(0, last.columnInt(1));  // -1: a device with no batch yet
   last.reset();
   outcome.committed_seq = committed;
   if (seq <= committed) {
@@ -183,7 +188,10 @@ BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const Me
       "min_angle = min(min_angle, excluded.min_angle), "
       "max_t_ns = CASE WHEN excluded.max_angle > max_angle THEN excluded.max_t_ns ELSE max_t_ns END, "
       "max_angle = max(max_angle, excluded.max_angle)",
-      // PostgreSQL: every bucket of the batch in one statement, a column array each.
+      // PostgreSQL: every bucket of the batch in one statement, a column array each, with the device's update
+      // (a data-modifying WITH runs whether or not the INSERT stores a row).
+      "WITH device AS (UPDATE devices SET last_batch_seq=?9, last_seen_ns=greatest(last_seen_ns, ?10), "
+      "last_batch_ns=?10 WHERE id=?1) "
       "INSERT INTO measurement_summary AS s(device_id, level_ns, bucket_ns, n, min_angle, min_t_ns, max_angle, "
       "max_t_ns) SELECT ?1, * FROM unnest(?2::bigint[], ?3::bigint[], ?4::bigint[], ?5::float8[], ?6::bigint[], "
       "?7::float8[], ?8::bigint[]) ON CONFLICT(device_id, level_ns, bucket_ns) DO UPDATE SET "
@@ -204,11 +212,9 @@ BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const Me
       max_angle.push_back(bucket.max_angle);
       max_t.push_back(bucket.max_t);
     }
-    if (!buckets.empty()) {
-      summary.bind(1, device_id).bind(2, pgArray(level)).bind(3, pgArray(start)).bind(4, pgArray(n));
-      summary.bind(5, pgArray(min_angle)).bind(6, pgArray(min_t)).bind(7, pgArray(max_angle)).bind(8, pgArray(max_t));
-      summary.run();
-    }
+    summary.bind(1, device_id).bind(2, pgArray(level)).bind(3, pgArray(start)).bind(4, pgArray(n));
+    summary.bind(5, pgArray(min_angle)).bind(6, pgArray(min_t)).bind(7, pgArray(max_angle)).bind(8, pgArray(max_t));
+    summary.bind(9, seq).bind(10, now_ns).run();
   } else {
   for (const auto& [key, bucket] : buckets) {
     summary.bind(1, device_id)
@@ -222,10 +228,10 @@ BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const Me
         .run();
   }
   }
-  auto& update = db.cached(dialect<Db>(
-      "UPDATE devices SET last_batch_seq=?1, last_seen_ns=max(last_seen_ns, ?2), last_batch_ns=?2 WHERE id=?3",
-      "UPDATE devices SET last_batch_seq=?1, last_seen_ns=greatest(last_seen_ns, ?2), last_batch_ns=?2 WHERE id=?3"));
-  update.bind(1, seq).bind(2, now_ns).bind(3, device_id).run();
+  if constexpr (!Db::kPostgres) {
+    db.cached("UPDATE devices SET last_batch_seq=?1, last_seen_ns=max(last_seen_ns, ?2), last_batch_ns=?2 WHERE id=?3")
+        .bind(1, seq).bind(2, now_ns).bind(3, device_id).run();
+  }
   // Excursions and the slip flag are stored in the batch's own transaction: an acknowledged batch has its events.
   if (outcome.inserted > 0) limits::observe(db, serial, columns);
   outcome.committed_seq = seq;
