@@ -3,6 +3,7 @@
 // PostgreSQL and on SQLite (tables, indexes and min/max summaries together). See bench/README.md, "store".
 #include <pqxx/pqxx>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -53,19 +54,26 @@ MeasurementColumns batchOf(int64_t d, int64_t k, const Plan& plan) {
   return columns;
 }
 
-// Rows per second through a Store, batches of every device in turn, batches_per_transaction to a transaction.
-double ingest(Store& store, const Plan& plan, const std::string& prefix) {
-  const int64_t batches = plan.rows / plan.batch_rows / plan.devices;
+// Batches [k0, k1) of every device, as the gateways would send them.
+std::vector<std::vector<MeasurementColumns>> batches(const Plan& plan, int64_t k0, int64_t k1) {
   std::vector<std::vector<MeasurementColumns>> data(static_cast<size_t>(plan.devices));
   for (int64_t d = 0; d < plan.devices; ++d) {
-    for (int64_t k = 0; k < batches; ++k) data[static_cast<size_t>(d)].push_back(batchOf(d, k, plan));
+    for (int64_t k = k0; k < k1; ++k) data[static_cast<size_t>(d)].push_back(batchOf(d, k, plan));
   }
+  return data;
+}
+
+// Seconds to store batches [k0, k1) through a Store: every device's batch in turn, batches_per_transaction to a
+// transaction, as the writer groups jobs.
+double ingest(Store& store, const Plan& plan, const std::string& prefix, int64_t k0, int64_t k1) {
+  const auto data = batches(plan, k0, k1);
   const auto start = std::chrono::steady_clock::now();
   int64_t in_transaction = 0, stored = 0;
   store.begin();
-  for (int64_t k = 0; k < batches; ++k) {
+  for (int64_t k = k0; k < k1; ++k) {
     for (int64_t d = 0; d < plan.devices; ++d) {
-      stored += store.writeBatch(prefix + std::to_string(d), k + 1, data[static_cast<size_t>(d)][static_cast<size_t>(k)], 1).inserted;
+      const auto& columns = data[static_cast<size_t>(d)][static_cast<size_t>(k - k0)];
+      stored += store.writeBatch(prefix + std::to_string(d), k + 1, columns, 1).inserted;
       if (++in_transaction == plan.batches_per_transaction) {
         store.commit();
         store.begin();
@@ -75,25 +83,21 @@ double ingest(Store& store, const Plan& plan, const std::string& prefix) {
   }
   store.commit();
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  if (stored != batches * plan.devices * plan.batch_rows) throw std::runtime_error("rows lost in ingest");
-  return static_cast<double>(stored) / seconds;
+  if (stored != (k1 - k0) * plan.devices * plan.batch_rows) throw std::runtime_error("rows lost in ingest");
+  return seconds;
 }
 
-// The same rows by COPY into the same table (other device ids), one COPY per batch, the same transactions.
-double rawCopy(const std::string& uri, const Plan& plan) {
-  const int64_t batches = plan.rows / plan.batch_rows / plan.devices;
-  std::vector<std::vector<MeasurementColumns>> data(static_cast<size_t>(plan.devices));
-  for (int64_t d = 0; d < plan.devices; ++d) {
-    for (int64_t k = 0; k < batches; ++k) data[static_cast<size_t>(d)].push_back(batchOf(d, k, plan));
-  }
-  pqxx::connection connection(uri);
+// Seconds to COPY the same batches into the same table (other device ids), one COPY per batch, the same
+// transactions.
+double rawCopy(pqxx::connection& connection, const Plan& plan, int64_t k0, int64_t k1) {
+  const auto data = batches(plan, k0, k1);
   const std::vector<std::string> names = {"device_id", "t_ns", "angle_rad", "sigma_rad", "stationary", "bias_radps", "status"};
   const auto start = std::chrono::steady_clock::now();
   int64_t in_transaction = 0;
   auto work = std::make_unique<pqxx::work>(connection);
-  for (int64_t k = 0; k < batches; ++k) {
+  for (int64_t k = k0; k < k1; ++k) {
     for (int64_t d = 0; d < plan.devices; ++d) {
-      const auto& columns = data[static_cast<size_t>(d)][static_cast<size_t>(k)];
+      const auto& columns = data[static_cast<size_t>(d)][static_cast<size_t>(k - k0)];
       pqxx::stream_to copy(*work, "measurements", names);
       for (size_t i = 0; i < columns.size(); ++i) {
         copy << std::make_tuple(1000 + d, columns.t_ns[i], columns.angle_rad[i], columns.sigma_rad[i],
@@ -109,18 +113,33 @@ double rawCopy(const std::string& uri, const Plan& plan) {
     }
   }
   work->commit();
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  return static_cast<double>(batches * plan.devices * plan.batch_rows) / seconds;
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-int64_t pgBytes(const std::string& uri) {
+// What a round trip costs on this machine now (a batch takes four statements and a COPY, raw COPY one COPY):
+// median and 90th percentile of SELECT 1, in microseconds.
+std::pair<double, double> roundTripUs(const std::string& uri) {
+  PgDatabase db(uri);
+  std::vector<double> us;
+  for (int i = 0; i < 400; ++i) {
+    const auto start = std::chrono::steady_clock::now();
+    db.exec("SELECT 1");
+    us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count());
+  }
+  std::sort(us.begin(), us.end());
+  return {us[us.size() / 2], us[us.size() * 9 / 10]};
+}
+
+// Bytes per measurement row the backend stored: the measurement partitions hold the backend's rows and the raw
+// COPY's alike (as many of each), the summaries only the backend's.
+double pgBytesPerRow(const std::string& uri, int64_t rows_each) {
   pqxx::connection connection(uri);
   pqxx::nontransaction session(connection);
   session.exec("CHECKPOINT");
-  return session.exec(
+  const auto sizes = session.exec(
       "SELECT (SELECT coalesce(sum(pg_total_relation_size(inhrelid)), 0) FROM pg_inherits "
-      "WHERE inhparent = 'measurements'::regclass) + pg_total_relation_size('measurement_summary')")[0][0]
-      .as<int64_t>();
+      "WHERE inhparent = 'measurements'::regclass), pg_total_relation_size('measurement_summary')")[0];
+  return (sizes[0].as<double>() / 2 + sizes[1].as<double>()) / static_cast<double>(rows_each);
 }
 
 }  // namespace
@@ -156,22 +175,34 @@ int main(int argc, char** argv) {
     }
     const std::string uri = base.substr(0, base.find("/postgres?") + 1) + "bench" + base.substr(base.find('?'));
     migrateStore(uri);
-    const int64_t batches = plan.rows / plan.batch_rows / plan.devices;
-    const int64_t rows = batches * plan.devices * plan.batch_rows;
+    const int64_t batches_per_device = plan.rows / plan.batch_rows / plan.devices;
+    const int64_t rows = batches_per_device * plan.devices * plan.batch_rows;
+    constexpr int64_t kRounds = 8;
     double pg_rate = 0, copy_rate = 0;
-    int64_t pg_bytes = 0;
+    double pg_bytes_per_row = 0;
+    std::pair<double, double> round_trip;
     {
+      // The two methods take turns in rounds, so the machine's other load and the table's growth weigh on both
+      // alike: every round stores the next slice of batches each way.
       auto store = openStore(uri, Store::Mode::writer);
-      pg_rate = ingest(*store, plan, "pg-");
-      pg_bytes = pgBytes(uri);
-      copy_rate = rawCopy(uri, plan);
+      pqxx::connection copier(uri);
+      round_trip = roundTripUs(uri);
+      double pg_seconds = 0, copy_seconds = 0;
+      for (int64_t round = 0; round < kRounds; ++round) {
+        const int64_t k0 = batches_per_device * round / kRounds, k1 = batches_per_device * (round + 1) / kRounds;
+        pg_seconds += ingest(*store, plan, "pg-", k0, k1);
+        copy_seconds += rawCopy(copier, plan, k0, k1);
+      }
+      pg_rate = static_cast<double>(rows) / pg_seconds;
+      copy_rate = static_cast<double>(rows) / copy_seconds;
+      pg_bytes_per_row = pgBytesPerRow(uri, rows);
     }
     const std::string sqlite_path = (dir / "bench.db").string();
     migrateStore(sqlite_path);
     double sqlite_rate = 0;
     {
       auto store = openStore(sqlite_path, Store::Mode::writer);
-      sqlite_rate = ingest(*store, plan, "sq-");
+      sqlite_rate = static_cast<double>(rows) / ingest(*store, plan, "sq-", 0, batches_per_device);
     }
     {
       Database db(sqlite_path, Database::Mode::read_write);
@@ -184,9 +215,11 @@ int main(int argc, char** argv) {
     std::printf("| ingest through the PostgreSQL backend | %.0f rows/s |\n", pg_rate);
     std::printf("| raw COPY into the same table, same run | %.0f rows/s |\n", copy_rate);
     std::printf("| backend / raw COPY | %.2f |\n", pg_rate / copy_rate);
+    std::printf("| PostgreSQL round trip (SELECT 1) median / p90, before the ingest | %.0f / %.0f us |\n",
+                round_trip.first, round_trip.second);
     std::printf("| ingest through the SQLite backend | %.0f rows/s |\n", sqlite_rate);
     std::printf("| PostgreSQL bytes per measurement row (partitions + summary) | %.1f B |\n",
-                static_cast<double>(pg_bytes) / static_cast<double>(rows));
+                pg_bytes_per_row);
     std::printf("| SQLite bytes per measurement row (file) | %.1f B |\n",
                 static_cast<double>(sqlite_bytes) / static_cast<double>(rows));
   } catch (const std::exception& error) {

@@ -373,25 +373,23 @@ void copyRows(PgDatabase& db, int64_t device_id, const proto::json::MeasurementC
 }  // namespace
 
 std::vector<std::pair<int64_t, double>> insertMeasurements(PgDatabase& db, int64_t device_id,
-                                                           const proto::json::MeasurementColumns& columns) {
+                                                           const proto::json::MeasurementColumns& columns,
+                                                           bool rows_in_range) {
   std::vector<std::pair<int64_t, double>> stored;
   if (columns.size() == 0) return stored;
   const auto [lo, hi] = std::minmax_element(columns.t_ns.begin(), columns.t_ns.end());
   db.ensureDays(dayOf(*lo), dayOf(*hi));
-  // The usual batch: times strictly increasing, none stored yet. The caller holds the device's row FOR UPDATE, so
-  // no other connection stores this device's rows before the COPY: nothing can conflict, and COPY is the fastest
-  // way in. Anything else (a resent range, repeated times) takes the INSERT that skips what is already there.
-  if (std::adjacent_find(columns.t_ns.begin(), columns.t_ns.end(), std::greater_equal<>()) == columns.t_ns.end()) {
-    auto& clash = db.cached("SELECT 1 FROM measurements WHERE device_id=? AND t_ns BETWEEN ? AND ? LIMIT 1");
-    clash.bind(1, device_id).bind(2, *lo).bind(3, *hi);
-    const bool any = clash.step();
-    clash.reset();
-    if (!any) {
-      copyRows(db, device_id, columns);
-      stored.reserve(columns.size());
-      for (size_t i = 0; i < columns.size(); ++i) stored.emplace_back(columns.t_ns[i], columns.angle_rad[i]);
-      return stored;
-    }
+  // The usual batch: times strictly increasing, none in a stored range. COPY is the fastest way in, and nothing
+  // can conflict: the caller holds the device's row FOR UPDATE, and every writer of the device's rows takes that
+  // lock first. (The range test ran as the lock was taken; should another instance have stored rows in the range
+  // while this one waited for it, the COPY fails on the primary key, the writer's savepoint undoes the job, and the
+  // gateway's resend comes this way with rows_in_range set.) Anything else takes the INSERT that skips stored rows.
+  if (!rows_in_range &&
+      std::adjacent_find(columns.t_ns.begin(), columns.t_ns.end(), std::greater_equal<>()) == columns.t_ns.end()) {
+    copyRows(db, device_id, columns);
+    stored.reserve(columns.size());
+    for (size_t i = 0; i < columns.size(); ++i) stored.emplace_back(columns.t_ns[i], columns.angle_rad[i]);
+    return stored;
   }
   auto& insert = db.cached(
       "INSERT INTO measurements(device_id, t_ns, angle_rad, sigma_rad, stationary, bias_radps, status) "

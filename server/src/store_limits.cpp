@@ -42,20 +42,57 @@ json document(const Limits& l) {
 
 namespace {
 
-// The limits that apply to samples now: a running test's override of this surface, else the device's own.
+// What a batch's observation starts from, read in one statement (a round trip per batch, not five): the limits
+// that apply to samples now (a running test's override of this surface, else the device's own), the open limit
+// and rate excursions (end_ns still null), and the device's last stored sample before the batch.
+struct BatchContext {
+  std::optional<Limits> limits;
+  std::optional<std::pair<int64_t, json>> open_limit, open_rate;  // event id, detail
+  struct Sample {
+    int64_t t_ns;
+    double angle_rad;
+    int64_t status;
+  };
+  std::optional<Sample> previous;
+};
+
 template <class Db>
-std::optional<Limits> current(Db& db, const std::string& serial) {
-  auto& query = db.cached(
-      "SELECT l.min_rad, l.max_rad, l.tolerance_rad, l.max_rate_radps FROM limits l "
+BatchContext batchContext(Db& db, const std::string& serial, int64_t first_t_ns) {
+  // The open excursion of a kind, newest first; SQLite's and PostgreSQL's JSON test of end_ns.
+  const auto open = [](const char* kind) {
+    return std::string("(SELECT id, detail FROM events WHERE device_serial=?1 AND kind='") + kind + "' AND " +
+           dialect<Db>("json_extract(detail, '$.end_ns') IS NULL", "detail::jsonb->>'end_ns' IS NULL") +
+           " ORDER BY id DESC LIMIT 1)";
+  };
+  static const std::string sql =
+      "SELECT l.min_rad, l.max_rad, l.tolerance_rad, l.max_rate_radps, el.id, el.detail, er.id, er.detail, "
+      "p.t_ns, p.angle_rad, p.status FROM (SELECT 1) AS one "
+      "LEFT JOIN (SELECT l.min_rad, l.max_rad, l.tolerance_rad, l.max_rate_radps FROM limits l "
       "LEFT JOIN test_surfaces s ON s.test_id = l.test_id AND s.device_serial = l.device_serial "
       "LEFT JOIN tests t ON t.id = l.test_id "
       "WHERE l.device_serial = ?1 AND (l.test_id = 0 OR (t.stop_ns IS NULL AND s.test_id IS NOT NULL)) "
-      "ORDER BY l.test_id DESC LIMIT 1");
-  query.bind(1, serial);
-  std::optional<Limits> out;
-  if (query.step()) out = Limits{query.columnDouble(0), query.columnDouble(1), query.columnDouble(2), query.columnDouble(3)};
+      "ORDER BY l.test_id DESC LIMIT 1) AS l ON 1=1 "
+      "LEFT JOIN " + open("limit_excursion") + " AS el ON 1=1 "
+      "LEFT JOIN " + open("rate_excursion") + " AS er ON 1=1 "
+      // The device's id as a value, not a join: then both engines walk its primary key (device_id, t_ns) backwards
+      // from ?2 and stop at the first row. (Joined, PostgreSQL sorts every row of the device to find it.)
+      "LEFT JOIN (SELECT t_ns, angle_rad, status FROM measurements WHERE device_id = "
+      "(SELECT id FROM devices WHERE serial=?1) AND t_ns<?2 ORDER BY t_ns DESC LIMIT 1) AS p ON 1=1";
+  auto& query = db.cached(sql);
+  query.bind(1, serial).bind(2, first_t_ns);
+  BatchContext context;
+  if (query.step()) {
+    if (!query.columnIsNull(0)) {
+      context.limits = Limits{query.columnDouble(0), query.columnDouble(1), query.columnDouble(2), query.columnDouble(3)};
+    }
+    if (!query.columnIsNull(4)) context.open_limit.emplace(query.columnInt(4), json::parse(query.columnText(5), nullptr, false));
+    if (!query.columnIsNull(6)) context.open_rate.emplace(query.columnInt(6), json::parse(query.columnText(7), nullptr, false));
+    if (!query.columnIsNull(8)) {
+      context.previous = BatchContext::Sample{query.columnInt(8), query.columnDouble(9), query.columnInt(10)};
+    }
+  }
   query.reset();
-  return out;
+  return context;
 }
 
 template <class Db>
@@ -67,37 +104,21 @@ std::string surfaceName(Db& db, const std::string& serial) {
   return name.empty() ? serial : name;
 }
 
-// The open excursion of this kind (end_ns still null), if any.
-template <class Db>
-std::optional<std::pair<int64_t, json>> openExcursion(Db& db, const std::string& serial, const char* kind) {
-  auto& open = db.cached(dialect<Db>(
-      "SELECT id, detail FROM events WHERE device_serial=? AND kind=? "
-      "AND json_extract(detail, '$.end_ns') IS NULL ORDER BY id DESC LIMIT 1",
-      "SELECT id, detail FROM events WHERE device_serial=? AND kind=? "
-      "AND detail::jsonb->>'end_ns' IS NULL ORDER BY id DESC LIMIT 1"));
-  open.bind(1, serial).bind(2, std::string(kind));
-  std::optional<std::pair<int64_t, json>> out;
-  if (open.step()) out.emplace(open.columnInt(0), json::parse(open.columnText(1), nullptr, false));
-  open.reset();
-  return out;
-}
-
 // Rate between consecutive samples with a meaningful angle (a sample without one breaks the chain), beyond
 // max_rate_radps: one rate_excursion while it lasts, its peak (signed, rad/s) following, ended by the first rate
 // back within. The previous batch's last sample pairs with this batch's first.
 template <class Db>
-void observeRate(Db& db, const std::string& serial, const MeasurementColumns& columns, const Limits& l) {
+void observeRate(Db& db, const std::string& serial, const MeasurementColumns& columns, const Limits& l,
+                 BatchContext& context) {
   using core::AngleStatus;
   const auto meaningful = [](int64_t status) {
     return (status & AngleStatus::axis_valid) && !(status & AngleStatus::awaiting_stop);
   };
   std::optional<std::pair<int64_t, double>> previous;  // t_ns, angle_rad
-  auto& last = db.cached("SELECT m.t_ns, m.angle_rad, m.status FROM measurements m JOIN devices d ON d.id=m.device_id "
-                         "WHERE d.serial=? AND m.t_ns<? ORDER BY m.t_ns DESC LIMIT 1");
-  last.bind(1, serial).bind(2, columns.t_ns[0]);
-  if (last.step() && meaningful(last.columnInt(2))) previous.emplace(last.columnInt(0), last.columnDouble(1));
-  last.reset();
-  auto open = openExcursion(db, serial, "rate_excursion");
+  if (context.previous && meaningful(context.previous->status)) {
+    previous.emplace(context.previous->t_ns, context.previous->angle_rad);
+  }
+  auto& open = context.open_rate;
   bool changed = false;
   const auto save = [&] {
     db.cached("UPDATE events SET detail=? WHERE id=?").bind(1, open->second.dump()).bind(2, open->first).run();
@@ -259,31 +280,19 @@ std::optional<bool> acknowledge(Db& db, int64_t event_id, const std::string& who
 template <class Db>
 void observe(Db& db, const std::string& serial, const MeasurementColumns& columns) {
   using core::AngleStatus;
-  const auto l = current(db, serial);
-  auto& open = db.cached(dialect<Db>(
-      "SELECT id, detail FROM events WHERE device_serial=? AND kind='limit_excursion' "
-      "AND json_extract(detail, '$.end_ns') IS NULL ORDER BY id DESC LIMIT 1",
-      "SELECT id, detail FROM events WHERE device_serial=? AND kind='limit_excursion' "
-      "AND detail::jsonb->>'end_ns' IS NULL ORDER BY id DESC LIMIT 1"));
-  open.bind(1, serial);
+  if (columns.size() == 0) return;
+  auto context = batchContext(db, serial, columns.t_ns[0]);
+  const auto& l = context.limits;
   std::optional<int64_t> open_id;
   json detail;
-  if (open.step()) {
-    open_id = open.columnInt(0);
-    detail = json::parse(open.columnText(1), nullptr, false);
+  if (context.open_limit) {
+    open_id = context.open_limit->first;
+    detail = std::move(context.open_limit->second);
   }
-  open.reset();
   const auto save = [&] {
     db.cached("UPDATE events SET detail=? WHERE id=?").bind(1, detail.dump()).bind(2, *open_id).run();
   };
-  auto& last_status = db.cached("SELECT status FROM measurements m JOIN devices d ON d.id=m.device_id "
-                                "WHERE d.serial=? AND m.t_ns<? ORDER BY m.t_ns DESC LIMIT 1");
-  bool slip = false;
-  if (columns.size() > 0) {
-    last_status.bind(1, serial).bind(2, columns.t_ns[0]);
-    slip = last_status.step() && (last_status.columnInt(0) & AngleStatus::slip_suspected);
-    last_status.reset();
-  }
+  bool slip = context.previous && (context.previous->status & AngleStatus::slip_suspected);
   bool changed = false;
   for (size_t i = 0; i < columns.size(); ++i) {
     const int64_t t = columns.t_ns[i];
@@ -320,7 +329,7 @@ void observe(Db& db, const std::string& serial, const MeasurementColumns& column
     }
   }
   if (open_id && changed) save();
-  if (l && l->max_rate_radps > 0 && columns.size() > 0) observeRate(db, serial, columns, *l);
+  if (l && l->max_rate_radps > 0) observeRate(db, serial, columns, *l, context);
 }
 
 template <class Db>

@@ -124,18 +124,28 @@ BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const Me
                         int64_t now_ns) {
   BatchOutcome outcome;
   // PostgreSQL: the device's row stays locked to the end of the transaction, so another instance with the same
-  // batch waits here and then finds it committed (exactly once across instances).
-  auto& last = db.cached(dialect<Db>("SELECT id, last_batch_seq FROM devices WHERE serial=?",
-                                     "SELECT id, last_batch_seq FROM devices WHERE serial=? FOR UPDATE"));
-  last.bind(1, serial);
-  if (!last.step()) {
+  // batch waits here and then finds it committed (exactly once across instances). The same statement tells
+  // whether any row of the device lies in the batch's time range (insertMeasurements).
+  auto& last = db.cached(dialect<Db>(
+      "SELECT id, last_batch_seq, 0 FROM devices WHERE serial=?1",
+      "SELECT d.id, d.last_batch_seq, EXISTS (SELECT 1 FROM measurements m WHERE m.device_id = d.id AND "
+      "m.t_ns BETWEEN ?2 AND ?3) FROM devices d WHERE d.serial=?1 FOR UPDATE OF d"));
+  const auto lock = [&] {
+    last.bind(1, serial);
+    if constexpr (Db::kPostgres) {
+      const auto [lo, hi] = std::minmax_element(columns.t_ns.begin(), columns.t_ns.end());
+      last.bind(2, columns.size() ? *lo : 0).bind(3, columns.size() ? *hi : -1);
+    }
+    return last.step();
+  };
+  if (!lock()) {
     last.reset();
     ensureDevice(db, serial, now_ns);
-    last.bind(1, serial);
-    last.step();
+    lock();
   }
   const int64_t device_id = last.columnInt(0);
   const int64_t committed = std::max<int64_t>(0, last.columnInt(1));  // -1: a device with no batch yet
+  [[maybe_unused]] const bool rows_in_range = last.columnInt(2) != 0;
   last.reset();
   outcome.committed_seq = committed;
   if (seq <= committed) {
@@ -150,7 +160,7 @@ BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const Me
   std::map<std::pair<int64_t, int64_t>, SummaryBucket> buckets;
   if constexpr (Db::kPostgres) {
     // One multi-row statement into the day partitions (created first when new); it returns the rows it stored.
-    for (const auto& [t, angle] : insertMeasurements(db, device_id, columns)) {
+    for (const auto& [t, angle] : insertMeasurements(db, device_id, columns, rows_in_range)) {
       ++outcome.inserted;
       addToSummary(buckets, kSummaryFineNs, t, angle);
       addToSummary(buckets, kSummaryCoarseNs, t, angle);

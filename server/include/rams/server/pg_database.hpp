@@ -137,10 +137,12 @@ std::string dayPartition(int64_t day);
 std::string pgArray(const std::vector<int64_t>& values);
 std::string pgArray(const std::vector<double>& values);
 
-// Stores a batch's rows into their day partitions (made first when new) with one multi-row INSERT ... ON
-// CONFLICT DO NOTHING; returns (t_ns, angle_rad) of the rows it stored, in batch order (the first of equal t_ns).
+// Stores a batch's rows into their day partitions (made first when new): one COPY when its times increase and
+// rows_in_range is false (the device has no stored row within the batch's times), else one multi-row INSERT ... ON
+// CONFLICT DO NOTHING. Returns (t_ns, angle_rad) of the rows it stored, in batch order (the first of equal t_ns).
 std::vector<std::pair<int64_t, double>> insertMeasurements(PgDatabase& db, int64_t device_id,
-                                                           const proto::json::MeasurementColumns& columns);
+                                                           const proto::json::MeasurementColumns& columns,
+                                                           bool rows_in_range);
 // Drops every day partition whose day ended at or before cutoff_ns; returns the rows they held and the end of the
 // last day dropped (INT64_MIN: none).
 std::pair<int64_t, int64_t> dropDaysBefore(PgDatabase& db, int64_t cutoff_ns);
