@@ -13,6 +13,7 @@ add_library(rams_server_store
   src/pg_schema.cpp
   src/pg_store.cpp
   src/storage.cpp
+  src/token_cache.cpp
   src/writer.cpp
   src/rest_json.cpp
   src/export_meta.cpp

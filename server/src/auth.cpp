@@ -88,7 +88,7 @@ std::optional<Principal> Api::authenticate(const http::request<http::string_body
   }
   if (token.size() > 256) return std::nullopt;
   auto lease = context_.readers.acquire();
-  auto info = lease.db().findToken(token);
+  auto info = context_.tokens.find(lease.db(), token);
   if (!info || info->role == Role::gateway) {
     ++context_.metrics.auth_failures;
     return std::nullopt;

@@ -14,6 +14,7 @@
 #include "rams/server/writer.hpp"
 #include "storage.hpp"
 #include "storage_health.hpp"
+#include "token_cache.hpp"
 
 namespace boost::asio::ssl {
 class context;
@@ -139,6 +140,7 @@ struct Context {
   Writer writer;
   ReaderPool readers;          // REST handlers and CSV chunks, one per query thread
   ReaderPool session_readers;  // the network threads' lookups (token checks, a gateway's welcome): never wait for REST
+  TokenCache tokens;           // every token check goes through it: answers while the database is away
   net::thread_pool query_pool;  // REST handlers and CSV export run here, never on the network threads
   Metrics metrics;
   RowRate row_rate;

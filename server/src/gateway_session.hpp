@@ -206,9 +206,13 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
     std::optional<TokenInfo> token;
     try {
       auto lease = context_.session_readers.acquire();
-      token = lease.db().findToken(hello->token);
+      token = context_.tokens.find(lease.db(), hello->token);
     } catch (const std::exception& error) {
-      log(LogLevel::error, "gateway_auth_failed", {{"reason", error.what()}});
+      log(LogLevel::error, "gateway_auth_failed", {{"gateway", hello->gateway_id}, {"reason", error.what()}});
+      // Not a bad token: the server could not check it. The gateway tries again after its backoff.
+      sendError(pj::ErrorCode::internal, "the server cannot check tokens now (its database): try again later");
+      closeWith(websocket::close_code::try_again_later);
+      return;
     }
     if (!token || token->role != Role::gateway) {
       ++context_.metrics.auth_failures;
@@ -253,6 +257,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
       // What the server already has for every device the gateway owns, so it can trim its outbox.
       auto lease = context_.session_readers.acquire();
       welcome.committed = lease.db().committedFor(gateway_id_);
+      for (const auto& device : welcome.committed) context_.hub->ledger.catchUp(device.device, device.seq);
     } catch (const std::exception& error) {
       log(LogLevel::error, "gateway_welcome_failed", {{"reason", error.what()}});
     }

@@ -13,13 +13,20 @@ std::vector<Route> healthRoutes() {
   return {
       {V::get, "/healthz", Role::viewer, true,
        [](Call& call) {
-         call.db.ping();
+         std::string unreachable;
+         try {
+           call.db.ping();
+         } catch (const std::exception& error) {
+           if (!databaseUnreachable(error)) throw;
+           unreachable = error.what();
+         }
          auto& storage = call.context.storage;
-         const bool failing = storage.failing() || storage.belowReserve();
+         const bool failing = storage.failing() || storage.belowReserve() || !unreachable.empty();
          json health{{"status", failing ? "degraded" : "ok"}, {"schema_version", kSchemaVersion}, {"time_ns", nowNs()},
                      {"storage", failing ? "failing" : "ok"}, {"disk_free_bytes", storage.freeBytes()},
                      {"disk_reserve_bytes", call.context.config.disk_reserve_bytes}};
-         if (storage.failing()) health["storage_error"] = storage.reason();
+         if (!unreachable.empty()) health["storage_error"] = "the database cannot be reached: " + unreachable;
+         else if (storage.failing()) health["storage_error"] = storage.reason();
          else if (storage.belowReserve()) health["storage_error"] = "free disk space below the reserve: new batches refused";
          return ok(health, call);
        }},

@@ -9,6 +9,13 @@ void IngestLedger::seed(const std::string& serial, uint64_t committed_seq) {
   sequences_[serial] = Sequence{committed_seq, committed_seq};
 }
 
+void IngestLedger::catchUp(const std::string& serial, uint64_t committed_seq) {
+  std::lock_guard lock(mutex_);
+  auto& state = sequences_[serial];
+  if (committed_seq <= state.committed || state.accepted != state.committed) return;
+  state.committed = state.accepted = committed_seq;
+}
+
 IngestLedger::Decision IngestLedger::admit(const std::string& serial, uint64_t seq) {
   std::lock_guard lock(mutex_);
   auto& state = sequences_[serial];

@@ -26,6 +26,10 @@ class IngestLedger {
 
   // At start: what the store already holds for the device.
   void seed(const std::string& serial, uint64_t committed_seq);
+  // What the store holds now, read when a gateway connects: another instance on the same database may have stored
+  // the device's batches since (the gateway failed over to this one). Moves the device forward only, and only when
+  // none of its batches is on its way to the writer here.
+  void catchUp(const std::string& serial, uint64_t committed_seq);
   // Decides what to do with a batch; "accept" reserves its sequence number until committed() or failed(), in the
   // device's current epoch (a failure starts a new one).
   Decision admit(const std::string& serial, uint64_t seq);

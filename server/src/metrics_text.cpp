@@ -78,6 +78,9 @@ std::string metricsText(Context& context) {
          d(m.subscribe_refused));
   metric("rams_protocol_errors_total", "counter", "Rejected WebSocket messages.", d(m.protocol_errors));
   metric("rams_auth_failures_total", "counter", "Rejected tokens.", d(m.auth_failures));
+  metric("rams_auth_from_memory_total", "counter",
+         "Tokens accepted from memory (confirmed recently by the database) while the database could not be reached.",
+         d(context.tokens.fallbacks()));
   metric("rams_device_claims_refused_total", "counter", "Gateway messages for a device another gateway owns.",
          d(m.device_claims_refused));
   metric("rams_http_requests_total", "counter", "HTTP requests.", d(m.http_requests));

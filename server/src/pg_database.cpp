@@ -160,6 +160,7 @@ void PgDatabase::applySettings() {
   session_->runner.exec("SET client_min_messages = warning");
   if (read_only_) session_->runner.exec("SET default_transaction_read_only = on");
   session_->runner.exec("SET statement_timeout = " + std::to_string(statement_timeout_ms_));
+  timeout_pending_ = false;
 }
 
 void PgDatabase::setReadOnly() {
@@ -196,16 +197,39 @@ template <class F>
 auto PgDatabase::guarded(F&& run) {
   ensureConnected();
   try {
+    if (timeout_pending_) {
+      session_->runner.exec("SET statement_timeout = " + std::to_string(statement_timeout_ms_));
+      timeout_pending_ = false;
+    }
     return run();
   } catch (const pqxx::broken_connection& error) {
-    if (!broken_) {
-      log(LogLevel::warn, "database_connection_lost",
-          {{"database", locationForLog(uri_)}, {"in_transaction", in_transaction_}, {"error", error.what()}});
-    }
-    broken_ = true;
-    last_attempt_ = {};
+    lost(error.what());
     throw;
+  } catch (const pqxx::failure& error) {
+    if (!connectionGone(error)) throw;
+    lost(error.what());
+    throw pqxx::broken_connection(error.what());
   }
+}
+
+bool PgDatabase::connectionGone(const pqxx::failure& error) const {
+  // libpqxx 6.4 reports a server that went away during a statement as an sql_error ("server closed the connection
+  // unexpectedly") without an SQLSTATE: every error the server itself sends has one. Class 08 (connection
+  // exception) and 57P01-57P03 (the server shutting down, crashed, or not yet accepting) end the session too.
+  if (const auto* sql = dynamic_cast<const pqxx::sql_error*>(&error)) {
+    const std::string& state = sql->sqlstate();
+    return state.empty() || state.starts_with("08") || state == "57P01" || state == "57P02" || state == "57P03";
+  }
+  return !session_->connection.is_open();
+}
+
+void PgDatabase::lost(const std::string& reason) {
+  if (!broken_) {
+    log(LogLevel::warn, "database_connection_lost",
+        {{"database", locationForLog(uri_)}, {"in_transaction", in_transaction_}, {"error", reason}});
+  }
+  broken_ = true;
+  last_attempt_ = {};
 }
 
 void PgDatabase::exec(std::string_view sql) {
@@ -277,8 +301,10 @@ void PgDatabase::setDeadline(std::optional<std::chrono::steady_clock::time_point
     ms = std::max<int64_t>(1, std::chrono::duration_cast<std::chrono::milliseconds>(
                                   *deadline - std::chrono::steady_clock::now()).count());
   }
+  // Sent with the next statement: a lease of a reader whose database is away still starts, and its first statement
+  // says why it cannot run.
+  if (ms != statement_timeout_ms_) timeout_pending_ = true;
   statement_timeout_ms_ = ms;
-  exec("SET statement_timeout = " + std::to_string(ms));
 }
 
 void PgDatabase::begin() {

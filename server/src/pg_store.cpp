@@ -32,6 +32,10 @@ std::unique_ptr<Store> openPostgres(const std::string& uri, Store::Mode mode) {
   return std::make_unique<PgStore>(uri, mode);
 }
 
+bool postgresConnectionLost(const std::exception& error) {
+  return dynamic_cast<const pqxx::broken_connection*>(&error) != nullptr;
+}
+
 bool postgresTimedOut(const std::exception& error) {
   const auto* sql = dynamic_cast<const pqxx::sql_error*>(&error);
   return sql != nullptr && sql->sqlstate() == "57014";  // query_canceled: statement_timeout passed

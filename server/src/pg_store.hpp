@@ -17,5 +17,6 @@ void migratePostgres(const std::string& uri);
 int64_t postgresSchemaVersion(const std::string& uri);
 std::unique_ptr<Store> openPostgres(const std::string& uri, Store::Mode mode);
 bool postgresTimedOut(const std::exception& error);
+bool postgresConnectionLost(const std::exception& error);
 
 }  // namespace rams::server

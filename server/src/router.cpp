@@ -134,6 +134,12 @@ ApiResult Api::handle(const http::request<http::string_body>& request) {
   } catch (const WriterError& error) {
     return {errorResponse(http::status::service_unavailable, "unavailable", error.what(), version, keep_alive), nullptr};
   } catch (const std::exception& error) {
+    if (databaseUnreachable(error)) {
+      // The store logs the lost connection and each attempt to open it again; a request adds nothing to that.
+      return {errorResponse(http::status::service_unavailable, "unavailable",
+                            std::string("the database cannot be reached: ") + error.what(), version, keep_alive),
+              nullptr};
+    }
     if (!queryTimedOut(error)) {
       log(LogLevel::error, "api_internal_error", {{"path", path}, {"reason", error.what()}});
       return {errorResponse(http::status::internal_server_error, "internal", "internal error; see the server log", version, keep_alive), nullptr};

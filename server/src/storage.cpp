@@ -43,6 +43,8 @@ bool queryTimedOut(const std::exception& error) {
   return postgresTimedOut(error);
 }
 
+bool databaseUnreachable(const std::exception& error) { return postgresConnectionLost(error); }
+
 limits::EffectiveLimits Store::effectiveLimits(const std::string& serial, std::optional<int64_t> test_id) {
   if (test_id) {
     if (auto own = limits(serial, test_id)) return {std::move(own), "test"};

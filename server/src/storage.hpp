@@ -112,5 +112,8 @@ void migrateStore(const std::string& location);
 std::unique_ptr<Store> openStore(const std::string& location, Store::Mode mode);
 // True when error is a statement cancelled by its Store's deadline (any backend).
 bool queryTimedOut(const std::exception& error);
+// True when error says the database server cannot be reached now (PostgreSQL: the connection is lost and could not
+// be opened again yet); the Store connects again by itself. A SQLite file is never unreachable in this sense.
+bool databaseUnreachable(const std::exception& error);
 
 }  // namespace rams::server

@@ -1,13 +1,15 @@
 """Durability on the full chain, each case ending in exact counts: a full disk at the server and at the gateway
 (a file size limit, RLIMIT_FSIZE, set on the running process: no mount, no root), true sample times after five
-kill -9s of the gateway, one device_reset event per device restart, and an outage under a small
---outbox_max_bytes. Usage: test_durability.py server-disk-full|gateway-disk-full|gateway-kill-times|resets|small-outbox
+kill -9s of the gateway, one device_reset event per device restart, an outage under a small
+--outbox_max_bytes, and the server's PostgreSQL crashing and coming back under ingest.
+Usage: test_durability.py server-disk-full|gateway-disk-full|gateway-kill-times|resets|small-outbox|postgres-restart
 """
 import asyncio
 import json
 import os
 import resource
 import signal
+import subprocess
 import sys
 
 from harness import System, check, log, main, wait_until
@@ -220,8 +222,51 @@ async def small_outbox(s):
     await stop_all(s, gateway)
 
 
+PG_CLUSTER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "server", "pg_cluster.sh")
+
+
+def pg_cluster(action, directory):
+    result = subprocess.run([PG_CLUSTER, action, directory], capture_output=True, text=True, timeout=90)
+    check(result.returncode == 0, f"pg_cluster.sh {action} failed: {result.stderr}")
+    return result.stdout.strip()
+
+
+async def postgres_restart(s):
+    # A cluster of the test's own (outside the test directory, which only root may enter; the postmaster runs as
+    # nobody), so that crashing it disturbs no other test.
+    cluster = f"/tmp/rams-pg-e2e-{os.getpid()}"
+    s.database = pg_cluster("start", cluster)
+    try:
+        serials = (SERIAL, SERIAL + "2")
+        sims, gateway = await started(s, serials=serials)
+        await asyncio.sleep(2)
+        # The postmaster dies at once, as in a crash: every connection of the server ends mid-ingest.
+        pg_cluster("halt", cluster)
+        await wait_until("/healthz to say storage: failing", 30,
+                         lambda: s.get_json("/healthz")["storage"] == "failing", interval=0.2)
+        await asyncio.sleep(3)
+        failures = server_metric(s, "rams_storage_failures_total")
+        pg_cluster("resume", cluster)
+        await wait_until("/healthz to say storage: ok again", 30,
+                         lambda: s.get_json("/healthz")["storage"] == "ok", interval=0.2)
+        await asyncio.sleep(2)
+        sent = {}
+        for serial, sim in zip(serials, sims):
+            sent[serial] = (await s.stop_sim(sim))["measurement_samples_sent"]
+        for serial in serials:
+            await s.wait_stored(serial, sent[serial], timeout=60)
+            s.check_rows_unique_and_ordered(serial, s.stored_rows(serial))
+        check(len(events(s, kind="storage_failed")) >= 1, f"no storage_failed event: {events(s)}")
+        log(f"RESULT postgres-restart sent={sum(sent.values())} stored={sum(sent.values())} duplicates=0 missing=0 "
+            f"failed_batch_writes={int(failures or 0)}")
+        await stop_all(s, gateway)
+    finally:
+        pg_cluster("stop", cluster)
+
+
 CASES = {"server-disk-full": server_disk_full, "gateway-disk-full": gateway_disk_full,
-         "gateway-kill-times": gateway_kill_times, "resets": resets, "small-outbox": small_outbox}
+         "gateway-kill-times": gateway_kill_times, "resets": resets, "small-outbox": small_outbox,
+         "postgres-restart": postgres_restart}
 
 
 async def run():

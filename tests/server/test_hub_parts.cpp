@@ -47,6 +47,25 @@ TEST(IngestLedgerTest, DuplicatesAreAckedAgainOrFollowTheirCommit) {
   EXPECT_EQ(ledger.admit("dev-1", 0).admission, Admission::already_committed);
 }
 
+// Two instances on one database: a gateway fails over to this one after the other stored more of its batches.
+TEST(IngestLedgerTest, GivenAnotherInstanceStoredMoreWhenTheGatewayConnectsThenItsNextSeqIsAcceptedNotAGap) {
+  IngestLedger ledger(100);
+  ledger.seed("dev-1", 3);
+  EXPECT_EQ(ledger.admit("dev-1", 8).admission, Admission::gap);
+  // WHEN the welcome reads seq 7 committed (by the other instance)
+  ledger.catchUp("dev-1", 7);
+  // THEN 8 follows on, 7 and before are acked again, and an older reading never moves it back
+  EXPECT_EQ(ledger.committedSeq("dev-1"), 7u);
+  EXPECT_EQ(ledger.admit("dev-1", 7).admission, Admission::already_committed);
+  EXPECT_EQ(ledger.admit("dev-1", 8).admission, Admission::accept);
+  ledger.catchUp("dev-1", 5);
+  EXPECT_EQ(ledger.committedSeq("dev-1"), 7u);
+  // A batch of its own still on its way to the writer: the ledger waits for it rather than jump over it.
+  ledger.catchUp("dev-1", 9);
+  EXPECT_EQ(ledger.committedSeq("dev-1"), 7u);
+  EXPECT_EQ(ledger.committed("dev-1", 8), 8u);
+}
+
 TEST(IngestLedgerTest, AGapIsRefusedAndReservesNothing) {
   IngestLedger ledger(100);
   ASSERT_EQ(ledger.admit("dev-1", 1).admission, Admission::accept);

@@ -4,6 +4,7 @@
 
 #include "pg_store.hpp"
 #include "store_backends.hpp"
+#include "token_cache.hpp"
 
 // LeakSanitizer's suppressions for this binary. libpqxx 6.4 (Debian 12) throws pqxx::broken_connection from a
 // statement without freeing the PGresult libpq gave it: a leak inside the library, once per lost connection
@@ -96,6 +97,37 @@ TEST(PgConnection, GivenNoServerWhenReconnectingThenAttemptsAreAtLeastTheInterva
     EXPECT_NE(std::string(error.what()).find("next attempt is at most 1 s away"), std::string::npos) << error.what();
   }
   EXPECT_LT(std::chrono::steady_clock::now() - start, PgDatabase::kReconnectInterval);
+}
+
+TEST(PgConnection, GivenTheDatabaseAwayWhenATokenIsCheckedThenOnlyOneItConfirmedBeforeIsAccepted) {
+  TempDir dir;
+  const std::string location = newStoreLocation("postgres", dir);
+  auto writer = openStore(location, Store::Mode::writer);
+  const std::string known = newToken(), revoked = newToken(), unknown = newToken();
+  writer->addToken("op", Role::operator_, known, 1);
+  const int64_t revoked_id = writer->addToken("old", Role::viewer, revoked, 1);
+  auto reader = openStore(location, Store::Mode::reader);
+  TokenCache tokens;
+  // GIVEN a token the database confirmed, and one it confirmed and then saw revoked
+  ASSERT_TRUE(tokens.find(*reader, known));
+  ASSERT_TRUE(tokens.find(*reader, revoked));
+  writer->revokeToken(revoked_id);
+  EXPECT_FALSE(tokens.find(*reader, revoked));
+  // WHEN the database cannot be reached
+  endOtherConnections(location);
+  const std::string name = textAt(location, "SELECT current_database()");
+  PgDatabase(clusterDatabase("postgres")).exec("DROP DATABASE " + name + " WITH (FORCE)");
+  // THEN the confirmed token is still accepted, from memory; the revoked and the unknown get the store's error
+  const auto remembered = tokens.find(*reader, known);
+  ASSERT_TRUE(remembered);
+  EXPECT_EQ(remembered->name, "op");
+  EXPECT_EQ(remembered->role, Role::operator_);
+  EXPECT_EQ(tokens.fallbacks(), 1u);
+  std::this_thread::sleep_for(PgDatabase::kReconnectInterval);
+  EXPECT_THROW(tokens.find(*reader, revoked), std::exception);
+  std::this_thread::sleep_for(PgDatabase::kReconnectInterval);
+  EXPECT_THROW(tokens.find(*reader, unknown), std::exception);
+  EXPECT_EQ(tokens.fallbacks(), 1u);
 }
 
 }  // namespace

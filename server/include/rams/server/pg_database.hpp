@@ -18,6 +18,7 @@
 #include "rams/proto/json/messages.hpp"
 
 namespace pqxx {
+class failure;
 class result;
 class stream_to;
 }  // namespace pqxx
@@ -109,7 +110,9 @@ class PgDatabase {
   friend class PgStatement;
   // Reconnects when the connection was lost and no transaction is open; throws when that fails or is too soon.
   void ensureConnected();
-  void applySettings();  // what a new connection needs: message level, read-only mode, statement timeout
+  void applySettings();
+  void lost(const std::string& reason);
+  bool connectionGone(const pqxx::failure& error) const;  // error means the session is over, not the statement  // the connection is gone: logged once, reconnect at the next chance  // what a new connection needs: message level, read-only mode, statement timeout
   void prepareOnConnection(PgStatement& statement);
   template <class F>
   auto guarded(F&& run);
@@ -119,6 +122,7 @@ class PgDatabase {
   int64_t connection_epoch_ = 0;  // counts connections: a statement prepared in an older one is prepared again
   bool read_only_ = false;
   int64_t statement_timeout_ms_ = 0;
+  bool timeout_pending_ = false;  // statement_timeout_ms_ not yet sent on this connection
   bool in_transaction_ = false;
   std::set<int64_t> days_, new_days_;  // partitions known to exist; made in the open transaction
   struct Session;  // the libpqxx connection and the statement runner on it
