@@ -226,7 +226,10 @@ PG_CLUSTER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "ser
 
 
 def pg_cluster(action, directory):
-    result = subprocess.run([PG_CLUSTER, action, directory], capture_output=True, text=True, timeout=90)
+    # Durable (fsync, synchronous commit): with the tests' fast settings a crash loses the last commits, batches
+    # the server has acknowledged and the gateway has let go.
+    result = subprocess.run([PG_CLUSTER, action, directory], capture_output=True, text=True, timeout=90,
+                            env={**os.environ, "PG_CLUSTER_DURABLE": "1"})
     check(result.returncode == 0, f"pg_cluster.sh {action} failed: {result.stderr}")
     return result.stdout.strip()
 
