@@ -21,7 +21,7 @@ namespace rams::ramsctl {
 namespace {
 
 constexpr const char* replay_help = R"(usage: ramsctl replay --input raw.csv --output angles.csv [--mode improved|paper|cao]
-                      [--axis VX,VY,VZ] [--zero-at SECONDS] [--smooth]
+                      [--axis VX,VY,VZ] [--zero-at SECONDS] [--smooth] [--accel-bias-walk-ug UG]
 
 Estimates the rotation angle of a hinged surface from a recorded IMU file.
 
@@ -49,6 +49,10 @@ options:
   --smooth          offline smoothing: every angle also uses the samples after it (a Rauch-Tung-Striebel pass
                     back over the live filter, the stops as anchors). Better while moving (about half the
                     dynamic error on sweeps, chirps, swings); what the device would have shown live is without it.
+  --accel-bias-walk-ug UG
+                    the accelerometer's bias random walk in µg/√s, from its datasheet (default %DEFAULT%, the
+                    ADXL355's settled floor; 0..100000). Improved mode: sigma_deg counts the drift it gives since
+                    the zero was read (walk² (t - t₀) / r²); no angle changes, only sigma_deg.
   --help            this text
 
 A JSON summary (axis, its quality figures, positions used, warnings) goes to stderr.
@@ -57,11 +61,21 @@ Exit status: 0 done, 2 bad usage or bad input (nothing written), 1 output could 
 
 constexpr OptionSpec replay_options[] = {
     {"input", true}, {"output", true}, {"mode", true}, {"axis", true}, {"zero-at", true}, {"smooth", false},
-    {"help", false}};
+    {"accel-bias-walk-ug", true}, {"help", false}};
+
+// µg/√s <-> m/s²/√s: the option's unit at the edge, SensorParams::accel_bias_walk's inside.
+constexpr double micro_g = 1e-6 * core::standard_gravity<double>;
+constexpr double max_accel_bias_walk_ug = 1e5;  // 0.1 g/√s: beyond any accelerometer, so a unit mix-up
 
 int fail(const std::string& message) {
   std::fprintf(stderr, "ramsctl replay: %s\n", message.c_str());
   return exit_bad_input;
+}
+
+std::string numberText(double value) {
+  std::string text;
+  appendNumber(text, value, 6);
+  return text;
 }
 
 double degreesOf(double radians) { return radians * 180.0 / 3.14159265358979323846; }
@@ -73,7 +87,10 @@ int runReplay(std::span<const std::string_view> arguments) {
   const Options options(arguments, replay_options);
   if (!options.ok()) return fail(options.error() + " (see ramsctl replay --help)");
   if (options.has("help")) {
-    std::fputs(replay_help, stdout);
+    std::string help(replay_help);
+    const core::SensorParams<double> defaults;
+    help.replace(help.find("%DEFAULT%"), 9, numberText(defaults.accel_bias_walk / micro_g));
+    std::fputs(help.c_str(), stdout);
     return exit_ok;
   }
   const auto input = options.value("input");
@@ -103,6 +120,16 @@ int runReplay(std::span<const std::string_view> arguments) {
     zero_at = seconds;
   }
 
+  const bool walk_given = options.value("accel-bias-walk-ug").has_value();
+  if (const auto text = options.value("accel-bias-walk-ug")) {
+    const auto value = parseNumber(*text);
+    if (!value || *value < 0 || *value > max_accel_bias_walk_ug)
+      return fail("--accel-bias-walk-ug '" + std::string(*text) +
+                  "': needs the accelerometer bias random walk in µg/√s, a number 0.." +
+                  numberText(max_accel_bias_walk_ug));
+    params.sensor.accel_bias_walk = *value * micro_g;
+  }
+
   auto read = readImuCsvFile(std::string(*input));
   if (!read) return fail(read.error());
   std::vector<Sample> samples = std::move(*read);
@@ -114,6 +141,8 @@ int runReplay(std::span<const std::string_view> arguments) {
   summary["duration_s"] = samples.back().t - samples.front().t;
   summary["sample_rate_hz"] = params.sensor.sample_rate;
   summary["mode"] = mode;
+  summary["accel_bias_walk"] = {{"ug_sqrt_s", params.sensor.accel_bias_walk / micro_g},
+                                {"source", walk_given ? "--accel-bias-walk-ug" : "default (ADXL355 floor)"}};
   nlohmann::json warnings = nlohmann::json::array();
 
   core::AxisEstimate<double> axis;

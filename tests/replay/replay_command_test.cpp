@@ -297,4 +297,50 @@ TEST_F(ReplayCommand, GivenRoughLoggerFileThenReplayFollowsTheTruthAndSaysWhatIt
   EXPECT_LT(staticRmse(recording, angles), 0.03);  // 3x the §7 target, as the clean round trip
 }
 
+// --accel-bias-walk-ug: the datasheet's accelerometer bias walk, in µg/√s. It changes sigma_deg only (its drift
+// since the zero, walk² (t - t₀) / r²), never an angle; the summary says which walk was used.
+TEST_F(ReplayCommand, GivenAccelBiasWalkThenSigmaGrowsByItsDriftSinceTheZeroAndAnglesStay) {
+  const std::string raw = path("raw.csv");
+  Outcome run = ramsctl("simulate --output " + raw + " --seed 6 --axis 0.8070,-0.5864,0.0698");
+  ASSERT_EQ(run.status, 0) << run.err;
+  run = ramsctl("replay --input " + raw + " --output " + path("default.csv"));
+  ASSERT_EQ(run.status, 0) << run.err;
+  EXPECT_NE(run.err.find("\"accel_bias_walk\":{\"source\":\"default (ADXL355 floor)\",\"ug_sqrt_s\":1.0"),
+            std::string::npos)
+      << run.err;
+  run = ramsctl("replay --input " + raw + " --output " + path("still.csv") + " --accel-bias-walk-ug 0");
+  ASSERT_EQ(run.status, 0) << run.err;
+  run = ramsctl("replay --input " + raw + " --output " + path("walking.csv") + " --accel-bias-walk-ug=100");
+  ASSERT_EQ(run.status, 0) << run.err;
+  EXPECT_NE(run.err.find("\"accel_bias_walk\":{\"source\":\"--accel-bias-walk-ug\",\"ug_sqrt_s\":100.0"),
+            std::string::npos)
+      << run.err;
+  const Table still = readTable(path("still.csv")), walking = readTable(path("walking.csv")),
+              nominal = readTable(path("default.csv"));
+  ASSERT_EQ(still.rows.size(), walking.rows.size());
+  const int angle = still.column("angle_deg"), sigma = still.column("sigma_deg");
+  for (std::size_t k = 0; k < still.rows.size(); ++k) ASSERT_EQ(still.rows[k][angle], walking.rows[k][angle]) << k;
+  // At the last row: 100 µg/√s over (t - t₀), the zero read at the first stop (t₀ within the first 3 s), on a
+  // horizontal hinge (r = g): (1e-4 rad)² per second more variance than with no walk.
+  const std::vector<double>& last_still = still.rows.back();
+  const std::vector<double>& last_walking = walking.rows.back();
+  const double t = last_still[0];
+  const double radians = 3.14159265358979323846 / 180;
+  const double added = (std::pow(last_walking[sigma] * radians, 2) - std::pow(last_still[sigma] * radians, 2)) / 1e-8;
+  EXPECT_GT(added, t - 3);
+  EXPECT_LT(added, t * 1.01);
+  // The default (1 µg/√s) lies between, 10⁴ times closer to no walk in variance.
+  EXPECT_GE(nominal.rows.back()[sigma], last_still[sigma]);
+  EXPECT_LT(nominal.rows.back()[sigma], last_walking[sigma] / 5);
+
+  for (const std::string bad : {"-1", "lots", "1e9", "inf"}) {
+    run = ramsctl("replay --input " + raw + " --output " + path("bad.csv") + " --accel-bias-walk-ug " + bad);
+    EXPECT_EQ(run.status, 2) << bad;
+    EXPECT_NE(run.err.find("--accel-bias-walk-ug '" + bad + "': needs the accelerometer bias random walk in µg/√s"),
+              std::string::npos)
+        << run.err;
+  }
+  EXPECT_FALSE(fs::exists(path("bad.csv")));
+}
+
 }  // namespace
