@@ -19,16 +19,23 @@ struct Trace {
   double dynamic_rmse_deg = 0;
   double static_max_deg = 0;
   uint16_t status_seen = 0;
+  // Samples of a move's first second where the detector still says stationary (the onset it sees late; not the
+  // arriving tail, which carries the move's own error): how many, how many with |error| <= 2 sigma, and their
+  // mean error² / sigma².
+  std::size_t onset_samples = 0, onset_covered = 0;
+  double onset_nees = 0;
+  std::size_t still_onset_refusals = 0;  // onset_rate refusals while the surface is truly still (false alarms)
 };
 
 // Slow-onset moves (180° at 40 °/s peak: a min-jerk move from rest stays under the detector's rate threshold for
-// ~0.3 s) with a 0.15 m lever arm, the true axis given, zero at the first stop.
-Trace runOnset(const AngleEngineParams<double>& params, uint64_t seed) {
+// ~0.3 s) with a 0.15 m lever arm, the true axis given, zero at the first stop. errors: ADXL355/BMI088 by default.
+Trace runOnset(const AngleEngineParams<double>& params, uint64_t seed,
+               const sim::SensorErrorModel& errors = sim::SensorErrorModel::adxl355Bmi088()) {
   sim::Mounting mounting = sim::Mounting::table4(1);
   mounting.lever_arm = {0, 0, 0.15};
   sim::MotionProfile profile;
   for (double angle : {0.0, 180.0, 0.0, -90.0, 90.0}) profile.add({angle * deg, 2.0, 40 * deg, false});
-  sim::ImuSimulator<double> simulator(mounting, sim::SensorErrorModel::adxl355Bmi088(), profile, seed);
+  sim::ImuSimulator<double> simulator(mounting, errors, profile, seed);
   AngleEngine<double> engine(params);
   AxisEstimate<double> axis;
   axis.v = simulator.axisTrue();
@@ -36,14 +43,22 @@ Trace runOnset(const AngleEngineParams<double>& params, uint64_t seed) {
   Trace trace;
   double square = 0;
   std::size_t moving = 0;
-  double hold = 0;
+  double hold = 0, moved = 0;
   sim::SimSample<double> sample;
   while (simulator.next(sample)) {
     const AngleOutput<double> out = engine.update(sample.imu);
     trace.status_seen |= out.status;
     hold = sample.stationary_true ? hold + 1e-3 : 0;
+    moved = sample.stationary_true ? 0 : moved + 1e-3;
     if (!(out.status & zero_set) || (out.status & awaiting_stop)) continue;
     const double error = wrapAngle(out.theta - sample.theta_true) / deg;
+    if (!sample.stationary_true && out.stationary && moved < 1.0) {
+      const double sigma = out.sigma / deg;
+      ++trace.onset_samples;
+      trace.onset_covered += std::abs(error) <= 2 * sigma;
+      trace.onset_nees += error * error / (sigma * sigma);
+    }
+    if (sample.stationary_true && out.refusal == UpdateRefusal::onset_rate) ++trace.still_onset_refusals;
     if (!sample.stationary_true) {
       square += error * error;
       ++moving;
@@ -52,6 +67,7 @@ Trace runOnset(const AngleEngineParams<double>& params, uint64_t seed) {
     }
   }
   trace.dynamic_rmse_deg = std::sqrt(square / static_cast<double>(std::max<std::size_t>(moving, 1)));
+  if (trace.onset_samples > 0) trace.onset_nees /= static_cast<double>(trace.onset_samples);
   return trace;
 }
 
@@ -60,6 +76,7 @@ TEST(MotionOnset, GivenSlowOnsetMovesThenRollbackKeepsTheBiasAndAngleOfTheStop) 
   // what the onset did once the move is under way.
   AngleEngineParams<double> with;
   with.improved.moving_accel_update = false;
+  with.improved.onset_rate_sigmas = 0;  // nor the onset-rate test, which rolls back before the detector does
   AngleEngineParams<double> without = with;
   without.improved.onset_lag = 0;
   for (uint64_t seed = 1; seed <= 3; ++seed) {
@@ -71,6 +88,33 @@ TEST(MotionOnset, GivenSlowOnsetMovesThenRollbackKeepsTheBiasAndAngleOfTheStop) 
     EXPECT_LT(a.dynamic_rmse_deg, 0.6 * b.dynamic_rmse_deg) << seed;
     EXPECT_LT(a.dynamic_rmse_deg, 0.06) << seed;
     EXPECT_LT(a.static_max_deg, 0.04) << seed;
+  }
+}
+
+// The rollback mends the filter only once the detector ends the stop, after the live output has gone out. The
+// onset-rate test (ImprovedParams::onset_rate_sigmas) sees the rate along the axis leave its noise sooner: the
+// live angle while the detector is late must then be honest (the onset's α r kept out of it), against the engine
+// without the test, and a still surface must never trip it.
+// The accelerometer without its residual bias: the given axis carries no circle centre, so a bias would be an
+// error at every stop that sigma does not claim to hold (calibration does that; here only the onset is looked at).
+TEST(MotionOnset, GivenSlowOnsetMovesThenTheLiveAngleIsHonestBeforeTheDetectorSeesTheMove) {
+  AngleEngineParams<double> with;
+  AngleEngineParams<double> without = with;
+  without.improved.onset_rate_sigmas = 0;
+  sim::SensorErrorModel errors = sim::SensorErrorModel::adxl355Bmi088();
+  errors.accel.bias = 0;
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    const Trace a = runOnset(with, seed, errors);
+    const Trace b = runOnset(without, seed, errors);
+    ASSERT_GT(a.onset_samples, 200u) << seed;  // the detector is late at every onset (~0.3 s of 180° moves)
+    const double covered_with = static_cast<double>(a.onset_covered) / static_cast<double>(a.onset_samples);
+    const double covered_without = static_cast<double>(b.onset_covered) / static_cast<double>(b.onset_samples);
+    EXPECT_GT(covered_with, covered_without + 0.1) << seed;
+    EXPECT_LT(a.onset_nees, 0.3 * b.onset_nees) << seed;
+    EXPECT_TRUE(a.status_seen & onset_rolled_back) << seed;
+    EXPECT_EQ(a.still_onset_refusals, 0u) << seed;
+    EXPECT_LT(a.static_max_deg, 0.04) << seed;
+    EXPECT_LE(a.dynamic_rmse_deg, b.dynamic_rmse_deg * 1.05) << seed;
   }
 }
 

@@ -56,6 +56,15 @@ template <class S> struct ImprovedParams {
   S onset_lag = S(0.4);           // s, at the end of a stop its updates of this long are undone (onset_rollback.hpp;
                                   //   the detector sees a slow min-jerk onset up to ~0.3 s late); 0 = off (0.4)
   S snapshot_interval = S(0.025); // s, filter snapshots for the rollback this often while stationary (0.025)
+  // sigmas; at a stop, the detector's window mean of the rate along the axis, less the filter's bias, beyond this
+  // many of its sigmas is a slow onset (or the arriving move's tail) the detector's rate threshold does not see
+  // yet: its tangential acceleration α r is in the accelerometer. The stop's last onset_lag of updates is undone
+  // at once (as at the stop's end) and its accelerometer updates are refused while it lasts; 0 = off (5)
+  S onset_rate_sigmas = S(5);
+  S onset_rate_lag = S(0.15);     // s, what the rollback undoes when that test fires. It fires ~0.19 s into the
+                                  //   slowest onset of the bench (180° at 40 °/s peak): α r grows linearly from the
+                                  //   onset, its pull on θ with the time squared, so the last 0.15 s hold ~95 % of
+                                  //   it, and the stop's good updates before them stay (0.15)
   S innovation_gate = S(4);       // sigmas; a stationary update whose innovation is beyond this is refused (4)
   S reanchor_after = S(0.25);     // s, accelerometer updates refused this long at one stop: sigma was wrong, the
                                   //   angle is taken from the accelerometer again (step_detected shows it) (0.25)
@@ -145,6 +154,7 @@ template <class S> struct AngleEngineState {
   // Onset rollback and innovation gating (improved mode).
   OnsetRollback<S> rollback{};    // cleared whenever the filter is reset or re-referenced
   S refused_time{};                // s, accelerometer updates refused in a row at this stop
+  bool onset_suspected = false;    // the rate along the axis is beyond its noise at this stop (onsetSuspected)
   bool start_at_next = false;      // startAtNextSample()
   bool started_here = false;       // the filter started at this sample (startHere)
   // Accelerometer-only baseline unwrapping.
@@ -875,6 +885,16 @@ template <class S> class AngleEngine {
     const Vector3<S>& v = st.axis.v;
     const Vector3<S> rate =
         improved() && ip.trapezoidal_rate ? Vector3<S>(S(0.5) * (sample.gyro + previous_gyro)) : sample.gyro;
+    // A slow onset inside the detector's stop: undo the stop's last updates now, not when the detector sees it.
+    const bool onset = improved() && stationary && onsetSuspected();
+    S rolled{};
+    if (onset && !st.onset_suspected && ip.onset_lag > S(0) &&
+        st.rollback.rollBack(st.ekf, v, sample.t, ip.onset_rate_lag, rateNoiseDensity(), biasWalk(), rolled,
+                             st.trace.rolled_back_from)) {
+      status |= onset_rolled_back;
+      st.trace.rolled_back = true;
+    }
+    st.onset_suspected = onset;
     const bool predicted = !st.started_here;
     if (predicted) st.ekf.predict(rate, v, step, rateNoiseDensity(), biasWalk());
     if (predicted && leverModel()) st.ekf.walkLever(ip.lever_walk, step);
@@ -962,7 +982,11 @@ template <class S> class AngleEngine {
       const S radial = r - perpendicularPart<S>(reference, v).norm();
       const S axial = v.dot(reading - reference);
       const S gate = std::max(ip.model_gate, S(6) * std::sqrt(accel_variance));
-      if (r > S(1e-3) && radial * radial + axial * axial < gate * gate) {
+      if (st.onset_suspected) {
+        // A zero-rate refusal of this sample (bias_prior: a slow turn) says the same more precisely: it stays.
+        status |= accel_refused;
+        if (out.refusal == UpdateRefusal::none) out.refusal = UpdateRefusal::onset_rate;
+      } else if (r > S(1e-3) && radial * radial + axial * axial < gate * gate) {
         const S innovation = wrapAngle(angleAbout<S>(v, reference, reading) - st.ekf.theta());
         const S variance = accel_variance / (r * r);
         const S s = st.ekf.covariance()(0, 0) + variance;
@@ -988,6 +1012,25 @@ template <class S> class AngleEngine {
     out.theta_unwrapped = st.ekf.thetaUnwrapped();
     out.sigma = std::sqrt(st.ekf.thetaSigma() * st.ekf.thetaSigma() + modelAngleVariance(out.theta));
     out.bias_along_axis = v.dot(st.ekf.bias());
+  }
+
+  // The detector's window mean of the rate along v, less the filter's bias, against its noise (the measured
+  // per-sample gyro noise over the window's samples, plus the bias's variance along v): beyond onset_rate_sigmas
+  // the surface turns, however slowly. The detector's own threshold (RobustZvdParams::rate_threshold, on the norm,
+  // with its own bias) is many times that noise, so a minimum-jerk onset passes it only ~0.3 s in, while α r
+  // already bends the accelerometer's angle by several sigma.
+  bool onsetSuspected() const {
+    const AngleEngineState<S>& st = state_;
+    const S k = params_.improved.onset_rate_sigmas;
+    if (!(k > S(0)) || !st.robust_zvd.windowFull()) return false;
+    const Vector3<S>& v = st.axis.v;
+    const SensorParams<S>& sensor = params_.sensor;
+    const S rate = v.dot(st.robust_zvd.windowRate() - st.ekf.bias());
+    const S sample_variance =
+        st.gyro_noise_ratio * sensor.gyro_noise_density * sensor.gyro_noise_density * S(0.5) * sensor.sample_rate;
+    const S variance = sample_variance / S(st.robust_zvd.windowLength()) +
+                       v.dot(st.ekf.covariance().template block<3, 3>(1, 1) * v);
+    return rate * rate > k * k * variance;
   }
 
   // Consecutive differences at a stop hold twice the per-sample noise variance (the signal is constant): their

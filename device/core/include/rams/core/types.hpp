@@ -50,8 +50,9 @@ enum AngleStatus : uint16_t {
                                  //   this sample's; moving, the delayed one of lever_model.hpp. theta is carried
                                  //   by the gyroscope
   zero_rate_refused = 1u << 14,  // stationary, but the zero-rate (gyro bias) update was refused (refusal says why)
-  onset_rolled_back = 1u << 15,  // a stop ended: the updates of its last moments were undone (the move had begun
-                                 //   before the detector saw it), theta may change by more than 5 sigma here
+  onset_rolled_back = 1u << 15,  // a stop ended, or a slow onset showed in its rate (UpdateRefusal::onset_rate):
+                                 //   the updates of its last moments were undone (the move had begun before the
+                                 //   detector saw it), theta may change by more than 5 sigma here
 };
 
 // Why an update was refused in this sample (AngleOutput::refusal); accel_refused / zero_rate_refused say which.
@@ -64,6 +65,8 @@ enum class UpdateRefusal : uint8_t {
   lever_model_misfit,  // moving: the reading is not gravity plus the hinge's lever-arm terms (chi-square gate):
                        //   an impact, flutter or vibration beyond the estimated noise, or a surface not on a hinge
   saturated_window,    // moving: a gyro channel saturated in the window the rate's slope is taken over
+  onset_rate,          // stationary by the detector, but the rate along the axis is beyond its noise: a slow onset
+                       //   (or arrival), whose tangential acceleration is in the accelerometer
 };
 
 inline const char* describe(UpdateRefusal refusal) {
@@ -79,6 +82,8 @@ inline const char* describe(UpdateRefusal refusal) {
     case UpdateRefusal::lever_model_misfit:
       return "accelerometer while moving is not gravity plus the hinge's lever-arm terms (impact, flutter or vibration)";
     case UpdateRefusal::saturated_window: return "gyro saturated while moving: the rate's slope is unknown";
+    case UpdateRefusal::onset_rate:
+      return "rate along the axis beyond its noise at a stop: a slow onset, its lever-arm acceleration in the reading";
   }
   return "?";
 }

@@ -148,6 +148,10 @@ template <class S> class RobustZeroVelocityDetector {
   }
   bool biasLearned() const { return bias_weight_ >= params_.bias_learn_duration; }
   const Vector3<S>& gyroBias() const { return bias_; }
+  // rad/s, mean gyro reading over the window (valid once windowFull()), and the window's length in samples.
+  Vector3<S> windowRate() const { return gyro_.mean(); }
+  bool windowFull() const { return gyro_.full(); }
+  int windowLength() const { return gyro_.length(); }
 
  private:
   // Time-weighted average of the window mean, forgetting with bias_time_constant (tracks slow bias drift).
