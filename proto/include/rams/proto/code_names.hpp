@@ -142,12 +142,14 @@ inline constexpr BitEntry kMeasurementStatusBits[] = {
      "the reading moved by more than 5 sigma within one sample while stationary"},
     {measurement_status::proposal_pending, "proposal_pending", "a calibration result waits for accept or discard"},
     {measurement_status::accel_refused, "accel_refused",
-     "an accelerometer update was refused (stationary: off the gravity circle or beyond the innovation gate; "
+     "an accelerometer update was refused (stationary: off the gravity circle, beyond the innovation gate or a slow "
+     "onset in the rate; "
      "moving: the hinge's lever-arm model did not fit, or the window saturated): the gyroscope carries the angle"},
     {measurement_status::zero_rate_refused, "zero_rate_refused",
      "stationary, but the gyro bias update was refused (the stop's rate is beyond the gyro's bias or the gate)"},
     {measurement_status::onset_rolled_back, "onset_rolled_back",
-     "a stop ended and its last updates were undone because the move had begun earlier: the angle may step"},
+     "a stop ended (or its rate showed a slow onset) and its last updates were undone because the move had begun "
+     "earlier: the angle may step"},
 };
 static_assert(std::size(kMeasurementStatusBits) == measurement_status::kCount, "one entry per status bit");
 

@@ -457,14 +457,8 @@ template <class S> class AngleEngine {
     const Vector3<S> bias = helperBias();
     if (!stationary && st.was_stationary) {
       // The stop has ended: undo its last updates (onset_rollback.hpp) before the stop is used (closeSegment).
-      S rolled{};
-      if (improved() && st.ekf_running && params_.improved.onset_lag > S(0) &&
-          st.rollback.rollBack(st.ekf, st.axis.v, sample.t, params_.improved.onset_lag,
-                               rateNoiseDensity(), biasWalk(),
-                               rolled, st.trace.rolled_back_from)) {
-        status |= onset_rolled_back;
-        st.trace.rolled_back = true;
-      }
+      if (improved() && st.ekf_running && params_.improved.onset_lag > S(0))
+        rollBackStop(sample.t, params_.improved.onset_lag, status);
       closeSegment();  // before this sample: the stop ended one sample ago
     }
     if (stationary && st.was_stationary && !(status & gap) && improved())
@@ -887,13 +881,7 @@ template <class S> class AngleEngine {
         improved() && ip.trapezoidal_rate ? Vector3<S>(S(0.5) * (sample.gyro + previous_gyro)) : sample.gyro;
     // A slow onset inside the detector's stop: undo the stop's last updates now, not when the detector sees it.
     const bool onset = improved() && stationary && onsetSuspected();
-    S rolled{};
-    if (onset && !st.onset_suspected && ip.onset_lag > S(0) &&
-        st.rollback.rollBack(st.ekf, v, sample.t, ip.onset_rate_lag, rateNoiseDensity(), biasWalk(), rolled,
-                             st.trace.rolled_back_from)) {
-      status |= onset_rolled_back;
-      st.trace.rolled_back = true;
-    }
+    if (onset && !st.onset_suspected && ip.onset_lag > S(0)) rollBackStop(sample.t, ip.onset_rate_lag, status);
     st.onset_suspected = onset;
     const bool predicted = !st.started_here;
     if (predicted) st.ekf.predict(rate, v, step, rateNoiseDensity(), biasWalk());
@@ -1012,6 +1000,17 @@ template <class S> class AngleEngine {
     out.theta_unwrapped = st.ekf.thetaUnwrapped();
     out.sigma = std::sqrt(st.ekf.thetaSigma() * st.ekf.thetaSigma() + modelAngleVariance(out.theta));
     out.bias_along_axis = v.dot(st.ekf.bias());
+  }
+
+  // Undoes the stop's updates of its last `lag` seconds (onset_rollback.hpp), the rate integral kept.
+  void rollBackStop(S t, S lag, uint16_t& status) {
+    AngleEngineState<S>& st = state_;
+    S rolled{};
+    if (st.rollback.rollBack(st.ekf, st.axis.v, t, lag, rateNoiseDensity(), biasWalk(), rolled,
+                             st.trace.rolled_back_from)) {
+      status |= onset_rolled_back;
+      st.trace.rolled_back = true;
+    }
   }
 
   // The detector's window mean of the rate along v, less the filter's bias, against its noise (the measured

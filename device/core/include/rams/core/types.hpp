@@ -83,7 +83,7 @@ inline const char* describe(UpdateRefusal refusal) {
       return "accelerometer while moving is not gravity plus the hinge's lever-arm terms (impact, flutter or vibration)";
     case UpdateRefusal::saturated_window: return "gyro saturated while moving: the rate's slope is unknown";
     case UpdateRefusal::onset_rate:
-      return "rate along the axis beyond its noise at a stop: a slow onset, its lever-arm acceleration in the reading";
+      return "rate beyond its noise at a stop: a slow onset (lever-arm acceleration)";
   }
   return "?";
 }
