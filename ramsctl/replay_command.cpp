@@ -278,7 +278,8 @@ int runReplay(std::span<const std::string_view> arguments) {
   if (refused_accel > 0 || refused_rate > 0 || rolled_back > 0)
     warnings.push_back("updates refused: " + std::to_string(refused_accel) + " accelerometer, " +
                        std::to_string(refused_rate) + " zero-rate; " + std::to_string(rolled_back) +
-                       " stop ends rolled back (status bits accel_refused, zero_rate_refused, onset_rolled_back)");
+                       " rollbacks at stop ends or slow onsets (status bits accel_refused, zero_rate_refused, "
+                       "onset_rolled_back)");
   summary["output"] = output.path();
   summary["stationary_samples"] = stationary;
   summary["rejected_samples"] = rejected;
