@@ -19,6 +19,15 @@ target_compile_definitions(rams_server_tests PRIVATE RAMS_SERVER_OPENAPI="${PROJ
 target_compile_definitions(rams_server_tests PRIVATE RAMS_SERVER_BINARY="$<TARGET_FILE:rams-server>")
 add_dependencies(rams_server_tests rams-server)
 
+# A 3-node nats-server cluster with JetStream on loopback (nats_cluster.sh) for the multi-instance tests: ctest
+# starts it once before the first test that requires the fixture and stops it after the last, failed or not; a
+# test run alone starts its own. The client URLs are in ${RAMS_NATS_TEST_CLUSTER}/urls.
+set(RAMS_NATS_TEST_CLUSTER ${CMAKE_BINARY_DIR}/nats-test-cluster CACHE INTERNAL "")
+add_test(NAME server.nats_cluster_start COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nats_cluster.sh start ${RAMS_NATS_TEST_CLUSTER})
+add_test(NAME server.nats_cluster_stop COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nats_cluster.sh stop ${RAMS_NATS_TEST_CLUSTER})
+set_tests_properties(server.nats_cluster_start PROPERTIES FIXTURES_SETUP nats_cluster LABELS server TIMEOUT 60)
+set_tests_properties(server.nats_cluster_stop PROPERTIES FIXTURES_CLEANUP nats_cluster LABELS server TIMEOUT 30)
+
 # rams-server --device against rams-device-sim on a pty (python3, the e2e harness; no compile time).
 find_program(RAMS_SERVER_TEST_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(RAMS_SERVER_TEST_PYTHON)
