@@ -42,6 +42,8 @@ find_package(ZLIB REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(BROTLIENC REQUIRED IMPORTED_TARGET libbrotlienc)
 pkg_check_modules(BROTLIDEC REQUIRED IMPORTED_TARGET libbrotlidec)
+# The NATS C client (libnats-dev): rams-server --nats, live data and presence between instances.
+pkg_check_modules(NATS REQUIRED IMPORTED_TARGET libnats)
 find_package(OpenSSL REQUIRED)
 find_package(benchmark REQUIRED)
 

@@ -44,12 +44,15 @@ add_library(rams_server_lib
   src/live_session_plain.cpp
   src/live_session_tls.cpp
   src/server.cpp
+  # --nats: live data and presence between instances (libnats, a required Debian package: libnats-dev).
+  src/nats_bus.cpp
+  src/cluster_link.cpp
 )
 target_include_directories(rams_server_lib PUBLIC include PRIVATE src)
 # The default --web-root falls back to web/dist of this checkout (see defaultWebRoot()).
 set_source_files_properties(src/config.cpp PROPERTIES COMPILE_DEFINITIONS RAMS_SERVER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(rams_server_lib PUBLIC
-  rams::proto_json rams::host rams::core SQLite::SQLite3 ZLIB::ZLIB PkgConfig::BROTLIENC rams_asio nlohmann_json::nlohmann_json)
+  rams::proto_json rams::host rams::core SQLite::SQLite3 ZLIB::ZLIB PkgConfig::BROTLIENC rams_asio nlohmann_json::nlohmann_json PkgConfig::NATS)
 rams_project_target(rams_server_lib)
 
 # --device: the gateway loop of host/ (device link, decoding, outbox) in the server process (local_devices.hpp).

@@ -135,6 +135,14 @@ void describe(host::OptionTable& table, ServerConfig& c) {
       .boolean("allow-anonymous-view", "[BOOL]", &c.anonymous_viewer,
           "read-only access (REST GETs, /ws/live) without a token; never /metrics (default false; the old "
           "key anonymous-viewer is read too)", true)
+      .itemList("nats", "URLS", &c.nats_urls,
+          "NATS nodes shared with other rams-server instances (nats://host:port, comma-separated or repeated; "
+          "config: a list): live data and device presence of every instance reach the browsers of each; "
+          "default: none, a single server",
+          [](const std::string& url) -> host::Result<void> {
+            if (url.rfind("nats://", 0) == 0 || url.rfind("tls://", 0) == 0) return {};
+            return host::Error{"'" + url + "' is not a NATS URL (nats://host:port or tls://host:port)"};
+          })
       .list("allowed-origin", "ORIGIN", &c.allowed_origins,
           "a browser origin (https://host[:port]) besides the server's own that may open /ws/live; "
           "repeatable (config: a list)")

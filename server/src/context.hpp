@@ -24,6 +24,7 @@ namespace rams::server {
 namespace net = boost::asio;
 
 class Hub;
+class ClusterLink;
 
 // Read-only SQLite connections for queries, one per concurrent reader; a Lease hands one out exclusively, for
 // one request (or one chunk of a CSV export), never for as long as a client takes to read.
@@ -145,6 +146,7 @@ struct Context {
   StorageHealth storage{config.data_dir};
   Admission admission{config};
   std::unique_ptr<Hub> hub;
+  std::unique_ptr<ClusterLink> cluster;  // with --nats only: live data and presence of the other instances
   std::atomic<bool> stopping{false};
 
   explicit Context(ServerConfig c);

@@ -49,7 +49,7 @@ void DeviceRegistry::gatewayDisconnected(const std::string& gateway_id, const We
     }
     for (const auto& serial : lost) device_gateway_.erase(serial);
   }
-  for (const auto& serial : lost) push(serial);
+  for (const auto& serial : lost) push(serial, Announce::lost);
 }
 
 std::vector<std::shared_ptr<WebSocketPeer>> DeviceRegistry::gateways() {
@@ -160,13 +160,70 @@ void DeviceRegistry::sampleSeen(const std::string& serial, int64_t t_ns, double 
   live.update.last_seen_ns = std::max(live.update.last_seen_ns, t_ns);
 }
 
-void DeviceRegistry::push(const std::string& serial) {
+void DeviceRegistry::push(const std::string& serial, Announce announce) {
   pj::DeviceUpdate update;
+  bool held = false;
   {
     std::lock_guard lock(mutex_);
     update = device(serial).update;
+    held = device_gateway_.contains(serial);
   }
   live_.publish(serial, update, false);
+  const bool tell = announce == Announce::lost || (announce == Announce::if_held && held);
+  if (tell && held_observer_) held_observer_(update);
+}
+
+std::vector<pj::DeviceUpdate> DeviceRegistry::heldUpdates() {
+  std::lock_guard lock(mutex_);
+  std::vector<pj::DeviceUpdate> out;
+  for (const auto& [serial, gateway] : device_gateway_) out.push_back(device(serial).update);
+  return out;
+}
+
+void DeviceRegistry::remoteUpdate(const pj::DeviceUpdate& update, const std::string& instance,
+                                  std::chrono::steady_clock::time_point expires) {
+  {
+    std::lock_guard lock(mutex_);
+    if (device_gateway_.contains(update.device)) return;  // one of our gateways holds it: ours is the news
+    const auto remote = remote_.find(update.device);
+    if (update.link == pj::LinkState::down) {
+      // Only the instance that held it may take it down (another may have it by now).
+      if (remote == remote_.end() || remote->second.instance != instance) return;
+      remote_.erase(remote);
+    } else {
+      remote_[update.device] = {instance, expires};
+    }
+    auto& live = device(update.device);
+    pj::DeviceUpdate next = update;
+    next.last_seen_ns = std::max(next.last_seen_ns, live.update.last_seen_ns);
+    if (next == live.update) return;  // a refresh: the browsers have it
+    live.update = std::move(next);
+  }
+  push(update.device, Announce::never);
+}
+
+size_t DeviceRegistry::expireRemote(std::chrono::steady_clock::time_point now) {
+  std::vector<std::string> expired;
+  {
+    std::lock_guard lock(mutex_);
+    for (auto it = remote_.begin(); it != remote_.end();) {
+      if (it->second.expires > now) {
+        ++it;
+        continue;
+      }
+      if (device_gateway_.contains(it->first)) {  // came over to one of our gateways meanwhile
+        it = remote_.erase(it);
+        continue;
+      }
+      auto& live = device(it->first);
+      live.update.link = pj::LinkState::down;
+      live.update.gateway_id.clear();
+      expired.push_back(it->first);
+      it = remote_.erase(it);
+    }
+  }
+  for (const auto& serial : expired) push(serial, Announce::never);
+  return expired.size();
 }
 
 LiveStatus DeviceRegistry::liveStatus(const std::string& serial) {
@@ -176,7 +233,7 @@ LiveStatus DeviceRegistry::liveStatus(const std::string& serial) {
   if (it == devices_.end()) return out;
   const auto& live = it->second;
   out.known = true;
-  out.connected = device_gateway_.count(serial) != 0;
+  out.connected = device_gateway_.count(serial) != 0 || remote_.count(serial) != 0;
   out.link = out.connected ? live.update.link : pj::LinkState::down;
   out.gateway_id = live.update.gateway_id;
   out.last_seen_ns = live.update.last_seen_ns;

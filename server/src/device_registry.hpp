@@ -3,6 +3,8 @@
 // device_update through the live fan-out.
 #pragma once
 #include <array>
+#include <chrono>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -60,6 +62,18 @@ class DeviceRegistry {
   // The current device_update of each device named ("*": every device known), for a fresh subscriber.
   std::vector<pj::DeviceUpdate> snapshot(const std::vector<std::string>& devices);
 
+  // ---- other instances (cluster_link.hpp) ----
+  // Called, outside the lock, with the new status of a device this instance's gateways hold, or have just lost:
+  // what other instances show of it. Set once, before any gateway connects.
+  void onHeldChange(std::function<void(const pj::DeviceUpdate&)> observer) { held_observer_ = std::move(observer); }
+  // The status of every device a gateway of this instance holds now.
+  std::vector<pj::DeviceUpdate> heldUpdates();
+  // Another instance's gateway holds the device (link up), until expires unless refreshed, or no longer does
+  // (link down). A device one of this instance's gateways holds keeps its local status.
+  void remoteUpdate(const pj::DeviceUpdate& update, const std::string& instance, std::chrono::steady_clock::time_point expires);
+  // Devices held elsewhere whose presence was not refreshed in time go down; returns how many.
+  size_t expireRemote(std::chrono::steady_clock::time_point now);
+
  private:
   struct Device {
     pj::DeviceUpdate update;
@@ -71,7 +85,10 @@ class DeviceRegistry {
   };
 
   Device& device(const std::string& serial);  // mutex_ held
-  void push(const std::string& serial);       // mutex_ must NOT be held
+  // Sends the device's update to its browsers and, when the device is held here (or lost: just released by a
+  // gateway of this instance), to the held-change observer. mutex_ must NOT be held.
+  enum class Announce { if_held, lost, never };
+  void push(const std::string& serial, Announce announce = Announce::if_held);
 
   LiveFanout& live_;
   std::mutex mutex_;
@@ -79,6 +96,12 @@ class DeviceRegistry {
   std::map<std::string, std::string> device_gateway_;
   std::map<std::string, std::string> device_owner_;  // serial -> owning gateway id (devices.gateway_id at start)
   std::map<std::string, Device> devices_;
+  struct Remote {
+    std::string instance;
+    std::chrono::steady_clock::time_point expires;
+  };
+  std::map<std::string, Remote> remote_;  // devices another instance's gateways hold (serial -> that instance)
+  std::function<void(const pj::DeviceUpdate&)> held_observer_;
 };
 
 }  // namespace rams::server

@@ -1,5 +1,7 @@
 #include "hub.hpp"
 
+#include "cluster_link.hpp"
+
 #include "rams/proto/json/codec.hpp"
 #include "rams/server/store.hpp"
 
@@ -9,7 +11,8 @@ Hub::Hub(Context& context)
     : live(context.io, context.config, context.metrics),
       devices(live),
       ledger(context.config.max_seq_ahead),
-      commands(context, devices, live) {
+      commands(context, devices, live),
+      context_(context) {
   auto lease = context.readers.acquire();
   for (const auto& device : store::listDevices(lease.db())) {
     ledger.seed(device.serial, device.last_batch_seq > 0 ? static_cast<uint64_t>(device.last_batch_seq) : 0);
@@ -27,6 +30,11 @@ std::string Hub::subscribe(const WebSocketPeer* peer, const std::vector<std::str
 }
 
 void Hub::batchAccepted(const pj::MeasurementBatch& batch) {
+  showBatch(batch);
+  if (context_.cluster) context_.cluster->batchCommitted(batch);
+}
+
+void Hub::showBatch(const pj::MeasurementBatch& batch) {
   const auto& in = batch.samples;
   if (in.size() == 0) return;
   const size_t last = in.size() - 1;

@@ -28,11 +28,16 @@ class Hub {
   // A browser subscribes (LiveFanout::subscribe); once applied, it gets the current status of every device it
   // named first, so a fresh page does not wait for a change. Returns why it was refused, or "".
   std::string subscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices, double max_rate_hz = 0);
-  // A batch the ledger accepted: its newest sample becomes the device's live status, its decimated samples go to
-  // the browsers at the next live tick.
+  // A batch the ledger accepted: shown (showBatch) and, with --nats, published to the other instances.
   void batchAccepted(const pj::MeasurementBatch& batch);
+  // Its newest sample becomes the device's live status, its decimated samples go to the browsers at the next live
+  // tick. Also for a batch another instance committed (cluster_link.hpp).
+  void showBatch(const pj::MeasurementBatch& batch);
   // Closes every gateway and browser connection and stops the timers.
   void closeAll();
+
+ private:
+  Context& context_;
 };
 
 }  // namespace rams::server

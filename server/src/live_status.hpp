@@ -9,7 +9,7 @@
 namespace rams::server {
 
 struct LiveStatus {
-  bool connected = false;  // a connected gateway holds the device
+  bool connected = false;  // a connected gateway holds the device (of this instance, or of another: cluster_link.hpp)
   proto::json::LinkState link = proto::json::LinkState::down;  // down unless connected
   bool known = false;      // the server has seen the device since it started (else only link and connected apply)
   std::string gateway_id;

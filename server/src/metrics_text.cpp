@@ -2,6 +2,7 @@
 
 #include <cstdio>
 
+#include "cluster_link.hpp"
 #include "hub.hpp"
 
 namespace rams::server {
@@ -85,6 +86,19 @@ std::string metricsText(Context& context) {
   metric("rams_http_server_errors_total", "counter", "HTTP 5xx responses.", d(m.http_errors_5xx));
   metric("rams_commands_total", "counter", "Commands submitted.", d(m.commands));
   metric("rams_commands_timed_out_total", "counter", "Commands the server timed out.", d(m.commands_timed_out));
+  if (context.cluster) {  // --nats only
+    const auto& bus = context.cluster->bus().stats();
+    metric("rams_nats_connected", "gauge", "1 while connected to a node of the NATS cluster (--nats).", d(bus.connected));
+    metric("rams_nats_disconnects_total", "counter", "NATS connections lost.", d(bus.disconnects));
+    metric("rams_nats_reconnects_total", "counter", "NATS connections made again after a loss.", d(bus.reconnects));
+    metric("rams_nats_published_total", "counter", "Messages published to the other instances.", d(bus.published));
+    metric("rams_nats_publish_failed_total", "counter", "Publishes refused: not connected and the reconnect buffer full.",
+           d(bus.publish_failed));
+    metric("rams_nats_received_total", "counter", "Messages received from other instances.", d(bus.received));
+    metric("rams_nats_refused_total", "counter", "Received messages refused as not understood.", d(bus.refused));
+    metric("rams_nats_dropped_total", "counter", "Received messages dropped: the queue to the network threads full.",
+           d(bus.dropped));
+  }
   return out;
 }
 

@@ -10,6 +10,7 @@
 #include <memory>
 #include <thread>
 
+#include "cluster_link.hpp"
 #include "hub.hpp"
 #include "limits.hpp"
 #include "rams/server/log.hpp"
@@ -91,6 +92,7 @@ Context::Context(ServerConfig c)
                       std::chrono::milliseconds(config.query_timeout_ms)),
       query_pool(config.reader_threads) {
   hub = std::make_unique<Hub>(*this);
+  if (!config.nats_urls.empty()) cluster = std::make_unique<ClusterLink>(*this, *hub);
   lowerQueryThreadPriority();
 }
 
@@ -218,13 +220,15 @@ void Server::start() {
   impl_->accept();
   impl_->scheduleRetention();
   impl_->scheduleStaleCheck();
+  if (impl_->context.cluster) impl_->context.cluster->start();
   for (unsigned i = 0; i < impl_->context.config.io_threads; ++i) {
     impl_->threads.emplace_back([this] { impl_->context.io.run(); });
   }
   log(LogLevel::info, "server_started",
       {{"listen", impl_->context.config.listen_address}, {"port", impl_->port},
        {"database", impl_->context.config.databasePath()}, {"web_root", impl_->context.config.web_root},
-       {"tls", impl_->context.tls.enabled() ? (impl_->context.config.tls_required ? "required" : "optional") : "off"}});
+       {"tls", impl_->context.tls.enabled() ? (impl_->context.config.tls_required ? "required" : "optional") : "off"},
+       {"nats", impl_->context.cluster ? impl_->context.cluster->bus().instance() : "off"}});
 }
 
 std::string Server::reloadTls() {
@@ -260,6 +264,7 @@ void Server::stop() {
       impl_->retention.cancel();
       impl_->stale.cancel();
     });
+    if (context.cluster) context.cluster->stop();  // first: no more presence of devices about to go down
     context.hub->closeAll();
     // Give the close handshakes a moment, then stop the loop whatever state the peers are in.
     std::this_thread::sleep_for(std::chrono::milliseconds(300));

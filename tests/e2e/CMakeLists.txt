@@ -35,3 +35,7 @@ foreach(case server-disk-full gateway-disk-full gateway-kill-times resets small-
   rams_e2e_test(durability.${case} test_durability.py ${case})
 endforeach()
 rams_e2e_test(deploy test_deploy.py)
+# Two instances on the fixture's NATS cluster (tests/server/nats_cluster.sh): live data and presence across them.
+rams_e2e_test(instances test_instances.py)
+set_tests_properties(e2e.instances PROPERTIES FIXTURES_REQUIRED nats_cluster TIMEOUT 120)
+set_property(TEST e2e.instances APPEND PROPERTY ENVIRONMENT RAMS_NATS_CLUSTER=${RAMS_NATS_TEST_CLUSTER})

@@ -82,6 +82,9 @@ struct ServerConfig {
   std::string tls_key_file;                // PEM private key of that certificate (unencrypted)
   bool tls_required = false;               // refuse plain connections, except from loopback (a local proxy, --device)
   unsigned tls_handshake_timeout_s = 10;   // a TLS handshake not finished by then is dropped, seconds
+  // NATS nodes of the cluster shared with other instances (nats://host:port; --nats, a list): live data and
+  // device presence go between the instances (cluster_link.hpp). Empty = a single server, no NATS needed.
+  std::vector<std::string> nats_urls;
   // Tests only: false treats loopback peers like remote ones for tls_required (tests cannot connect from elsewhere).
   bool tls_plain_loopback_allowed = true;
 
