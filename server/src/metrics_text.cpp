@@ -86,18 +86,24 @@ std::string metricsText(Context& context) {
   metric("rams_http_server_errors_total", "counter", "HTTP 5xx responses.", d(m.http_errors_5xx));
   metric("rams_commands_total", "counter", "Commands submitted.", d(m.commands));
   metric("rams_commands_timed_out_total", "counter", "Commands the server timed out.", d(m.commands_timed_out));
-  if (context.cluster) {  // --nats only
+  if (context.cluster) {  // --nats only: one row per counter of the bus (nats_bus.hpp BusStats)
     const auto& bus = context.cluster->bus().stats();
-    metric("rams_nats_connected", "gauge", "1 while connected to a node of the NATS cluster (--nats).", d(bus.connected));
-    metric("rams_nats_disconnects_total", "counter", "NATS connections lost.", d(bus.disconnects));
-    metric("rams_nats_reconnects_total", "counter", "NATS connections made again after a loss.", d(bus.reconnects));
-    metric("rams_nats_published_total", "counter", "Messages published to the other instances.", d(bus.published));
-    metric("rams_nats_publish_failed_total", "counter", "Publishes refused: not connected and the reconnect buffer full.",
-           d(bus.publish_failed));
-    metric("rams_nats_received_total", "counter", "Messages received from other instances.", d(bus.received));
-    metric("rams_nats_refused_total", "counter", "Received messages refused as not understood.", d(bus.refused));
-    metric("rams_nats_dropped_total", "counter", "Received messages dropped: the queue to the network threads full.",
-           d(bus.dropped));
+    const struct {
+      const char *name, *type, *help;
+      const std::atomic<uint64_t>& value;
+    } rows[] = {
+        {"rams_nats_connected", "gauge", "1 while connected to a node of the NATS cluster (--nats).", bus.connected},
+        {"rams_nats_disconnects_total", "counter", "NATS connections lost.", bus.disconnects},
+        {"rams_nats_reconnects_total", "counter", "NATS connections made again after a loss.", bus.reconnects},
+        {"rams_nats_published_total", "counter", "Messages published to the other instances.", bus.published},
+        {"rams_nats_publish_failed_total", "counter", "Publishes refused: not connected and the reconnect buffer full.",
+         bus.publish_failed},
+        {"rams_nats_received_total", "counter", "Messages received from other instances.", bus.received},
+        {"rams_nats_refused_total", "counter", "Received messages refused as not understood.", bus.refused},
+        {"rams_nats_dropped_total", "counter", "Received messages dropped: the queue to the network threads full.",
+         bus.dropped},
+    };
+    for (const auto& row : rows) metric(row.name, row.type, row.help, d(row.value));
   }
   return out;
 }

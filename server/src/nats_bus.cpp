@@ -206,8 +206,9 @@ void NatsBus::noteDropped(const char* event, const std::string& detail) {
 
 void NatsBus::close(std::chrono::milliseconds timeout) {
   if (!connection_ || closing_.exchange(true)) return;  // connection_ changes only here and in start()
-  // Drain: no new messages for the subscriptions, those received handed over, what was published flushed.
-  if (natsConnection_DrainTimeout(connection_, timeout.count()) == NATS_OK) {
+  // Drain: no new messages for the subscriptions, those received handed over, what was published flushed. A zero
+  // timeout closes at once (libnats would take it as no limit).
+  if (timeout.count() > 0 && natsConnection_DrainTimeout(connection_, timeout.count()) == NATS_OK) {
     std::unique_lock lock(closed_mutex_);
     closed_cv_.wait_for(lock, timeout + std::chrono::milliseconds(500), [&] { return closed_; });
   }

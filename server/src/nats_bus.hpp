@@ -67,7 +67,8 @@ class NatsBus {
   void start();
   // Fire and forget. Returns false when libnats refused it (closed, or its reconnect buffer full).
   bool publish(const std::string& subject, const std::string& data);
-  // Drains the subscriptions and flushes what was published, then closes; waits at most timeout.
+  // Drains the subscriptions and flushes what was published, then closes; waits at most timeout (0: closes at
+  // once, without draining). Idempotent.
   void close(std::chrono::milliseconds timeout);
 
   const std::string& instance() const { return instance_; }

@@ -1,5 +1,6 @@
 // The hub's parts on their own, without sockets: the ingest ledger (exactly once per (device, seq), cumulative
-// acks) and the command tracker (phases, timeouts, which gateway may report). The whole-server tests in
+// acks), the command tracker (phases, timeouts, which gateway may report) and the device registry's presence of
+// devices held by other instances (cluster_link.hpp). The whole-server tests in
 // test_ingest.cpp and test_live_commands.cpp cover them through the wire.
 #include <gtest/gtest.h>
 
@@ -197,6 +198,75 @@ TEST_F(CommandTrackerTest, NoFinalResultInTimeIsTimedOutByTheServer) {
   EXPECT_EQ(browser_->ofType("command_update").back()["code"], "no_response");
   EXPECT_EQ(context_.metrics.commands_timed_out.load(), 1u);
   EXPECT_EQ(hub().commands.open(), 0u);
+}
+
+// Devices another instance's gateways hold (DeviceRegistry::remoteUpdate, expireRemote), and what this instance
+// announces of its own (onHeldChange).
+class PresenceTest : public CommandTrackerTest {
+ protected:
+  PresenceTest() {
+    hub().devices.onHeldChange([this](const pj::DeviceUpdate& update) { announced_.push_back(update); });
+  }
+  static pj::DeviceUpdate held(const std::string& gateway, pj::LinkState link = pj::LinkState::up) {
+    pj::DeviceUpdate update;
+    update.device = "dev-r";
+    update.gateway_id = gateway;
+    update.link = link;
+    update.firmware_version = "1.2.3";
+    return update;
+  }
+  std::vector<json> updates() { return browser_->ofType("device_update"); }
+
+  using Clock = std::chrono::steady_clock;
+  const Clock::time_point now_ = Clock::now();
+  std::vector<pj::DeviceUpdate> announced_;
+};
+
+TEST_F(PresenceTest, AnotherInstancesDeviceIsHeldUntilItsPresenceExpires) {
+  hub().devices.remoteUpdate(held("gw-a"), "instance-a", now_ + std::chrono::seconds(3));
+  ASSERT_EQ(updates().size(), 1u);
+  EXPECT_EQ(updates().back()["link"], "up");
+  EXPECT_EQ(updates().back()["gateway_id"], "gw-a");
+  EXPECT_EQ(updates().back()["firmware_version"], "1.2.3");
+  EXPECT_TRUE(hub().devices.liveStatus("dev-r").connected);
+  // A refresh that changes nothing is not sent again, and moves the expiry on.
+  hub().devices.remoteUpdate(held("gw-a"), "instance-a", now_ + std::chrono::seconds(5));
+  EXPECT_EQ(updates().size(), 1u);
+  EXPECT_EQ(hub().devices.expireRemote(now_ + std::chrono::seconds(4)), 0u);
+  EXPECT_EQ(hub().devices.expireRemote(now_ + std::chrono::seconds(6)), 1u);
+  ASSERT_EQ(updates().size(), 2u);
+  EXPECT_EQ(updates().back()["link"], "down");
+  EXPECT_EQ(updates().back()["gateway_id"], "");
+  EXPECT_FALSE(hub().devices.liveStatus("dev-r").connected);
+  EXPECT_TRUE(announced_.empty());  // nothing of another instance's is announced again
+}
+
+TEST_F(PresenceTest, OnlyTheInstanceHoldingADeviceTakesItDown) {
+  hub().devices.remoteUpdate(held("gw-a"), "instance-a", now_ + std::chrono::seconds(3));
+  hub().devices.remoteUpdate(held("", pj::LinkState::down), "instance-b", now_ + std::chrono::seconds(3));
+  EXPECT_EQ(updates().back()["link"], "up");
+  EXPECT_TRUE(hub().devices.liveStatus("dev-r").connected);
+  hub().devices.remoteUpdate(held("", pj::LinkState::down), "instance-a", now_ + std::chrono::seconds(3));
+  EXPECT_EQ(updates().back()["link"], "down");
+  EXPECT_FALSE(hub().devices.liveStatus("dev-r").connected);
+  EXPECT_EQ(hub().devices.expireRemote(now_ + std::chrono::seconds(10)), 0u);  // nothing left to expire
+}
+
+TEST_F(PresenceTest, ADeviceOurGatewayHoldsKeepsItsLocalStatusAndIsAnnounced) {
+  hub().devices.deviceOnGateway("dev-r", "gw-1");
+  ASSERT_EQ(announced_.size(), 1u);
+  EXPECT_EQ(announced_.back().gateway_id, "gw-1");
+  EXPECT_EQ(announced_.back().link, pj::LinkState::up);
+  const size_t sent = updates().size();
+  hub().devices.remoteUpdate(held("gw-a"), "instance-a", now_ + std::chrono::seconds(3));
+  EXPECT_EQ(updates().size(), sent);
+  EXPECT_EQ(hub().devices.liveStatus("dev-r").gateway_id, "gw-1");
+  ASSERT_EQ(hub().devices.heldUpdates().size(), 1u);
+  // Its gateway goes: the loss is announced (other instances show it down at once), and it is held no more.
+  hub().devices.gatewayDisconnected("gw-1", gateway_.get());
+  ASSERT_EQ(announced_.size(), 2u);
+  EXPECT_EQ(announced_.back().link, pj::LinkState::down);
+  EXPECT_TRUE(hub().devices.heldUpdates().empty());
 }
 
 }  // namespace
