@@ -1,6 +1,6 @@
 // Server figures (bench/README.md), against an in-process rams-server on 127.0.0.1 with a temporary data directory:
 //   ingest   sustained measurements/s through the gateway protocol (WebSocket, JSON batches, acks after commit)
-//   latency  gateway send -> browser receive, 64 devices x 100 Hz, 20 browsers (p50/p99)
+//   latency  gateway send -> browser receive, 64 devices x 100 Hz, 20 browsers (p50/p99); --nats: across instances
 //   query    history of 1 h at 1 kHz downsampled to 2,000 points (p50/p95)
 // Each mode prints one table row; --min-* bounds make it a pass/fail check (ctest smoke runs with loose bounds).
 // Over 400 lines: the three modes share the in-process server, the clients and the table printing.
@@ -19,6 +19,7 @@
 #include <iostream>
 #include <mutex>
 #include <random>
+#include <sstream>
 #include <string>
 #include <string_view>
 #include <thread>
@@ -53,6 +54,8 @@ struct Options {
   double max_p95_ms = 0; // query: fail above
   double query_minutes = 60;
   unsigned live_tick_ms = ServerConfig{}.live_tick_ms;  // latency: the server's --live-tick-ms
+  // latency: NATS URLs (rams-server --nats): the gateways stream to one instance, the browsers read another.
+  std::vector<std::string> nats_urls;
 };
 
 long rssKb() {
@@ -82,8 +85,10 @@ struct Fixture {
     store::addToken(db, id, Role::gateway, token, nowNs());
     return token;
   }
-  explicit Fixture(const std::function<void(Database&)>& seed = nullptr, unsigned live_tick_ms = ServerConfig{}.live_tick_ms) {
-    dir = std::filesystem::temp_directory_path() / ("rams-server-bench-" + std::to_string(::getpid()));
+  // instance: a name of its own for each server in the process (its data directory).
+  explicit Fixture(const std::function<void(Database&)>& seed = nullptr, unsigned live_tick_ms = ServerConfig{}.live_tick_ms,
+                   const std::vector<std::string>& nats_urls = {}, const std::string& instance = "") {
+    dir = std::filesystem::temp_directory_path() / ("rams-server-bench-" + std::to_string(::getpid()) + instance);
     std::filesystem::remove_all(dir);
     std::filesystem::create_directories(dir / "data");
     ServerConfig config;
@@ -94,6 +99,7 @@ struct Fixture {
     config.log_level = "warn";
     config.live_tick_ms = live_tick_ms;
     config.anonymous_viewer = true;  // the benchmark's browsers and queries read without a token
+    config.nats_urls = nats_urls;
     {
       Database db(config.databasePath(), Database::Mode::read_write);
       configureConnection(db, true);
@@ -239,7 +245,11 @@ std::vector<int64_t> integers(std::string_view text, size_t at) {
 }
 
 bool runLatency(const Options& options) {
-  Fixture fixture(nullptr, options.live_tick_ms);
+  Fixture fixture(nullptr, options.live_tick_ms, options.nats_urls, "-a");
+  // With --nats the browsers are on a second instance: the latency then includes the hop through NATS.
+  std::unique_ptr<Fixture> reader;
+  if (!options.nats_urls.empty()) reader = std::make_unique<Fixture>(nullptr, options.live_tick_ms, options.nats_urls, "-b");
+  const uint16_t browser_port = reader ? reader->port() : fixture.port();
   const int devices = 64, browsers = 20;
   std::atomic<bool> stop{false};
   std::mutex mutex;
@@ -251,7 +261,7 @@ bool runLatency(const Options& options) {
   for (int b = 0; b < browsers; ++b) {
     threads.emplace_back([&] {
       net::io_context io;
-      auto ws = connect(io, fixture.port(), "/ws/live");
+      auto ws = connect(io, browser_port, "/ws/live");
       pj::Subscribe subscribe;
       subscribe.devices = {"*"};
       ws->write(net::buffer(pj::serialize(subscribe)));
@@ -288,7 +298,7 @@ bool runLatency(const Options& options) {
     });
   }
   while (ready < browsers) std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  std::this_thread::sleep_for(std::chrono::milliseconds(reader ? 1000 : 300));  // NATS: both connected
   // Four gateways with 16 devices each at 100 Hz; like rams-gateway (kBatchInterval 20 ms) each sends every 20 ms
   // one batch per device with its two new samples, the newer stamped at the send (status 1: the one measured).
   std::vector<std::thread> gateways;
@@ -336,12 +346,13 @@ bool runLatency(const Options& options) {
   std::this_thread::sleep_for(std::chrono::duration<double>(options.seconds));
   stop = true;
   for (auto& thread : gateways) thread.join();
-  fixture.server->stop();  // closes the browsers
+  fixture.server->stop();
+  if (reader) reader->server->stop();  // closes the browsers
   for (auto& thread : threads) thread.join();
   const double p50 = percentile(latencies_ms, 0.50), p99 = percentile(latencies_ms, 0.99);
   const double expected = options.seconds * devices * 50.0 * browsers;  // device batches the browsers should see
-  std::printf("| live latency | 64 devices x 100 Hz (20 ms batches), 4 gateways, 20 browsers, live tick %u ms, %.0f s | p50 %.2f ms, p99 %.2f ms | %zu of ~%.0f device batches received in %llu live messages; gateway threads woke late by p50 %.2f ms, p99 %.2f ms |\n",
-              options.live_tick_ms, options.seconds, p50, p99, latencies_ms.size(), expected,
+  std::printf("| live latency%s | 64 devices x 100 Hz (20 ms batches), 4 gateways, 20 browsers, live tick %u ms, %.0f s | p50 %.2f ms, p99 %.2f ms | %zu of ~%.0f device batches received in %llu live messages; gateway threads woke late by p50 %.2f ms, p99 %.2f ms |\n",
+              reader ? " across instances (gateways on A, browsers on B, NATS)" : "", options.live_tick_ms, options.seconds, p50, p99, latencies_ms.size(), expected,
               static_cast<unsigned long long>(live_messages), percentile(wake_lateness_ms, 0.5),
               percentile(wake_lateness_ms, 0.99));
   const double delivered = static_cast<double>(latencies_ms.size()) / expected;
@@ -428,11 +439,12 @@ int main(int argc, char** argv) {
       std::cout << "usage: rams-server-bench [ingest|latency|query|all] [--seconds S] [--gateways N]\n"
                    "  [--devices-per-gateway N] [--batch N] [--window N] [--query-minutes M]\n"
                    "  [--min-rate ROWS_PER_S] [--max-rss-growth-mib MIB] [--max-p99-ms MS] [--max-p95-ms MS]\n"
-                   "  [--live-tick-ms MS] [--min-delivered FRACTION]\n"
+                   "  [--live-tick-ms MS] [--min-delivered FRACTION] [--nats URL,URL,...]\n"
                    "ingest: gateways stream measurement_batch messages over loopback WebSocket, counted when acked\n"
                    "  (after COMMIT); RSS is this whole process (server and clients).\n"
                    "latency: 64 devices x 100 Hz over 4 gateways, 20 browsers subscribed to '*'; latency is sample\n"
-                   "  time (gateway send) to browser receive, for every device batch in each live message.\n"
+                   "  time (gateway send) to browser receive, for every device batch in each live message. --nats:\n"
+                   "  two instances on that NATS cluster, the gateways on one and the browsers on the other.\n"
                    "query: history over --query-minutes of 1 kHz data, max_points=2000, 60 requests.\n";
       return 0;
     }
@@ -449,6 +461,10 @@ int main(int argc, char** argv) {
     else if (a == "--max-p95-ms") options.max_p95_ms = std::stod(value());
     else if (a == "--query-minutes") options.query_minutes = std::stod(value());
     else if (a == "--live-tick-ms") options.live_tick_ms = static_cast<unsigned>(std::stoul(value()));
+    else if (a == "--nats") {
+      std::stringstream list(value());
+      for (std::string url; std::getline(list, url, ',');) options.nats_urls.push_back(url);
+    }
     else {
       std::cerr << "unknown argument " << a << " (see --help)\n";
       return 2;

@@ -100,11 +100,9 @@ void NatsBus::subscribe(const std::string& subject, Handler handler) {
 }
 
 void NatsBus::start() {
-  const std::string where = "NATS " + [&] {
-    std::string joined;
-    for (const auto& url : urls_) joined += (joined.empty() ? "" : ",") + url;
-    return joined;
-  }();
+  std::string joined;
+  for (const auto& url : urls_) joined += (joined.empty() ? "" : ",") + url;
+  const std::string where = "NATS " + joined;
   check(natsOptions_Create(&options_), where);
   std::vector<const char*> servers;
   for (const auto& url : urls_) servers.push_back(url.c_str());
@@ -130,7 +128,7 @@ void NatsBus::start() {
     stats_.connected = 1;
     log(LogLevel::info, "nats_connected", {{"url", connectedUrl(connection_)}, {"instance", instance_}});
   } else {
-    log(LogLevel::warn, "nats_unreachable", {{"urls", where}, {"next", "retrying in the background; single-node until then"}});
+    log(LogLevel::warn, "nats_unreachable", {{"urls", joined}, {"next", "retrying in the background; single-node until then"}});
   }
   for (auto& subscription : subscriptions_) {
     check(natsConnection_Subscribe(&subscription->sub, connection_, subscription->subject.c_str(), NatsCallbacks::message,
