@@ -6,7 +6,7 @@ rams_project_target(rams_server_test_support)
 
 rams_gtest(NAME rams_server_tests
   SOURCES test_store.cpp test_hub_parts.cpp test_ingest.cpp test_rest.cpp test_live_commands.cpp test_tls.cpp test_admission.cpp test_memory.cpp test_readers.cpp test_names.cpp test_identity.cpp test_defaults.cpp test_calibration.cpp
-    test_limits.cpp test_limits_rest.cpp
+    test_limits.cpp test_limits_rest.cpp test_nats_bus.cpp
   LIBS rams_server_test_support rams_test_support
   LABELS server
   TIMEOUT 120)
@@ -17,6 +17,8 @@ target_compile_definitions(rams_server_tests PRIVATE RAMS_SERVER_OPENAPI="${PROJ
   RAMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # test_tls.cpp runs the real program (exit code on a bad certificate, reload on SIGHUP).
 target_compile_definitions(rams_server_tests PRIVATE RAMS_SERVER_BINARY="$<TARGET_FILE:rams-server>")
+# test_nats_bus.cpp starts a NATS cluster of its own.
+target_compile_definitions(rams_server_tests PRIVATE RAMS_NATS_CLUSTER_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/nats_cluster.sh")
 add_dependencies(rams_server_tests rams-server)
 
 # A 3-node nats-server cluster with JetStream on loopback (nats_cluster.sh) for the multi-instance tests: ctest
