@@ -6,7 +6,7 @@ rams_project_target(rams_server_test_support)
 
 rams_gtest(NAME rams_server_tests
   SOURCES test_store.cpp test_hub_parts.cpp test_ingest.cpp test_rest.cpp test_live_commands.cpp test_tls.cpp test_admission.cpp test_memory.cpp test_readers.cpp test_names.cpp test_identity.cpp test_defaults.cpp test_calibration.cpp
-    test_limits.cpp test_limits_rest.cpp
+    test_limits.cpp test_limits_rest.cpp test_nats_bus.cpp
   LIBS rams_server_test_support rams_test_support
   LABELS server
   TIMEOUT 120)
@@ -17,7 +17,18 @@ target_compile_definitions(rams_server_tests PRIVATE RAMS_SERVER_OPENAPI="${PROJ
   RAMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # test_tls.cpp runs the real program (exit code on a bad certificate, reload on SIGHUP).
 target_compile_definitions(rams_server_tests PRIVATE RAMS_SERVER_BINARY="$<TARGET_FILE:rams-server>")
+# test_nats_bus.cpp starts a NATS cluster of its own.
+target_compile_definitions(rams_server_tests PRIVATE RAMS_NATS_CLUSTER_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/nats_cluster.sh")
 add_dependencies(rams_server_tests rams-server)
+
+# A 3-node nats-server cluster with JetStream on loopback (nats_cluster.sh) for the multi-instance tests: ctest
+# starts it once before the first test that requires the fixture and stops it after the last, failed or not; a
+# test run alone starts its own. The client URLs are in ${RAMS_NATS_TEST_CLUSTER}/urls.
+set(RAMS_NATS_TEST_CLUSTER ${CMAKE_BINARY_DIR}/nats-test-cluster CACHE INTERNAL "")
+add_test(NAME server.nats_cluster_start COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nats_cluster.sh start ${RAMS_NATS_TEST_CLUSTER})
+add_test(NAME server.nats_cluster_stop COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nats_cluster.sh stop ${RAMS_NATS_TEST_CLUSTER})
+set_tests_properties(server.nats_cluster_start PROPERTIES FIXTURES_SETUP nats_cluster LABELS server TIMEOUT 60)
+set_tests_properties(server.nats_cluster_stop PROPERTIES FIXTURES_CLEANUP nats_cluster LABELS server TIMEOUT 30)
 
 # rams-server --device against rams-device-sim on a pty (python3, the e2e harness; no compile time).
 find_program(RAMS_SERVER_TEST_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
