@@ -74,6 +74,14 @@ struct NatsCallbacks {
     }
     bus.closed_cv_.notify_all();
   }
+  static void subscriptionComplete(void* closure) {
+    auto& bus = *static_cast<NatsBus::Subscription*>(closure)->bus;
+    {
+      std::lock_guard lock(bus.closed_mutex_);
+      ++bus.subscriptions_completed_;
+    }
+    bus.closed_cv_.notify_all();
+  }
   static void error(natsConnection*, natsSubscription*, natsStatus status, void* closure) {
     auto& bus = *static_cast<NatsBus*>(closure);
     if (status == NATS_SLOW_CONSUMER) {
@@ -135,6 +143,8 @@ void NatsBus::start() {
                                    subscription.get()),
           where + " subscribe " + subscription->subject);
     check(natsSubscription_SetPendingLimits(subscription->sub, kSubscriptionPendingMessages, kSubscriptionPendingBytes),
+          where + " subscribe " + subscription->subject);
+    check(natsSubscription_SetOnCompleteCB(subscription->sub, NatsCallbacks::subscriptionComplete, subscription.get()),
           where + " subscribe " + subscription->subject);
   }
 }
@@ -212,6 +222,16 @@ void NatsBus::close(std::chrono::milliseconds timeout) {
   }
   std::lock_guard lock(connection_mutex_);
   natsConnection_Close(connection_);  // a no-op when the drain closed it already
+  {
+    // libnats runs the closed callback and the subscriptions' last message callbacks on its own threads, after
+    // Close returns: this object must outlive them (bounded: a wedged library thread cannot stop the shutdown).
+    std::unique_lock closed(closed_mutex_);
+    if (!closed_cv_.wait_for(closed, kCallbacksDone, [&] {
+          return closed_ && subscriptions_completed_ == subscriptions_.size();
+        })) {
+      log(LogLevel::warn, "nats_close_slow", {{"instance", instance_}, {"waited_ms", kCallbacksDone.count()}});
+    }
+  }
   for (auto& subscription : subscriptions_) {
     if (subscription->sub) natsSubscription_Destroy(subscription->sub);
     subscription->sub = nullptr;

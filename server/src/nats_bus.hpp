@@ -52,6 +52,7 @@ class NatsBus {
   static constexpr size_t kQueueMessages = 8192;
   static constexpr std::chrono::milliseconds kReconnectWait{250};
   static constexpr std::chrono::milliseconds kConnectTimeout{2000};
+  static constexpr std::chrono::milliseconds kCallbacksDone{2000};  // close(): wait for libnats' last callbacks
 
   // urls: nats://host:port of the cluster's nodes; instance: this server's id in every message it sends.
   // Does not connect yet.
@@ -105,7 +106,8 @@ class NatsBus {
 
   std::mutex closed_mutex_;
   std::condition_variable closed_cv_;
-  bool closed_ = false;
+  bool closed_ = false;                 // libnats ran the closed callback: no more connection callbacks
+  size_t subscriptions_completed_ = 0;  // subscriptions whose last message callback has returned
   std::atomic<bool> closing_{false};
 };
 

@@ -14,7 +14,6 @@ rams_gtest(NAME rams_server_tests
 # The store suites on both backends (store_backends.hpp). ctest starts one PostgreSQL cluster for all their cases
 # (a fixture: started before the first, stopped and removed after the last, failed or not); run alone, the binary
 # starts its own. It listens on a unix socket in the build tree only.
-set(RAMS_PG_TEST_CLUSTER ${CMAKE_BINARY_DIR}/pg-test-cluster CACHE INTERNAL "")
 add_test(NAME server.pg_cluster_start COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/pg_cluster.sh start ${RAMS_PG_TEST_CLUSTER})
 add_test(NAME server.pg_cluster_stop COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/pg_cluster.sh stop ${RAMS_PG_TEST_CLUSTER})
 set_tests_properties(server.pg_cluster_start PROPERTIES FIXTURES_SETUP pg_cluster LABELS server TIMEOUT 90)
@@ -42,7 +41,6 @@ add_dependencies(rams_server_tests rams-server)
 # A 3-node nats-server cluster with JetStream on loopback (nats_cluster.sh) for the multi-instance tests: ctest
 # starts it once before the first test that requires the fixture and stops it after the last, failed or not; a
 # test run alone starts its own. The client URLs are in ${RAMS_NATS_TEST_CLUSTER}/urls.
-set(RAMS_NATS_TEST_CLUSTER ${CMAKE_BINARY_DIR}/nats-test-cluster CACHE INTERNAL "")
 add_test(NAME server.nats_cluster_start COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nats_cluster.sh start ${RAMS_NATS_TEST_CLUSTER})
 add_test(NAME server.nats_cluster_stop COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nats_cluster.sh stop ${RAMS_NATS_TEST_CLUSTER})
 set_tests_properties(server.nats_cluster_start PROPERTIES FIXTURES_SETUP nats_cluster LABELS server TIMEOUT 60)
