@@ -43,10 +43,12 @@ async def test():
 
             server_a.kill9()
             killed_at = time.monotonic()
+            stored_at_kill = s.stored_count(DEVICES[0])
+            # Streaming to B means B stores gw-1's rows: 20 more than the shared database held at the kill.
             await wait_until("gw-1 to stream to B", 20,
                              lambda: s.gateway_status(gw1)["uplink"]["url"] == urls["b"] and
-                             browser_b.samples_after(DEVICES[0], time.monotonic() - 0.5) > 0, interval=0.1)
-            log(f"gw-1 streams to B {time.monotonic() - killed_at:.2f} s after A's kill -9")
+                             s.stored_count(DEVICES[0]) > stored_at_kill + 20, interval=0.1)
+            log(f"gw-1 streams to B, its rows stored again, {time.monotonic() - killed_at:.2f} s after A's kill -9")
             await wait_until("B's browser to get live samples of all four devices after the kill", 20,
                              lambda: all(browser_b.samples_after(d, killed_at + 1) >= 100 for d in DEVICES))
             browser_b.check_alive()
