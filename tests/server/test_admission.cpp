@@ -190,6 +190,12 @@ TEST_F(SubscriptionCapTest, SubscriptionsAreCappedPerConnectionAndInTotal) {
   EXPECT_NE(std::get<pj::Error>(*refused).message.find("--max-subscriptions 100"), std::string::npos);
   ASSERT_TRUE(a->send(names("a", 100)));  // the same names again count once
   ASSERT_TRUE(a->send(names("a", 100)));
+  // Each connection's messages are handled on its own strand: b's subscribe must come after a's took effect.
+  const auto subscribed = [&] {
+    return metricValue(httpRequest(port_, "GET", "/metrics", "", admin_token_, 5s).body, "rams_subscribed_names");
+  };
+  for (int i = 0; i < 100 && subscribed() != 100; ++i) std::this_thread::sleep_for(20ms);
+  ASSERT_EQ(subscribed(), 100);
   ASSERT_TRUE(b.send(names("b", 60)));   // 160 > 150 in total
   refused = b.readMessage(3000ms);
   ASSERT_TRUE(refused && std::holds_alternative<pj::Error>(*refused));
