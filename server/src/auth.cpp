@@ -11,6 +11,7 @@
 
 #include "api.hpp"
 #include "rams/server/log.hpp"
+#include "storage.hpp"
 
 namespace rams::server {
 
@@ -87,7 +88,7 @@ std::optional<Principal> Api::authenticate(const http::request<http::string_body
   }
   if (token.size() > 256) return std::nullopt;
   auto lease = context_.readers.acquire();
-  auto info = store::findToken(lease.db(), token);
+  auto info = context_.tokens.find(lease.db(), token);
   if (!info || info->role == Role::gateway) {
     ++context_.metrics.auth_failures;
     return std::nullopt;

@@ -4,6 +4,7 @@
 
 #include "rams/proto/json/codec.hpp"
 #include "rams/server/store.hpp"
+#include "storage.hpp"
 
 namespace rams::server {
 
@@ -14,7 +15,7 @@ Hub::Hub(Context& context)
       commands(context, devices, live),
       context_(context) {
   auto lease = context.readers.acquire();
-  for (const auto& device : store::listDevices(lease.db())) {
+  for (const auto& device : lease.db().listDevices()) {
     ledger.seed(device.serial, device.last_batch_seq > 0 ? static_cast<uint64_t>(device.last_batch_seq) : 0);
     devices.seed(device.serial, device.gateway_id, device.name, device.firmware, device.last_seen_ns, device.axis);
   }

@@ -31,7 +31,7 @@ rams_e2e_test(rudder test_rudder.py)
 foreach(fault server-kill gateway-kill link-cut replug corrupt failover)
   rams_e2e_test(fault.${fault} test_faults.py ${fault})
 endforeach()
-foreach(case server-disk-full gateway-disk-full gateway-kill-times resets small-outbox)
+foreach(case server-disk-full gateway-disk-full gateway-kill-times resets small-outbox postgres-restart)
   rams_e2e_test(durability.${case} test_durability.py ${case})
 endforeach()
 rams_e2e_test(deploy test_deploy.py)
@@ -39,3 +39,9 @@ rams_e2e_test(deploy test_deploy.py)
 rams_e2e_test(instances test_instances.py)
 set_tests_properties(e2e.instances PROPERTIES FIXTURES_REQUIRED nats_cluster TIMEOUT 120)
 set_property(TEST e2e.instances APPEND PROPERTY ENVIRONMENT RAMS_NATS_CLUSTER=${RAMS_NATS_TEST_CLUSTER})
+# Two instances on one PostgreSQL database (the fixture's cluster, a database of the test's own) and the NATS
+# cluster: live data of all devices on either, kill -9 of one, its gateway fails over, every sample stored once.
+rams_e2e_test(instances.shared-database test_instances_shared.py)
+set_tests_properties(e2e.instances.shared-database PROPERTIES FIXTURES_REQUIRED "nats_cluster;pg_cluster" TIMEOUT 150)
+set_property(TEST e2e.instances.shared-database APPEND PROPERTY ENVIRONMENT RAMS_NATS_CLUSTER=${RAMS_NATS_TEST_CLUSTER}
+  "RAMS_E2E_PG_URI=postgresql:///postgres?host=${RAMS_PG_TEST_CLUSTER}&user=rams")

@@ -34,14 +34,16 @@ def cluster_script(*args):
 class Browser:
     """A /ws/live client subscribed to every device: arrival time of each live sample, the latest device_update."""
 
-    def __init__(self, s, name):
-        self.s, self.name = s, name
+    def __init__(self, s, name, port=None):
+        """port: the instance's HTTP port (default: the server the System started last)."""
+        self.s, self.name, self.port = s, name, port
         self.arrivals = {}   # (device, t_ns) -> (monotonic arrival, angle)
         self.devices = {}    # device -> its last device_update
         self.task = asyncio.create_task(self.run())
 
     async def run(self):
-        async with websockets.connect(self.s.url("ws", f"/ws/live?token={self.s.viewer}"), max_size=2**22) as ws:
+        url = self.s.url("ws", f"/ws/live?token={self.s.viewer}", port=self.port)
+        async with websockets.connect(url, max_size=2**22) as ws:
             await ws.send(json.dumps({"v": 1, "type": "subscribe", "devices": ["*"], "max_rate_hz": 1000}))
             async for text in ws:
                 now = time.monotonic()
