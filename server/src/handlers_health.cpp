@@ -25,7 +25,7 @@ std::vector<Route> healthRoutes() {
          json health{{"status", failing ? "degraded" : "ok"}, {"schema_version", kSchemaVersion}, {"time_ns", nowNs()},
                      {"storage", failing ? "failing" : "ok"}, {"disk_free_bytes", storage.freeBytes()},
                      {"disk_reserve_bytes", call.context.config.disk_reserve_bytes}};
-         if (!unreachable.empty()) health["storage_error"] = "the database cannot be reached: " + unreachable;
+         if (!unreachable.empty()) health["storage_error"] = std::string(kDatabaseUnreachable) + unreachable;
          else if (storage.failing()) health["storage_error"] = storage.reason();
          else if (storage.belowReserve()) health["storage_error"] = "free disk space below the reserve: new batches refused";
          return ok(health, call);

@@ -159,8 +159,8 @@ PgDatabase::~PgDatabase() { statements_.clear(); }
 void PgDatabase::applySettings() {
   session_->runner.exec("SET client_min_messages = warning");
   if (read_only_) session_->runner.exec("SET default_transaction_read_only = on");
-  session_->runner.exec("SET statement_timeout = " + std::to_string(statement_timeout_ms_));
-  timeout_pending_ = false;
+  // A new connection has no statement timeout: guarded() sends the one in force with the next statement.
+  timeout_pending_ = statement_timeout_ms_ != 0;
 }
 
 void PgDatabase::setReadOnly() {
@@ -385,7 +385,7 @@ std::string pgArray(const std::vector<int64_t>& values) { return arrayLiteral(va
 std::string pgArray(const std::vector<double>& values) { return arrayLiteral(values); }
 
 namespace {
-// COPY's text format: one tab-separated line per row, numbers as to_chars writes them (shortest round trip).
+// One COPY of the batch's rows, written as tuples (libpqxx formats them, as for any stream_to).
 void copyRows(PgDatabase& db, int64_t device_id, const proto::json::MeasurementColumns& columns) {
   db.copy("measurements", {"device_id", "t_ns", "angle_rad", "sigma_rad", "stationary", "bias_radps", "status"},
           [&](pqxx::stream_to& stream) {

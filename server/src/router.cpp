@@ -137,7 +137,7 @@ ApiResult Api::handle(const http::request<http::string_body>& request) {
     if (databaseUnreachable(error)) {
       // The store logs the lost connection and each attempt to open it again; a request adds nothing to that.
       return {errorResponse(http::status::service_unavailable, "unavailable",
-                            std::string("the database cannot be reached: ") + error.what(), version, keep_alive),
+                            std::string(kDatabaseUnreachable) + error.what(), version, keep_alive),
               nullptr};
     }
     if (!queryTimedOut(error)) {

@@ -115,5 +115,7 @@ bool queryTimedOut(const std::exception& error);
 // True when error says the database server cannot be reached now (PostgreSQL: the connection is lost and could not
 // be opened again yet); the Store connects again by itself. A SQLite file is never unreachable in this sense.
 bool databaseUnreachable(const std::exception& error);
+// How REST and /healthz begin the reason for such an error.
+inline constexpr std::string_view kDatabaseUnreachable = "the database cannot be reached: ";
 
 }  // namespace rams::server
