@@ -9,6 +9,8 @@
 #include "rams/proto/json/codec.hpp"
 #include "rams/proto/json/names.hpp"
 #include "rams/server/log.hpp"
+#include "rams/server/store.hpp"
+#include "storage.hpp"
 
 namespace rams::server {
 
@@ -53,6 +55,36 @@ ClusterLink::ClusterLink(Context& context, Hub& hub)
   bus_.subscribe(std::string(kLivePrefix) + ">", [this](const NatsBus::Message& m) { return receivedLive(m); });
   bus_.subscribe(std::string(kPresencePrefix) + ">", [this](const NatsBus::Message& m) { return receivedPresence(m); });
   hub_.devices.onHeldChange([this](const pj::DeviceUpdate& update) { heldChanged(update); });
+  if (!isPostgresLocation(context.config.database)) {
+    log(LogLevel::info, "commands_not_relayed",
+        {{"reason", "each instance has a database of its own (SQLite)"},
+         {"effect", "a command for a device another instance holds fails held_elsewhere"}});
+    return;
+  }
+  DurableStream stream;
+  stream.name = kCommandStream;
+  stream.subjects = kCommandSubjects;
+  bus_.durableStream(stream);
+  // One subscription for requests and updates: one ordered consumer, so a command's pending (from its requester)
+  // reaches the holder's browsers before the holder's own sent.
+  bus_.subscribeDurable(kCommandSubjects, [this](const NatsBus::Message& m) {
+    if (m.subject.starts_with(kCommandRequestPrefix)) return receivedCommand(m);
+    if (m.subject.starts_with(kCommandUpdatePrefix)) return receivedCommandUpdate(m);
+    return std::string("not a subject of commands");
+  });
+  CommandTracker::Relay relay;
+  relay.forward = [this](const CommandTracker::Relayed& relayed) {
+    return bus_.publishDurable(kCommandRequestPrefix + relayed.command.device, pj::serialize(relayed.command),
+                               {{kHolderHeader, relayed.holder},
+                                {kRequestedByHeader, relayed.requested_by},
+                                {kRelayedNsHeader, std::to_string(relayed.created_ns)}},
+                               "request-" + relayed.command.id);
+  };
+  relay.announce = [this](const pj::CommandUpdate& update) {
+    bus_.publishDurable(kCommandUpdatePrefix + update.device, pj::serialize(update), {},
+                        "update-" + update.id + "-" + pj::name(update.phase));
+  };
+  hub_.commands.setRelay(std::move(relay));
 }
 
 void ClusterLink::start() {
@@ -85,6 +117,33 @@ std::string ClusterLink::receivedPresence(const NatsBus::Message& message) {
   if (const auto* error = std::get_if<std::string>(&parsed)) return *error;
   hub_.devices.remoteUpdate(std::get<pj::DeviceUpdate>(parsed), message.origin,
                             std::chrono::steady_clock::now() + kPresenceExpiry);
+  return "";
+}
+
+std::string ClusterLink::receivedCommand(const NatsBus::Message& message) {
+  const auto header = [&](const char* name) {
+    const auto it = message.headers.find(name);
+    return it == message.headers.end() ? std::string() : it->second;
+  };
+  if (header(kHolderHeader) != bus_.instance()) return "";  // for another instance: not ours to act on
+  auto parsed = parseFor<pj::Command>(message, kCommandRequestPrefix);
+  if (const auto* error = std::get_if<std::string>(&parsed)) return *error;
+  CommandTracker::Relayed relayed;
+  relayed.command = std::move(std::get<pj::Command>(parsed));
+  relayed.holder = bus_.instance();
+  relayed.requested_by = header(kRequestedByHeader);
+  try {
+    relayed.created_ns = std::stoll(header(kRelayedNsHeader));
+  } catch (const std::exception&) {
+    return std::string("header ") + kRelayedNsHeader + " is not a time in ns";
+  }
+  return hub_.commands.relayed(relayed);
+}
+
+std::string ClusterLink::receivedCommandUpdate(const NatsBus::Message& message) {
+  auto parsed = parseFor<pj::CommandUpdate>(message, kCommandUpdatePrefix);
+  if (const auto* error = std::get_if<std::string>(&parsed)) return *error;
+  hub_.commands.remotePhase(std::get<pj::CommandUpdate>(parsed));
   return "";
 }
 

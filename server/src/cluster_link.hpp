@@ -1,11 +1,18 @@
-// Live data and device presence between rams-server instances on one NATS cluster (--nats; nats_bus.hpp). Core
-// NATS, no JetStream: live data is stored by the instance that committed it, and presence is refreshed anyway.
-// One device per subject; each payload is the proto/json message the browsers already get:
+// Live data, device presence and commands between rams-server instances on one NATS cluster (--nats;
+// nats_bus.hpp). Live data and presence on core NATS: live data is stored by the instance that committed it, and
+// presence is refreshed anyway. Commands on JetStream (stream RAMS_COMMANDS, subjects rams.commands.>), only when
+// the instances share one PostgreSQL database, so that one command id means one command everywhere.
+// One device per subject; each payload is the proto/json message the browsers or the gateways already get:
 //   rams.live.<serial>      measurement_batch  every batch this instance committed, as its own browsers get it;
 //                                              another instance shows it to its browsers (Hub::showBatch)
 //   rams.presence.<serial>  device_update      a device this instance's gateways hold, on every change and every
 //                                              kPresencePeriod; another instance shows it held while refreshed,
 //                                              down kPresenceExpiry after the last refresh or at once on link down
+//   rams.commands.request.<serial>  command  a command posted to this instance for a device another instance's
+//                                          gateway holds (CommandTracker::relayTo); headers Rams-Holder (that
+//                                          instance: the only one to act on it), Rams-Requested-By, Rams-Relayed-Ns
+//   rams.commands.update.<serial>   command_update  every phase this instance sets of any command; another
+//                                          instance shows it to its browsers and ends its wait for one it relayed
 // An instance ignores its own messages (the bus drops them by instance id). Without --nats there is no link.
 #pragma once
 #include <boost/asio.hpp>
@@ -30,8 +37,16 @@ class ClusterLink {
   static constexpr std::chrono::milliseconds kCloseTimeout{2000};
   static constexpr const char* kLivePrefix = "rams.live.";
   static constexpr const char* kPresencePrefix = "rams.presence.";
+  static constexpr const char* kCommandStream = "RAMS_COMMANDS";
+  static constexpr const char* kCommandSubjects = "rams.commands.>";
+  static constexpr const char* kCommandRequestPrefix = "rams.commands.request.";
+  static constexpr const char* kCommandUpdatePrefix = "rams.commands.update.";
+  static constexpr const char* kHolderHeader = "Rams-Holder";
+  static constexpr const char* kRequestedByHeader = "Rams-Requested-By";
+  static constexpr const char* kRelayedNsHeader = "Rams-Relayed-Ns";
 
-  // Subscribes on the bus and registers with the hub's device registry; connects at start().
+  // Subscribes on the bus and registers with the hub's device registry (and, on a shared database, its command
+  // tracker); connects at start().
   ClusterLink(Context& context, Hub& hub);
 
   void start();
@@ -48,6 +63,8 @@ class ClusterLink {
   // "" when shown, else why the message was refused (NatsBus::Handler).
   std::string receivedLive(const NatsBus::Message& message);
   std::string receivedPresence(const NatsBus::Message& message);
+  std::string receivedCommand(const NatsBus::Message& message);
+  std::string receivedCommandUpdate(const NatsBus::Message& message);
   void armPresence();  // the periodic refresh and expiry
 
   Context& context_;

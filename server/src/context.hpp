@@ -80,6 +80,7 @@ struct Metrics {
   std::atomic<uint64_t> live_queued_bytes{0};    // bytes waiting in every browser's send queue (a shared message counts per browser)
   std::atomic<uint64_t> commands{0};             // commands submitted
   std::atomic<uint64_t> commands_timed_out{0};
+  std::atomic<uint64_t> commands_relayed{0};     // handed to the instance holding their device (cluster_link.hpp)
   std::atomic<uint64_t> tls_handshakes{0};          // TLS handshakes completed
   std::atomic<uint64_t> tls_handshake_failures{0};  // TLS handshakes that failed or timed out
   std::atomic<uint64_t> plain_refused{0};           // plain connections closed: tls_required and not loopback

@@ -202,6 +202,13 @@ void DeviceRegistry::remoteUpdate(const pj::DeviceUpdate& update, const std::str
   push(update.device, Announce::never);
 }
 
+std::string DeviceRegistry::remoteHolder(const std::string& serial) {
+  std::lock_guard lock(mutex_);
+  if (device_gateway_.contains(serial)) return "";
+  const auto it = remote_.find(serial);
+  return it == remote_.end() ? "" : it->second.instance;
+}
+
 size_t DeviceRegistry::expireRemote(std::chrono::steady_clock::time_point now) {
   std::vector<std::string> expired;
   {

@@ -71,6 +71,8 @@ class DeviceRegistry {
   // Another instance's gateway holds the device (link up), until expires unless refreshed, or no longer does
   // (link down). A device one of this instance's gateways holds keeps its local status.
   void remoteUpdate(const pj::DeviceUpdate& update, const std::string& instance, std::chrono::steady_clock::time_point expires);
+  // The instance whose gateway holds the device, "" when none does (or one of ours does).
+  std::string remoteHolder(const std::string& serial);
   // Devices held elsewhere whose presence was not refreshed in time go down; returns how many.
   size_t expireRemote(std::chrono::steady_clock::time_point now);
 

@@ -89,6 +89,8 @@ std::string metricsText(Context& context) {
   metric("rams_http_server_errors_total", "counter", "HTTP 5xx responses.", d(m.http_errors_5xx));
   metric("rams_commands_total", "counter", "Commands submitted.", d(m.commands));
   metric("rams_commands_timed_out_total", "counter", "Commands the server timed out.", d(m.commands_timed_out));
+  metric("rams_commands_relayed_total", "counter", "Commands relayed to the instance holding their device.",
+         d(m.commands_relayed));
   if (context.cluster) {  // --nats only: one row per counter of the bus (nats_bus.hpp BusStats)
     const auto& bus = context.cluster->bus().stats();
     const struct {
@@ -105,6 +107,12 @@ std::string metricsText(Context& context) {
         {"rams_nats_refused_total", "counter", "Received messages refused as not understood.", bus.refused},
         {"rams_nats_dropped_total", "counter", "Received messages dropped: the queue to the network threads full.",
          bus.dropped},
+        {"rams_nats_durable_ready", "gauge", "1 once the JetStream stream of commands and its subscriptions are set up.",
+         bus.durable_ready},
+        {"rams_nats_durable_published_total", "counter", "Messages handed to JetStream (commands between instances).",
+         bus.durable_published},
+        {"rams_nats_durable_failed_total", "counter", "JetStream publishes refused, or not stored by the stream in time.",
+         bus.durable_failed},
     };
     for (const auto& row : rows) metric(row.name, row.type, row.help, d(row.value));
   }

@@ -2,6 +2,8 @@
 
 #include <nats/nats.h>
 
+#include <algorithm>
+#include <cstdlib>
 #include <stdexcept>
 
 #include "rams/server/log.hpp"
@@ -12,6 +14,8 @@ namespace {
 
 // The header naming the instance that sent a message (NatsBus::instance()).
 constexpr const char* kInstanceHeader = "Rams-Instance";
+// The attempt of a durable message sent again (2..kDurableAttempts; absent on the first).
+constexpr const char* kAttemptHeader = "Rams-Attempt";
 // A node that stops answering pings (a hung host, a cut network: a killed process is seen at once) is given up
 // after kPingsOut unanswered pings kPingInterval apart, and the connection moves to another node.
 constexpr int64_t kPingIntervalMs = 2000;
@@ -21,6 +25,9 @@ constexpr int kSubscriptionPendingMessages = 65'536;
 constexpr int kSubscriptionPendingBytes = 64 << 20;
 // Drops and publish failures are logged at most this often, with the count since the last record.
 constexpr auto kDropLogInterval = std::chrono::seconds(10);
+
+// libnats returns null for text it does not have.
+std::string text(const char* maybe) { return maybe ? maybe : ""; }
 
 void check(natsStatus status, const std::string& what) {
   if (status != NATS_OK) throw std::runtime_error(what + ": " + natsStatus_GetText(status));
@@ -42,15 +49,47 @@ struct NatsCallbacks {
     if (natsMsgHeader_Get(msg, kInstanceHeader, &origin) != NATS_OK) origin = "";
     if (bus.instance_ != origin) {
       NatsBus::Message message{natsMsg_GetSubject(msg), std::string(natsMsg_GetData(msg), static_cast<size_t>(natsMsg_GetDataLength(msg))),
-                               origin};
+                               origin, {}};
+      const char** keys = nullptr;
+      int count = 0;
+      if (natsMsgHeader_Keys(msg, &keys, &count) == NATS_OK) {
+        for (int i = 0; i < count; ++i) {
+          const char* value = nullptr;
+          const std::string_view key = keys[i];
+          if (key != kInstanceHeader && key != kAttemptHeader && natsMsgHeader_Get(msg, keys[i], &value) == NATS_OK)
+            message.headers[keys[i]] = value;
+        }
+        std::free(static_cast<void*>(keys));
+      }
       bus.enqueue(subscription, std::move(message));
     }
+    natsMsg_Destroy(msg);
+  }
+  // Every durable publish ends here: confirmed (pa), or not stored in time or refused (pae): sent again, up to
+  // kDurableAttempts, then counted as failed. The handler owns msg.
+  static void durablePublished(jsCtx*, natsMsg* msg, jsPubAck*, jsPubAckErr* failure, void* closure) {
+    auto& bus = *static_cast<NatsBus*>(closure);
+    if (!failure) {
+      natsMsg_Destroy(msg);
+      return;
+    }
+    const char* attempt_text = nullptr;
+    const int attempt = natsMsgHeader_Get(msg, kAttemptHeader, &attempt_text) == NATS_OK ? std::atoi(attempt_text) : 1;
+    if (attempt < NatsBus::kDurableAttempts && !bus.closing_) {
+      bus.resendDurable(msg, attempt + 1);
+      return;
+    }
+    ++bus.stats_.durable_failed;
+    bus.noteDropped("nats_durable_publish_failed",
+                    text(natsMsg_GetSubject(msg)) + " after " + std::to_string(attempt) + " attempts: " +
+                        (failure->ErrText ? text(failure->ErrText) : text(natsStatus_GetText(failure->Err))));
     natsMsg_Destroy(msg);
   }
   static void connected(natsConnection* nc, void* closure) {  // the first connect, after start() found no node
     auto& bus = *static_cast<NatsBus*>(closure);
     bus.stats_.connected = 1;
     log(LogLevel::info, "nats_connected", {{"url", connectedUrl(nc)}, {"instance", bus.instance_}});
+    bus.scheduleDurableSetup(std::chrono::milliseconds(0));
   }
   static void disconnected(natsConnection*, void* closure) {
     auto& bus = *static_cast<NatsBus*>(closure);
@@ -64,6 +103,7 @@ struct NatsCallbacks {
     bus.stats_.connected = 1;
     ++bus.stats_.reconnects;
     log(LogLevel::info, "nats_reconnected", {{"url", connectedUrl(nc)}, {"instance", bus.instance_}});
+    if (!bus.durableReady()) bus.scheduleDurableSetup(std::chrono::milliseconds(0));
   }
   static void closed(natsConnection*, void* closure) {
     auto& bus = *static_cast<NatsBus*>(closure);
@@ -82,18 +122,25 @@ struct NatsCallbacks {
     }
     bus.closed_cv_.notify_all();
   }
-  static void error(natsConnection*, natsSubscription*, natsStatus status, void* closure) {
+  static void error(natsConnection*, natsSubscription* sub, natsStatus status, void* closure) {
     auto& bus = *static_cast<NatsBus*>(closure);
     if (status == NATS_SLOW_CONSUMER) {
       bus.noteDropped("nats_slow_consumer");
     } else {
-      log(LogLevel::warn, "nats_error", {{"reason", natsStatus_GetText(status)}});
+      // Not the subscription's subject: libnats may report on one it is replacing (natsSubscription_GetSubject
+      // on it is not safe).
+      log(LogLevel::warn, "nats_error", {{"reason", natsStatus_GetText(status)}, {"on_subscription", sub != nullptr},
+                                         {"last_error", text(nats_GetLastError(nullptr))}});
     }
   }
 };
 
 NatsBus::NatsBus(net::io_context& io, std::vector<std::string> urls, std::string instance)
-    : strand_(net::make_strand(io)), urls_(std::move(urls)), instance_(std::move(instance)) {
+    : strand_(net::make_strand(io)),
+      urls_(std::move(urls)),
+      instance_(std::move(instance)),
+      setup_strand_(net::make_strand(io)),
+      setup_timer_(setup_strand_) {
   if (urls_.empty()) throw std::invalid_argument("NatsBus needs at least one NATS URL");
 }
 
@@ -104,7 +151,23 @@ NatsBus::~NatsBus() {
 
 void NatsBus::subscribe(const std::string& subject, Handler handler) {
   if (connection_) throw std::logic_error("NatsBus::subscribe after start");
-  subscriptions_.push_back(std::make_unique<Subscription>(Subscription{this, subject, std::move(handler)}));
+  auto subscription = std::make_unique<Subscription>();
+  subscription->bus = this;
+  subscription->subject = subject;
+  subscription->handler = std::move(handler);
+  subscriptions_.push_back(std::move(subscription));
+}
+
+void NatsBus::durableStream(DurableStream stream) {
+  if (connection_) throw std::logic_error("NatsBus::durableStream after start");
+  stream_ = std::move(stream);
+}
+
+void NatsBus::subscribeDurable(const std::string& subject, Handler handler) {
+  if (connection_) throw std::logic_error("NatsBus::subscribeDurable after start");
+  if (!stream_) throw std::logic_error("NatsBus::subscribeDurable without durableStream");
+  subscribe(subject, std::move(handler));
+  subscriptions_.back()->durable = true;
 }
 
 void NatsBus::start() {
@@ -139,6 +202,7 @@ void NatsBus::start() {
     log(LogLevel::warn, "nats_unreachable", {{"urls", joined}, {"next", "retrying in the background; single-node until then"}});
   }
   for (auto& subscription : subscriptions_) {
+    if (subscription->durable) continue;  // on JetStream, once connected (setUpDurable)
     check(natsConnection_Subscribe(&subscription->sub, connection_, subscription->subject.c_str(), NatsCallbacks::message,
                                    subscription.get()),
           where + " subscribe " + subscription->subject);
@@ -146,14 +210,155 @@ void NatsBus::start() {
           where + " subscribe " + subscription->subject);
     check(natsSubscription_SetOnCompleteCB(subscription->sub, NatsCallbacks::subscriptionComplete, subscription.get()),
           where + " subscribe " + subscription->subject);
+    ++subscriptions_made_;
   }
+  if (status == NATS_OK) scheduleDurableSetup(std::chrono::milliseconds(0));
 }
 
-bool NatsBus::publish(const std::string& subject, const std::string& data) {
+void NatsBus::scheduleDurableSetup(std::chrono::milliseconds after) {
+  if (!stream_) return;
+  net::post(setup_strand_, [this, after] {
+    if (closing_ || durableReady()) return;
+    setup_timer_.expires_after(after);
+    setup_timer_.async_wait([this](const boost::system::error_code& error) {
+      if (error || closing_ || durableReady()) return;
+      if (!setUpDurable()) scheduleDurableSetup(kDurableRetry);
+    });
+  });
+}
+
+bool NatsBus::setUpDurable() {
+  std::lock_guard setup(setup_mutex_);
+  if (closing_ || !connection_) return false;
+  const DurableStream& spec = *stream_;
+  auto failed = [&](const char* step, natsStatus status, jsErrCode code) {
+    log(LogLevel::warn, "nats_durable_unavailable",
+        {{"step", step}, {"stream", spec.name}, {"reason", natsStatus_GetText(status)}, {"jetstream_code", static_cast<int>(code)},
+         {"last_error", text(nats_GetLastError(nullptr))},
+         {"next", "retrying every second; commands to devices of other instances fail meanwhile"}});
+    return false;
+  };
+  if (!js_) {
+    jsOptions options;
+    jsOptions_Init(&options);
+    options.Wait = kDurableApiWait.count();
+    options.PublishAsync.MaxPending = kDurableInFlight;
+    options.PublishAsync.StallWait = kDurableStall.count();
+    options.PublishAsync.AckHandler = NatsCallbacks::durablePublished;
+    options.PublishAsync.AckHandlerClosure = this;
+    if (const natsStatus status = natsConnection_JetStream(&js_, connection_, &options); status != NATS_OK) {
+      js_ = nullptr;
+      return failed("context", status, static_cast<jsErrCode>(0));
+    }
+  }
+  // The stream: created, or brought to this configuration (another instance, or an older one, made it).
+  jsStreamConfig config;
+  jsStreamConfig_Init(&config);
+  const char* subjects[] = {spec.subjects.c_str()};
+  config.Name = spec.name.c_str();
+  config.Subjects = subjects;
+  config.SubjectsLen = 1;
+  config.Storage = js_FileStorage;
+  config.Discard = js_DiscardOld;
+  config.MaxAge = std::chrono::duration_cast<std::chrono::nanoseconds>(spec.max_age).count();
+  config.MaxMsgs = spec.max_messages;
+  config.MaxBytes = spec.max_bytes;
+  // JetStream refuses a duplicate window longer than the messages are kept.
+  config.Duplicates = std::chrono::duration_cast<std::chrono::nanoseconds>(std::min(spec.duplicate_window, spec.max_age)).count();
+  int replicas = spec.replicas;
+  for (int attempt = 0;; ++attempt) {
+    config.Replicas = replicas;
+    jsStreamInfo* info = nullptr;
+    jsErrCode code = static_cast<jsErrCode>(0);
+    natsStatus status = js_AddStream(&info, js_, &config, nullptr, &code);
+    if (status != NATS_OK && code == JSStreamNameExistErr) status = js_UpdateStream(&info, js_, &config, nullptr, &code);
+    if (status == NATS_OK && info && first_seq_ == 0) first_seq_ = info->State.LastSeq + 1;
+    if (info) jsStreamInfo_Destroy(info);
+    if (status == NATS_OK) break;
+    const bool too_many_replicas = code == JSStreamReplicasNotSupportedErr || code == JSInsufficientResourcesErr ||
+                                   code == JSClusterNoPeersErr;
+    if (!too_many_replicas || replicas == 1 || attempt > 0) return failed("stream", status, code);
+    log(LogLevel::warn, "nats_durable_replicas",
+        {{"stream", spec.name}, {"asked", replicas}, {"given", 1}, {"reason", "the NATS server is not a cluster of that size"}});
+    replicas = 1;
+  }
+  for (auto& subscription : subscriptions_) {
+    if (subscription->durable && !subscription->sub && !subscribeDurableNow(*subscription)) return false;
+  }
+  stats_.durable_ready = 1;
+  log(LogLevel::info, "nats_durable_ready", {{"stream", spec.name}, {"subjects", spec.subjects}, {"replicas", replicas},
+                                             {"instance", instance_}});
+  return true;
+}
+
+bool NatsBus::subscribeDurableNow(Subscription& subscription) {
+  jsSubOptions options;
+  jsSubOptions_Init(&options);
+  options.Stream = stream_->name.c_str();
+  options.Ordered = true;
+  options.Config.Heartbeat = std::chrono::duration_cast<std::chrono::nanoseconds>(kDurableHeartbeat).count();
+  // From the first message stored after the stream was set up. By sequence, never by start time: libnats 3.4
+  // remakes an ordered consumer after a gap (a missed heartbeat: its node died) from the next sequence but keeps
+  // the start time too, which the server refuses, so the consumer would never recover.
+  options.Config.DeliverPolicy = js_DeliverByStartSequence;
+  options.Config.OptStartSeq = first_seq_;
+  jsErrCode code = static_cast<jsErrCode>(0);
+  natsSubscription* sub = nullptr;
+  const natsStatus status = js_Subscribe(&sub, js_, subscription.subject.c_str(), NatsCallbacks::message, &subscription,
+                                         nullptr, &options, &code);
+  if (status != NATS_OK) {
+    log(LogLevel::warn, "nats_durable_unavailable",
+        {{"step", "subscribe"}, {"subject", subscription.subject}, {"reason", natsStatus_GetText(status)},
+         {"jetstream_code", static_cast<int>(code)}, {"next", "retrying every second"}});
+    return false;
+  }
+  natsSubscription_SetPendingLimits(sub, kSubscriptionPendingMessages, kSubscriptionPendingBytes);
+  natsSubscription_SetOnCompleteCB(sub, NatsCallbacks::subscriptionComplete, &subscription);
+  subscription.sub = sub;
+  ++subscriptions_made_;
+  return true;
+}
+
+void NatsBus::resendDurable(natsMsg* msg, int attempt) {
+  natsMsgHeader_Set(msg, kAttemptHeader, std::to_string(attempt).c_str());
+  auto timer = std::make_shared<net::steady_timer>(setup_strand_, kDurableResend);
+  timer->async_wait([this, msg, attempt, timer](const boost::system::error_code&) {
+    natsMsg* owned = msg;
+    natsStatus status = NATS_CONNECTION_CLOSED;
+    {
+      jsPubOptions options;
+      jsPubOptions_Init(&options);
+      options.MaxWait = kDurableAckWait.count();
+      std::lock_guard lock(connection_mutex_);
+      if (js_ && !closing_) status = js_PublishMsgAsync(js_, &owned, &options);
+    }
+    if (owned) {  // not taken: failed for good
+      ++stats_.durable_failed;
+      noteDropped("nats_durable_publish_failed", text(natsMsg_GetSubject(owned)) + " at attempt " +
+                                                     std::to_string(attempt) + ": " + natsStatus_GetText(status));
+      natsMsg_Destroy(owned);
+    }
+  });
+}
+
+namespace {
+
+natsStatus createMessage(natsMsg** msg, const std::string& subject, const std::string& data,
+                         const NatsBus::Headers& headers, const std::string& instance) {
+  natsStatus status = natsMsg_Create(msg, subject.c_str(), nullptr, data.data(), static_cast<int>(data.size()));
+  if (status == NATS_OK) status = natsMsgHeader_Set(*msg, kInstanceHeader, instance.c_str());
+  for (const auto& [key, value] : headers) {
+    if (status == NATS_OK) status = natsMsgHeader_Set(*msg, key.c_str(), value.c_str());
+  }
+  return status;
+}
+
+}  // namespace
+
+bool NatsBus::publish(const std::string& subject, const std::string& data, const Headers& headers) {
   if (closing_) return false;  // shutting down: not a failure
   natsMsg* msg = nullptr;
-  natsStatus status = natsMsg_Create(&msg, subject.c_str(), nullptr, data.data(), static_cast<int>(data.size()));
-  if (status == NATS_OK) status = natsMsgHeader_Set(msg, kInstanceHeader, instance_.c_str());
+  natsStatus status = createMessage(&msg, subject, data, headers, instance_);
   if (status == NATS_OK) {
     std::lock_guard lock(connection_mutex_);
     status = connection_ && !closing_ ? natsConnection_PublishMsg(connection_, msg) : NATS_CONNECTION_CLOSED;
@@ -165,6 +370,30 @@ bool NatsBus::publish(const std::string& subject, const std::string& data) {
     return false;
   }
   ++stats_.published;
+  return true;
+}
+
+bool NatsBus::publishDurable(const std::string& subject, const std::string& data, const Headers& headers,
+                             const std::string& message_id) {
+  if (closing_) return false;
+  natsMsg* msg = nullptr;
+  natsStatus status = createMessage(&msg, subject, data, headers, instance_);
+  if (status == NATS_OK) {
+    jsPubOptions options;
+    jsPubOptions_Init(&options);
+    options.MsgId = message_id.c_str();
+    options.MaxWait = kDurableAckWait.count();
+    std::lock_guard lock(connection_mutex_);
+    // On success libnats owns the message (msg is set to null).
+    status = durableReady() && !closing_ ? js_PublishMsgAsync(js_, &msg, &options) : NATS_NOT_YET_CONNECTED;
+  }
+  if (msg) natsMsg_Destroy(msg);
+  if (status != NATS_OK) {
+    ++stats_.durable_failed;
+    noteDropped("nats_durable_publish_failed", subject + ": " + natsStatus_GetText(status));
+    return false;
+  }
+  ++stats_.durable_published;
   return true;
 }
 
@@ -214,6 +443,8 @@ void NatsBus::noteDropped(const char* event, const std::string& detail) {
 
 void NatsBus::close(std::chrono::milliseconds timeout) {
   if (!connection_ || closing_.exchange(true)) return;  // connection_ changes only here and in start()
+  if (stream_) net::post(setup_strand_, [this] { setup_timer_.cancel(); });
+  std::lock_guard setup(setup_mutex_);  // a setup under way ends first (it sees closing_ before its next step)
   // Drain: no new messages for the subscriptions, those received handed over, what was published flushed. A zero
   // timeout closes at once (libnats would take it as no limit).
   if (timeout.count() > 0 && natsConnection_DrainTimeout(connection_, timeout.count()) == NATS_OK) {
@@ -226,9 +457,7 @@ void NatsBus::close(std::chrono::milliseconds timeout) {
     // libnats runs the closed callback and the subscriptions' last message callbacks on its own threads, after
     // Close returns: this object must outlive them (bounded: a wedged library thread cannot stop the shutdown).
     std::unique_lock closed(closed_mutex_);
-    if (!closed_cv_.wait_for(closed, kCallbacksDone, [&] {
-          return closed_ && subscriptions_completed_ == subscriptions_.size();
-        })) {
+    if (!closed_cv_.wait_for(closed, kCallbacksDone, [&] { return closed_ && subscriptions_completed_ == subscriptions_made_; })) {
       log(LogLevel::warn, "nats_close_slow", {{"instance", instance_}, {"waited_ms", kCallbacksDone.count()}});
     }
   }
@@ -236,6 +465,8 @@ void NatsBus::close(std::chrono::milliseconds timeout) {
     if (subscription->sub) natsSubscription_Destroy(subscription->sub);
     subscription->sub = nullptr;
   }
+  if (js_) jsCtx_Destroy(js_);
+  js_ = nullptr;
   natsConnection_Destroy(connection_);
   connection_ = nullptr;
   log(LogLevel::info, "nats_closed", {{"instance", instance_}, {"published", stats_.published.load()},

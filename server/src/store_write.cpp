@@ -4,9 +4,11 @@
 #include <openssl/rand.h>
 
 #include <algorithm>
+#include <array>
 #include <map>
 #include <stdexcept>
 
+#include "rams/proto/json/codec.hpp"
 #include "rams/server/store.hpp"
 
 #include "limits.hpp"
@@ -323,7 +325,28 @@ int64_t insertCommand(Db& db, const std::string& serial, const std::string& kind
 template <class Db>
 void updateCommand(Db& db, int64_t id, const std::string& state, const std::string& code,
                    const std::string& message, int64_t now_ns) {
-  db.cached("UPDATE commands SET state=?, code=?, message=?, updated_ns=? WHERE id=?")
+  // Phases only move on (pj::mayFollow): the instances of a relayed command store its phases each through their
+  // own writer, so the requester's pending may be written after the holder's acknowledged, or the requester's
+  // timed_out (the holder went silent) after the holder's done. The later phase, and the first final one, stand.
+  namespace pj = rams::proto::json;
+  using Phase = pj::CommandPhase;
+  constexpr int kPhases = static_cast<int>(Phase::timed_out) + 1;
+  static const std::array<std::string, kPhases> updates = [] {
+    std::array<std::string, kPhases> out;
+    for (int to = 0; to < kPhases; ++to) {
+      std::string from;
+      for (int p = 0; p < kPhases; ++p) {
+        if (pj::mayFollow(static_cast<Phase>(p), static_cast<Phase>(to)))
+          from += std::string(from.empty() ? "'" : ",'") + pj::name(static_cast<Phase>(p)) + "'";
+      }
+      out[to] = "UPDATE commands SET state=?, code=?, message=?, updated_ns=? WHERE id=? AND state IN (" + from + ")";
+    }
+    return out;
+  }();
+  Phase phase;
+  if (!pj::fromName(state, phase)) throw std::invalid_argument("updateCommand: '" + state + "' is not a command phase");
+  const std::string& update = updates[static_cast<int>(phase)];
+  db.cached(update)
       .bind(1, state)
       .bind(2, code)
       .bind(3, message)

@@ -37,11 +37,13 @@ endforeach()
 rams_e2e_test(deploy test_deploy.py)
 # Two instances on the fixture's NATS cluster (tests/server/nats_cluster.sh): live data and presence across them.
 rams_e2e_test(instances test_instances.py)
-set_tests_properties(e2e.instances PROPERTIES FIXTURES_REQUIRED nats_cluster TIMEOUT 120)
+# Both kill -9 a node of the fixture's cluster: one at a time, so that two of three nodes stay up.
+set_tests_properties(e2e.instances PROPERTIES FIXTURES_REQUIRED nats_cluster TIMEOUT 120 RESOURCE_LOCK nats_test_cluster)
 set_property(TEST e2e.instances APPEND PROPERTY ENVIRONMENT RAMS_NATS_CLUSTER=${RAMS_NATS_TEST_CLUSTER})
 # Two instances on one PostgreSQL database (the fixture's cluster, a database of the test's own) and the NATS
 # cluster: live data of all devices on either, kill -9 of one, its gateway fails over, every sample stored once.
 rams_e2e_test(instances.shared-database test_instances_shared.py)
-set_tests_properties(e2e.instances.shared-database PROPERTIES FIXTURES_REQUIRED "nats_cluster;pg_cluster" TIMEOUT 150)
+set_tests_properties(e2e.instances.shared-database PROPERTIES FIXTURES_REQUIRED "nats_cluster;pg_cluster" TIMEOUT 150
+                     RESOURCE_LOCK nats_test_cluster)
 set_property(TEST e2e.instances.shared-database APPEND PROPERTY ENVIRONMENT RAMS_NATS_CLUSTER=${RAMS_NATS_TEST_CLUSTER}
   "RAMS_E2E_PG_URI=postgresql:///postgres?host=${RAMS_PG_TEST_CLUSTER}&user=rams")

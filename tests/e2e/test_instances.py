@@ -32,13 +32,15 @@ def cluster_script(*args):
 
 
 class Browser:
-    """A /ws/live client subscribed to every device: arrival time of each live sample, the latest device_update."""
+    """A /ws/live client subscribed to every device: arrival time of each live sample, the latest device_update,
+    the phases of each command_update."""
 
     def __init__(self, s, name, port=None):
         """port: the instance's HTTP port (default: the server the System started last)."""
         self.s, self.name, self.port = s, name, port
         self.arrivals = {}   # (device, t_ns) -> (monotonic arrival, angle)
         self.devices = {}    # device -> its last device_update
+        self.commands = {}   # command id -> its phases in the order they arrived
         self.task = asyncio.create_task(self.run())
 
     async def run(self):
@@ -54,6 +56,8 @@ class Browser:
                             self.arrivals.setdefault((batch["device"], t), (now, angle))
                 elif message.get("type") == "device_update":
                     self.devices[message["device"]] = message
+                elif message.get("type") == "command_update":
+                    self.commands.setdefault(message["id"], []).append(message["phase"])
 
     def samples_after(self, device, when):
         return sum(1 for (d, _), (arrived, _) in self.arrivals.items() if d == device and arrived > when)

@@ -1,17 +1,22 @@
 """Two rams-server instances on one PostgreSQL database and one 3-node NATS cluster, as deploy/README.md's
 multi-instance topology: gateway gw-1 (devices 1, 2) streams to instance A first, gw-2 (devices 3, 4) to B
-first, each given both URLs. A browser on A sees all four devices live, two of them through NATS. kill -9 of A
-during ingest: gw-1 fails over to B (its welcome reads the committed seqs A stored), B's browser keeps all four
+first, each given both URLs. A browser on A sees all four devices live, two of them through NATS. A calibrate
+posted to B for a device behind A's gateway is relayed on JetStream and started by the device, then cancelled the
+same way; B's browser sees every phase A set, and the shared database holds them. kill -9 of the NATS node A is
+on: A reconnects to another node, live data keeps reaching B's browser, and a command posted to B still reaches
+the device (the JetStream stream has 3 replicas). The node is started again. kill -9 of A during ingest: gw-1 fails over to B (its welcome reads the committed seqs A stored), B's browser keeps all four
 live, and at the end the database holds exactly the samples each device sent, none twice.
 
 Needs the ctest fixtures' PostgreSQL cluster (RAMS_E2E_PG_URI: the test gets a database of its own in it) and
 NATS cluster (RAMS_NATS_CLUSTER)."""
 import asyncio
+import json
 import os
+import signal
 import time
 
 from harness import System, check, free_port, log, main, wait_until
-from test_instances import Browser
+from test_instances import Browser, cluster_script, instance_id, node_of
 
 DEVICES = ["RAMS-SHARED-1", "RAMS-SHARED-2", "RAMS-SHARED-3", "RAMS-SHARED-4"]
 
@@ -33,13 +38,31 @@ async def test():
         gw2 = await s.start_gateway("gw-2", DEVICES[2:], servers=[urls["b"], urls["a"]])
         browser_a = Browser(s, "A", port=ports["a"])
         browser_b = Browser(s, "B", port=ports["b"])
+        killed_node = None
         try:
             await wait_until("A's browser to get live samples of all four devices", 40,
                              lambda: all(browser_a.samples_after(d, 0) >= 100 for d in DEVICES))
             check(all(browser_a.held(d, "gw-1") for d in DEVICES[:2]) and
                   all(browser_a.held(d, "gw-2") for d in DEVICES[2:]), f"A's devices: {browser_a.devices}")
             check(s.gateway_status(gw1)["uplink"]["url"] == urls["a"], "gw-1 does not stream to A")
-            await asyncio.sleep(2)
+            await relay_commands(s, browser_a, browser_b)
+
+            # kill -9 of A's NATS node: A moves to another node; live data and commands go on.
+            instance_a = instance_id(server_a)
+            killed_node = await wait_until("A's node in the cluster's /connz", 10, lambda: node_of(cluster, instance_a))
+            with open(os.path.join(cluster, f"n{killed_node}.pid")) as f:
+                os.kill(int(f.read()), signal.SIGKILL)
+            node_killed_at = time.monotonic()
+            log(f"killed NATS node n{killed_node} (A's)")
+            await wait_until("live samples of A's devices at B after the node's kill", 20,
+                             lambda: all(browser_b.samples_after(d, node_killed_at + 0.5) >= 50 for d in DEVICES[:2]))
+            discard = post_command(s, DEVICES[0], "discard_calibration", {})
+            ended = await wait_until("a command posted to B after the node's kill to end", 30,
+                                     lambda: final(s, discard), interval=0.1)
+            # The device itself answers: nothing waits to be discarded after the cancelled calibration.
+            check(ended["state"] == "failed" and ended["code"] == "no_proposal", f"discard_calibration ended {ended}")
+            log(f"with NATS node n{killed_node} down: live data at B, and a command relayed and answered by the "
+                f"device {time.monotonic() - node_killed_at:.2f} s after the kill")
 
             server_a.kill9()
             killed_at = time.monotonic()
@@ -66,6 +89,48 @@ async def test():
             for browser in (browser_a, browser_b):
                 browser.task.cancel()
             await asyncio.gather(browser_a.task, browser_b.task, return_exceptions=True)
+            if killed_node:
+                cluster_script("restart", cluster, str(killed_node))
+
+
+def post_command(s, serial, kind, args, timeout_ms=15000):
+    """POSTs a command to B (the server the REST helpers talk to); returns its id."""
+    status, body = s.http("POST", f"/api/v1/devices/{serial}/commands/{kind}",
+                          body={"args": args, "timeout_ms": timeout_ms}, token=s.operator)
+    check(status == 202, f"{kind} on B -> {status} {body[:300]!r}")
+    return str(json.loads(body)["id"])
+
+
+def final(s, command_id):
+    state = s.get_json(f"/api/v1/commands/{command_id}")
+    return state if state["state"] in ("done", "failed", "timed_out") else None
+
+
+async def relay_commands(s, browser_a, browser_b):
+    """A calibrate and its cancel, both posted to B for DEVICES[0], which gw-1 on A holds."""
+    started = time.monotonic()
+    calibrate = post_command(s, DEVICES[0], "calibrate", {"positions_needed": 3}, timeout_ms=60000)
+    await wait_until("the calibrate posted to B to start on the device behind A", 15,
+                     lambda: s.get_json(f"/api/v1/commands/{calibrate}")["state"] == "acknowledged", interval=0.1)
+    log(f"calibrate {calibrate} posted to B acknowledged by the device behind A after "
+        f"{time.monotonic() - started:.2f} s")
+    cancel = post_command(s, DEVICES[0], "cancel_calibration", {})
+    ended = await wait_until("the cancel posted to B to end", 15, lambda: final(s, cancel), interval=0.1)
+    check(ended["state"] == "done" and ended["code"] == "ok", f"cancel_calibration ended {ended}")
+    ended = await wait_until("the cancelled calibrate to end", 15, lambda: final(s, calibrate), interval=0.1)
+    check(ended["state"] == "done" and ended["code"] == "cancelled", f"calibrate ended {ended}")
+    # Every phase reaches B's browser, once and in order: pending from B, the rest from A (A's browser the same).
+    expected = ["pending", "sent", "acknowledged", "done"]
+    for browser in (browser_b, browser_a):
+        await wait_until(f"{browser.name}'s browser to see the commands end", 10,
+                         lambda: browser.commands.get(calibrate, [])[-1:] == ["done"] and
+                         browser.commands.get(cancel, [])[-1:] == ["done"], interval=0.1)
+        check(browser.commands[calibrate] == expected, f"{browser.name} saw calibrate {browser.commands[calibrate]}")
+        check(browser.commands[cancel] in (expected, ["pending", "sent", "done"]),
+              f"{browser.name} saw cancel_calibration {browser.commands[cancel]}")
+    check(s.server_metric("rams_commands_relayed_total") == 2, "B did not relay both commands")
+    log(f"RESULT relayed-commands calibrate={browser_b.commands[calibrate]} cancel={browser_b.commands[cancel]} "
+        f"in {time.monotonic() - started:.2f} s")
 
 
 if __name__ == "__main__":

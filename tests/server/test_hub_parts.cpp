@@ -219,6 +219,139 @@ TEST_F(CommandTrackerTest, NoFinalResultInTimeIsTimedOutByTheServer) {
   EXPECT_EQ(hub().commands.open(), 0u);
 }
 
+// Commands between instances sharing one database (CommandTracker::Relay; cluster_link.hpp carries them on NATS).
+class RelayTest : public CommandTrackerTest {
+ protected:
+  RelayTest() {
+    CommandTracker::Relay relay;
+    relay.forward = [this](const CommandTracker::Relayed& relayed) {
+      forwarded_.push_back(relayed);
+      return forward_ok_;
+    };
+    relay.announce = [this](const pj::CommandUpdate& update) { announced_.push_back(update); };
+    relay.window = kWindow;
+    hub().commands.setRelay(std::move(relay));
+    pj::DeviceUpdate held;
+    held.device = "dev-r";
+    held.gateway_id = "gw-a";
+    held.link = pj::LinkState::up;
+    hub().devices.remoteUpdate(held, "instance-a", std::chrono::steady_clock::now() + std::chrono::hours(1));
+  }
+  static pj::CommandUpdate phase(int64_t id, pj::CommandPhase phase) {
+    pj::CommandUpdate update;
+    update.id = std::to_string(id);
+    update.device = "dev-r";
+    update.kind = pj::CommandKind::zero;
+    update.phase = phase;
+    update.t_ns = nowNs();
+    return update;
+  }
+  static CommandTracker::Relayed relayed(int64_t id, int64_t created_ns) {
+    CommandTracker::Relayed out;
+    out.command.id = std::to_string(id);
+    out.command.device = "dev-1";
+    out.command.kind = pj::CommandKind::zero;
+    out.command.args = json::object();
+    out.command.timeout_ms = 1000;
+    out.requested_by = "bob";
+    out.holder = "this-instance";
+    out.created_ns = created_ns;
+    return out;
+  }
+
+  static constexpr std::chrono::milliseconds kWindow{1000};  // the default's 15 s would make the test slow
+  bool forward_ok_ = true;
+  std::vector<CommandTracker::Relayed> forwarded_;
+  std::vector<pj::CommandUpdate> announced_;
+};
+
+TEST_F(RelayTest, ACommandForADeviceAnotherInstanceHoldsGoesToThatInstanceAndEndsWithItsPhases) {
+  // GIVEN dev-r held by instance-a's gateway
+  // WHEN a command for it is posted here
+  const int64_t before = nowNs();
+  hub().commands.dispatch(11, "dev-r", pj::CommandKind::zero, json::object(), 1000, "alice");
+  // THEN it is relayed to instance-a, not sent to any gateway of ours
+  ASSERT_EQ(forwarded_.size(), 1u);
+  EXPECT_EQ(forwarded_[0].holder, "instance-a");
+  EXPECT_EQ(forwarded_[0].command.id, "11");
+  EXPECT_EQ(forwarded_[0].command.device, "dev-r");
+  EXPECT_EQ(forwarded_[0].command.timeout_ms, 1000u);
+  EXPECT_EQ(forwarded_[0].requested_by, "alice");
+  EXPECT_GE(forwarded_[0].created_ns, before);
+  EXPECT_TRUE(gateway_->ofType("command").empty());
+  EXPECT_TRUE(other_->ofType("command").empty());
+  EXPECT_EQ(phases(11), (std::vector<std::string>{"pending"}));
+  ASSERT_EQ(announced_.size(), 1u);  // its pending is this instance's news
+  EXPECT_EQ(context_.metrics.commands_relayed.load(), 1u);
+  // WHEN the holder reports its phases THEN this instance's browsers see them, and its wait ends at the final one
+  hub().commands.remotePhase(phase(11, pj::CommandPhase::sent));
+  EXPECT_EQ(hub().commands.open(), 1u);
+  hub().commands.remotePhase(phase(11, pj::CommandPhase::done));
+  EXPECT_EQ(phases(11), (std::vector<std::string>{"pending", "sent", "done"}));
+  EXPECT_EQ(hub().commands.open(), 0u);
+  EXPECT_EQ(announced_.size(), 1u);  // another instance's phases are not announced again
+  // A gateway of ours cannot report on a command another instance holds.
+  hub().commands.dispatch(12, "dev-r", pj::CommandKind::zero, json::object(), 1000, "alice");
+  EXPECT_FALSE(hub().commands.result(result(12, pj::CommandState::done), "gw-1"));
+  EXPECT_EQ(hub().commands.open(), 1u);
+}
+
+TEST_F(RelayTest, TheHolderDispatchesARelayedCommandOnceAndAnnouncesEveryPhase) {
+  hub().devices.deviceOnGateway("dev-1", "gw-1");
+  EXPECT_EQ(hub().commands.relayed(relayed(21, nowNs())), "");
+  ASSERT_EQ(gateway_->ofType("command").size(), 1u);
+  EXPECT_EQ(gateway_->ofType("command")[0]["id"], "21");
+  EXPECT_EQ(phases(21), (std::vector<std::string>{"sent"}));  // pending was the requester's to announce
+  // Delivered twice: dispatched once.
+  EXPECT_EQ(hub().commands.relayed(relayed(21, nowNs())), "");
+  EXPECT_EQ(gateway_->ofType("command").size(), 1u);
+  EXPECT_TRUE(hub().commands.result(result(21, pj::CommandState::done), "gw-1"));
+  ASSERT_EQ(announced_.size(), 2u);
+  EXPECT_EQ(announced_[0].phase, pj::CommandPhase::sent);
+  EXPECT_EQ(announced_[1].phase, pj::CommandPhase::done);
+  EXPECT_EQ(announced_[1].id, "21");
+  EXPECT_NE(hub().commands.relayed(relayed(0, nowNs())), "");  // names no command: refused
+}
+
+TEST_F(RelayTest, ARelayedCommandThatArrivesTooLateIsNotSent) {
+  hub().devices.deviceOnGateway("dev-1", "gw-1");
+  const auto late = std::chrono::duration_cast<std::chrono::nanoseconds>(kWindow).count() + 500'000'000;
+  EXPECT_EQ(hub().commands.relayed(relayed(22, nowNs() - late)), "");
+  EXPECT_TRUE(gateway_->ofType("command").empty());
+  EXPECT_EQ(phases(22), (std::vector<std::string>{"failed"}));
+  EXPECT_EQ(browser_->ofType("command_update").back()["code"], "relay_expired");
+  ASSERT_EQ(announced_.size(), 1u);  // so that its requester stops waiting
+  EXPECT_EQ(hub().commands.open(), 0u);
+}
+
+TEST_F(RelayTest, TheRequesterTimesOutACommandWhoseHolderGoesSilent) {
+  hub().commands.dispatch(31, "dev-r", pj::CommandKind::zero, json::object(), 100, "alice");
+  // Not before the holder's own deadline (timeout + grace) plus the relay window.
+  const auto deadline = std::chrono::milliseconds(100) + CommandTracker::kGrace + kWindow;
+  context_.io.run_for(deadline - std::chrono::milliseconds(300));
+  EXPECT_EQ(hub().commands.open(), 1u);
+  context_.io.run_for(std::chrono::milliseconds(600));
+  EXPECT_EQ(phases(31), (std::vector<std::string>{"pending", "timed_out"}));
+  const auto last = browser_->ofType("command_update").back();
+  EXPECT_EQ(last["code"], "no_response");
+  EXPECT_NE(last["message"].get<std::string>().find("instance-a"), std::string::npos) << last;
+  EXPECT_EQ(hub().commands.open(), 0u);
+}
+
+TEST_F(RelayTest, ACommandThatCannotBeRelayedFailsAtOnceSayingWhy) {
+  forward_ok_ = false;
+  hub().commands.dispatch(41, "dev-r", pj::CommandKind::zero, json::object(), 1000, "alice");
+  EXPECT_EQ(phases(41), (std::vector<std::string>{"pending", "failed"}));
+  EXPECT_EQ(browser_->ofType("command_update").back()["code"], "relay_failed");
+  hub().commands.setRelay({});  // instances with a database each
+  hub().commands.dispatch(42, "dev-r", pj::CommandKind::zero, json::object(), 1000, "alice");
+  EXPECT_EQ(phases(42), (std::vector<std::string>{"pending", "failed"}));
+  const auto last = browser_->ofType("command_update").back();
+  EXPECT_EQ(last["code"], "held_elsewhere");
+  EXPECT_NE(last["message"].get<std::string>().find("instance-a"), std::string::npos) << last;
+  EXPECT_EQ(hub().commands.open(), 0u);
+}
+
 // Devices another instance's gateways hold (DeviceRegistry::remoteUpdate, expireRemote), and what this instance
 // announces of its own (onHeldChange).
 class PresenceTest : public CommandTrackerTest {

@@ -1,6 +1,8 @@
 // The bus to other instances (nats_bus.hpp) against a real NATS cluster of the test's own (nats_cluster.sh): what
 // one instance publishes reaches another's handler on the io_context, never its own, and a receiver whose
-// io_context does not keep up keeps at most NatsBus::kQueueMessages, dropping and counting the rest.
+// io_context does not keep up keeps at most NatsBus::kQueueMessages, dropping and counting the rest. Durable
+// messages (JetStream) carry their headers, are stored once per message id, and arrive in order. (A consumer
+// made again after the loss of a node: ctest e2e.instances.shared-database.)
 #include <gtest/gtest.h>
 
 #include <chrono>
@@ -122,6 +124,54 @@ TEST_F(NatsBusTest, AReceiverThatDoesNotKeepUpDropsAndCountsPastItsQueue) {
   EXPECT_EQ(handled, NatsBus::kQueueMessages);
   EXPECT_EQ(b.stats().received - before, NatsBus::kQueueMessages);
   EXPECT_EQ(b.stats().dropped, 1000u);
+}
+
+TEST_F(NatsBusTest, DurableMessagesAreStoredOnceAndDeliveredInOrderWithTheirHeaders) {
+  net::io_context io_a, io_b;
+  auto work_a = net::make_work_guard(io_a);
+  auto work_b = net::make_work_guard(io_b);
+  NatsBus a(io_a, urls_, "instance-a"), b(io_b, urls_, "instance-b");
+  DurableStream stream;
+  stream.name = "TEST_DURABLE";
+  stream.subjects = "durable.>";
+  stream.max_age = std::chrono::seconds(60);
+  a.durableStream(stream);
+  b.durableStream(stream);
+  std::vector<NatsBus::Message> at_a, at_b;
+  a.subscribeDurable("durable.>", [&](const NatsBus::Message& m) { at_a.push_back(m); return std::string(); });
+  b.subscribeDurable("durable.>", [&](const NatsBus::Message& m) { at_b.push_back(m); return std::string(); });
+  // GIVEN both set up (a publish before that is refused, not lost silently)
+  a.start();
+  b.start();
+  EXPECT_FALSE(a.publishDurable("durable.dev-1", "too early", {}, "m-0"));
+  ASSERT_TRUE(eventually([&] {
+    io_a.run_for(std::chrono::milliseconds(20));
+    io_b.run_for(std::chrono::milliseconds(20));
+    return a.durableReady() && b.durableReady();
+  }));
+  // WHEN a publishes, the same message id twice
+  ASSERT_TRUE(a.publishDurable("durable.dev-1", "first", {{"Rams-Holder", "instance-b"}}, "m-1"));
+  ASSERT_TRUE(a.publishDurable("durable.dev-1", "first again", {}, "m-1"));
+  ASSERT_TRUE(a.publishDurable("durable.dev-2", "second", {}, "m-2"));
+  io_a.run_for(std::chrono::milliseconds(300));
+  // THEN b gets both from the stream, in order, once each, with their headers
+  ASSERT_TRUE(eventually([&] {
+    io_b.run_for(std::chrono::milliseconds(20));
+    return at_b.size() >= 2;
+  }));
+  io_b.run_for(std::chrono::milliseconds(300));
+  ASSERT_EQ(at_b.size(), 2u);
+  EXPECT_EQ(at_b[0].data, "first");
+  EXPECT_EQ(at_b[0].origin, "instance-a");
+  EXPECT_EQ(at_b[0].headers.at("Rams-Holder"), "instance-b");
+  EXPECT_EQ(at_b[0].headers.count("Rams-Instance"), 0u);  // the origin is not a header of the message's own
+  EXPECT_EQ(at_b[1].subject, "durable.dev-2");
+  EXPECT_TRUE(at_a.empty());  // never its own
+  EXPECT_EQ(a.stats().durable_published, 3u);
+  EXPECT_EQ(a.stats().durable_failed, 1u);  // the one before setup
+  a.close(std::chrono::milliseconds(1000));
+  b.close(std::chrono::milliseconds(1000));
+  EXPECT_FALSE(a.publishDurable("durable.dev-1", "after close", {}, "m-3"));
 }
 
 }  // namespace

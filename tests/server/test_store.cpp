@@ -314,6 +314,30 @@ TEST(TokenTest, HashIsSaltedSha256AndRolesRank) {
   EXPECT_FALSE(roleAllows(Role::gateway, Role::viewer));
 }
 
+TEST_P(StoreTest, ACommandsPhasesOnlyMoveOnAndItsFirstFinalStateStands) {
+  // GIVEN a command that went pending -> sent -> acknowledged (its holder's phases)
+  const int64_t id = db_->insertCommand("dev-1", "zero", json::object(), "alice", 1000, 1);
+  db_->updateCommand(id, "sent", "", "", 2);
+  db_->updateCommand(id, "acknowledged", "ok", "", 3);
+  // WHEN its requester's pending is written only now THEN it does not move the command back
+  db_->updateCommand(id, "pending", "", "", 3);
+  EXPECT_EQ(db_->command(id)->state, "acknowledged");
+  db_->updateCommand(id, "done", "ok", "", 3);
+  // WHEN another instance, which waited for it in vain, times it out afterwards
+  db_->updateCommand(id, "timed_out", "no_response", "the holder reported no final result in time", 4);
+  // THEN the first final state stands, with its time
+  const auto row = db_->command(id);
+  ASSERT_TRUE(row);
+  EXPECT_EQ(row->state, "done");
+  EXPECT_EQ(row->code, "ok");
+  EXPECT_EQ(row->updated_ns, 3);
+  // and a phase that moves on is written, also one skipping a step
+  const int64_t other = db_->insertCommand("dev-1", "zero", json::object(), "alice", 1000, 5);
+  db_->updateCommand(other, "acknowledged", "", "", 6);
+  EXPECT_EQ(db_->command(other)->state, "acknowledged");
+  EXPECT_THROW(db_->updateCommand(other, "finished", "", "", 7), std::exception);  // not a phase
+}
+
 TEST_P(StoreTest, TokensAreStoredSaltedAndFoundOnlyByThemselves) {
   // GIVEN the same token added twice (two rows) and a second token
   const std::string token = newToken();

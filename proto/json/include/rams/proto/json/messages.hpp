@@ -90,7 +90,16 @@ enum class ZeroSource { unknown, calibration, remote, field_tool };
 enum class CommandState { acknowledged, done, failed, timed_out };
 
 // Life cycle of a command as the server reports it to browsers (superset of CommandState).
+// In the order a command goes through them, to one of the three final ones (timed_out last).
 enum class CommandPhase { pending, sent, acknowledged, done, failed, timed_out };
+// A final phase is never left: nothing more happens to the command.
+constexpr bool isFinal(CommandPhase phase) {
+  return phase == CommandPhase::done || phase == CommandPhase::failed || phase == CommandPhase::timed_out;
+}
+// Whether a command in phase `from` may go on to phase `to`: never back, never out of a final phase.
+constexpr bool mayFollow(CommandPhase from, CommandPhase to) {
+  return !isFinal(from) && (isFinal(to) || static_cast<int>(from) <= static_cast<int>(to));
+}
 
 // ---------------------------------------------------------------------------------------------------------
 // Shared parts
