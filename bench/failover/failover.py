@@ -1,11 +1,16 @@
 """Failover time: one gateway with D simulated devices (real time) given two server URLs; R times, kill -9 of the
-server it streams to, and the other started at once on the same database (a standby: two live rams-server
-processes cannot share the SQLite database, see bench/failover/README.md). Per round, seconds from the kill to:
-the standby listening, the gateway connected to it, the standby's first committed batch of the gateway
-(streaming again). At the end every device is stopped cleanly and the stored rows must equal the samples sent.
+server it streams to. By default the other is started at once on the same SQLite database (a standby: two live
+rams-server processes cannot share the SQLite database, see bench/failover/README.md). With --postgres both
+instances run from the start on one PostgreSQL database (and on --nats, when given), so the other is already live;
+the killed one is started again once the gateway streams to the survivor, ready for the next round. Per round,
+seconds from the kill to: the standby listening (standby mode only), the gateway connected to the other, the
+other's first committed batch of the gateway (streaming again). At the end every device is stopped cleanly and
+the stored rows must equal the samples sent.
 
 usage: failover.py --build-dir DIR [--results-dir DIR] [--devices 2] [--rounds 5] [--max-streaming-s S]
-       (--max-streaming-s makes it a test: exit 1 when a round's streaming time exceeds it)
+                   [--postgres CLUSTER_URI [--nats URLS]]
+       (--max-streaming-s makes it a test: exit 1 when a round's streaming time exceeds it; --postgres: a libpq
+       URI of a cluster, in which the bench makes a database of its own, as the e2e harness does)
 """
 import argparse
 import asyncio
@@ -13,18 +18,65 @@ import json
 import os
 import statistics
 import sys
+import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tests", "e2e"))
+import harness  # noqa: E402
 from harness import System, TestFailure, check, free_port, log, wait_until  # noqa: E402
+
+
+def ingest_batches(s, port):
+    """rams_ingest_batches_total of the instance on port (counts from zero at its start)."""
+    status, body = s.http("GET", "/metrics", token=s.viewer, timeout=5, port=port)
+    check(status == 200, f"/metrics of :{port} -> {status}")
+    for line in body.decode().splitlines():
+        if line.startswith("rams_ingest_batches_total "):
+            return float(line.rsplit(" ", 1)[1])
+    raise TestFailure(f"no rams_ingest_batches_total on :{port}")
+
+
+async def fail_over_live(s, gateway, names, ports, victim, poll=0.02):
+    """kill -9 of instance `victim`, which the gateway streams to, while the other one is live on the same database.
+    Returns the seconds from the kill to the gateway connected to the other and to the other's first committed
+    batch of it; then starts the victim again (not timed) and waits until it listens."""
+    survivor = 1 - victim
+    target = s.url("ws", "/ws/gateway", port=ports[survivor])
+    uplink = s.gateway_status(gateway)["uplink"]
+    check(uplink["url"] == s.url("ws", "/ws/gateway", port=ports[victim]) and uplink["state"] == "connected",
+          f"the gateway does not stream to {names[victim]}: {uplink}")
+    before = ingest_batches(s, ports[survivor])
+    killed = next(p for p in s.processes if p.name == names[victim])
+    start = time.monotonic()
+    killed.kill9()
+
+    def connected():
+        status = s.gateway_status(gateway)["uplink"]
+        return status if status["url"] == target and status["state"] == "connected" else None
+
+    await wait_until(f"{gateway.name} to connect to {target}", 30, connected, interval=poll)
+    connected_s = time.monotonic() - start
+    await wait_until(f"{gateway.name} to stream to {target}", 30,
+                     lambda: ingest_batches(s, ports[survivor]) > before, interval=poll)
+    streaming_s = time.monotonic() - start
+    log(f"fail-over to the live {names[survivor]}: gateway connected {connected_s:.2f} s, streaming "
+        f"{streaming_s:.2f} s after the kill -9 of {names[victim]}")
+    await s.start_server(name=names[victim], port=ports[victim])
+    return {"connected_s": connected_s, "streaming_s": streaming_s}
 
 
 async def bench(args):
     serials = [f"RAMS-FAILOVER-{index:02d}" for index in range(args.devices)]
     names = ["server-a", "server-b"]
     ports = [free_port(), free_port()]
+    live = args.postgres is not None
+    if live:
+        harness.PG_URI = args.postgres  # System makes a database of its own in that cluster
+    extra = ["--nats", args.nats] if args.nats else []
     async with System("failover") as s:
         urls = [s.url("ws", "/ws/gateway", port=port) for port in ports]
-        await s.start_server(name=names[0], port=ports[0])
+        await s.start_server(extra, name=names[0], port=ports[0])
+        if live:
+            await s.start_server(extra, name=names[1], port=ports[1])
         sims = [s.start_sim(serial, seed=index + 1) for index, serial in enumerate(serials)]
         gateway = await s.start_gateway("gw-failover", serials, servers=urls)
         await wait_until("rows of every device", 30, lambda: all(s.stored_count(x) > 0 for x in serials), interval=0.3)
@@ -32,7 +84,10 @@ async def bench(args):
         for round_index in range(args.rounds):
             await asyncio.sleep(args.settle_s)
             standby = (round_index + 1) % 2
-            rounds.append(await s.fail_over(gateway, names[standby], ports[standby]))
+            if live:
+                rounds.append(await fail_over_live(s, gateway, names, ports, 1 - standby))
+            else:
+                rounds.append(await s.fail_over(gateway, names[standby], ports[standby]))
         await asyncio.sleep(1)
         sent = {serial: (await s.stop_sim(sim))["measurement_samples_sent"] for serial, sim in zip(serials, sims)}
         for serial in serials:
@@ -40,15 +95,22 @@ async def bench(args):
             s.check_rows_unique_and_ordered(serial, s.stored_rows(serial))
         uplink = s.gateway_status(gateway)["uplink"]
         check(await gateway.stop() == 0, "gateway exit status")
-        check(await s.server.stop() == 0, "server exit status")
+        for name in names:
+            server = next((p for p in s.processes if p.name == name), None)
+            if server and server.running():
+                check(await server.stop() == 0, f"{name} exit status")
+    measured = (("connected_s", "gateway connected"), ("streaming_s", "gateway streaming"))
+    if not live:
+        measured = (("listening_s", "standby listening"),) + measured
     figures = {key: {"median": statistics.median(r[key] for r in rounds), "max": max(r[key] for r in rounds)}
-               for key in ("listening_s", "connected_s", "streaming_s")}
-    summary = {"devices": args.devices, "rounds": rounds, "figures": figures, "failovers": uplink["failovers"],
-               "rows": sum(sent.values()), "lost_or_duplicated": 0}
-    lines = [f"failover: {args.devices} devices, {args.rounds} kill -9 rounds, {summary['rows']} rows stored = sent",
+               for key, _ in measured}
+    mode = "both instances live on one PostgreSQL database" if live else "standby started on the same database"
+    summary = {"devices": args.devices, "mode": mode, "rounds": rounds, "figures": figures,
+               "failovers": uplink["failovers"], "rows": sum(sent.values()), "lost_or_duplicated": 0}
+    lines = [f"failover ({mode}): {args.devices} devices, {args.rounds} kill -9 rounds, "
+             f"{summary['rows']} rows stored = sent, none twice",
              "seconds after kill -9     median    max"]
-    for key, label in (("listening_s", "standby listening"), ("connected_s", "gateway connected"),
-                       ("streaming_s", "gateway streaming")):
+    for key, label in measured:
         lines.append(f"  {label:<22} {figures[key]['median']:7.2f} {figures[key]['max']:7.2f}")
     print("\n".join(lines), flush=True)
     if args.results_dir:
@@ -70,7 +132,12 @@ def main():
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--settle-s", type=float, default=2.0, help="streaming time before each kill")
     parser.add_argument("--max-streaming-s", type=float)
+    parser.add_argument("--postgres", metavar="CLUSTER_URI",
+                        help="both instances live on one PostgreSQL database, made in this cluster")
+    parser.add_argument("--nats", metavar="URLS", help="with --postgres: the instances' NATS cluster (rams-server --nats)")
     args = parser.parse_args()
+    if args.nats and not args.postgres:
+        parser.error("--nats needs --postgres (the standby mode runs one instance at a time)")
     build = os.path.abspath(args.build_dir)
     for key, path in (("RAMS_SERVER", "server/rams-server"), ("RAMS_GATEWAY", "gateway/rams-gateway"),
                       ("RAMS_DEVICE_SIM", "device/sim/device/rams-device-sim")):

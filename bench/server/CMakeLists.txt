@@ -1,6 +1,7 @@
 # bench/server: ingest rate and memory, live latency, history query. bench/server/run for the figures.
 add_executable(rams-server-bench server_bench.cpp)
 target_link_libraries(rams-server-bench PRIVATE rams_server_lib)
+target_include_directories(rams-server-bench PRIVATE ${PROJECT_SOURCE_DIR}/server/src)  # storage.hpp: openStore
 rams_project_target(rams-server-bench)
 # Smoke versions (~10 s together) with loose bounds; sanitizer builds are several times slower than release.
 # Plain bounds are ~3x off what an -O1 build measured on the shared 2-core machine at load average 11-12

@@ -1,10 +1,14 @@
 // Server figures (bench/README.md), against an in-process rams-server on 127.0.0.1 with a temporary data directory:
-//   ingest   sustained measurements/s through the gateway protocol (WebSocket, JSON batches, acks after commit)
+//   ingest   sustained measurements/s through the gateway protocol (WebSocket, JSON batches, acks after commit);
+//            --database postgresql://... --instances N: N servers on one PostgreSQL database
 //   latency  gateway send -> browser receive, 64 devices x 100 Hz, 20 browsers (p50/p99); --nats: across instances
 //   query    history of 1 h at 1 kHz downsampled to 2,000 points (p50/p95)
 // Each mode prints one table row; --min-* bounds make it a pass/fail check (ctest smoke runs with loose bounds).
 // Over 400 lines: the three modes share the in-process server, the clients and the table printing.
+#include <pthread.h>
 #include <unistd.h>
+
+#include <pqxx/pqxx>
 
 #include <algorithm>
 #include <atomic>
@@ -17,6 +21,7 @@
 #include <fstream>
 #include <functional>
 #include <iostream>
+#include <map>
 #include <mutex>
 #include <random>
 #include <sstream>
@@ -29,6 +34,7 @@
 #include "rams/server/log.hpp"
 #include "rams/server/server.hpp"
 #include "rams/server/store.hpp"
+#include "storage.hpp"
 
 namespace net = boost::asio;
 namespace beast = boost::beast;
@@ -56,6 +62,10 @@ struct Options {
   unsigned live_tick_ms = ServerConfig{}.live_tick_ms;  // latency: the server's --live-tick-ms
   // latency: NATS URLs (rams-server --nats): the gateways stream to one instance, the browsers read another.
   std::vector<std::string> nats_urls;
+  // ingest: the store (rams-server --database; empty: SQLite in the temporary data directory) and the servers on
+  // it, the gateways split evenly between them (two live instances need PostgreSQL: bench/failover/README.md).
+  std::string database;
+  int instances = 1;
 };
 
 long rssKb() {
@@ -77,17 +87,18 @@ double percentile(std::vector<double> values, double p) {
 struct Fixture {
   std::filesystem::path dir;
   std::unique_ptr<Server> server;
+  std::string location;  // the store: the SQLite file in dir, or the PostgreSQL URI given
   // A gateway token speaks for the gateway id it is named after: one per id, added while the server runs.
   std::string gatewayToken(const std::string& id) {
-    Database db((dir / "data" / "rams.db").string(), Database::Mode::read_write);
-    configureConnection(db, true);
     const std::string token = newToken();
-    store::addToken(db, id, Role::gateway, token, nowNs());
+    openStore(location, Store::Mode::writer)->addToken(id, Role::gateway, token, nowNs());
     return token;
   }
-  // instance: a name of its own for each server in the process (its data directory).
+  // instance: a name of its own for each server in the process (its data directory). database: a PostgreSQL URI
+  // shared by the instances (each Server migrates it), or empty for SQLite in the data directory (seed: SQLite only).
   explicit Fixture(const std::function<void(Database&)>& seed = nullptr, unsigned live_tick_ms = ServerConfig{}.live_tick_ms,
-                   const std::vector<std::string>& nats_urls = {}, const std::string& instance = "") {
+                   const std::vector<std::string>& nats_urls = {}, const std::string& instance = "",
+                   const std::string& database = "") {
     dir = std::filesystem::temp_directory_path() / ("rams-server-bench-" + std::to_string(::getpid()) + instance);
     std::filesystem::remove_all(dir);
     std::filesystem::create_directories(dir / "data");
@@ -100,8 +111,12 @@ struct Fixture {
     config.live_tick_ms = live_tick_ms;
     config.anonymous_viewer = true;  // the benchmark's browsers and queries read without a token
     config.nats_urls = nats_urls;
-    {
-      Database db(config.databasePath(), Database::Mode::read_write);
+    config.database = database;
+    location = config.databasePath();
+    if (isPostgresLocation(location)) {
+      if (seed) throw std::invalid_argument("the benchmark seeds SQLite only");  // the Server migrates it
+    } else {
+      Database db(location, Database::Mode::read_write);
       configureConnection(db, true);
       migrate(db);
       if (seed) seed(db);
@@ -117,6 +132,10 @@ struct Fixture {
 };
 
 using Ws = websocket::stream<beast::tcp_stream>;
+
+// Names of the ingest load generator's threads (at most 15 characters: Linux thread names), for its CPU report.
+constexpr const char* kSenderThread = "bench-gw-send";
+constexpr const char* kAckThread = "bench-gw-acks";
 
 std::unique_ptr<Ws> connect(net::io_context& io, uint16_t port, const std::string& target) {
   auto ws = std::make_unique<Ws>(io);
@@ -146,21 +165,146 @@ void hello(Ws& ws, const std::string& id, const std::string& token) {
 }
 
 // ---- ingest ----
+// CPU time (utime + stime) of /proc/<pid>/stat or /proc/self/task/<tid>/stat, seconds; 0 when it is gone. The name
+// (comm) goes to *name when asked.
+double cpuSeconds(const std::string& stat_path, std::string* name = nullptr, long* parent = nullptr) {
+  std::ifstream in(stat_path);
+  std::string text;
+  if (!std::getline(in, text)) return 0;
+  const size_t open = text.find('('), close = text.rfind(')');
+  if (open == std::string::npos || close == std::string::npos) return 0;
+  if (name) *name = text.substr(open + 1, close - open - 1);
+  std::istringstream fields(text.substr(close + 2));  // field 3 (state) onwards
+  std::vector<std::string> values;
+  for (std::string value; fields >> value && values.size() < 13;) values.push_back(value);
+  if (values.size() < 13) return 0;
+  if (parent) *parent = std::stol(values[1]);
+  return static_cast<double>(std::stoull(values[11]) + std::stoull(values[12])) / static_cast<double>(::sysconf(_SC_CLK_TCK));
+}
+
+// Busy CPU seconds of the whole machine (every core; /proc/stat's first line less idle and iowait).
+double machineBusySeconds() {
+  std::ifstream in("/proc/stat");
+  std::string cpu;
+  in >> cpu;
+  std::vector<unsigned long long> ticks;
+  for (unsigned long long value; ticks.size() < 8 && in >> value;) ticks.push_back(value);
+  unsigned long long busy = 0;
+  for (size_t i = 0; i < ticks.size(); ++i) {
+    if (i != 3 && i != 4) busy += ticks[i];
+  }
+  return static_cast<double>(busy) / static_cast<double>(::sysconf(_SC_CLK_TCK));
+}
+
+// Where the CPU went during an ingest run: this process's threads by name (the load generator's are named by
+// runIngest, the writers by the server), the PostgreSQL cluster's processes, the machine. Seconds at one moment;
+// the difference of two snapshots over the same threads and processes is the run's.
+struct CpuSnapshot {
+  std::map<std::string, std::pair<std::string, double>> threads;  // tid -> (name, seconds)
+  std::map<long, double> postgres;                                 // pid -> seconds
+  double machine = 0;
+};
+
+// The postmaster of the cluster behind uri and its children (backends, WAL writer, checkpointer...).
+std::vector<long> postgresProcesses(const std::string& uri) {
+  pqxx::connection connection(uri);
+  pqxx::nontransaction work(connection);
+  const long backend = work.exec1("SELECT pg_backend_pid()")[0].as<long>();
+  long postmaster = 0;
+  cpuSeconds("/proc/" + std::to_string(backend) + "/stat", nullptr, &postmaster);
+  std::vector<long> pids{postmaster};
+  for (const auto& entry : std::filesystem::directory_iterator("/proc")) {
+    const std::string pid = entry.path().filename().string();
+    if (pid.find_first_not_of("0123456789") != std::string::npos || std::stol(pid) == backend) continue;
+    long parent = 0;
+    cpuSeconds(entry.path().string() + "/stat", nullptr, &parent);
+    if (parent == postmaster) pids.push_back(std::stol(pid));
+  }
+  return pids;
+}
+
+CpuSnapshot cpuSnapshot(const std::vector<long>& postgres) {
+  CpuSnapshot snapshot;
+  for (const auto& entry : std::filesystem::directory_iterator("/proc/self/task")) {
+    std::string name;
+    const double seconds = cpuSeconds(entry.path().string() + "/stat", &name);
+    snapshot.threads[entry.path().filename().string()] = {name, seconds};
+  }
+  for (const long pid : postgres) snapshot.postgres[pid] = cpuSeconds("/proc/" + std::to_string(pid) + "/stat");
+  snapshot.machine = machineBusySeconds();
+  return snapshot;
+}
+
+// Cores used between two snapshots: "name total (busiest one)" per group, for the notes column.
+std::string cpuReport(const CpuSnapshot& before, const CpuSnapshot& after, double seconds) {
+  struct Group {
+    double total = 0, busiest = 0;
+    int count = 0;
+  };
+  std::map<std::string, Group> groups;
+  const auto add = [&](const std::string& group, double used) {
+    auto& g = groups[group];
+    g.total += used;
+    g.busiest = std::max(g.busiest, used);
+    ++g.count;
+  };
+  for (const auto& [tid, thread] : after.threads) {
+    const auto was = before.threads.find(tid);
+    const double used = thread.second - (was == before.threads.end() ? 0 : was->second.second);
+    const std::string& name = thread.first;
+    add(name == kSenderThread || name == kAckThread ? "load generator (" + name + ")"
+        : name == "rams-writer"                     ? "server writer threads"
+                                                    : "server other threads",
+        used);
+  }
+  for (const auto& [pid, cpu] : after.postgres) {
+    const auto was = before.postgres.find(pid);
+    if (was != before.postgres.end()) add("PostgreSQL processes", cpu - was->second);
+  }
+  std::ostringstream text;
+  text.setf(std::ios::fixed);
+  text.precision(2);
+  text << "CPU cores over the run: machine " << (after.machine - before.machine) / seconds;
+  for (const auto& [name, g] : groups) {
+    text << "; " << name << " " << g.total / seconds << " (" << g.count << ", busiest " << g.busiest / seconds << ")";
+  }
+  return text.str();
+}
+
 bool runIngest(const Options& options) {
-  Fixture fixture;
+  if (options.instances < 1 || options.gateways % options.instances != 0) {
+    throw std::invalid_argument("--gateways must be a multiple of --instances (the gateways are split evenly)");
+  }
+  if (options.instances > 1 && !isPostgresLocation(options.database)) {
+    throw std::invalid_argument(
+        "--instances above 1 needs --database postgresql://... (two live instances cannot share SQLite, "
+        "bench/failover/README.md)");
+  }
+  std::vector<std::unique_ptr<Fixture>> servers;
+  for (int i = 0; i < options.instances; ++i) {
+    servers.push_back(std::make_unique<Fixture>(nullptr, ServerConfig{}.live_tick_ms, options.nats_urls,
+                                                "-" + std::to_string(i), options.database));
+  }
+  const std::vector<long> postgres = isPostgresLocation(options.database) ? postgresProcesses(options.database)
+                                                                           : std::vector<long>{};
   std::atomic<bool> stop{false};
   std::atomic<uint64_t> acked_rows{0};
+  std::atomic<int> connected{0};
   std::vector<std::thread> threads;
   const long rss_start = rssKb();
   std::vector<long> rss_samples;
   for (int g = 0; g < options.gateways; ++g) {
     threads.emplace_back([&, g] {
+      ::pthread_setname_np(::pthread_self(), kSenderThread);
+      Fixture& server = *servers[static_cast<size_t>(g % options.instances)];
       net::io_context io;
-      auto ws = connect(io, fixture.port(), "/ws/gateway");
-      hello(*ws, "bench-gw-" + std::to_string(g), fixture.gatewayToken("bench-gw-" + std::to_string(g)));
+      auto ws = connect(io, server.port(), "/ws/gateway");
+      hello(*ws, "bench-gw-" + std::to_string(g), server.gatewayToken("bench-gw-" + std::to_string(g)));
+      ++connected;
       std::vector<uint64_t> seq(static_cast<size_t>(options.devices_per_gateway), 0);
       std::atomic<int> in_flight{0};
       std::thread reader([&] {
+        ::pthread_setname_np(::pthread_self(), kAckThread);
         beast::flat_buffer buffer;
         beast::error_code error;
         while (!error) {
@@ -199,13 +343,18 @@ bool runIngest(const Options& options) {
       reader.join();
     });
   }
+  // The run starts when every gateway is connected (its token added, its welcome read).
+  while (connected < options.gateways) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  const uint64_t rows_at_start = acked_rows.load();
+  const CpuSnapshot cpu_start = cpuSnapshot(postgres);
   const auto started = Clock::now();
   while (std::chrono::duration<double>(Clock::now() - started).count() < options.seconds) {
-    std::this_thread::sleep_for(std::chrono::seconds(1));
+    std::this_thread::sleep_for(std::chrono::milliseconds(std::min(1000, static_cast<int>(options.seconds * 1000))));
     rss_samples.push_back(rssKb());
   }
   const double elapsed = std::chrono::duration<double>(Clock::now() - started).count();
-  const uint64_t rows = acked_rows.load();
+  const uint64_t rows = acked_rows.load() - rows_at_start;
+  const CpuSnapshot cpu_end = cpuSnapshot(postgres);
   stop = true;
   for (auto& thread : threads) thread.join();
   const double rate = static_cast<double>(rows) / elapsed;
@@ -214,9 +363,11 @@ bool runIngest(const Options& options) {
   const long early = n >= 5 ? rss_samples[n / 5] : rss_start;
   const long late = n ? rss_samples[n - 1] : rss_start;
   const double growth_mib = static_cast<double>(late - early) / 1024.0;
-  std::printf("| ingest | %d gateways x %d devices, %d samples/batch, window %d, %.0f s | %.0f measurements/s acked after commit | RSS %ld -> %ld -> %ld MiB (start, 20 %%, end) |\n",
-              options.gateways, options.devices_per_gateway, options.batch, options.window, elapsed, rate,
-              rss_start / 1024, early / 1024, late / 1024);
+  const std::string store = isPostgresLocation(options.database) ? "PostgreSQL" : "SQLite";
+  std::printf("| ingest | %d instance%s on %s, %d gateways x %d devices, %d samples/batch, window %d, %.0f s | %.0f measurements/s acked after commit | RSS %ld -> %ld -> %ld MiB (start, 20 %%, end); %s |\n",
+              options.instances, options.instances == 1 ? "" : "s", store.c_str(), options.gateways,
+              options.devices_per_gateway, options.batch, options.window, elapsed, rate, rss_start / 1024,
+              early / 1024, late / 1024, cpuReport(cpu_start, cpu_end, elapsed).c_str());
   const bool rate_ok = options.min_rate <= 0 || rate >= options.min_rate;
   const bool rss_ok = options.max_rss_growth_mib <= 0 || growth_mib <= options.max_rss_growth_mib;
   if (!rate_ok) std::fprintf(stderr, "ingest: %.0f measurements/s is below --min-rate %.0f\n", rate, options.min_rate);
@@ -424,9 +575,7 @@ bool runQuery(const Options& options) {
   return points > 0 && points <= 2000 && (options.max_p95_ms <= 0 || p95 <= options.max_p95_ms);
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+int run(int argc, char** argv) {
   Options options;
   std::vector<std::string> args(argv + 1, argv + argc);
   for (size_t i = 0; i < args.size(); ++i) {
@@ -440,8 +589,12 @@ int main(int argc, char** argv) {
                    "  [--devices-per-gateway N] [--batch N] [--window N] [--query-minutes M]\n"
                    "  [--min-rate ROWS_PER_S] [--max-rss-growth-mib MIB] [--max-p99-ms MS] [--max-p95-ms MS]\n"
                    "  [--live-tick-ms MS] [--min-delivered FRACTION] [--nats URL,URL,...]\n"
+                   "  [--database postgresql://...] [--instances N]\n"
                    "ingest: gateways stream measurement_batch messages over loopback WebSocket, counted when acked\n"
-                   "  (after COMMIT); RSS is this whole process (server and clients).\n"
+                   "  (after COMMIT); RSS is this whole process (server and clients). --database: the servers' store\n"
+                   "  (default SQLite in a temporary directory); --instances N: N servers on that PostgreSQL database,\n"
+                   "  the gateways split evenly between them. The notes say where the CPU went (this process's\n"
+                   "  threads, the PostgreSQL cluster's processes, the whole machine).\n"
                    "latency: 64 devices x 100 Hz over 4 gateways, 20 browsers subscribed to '*'; latency is sample\n"
                    "  time (gateway send) to browser receive, for every device batch in each live message. --nats:\n"
                    "  two instances on that NATS cluster, the gateways on one and the browsers on the other.\n"
@@ -454,6 +607,8 @@ int main(int argc, char** argv) {
     else if (a == "--devices-per-gateway") options.devices_per_gateway = std::stoi(value());
     else if (a == "--batch") options.batch = std::stoi(value());
     else if (a == "--window") options.window = std::stoi(value());
+    else if (a == "--database") options.database = value();
+    else if (a == "--instances") options.instances = std::stoi(value());
     else if (a == "--min-rate") options.min_rate = std::stod(value());
     else if (a == "--max-rss-growth-mib") options.max_rss_growth_mib = std::stod(value());
     else if (a == "--max-p99-ms") options.max_p99_ms = std::stod(value());
@@ -479,4 +634,15 @@ int main(int argc, char** argv) {
   std::fflush(stdout);
   if (!ok) std::fprintf(stderr, "rams-server-bench: a figure is outside its bound\n");
   return ok ? 0 : 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    return run(argc, argv);
+  } catch (const std::exception& error) {  // a bad argument, or a store or server that cannot start
+    std::fprintf(stderr, "rams-server-bench: %s\n", error.what());
+    return 2;
+  }
 }

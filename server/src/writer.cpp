@@ -1,5 +1,7 @@
 #include "rams/server/writer.hpp"
 
+#include <pthread.h>
+
 #include <chrono>
 #include <vector>
 
@@ -18,6 +20,8 @@ constexpr auto kCheckpointInterval = std::chrono::seconds(1);
 Writer::Writer(const std::string& location, size_t capacity)
     : store_(openStore(location, Store::Mode::writer)), capacity_(capacity == 0 ? 1 : capacity) {
   thread_ = std::thread([this] { run(); });
+  // Named, so that top -H and the benchmarks' CPU reports tell the one writer from the network threads.
+  ::pthread_setname_np(thread_.native_handle(), "rams-writer");
 }
 
 Writer::~Writer() { stop(); }
