@@ -73,5 +73,9 @@ add_subdirectory(ramsctl)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/web/CMakeLists.txt)
   add_subdirectory(web)  # the dashboard, built with npm into web/dist
 endif()
+# The database and message-bus clusters ctest starts once per run (fixtures in tests/server, used by tests/e2e and
+# the bench smokes): set here, before tests/ and bench/ read them.
+set(RAMS_PG_TEST_CLUSTER ${CMAKE_BINARY_DIR}/pg-test-cluster)
+set(RAMS_NATS_TEST_CLUSTER ${CMAKE_BINARY_DIR}/nats-test-cluster)
 add_subdirectory(tests)
 add_subdirectory(bench)

@@ -1,8 +1,6 @@
 # tests/: one folder per component (tests/<component>/CMakeLists.txt). tests/fuzz is built by the fuzz preset only.
 # The database and message-bus clusters the tests start once per run (ctest fixtures in tests/server, used by
-# tests/e2e too): set here, before any folder is read.
-set(RAMS_PG_TEST_CLUSTER ${CMAKE_BINARY_DIR}/pg-test-cluster)
-set(RAMS_NATS_TEST_CLUSTER ${CMAKE_BINARY_DIR}/nats-test-cluster)
+# tests/e2e too) are named in the top-level CMakeLists.txt (RAMS_PG_TEST_CLUSTER, RAMS_NATS_TEST_CLUSTER).
 file(GLOB rams_test_dirs LIST_DIRECTORIES true RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/*)
 list(SORT rams_test_dirs)
 foreach(dir IN LISTS rams_test_dirs)

@@ -66,6 +66,7 @@ struct Options {
   // it, the gateways split evenly between them (two live instances need PostgreSQL: bench/failover/README.md).
   std::string database;
   int instances = 1;
+  std::vector<long> nats_pids;  // ingest: the NATS nodes' processes, for the CPU report (--nats-pids)
 };
 
 long rssKb() {
@@ -201,9 +202,11 @@ double machineBusySeconds() {
 // the difference of two snapshots over the same threads and processes is the run's.
 struct CpuSnapshot {
   std::map<std::string, std::pair<std::string, double>> threads;  // tid -> (name, seconds)
-  std::map<long, double> postgres;                                 // pid -> seconds
+  std::map<std::string, std::map<long, double>> processes;         // group -> pid -> seconds
   double machine = 0;
 };
+// Processes outside this one whose CPU the report shows, by group name ("PostgreSQL processes", "NATS nodes").
+using ProcessGroups = std::map<std::string, std::vector<long>>;
 
 // The postmaster of the cluster behind uri and its children (backends, WAL writer, checkpointer...).
 std::vector<long> postgresProcesses(const std::string& uri) {
@@ -223,14 +226,16 @@ std::vector<long> postgresProcesses(const std::string& uri) {
   return pids;
 }
 
-CpuSnapshot cpuSnapshot(const std::vector<long>& postgres) {
+CpuSnapshot cpuSnapshot(const ProcessGroups& processes) {
   CpuSnapshot snapshot;
   for (const auto& entry : std::filesystem::directory_iterator("/proc/self/task")) {
     std::string name;
     const double seconds = cpuSeconds(entry.path().string() + "/stat", &name);
     snapshot.threads[entry.path().filename().string()] = {name, seconds};
   }
-  for (const long pid : postgres) snapshot.postgres[pid] = cpuSeconds("/proc/" + std::to_string(pid) + "/stat");
+  for (const auto& [group, pids] : processes) {
+    for (const long pid : pids) snapshot.processes[group][pid] = cpuSeconds("/proc/" + std::to_string(pid) + "/stat");
+  }
   snapshot.machine = machineBusySeconds();
   return snapshot;
 }
@@ -257,9 +262,8 @@ std::string cpuReport(const CpuSnapshot& before, const CpuSnapshot& after, doubl
                                                     : "server other threads",
         used);
   }
-  for (const auto& [pid, cpu] : after.postgres) {
-    const auto was = before.postgres.find(pid);
-    if (was != before.postgres.end()) add("PostgreSQL processes", cpu - was->second);
+  for (const auto& [group, pids] : after.processes) {
+    for (const auto& [pid, cpu] : pids) add(group, cpu - before.processes.at(group).at(pid));
   }
   std::ostringstream text;
   text.setf(std::ios::fixed);
@@ -285,8 +289,9 @@ bool runIngest(const Options& options) {
     servers.push_back(std::make_unique<Fixture>(nullptr, ServerConfig{}.live_tick_ms, options.nats_urls,
                                                 "-" + std::to_string(i), options.database));
   }
-  const std::vector<long> postgres = isPostgresLocation(options.database) ? postgresProcesses(options.database)
-                                                                           : std::vector<long>{};
+  ProcessGroups processes;
+  if (isPostgresLocation(options.database)) processes["PostgreSQL processes"] = postgresProcesses(options.database);
+  if (!options.nats_pids.empty()) processes["NATS nodes"] = options.nats_pids;
   std::atomic<bool> stop{false};
   std::atomic<uint64_t> acked_rows{0};
   std::atomic<int> connected{0};
@@ -346,7 +351,7 @@ bool runIngest(const Options& options) {
   // The run starts when every gateway is connected (its token added, its welcome read).
   while (connected < options.gateways) std::this_thread::sleep_for(std::chrono::milliseconds(5));
   const uint64_t rows_at_start = acked_rows.load();
-  const CpuSnapshot cpu_start = cpuSnapshot(postgres);
+  const CpuSnapshot cpu_start = cpuSnapshot(processes);
   const auto started = Clock::now();
   while (std::chrono::duration<double>(Clock::now() - started).count() < options.seconds) {
     std::this_thread::sleep_for(std::chrono::milliseconds(std::min(1000, static_cast<int>(options.seconds * 1000))));
@@ -354,7 +359,7 @@ bool runIngest(const Options& options) {
   }
   const double elapsed = std::chrono::duration<double>(Clock::now() - started).count();
   const uint64_t rows = acked_rows.load() - rows_at_start;
-  const CpuSnapshot cpu_end = cpuSnapshot(postgres);
+  const CpuSnapshot cpu_end = cpuSnapshot(processes);
   stop = true;
   for (auto& thread : threads) thread.join();
   const double rate = static_cast<double>(rows) / elapsed;
@@ -589,12 +594,12 @@ int run(int argc, char** argv) {
                    "  [--devices-per-gateway N] [--batch N] [--window N] [--query-minutes M]\n"
                    "  [--min-rate ROWS_PER_S] [--max-rss-growth-mib MIB] [--max-p99-ms MS] [--max-p95-ms MS]\n"
                    "  [--live-tick-ms MS] [--min-delivered FRACTION] [--nats URL,URL,...]\n"
-                   "  [--database postgresql://...] [--instances N]\n"
+                   "  [--database postgresql://...] [--instances N] [--nats-pids PID,PID,...]\n"
                    "ingest: gateways stream measurement_batch messages over loopback WebSocket, counted when acked\n"
                    "  (after COMMIT); RSS is this whole process (server and clients). --database: the servers' store\n"
                    "  (default SQLite in a temporary directory); --instances N: N servers on that PostgreSQL database,\n"
                    "  the gateways split evenly between them. The notes say where the CPU went (this process's\n"
-                   "  threads, the PostgreSQL cluster's processes, the whole machine).\n"
+                   "  threads, the PostgreSQL cluster's processes, the --nats-pids, the whole machine).\n"
                    "latency: 64 devices x 100 Hz over 4 gateways, 20 browsers subscribed to '*'; latency is sample\n"
                    "  time (gateway send) to browser receive, for every device batch in each live message. --nats:\n"
                    "  two instances on that NATS cluster, the gateways on one and the browsers on the other.\n"
@@ -609,6 +614,10 @@ int run(int argc, char** argv) {
     else if (a == "--window") options.window = std::stoi(value());
     else if (a == "--database") options.database = value();
     else if (a == "--instances") options.instances = std::stoi(value());
+    else if (a == "--nats-pids") {
+      std::stringstream list(value());
+      for (std::string pid; std::getline(list, pid, ',');) options.nats_pids.push_back(std::stol(pid));
+    }
     else if (a == "--min-rate") options.min_rate = std::stod(value());
     else if (a == "--max-rss-growth-mib") options.max_rss_growth_mib = std::stod(value());
     else if (a == "--max-p99-ms") options.max_p99_ms = std::stod(value());
