@@ -134,7 +134,8 @@ def main():
     parser.add_argument("--max-streaming-s", type=float)
     parser.add_argument("--postgres", metavar="CLUSTER_URI",
                         help="both instances live on one PostgreSQL database, made in this cluster")
-    parser.add_argument("--nats", metavar="URLS", help="with --postgres: the instances' NATS cluster (rams-server --nats)")
+    parser.add_argument("--nats", metavar="URLS",
+                        help="with --postgres: the instances' NATS cluster (rams-server --nats)")
     args = parser.parse_args()
     if args.nats and not args.postgres:
         parser.error("--nats needs --postgres (the standby mode runs one instance at a time)")

@@ -1,5 +1,5 @@
 # bench/server: ingest rate and memory, live latency, history query. bench/server/run for the figures.
-add_executable(rams-server-bench server_bench.cpp)
+add_executable(rams-server-bench server_bench.cpp cpu_report.cpp)
 target_link_libraries(rams-server-bench PRIVATE rams_server_lib)
 target_include_directories(rams-server-bench PRIVATE ${PROJECT_SOURCE_DIR}/server/src)  # storage.hpp: openStore
 rams_project_target(rams-server-bench)

@@ -8,8 +8,6 @@
 #include <pthread.h>
 #include <unistd.h>
 
-#include <pqxx/pqxx>
-
 #include <algorithm>
 #include <atomic>
 #include <charconv>
@@ -21,7 +19,6 @@
 #include <fstream>
 #include <functional>
 #include <iostream>
-#include <map>
 #include <mutex>
 #include <random>
 #include <sstream>
@@ -30,6 +27,7 @@
 #include <thread>
 #include <vector>
 
+#include "cpu_report.hpp"
 #include "rams/proto/json/codec.hpp"
 #include "rams/server/log.hpp"
 #include "rams/server/server.hpp"
@@ -166,113 +164,10 @@ void hello(Ws& ws, const std::string& id, const std::string& token) {
 }
 
 // ---- ingest ----
-// CPU time (utime + stime) of /proc/<pid>/stat or /proc/self/task/<tid>/stat, seconds; 0 when it is gone. The name
-// (comm) goes to *name when asked.
-double cpuSeconds(const std::string& stat_path, std::string* name = nullptr, long* parent = nullptr) {
-  std::ifstream in(stat_path);
-  std::string text;
-  if (!std::getline(in, text)) return 0;
-  const size_t open = text.find('('), close = text.rfind(')');
-  if (open == std::string::npos || close == std::string::npos) return 0;
-  if (name) *name = text.substr(open + 1, close - open - 1);
-  std::istringstream fields(text.substr(close + 2));  // field 3 (state) onwards
-  std::vector<std::string> values;
-  for (std::string value; fields >> value && values.size() < 13;) values.push_back(value);
-  if (values.size() < 13) return 0;
-  if (parent) *parent = std::stol(values[1]);
-  return static_cast<double>(std::stoull(values[11]) + std::stoull(values[12])) / static_cast<double>(::sysconf(_SC_CLK_TCK));
-}
-
-// Busy CPU seconds of the whole machine (every core; /proc/stat's first line less idle and iowait).
-double machineBusySeconds() {
-  std::ifstream in("/proc/stat");
-  std::string cpu;
-  in >> cpu;
-  std::vector<unsigned long long> ticks;
-  for (unsigned long long value; ticks.size() < 8 && in >> value;) ticks.push_back(value);
-  unsigned long long busy = 0;
-  for (size_t i = 0; i < ticks.size(); ++i) {
-    if (i != 3 && i != 4) busy += ticks[i];
-  }
-  return static_cast<double>(busy) / static_cast<double>(::sysconf(_SC_CLK_TCK));
-}
-
-// Where the CPU went during an ingest run: this process's threads by name (the load generator's are named by
-// runIngest, the writers by the server), the PostgreSQL cluster's processes, the machine. Seconds at one moment;
-// the difference of two snapshots over the same threads and processes is the run's.
-struct CpuSnapshot {
-  std::map<std::string, std::pair<std::string, double>> threads;  // tid -> (name, seconds)
-  std::map<std::string, std::map<long, double>> processes;         // group -> pid -> seconds
-  double machine = 0;
-};
-// Processes outside this one whose CPU the report shows, by group name ("PostgreSQL processes", "NATS nodes").
-using ProcessGroups = std::map<std::string, std::vector<long>>;
-
-// The postmaster of the cluster behind uri and its children (backends, WAL writer, checkpointer...).
-std::vector<long> postgresProcesses(const std::string& uri) {
-  pqxx::connection connection(uri);
-  pqxx::nontransaction work(connection);
-  const long backend = work.exec1("SELECT pg_backend_pid()")[0].as<long>();
-  long postmaster = 0;
-  cpuSeconds("/proc/" + std::to_string(backend) + "/stat", nullptr, &postmaster);
-  std::vector<long> pids{postmaster};
-  for (const auto& entry : std::filesystem::directory_iterator("/proc")) {
-    const std::string pid = entry.path().filename().string();
-    if (pid.find_first_not_of("0123456789") != std::string::npos || std::stol(pid) == backend) continue;
-    long parent = 0;
-    cpuSeconds(entry.path().string() + "/stat", nullptr, &parent);
-    if (parent == postmaster) pids.push_back(std::stol(pid));
-  }
-  return pids;
-}
-
-CpuSnapshot cpuSnapshot(const ProcessGroups& processes) {
-  CpuSnapshot snapshot;
-  for (const auto& entry : std::filesystem::directory_iterator("/proc/self/task")) {
-    std::string name;
-    const double seconds = cpuSeconds(entry.path().string() + "/stat", &name);
-    snapshot.threads[entry.path().filename().string()] = {name, seconds};
-  }
-  for (const auto& [group, pids] : processes) {
-    for (const long pid : pids) snapshot.processes[group][pid] = cpuSeconds("/proc/" + std::to_string(pid) + "/stat");
-  }
-  snapshot.machine = machineBusySeconds();
-  return snapshot;
-}
-
-// Cores used between two snapshots: "name total (busiest one)" per group, for the notes column.
-std::string cpuReport(const CpuSnapshot& before, const CpuSnapshot& after, double seconds) {
-  struct Group {
-    double total = 0, busiest = 0;
-    int count = 0;
-  };
-  std::map<std::string, Group> groups;
-  const auto add = [&](const std::string& group, double used) {
-    auto& g = groups[group];
-    g.total += used;
-    g.busiest = std::max(g.busiest, used);
-    ++g.count;
-  };
-  for (const auto& [tid, thread] : after.threads) {
-    const auto was = before.threads.find(tid);
-    const double used = thread.second - (was == before.threads.end() ? 0 : was->second.second);
-    const std::string& name = thread.first;
-    add(name == kSenderThread || name == kAckThread ? "load generator (" + name + ")"
-        : name == "rams-writer"                     ? "server writer threads"
-                                                    : "server other threads",
-        used);
-  }
-  for (const auto& [group, pids] : after.processes) {
-    for (const auto& [pid, cpu] : pids) add(group, cpu - before.processes.at(group).at(pid));
-  }
-  std::ostringstream text;
-  text.setf(std::ios::fixed);
-  text.precision(2);
-  text << "CPU cores over the run: machine " << (after.machine - before.machine) / seconds;
-  for (const auto& [name, g] : groups) {
-    text << "; " << name << " " << g.total / seconds << " (" << g.count << ", busiest " << g.busiest / seconds << ")";
-  }
-  return text.str();
+// The CPU report's group of one of this process's threads (cpu_report.hpp).
+std::string threadGroup(const std::string& name) {
+  if (name == kSenderThread || name == kAckThread) return "load generator (" + name + ")";
+  return name == "rams-writer" ? "server writer threads" : "server other threads";
 }
 
 bool runIngest(const Options& options) {
@@ -289,8 +184,10 @@ bool runIngest(const Options& options) {
     servers.push_back(std::make_unique<Fixture>(nullptr, ServerConfig{}.live_tick_ms, options.nats_urls,
                                                 "-" + std::to_string(i), options.database));
   }
-  ProcessGroups processes;
-  if (isPostgresLocation(options.database)) processes["PostgreSQL processes"] = postgresProcesses(options.database);
+  rams::bench::ProcessGroups processes;
+  if (isPostgresLocation(options.database)) {
+    processes["PostgreSQL processes"] = rams::bench::postgresProcesses(options.database);
+  }
   if (!options.nats_pids.empty()) processes["NATS nodes"] = options.nats_pids;
   std::atomic<bool> stop{false};
   std::atomic<uint64_t> acked_rows{0};
@@ -351,7 +248,7 @@ bool runIngest(const Options& options) {
   // The run starts when every gateway is connected (its token added, its welcome read).
   while (connected < options.gateways) std::this_thread::sleep_for(std::chrono::milliseconds(5));
   const uint64_t rows_at_start = acked_rows.load();
-  const CpuSnapshot cpu_start = cpuSnapshot(processes);
+  const auto cpu_start = rams::bench::cpuSnapshot(processes);
   const auto started = Clock::now();
   while (std::chrono::duration<double>(Clock::now() - started).count() < options.seconds) {
     std::this_thread::sleep_for(std::chrono::milliseconds(std::min(1000, static_cast<int>(options.seconds * 1000))));
@@ -359,7 +256,7 @@ bool runIngest(const Options& options) {
   }
   const double elapsed = std::chrono::duration<double>(Clock::now() - started).count();
   const uint64_t rows = acked_rows.load() - rows_at_start;
-  const CpuSnapshot cpu_end = cpuSnapshot(processes);
+  const auto cpu_end = rams::bench::cpuSnapshot(processes);
   stop = true;
   for (auto& thread : threads) thread.join();
   const double rate = static_cast<double>(rows) / elapsed;
@@ -372,7 +269,7 @@ bool runIngest(const Options& options) {
   std::printf("| ingest | %d instance%s on %s, %d gateways x %d devices, %d samples/batch, window %d, %.0f s | %.0f measurements/s acked after commit | RSS %ld -> %ld -> %ld MiB (start, 20 %%, end); %s |\n",
               options.instances, options.instances == 1 ? "" : "s", store.c_str(), options.gateways,
               options.devices_per_gateway, options.batch, options.window, elapsed, rate, rss_start / 1024,
-              early / 1024, late / 1024, cpuReport(cpu_start, cpu_end, elapsed).c_str());
+              early / 1024, late / 1024, rams::bench::cpuReport(cpu_start, cpu_end, elapsed, threadGroup).c_str());
   const bool rate_ok = options.min_rate <= 0 || rate >= options.min_rate;
   const bool rss_ok = options.max_rss_growth_mib <= 0 || growth_mib <= options.max_rss_growth_mib;
   if (!rate_ok) std::fprintf(stderr, "ingest: %.0f measurements/s is below --min-rate %.0f\n", rate, options.min_rate);

@@ -88,7 +88,7 @@ double ingest(Store& store, const Plan& plan, const std::string& prefix, int64_t
 }
 
 // Seconds to COPY the same batches into the same table (other device ids), one COPY per batch, the same
-// transactions.
+// transactions, each field's text made as the backend makes it (pgNumber).
 double rawCopy(pqxx::connection& connection, const Plan& plan, int64_t k0, int64_t k1) {
   const auto data = batches(plan, k0, k1);
   const std::vector<std::string> names = {"device_id", "t_ns", "angle_rad", "sigma_rad", "stationary", "bias_radps", "status"};
@@ -100,9 +100,10 @@ double rawCopy(pqxx::connection& connection, const Plan& plan, int64_t k0, int64
       const auto& columns = data[static_cast<size_t>(d)][static_cast<size_t>(k - k0)];
       pqxx::stream_to copy(*work, "measurements", names);
       for (size_t i = 0; i < columns.size(); ++i) {
-        copy << std::make_tuple(1000 + d, columns.t_ns[i], columns.angle_rad[i], columns.sigma_rad[i],
-                                static_cast<int64_t>(columns.stationary[i]), columns.bias_radps[i],
-                                static_cast<int64_t>(columns.status[i]));
+        copy << std::make_tuple(pgNumber(int64_t{1000 + d}), pgNumber(columns.t_ns[i]),
+                                pgNumber(columns.angle_rad[i]), pgNumber(columns.sigma_rad[i]),
+                                pgNumber(int64_t{columns.stationary[i]}), pgNumber(columns.bias_radps[i]),
+                                pgNumber(int64_t{columns.status[i]}));
       }
       copy.complete();
       if (++in_transaction == plan.batches_per_transaction) {

@@ -7,8 +7,10 @@
 
 #include <algorithm>
 #include <charconv>
+#include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <type_traits>
 #include <unordered_map>
 
 namespace rams::server {
@@ -353,19 +355,28 @@ void PgDatabase::ensureDays(int64_t first_day, int64_t last_day) {
 }
 
 namespace {
+// A number as PostgreSQL's input reads it (array elements, COPY text fields): std::to_chars writes the shortest
+// text that reads back as the same value (float8 input is exact), and needs no escaping.
 template <class T>
 void appendNumber(std::string& out, T value) {
+  if constexpr (std::is_floating_point_v<T>) {
+    if (std::isnan(value)) {  // to_chars may write "-nan", which float8 input refuses
+      out += "NaN";
+      return;
+    }
+  }
   char text[32];
-  const auto [end, error] = std::to_chars(text, text + sizeof text, value);
-  out.append(text, end);
-  out += ',';
+  out.append(text, std::to_chars(text, text + sizeof text, value).ptr);
 }
 
 template <class C>
 std::string arrayLiteral(const C& values) {
   std::string out = "{";
   out.reserve(values.size() * 12 + 2);
-  for (const auto value : values) appendNumber(out, value);
+  for (const auto value : values) {
+    appendNumber(out, value);
+    out += ',';
+  }
   if (out.size() > 1) out.pop_back();
   out += '}';
   return out;
@@ -374,7 +385,10 @@ std::string arrayLiteral(const C& values) {
 template <class C>
 std::string integerArray(const C& values) {
   std::string out = "{";
-  for (const auto value : values) appendNumber(out, static_cast<int64_t>(value));
+  for (const auto value : values) {
+    appendNumber(out, static_cast<int64_t>(value));
+    out += ',';
+  }
   if (out.size() > 1) out.pop_back();
   out += '}';
   return out;
@@ -384,15 +398,29 @@ std::string integerArray(const C& values) {
 std::string pgArray(const std::vector<int64_t>& values) { return arrayLiteral(values); }
 std::string pgArray(const std::vector<double>& values) { return arrayLiteral(values); }
 
+std::string pgNumber(int64_t value) {
+  std::string text;
+  appendNumber(text, value);
+  return text;
+}
+std::string pgNumber(double value) {
+  std::string text;
+  appendNumber(text, value);
+  return text;
+}
+
 namespace {
-// One COPY of the batch's rows, written as tuples (libpqxx formats them, as for any stream_to).
+// One COPY of the batch's rows, each field's text made by pgNumber: the stream's own formatting of numbers (pqxx's
+// to_string: printf with 17 significant digits, multi-precision arithmetic for every double) was the largest part
+// of the writer thread's CPU time (bench/scale/README.md).
 void copyRows(PgDatabase& db, int64_t device_id, const proto::json::MeasurementColumns& columns) {
   db.copy("measurements", {"device_id", "t_ns", "angle_rad", "sigma_rad", "stationary", "bias_radps", "status"},
           [&](pqxx::stream_to& stream) {
+            const std::string device = pgNumber(device_id);
             for (size_t i = 0; i < columns.size(); ++i) {
-              stream << std::make_tuple(device_id, columns.t_ns[i], columns.angle_rad[i], columns.sigma_rad[i],
-                                        static_cast<int64_t>(columns.stationary[i]), columns.bias_radps[i],
-                                        static_cast<int64_t>(columns.status[i]));
+              stream << std::make_tuple(device, pgNumber(columns.t_ns[i]), pgNumber(columns.angle_rad[i]),
+                                        pgNumber(columns.sigma_rad[i]), pgNumber(int64_t{columns.stationary[i]}),
+                                        pgNumber(columns.bias_radps[i]), pgNumber(int64_t{columns.status[i]}));
             }
           });
 }

@@ -2,6 +2,7 @@
 // from two connections at once, as two instances), downsampling that keeps extrema exactly.
 #include <algorithm>
 #include <barrier>
+#include <bit>
 #include <random>
 #include <set>
 #include <thread>
@@ -63,6 +64,34 @@ TEST_P(StoreTest, BatchWritesAreExactlyOnce) {
   EXPECT_EQ(overlap.inserted, 1);
   EXPECT_EQ(overlap.duplicates, 10);
   EXPECT_EQ(scalar("SELECT count(*) FROM measurements"), 11);
+}
+
+// The values come back bit for bit, through the PostgreSQL backend's COPY text too: the shortest decimal that
+// reads back as the same double, for the extremes of the range and values with no short decimal form.
+TEST_P(StoreTest, StoredValuesReadBackExactly) {
+  const std::vector<double> values = {0.1, -0.0, 1.0 / 3.0, 5e-324, 2.2250738585072014e-308, -1.7976931348623157e308,
+                                      6.283185307179586, -1e-300, 123456.789, 0.30000000000000004};
+  MeasurementColumns columns;
+  for (size_t i = 0; i < values.size(); ++i) {
+    columns.push(1000 + static_cast<int64_t>(i), values[i], values[values.size() - 1 - i], i % 2 == 0,
+                 -values[i], static_cast<uint16_t>(i * 7000));
+  }
+  ASSERT_EQ(db_->writeBatch("dev-exact", 1, columns, 5).inserted, static_cast<int64_t>(values.size()));
+  std::vector<MeasurementRow> rows;
+  db_->forEachMeasurement(*db_->deviceId("dev-exact"), 0, 1'000'000, [&](const MeasurementRow& row) {
+    rows.push_back(row);
+    return true;
+  });
+  ASSERT_EQ(rows.size(), values.size());
+  const auto bits = [](double value) { return std::bit_cast<uint64_t>(value); };
+  for (size_t i = 0; i < rows.size(); ++i) {
+    EXPECT_EQ(rows[i].t_ns, columns.t_ns[i]);
+    EXPECT_EQ(bits(rows[i].angle_rad), bits(columns.angle_rad[i])) << "angle " << i;
+    EXPECT_EQ(bits(rows[i].sigma_rad), bits(columns.sigma_rad[i])) << "sigma " << i;
+    EXPECT_EQ(rows[i].stationary, static_cast<int64_t>(columns.stationary[i])) << i;
+    EXPECT_EQ(bits(rows[i].bias_radps), bits(columns.bias_radps[i])) << "bias " << i;
+    EXPECT_EQ(rows[i].status, static_cast<int64_t>(columns.status[i])) << i;
+  }
 }
 
 TEST_P(StoreTest, SummaryCountsMatchRows) {

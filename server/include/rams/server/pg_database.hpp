@@ -140,6 +140,10 @@ std::string dayPartition(int64_t day);
 // A PostgreSQL array literal ("{1,2,3}") of the values, doubles shortest round-trip: one parameter for unnest().
 std::string pgArray(const std::vector<int64_t>& values);
 std::string pgArray(const std::vector<double>& values);
+// A number as PostgreSQL's text input reads it (a COPY field, an array element): the shortest text that reads back
+// as the same value, NaN spelled as float8 input wants it; no escaping needed.
+std::string pgNumber(int64_t value);
+std::string pgNumber(double value);
 
 // Stores a batch's rows into their day partitions (made first when new): one COPY when its times increase and
 // rows_in_range is false (the device has no stored row within the batch's times), else one multi-row INSERT ... ON
