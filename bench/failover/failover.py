@@ -25,39 +25,19 @@ import harness  # noqa: E402
 from harness import System, TestFailure, check, free_port, log, wait_until  # noqa: E402
 
 
-def ingest_batches(s, port):
-    """rams_ingest_batches_total of the instance on port (counts from zero at its start)."""
-    status, body = s.http("GET", "/metrics", token=s.viewer, timeout=5, port=port)
-    check(status == 200, f"/metrics of :{port} -> {status}")
-    for line in body.decode().splitlines():
-        if line.startswith("rams_ingest_batches_total "):
-            return float(line.rsplit(" ", 1)[1])
-    raise TestFailure(f"no rams_ingest_batches_total on :{port}")
-
-
 async def fail_over_live(s, gateway, names, ports, victim, poll=0.02):
     """kill -9 of instance `victim`, which the gateway streams to, while the other one is live on the same database.
     Returns the seconds from the kill to the gateway connected to the other and to the other's first committed
     batch of it; then starts the victim again (not timed) and waits until it listens."""
     survivor = 1 - victim
-    target = s.url("ws", "/ws/gateway", port=ports[survivor])
     uplink = s.gateway_status(gateway)["uplink"]
     check(uplink["url"] == s.url("ws", "/ws/gateway", port=ports[victim]) and uplink["state"] == "connected",
           f"the gateway does not stream to {names[victim]}: {uplink}")
-    before = ingest_batches(s, ports[survivor])
+    before = s.server_metric("rams_ingest_batches_total", port=ports[survivor])
     killed = next(p for p in s.processes if p.name == names[victim])
     start = time.monotonic()
     killed.kill9()
-
-    def connected():
-        status = s.gateway_status(gateway)["uplink"]
-        return status if status["url"] == target and status["state"] == "connected" else None
-
-    await wait_until(f"{gateway.name} to connect to {target}", 30, connected, interval=poll)
-    connected_s = time.monotonic() - start
-    await wait_until(f"{gateway.name} to stream to {target}", 30,
-                     lambda: ingest_batches(s, ports[survivor]) > before, interval=poll)
-    streaming_s = time.monotonic() - start
+    connected_s, streaming_s = await s.wait_streaming_to(gateway, ports[survivor], before, start, poll)
     log(f"fail-over to the live {names[survivor]}: gateway connected {connected_s:.2f} s, streaming "
         f"{streaming_s:.2f} s after the kill -9 of {names[victim]}")
     await s.start_server(name=names[victim], port=ports[victim])

@@ -358,7 +358,17 @@ class System:
         killed.kill9()
         await self.start_server(name=standby, port=standby_port)
         listening = time.monotonic() - start
-        target = self.url("ws", "/ws/gateway", port=standby_port)
+        # Streaming: the standby committed a batch (it counts from zero at its start; one gateway in these tests).
+        connected, streaming = await self.wait_streaming_to(gateway, standby_port, 0, start, poll)
+        log(f"fail-over to {standby}: listening {listening:.2f} s, gateway connected {connected:.2f} s, "
+            f"streaming {streaming:.2f} s after the kill -9")
+        return {"listening_s": listening, "connected_s": connected, "streaming_s": streaming}
+
+    async def wait_streaming_to(self, gateway, port, batches_before, start, poll=0.02):
+        """Waits until `gateway` is connected to the server on port, then until that server's
+        rams_ingest_batches_total exceeds batches_before (it committed a batch of the gateway). Returns the seconds
+        from `start` (time.monotonic()) to each."""
+        target = self.url("ws", "/ws/gateway", port=port)
 
         def uplink():
             status = self.gateway_status(gateway)["uplink"]
@@ -366,13 +376,10 @@ class System:
 
         await wait_until(f"{gateway.name} to connect to {target}", 30, uplink, interval=poll)
         connected = time.monotonic() - start
-        # Streaming: the standby committed a batch (it counts from zero at its start; one gateway in these tests).
         await wait_until(f"{gateway.name} to stream to {target}", 30,
-                         lambda: self.server_metric("rams_ingest_batches_total") > 0, interval=poll)
-        streaming = time.monotonic() - start
-        log(f"fail-over to {standby}: listening {listening:.2f} s, gateway connected {connected:.2f} s, "
-            f"streaming {streaming:.2f} s after the kill -9")
-        return {"listening_s": listening, "connected_s": connected, "streaming_s": streaming}
+                         lambda: self.server_metric("rams_ingest_batches_total", port=port) > batches_before,
+                         interval=poll)
+        return connected, time.monotonic() - start
 
     async def start_gateway(self, name, devices, extra=(), servers=None):
         """servers: the --server list (default: the server, through the proxy a test can cut)."""
@@ -478,9 +485,9 @@ class System:
         check(again == expected, f"{serial}: {again} rows 1.5 s after reaching {expected}")
         return expected
 
-    def server_metric(self, name):
-        """The value of one metric of the server's /metrics (the first series of it)."""
-        status, body = self.http("GET", "/metrics", token=self.viewer, timeout=5)
+    def server_metric(self, name, port=None):
+        """The value of one metric of the server's /metrics (the first series of it); port: another instance's."""
+        status, body = self.http("GET", "/metrics", token=self.viewer, timeout=5, port=port)
         check(status == 200, f"/metrics -> {status}")
         for line in body.decode().splitlines():
             if line.startswith(name + " ") or line.startswith(name + "{"):
