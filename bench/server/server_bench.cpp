@@ -32,6 +32,7 @@
 #include "rams/server/log.hpp"
 #include "rams/server/server.hpp"
 #include "rams/server/store.hpp"
+#include "rams/server/writer.hpp"
 #include "storage.hpp"
 
 namespace net = boost::asio;
@@ -167,7 +168,7 @@ void hello(Ws& ws, const std::string& id, const std::string& token) {
 // The CPU report's group of one of this process's threads (cpu_report.hpp).
 std::string threadGroup(const std::string& name) {
   if (name == kSenderThread || name == kAckThread) return "load generator (" + name + ")";
-  return name == "rams-writer" ? "server writer threads" : "server other threads";
+  return name == kWriterThreadName ? "server writer threads" : "server other threads";
 }
 
 bool runIngest(const Options& options) {

@@ -21,7 +21,7 @@ Writer::Writer(const std::string& location, size_t capacity)
     : store_(openStore(location, Store::Mode::writer)), capacity_(capacity == 0 ? 1 : capacity) {
   thread_ = std::thread([this] { run(); });
   // Named, so that top -H and the benchmarks' CPU reports tell the one writer from the network threads.
-  ::pthread_setname_np(thread_.native_handle(), "rams-writer");
+  ::pthread_setname_np(thread_.native_handle(), kWriterThreadName);
 }
 
 Writer::~Writer() { stop(); }

@@ -31,6 +31,9 @@ struct WriterStats {
   std::atomic<uint64_t> queue_depth{0};
 };
 
+// The writer thread's name (top -H, the benchmarks' CPU reports).
+inline constexpr const char* kWriterThreadName = "rams-writer";
+
 class Writer {
  public:
   struct Job {
