@@ -22,6 +22,7 @@ import argparse
 import json
 import os
 import re
+import shutil
 import statistics
 import subprocess
 import sys
@@ -77,6 +78,13 @@ class Clusters:
         self.directory = tempfile.mkdtemp(prefix="rams-bench-scale-")
         os.chmod(self.directory, 0o755)  # the postmaster runs as nobody when we are root (pg_cluster.sh)
         self.started = []
+        try:
+            self.start(args)
+        except BaseException:
+            self.close()
+            raise
+
+    def start(self, args):
         self.postgres = args.postgres
         if not self.postgres:
             script = os.path.join(SOURCE, "tests", "server", "pg_cluster.sh")
@@ -101,7 +109,7 @@ class Clusters:
     def close(self):
         for script, where in reversed(self.started):
             subprocess.run([script, "stop", where], capture_output=True, timeout=60)
-        os.rmdir(self.directory) if os.path.isdir(self.directory) and not os.listdir(self.directory) else None
+        shutil.rmtree(self.directory, ignore_errors=True)
 
 
 def parse_ingest(output):
