@@ -76,6 +76,6 @@ add_library(rams_server_local_devices STATIC src/local_devices.cpp)
 target_link_libraries(rams_server_local_devices PUBLIC rams_server_lib rams::host_relay)
 rams_project_target(rams_server_local_devices)
 
-add_executable(rams-server src/main.cpp)
+add_executable(rams-server src/main.cpp src/sanitizer_suppressions.cpp)
 target_link_libraries(rams-server PRIVATE rams_server_local_devices)
 rams_project_target(rams-server)

@@ -95,6 +95,17 @@ def node_of(cluster, instance):
     return None
 
 
+async def kill_node_of(cluster, server, name):
+    """kill -9 of the NATS node the server's connection is on; returns the node's number (1..3)."""
+    instance = instance_id(server)
+    check(instance, f"{name} logged no instance id")
+    node = await wait_until(f"{name}'s node in the cluster's /connz", 10, lambda: node_of(cluster, instance))
+    with open(os.path.join(cluster, f"n{node}.pid")) as f:
+        os.kill(int(f.read()), signal.SIGKILL)
+    log(f"killed NATS node n{node} ({name}'s)")
+    return node
+
+
 def percentile(values, p):
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, int(round(p / 100 * (len(ordered) - 1))))]
@@ -146,13 +157,8 @@ async def test():
                 f"mean {statistics.fmean(extra_ms):.1f} ms")
 
             # kill -9 of the NATS node B is on: B moves to another node, live data keeps flowing to B.
-            instance_b = instance_id(b.server)
-            check(instance_b, "B logged no instance id")
-            killed_node = await wait_until("B's node in the cluster's /connz", 10, lambda: node_of(cluster, instance_b))
-            with open(os.path.join(cluster, f"n{killed_node}.pid")) as f:
-                os.kill(int(f.read()), signal.SIGKILL)
+            killed_node = await kill_node_of(cluster, b.server, "B")
             killed_at = time.monotonic()
-            log(f"killed NATS node n{killed_node} (B's)")
             await wait_until("B to reconnect to another NATS node", 15,
                              lambda: b.server_metric("rams_nats_reconnects_total") >= 1 and
                              b.server_metric("rams_nats_connected") == 1)

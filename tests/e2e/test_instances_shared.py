@@ -12,11 +12,10 @@ NATS cluster (RAMS_NATS_CLUSTER)."""
 import asyncio
 import json
 import os
-import signal
 import time
 
 from harness import System, check, free_port, log, main, wait_until
-from test_instances import Browser, cluster_script, instance_id, node_of
+from test_instances import Browser, cluster_script, kill_node_of
 
 DEVICES = ["RAMS-SHARED-1", "RAMS-SHARED-2", "RAMS-SHARED-3", "RAMS-SHARED-4"]
 
@@ -48,12 +47,8 @@ async def test():
             await relay_commands(s, browser_a, browser_b)
 
             # kill -9 of A's NATS node: A moves to another node; live data and commands go on.
-            instance_a = instance_id(server_a)
-            killed_node = await wait_until("A's node in the cluster's /connz", 10, lambda: node_of(cluster, instance_a))
-            with open(os.path.join(cluster, f"n{killed_node}.pid")) as f:
-                os.kill(int(f.read()), signal.SIGKILL)
+            killed_node = await kill_node_of(cluster, server_a, "A")
             node_killed_at = time.monotonic()
-            log(f"killed NATS node n{killed_node} (A's)")
             await wait_until("live samples of A's devices at B after the node's kill", 20,
                              lambda: all(browser_b.samples_after(d, node_killed_at + 0.5) >= 50 for d in DEVICES[:2]))
             discard = post_command(s, DEVICES[0], "discard_calibration", {})

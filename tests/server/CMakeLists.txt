@@ -20,6 +20,7 @@ set_tests_properties(server.pg_cluster_start PROPERTIES FIXTURES_SETUP pg_cluste
 set_tests_properties(server.pg_cluster_stop PROPERTIES FIXTURES_CLEANUP pg_cluster LABELS server TIMEOUT 60)
 rams_gtest(NAME rams_store_tests
   SOURCES test_store.cpp test_limits.cpp test_pg_connection.cpp store_backends.cpp temp_dir.cpp
+          ${PROJECT_SOURCE_DIR}/server/src/sanitizer_suppressions.cpp
   LIBS rams_server_store
   LABELS server
   TIMEOUT 120

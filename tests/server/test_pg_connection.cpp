@@ -6,11 +6,8 @@
 #include "store_backends.hpp"
 #include "token_cache.hpp"
 
-// LeakSanitizer's suppressions for this binary. libpqxx 6.4 (Debian 12) throws pqxx::broken_connection from a
-// statement without freeing the PGresult libpq gave it: a leak inside the library, once per lost connection.
-// The library has no frame pointers, so its module name is all a stack shows.
-extern "C" const char* __lsan_default_suppressions();
-extern "C" const char* __lsan_default_suppressions() { return "leak:libpqxx-6.4.so\n"; }
+// A lost connection makes libpqxx 6.4 leak a PGresult: suppressed for LeakSanitizer in
+// server/src/sanitizer_suppressions.cpp, linked into this binary.
 
 namespace rams::server::testing {
 namespace {
