@@ -128,6 +128,10 @@ std::string ClusterLink::receivedCommand(const NatsBus::Message& message) {
   if (header(kHolderHeader) != bus_.instance()) return "";  // for another instance: not ours to act on
   auto parsed = parseFor<pj::Command>(message, kCommandRequestPrefix);
   if (const auto* error = std::get_if<std::string>(&parsed)) return *error;
+  // Checked again as the REST handler checked it: what reaches a gateway is within the device's ranges, whoever
+  // put it on the bus.
+  const auto arguments = pj::parseCommandArgs(std::get<pj::Command>(parsed).kind, std::get<pj::Command>(parsed).args);
+  if (const auto* error = std::get_if<pj::ParseError>(&arguments)) return "its arguments: " + error->message;
   CommandTracker::Relayed relayed;
   relayed.command = std::move(std::get<pj::Command>(parsed));
   relayed.holder = bus_.instance();
