@@ -6,6 +6,7 @@
 # rams-server --nats) and prints it. Node K's pid is in DIR/nK.pid and its client URL is line K of DIR/url_list
 # and its monitoring port line K of DIR/monitor_list (a test may kill -9 one). restart K: starts node K again
 # (after such a kill) and waits until it is healthy. stop: kills every node, waits for them (bounded), removes DIR.
+# NATS_CLUSTER_OWNER_PID (start): the cluster is stopped once that process is gone, whatever became of it.
 # The binary comes from NATS_SERVER (default Debian's /usr/sbin/nats-server); missing is an error, never a skip
 # (./rams setup installs nats-server).
 set -euo pipefail
@@ -100,6 +101,12 @@ EOF
       start_node "$k"
     done
     wait_healthy "${nodes[@]}" || { stop; exit 1; }
+    # A test process that dies before its stop (a crash, a kill) must not leave the nodes running: with
+    # NATS_CLUSTER_OWNER_PID set, a watcher of its own session stops the cluster once that process is gone.
+    if [[ -n ${NATS_CLUSTER_OWNER_PID:-} ]]; then
+      setsid bash -c 'while kill -0 "$1" 2>/dev/null; do sleep 1; done; if [[ -d $3 ]]; then "$2" stop "$3"; fi' \
+        _ "$NATS_CLUSTER_OWNER_PID" "$(readlink -f "$0")" "$dir" </dev/null >/dev/null 2>&1 &
+    fi
     paste -sd, "$dir/url_list" >"$dir/urls"
     cat "$dir/urls"
     ;;

@@ -4,6 +4,7 @@
 // messages (JetStream) carry their headers, are stored once per message id, and arrive in order. (A consumer
 // made again after the loss of a node: ctest e2e.instances.shared-database.)
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cstdlib>
@@ -32,7 +33,9 @@ class NatsBusTest : public ::testing::Test {
   NatsBusTest() {
     setLogLevel("warn");
     cluster_ = (dir_.path() / "nats").string();
-    const std::string start = std::string(RAMS_NATS_CLUSTER_SCRIPT) + " start " + cluster_ + " > /dev/null";
+    // Owned by this process: a test that crashes does not leave the nodes running.
+    const std::string start = "NATS_CLUSTER_OWNER_PID=" + std::to_string(::getpid()) + " " + RAMS_NATS_CLUSTER_SCRIPT +
+                              " start " + cluster_ + " > /dev/null";
     if (std::system(start.c_str()) != 0) throw std::runtime_error("nats_cluster.sh start failed");
     std::ifstream in(cluster_ + "/urls");
     std::string urls;
