@@ -24,11 +24,10 @@ int64_t commandId(const std::string& text) {
 
 void CommandTracker::dispatch(int64_t id, const std::string& serial, pj::CommandKind kind, const nlohmann::json& args,
                                uint32_t timeout_ms, const std::string& requested_by) {
-  if (!devices_.holder(serial).second) {
-    if (const std::string holder = devices_.remoteHolder(serial); !holder.empty()) {
-      relayTo(holder, id, serial, kind, args, timeout_ms, requested_by);
-      return;
-    }
+  // "" also when one of our gateways holds it: dispatchHere looks that gateway up.
+  if (const std::string holder = devices_.remoteHolder(serial); !holder.empty()) {
+    relayTo(holder, id, serial, kind, args, timeout_ms, requested_by);
+    return;
   }
   dispatchHere(id, serial, kind, args, timeout_ms, requested_by, true);
 }

@@ -324,14 +324,8 @@ void NatsBus::resendDurable(natsMsg* msg, int attempt) {
   auto timer = std::make_shared<net::steady_timer>(setup_strand_, kDurableResend);
   timer->async_wait([this, msg, attempt, timer](const boost::system::error_code&) {
     natsMsg* owned = msg;
-    natsStatus status = NATS_CONNECTION_CLOSED;
-    {
-      jsPubOptions options;
-      jsPubOptions_Init(&options);
-      options.MaxWait = kDurableAckWait.count();
-      std::lock_guard lock(connection_mutex_);
-      if (js_ && !closing_) status = js_PublishMsgAsync(js_, &owned, &options);
-    }
+    // Its message id is a header of it already.
+    const auto status = static_cast<natsStatus>(sendDurable(&owned, nullptr));
     if (owned) {  // not taken: failed for good
       ++stats_.durable_failed;
       noteDropped("nats_durable_publish_failed", text(natsMsg_GetSubject(owned)) + " at attempt " +
@@ -378,15 +372,7 @@ bool NatsBus::publishDurable(const std::string& subject, const std::string& data
   if (closing_) return false;
   natsMsg* msg = nullptr;
   natsStatus status = createMessage(&msg, subject, data, headers, instance_);
-  if (status == NATS_OK) {
-    jsPubOptions options;
-    jsPubOptions_Init(&options);
-    options.MsgId = message_id.c_str();
-    options.MaxWait = kDurableAckWait.count();
-    std::lock_guard lock(connection_mutex_);
-    // On success libnats owns the message (msg is set to null).
-    status = durableReady() && !closing_ ? js_PublishMsgAsync(js_, &msg, &options) : NATS_NOT_YET_CONNECTED;
-  }
+  if (status == NATS_OK) status = static_cast<natsStatus>(sendDurable(&msg, message_id.c_str()));
   if (msg) natsMsg_Destroy(msg);
   if (status != NATS_OK) {
     ++stats_.durable_failed;
@@ -395,6 +381,16 @@ bool NatsBus::publishDurable(const std::string& subject, const std::string& data
   }
   ++stats_.durable_published;
   return true;
+}
+
+int NatsBus::sendDurable(natsMsg** msg, const char* message_id) {
+  jsPubOptions options;
+  jsPubOptions_Init(&options);
+  options.MsgId = message_id;
+  options.MaxWait = kDurableAckWait.count();
+  std::lock_guard lock(connection_mutex_);
+  // On success libnats owns the message (*msg is set to null).
+  return durableReady() && !closing_ ? js_PublishMsgAsync(js_, msg, &options) : NATS_NOT_YET_CONNECTED;
 }
 
 void NatsBus::enqueue(Subscription& subscription, Message message) {

@@ -140,6 +140,9 @@ class NatsBus {
   bool setUpDurable();                                         // setup_strand_: stream and durable subscriptions
   bool subscribeDurableNow(Subscription& subscription);        // setup_mutex_ held
   void resendDurable(struct __natsMsg* msg, int attempt);      // a libnats thread: again after kDurableResend
+  // Hands the message to JetStream (libnats then owns it and nulls *msg); message_id null: none to set. Returns
+  // libnats' natsStatus (an enum nats.h does not let this header name).
+  int sendDurable(struct __natsMsg** msg, const char* message_id);
 
   net::strand<net::io_context::executor_type> strand_;
   const std::vector<std::string> urls_;
