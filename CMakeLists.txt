@@ -51,16 +51,18 @@ find_package(benchmark REQUIRED)
 
 # Asio and Beast (with OpenSSL for TLS): every target that instantiates them links rams_asio. Their templates
 # dominate the build under the sanitizers, so the ci preset compiles that code at -O0 through
-# RAMS_ASIO_COMPILE_OPTIONS: one TLS session unit with ASan + UBSan takes 182 s at -O1 and 107 s at -O0 (54 s at -O1
+# RAMS_FAST_COMPILE_OPTIONS: one TLS session unit with ASan + UBSan takes 182 s at -O1 and 107 s at -O0 (54 s at -O1
 # without sanitizers). UBSan's null, alignment, vptr, object-size, pointer-overflow and nonnull checks then still
 # take half of that unit's 90 s of CPU (47 s without UBSan, 55 s without just these): the ci preset drops them for
 # these targets only. ASan still stops on a null or out-of-bounds access there, and the checks that find logic
-# errors (signed overflow, shifts, bounds, enums, bools, unreachable) stay on. The algorithm code keeps -O1 and every
-# UBSan check, and release builds are not affected.
-set(RAMS_ASIO_COMPILE_OPTIONS "" CACHE STRING "Extra compile options for the targets that use Asio and Beast")
+# errors (signed overflow, shifts, bounds, enums, bools, unreachable) stay on. Test code gets the same options
+# (cmake/RamsTargets.cmake). The algorithm code, the stores and the protocol code keep -O1 and every UBSan check,
+# and release builds are not affected.
+set(RAMS_FAST_COMPILE_OPTIONS "" CACHE STRING
+    "Extra compile options for code built for compile speed, not run speed: Asio/Beast users and test code")
 add_library(rams_asio INTERFACE)
 target_link_libraries(rams_asio INTERFACE Boost::headers OpenSSL::SSL OpenSSL::Crypto Threads::Threads)
-target_compile_options(rams_asio INTERFACE ${RAMS_ASIO_COMPILE_OPTIONS})
+target_compile_options(rams_asio INTERFACE ${RAMS_FAST_COMPILE_OPTIONS})
 # GCC 12 false positive on Asio coroutine frames (operator new/delete of awaitable_frame_base).
 target_compile_options(rams_asio INTERFACE $<$<CXX_COMPILER_ID:GNU>:-Wno-mismatched-new-delete>)
 

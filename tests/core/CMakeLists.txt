@@ -3,6 +3,7 @@ rams_gtest(NAME core_tests
   SOURCES rotation_test.cpp axis_test.cpp zero_velocity_test.cpp engine_test.cpp sign_test.cpp
           motion_onset_test.cpp lever_model_test.cpp
   LIBS rams::core rams::sim
+  ENGINE
   LABELS core
   TIMEOUT 120)
 

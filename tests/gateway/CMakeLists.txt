@@ -9,7 +9,7 @@ rams_gtest(NAME gateway_unit_tests
 add_library(gateway_test_fixtures STATIC fixtures.cpp)
 target_link_libraries(gateway_test_fixtures PUBLIC rams_gateway_lib rams_test_support util GTest::gtest)
 target_compile_definitions(gateway_test_fixtures PRIVATE RAMS_GATEWAY_BINARY="$<TARGET_FILE:rams-gateway>")
-rams_project_target(gateway_test_fixtures)
+rams_test_support(gateway_test_fixtures)
 add_dependencies(gateway_test_fixtures rams-gateway)
 
 rams_gtest(NAME gateway_system_tests

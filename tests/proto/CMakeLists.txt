@@ -7,7 +7,7 @@ endif()
 add_library(proto_golden_cases STATIC golden_cases.cpp)
 target_link_libraries(proto_golden_cases PUBLIC rams::host_codec)
 target_compile_definitions(proto_golden_cases PUBLIC RAMS_FRAME_VECTOR_DIR="${frame_vectors}")
-rams_project_target(proto_golden_cases)
+rams_test_support(proto_golden_cases)
 
 # Not a test: rewrites the golden vectors after a deliberate layout change.
 add_executable(proto_write_vectors write_vectors.cpp)

@@ -2,7 +2,7 @@
 # clients' TLS instantiations in a unit of their own (clients.hpp).
 add_library(rams_server_test_support STATIC server_fixture.cpp tls_clients.cpp temp_dir.cpp)
 target_link_libraries(rams_server_test_support PUBLIC rams_server_lib GTest::gtest)
-rams_project_target(rams_server_test_support)
+rams_test_support(rams_server_test_support)
 
 rams_gtest(NAME rams_server_tests
   SOURCES test_hub_parts.cpp test_ingest.cpp test_rest.cpp test_live_commands.cpp test_tls.cpp test_admission.cpp test_memory.cpp test_readers.cpp test_names.cpp test_identity.cpp test_defaults.cpp test_calibration.cpp

@@ -1,4 +1,4 @@
-rams_gtest(NAME sim_tests SOURCES simulator_test.cpp LIBS rams::sim LABELS sim)
+rams_gtest(NAME sim_tests SOURCES simulator_test.cpp LIBS rams::sim ENGINE LABELS sim)
 
 # The simulator feeds the QEMU firmware image: its headers must compile for the Cortex-M4F with the
 # firmware's restrictions (no heap, exceptions or RTTI).
