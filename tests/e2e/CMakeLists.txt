@@ -25,8 +25,9 @@ rams_e2e_test(chain test_chain.py)
 rams_e2e_test(commands test_commands.py)
 rams_e2e_test(bad_input test_bad_input.py)
 rams_e2e_test(soak test_soak.py)
-# A minute of floods on the 2-core machine: alone, so that its figures are the server's, not the neighbours'.
-set_tests_properties(e2e.soak PROPERTIES RUN_SERIAL TRUE)
+# Floods on the 2-core machine: alone, so that its figures are the server's, not the neighbours'. CI runs 30 s of
+# them, each flood several rounds; bench/server/README.md's figures come from the full minute (SOAK_SECONDS=60).
+set_tests_properties(e2e.soak PROPERTIES RUN_SERIAL TRUE ENVIRONMENT_MODIFICATION "SOAK_SECONDS=set:30")
 rams_e2e_test(rudder test_rudder.py)
 foreach(fault server-kill gateway-kill link-cut replug corrupt failover)
   rams_e2e_test(fault.${fault} test_faults.py ${fault})

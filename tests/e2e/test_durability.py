@@ -11,6 +11,7 @@ import resource
 import signal
 import subprocess
 import sys
+import time
 
 from harness import System, check, log, main, wait_until
 
@@ -192,10 +193,20 @@ async def small_outbox(s):
     sims, gateway = await started(s, serials, gateway_extra=["--outbox_max_bytes", str(limit)])
     await asyncio.sleep(1)
     s.proxy.cut()
-    largest = 0
-    for _ in range(80):  # a 40 s outage at 100 Hz, three devices
+    outage_started = time.monotonic()
+    # The outage lasts until the full outbox has been evicting for 5 s (at most 40 s at 100 Hz, three devices):
+    # long enough that eviction, not the first overflow, is what the counts below check.
+    largest, evicting_since = 0, None
+    for _ in range(80):
         await asyncio.sleep(0.5)
-        largest = max(largest, s.gateway_status(gateway)["outbox"]["bytes"])
+        outbox = s.gateway_status(gateway)["outbox"]
+        largest = max(largest, outbox["bytes"])
+        if outbox["dropped_measurements"] > 0 and evicting_since is None:
+            evicting_since = time.monotonic()
+        if evicting_since is not None and time.monotonic() - evicting_since >= 5:
+            break
+    log(f"outage of {time.monotonic() - outage_started:.1f} s, the outbox evicting for the last "
+        f"{time.monotonic() - evicting_since if evicting_since else 0:.1f} s")
     s.proxy.restore()
     await asyncio.sleep(2)
     sent = {}

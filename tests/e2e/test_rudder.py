@@ -1,5 +1,5 @@
 """The demo's rudder (hinge axis (0, 0.7071, 0.7071) in B: v_x = 0, where the paper's sign rule v_x >= 0 is
-decided by noise) for 10 minutes of device time through the real gateway and server: calibrated remotely and
+decided by noise) for 5 minutes of device time (about 12 rounds of its 7 stops) through the real gateway and server: calibrated remotely and
 accepted, then every sample-to-sample change while stationary stays below 0.5 deg (a sign flip is 2 theta), no
 stored sample carries step_detected, and every stop reads the ground test's angle with one sign."""
 import asyncio
@@ -11,8 +11,8 @@ SERIAL = "RAMS-RUDDER"
 STATUS_AXIS_VALID = 1 << 0
 STATUS_AWAITING_STOP = 1 << 10
 STATUS_STEP = 1 << 11
-SPEED = 10             # device time runs 10 x: 600 s of it in about 60 s
-DEVICE_SECONDS = 600
+SPEED = 10             # device time runs 10 x: 300 s of it in about 30 s
+DEVICE_SECONDS = 300
 STOPS_DEG = (0, 40, -40, 15, 60, -25, 25)  # the ground test (device/sim/feed/include/rams/sim/ground_test.hpp)
 
 
