@@ -69,6 +69,9 @@ set_source_files_properties(src/config.cpp PROPERTIES COMPILE_DEFINITIONS RAMS_S
 target_link_libraries(rams_server_lib PUBLIC
   rams_server_store rams::proto_json rams::host rams::core ZLIB::ZLIB PkgConfig::BROTLIENC rams_asio nlohmann_json::nlohmann_json PkgConfig::NATS)
 rams_project_target(rams_server_lib)
+rams_precompile_headers(rams_server_lib <boost/asio.hpp> <boost/beast/http.hpp> <nlohmann/json.hpp>)
+# Its own definition differs from the precompiled header's.
+set_source_files_properties(src/config.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 
 # --device: the gateway loop of host/ (device link, decoding, outbox) in the server process (local_devices.hpp).
 # Apart from rams_server_lib so the tests and benchmarks do not pull it in.

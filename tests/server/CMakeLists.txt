@@ -10,6 +10,7 @@ rams_gtest(NAME rams_server_tests
   LIBS rams_server_test_support rams_test_support
   LABELS server
   TIMEOUT 120)
+rams_precompile_headers(rams_server_tests "${CMAKE_CURRENT_SOURCE_DIR}/server_fixture.hpp")
 
 # The store suites on both backends (store_backends.hpp). ctest starts one PostgreSQL cluster for all their cases
 # (a fixture: started before the first, stopped and removed after the last, failed or not); run alone, the binary
