@@ -77,6 +77,9 @@ template <class S> struct ImprovedParams {
   S motion_interval = S(0.01);      // s, a moving update this often. Its ±rate_slope_window windows overlap, so
                                     //   their rate-slope noise is correlated across updates, which each update's
                                     //   variance does not count: sigma is pessimistic under fast flutter (0.01)
+  // the largest anticorrelation of consecutive moving updates' innovations that lowers their excess noise's
+  // long-run variance ((1 + ρ)/(1 - ρ) at ρ = -0.5: a third; movingUpdate) (0.5)
+  S motion_max_anticorrelation = S(0.5);
   S motion_gate = S(16);            // chi-square (2 degrees of freedom) beyond which a moving update is refused (16)
   S noise_time = S(1);              // s, time constant of the sensor noise measured at stops: the filter uses it
                                     //   where it exceeds SensorParams' densities (another sensor, vibration) (1)
@@ -169,6 +172,11 @@ template <class S> struct AngleEngineState {
   LeverWindow<S> lever_window{};  // cleared whenever the filter is reset or a gap breaks the samples
   S motion_noise{};               // (m/s²)², excess variance of the moving update's innovations
   S motion_wait{};                // s, since the last moving update
+  // (m/s²)², running mean of the moving updates' squared innovations and of their products with the previous
+  // update's (lag 1), both directions summed: how much of the excess noise cancels between updates (movingUpdate)
+  S motion_power{}, motion_lag{};
+  S motion_previous[2]{};         // m/s², the last update's innovations (tangential, radial), clipped at the gate
+  bool motion_consecutive = false;  // the last moving update was the previous one of this run of motion
   // Sensor noise measured at stops (improved mode): per-sample variance from consecutive differences, as a
   // ratio to SensorParams' figure (at least 1).
   S accel_noise_ratio = S(1), gyro_noise_ratio = S(1);
@@ -792,6 +800,9 @@ template <class S> class AngleEngine {
   void acceptAxis(const AxisEstimate<S>& axis) {
     state_.ekf.resetLever(leverModel() ? params_.improved.lever_sigma : S(0));
     state_.motion_noise = S(0);
+    state_.motion_power = S(0);
+    state_.motion_lag = S(0);
+    state_.motion_consecutive = false;
     state_.axis = axis;
     state_.axis.v = axis.v.normalized();
     if (params_.mode == EstimatorMode::paper) state_.axis.v = canonicalAxis<S>(state_.axis.v);
@@ -1054,9 +1065,11 @@ template <class S> class AngleEngine {
     const int half = std::clamp(static_cast<int>(std::lround(ip.rate_slope_window * params_.sensor.sample_rate)), 1,
                                 LeverWindow<S>::max_half);
     st.motion_wait += st.lever_window.back(0).step;
-    if (st.lever_window.count() < 2 * half + 1 || !st.lever_window.back(half).usable ||
-        st.motion_wait < ip.motion_interval)
+    if (st.lever_window.count() < 2 * half + 1 || !st.lever_window.back(half).usable) {
+      st.motion_consecutive = false;  // the next update's innovations have no predecessor to be compared with
       return;
+    }
+    if (st.motion_wait < ip.motion_interval) return;
     st.motion_wait = S(0);
     for (int i = 0; i < 2 * half + 1; ++i) {
       if (st.lever_window.back(i).gyro.cwiseAbs().maxCoeff() >= params_.sensor.gyro_range) {
@@ -1071,25 +1084,40 @@ template <class S> class AngleEngine {
     const LeverMeasurement<S> m = leverMeasurement<S>(st.ekf, st.lever_window, half, st.axis.v, modelCentre(),
                                                       st.zero_accel, accel_sigma * accel_sigma, rate_sigma * rate_sigma);
     const S model = ip.motion_model_sigma * ip.motion_model_sigma + st.motion_noise;
-    S chi2{}, excess{};
+    S chi2{}, excess{}, power{}, lag{};
     for (int k = 0; k < 2; ++k) {
       const S s = m.projected[k] + m.variance[k] + model;
       chi2 += m.innovation[k] * m.innovation[k] / s;
       // Clipped at the gate, so that one impact cannot blow the estimate up.
-      excess += std::min(m.innovation[k] * m.innovation[k], ip.motion_gate * s) - m.projected[k] - m.variance[k] -
-                ip.motion_model_sigma * ip.motion_model_sigma;
+      const S clipped = std::clamp(m.innovation[k], -std::sqrt(ip.motion_gate * s), std::sqrt(ip.motion_gate * s));
+      excess += clipped * clipped - m.projected[k] - m.variance[k] - ip.motion_model_sigma * ip.motion_model_sigma;
+      power += clipped * clipped;
+      lag += clipped * st.motion_previous[k];
+      st.motion_previous[k] = clipped;
     }
     const S weight = std::min(ip.motion_interval / ip.motion_noise_time, S(1));
     st.motion_noise = std::max(S(0), st.motion_noise + weight * (S(0.5) * excess - st.motion_noise));
+    st.motion_power += weight * (power - st.motion_power);
+    if (st.motion_consecutive) st.motion_lag += weight * (lag - st.motion_lag);
+    st.motion_consecutive = true;
     if (!(chi2 <= ip.motion_gate)) {
       status |= accel_refused;
       out.refusal = UpdateRefusal::lever_model_misfit;
       return;
     }
+    // The excess is what the hinge model leaves out; where it is a vibration (flutter) it is narrow-band, and
+    // consecutive updates see it with opposite signs (a 35 Hz flutter every 10 ms: lag-1 correlation cos(0.7π) ≈
+    // -0.59). The filter's gain on θ is small (it averages ~1/K updates), so what reaches θ is the excess's power
+    // near zero frequency, not its per-update variance: for a lag-1 correlation ρ of the innovations (AR(1)) the
+    // long-run variance is (1 + ρ)/(1 - ρ) times the variance. Only ρ < 0 lowers it; a positive ρ (an error the
+    // state carries, already in P) leaves the white figure. The gate above keeps the per-update variance.
+    const S rho = st.motion_power > S(0) ? std::clamp(st.motion_lag / st.motion_power, -ip.motion_max_anticorrelation, S(0))
+                                         : S(0);
+    const S update_model = ip.motion_model_sigma * ip.motion_model_sigma + st.motion_noise * (S(1) + rho) / (S(1) - rho);
     const typename AngleEkf<S>::Vector before = st.ekf.state();
-    st.ekf.update(m.H[0], m.innovation[0], m.variance[0] + model);
+    st.ekf.update(m.H[0], m.innovation[0], m.variance[0] + update_model);
     const S moved = m.H[1].dot(st.ekf.state() - before);  // the first update moved the second's prediction
-    st.ekf.update(m.H[1], m.innovation[1] - moved, m.variance[1] + model);
+    st.ekf.update(m.H[1], m.innovation[1] - moved, m.variance[1] + update_model);
   }
 
   // ---- online refinement and slip ----
