@@ -32,6 +32,8 @@ Statistic over(const ModeRuns& runs, Metric metric, bool lowest_is_worst = false
   std::sort(values.begin(), values.end());
   const std::size_t n = values.size();
   statistic.median = n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
+  statistic.lowest = values.front();
+  statistic.highest = values.back();
   statistic.worst = rejected ? INFINITY : lowest_is_worst ? values.front() : values.back();
   return statistic;
 }
@@ -55,6 +57,18 @@ std::string ratio(const Statistic& statistic) {
     return std::string(buffer);
   };
   return text(statistic.median) + " / " + text(statistic.worst);
+}
+
+// NEES must lie in [0.5, 2] on every seed, so both ends are shown: median / lowest / highest.
+std::string spread(const Statistic& statistic) {
+  if (std::isinf(statistic.worst)) return "rejected";
+  const auto text = [](double value) {
+    if (std::isnan(value)) return std::string("n/a");
+    char buffer[32];
+    std::snprintf(buffer, sizeof buffer, value < 10 ? "%.3f" : "%.3g", value);
+    return std::string(buffer);
+  };
+  return text(statistic.median) + " / " + text(statistic.lowest) + " / " + text(statistic.highest);
 }
 
 std::string count(const Statistic& statistic) {
@@ -107,7 +121,10 @@ std::vector<std::string> checkTargets(const std::vector<ScenarioRuns>& results, 
           }
         };
         honest(prefix + "sigma coverage median", coverage(mode_runs).median, 1 - factor * (1 - coverage_target), 1);
-        honest(prefix + "NEES median", nees(mode_runs).median, nees_low / factor, nees_high * factor);
+        // Every seed's NEES, not only the median's: the lowest and the highest seed are both checked.
+        const Statistic n = nees(mode_runs);
+        honest(prefix + "NEES lowest seed", n.lowest, nees_low / factor, nees_high * factor);
+        honest(prefix + "NEES highest seed", n.highest, nees_low / factor, nees_high * factor);
       }
       if (mode_runs.mode == core::EstimatorMode::improved && mode_runs.smooth && scenario.checked &&
           scenario.targets.smooth_dynamic_rmse_deg > 0)
@@ -135,7 +152,7 @@ std::string markdownTable(const std::vector<ScenarioRuns>& results) {
   out << "All angles in degrees; each cell is median / worst over seeds. Static: truly stationary samples from "
          "0.2 s after each stop; dynamic: samples while moving; axis error: angle between estimated and true v. "
          "σ coverage: share of measuring samples with |error| ≤ 2σ (median / lowest); NEES: mean error²/σ² "
-         "(median / highest); jumps: samples whose angle moved > 5σ more than the truth with no status bit "
+         "(median / lowest / highest; honest: all in [0.5, 2]); jumps: samples whose angle moved > 5σ more than the truth with no status bit "
          "(median / most). A target in parentheses is not yet checked by --check-factor.\n\n"
       << "| scenario | mode | static RMSE | max static error | dynamic RMSE | axis error | σ coverage | NEES | jumps "
          "| improved-mode target (static RMSE / max / dynamic RMSE) |\n"
@@ -145,7 +162,7 @@ std::string markdownTable(const std::vector<ScenarioRuns>& results) {
     for (const auto& mode_runs : scenario_runs.modes) {
       out << "| " << scenario.name << " | " << runLabel(mode_runs) << " | " << pair(staticRmse(mode_runs))
           << " | " << pair(staticMax(mode_runs)) << " | " << pair(dynamicRmse(mode_runs)) << " | "
-          << pair(axisError(mode_runs)) << " | " << ratio(coverage(mode_runs)) << " | " << ratio(nees(mode_runs))
+          << pair(axisError(mode_runs)) << " | " << ratio(coverage(mode_runs)) << " | " << spread(nees(mode_runs))
           << " | " << count(unmarkedJumps(mode_runs)) << " | ";
       if (mode_runs.smooth) {
         if (scenario.targets.smooth_dynamic_rmse_deg > 0)

@@ -24,7 +24,9 @@ struct ScenarioRuns {
 
 struct Statistic {
   double median = NAN;
-  double worst = NAN;
+  double worst = NAN;    // the highest, or the lowest where lower is worse (coverage); infinite if one was rejected
+  double lowest = NAN;   // over the accepted runs
+  double highest = NAN;  // over the accepted runs
 };
 
 // Over the runs whose calibration was accepted; a rejected run makes `worst` infinite.
@@ -33,7 +35,7 @@ Statistic staticMax(const ModeRuns& runs);
 Statistic dynamicRmse(const ModeRuns& runs);
 Statistic axisError(const ModeRuns& runs);
 Statistic coverage(const ModeRuns& runs);  // worst = the lowest
-Statistic nees(const ModeRuns& runs);      // worst = the highest
+Statistic nees(const ModeRuns& runs);      // worst = the highest; honest needs lowest and highest in [0.5, 2]
 Statistic unmarkedJumps(const ModeRuns& runs);
 
 // Checks of the targets (improved mode, median) and of the paper's claims (paper mode in its own setting),

@@ -27,6 +27,7 @@ struct Oscillation {
 struct Outcome {
   double rmse_deg = 0, last_10s_rmse_deg = 0, max_deg = 0;
   double coverage = 0, nees = 0;  // over samples with an angle
+  double sigma_rms_deg = 0;       // likewise
   uint16_t status_seen = 0;
   std::vector<std::pair<double, UpdateRefusal>> refusals;  // time, reason
   Vector3<double> lever_estimate = Vector3<double>::Zero(), lever_true = Vector3<double>::Zero();
@@ -51,7 +52,7 @@ Outcome oscillate(const Oscillation& o, const AngleEngineParams<double>& params,
   axis.v = simulator.axisTrue();
   engine.setAxis(axis);
   Outcome run;
-  double square = 0, last_square = 0, nees = 0;
+  double square = 0, last_square = 0, nees = 0, sigma_square = 0;
   std::size_t count = 0, last_count = 0, covered = 0;
   double end = 0;
   std::vector<sim::SimSample<double>> samples;
@@ -74,7 +75,9 @@ Outcome oscillate(const Oscillation& o, const AngleEngineParams<double>& params,
     run.max_deg = std::max(run.max_deg, std::abs(error) / deg);
     covered += std::abs(error) <= 2 * out.sigma;
     nees += error * error / (out.sigma * out.sigma);
+    sigma_square += out.sigma * out.sigma;
   }
+  run.sigma_rms_deg = std::sqrt(sigma_square / static_cast<double>(std::max<std::size_t>(count, 1))) / deg;
   run.rmse_deg = std::sqrt(square / static_cast<double>(std::max<std::size_t>(count, 1))) / deg;
   run.last_10s_rmse_deg = std::sqrt(last_square / static_cast<double>(std::max<std::size_t>(last_count, 1))) / deg;
   run.coverage = static_cast<double>(covered) / static_cast<double>(std::max<std::size_t>(count, 1));
@@ -155,6 +158,26 @@ TEST(LeverModel, GivenAShortChirpThenSigmaCoversTheError) {
     EXPECT_GE(run.coverage, 0.93) << seed;
     EXPECT_GT(run.nees, 0.2) << seed;
     EXPECT_LT(run.nees, 2.0) << seed;
+  }
+}
+
+TEST(LeverModel, GivenAFlutterWhileMovingThenSigmaCountsItAsNarrowBandNotWhite) {
+  // A 35 Hz flutter seen by an update every 10 ms changes sign from one update to the next: what reaches θ
+  // through the filter's small gain is its power near zero frequency, below its per-update variance, which is
+  // what the white figure (motion_max_anticorrelation 0) charges every update with.
+  AngleEngineParams<double> white;
+  white.improved.motion_max_anticorrelation = 0;
+  for (uint64_t seed = 1; seed <= 2; ++seed) {
+    Oscillation o;
+    o.seconds = 40;
+    o.flutter = 0.2;
+    o.seed = seed;
+    const Outcome narrow = oscillate(o, {});
+    const Outcome as_white = oscillate(o, white);
+    // Sigma smaller (0.036° against 0.043° rms; without flutter 0.031°), the error no larger, still a promise.
+    EXPECT_LT(narrow.sigma_rms_deg, 0.9 * as_white.sigma_rms_deg) << seed;
+    EXPECT_LT(narrow.rmse_deg, 1.1 * as_white.rmse_deg) << seed;
+    EXPECT_GE(narrow.coverage, 0.95) << seed;
   }
 }
 
