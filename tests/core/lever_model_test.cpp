@@ -146,13 +146,18 @@ TEST(LeverModel, GivenMinutesOfOscillationThenTheAngleStaysGravityReferenced) {
   }
 }
 
+// The chirp of the bench's scenario: 0.3 m lever arm, 0.2 m/s² flutter at 35 Hz.
+Oscillation flutteringChirp(double seconds, uint64_t seed) {
+  Oscillation o;
+  o.seconds = seconds;
+  o.flutter = 0.2;
+  o.seed = seed;
+  return o;
+}
+
 TEST(LeverModel, GivenAShortChirpThenSigmaCoversTheError) {
   for (uint64_t seed = 1; seed <= 3; ++seed) {
-    Oscillation o;
-    o.seconds = 20;
-    o.flutter = 0.2;
-    o.seed = seed;
-    const Outcome run = oscillate(o, {});
+    const Outcome run = oscillate(flutteringChirp(20, seed), {});
     // 0.95 wanted; 20 s is short: the first seconds, with the lever arm still being learnt, weigh more than
     // in the bench's 60 s chirp (0.99 there).
     EXPECT_GE(run.coverage, 0.93) << seed;
@@ -168,12 +173,8 @@ TEST(LeverModel, GivenAFlutterWhileMovingThenSigmaCountsItAsNarrowBandNotWhite) 
   AngleEngineParams<double> white;
   white.improved.motion_max_anticorrelation = 0;
   for (uint64_t seed = 1; seed <= 2; ++seed) {
-    Oscillation o;
-    o.seconds = 40;
-    o.flutter = 0.2;
-    o.seed = seed;
-    const Outcome narrow = oscillate(o, {});
-    const Outcome as_white = oscillate(o, white);
+    const Outcome narrow = oscillate(flutteringChirp(40, seed), {});
+    const Outcome as_white = oscillate(flutteringChirp(40, seed), white);
     // Sigma smaller (0.036° against 0.043° rms; without flutter 0.031°), the error no larger, still a promise.
     EXPECT_LT(narrow.sigma_rms_deg, 0.9 * as_white.sigma_rms_deg) << seed;
     EXPECT_LT(narrow.rmse_deg, 1.1 * as_white.rmse_deg) << seed;
