@@ -1107,13 +1107,15 @@ template <class S> class AngleEngine {
     }
     // The excess is what the hinge model leaves out; where it is a vibration (flutter) it is narrow-band, and
     // consecutive updates see it with opposite signs (a 35 Hz flutter every 10 ms: lag-1 correlation cos(0.7π) ≈
-    // -0.59). The filter's gain on θ is small (it averages ~1/K updates), so what reaches θ is the excess's power
+    // -0.59). The filter's gain K on θ is small (it averages ~1/K updates), so what reaches θ is the excess's power
     // near zero frequency, not its per-update variance: for a lag-1 correlation ρ of the innovations (AR(1)) the
     // long-run variance is (1 + ρ)/(1 - ρ) times the variance. Only ρ < 0 lowers it; a positive ρ (an error the
     // state carries, already in P) leaves the white figure. The gate above keeps the per-update variance.
-    const S rho = st.motion_power > S(0) ? std::clamp(st.motion_lag / st.motion_power, -ip.motion_max_anticorrelation, S(0))
-                                         : S(0);
-    const S update_model = ip.motion_model_sigma * ip.motion_model_sigma + st.motion_noise * (S(1) + rho) / (S(1) - rho);
+    const S rho = st.motion_power > S(0)
+                      ? std::clamp(st.motion_lag / st.motion_power, -ip.motion_max_anticorrelation, S(0))
+                      : S(0);
+    const S update_model =
+        ip.motion_model_sigma * ip.motion_model_sigma + st.motion_noise * (S(1) + rho) / (S(1) - rho);
     const typename AngleEkf<S>::Vector before = st.ekf.state();
     st.ekf.update(m.H[0], m.innovation[0], m.variance[0] + update_model);
     const S moved = m.H[1].dot(st.ekf.state() - before);  // the first update moved the second's prediction
