@@ -82,8 +82,10 @@ Writer::Job storeBatch(Context& context, pj::MeasurementBatch batch, const std::
   auto outcome = std::make_shared<BatchOutcome>();
   Context* where = &context;
   return {[shared, outcome, gateway_id](Store& db) {
-            *outcome = db.writeBatch(shared->device, static_cast<int64_t>(shared->seq), shared->samples, nowNs());
-            if (!outcome->gap) db.deviceSeen(shared->device, gateway_id, nowNs());
+            // A stored batch records its gateway in its own device update; a duplicate's gateway is recorded apart.
+            *outcome = db.writeBatch(shared->device, static_cast<int64_t>(shared->seq), shared->samples, nowNs(),
+                                     gateway_id);
+            if (outcome->duplicate_batch) db.deviceSeen(shared->device, gateway_id, nowNs());
           },
           [where, shared, outcome, epoch](bool ok, const std::string& error) {
             settle(*where, *shared, *outcome, epoch, ok, error);

@@ -28,8 +28,8 @@ int64_t SqlStore<Db>::ensureDevice(const std::string& serial, int64_t now_ns) {
 }
 template <class Db>
 BatchOutcome SqlStore<Db>::writeBatch(const std::string& serial, int64_t seq, const MeasurementColumns& columns,
-                                     int64_t now_ns) {
-  return writing([&] { return store::writeBatch(db_, serial, seq, columns, now_ns); });
+                                     int64_t now_ns, const std::string& gateway_id) {
+  return writing([&] { return store::writeBatch(db_, serial, seq, columns, now_ns, gateway_id); });
 }
 template <class Db>
 void SqlStore<Db>::deviceHello(const std::string& serial, const std::string& firmware, const nlohmann::json& info,

@@ -20,7 +20,8 @@ class SqlStore : public Store {
   Db& database() { return db_; }
 
   int64_t ensureDevice(const std::string& serial, int64_t now_ns) override;
-  BatchOutcome writeBatch(const std::string& serial, int64_t seq, const MeasurementColumns& columns, int64_t now_ns) override;
+  BatchOutcome writeBatch(const std::string& serial, int64_t seq, const MeasurementColumns& columns, int64_t now_ns,
+                          const std::string& gateway_id = "") override;
   void deviceHello(const std::string& serial, const std::string& firmware, const nlohmann::json& info, const std::string& gateway_id, int64_t now_ns) override;
   void deviceSeen(const std::string& serial, const std::string& gateway_id, int64_t now_ns) override;
   bool renameDevice(const std::string& serial, const std::string& name) override;

@@ -44,7 +44,7 @@ class Store {
   // ---- writer side (store.hpp documents each) ----
   virtual int64_t ensureDevice(const std::string& serial, int64_t now_ns) = 0;
   virtual BatchOutcome writeBatch(const std::string& serial, int64_t seq, const MeasurementColumns& columns,
-                                  int64_t now_ns) = 0;
+                                  int64_t now_ns, const std::string& gateway_id = "") = 0;
   virtual void deviceHello(const std::string& serial, const std::string& firmware, const nlohmann::json& info,
                            const std::string& gateway_id, int64_t now_ns) = 0;
   virtual void deviceSeen(const std::string& serial, const std::string& gateway_id, int64_t now_ns) = 0;

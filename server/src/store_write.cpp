@@ -123,7 +123,7 @@ void addToSummary(std::map<std::pair<int64_t, int64_t>, SummaryBucket>& buckets,
 
 template <class Db>
 BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const MeasurementColumns& columns,
-                        int64_t now_ns) {
+                        int64_t now_ns, const std::string& gateway_id) {
   BatchOutcome outcome;
   // PostgreSQL: the device's row stays locked to the end of the transaction, so another instance with the same
   // batch waits here and then finds it committed (exactly once across instances). The same statement tells
@@ -203,7 +203,7 @@ BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const Me
       // PostgreSQL: every bucket of the batch in one statement, a column array each, with the device's update
       // (a data-modifying WITH runs whether or not the INSERT stores a row).
       "WITH device AS (UPDATE devices SET last_batch_seq=?9, last_seen_ns=greatest(last_seen_ns, ?10), "
-      "last_batch_ns=?10 WHERE id=?1) "
+      "last_batch_ns=?10, gateway_id=coalesce(nullif(?11::text, ''), gateway_id) WHERE id=?1) "
       "INSERT INTO measurement_summary AS s(device_id, level_ns, bucket_ns, n, min_angle, min_t_ns, max_angle, "
       "max_t_ns) SELECT ?1, * FROM unnest(?2::bigint[], ?3::bigint[], ?4::bigint[], ?5::float8[], ?6::bigint[], "
       "?7::float8[], ?8::bigint[]) ON CONFLICT(device_id, level_ns, bucket_ns) DO UPDATE SET "
@@ -226,7 +226,7 @@ BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const Me
     }
     summary.bind(1, device_id).bind(2, pgArray(level)).bind(3, pgArray(start)).bind(4, pgArray(n));
     summary.bind(5, pgArray(min_angle)).bind(6, pgArray(min_t)).bind(7, pgArray(max_angle)).bind(8, pgArray(max_t));
-    summary.bind(9, seq).bind(10, now_ns).run();
+    summary.bind(9, seq).bind(10, now_ns).bind(11, gateway_id).run();
   } else {
   for (const auto& [key, bucket] : buckets) {
     summary.bind(1, device_id)
@@ -241,8 +241,9 @@ BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const Me
   }
   }
   if constexpr (!Db::kPostgres) {
-    db.cached("UPDATE devices SET last_batch_seq=?1, last_seen_ns=max(last_seen_ns, ?2), last_batch_ns=?2 WHERE id=?3")
-        .bind(1, seq).bind(2, now_ns).bind(3, device_id).run();
+    db.cached("UPDATE devices SET last_batch_seq=?1, last_seen_ns=max(last_seen_ns, ?2), last_batch_ns=?2, "
+              "gateway_id=coalesce(nullif(?4, ''), gateway_id) WHERE id=?3")
+        .bind(1, seq).bind(2, now_ns).bind(3, device_id).bind(4, gateway_id).run();
   }
   // Excursions and the slip flag are stored in the batch's own transaction: an acknowledged batch has its events.
   if (outcome.inserted > 0) limits::observe(db, serial, columns);
@@ -583,7 +584,7 @@ bool revokeToken(Db& db, int64_t id) {
 // Both backends run these statements (storage.hpp): SQLite's connection and PostgreSQL's (pg_database.hpp).
 #define RAMS_INSTANTIATE_STORE_WRITE(Db) \
   template int64_t ensureDevice(Db&, const std::string& serial, int64_t now_ns); \
-  template BatchOutcome writeBatch(Db&, const std::string& serial, int64_t seq, const MeasurementColumns& columns, int64_t now_ns); \
+  template BatchOutcome writeBatch(Db&, const std::string& serial, int64_t seq, const MeasurementColumns& columns, int64_t now_ns, const std::string& gateway_id); \
   template void deviceHello(Db&, const std::string& serial, const std::string& firmware, const nlohmann::json& info, const std::string& gateway_id, int64_t now_ns); \
   template void deviceSeen(Db&, const std::string& serial, const std::string& gateway_id, int64_t now_ns); \
   template bool renameDevice(Db&, const std::string& serial, const std::string& name); \

@@ -66,6 +66,30 @@ TEST_P(StoreTest, BatchWritesAreExactlyOnce) {
   EXPECT_EQ(scalar("SELECT count(*) FROM measurements"), 11);
 }
 
+// A stored batch records the gateway it came from in the device update it makes anyway (what deviceSeen did in
+// two more statements); "" leaves the stored gateway, and a duplicate or a gap changes nothing.
+TEST_P(StoreTest, AStoredBatchRecordsItsGatewayInItsOwnDeviceUpdate) {
+  MeasurementColumns columns;
+  for (int i = 0; i < 10; ++i) columns.push(1000 + i, 0.1 * i, 0.01, true, 0.0, 0);
+  const auto gateway = [&] { return text("SELECT gateway_id FROM devices WHERE serial = 'dev-g'"); };
+  const auto seen = [&] { return scalar("SELECT last_seen_ns FROM devices WHERE serial = 'dev-g'"); };
+  ASSERT_EQ(db_->writeBatch("dev-g", 1, columns, 5, "gw-1").inserted, 10);
+  EXPECT_EQ(gateway(), "gw-1");
+  EXPECT_EQ(seen(), 5);
+  columns.push(2000, 1.0, 0.01, false, 0.0, 0);
+  ASSERT_FALSE(db_->writeBatch("dev-g", 2, columns, 7, "gw-2").duplicate_batch);
+  EXPECT_EQ(gateway(), "gw-2");
+  EXPECT_EQ(seen(), 7);
+  ASSERT_TRUE(db_->writeBatch("dev-g", 2, columns, 9, "gw-3").duplicate_batch);
+  ASSERT_TRUE(db_->writeBatch("dev-g", 9, columns, 9, "gw-3").gap);
+  EXPECT_EQ(gateway(), "gw-2");
+  EXPECT_EQ(seen(), 7);
+  columns.push(3000, 1.0, 0.01, false, 0.0, 0);
+  ASSERT_EQ(db_->writeBatch("dev-g", 3, columns, 8).inserted, 1);
+  EXPECT_EQ(gateway(), "gw-2");
+  EXPECT_EQ(seen(), 8);
+}
+
 // The values come back bit for bit, through the PostgreSQL backend's COPY text too: the shortest decimal that
 // reads back as the same double, for the extremes of the range and values with no short decimal form. (-0.0 is
 // left out: SQLite stores a REAL with an integer value as an integer, so it reads back as 0.0.)

@@ -167,9 +167,11 @@ constexpr const char* dialect(const char* sqlite, const char* postgres) {
 // ---- writer side ----
 template <class Db>
 int64_t ensureDevice(Db& db, const std::string& serial, int64_t now_ns);
+// gateway_id: the gateway the batch came from, recorded as the device's in the device update the batch makes
+// anyway (what deviceSeen does, without its two statements); "" leaves it. A duplicate or a gap updates nothing.
 template <class Db>
 BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const MeasurementColumns& columns,
-                        int64_t now_ns);
+                        int64_t now_ns, const std::string& gateway_id = "");
 template <class Db>
 void deviceHello(Db& db, const std::string& serial, const std::string& firmware, const nlohmann::json& info,
                  const std::string& gateway_id, int64_t now_ns);
