@@ -6,6 +6,7 @@
 #include <random>
 
 #include "hub.hpp"
+#include "rams/proto/json/batch_summary.hpp"
 #include "rams/proto/json/codec.hpp"
 #include "rams/proto/json/names.hpp"
 #include "rams/server/log.hpp"
@@ -98,7 +99,9 @@ void ClusterLink::stop() {
 }
 
 void ClusterLink::batchCommitted(const pj::MeasurementBatch& batch) {
-  bus_.publish(kLivePrefix + batch.device, pj::serialize(batch));
+  NatsBus::Headers headers;
+  if (batch.samples.size() > 0) headers[kBatchSummaryHeader] = pj::serializeSummary(pj::summarize(batch));
+  bus_.publish(kLivePrefix + batch.device, pj::serialize(batch), headers);
 }
 
 void ClusterLink::heldChanged(const pj::DeviceUpdate& update) {
@@ -106,6 +109,17 @@ void ClusterLink::heldChanged(const pj::DeviceUpdate& update) {
 }
 
 std::string ClusterLink::receivedLive(const NatsBus::Message& message) {
+  // The batch is parsed only when a browser of this instance wants the device's samples: else its summary
+  // header gives all that is shown of it. A message without one (an older instance) is parsed in full.
+  if (const auto header = message.headers.find(kBatchSummaryHeader); header != message.headers.end()) {
+    const std::string serial = serialOf(message.subject, kLivePrefix);
+    if (serial.empty()) return "the subject names no valid device";
+    const auto summary = pj::parseSummary(header->second);
+    if (const auto* error = std::get_if<pj::ParseError>(&summary)) {
+      return std::string("header ") + kBatchSummaryHeader + ": " + error->message;
+    }
+    if (hub_.showSummary(serial, std::get<pj::BatchSummary>(summary))) return "";
+  }
   auto parsed = parseFor<pj::MeasurementBatch>(message, kLivePrefix);
   if (const auto* error = std::get_if<std::string>(&parsed)) return *error;
   hub_.showBatch(std::get<pj::MeasurementBatch>(parsed));

@@ -4,7 +4,10 @@
 // the instances share one PostgreSQL database, so that one command id means one command everywhere.
 // One device per subject; each payload is the proto/json message the browsers or the gateways already get:
 //   rams.live.<serial>      measurement_batch  every batch this instance committed, as its own browsers get it;
-//                                              another instance shows it to its browsers (Hub::showBatch)
+//                                              another instance shows it to its browsers (Hub::showBatch); header
+//                                              Rams-Batch-Summary (batch_summary.hpp): what that instance needs
+//                                              of it while none of its browsers watches the device (Hub::showSummary),
+//                                              so that it parses the batch only when one does
 //   rams.presence.<serial>  device_update      a device this instance's gateways hold, on every change and every
 //                                              kPresencePeriod; another instance shows it held while refreshed,
 //                                              down kPresenceExpiry after the last refresh or at once on link down
@@ -44,6 +47,7 @@ class ClusterLink {
   static constexpr const char* kHolderHeader = "Rams-Holder";
   static constexpr const char* kRequestedByHeader = "Rams-Requested-By";
   static constexpr const char* kRelayedNsHeader = "Rams-Relayed-Ns";
+  static constexpr const char* kBatchSummaryHeader = "Rams-Batch-Summary";
 
   // Subscribes on the bus and registers with the hub's device registry (and, on a shared database, its command
   // tracker); connects at start().

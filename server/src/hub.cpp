@@ -43,6 +43,12 @@ void Hub::showBatch(const pj::MeasurementBatch& batch) {
   live.publishBatch(batch);
 }
 
+bool Hub::showSummary(const std::string& serial, const pj::BatchSummary& summary) {
+  if (!live.publishSummary(serial, summary)) return false;
+  devices.sampleSeen(serial, summary.last_t_ns, summary.last_angle_rad, summary.last_stationary);
+  return true;
+}
+
 void Hub::closeAll() {
   commands.closeAll();
   live.closeAll();

@@ -33,6 +33,9 @@ class Hub {
   // Its newest sample becomes the device's live status, its decimated samples go to the browsers at the next live
   // tick. Also for a batch another instance committed (cluster_link.hpp).
   void showBatch(const pj::MeasurementBatch& batch);
+  // Another instance's batch known by its summary: when no browser wants the device, the summary does what
+  // showBatch would (live status, live rate) and this returns true; else false, and the caller shows the batch.
+  bool showSummary(const std::string& serial, const pj::BatchSummary& summary);
   // Closes every gateway and browser connection and stops the timers.
   void closeAll();
 

@@ -38,25 +38,44 @@ void appendBounded(pj::MeasurementColumns& out, const pj::MeasurementColumns& in
 
 }  // namespace
 
+void LiveFanout::Source::seen(size_t count, int64_t first_ns, int64_t last_ns) {
+  // Sample period smoothed over batches (a late, bursty batch must not look like a faster device).
+  double period_ns = 0;
+  if (last_t_ns > 0 && last_ns > last_t_ns) {
+    period_ns = static_cast<double>(last_ns - last_t_ns) / static_cast<double>(count);
+  } else if (count >= 2 && last_ns > first_ns) {
+    period_ns = static_cast<double>(last_ns - first_ns) / static_cast<double>(count - 1);
+  }
+  if (period_ns > 0) {
+    const double smoothed = rate_hz > 0 ? 0.9 * 1e9 / rate_hz + 0.1 * period_ns : period_ns;
+    rate_hz = 1e9 / smoothed;
+  }
+  last_t_ns = last_ns;
+}
+
+bool LiveFanout::wanted(const std::string& serial) const {
+  for (const auto& [key, browser] : browsers_) {
+    if (browser.all || browser.devices.count(serial)) return true;
+  }
+  return false;
+}
+
+bool LiveFanout::publishSummary(const std::string& serial, const pj::BatchSummary& summary) {
+  std::lock_guard lock(mutex_);
+  if (wanted(serial)) return false;
+  auto& device = sources_[serial];
+  device.seen(summary.count, summary.first_t_ns, summary.last_t_ns);
+  device.last_interval.clear();  // as publishBatch does for intervals no browser uses
+  return true;
+}
+
 void LiveFanout::publishBatch(const pj::MeasurementBatch& batch) {
   const auto& in = batch.samples;
   if (in.size() == 0) return;
   std::lock_guard lock(mutex_);
   auto& device = sources_[batch.device];
-  const size_t last = in.size() - 1;
-  // Sample period smoothed over batches (a late, bursty batch must not look like a faster device).
-  double period_ns = 0;
-  if (device.last_t_ns > 0 && in.t_ns[last] > device.last_t_ns) {
-    period_ns = static_cast<double>(in.t_ns[last] - device.last_t_ns) / static_cast<double>(in.size());
-  } else if (in.size() >= 2 && in.t_ns[last] > in.t_ns[0]) {
-    period_ns = static_cast<double>(in.t_ns[last] - in.t_ns[0]) / static_cast<double>(last);
-  }
-  if (period_ns > 0) {
-    const double smoothed = device.rate_hz > 0 ? 0.9 * 1e9 / device.rate_hz + 0.1 * period_ns : period_ns;
-    device.rate_hz = 1e9 / smoothed;
-  }
+  device.seen(in.size(), in.t_ns[0], in.t_ns[in.size() - 1]);
   const double source_rate_hz = device.rate_hz;
-  device.last_t_ns = in.t_ns[last];
   // The live intervals of the browsers that want this device: each is decimated once, whatever the browser count.
   std::set<int64_t> intervals;
   for (const auto& [key, browser] : browsers_) {

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "context.hpp"
+#include "rams/proto/json/batch_summary.hpp"
 #include "rams/proto/json/messages.hpp"
 #include "sessions.hpp"
 
@@ -41,6 +42,10 @@ class LiveFanout {
   void publish(const std::string& serial, const pj::Message& message, bool droppable);
   // Decimates the batch for every live rate its browsers use; the samples go out at the next live tick.
   void publishBatch(const pj::MeasurementBatch& batch);
+  // A batch known only by its summary (another instance's, cluster_link.hpp): when no browser wants the device,
+  // does what publishBatch does then (the device's live rate estimate) and returns true; else does nothing and
+  // returns false, and the caller publishes the batch itself.
+  bool publishSummary(const std::string& serial, const pj::BatchSummary& summary);
 
   // Closes every browser and stops the live tick.
   void closeAll();
@@ -57,9 +62,11 @@ class LiveFanout {
     double rate_hz = 0;  // measured from successive batches
     // Per live interval length (ns): index of the last interval a sample was sent for (t_ns / interval).
     std::map<int64_t, int64_t> last_interval;
+    void seen(size_t count, int64_t first_ns, int64_t last_ns);  // a batch's span: rate_hz and last_t_ns
   };
 
   int64_t intervalFor(double max_rate_hz) const;
+  bool wanted(const std::string& serial) const;  // a browser is subscribed to it or to "*"; mutex_ held
   void armLiveTick();  // mutex_ held
   void sendLive();     // the live tick: one live message per browser with the samples gathered since the last
 

@@ -35,6 +35,12 @@ async def test():
         sims = {serial: s.start_sim(serial, seed=i + 1) for i, serial in enumerate(DEVICES)}
         gw1 = await s.start_gateway("gw-1", DEVICES[:2], servers=[urls["a"], urls["b"]])
         gw2 = await s.start_gateway("gw-2", DEVICES[2:], servers=[urls["b"], urls["a"]])
+        # No browser yet: each instance takes the live field of the other's devices from each batch's summary
+        # header, without parsing the batch (proto/README.md section 3); it must read as the holder's own.
+        await wait_until("each instance's REST live field to show the other's latest sample of its devices", 40,
+                         lambda: all(same_live(s, ports, d) for d in DEVICES), interval=0.05)
+        check(all(s.server_metric("rams_nats_refused_total", port=p) == 0 for p in ports.values()),
+              "an instance refused NATS messages")
         browser_a = Browser(s, "A", port=ports["a"])
         browser_b = Browser(s, "B", port=ports["b"])
         killed_node = None
@@ -86,6 +92,18 @@ async def test():
             await asyncio.gather(browser_a.task, browser_b.task, return_exceptions=True)
             if killed_node:
                 cluster_script("restart", cluster, str(killed_node))
+
+
+def live_field(s, serial, port):
+    status, body = s.http("GET", f"/api/v1/devices/{serial}", token=s.viewer, timeout=5, port=port)
+    check(status in (200, 404), f"GET /api/v1/devices/{serial} -> {status}")
+    return json.loads(body).get("live", {}) if status == 200 else {}
+
+
+def same_live(s, ports, serial):
+    """Both instances' live field of the device shows a sample, the same one (read one after the other)."""
+    a, b = live_field(s, serial, ports["a"]), live_field(s, serial, ports["b"])
+    return a.get("last_t_ns", 0) > 0 and all(a[k] == b.get(k) for k in ("last_t_ns", "last_angle_rad", "stationary"))
 
 
 def post_command(s, serial, kind, args, timeout_ms=15000):

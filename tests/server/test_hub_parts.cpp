@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -419,6 +420,98 @@ TEST_F(PresenceTest, ADeviceOurGatewayHoldsKeepsItsLocalStatusAndIsAnnounced) {
   ASSERT_EQ(announced_.size(), 2u);
   EXPECT_EQ(announced_.back().link, pj::LinkState::down);
   EXPECT_TRUE(hub().devices.heldUpdates().empty());
+}
+
+// Another instance's batches (cluster_link.hpp): while no browser of this instance wants a device, its batches are
+// known by their summary only (Hub::showSummary), which must leave the live status and the live rate estimate as
+// the whole batch would have, so that a browser subscribing later gets the same live samples.
+class PeerBatchTest : public ::testing::Test {
+ protected:
+  PeerBatchTest() : context_(config()) {
+    setLogLevel("warn");
+    hub().live.addBrowser(browser_);
+    hub().subscribe(browser_.get(), {"dev-w"});
+  }
+  ServerConfig config() {
+    ServerConfig config;
+    config.data_dir = (dir_.path() / "data").string();
+    return config;
+  }
+  Hub& hub() { return *context_.hub; }
+  // count samples from first_t_ns, period_ns apart, the angle of each its index in mrad.
+  static pj::MeasurementBatch batch(const std::string& device, uint64_t seq, int64_t first_t_ns, int64_t period_ns,
+                                    size_t count) {
+    pj::MeasurementBatch out{device, seq, {}};
+    for (size_t i = 0; i < count; ++i) {
+      out.samples.push(first_t_ns + static_cast<int64_t>(i) * period_ns, 1e-3 * static_cast<double>(i), 1e-4, i % 2 == 1,
+                       0.0, 0);
+    }
+    return out;
+  }
+  // The live entry of the device in the browser's live messages so far.
+  json liveEntry(const std::string& device) {
+    for (const auto& message : browser_->ofType("live")) {
+      for (const auto& entry : message["batches"]) {
+        if (entry["device"] == device) return entry;
+      }
+    }
+    return nullptr;
+  }
+
+  TempDir dir_;
+  Context context_;
+  std::shared_ptr<RecordingPeer> browser_ = std::make_shared<RecordingPeer>();
+};
+
+TEST_F(PeerBatchTest, ABatchNoBrowserWantsIsShownFromItsSummaryAsTheWholeBatchWouldBe) {
+  constexpr int64_t kStart = 1765584000000000000;
+  // dev-a is shown whole, dev-b by summaries; neither is wanted yet. 500 Hz first, then 1 kHz: the live rate
+  // estimate is smoothed over batches, so the history counts.
+  for (uint64_t seq = 1; seq <= 5; ++seq) {
+    const auto b = batch("dev-a", seq, kStart + static_cast<int64_t>(seq) * 200'000'000, 2'000'000, 100);
+    hub().showBatch(b);
+    ASSERT_TRUE(hub().showSummary("dev-b", pj::summarize(b)));
+  }
+  const auto a = hub().devices.liveStatus("dev-a");
+  const auto b = hub().devices.liveStatus("dev-b");
+  EXPECT_TRUE(b.known);
+  EXPECT_EQ(b.last_t_ns, a.last_t_ns);
+  EXPECT_EQ(b.last_angle_rad, a.last_angle_rad);
+  EXPECT_EQ(b.stationary, a.stationary);
+  EXPECT_EQ(b.last_seen_ns, a.last_seen_ns);
+  EXPECT_EQ(b.last_t_ns, kStart + 5 * 200'000'000 + 99 * 2'000'000);
+  EXPECT_TRUE(b.stationary);
+  EXPECT_TRUE(browser_->ofType("live").empty());
+
+  // A browser subscribes to both at 10 Hz; the next batch of each (1 kHz) is decimated alike.
+  auto late = std::make_shared<RecordingPeer>();
+  hub().live.addBrowser(late);
+  ASSERT_EQ(hub().subscribe(late.get(), {"dev-a", "dev-b"}, 10), "");
+  EXPECT_FALSE(hub().showSummary("dev-b", pj::summarize(batch("dev-b", 6, kStart + 1'300'000'000, 1'000'000, 400))));
+  hub().showBatch(batch("dev-a", 6, kStart + 1'300'000'000, 1'000'000, 400));
+  hub().showBatch(batch("dev-b", 6, kStart + 1'300'000'000, 1'000'000, 400));
+  context_.io.run_for(std::chrono::milliseconds(200));
+  std::map<std::string, json> entries;
+  for (const auto& message : late->ofType("live")) {
+    for (const auto& entry : message["batches"]) entries[entry["device"]] = entry;
+  }
+  ASSERT_TRUE(entries.contains("dev-a") && entries.contains("dev-b")) << late->sent().size();
+  auto expected = entries["dev-a"];
+  expected["device"] = "dev-b";
+  EXPECT_EQ(entries["dev-b"], expected);
+  // The history made the estimate: well under the 1 kHz of the last batch alone (decimation 100 at 10 Hz).
+  EXPECT_LT(entries["dev-a"]["decimation"].get<int>(), 90) << entries["dev-a"];
+  EXPECT_EQ(liveEntry("dev-b"), nullptr);  // the first browser wants neither
+}
+
+TEST_F(PeerBatchTest, ASummaryOfADeviceABrowserWantsIsLeftToTheWholeBatch) {
+  const auto b = batch("dev-w", 1, 1765584000000000000, 1'000'000, 10);
+  EXPECT_FALSE(hub().showSummary("dev-w", pj::summarize(b)));
+  EXPECT_FALSE(hub().devices.liveStatus("dev-w").known);
+  hub().showBatch(b);
+  EXPECT_TRUE(hub().devices.liveStatus("dev-w").known);
+  context_.io.run_for(std::chrono::milliseconds(100));
+  EXPECT_NE(liveEntry("dev-w"), nullptr);
 }
 
 }  // namespace

@@ -44,7 +44,7 @@ using detail::Reader;
 using detail::readAxis;
 
 // Bounds on physical quantities: wide enough for any real device, narrow enough to catch garbage.
-constexpr double kMaxAngleRad = 1e6;         // unwrapped angle: more than 150,000 turns is garbage
+using detail::kMaxAngleRad;
 constexpr double kMaxRateRadps = 1e3;        // gyro bias
 constexpr double kMaxRateHz = 1e6;           // sample / output rates
 constexpr double kMaxAccelerationMps2 = 1e3; // circle centre in B

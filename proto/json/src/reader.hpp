@@ -19,6 +19,9 @@ namespace rams::proto::json::detail {
 
 using nlohmann::json;
 
+// The bound of an angle (rad) in a sample: an unwrapped angle of more than 150,000 turns is garbage.
+inline constexpr double kMaxAngleRad = 1e6;
+
 // A field or an element of an array field, named (as a path) only when an error needs it: building the
 // path for every sample of a batch would cost more than checking the sample.
 struct Field {
