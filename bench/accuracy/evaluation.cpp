@@ -143,8 +143,7 @@ RunResult evaluate(const Scenario& scenario, const std::vector<sim::SimSample<do
       ++scored;
       covered += std::abs(error) <= 2 * sigma;
       nees_sum += error * error / (sigma * sigma);
-      const uint16_t explained = core::step_detected | core::gap | core::input_rejected | core::saturated;
-      if (has_previous && !(output.status & explained)) {
+      if (has_previous && !(output.status & jump_explained)) {
         const double change = wrapDegrees((output.theta - previous_theta - (truth.theta_true - previous_true)) /
                                           sim::degree) * sim::degree;
         if (std::abs(change) > 5 * std::max(sigma, previous_sigma)) ++result.unmarked_jumps;

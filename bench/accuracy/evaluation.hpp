@@ -25,10 +25,16 @@ struct RunResult {
   // Is σ honest? Over measuring samples that carry an angle (not awaiting_stop):
   double coverage = 0;          // share with |error| ≤ 2σ (≥ 0.95 wanted; 0.954 for a Gaussian)
   double nees = 0;              // mean of error²/σ² (1 for an honest σ)
-  std::size_t unmarked_jumps = 0;  // samples whose angle changed by > 5σ more than the truth did, with no status
-                                   //   bit (step_detected, gap, input_rejected, saturated) saying why
+  std::size_t unmarked_jumps = 0;  // samples whose angle changed by > 5σ more than the truth did, with no bit of
+                                   //   jump_explained saying why
   std::vector<StopError> stops;
 };
+
+// The status bits that say why θ may move by more than 5σ in one sample (types.hpp): a step at a stop, a gap, a
+// refused or saturated input, and an onset rollback (the stop's last updates undone at once, so θ drops the
+// onset's α r it had taken in). A jump with none of them is unmarked.
+inline constexpr uint16_t jump_explained =
+    core::step_detected | core::gap | core::input_rejected | core::saturated | core::onset_rolled_back;
 
 const char* modeName(core::EstimatorMode mode);
 
