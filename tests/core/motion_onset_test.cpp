@@ -305,5 +305,40 @@ TEST(MotionOnset, GivenPersistentDisagreementAtAStopThenAngleIsReAnchoredWithASt
   EXPECT_NEAR((out.theta - start) / deg, 0.5, 0.02);
 }
 
+// The detector takes the arriving move's slow tail for the stop: the stop's first 30 ms of detected rest carry
+// 0.15° of the tail's α r in the accelerometer (the gyro sees nothing), and the filter, its σ shrinking as it takes
+// them, then refuses the stop's good readings. Refused arrival_refusals times in a row early in the stop, its
+// updates so far are undone (onset_rolled_back): 0.2 s into the stop the angle holds the truth, where the engine
+// without the rollback is still refusing (it re-anchors only after reanchor_after).
+double arrivalError(int arrival_refusals, uint16_t& seen) {
+  Hinge hinge;
+  AngleEngineParams<double> params;
+  params.improved.arrival_refusals = arrival_refusals;
+  AngleEngine<double> engine(params);
+  AxisEstimate<double> axis;
+  axis.v = Vector3<double>::UnitZ();
+  engine.setAxis(axis);
+  AngleOutput<double> out = settle(hinge, engine, 0);
+  seen = 0;
+  int detected = 0;
+  for (int k = 0; k < 200; ++k) {
+    out = engine.update(hinge.next(0, detected < 30 ? 0.15 * deg : 0));
+    detected += out.stationary;
+    seen |= out.status;
+  }
+  EXPECT_GE(detected, 100);  // the stop was seen, and its tail was in the accelerometer
+  return std::abs(wrapAngle(out.theta - hinge.theta)) / deg;
+}
+
+TEST(MotionOnset, GivenAnArrivalTailInTheStopsFirstReadingsThenTheyAreUndone) {
+  uint16_t seen = 0, seen_without = 0;
+  const double error = arrivalError(AngleEngineParams<double>{}.improved.arrival_refusals, seen);
+  const double without = arrivalError(0, seen_without);
+  EXPECT_TRUE(seen & onset_rolled_back);
+  EXPECT_FALSE(seen_without & onset_rolled_back);
+  EXPECT_LT(error, 0.015);   // 0.004° here
+  EXPECT_GT(without, 0.04);  // 0.058° here
+}
+
 }  // namespace
 }  // namespace rams::core

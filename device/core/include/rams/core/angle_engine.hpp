@@ -68,6 +68,10 @@ template <class S> struct ImprovedParams {
   S innovation_gate = S(4);       // sigmas; a stationary update whose innovation is beyond this is refused (4)
   S reanchor_after = S(0.25);     // s, accelerometer updates refused this long at one stop: sigma was wrong, the
                                   //   angle is taken from the accelerometer again (step_detected shows it) (0.25)
+  // accelerometer updates refused this many times in a row in a stop's first zero_rate_settle: the arriving move's
+  // tail bent the stop's first updates (α r), which are undone at once (onset_rolled_back; a noise outlier
+  // comes alone); 0 = off (3)
+  int arrival_refusals = 3;
   // The accelerometer while moving: gravity plus the hinge's lever-arm terms, r learnt online (lever_model.hpp).
   bool moving_accel_update = true;  // (true)
   S rate_slope_window = S(0.01);    // s, half-width of the centred window dω/dt is the slope over (0.01)
@@ -158,6 +162,8 @@ template <class S> struct AngleEngineState {
   OnsetRollback<S> rollback{};    // cleared whenever the filter is reset or re-referenced
   S refused_time{};                // s, accelerometer updates refused in a row at this stop
   bool onset_suspected = false;    // the rate along the axis is beyond its noise at this stop (onsetSuspected)
+  bool arrival_rolled_back = false;  // this stop's early updates were undone once (the arriving move's tail)
+  int arrival_refusals = 0;          // accelerometer refusals in a row early in this stop
   bool start_at_next = false;      // startAtNextSample()
   bool started_here = false;       // the filter started at this sample (startHere)
   // Accelerometer-only baseline unwrapping.
@@ -903,7 +909,11 @@ template <class S> class AngleEngine {
       if (st.rollback.active()) st.rollback.add(st.ekf, rate, step, sample.t, ip.snapshot_interval);
       else st.rollback.begin(st.ekf, sample.t);
     }
-    if (stationary && st.stationary_run <= 1) st.refused_time = S(0);
+    if (stationary && st.stationary_run <= 1) {
+      st.refused_time = S(0);
+      st.arrival_rolled_back = false;
+      st.arrival_refusals = 0;
+    }
     if (dt > step) {
       const S lost = (dt - step) * params_.ekf.gap_rate_sigma;
       st.ekf.inflateAngleVariance(lost * lost);
@@ -986,10 +996,29 @@ template <class S> class AngleEngine {
         status |= accel_refused;
         if (out.refusal == UpdateRefusal::none) out.refusal = UpdateRefusal::onset_rate;
       } else if (r > S(1e-3) && radial * radial + axial * axial < gate * gate) {
-        const S innovation = wrapAngle(angleAbout<S>(v, reference, reading) - st.ekf.theta());
+        const S measured = angleAbout<S>(v, reference, reading);
         const S variance = accel_variance / (r * r);
-        const S s = st.ekf.covariance()(0, 0) + variance;
-        if (innovation * innovation <= ip.innovation_gate * ip.innovation_gate * s) {
+        const S gate2 = ip.innovation_gate * ip.innovation_gate;
+        const auto passes = [&] {
+          const S innovation = wrapAngle(measured - st.ekf.theta());
+          return innovation * innovation <= gate2 * (st.ekf.covariance()(0, 0) + variance);
+        };
+        bool accepted = passes();
+        // Refused arrival_refusals times in a row in the stop's first zero_rate_settle (which its means leave out
+        // too): the detector took the arriving move's slow tail for the stop, and its α r (large on a long lever)
+        // went into θ while σ shrank, so the stop's good readings fail the gate. Undo the stop's updates so far,
+        // once (the rate integral kept), and judge this reading again.
+        if (accepted) {
+          st.arrival_refusals = 0;
+        } else if (ip.arrival_refusals > 0 && st.stationary_run <= settle && !st.arrival_rolled_back &&
+                   ip.onset_lag > S(0) && ++st.arrival_refusals >= ip.arrival_refusals) {
+          st.arrival_rolled_back = true;
+          rollBackStop(sample.t, ip.zero_rate_settle, status);
+          if (params_.ekf.keep_trace) st.trace.predicted = st.ekf;  // this sample's prediction is the rollback's
+          accepted = passes();
+        }
+        const S innovation = wrapAngle(measured - st.ekf.theta());
+        if (accepted) {
           st.refused_time = S(0);
           st.ekf.updateAngle(innovation, variance);
         } else if ((st.refused_time += step) >= ip.reanchor_after) {

@@ -52,7 +52,9 @@ enum AngleStatus : uint16_t {
   zero_rate_refused = 1u << 14,  // stationary, but the zero-rate (gyro bias) update was refused (refusal says why)
   onset_rolled_back = 1u << 15,  // a stop ended, or a slow onset showed in its rate (UpdateRefusal::onset_rate):
                                  //   the updates of its last moments were undone (the move had begun before the
-                                 //   detector saw it), theta may change by more than 5 sigma here
+                                 //   detector saw it); or the accelerometer was refused in a row as a stop began:
+                                 //   its first updates were undone (the arriving move had not ended);
+                                 //   theta may change by more than 5 sigma here
 };
 
 // Why an update was refused in this sample (AngleOutput::refusal); accel_refused / zero_rate_refused say which.
