@@ -55,7 +55,7 @@ void LiveFanout::Source::seen(size_t count, int64_t first_ns, int64_t last_ns) {
 
 bool LiveFanout::wanted(const std::string& serial) const {
   for (const auto& [key, browser] : browsers_) {
-    if (browser.all || browser.devices.count(serial)) return true;
+    if (browser.wants(serial)) return true;
   }
   return false;
 }
@@ -79,7 +79,7 @@ void LiveFanout::publishBatch(const pj::MeasurementBatch& batch) {
   // The live intervals of the browsers that want this device: each is decimated once, whatever the browser count.
   std::set<int64_t> intervals;
   for (const auto& [key, browser] : browsers_) {
-    if (browser.all || browser.devices.count(batch.device)) intervals.insert(browser.interval_ns);
+    if (browser.wants(batch.device)) intervals.insert(browser.interval_ns);
   }
   std::vector<size_t> picked;
   for (const int64_t interval_ns : intervals) {
@@ -154,7 +154,7 @@ void LiveFanout::sendLive() {
       if (list == entries.end()) continue;
       wanted.clear();
       for (const auto& [serial, text] : list->second) {
-        if (browser.all || browser.devices.count(*serial)) wanted.push_back(&text);
+        if (browser.wants(*serial)) wanted.push_back(&text);
       }
       if (wanted.empty()) continue;
       if (auto peer = browser.peer.lock()) audiences[wanted].push_back(std::move(peer));
@@ -254,7 +254,7 @@ void LiveFanout::publish(const std::string& serial, const pj::Message& message, 
   {
     std::lock_guard lock(mutex_);
     for (const auto& [key, browser] : browsers_) {
-      if (browser.all || browser.devices.count(serial)) {
+      if (browser.wants(serial)) {
         if (auto peer = browser.peer.lock()) targets.push_back(std::move(peer));
       }
     }

@@ -56,6 +56,7 @@ class LiveFanout {
     bool all = false;
     std::set<std::string> devices;
     int64_t interval_ns = 0;  // one live sample per device per interval; set at subscribe
+    bool wants(const std::string& serial) const { return all || devices.count(serial) > 0; }
   };
   struct Source {
     int64_t last_t_ns = 0;
