@@ -48,27 +48,24 @@ std::string number(double value) {
 
 std::string pair(const Statistic& statistic) { return number(statistic.median) + " / " + number(statistic.worst); }
 
+// A ratio near 1 (σ coverage, NEES): three decimals, three significant digits from 10 on.
+std::string ratioNumber(double value) {
+  if (std::isnan(value)) return "n/a";
+  if (std::isinf(value)) return "rejected";
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, value < 10 ? "%.3f" : "%.3g", value);
+  return buffer;
+}
+
 std::string ratio(const Statistic& statistic) {
-  const auto text = [](double value) {
-    if (std::isnan(value)) return std::string("n/a");
-    if (std::isinf(value)) return std::string("rejected");
-    char buffer[32];
-    std::snprintf(buffer, sizeof buffer, value < 10 ? "%.3f" : "%.3g", value);
-    return std::string(buffer);
-  };
-  return text(statistic.median) + " / " + text(statistic.worst);
+  return ratioNumber(statistic.median) + " / " + ratioNumber(statistic.worst);
 }
 
 // NEES must lie in [0.5, 2] on every seed, so both ends are shown: median / lowest / highest.
 std::string spread(const Statistic& statistic) {
   if (std::isinf(statistic.worst)) return "rejected";
-  const auto text = [](double value) {
-    if (std::isnan(value)) return std::string("n/a");
-    char buffer[32];
-    std::snprintf(buffer, sizeof buffer, value < 10 ? "%.3f" : "%.3g", value);
-    return std::string(buffer);
-  };
-  return text(statistic.median) + " / " + text(statistic.lowest) + " / " + text(statistic.highest);
+  return ratioNumber(statistic.median) + " / " + ratioNumber(statistic.lowest) + " / " +
+         ratioNumber(statistic.highest);
 }
 
 std::string count(const Statistic& statistic) {
