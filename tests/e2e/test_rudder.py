@@ -1,7 +1,8 @@
 """The demo's rudder (hinge axis (0, 0.7071, 0.7071) in B: v_x = 0, where the paper's sign rule v_x >= 0 is
-decided by noise) for 5 minutes of device time (about 12 rounds of its 7 stops) through the real gateway and server: calibrated remotely and
-accepted, then every sample-to-sample change while stationary stays below 0.5 deg (a sign flip is 2 theta), no
-stored sample carries step_detected, and every stop reads the ground test's angle with one sign."""
+decided by noise) for 5 minutes of device time (about 12 rounds of its 7 stops) through the real gateway and
+server: calibrated remotely and accepted, then every sample-to-sample change while stationary stays below 0.5 deg
+(a sign flip is 2 theta), no stored sample carries step_detected, and every stop reads the ground test's angle
+with one sign."""
 import asyncio
 import math
 
