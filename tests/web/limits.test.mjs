@@ -46,8 +46,15 @@ await run('limits', async () => {
   });
   check(drawn >= 20, `the limit line is on the chart (${drawn} of 40 px)`);
 
-  await waitFor('card red beyond the limit', async () => (await card.getAttribute('data-limit')) === 'over', 20000, 100);
-  check(await page.title() === 'LIMIT PASSED · RAMS', 'the tab title says so');
+  // Card and title are read in one snapshot: the hold beyond the limit is short at speed 4, and two round trips
+  // could straddle the render that brings the surface back inside.
+  const over = await waitFor('card red beyond the limit', async () => {
+    const seen = await page.evaluate((serial) => ({
+      limit: document.querySelector(`.card[data-serial="${serial}"]`)?.dataset.limit, title: document.title,
+    }), SERIAL);
+    return seen.limit === 'over' ? seen : null;
+  }, 20000, 100);
+  check(over.title === 'LIMIT PASSED · RAMS', `the tab title says so (${over.title})`);
   await page.screenshot({ path: artifact('limits-over.png') });
   const excursion = await waitFor('the server stored the excursion', async () =>
     (await rest(chain, `/events?device=${SERIAL}`)).events.find((e) => e.kind === 'limit_excursion' && e.detail.end_ns), 20000, 300);
