@@ -57,7 +57,9 @@ await run('layout', async () => {
   await heapCdp.send('HeapProfiler.collectGarbage');
   const { usedSize } = await heapCdp.send('Runtime.getHeapUsage');
   log(`four surfaces live: ${fps.toFixed(1)} animation frames per second, JS heap after GC ${(usedSize / 1048576).toFixed(1)} MB`);
-  check(fps > 20, 'the chart keeps animating');
+  // A loose bound: 35-50 fps in CI, 14 at load 18 (four browser tests beside two builds); a render loop that
+  // stopped or got several times slower still fails it. The figures are in web/README.md.
+  check(fps >= 10, `the chart keeps animating (${fps.toFixed(1)} frames/s)`);
   check(usedSize < 8 * 1048576, 'the JS heap stays under 8 MB');
 
   // Pause: the x span stays, the store keeps every sample; Resume: back to now.

@@ -68,7 +68,7 @@ await run('live', async () => {
   }));
   const decimation = await page.evaluate(() => window.ramsStore?.devices.get('RAMS-SIM-0001')?.decimation);
   log(`animation frames per second with the live chart: ${fps.toFixed(1)} (server decimation ${decimation} of ~1000 samples/s)`);
-  check(fps > 20, 'strip chart keeps animating (> 20 fps even on a loaded CI machine)');
+  check(fps >= 10, `strip chart keeps animating (${fps.toFixed(1)} frames/s; a loose bound, see web/README.md)`);
   await page.screenshot({ path: artifact('live.png') });
 
   await card.getByRole('button', { name: `Rename ${SERIAL}` }).click();
