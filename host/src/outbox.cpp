@@ -41,6 +41,7 @@ class Outbox::Statement {
   }
   std::int64_t integer(int column) const { return sqlite3_column_int64(stmt_, column); }
   double real(int column) const { return sqlite3_column_double(stmt_, column); }
+  bool isNull(int column) const { return sqlite3_column_type(stmt_, column) == SQLITE_NULL; }
   Statement& bindReal(int index, double value) {
     check(sqlite3_bind_double(stmt_, index, value));
     return *this;
@@ -348,6 +349,37 @@ std::uint64_t Outbox::insertEvent(const std::string& device, const std::string& 
   insert.bind(1, device).bind(2, payload).bind(3, static_cast<std::int64_t>(fence)).step();
   stored_events_ += 1;
   return fence;
+}
+
+std::optional<std::uint64_t> Outbox::oldestSeq(const std::string& device) {
+  Statement query(db_, "SELECT min(coalesce(first_seq, seq)) FROM batches WHERE device=?");
+  query.bind(1, device);
+  if (!query.step() || query.isNull(0)) return std::nullopt;
+  return static_cast<std::uint64_t>(query.integer(0));
+}
+
+void Outbox::storeLostAsEmpty(const std::string& device, std::uint64_t first, std::uint64_t last,
+                              const std::string& event_payload) {
+  if (!options_.empty_batch) throw std::logic_error("outbox: lost batches need empty_batch in the options");
+  if (first == 0 || last < first) throw std::invalid_argument("outbox: empty seq range for lost batches");
+  if (const auto oldest = oldestSeq(device); oldest && *oldest <= last)
+    throw std::invalid_argument("outbox: lost batches overlap stored seq " + std::to_string(*oldest));
+  if (last > lastSeq(device)) throw std::invalid_argument("outbox: lost batches past the last seq assigned");
+  const auto before = std::tuple(stored_batches_, stored_bytes_, stored_events_);
+  try {
+    Transaction transaction(db_);
+    const std::string placeholder = options_.empty_batch(device, last);
+    Statement insert(db_, "INSERT INTO batches(device, seq, measurements, payload, first_seq) VALUES(?, ?, 0, ?, ?)");
+    insert.bind(1, device).bind(2, static_cast<std::int64_t>(last)).bind(3, placeholder);
+    insert.bind(4, static_cast<std::int64_t>(first)).step();
+    stored_batches_ += last - first + 1;
+    stored_bytes_ += placeholder.size();
+    insertEvent(device, event_payload);
+    transaction.commit();
+  } catch (...) {
+    std::tie(stored_batches_, stored_bytes_, stored_events_) = before;
+    throw;
+  }
 }
 
 std::uint64_t Outbox::appendEvent(const std::string& device, const std::string& payload) {

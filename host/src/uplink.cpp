@@ -121,6 +121,34 @@ void Uplink::acknowledge(const std::string& device, std::uint64_t seq) {
   notify();  // the in-flight window has room again
 }
 
+void Uplink::resendLostAsEmpty(const std::string& device, std::uint64_t committed) {
+  try {
+    const std::uint64_t oldest = outbox_.oldestSeq(device).value_or(outbox_.lastSeq(device) + 1);
+    if (committed + 1 >= oldest) return;
+    // Without this the server would refuse the oldest stored batch as one after a gap, on every connection.
+    const std::uint64_t first = committed + 1, last = oldest - 1;
+    const bool one = first == last;
+    const std::string range =
+        one ? "batch " + std::to_string(first) : "batches " + std::to_string(first) + ".." + std::to_string(last);
+    json::Event event;
+    event.device = device;
+    event.kind = json::EventKind::batches_lost;
+    event.code = "not_in_server_database";
+    event.count = last - first + 1;
+    event.message = range + (one ? " was" : " were") + " acknowledged, but the server's database does not hold " +
+                    (one ? "it" : "them") + " (restored from an older backup, or a replica promoted): sent again " +
+                    "empty, " + (one ? "its" : "their") + " measurements are lost";
+    event.t_ns = nowNs();
+    outbox_.storeLostAsEmpty(device, first, last, json::serialize(event));
+    logWarning(kLog, "server " + currentServer() + " holds " + device + " only up to seq " +
+                         std::to_string(committed) + ", below what was acknowledged: " + range +
+                         " lost, sent again empty so that the rest can be stored");
+  } catch (const std::exception& error) {
+    // The server refuses the next batch as one after a gap and the session ends; the next welcome tries again.
+    logWarning(kLog, "outbox: batches of " + device + " the server lost not recorded yet: " + error.what());
+  }
+}
+
 void Uplink::handleMessage(const std::string& text) {
   auto parsed = json::parseMessage(text);
   if (const auto* error = std::get_if<json::ParseError>(&parsed)) {
@@ -161,6 +189,7 @@ void Uplink::handleMessage(const std::string& text) {
       // Never trust a committed seq past what this gateway ever assigned: that would delete unsent rows.
       const std::uint64_t seq = std::min(committed.seq, outbox_.lastSeq(committed.device));
       if (seq > 0) acknowledge(committed.device, seq);
+      resendLostAsEmpty(committed.device, seq);
     }
     state_ = UplinkState::connected;
     ++connects_;

@@ -106,6 +106,64 @@ TEST_F(GatewayFailover, ServersAreTriedInOrderAndTheListWraps) {
   EXPECT_EQ(refusing.helloCount(), 0u);
 }
 
+// GIVEN batches acknowledged and deleted from the outbox, WHEN the next server's welcome says its database holds
+// the device only up to a seq below them (restored from an older backup, an asynchronous replica promoted),
+// THEN those seqs go again as empty batches after one batches_lost event, and the rest is stored in order:
+// without that, the server would refuse the oldest stored batch as one after a gap, on every connection.
+TEST_F(GatewayFailover, ASecondServerWhoseDatabaseLostAcknowledgedBatchesGetsThemEmptyThenTheRest) {
+  ScriptedServer first, second;
+  FakeDevice device(devicePath(), kSerial);
+  startGateway(first.url() + "," + second.url());
+  ASSERT_TRUE(waitUntil([&] { return connectedTo(first); }, 10s)) << status().dump();
+  for (int i = 0; i < 8; ++i) {  // several batches
+    device.sendMeasurements(50);
+    std::this_thread::sleep_for(60ms);
+  }
+  ASSERT_TRUE(waitUntil([&] { return first.uniqueSamples(kSerial) == 400 && outboxValue("measurements") == 0; }, 10s));
+  const auto acked = static_cast<std::uint64_t>(lastAckSeq());
+  ASSERT_GE(acked, 2u);
+  const std::uint64_t kept = acked / 2;  // what the second server's database still holds
+  second.setCommitted(kSerial, kept);
+  first.stop();
+  ASSERT_TRUE(waitUntil([&] { return connectedTo(second); }, 5s)) << status().dump();
+  device.sendMeasurements(200);
+  ASSERT_TRUE(waitUntil([&] { return second.uniqueSamples(kSerial) == 200 && outboxValue("measurements") == 0; }, 10s))
+      << second.uniqueSamples(kSerial) << " " << status().dump();
+
+  const auto seqs = second.seqsInFirstArrivalOrder(kSerial);
+  ASSERT_FALSE(seqs.empty());
+  EXPECT_EQ(seqs.front(), kept + 1) << "the lost seqs were not sent again";
+  for (std::size_t i = 1; i < seqs.size(); ++i) ASSERT_EQ(seqs[i], seqs[i - 1] + 1) << "seq order broken at " << i;
+  EXPECT_TRUE(second.sampleIndices(kSerial, acked).empty()) << "the lost batches must go again empty";
+  std::vector<std::uint64_t> rest(200);
+  std::iota(rest.begin(), rest.end(), 400);
+  EXPECT_EQ(second.sampleIndices(kSerial), rest);
+  const auto lost = [&] {
+    std::vector<proto::json::Event> found;
+    for (const auto& event : second.events())
+      if (event.kind == proto::json::EventKind::batches_lost) found.push_back(event);
+    return found;
+  };
+  ASSERT_EQ(lost().size(), 1u);
+  EXPECT_EQ(lost()[0].count, acked - kept);
+  EXPECT_EQ(lost()[0].code, "not_in_server_database");
+  const std::string range = acked - kept == 1 ? "batch " + std::to_string(acked) + " was"
+                                              : "batches " + std::to_string(kept + 1) + ".." + std::to_string(acked) + " were";
+  EXPECT_NE(lost()[0].message.find(range + " acknowledged"), std::string::npos) << lost()[0].message;
+  EXPECT_NE(gateway_->logText().find("only up to seq " + std::to_string(kept)), std::string::npos)
+      << gateway_->logText();
+
+  // A reconnect to a server that holds everything reports nothing more.
+  second.stop();
+  second.start();
+  ASSERT_TRUE(waitUntil([&] { return connectedTo(second) && uplink().value("connects", 0) >= 3; }, 10s))
+      << status().dump();
+  device.sendMeasurements(50);
+  ASSERT_TRUE(waitUntil([&] { return second.uniqueSamples(kSerial) == 250 && outboxValue("measurements") == 0; }, 10s));
+  EXPECT_EQ(lost().size(), 1u);
+  EXPECT_EQ(gateway_->terminate(), 0);
+}
+
 // Servers that all refuse to store (below their disk reserve) welcome the gateway, then send an error for its
 // batch: each welcome must not reset the backoff, or the gateway would hop between them without ever waiting.
 TEST_F(GatewayFailover, ServersThatAllRefuseToStoreAreVisitedWithBackoff) {

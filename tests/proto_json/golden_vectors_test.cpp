@@ -72,6 +72,10 @@ std::map<std::string, Message> expectedMessages() {
   expected["event_dropped"] =
       Event{"RAMS-0001A7", EventKind::measurements_dropped, "outbox_full", true, 12000,
             "outbox reached 1073741824 bytes; oldest measurements dropped", kT0 + 5000};
+  expected["event_batches_lost"] =
+      Event{"RAMS-0001A7", EventKind::batches_lost, "not_in_server_database", true, 4,
+            "batches 38..41 were acknowledged, but the server's database does not hold them: sent again empty",
+            kT0 + 6000};
   expected["command_set_axis"] =
       Command{"cmd-18", "RAMS-0001A7", CommandKind::set_axis,
               nlohmann::json{{"axis", {0.6, 0, 0.8}}, {"centre_mps2", {0, 0, 0}}}, 5000};

@@ -30,10 +30,11 @@ constexpr NameTable<ErrorCode, 16> kErrorCodes{{
     {ErrorCode::internal, "internal"},
 }};
 constexpr NameTable<LinkState, 2> kLinkStates{{{LinkState::up, "up"}, {LinkState::down, "down"}}};
-constexpr NameTable<EventKind, 3> kEventKinds{{
+constexpr NameTable<EventKind, 4> kEventKinds{{
     {EventKind::fault, "fault"},
     {EventKind::measurements_dropped, "measurements_dropped"},
     {EventKind::device_reset, "device_reset"},
+    {EventKind::batches_lost, "batches_lost"},
 }};
 constexpr NameTable<CommandKind, 8> kCommandKinds{{
     {CommandKind::calibrate, "calibrate"},

@@ -285,6 +285,9 @@ void read(Reader& r, const json&, Event& m) {
   if (r.ok() && m.kind == EventKind::measurements_dropped && m.count == 0) {
     r.fail(ErrorCode::invalid_value, "count", "measurements_dropped needs the number dropped (> 0)");
   }
+  if (r.ok() && m.kind == EventKind::batches_lost && m.count == 0) {
+    r.fail(ErrorCode::invalid_value, "count", "batches_lost needs the number of batches lost (> 0)");
+  }
   if (r.ok() && m.kind == EventKind::fault && m.code.empty()) {
     r.fail(ErrorCode::missing_field, "code", "a fault event must name the fault");
   }

@@ -90,6 +90,14 @@ class Outbox {
   /// Up to `limit` stored events with id > afterId, in id order.
   std::vector<OutboxEvent> eventsAfter(std::int64_t afterId, std::size_t limit);
 
+  /// The device's oldest stored seq, placeholders included; none when nothing of it is stored.
+  std::optional<std::uint64_t> oldestSeq(const std::string& device);
+  /// Seqs first..last were acknowledged and deleted, and the server now says it does not hold them (its database
+  /// lost them): stores them as a run of placeholders (sent as that many empty batches, so the server's seqs stay
+  /// contiguous) together with the event that reports it, in one transaction. Needs `empty_batch` in the options.
+  void storeLostAsEmpty(const std::string& device, std::uint64_t first, std::uint64_t last,
+                        const std::string& event_payload);
+
   /// Counts measurements that never got into the outbox (its disk full, or below the reserve) with the drops of a
   /// full outbox: the same counters, reported the same way. When even the counter cannot be written, the count
   /// waits in memory and is written with the next one that can.

@@ -101,6 +101,9 @@ class Uplink {
   void reportDrops();
   void handleMessage(const std::string& text);
   void acknowledge(const std::string& device, std::uint64_t seq);
+  /// The welcome says the server holds the device's batches only up to `committed`, below what was acknowledged
+  /// and deleted here: those seqs go again as empty batches, reported by a batches_lost event.
+  void resendLostAsEmpty(const std::string& device, std::uint64_t committed);
   void endSession(const std::string& reason);
   /// After a session: logs why and where next, waits as the schedule says.
   boost::asio::awaitable<void> moveOn(bool was_connected);

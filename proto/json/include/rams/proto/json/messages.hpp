@@ -60,6 +60,9 @@ enum class EventKind {
   fault,                 // device reported a fault; "code" names it (sensor_lost, overrun, watchdog_reset, ...)
   measurements_dropped,  // measurements lost for good (e.g. gateway outbox full); "count" is exact
   device_reset,          // device restarted (time went back, or a new hello arrived)
+  batches_lost,          // batches acknowledged earlier that the server's database no longer holds (restored from
+                         // an older backup, an asynchronous replica promoted): sent again as empty batches, so the
+                         // seqs stay contiguous; "count" is the exact number of batches (> 0), the message the seqs
 };
 
 enum class CommandKind {
@@ -228,7 +231,8 @@ struct Event {
   EventKind kind = EventKind::fault;
   std::string code;         // fault: rams::proto::FaultCode name (e.g. "gyro_lost"); else "" or a sub-reason
   bool active = true;       // fault raised (true) or cleared (false); true for other kinds
-  std::uint64_t count = 0;  // measurements_dropped: exact number lost (> 0); fault: device's count; else 0
+  std::uint64_t count = 0;  // measurements_dropped: exact number lost (> 0); batches_lost: exact number of
+                            // batches (> 0); fault: device's count; else 0
   std::string message;      // human explanation
   std::int64_t t_ns = 0;
   bool operator==(const Event&) const = default;
