@@ -1,14 +1,17 @@
 """Durability on the full chain, each case ending in exact counts: a full disk at the server and at the gateway
 (a file size limit, RLIMIT_FSIZE, set on the running process: no mount, no root), true sample times after five
 kill -9s of the gateway, one device_reset event per device restart, an outage under a small
---outbox_max_bytes, and the server's PostgreSQL crashing and coming back under ingest.
-Usage: test_durability.py server-disk-full|gateway-disk-full|gateway-kill-times|resets|small-outbox|postgres-restart
+--outbox_max_bytes, the server's PostgreSQL crashing and coming back under ingest, and the server's database
+restored from an older backup under ingest.
+Usage: test_durability.py server-disk-full|gateway-disk-full|gateway-kill-times|resets|small-outbox|postgres-restart|
+       restored-backup
 """
 import asyncio
 import json
 import os
 import resource
 import signal
+import sqlite3
 import subprocess
 import sys
 import time
@@ -278,9 +281,58 @@ async def postgres_restart(s):
         pg_cluster("stop", cluster)
 
 
+def sqlite_value(path, query, *args):
+    with sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=10) as db:
+        return db.execute(query, args).fetchone()[0]
+
+
+async def restored_backup(s):
+    # The server's database goes back to a backup taken seconds earlier: the batches the gateway sent since, had
+    # acknowledged and has deleted are not in it. The gateway sends those seqs again empty, after one batches_lost
+    # event, and goes on: every sample outside them is stored, once (before, the device stayed behind a gap).
+    (sim,), gateway = await started(s)
+    await asyncio.sleep(2)
+    database, backup = s.path("server", "rams.db"), s.path("rams-backup.db")
+    with sqlite3.connect(database, timeout=10) as source, sqlite3.connect(backup) as target:
+        source.backup(target)
+    kept_seq = sqlite_value(backup, "SELECT last_batch_seq FROM devices WHERE serial=?", SERIAL)
+    await asyncio.sleep(3)  # acknowledged after the backup: lost with the restore
+    s.proxy.cut()
+    await asyncio.sleep(1)
+    acked_seq = s.gateway_status(gateway)["devices"][0]["last_ack_seq"]
+    committed_seq = s.get_json(f"/api/v1/devices/{SERIAL}")["last_batch_seq"]
+    stored_before = s.stored_count(SERIAL)
+    check(acked_seq > kept_seq, f"nothing acknowledged after the backup (seq {kept_seq}, acked {acked_seq})")
+    check(await s.server.stop() == 0, "server exit status")
+    for suffix in ("-wal", "-shm"):
+        if os.path.exists(database + suffix):
+            os.remove(database + suffix)
+    os.replace(backup, database)
+    await s.start_server()
+    stored_in_backup = s.stored_count(SERIAL)
+    # Committed by the server but not acknowledged (the ack was held by the cut): still in the outbox, sent again.
+    unacked_rows = sqlite_value(s.path("gw-durable.outbox.sqlite"),
+                                "SELECT coalesce(sum(measurements), 0) FROM batches WHERE device=? AND seq>? AND seq<=?",
+                                SERIAL, acked_seq, committed_seq)
+    lost_rows = stored_before - stored_in_backup - unacked_rows
+    s.proxy.restore()
+    lost = await wait_until("a batches_lost event", 30, lambda: events(s, SERIAL, "batches_lost"), interval=0.3)
+    await asyncio.sleep(2)
+    sent = (await s.stop_sim(sim))["measurement_samples_sent"]
+    await s.wait_stored(SERIAL, sent - lost_rows, timeout=60)
+    s.check_rows_unique_and_ordered(SERIAL, s.stored_rows(SERIAL))
+    check(len(lost) == 1 and lost[0]["detail"]["count"] == acked_seq - kept_seq
+          and lost[0]["detail"]["code"] == "not_in_server_database",
+          f"batches_lost for seqs {kept_seq + 1}..{acked_seq}: {lost}")
+    check(s.get_json(f"/api/v1/devices/{SERIAL}")["last_batch_seq"] > acked_seq, "the device's seqs did not go on")
+    log(f"RESULT restored-backup sent={sent} stored={sent - lost_rows} lost_rows={lost_rows} "
+        f"lost_batches={acked_seq - kept_seq} (seqs {kept_seq + 1}..{acked_seq}) duplicates=0")
+    await stop_all(s, gateway)
+
+
 CASES = {"server-disk-full": server_disk_full, "gateway-disk-full": gateway_disk_full,
          "gateway-kill-times": gateway_kill_times, "resets": resets, "small-outbox": small_outbox,
-         "postgres-restart": postgres_restart}
+         "postgres-restart": postgres_restart, "restored-backup": restored_backup}
 
 
 async def run():

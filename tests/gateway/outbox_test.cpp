@@ -194,6 +194,43 @@ TEST_F(OutboxTest, PlaceholdersOfDroppedBatchesCountAgainstMaxBytes) {
   EXPECT_EQ(reopened.storedBytes(), bytes);
 }
 
+// Seqs acknowledged and deleted, which the server then says it does not hold, come back as one empty batch each,
+// behind their event and before what is still stored; a range that overlaps stored batches changes nothing.
+TEST_F(OutboxTest, LostSeqsComeBackEmptyWithTheirEventAndSurviveReopen) {
+  {
+    Outbox outbox(options());
+    for (int i = 0; i < 6; ++i) outbox.append("A", 3, [](std::uint64_t seq) { return payload(seq); });
+    outbox.acknowledge("A", 4);
+    ASSERT_EQ(outbox.oldestSeq("A"), 5u);
+    EXPECT_THROW(outbox.storeLostAsEmpty("A", 2, 5, "overlapping"), std::invalid_argument);
+    EXPECT_THROW(outbox.storeLostAsEmpty("B", 1, 1, "never assigned"), std::invalid_argument);
+    EXPECT_EQ(outbox.storedBatches(), 2u);
+    EXPECT_EQ(outbox.storedEvents(), 0u);
+    outbox.storeLostAsEmpty("A", 2, 4, "lost 2..4");
+    EXPECT_EQ(outbox.oldestSeq("A"), 2u);
+  }
+  Outbox reopened(options());
+  EXPECT_EQ(reopened.storedBatches(), 6u) << "3 empty, 2 stored, the event's fence";
+  EXPECT_EQ(reopened.storedMeasurements(), 6u);
+  std::vector<std::uint64_t> seqs;
+  std::vector<std::string> payloads;
+  for (const auto& batch : reopened.batchesAfter("A", 0, 16)) {
+    seqs.push_back(batch.seq);
+    payloads.push_back(batch.payload);
+  }
+  EXPECT_EQ(seqs, (std::vector<std::uint64_t>{2, 3, 4, 5, 6, 7}));
+  EXPECT_EQ(payloads[0], "empty A 2");
+  EXPECT_EQ(payloads[2], "empty A 4");
+  EXPECT_EQ(payloads[3], payload(5));
+  const auto events = reopened.eventsAfter(0, 4);
+  ASSERT_EQ(events.size(), 1u);
+  EXPECT_EQ(events[0].payload, "lost 2..4");
+  EXPECT_EQ(events[0].fence_seq, 7u);
+  reopened.acknowledge("A", 3);
+  EXPECT_EQ(reopened.storedBatches(), 4u);
+  EXPECT_EQ(reopened.lastSeq("A"), 7u);
+}
+
 TEST_F(OutboxTest, EventIdsAreNeverReusedAfterTheTableEmpties) {
   Outbox outbox(options());
   outbox.appendEvent("A", "first reset");  // fence seq 1

@@ -10,7 +10,8 @@ const REFRESH_MS = 10000;
 
 // The words for an event's kind (one place: the table, the marker tooltips and the filter use them).
 const KIND_WORDS = {
-  fault: 'Fault', measurements_dropped: 'Samples dropped', device_reset: 'Device reset', link_down: 'Link down',
+  fault: 'Fault', measurements_dropped: 'Samples dropped', batches_lost: 'Batches lost by the database',
+  device_reset: 'Device reset', link_down: 'Link down',
   link_up: 'Link up', zero_changed: 'Zero changed', calibration_proposed: 'Calibration proposed',
   calibration_applied: 'Calibration applied', calibration_discarded: 'Calibration discarded',
   calibration_expired: 'Calibration expired', calibration_rejected: 'Calibration rejected',
@@ -25,7 +26,7 @@ function detailWords(event) {
   const d = event.detail ?? {};
   const parts = [];
   if (d.code) parts.push(d.code);
-  if (Number.isFinite(d.count) && d.count > 0) parts.push(`${d.count} samples`);
+  if (Number.isFinite(d.count) && d.count > 0) parts.push(`${d.count} ${event.kind === 'batches_lost' ? 'batches' : 'samples'}`);
   if (d.message) parts.push(d.message);
   if (d.set_by) parts.push(`by ${d.set_by}`);
   if (d.reason && d.reason !== 'none') parts.push(d.reason);
