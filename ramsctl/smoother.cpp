@@ -19,6 +19,7 @@ void ForwardRecord::add(const core::AngleEngine<double>& engine, double t, const
     node.rolled_back = state.trace.rolled_back;
     node.rolled_back_from = state.trace.rolled_back_from;
     node.v = engine.axis().v;
+    node.rate_noise_row = state.trace.rate_noise_row;
     node.x_filtered = state.ekf.state();
     node.P_filtered = state.ekf.covariance();
     node.x_predicted = state.trace.predicted.state();
@@ -26,6 +27,12 @@ void ForwardRecord::add(const core::AngleEngine<double>& engine, double t, const
     node.extra_variance = std::max(0.0, output.sigma * output.sigma - node.P_filtered(0, 0));
   }
   nodes_.push_back(node);
+}
+
+ForwardRecord::Matrix ForwardRecord::transition(const Node& node, const Node& before) {
+  Matrix F = core::AngleEkf<double>::transition(node.v, node.clock - before.clock);
+  F.row(core::AngleEkf<double>::rate_noise_index) = node.rate_noise_row.transpose();
+  return F;
 }
 
 std::vector<core::AngleOutput<double>> ForwardRecord::smooth() const {
@@ -64,7 +71,7 @@ std::vector<core::AngleOutput<double>> ForwardRecord::smooth() const {
     if (p == none || dead[k]) continue;
     const Node& node = nodes_[k];
     const Node& before = nodes_[p];
-    const Matrix F = core::AngleEkf<double>::transition(node.v, node.clock - before.clock);
+    const Matrix F = transition(node, before);
     // G = P_p Fᵀ P_pred⁻¹, as Gᵀ = P_pred⁻¹ F P_p (both symmetric); a whisker on the diagonal for states the
     // filter holds exactly (zero variance).
     const Matrix predicted = node.P_predicted + Matrix::Identity() * 1e-24;
@@ -83,7 +90,7 @@ std::vector<core::AngleOutput<double>> ForwardRecord::smooth() const {
     Matrix noise = Matrix::Zero();
     for (std::size_t j = base + 1; j <= i; ++j) {
       increment += nodes_[j].increment;
-      const Matrix Fj = core::AngleEkf<double>::transition(nodes_[j].v, nodes_[j].clock - nodes_[j - 1].clock);
+      const Matrix Fj = transition(nodes_[j], nodes_[j - 1]);
       noise += nodes_[j].P_predicted - Fj * nodes_[j - 1].P_filtered * Fj.transpose();
     }
     const Matrix F = core::AngleEkf<double>::transition(nodes_[i].v, nodes_[i].clock - nodes_[base].clock);

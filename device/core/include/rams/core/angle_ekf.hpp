@@ -1,11 +1,13 @@
-// The EKF of §3.3 with state x = [theta, b, r] (eq. 24; b the 3-axis gyro bias) and, beyond the paper, r = the
+// The EKF of §3.3 with state x = [theta, b, r, u] (eq. 24; b the 3-axis gyro bias) and, beyond the paper, r = the
 // lever arm's two coordinates in the plane perpendicular to the hinge axis (lever_model.hpp: what the
-// accelerometer sees besides gravity while the surface moves). r is constant (no process noise but lever_walk);
-// with zero variance (paper mode, or before the lever model is used) it never moves and the filter is the
-// paper's [theta, b]. Every measurement is applied as a scalar update in Joseph form (no matrix inverse): the
-// 3-D accelerometer update of eqs. 29-33 with V = σ² I has rank-one H = [h', 0], and K = P Hᵀ (H P Hᵀ + V)⁻¹
-// then reduces exactly to the scalar measurement z = h'·(a - h)/|h'|² with variance σ²/|h'|²
-// (Sherman-Morrison), so the result is that of eqs. 30-32.
+// accelerometer sees besides gravity while the surface moves), and u = the noise of the mean rate along the axis
+// over the last moving update's window (lever_model.hpp: consecutive moving updates share it, so it is a state,
+// not white measurement noise). r is constant (no process noise but lever_walk); with zero variance (paper mode,
+// or before the lever model is used) it never moves and the filter is the paper's [theta, b]. u changes only at a
+// moving update (transformRateNoise). Every measurement is applied as a scalar update in Joseph form (no matrix
+// inverse): the 3-D accelerometer update of eqs. 29-33 with V = σ² I has rank-one H = [h', 0], and
+// K = P Hᵀ (H P Hᵀ + V)⁻¹ then reduces exactly to the scalar measurement z = h'·(a - h)/|h'|² with variance
+// σ²/|h'|² (Sherman-Morrison), so the result is that of eqs. 30-32.
 #pragma once
 
 #include <cmath>
@@ -16,29 +18,32 @@ namespace rams::core {
 
 template <class S> class AngleEkf {
  public:
-  static constexpr int size = 6;  // θ, b (3), r (2)
+  static constexpr int size = 7;  // θ, b (3), r (2), u
+  static constexpr int rate_noise_index = 6;
   using Vector = Eigen::Matrix<S, size, 1>;
   using Matrix = Eigen::Matrix<S, size, size>;
 
   // theta in rad, bias in rad/s, standard deviations of both as the initial covariance. The lever arm and its
-  // variance are a property of the mounting and stay (uncorrelated with the new θ and b).
+  // variance are a property of the mounting and stay (uncorrelated with the new θ and b); u is 0 and known (the
+  // next moving update draws it afresh).
   void reset(S theta, const Vector3<S>& bias, S theta_sigma, S bias_sigma) {
     turns_ = 0;
     theta_ = S(0);
     shiftTheta(theta);
     bias_ = bias;
-    const Matrix2 lever = P_.template bottomRightCorner<2, 2>();
+    rate_noise_ = S(0);
+    const Matrix2 lever = P_.template block<2, 2>(4, 4);
     P_.setZero();
     P_(0, 0) = theta_sigma * theta_sigma;
     P_.template block<3, 3>(1, 1) = Matrix3<S>::Identity() * (bias_sigma * bias_sigma);
-    P_.template bottomRightCorner<2, 2>() = lever;
+    P_.template block<2, 2>(4, 4) = lever;
   }
   // A new axis (new plane basis): the lever arm is unknown again, r = 0 with this 1-sigma per coordinate (m).
   void resetLever(S sigma) {
     lever_.setZero();
     P_.template block<size, 2>(0, 4).setZero();
     P_.template block<2, size>(4, 0).setZero();
-    P_.template bottomRightCorner<2, 2>() = Matrix2::Identity() * (sigma * sigma);
+    P_.template block<2, 2>(4, 4) = Matrix2::Identity() * (sigma * sigma);
   }
 
   // Eqs. 25-28: theta += vᵀ(ω - b) dt, b constant. rate_noise_density: rad/s/√Hz (so σ_θ² Δt² = density² Δt);
@@ -46,17 +51,13 @@ template <class S> class AngleEkf {
   void predict(const Vector3<S>& rate, const Vector3<S>& v, S dt, S rate_noise_density, S bias_walk) {
     theta_ += v.dot(rate - bias_) * dt;
     // F = transition(v, dt) = [[1, -vᵀdt, 0], [0, I, 0], [0, 0, I]]; P = F P Fᵀ + Q written out (F is identity
-    // but for one row).
+    // but for row 0: P's row 0 becomes row 0 + gᵀ P_b, then its (0, 0) the same again along the columns).
     const Vector3<S> g = -dt * v;
-    const Eigen::Matrix<S, 1, 3> row = P_.template block<1, 3>(0, 1) + g.transpose() * P_.template block<3, 3>(1, 1);
-    const Eigen::Matrix<S, 1, 2> lever_row = P_.template block<1, 2>(0, 4) + g.transpose() * P_.template block<3, 2>(1, 4);
-    const S p00 = P_(0, 0) + S(2) * P_.template block<1, 3>(0, 1).dot(g.transpose()) +
-                  g.dot(P_.template block<3, 3>(1, 1) * g);
+    const Eigen::Matrix<S, 1, size> row = P_.row(0) + g.transpose() * P_.template block<3, size>(1, 0);
+    const S p00 = row(0) + row.template segment<3>(1).dot(g);
+    P_.row(0) = row;
+    P_.col(0) = row.transpose();
     P_(0, 0) = p00 + rate_noise_density * rate_noise_density * dt;
-    P_.template block<1, 3>(0, 1) = row;
-    P_.template block<3, 1>(1, 0) = row.transpose();
-    P_.template block<1, 2>(0, 4) = lever_row;
-    P_.template block<2, 1>(4, 0) = lever_row.transpose();
     const S qb = bias_walk * bias_walk * dt;
     P_(1, 1) += qb;
     P_(2, 2) += qb;
@@ -68,6 +69,16 @@ template <class S> class AngleEkf {
     Matrix F = Matrix::Identity();
     F.template block<1, 3>(0, 1) = -dt * v.transpose();
     return F;
+  }
+  // u's transition at a moving update, u := row·x + mean - row·x̂ + w with w ~ N(0, variance) (row: F's row of u,
+  // the other rows identity; mean: the new u's mean): P = F P Fᵀ + Q. lever_model.hpp says which rows it takes.
+  void transformRateNoise(const Vector& row, S mean, S variance) {
+    const Vector pr = P_ * row;
+    const S prp = row.dot(pr);
+    P_.row(rate_noise_index) = pr.transpose();
+    P_.col(rate_noise_index) = pr;
+    P_(rate_noise_index, rate_noise_index) = prp + variance;
+    rate_noise_ = mean;
   }
   // The lever arm's process noise: r may drift by lever_walk (m/√s), so that an axis refinement or a slightly
   // flexible mounting does not freeze a wrong r. Only where the lever model is used.
@@ -100,12 +111,14 @@ template <class S> class AngleEkf {
   S theta() const { return theta_; }  // rad, (-pi, pi]
   S thetaUnwrapped() const { return S(2) * pi<S> * S(turns_) + theta_; }
   S thetaSigma() const { return std::sqrt(std::max(P_(0, 0), S(0))); }
+  S meanBiasVariance() const { return P_.template block<3, 3>(1, 1).trace() / S(3); }  // (rad/s)², of the 3 axes
   const Vector3<S>& bias() const { return bias_; }
   const Vector2<S>& lever() const { return lever_; }  // m, in the plane basis of the axis (lever_model.hpp)
+  S rateNoise() const { return rate_noise_; }         // rad/s, u
   const Matrix& covariance() const { return P_; }
-  Vector state() const {  // [θ unwrapped, b, r]
+  Vector state() const {  // [θ unwrapped, b, r, u]
     Vector x;
-    x << thetaUnwrapped(), bias_, lever_;
+    x << thetaUnwrapped(), bias_, lever_, rate_noise_;
     return x;
   }
 
@@ -118,7 +131,8 @@ template <class S> class AngleEkf {
     const Vector K = PH / s;
     theta_ += K(0) * innovation;
     bias_ += K.template segment<3>(1) * innovation;
-    lever_ += K.template tail<2>() * innovation;
+    lever_ += K.template segment<2>(4) * innovation;
+    rate_noise_ += K(rate_noise_index) * innovation;
     P_ += -K * PH.transpose() - PH * K.transpose() + s * (K * K.transpose());
     P_ = S(0.5) * (P_ + P_.transpose());
     normaliseTheta();
@@ -144,6 +158,7 @@ template <class S> class AngleEkf {
   int32_t turns_ = 0;
   Vector3<S> bias_ = Vector3<S>::Zero();
   Vector2<S> lever_ = Vector2<S>::Zero();
+  S rate_noise_{};
   Matrix P_ = Matrix::Zero();
 };
 

@@ -183,6 +183,11 @@ template <class S> struct AngleEngineState {
   S motion_power{}, motion_lag{};
   S motion_previous[2]{};         // m/s², the last update's innovations (tangential, radial), clipped at the gate
   bool motion_consecutive = false;  // the last moving update was the previous one of this run of motion
+  // s, times of the oldest and newest "after" sample of the last applied moving update (rateNoiseCarry; none:
+  // first > last), and how u becomes its "after" window's noise at the next sample (lever_model.hpp)
+  S motion_after_first = S(1), motion_after_last = S(0);
+  RateNoiseTransition<S> rate_noise_next{};
+  bool rate_noise_pending = false;
   // Sensor noise measured at stops (improved mode): per-sample variance from consecutive differences, as a
   // ratio to SensorParams' figure (at least 1).
   S accel_noise_ratio = S(1), gyro_noise_ratio = S(1);
@@ -209,6 +214,9 @@ template <class S> struct AngleEngineState {
     uint32_t chain = 0;           // incremented whenever the filter is reset: a new chain has no predecessor
     bool rolled_back = false;     // predicted from the snapshot taken at rolled_back_from, not the last sample
     S rolled_back_from{};         // s, sample time of that snapshot (its prediction, not its updates, was kept)
+    // u's row of the transition into this sample's prediction (the other rows are AngleEkf::transition's): a moving
+    // update's u := β u + e, the last one's u := D (z - H x) + ... (lever_model.hpp); the unit row elsewhere
+    typename AngleEkf<S>::Vector rate_noise_row = AngleEkf<S>::Vector::Unit(AngleEkf<S>::rate_noise_index);
   } trace{};
   AngleOutput<S> output{};
 };
@@ -308,7 +316,7 @@ template <class S> class AngleEngine {
       }
       const Vector3<S> bias = plausibleBias(helperBias());
       const S bias_sigma = st.ekf_running
-                               ? std::sqrt(st.ekf.covariance().template bottomRightCorner<3, 3>().trace() / S(3))
+                               ? std::sqrt(st.ekf.meanBiasVariance())
                                : params_.ekf.initial_bias_sigma;
       resetFilter(theta, bias, accelNoiseSigma() / std::max(radius(), S(1e-3)) / std::sqrt(n), bias_sigma);
       st.ekf_running = params_.mode != EstimatorMode::cao;
@@ -421,6 +429,8 @@ template <class S> class AngleEngine {
     state_.rollback.rebaseTime(offset);
     state_.segment_history.rebaseTime(offset);
     state_.lever_window.rebaseTime(offset);
+    state_.motion_after_first -= offset;
+    state_.motion_after_last -= offset;
   }
 
   AngleOutput<S> update(const ImuSample<S>& sample) {
@@ -433,6 +443,7 @@ template <class S> class AngleEngine {
     }
     uint16_t status = 0;
     st.trace.filtered = false;
+    st.trace.rate_noise_row = AngleEkf<S>::Vector::Unit(AngleEkf<S>::rate_noise_index);
     st.trace.rolled_back = false;
     const S nominal_step = S(1) / params_.sensor.sample_rate;
     const S dt = st.has_last ? sample.t - st.last_t : nominal_step;
@@ -798,6 +809,7 @@ template <class S> class AngleEngine {
     state_.ekf.reset(theta, bias, theta_sigma, bias_sigma);
     state_.rollback.clear();
     state_.lever_window.clear();
+    state_.rate_noise_pending = false;
     ++state_.trace.chain;
   }
   bool leverModel() const { return improved() && params_.improved.moving_accel_update; }
@@ -831,7 +843,7 @@ template <class S> class AngleEngine {
     const S previous_theta = running ? st.ekf.thetaUnwrapped() : S(0);
     const Vector3<S> bias =
         running ? st.ekf.bias() : plausibleBias(st.has_bias_hint ? st.bias_hint : helperBias());
-    const S bias_sigma = running ? std::sqrt(st.ekf.covariance().template bottomRightCorner<3, 3>().trace() / S(3))
+    const S bias_sigma = running ? std::sqrt(st.ekf.meanBiasVariance())
                                  : params_.ekf.initial_bias_sigma;
     resetFilter(S(0), bias, S(1e-6), bias_sigma);
     st.ekf_running = true;
@@ -901,6 +913,12 @@ template <class S> class AngleEngine {
     if (onset && !st.onset_suspected && ip.onset_lag > S(0)) rollBackStop(sample.t, ip.onset_rate_lag, status);
     st.onset_suspected = onset;
     const bool predicted = !st.started_here;
+    if (st.rate_noise_pending) {
+      // The last moving update's transition of u (lever_model.hpp), part of this sample's prediction.
+      st.rate_noise_pending = false;
+      st.ekf.transformRateNoise(st.rate_noise_next.row, st.rate_noise_next.mean, st.rate_noise_next.variance);
+      st.trace.rate_noise_row = st.rate_noise_next.row;
+    }
     if (predicted) st.ekf.predict(rate, v, step, rateNoiseDensity(), biasWalk());
     if (predicted && leverModel()) st.ekf.walkLever(ip.lever_walk, step);
     st.started_here = false;
@@ -967,7 +985,7 @@ template <class S> class AngleEngine {
           if (st.stop_rate_count == 0) {
             st.stop_rate_start = st.last_t;
             st.stop_bias_prior = st.ekf.bias();
-            st.stop_bias_variance = st.ekf.covariance().template block<3, 3>(1, 1).trace() / S(3);
+            st.stop_bias_variance = st.ekf.meanBiasVariance();
           }
           st.stop_rate_sum += delayed;
           ++st.stop_rate_count;
@@ -1050,6 +1068,9 @@ template <class S> class AngleEngine {
                              st.trace.rolled_back_from)) {
       status |= onset_rolled_back;
       st.trace.rolled_back = true;
+      // The snapshot's u stands: a moving update's transition of it, pending or taken, is dropped with the rest.
+      st.rate_noise_pending = false;
+      st.trace.rate_noise_row = AngleEkf<S>::Vector::Unit(AngleEkf<S>::rate_noise_index);
     }
   }
 
@@ -1110,6 +1131,18 @@ template <class S> class AngleEngine {
     const SensorParams<S>& sensor = params_.sensor;
     const S accel_sigma = accelNoiseSigma();
     const S rate_sigma = sensor.gyro_noise_density * std::sqrt(S(0.5) * sensor.sample_rate * st.gyro_noise_ratio);
+    // u := β u + e: this update's "before" window, β of it the last applied update's "after" (lever_model.hpp).
+    constexpr int u = AngleEkf<S>::rate_noise_index;
+    const S mean_variance = rate_sigma * rate_sigma / S(half);
+    const S carry = rateNoiseCarry<S>(st.lever_window, half, st.motion_after_first, st.motion_after_last);
+    st.ekf.transformRateNoise(carry * AngleEkf<S>::Vector::Unit(u), carry * st.ekf.rateNoise(),
+                              (S(1) - carry * carry) * mean_variance);
+    if (params_.ekf.keep_trace) {
+      st.trace.predicted = st.ekf;
+      st.trace.rate_noise_row *= carry;
+    }
+    st.motion_after_first = S(1);  // until this update is applied
+    st.motion_after_last = S(0);
     const LeverMeasurement<S> m = leverMeasurement<S>(st.ekf, st.lever_window, half, st.axis.v, modelCentre(),
                                                       st.zero_accel, accel_sigma * accel_sigma, rate_sigma * rate_sigma);
     const S model = ip.motion_model_sigma * ip.motion_model_sigma + st.motion_noise;
@@ -1146,9 +1179,18 @@ template <class S> class AngleEngine {
     const S update_model =
         ip.motion_model_sigma * ip.motion_model_sigma + st.motion_noise * (S(1) + rho) / (S(1) - rho);
     const typename AngleEkf<S>::Vector before = st.ekf.state();
-    st.ekf.update(m.H[0], m.innovation[0], m.variance[0] + update_model);
+    const S noise0 = m.variance[0] + update_model;  // R of measurement 0, w's share included
+    st.ekf.update(m.H[0], m.innovation[0], noise0);
     const S moved = m.H[1].dot(st.ekf.state() - before);  // the first update moved the second's prediction
     st.ekf.update(m.H[1], m.innovation[1] - moved, m.variance[1] + update_model);
+    // u := w at the next sample, from measurement 0's residual at the updated state (lever_model.hpp).
+    const S gain = -m.fresh_gain * mean_variance / noise0;  // D
+    st.rate_noise_next.row = -gain * m.H[0];
+    st.rate_noise_next.mean = gain * (m.innovation[0] - m.H[0].dot(st.ekf.state() - before));
+    st.rate_noise_next.variance = std::max(S(0), mean_variance - gain * gain * noise0);
+    st.rate_noise_pending = true;
+    st.motion_after_first = m.after_first;
+    st.motion_after_last = m.after_last;
   }
 
   // ---- online refinement and slip ----
