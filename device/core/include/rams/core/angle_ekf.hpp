@@ -133,8 +133,14 @@ template <class S> class AngleEkf {
     bias_ += K.template segment<3>(1) * innovation;
     lever_ += K.template segment<2>(4) * innovation;
     rate_noise_ += K(rate_noise_index) * innovation;
-    P_ += -K * PH.transpose() - PH * K.transpose() + s * (K * K.transpose());
-    P_ = S(0.5) * (P_ + P_.transpose());
+    // P is symmetric (every change to it here writes both triangles alike): one triangle computed, mirrored.
+    for (int i = 0; i < size; ++i) {
+      for (int j = 0; j <= i; ++j) {
+        const S value = P_(i, j) - K(i) * PH(j) - PH(i) * K(j) + s * K(i) * K(j);
+        P_(i, j) = value;
+        P_(j, i) = value;
+      }
+    }
     normaliseTheta();
   }
 

@@ -131,8 +131,10 @@ CircleFit<S> fitCircleCentre(const PositionSet<S, Capacity>& set, const Vector3<
   Eigen::LDLT<Matrix3<S>> ldlt(normal);
   if (ldlt.info() != Eigen::Success) return fit;
   const Vector3<S> u = ldlt.solve(rhs);
-  const Matrix3<S> covariance = ldlt.solve(Matrix3<S>::Identity());
-  const Eigen::Matrix<S, 2, 2> c2 = covariance.template topLeftCorner<2, 2>();
+  // The centre's covariance: the first two columns of normal⁻¹, one vector solve each (a matrix right-hand side
+  // pulls Eigen's blocked triangular solver into the firmware, ~3 KiB of flash, for the same result).
+  Eigen::Matrix<S, 2, 2> c2;
+  for (int i = 0; i < 2; ++i) c2.col(i) = ldlt.solve(Vector3<S>::Unit(i)).template head<2>();
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix<S, 2, 2>> es(c2);
   fit.centre = height * v + u(0) * e1 + u(1) * e2;
   fit.centre_sigma = std::sqrt(std::max(es.eigenvalues()(1), S(0)));
