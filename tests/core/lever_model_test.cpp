@@ -182,5 +182,25 @@ TEST(LeverModel, GivenAFlutterWhileMovingThenSigmaCountsItAsNarrowBandNotWhite) 
   }
 }
 
+TEST(LeverModel, GivenAChirpWithoutFlutterThenTheRateSlopeNoiseIsCountedOnceNotPerUpdate) {
+  // GIVEN the bench's chirp (0.3 m lever arm) without flutter: the moving update's noise is then mostly that of the
+  // rate slope α, whose "before" window is the last update's "after" window (lever_model.hpp).
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    Oscillation o;
+    o.seconds = 40;
+    o.seed = seed;
+    // WHEN the live engine runs over it
+    const Outcome run = oscillate(o, {});
+    // THEN σ is about the error: 1.07-1.33 times its rms (NEES 0.88-1.21). With α's noise counted as new at every
+    // update (u ignored) σ was 1.57-2.02 times the error's rms, 0.031° against 0.015-0.019°.
+    EXPECT_GT(run.sigma_rms_deg, 0.8 * run.rmse_deg) << seed;
+    EXPECT_LT(run.sigma_rms_deg, 1.45 * run.rmse_deg) << seed;
+    EXPECT_GT(run.nees, 0.7) << seed;
+    EXPECT_LT(run.nees, 1.6) << seed;
+    // 0.95 wanted; 40 s is short (see GivenAShortChirpThenSigmaCoversTheError): 0.946-0.978 here.
+    EXPECT_GE(run.coverage, 0.93) << seed;
+  }
+}
+
 }  // namespace
 }  // namespace rams::core

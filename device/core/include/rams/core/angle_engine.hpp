@@ -78,9 +78,11 @@ template <class S> struct ImprovedParams {
   S lever_sigma = S(0.5);           // m, 1-sigma of each lever-arm coordinate before it is learnt (0.5)
   S lever_walk = S(1e-4);           // m/√s, drift of the lever arm allowed (an axis refit, a flexing clamp) (1e-4)
   S motion_model_sigma = S(0.02);   // m/s², floor of what the hinge model leaves out while moving (0.02)
-  S motion_interval = S(0.01);      // s, a moving update this often. Its ±rate_slope_window windows overlap, so
-                                    //   their rate-slope noise is correlated across updates, which each update's
-                                    //   variance does not count: sigma is pessimistic under fast flutter (0.01)
+  // s, a moving update this often (0.01). At about rate_slope_window, one update's "before" window is mostly the
+  // last one's "after" window: the filter carries that window's mean-rate noise as a state (u, lever_model.hpp),
+  // its share of shared samples and its variance (measured gyro noise over the window) taken from the window
+  // itself, so no parameter sets it, whatever this interval
+  S motion_interval = S(0.01);
   // the largest anticorrelation of consecutive moving updates' innovations that lowers their excess noise's
   // long-run variance ((1 + ρ)/(1 - ρ) at ρ = -0.5: a third; movingUpdate) (0.5)
   S motion_max_anticorrelation = S(0.5);
