@@ -175,7 +175,7 @@ TEST(LeverModel, GivenAFlutterWhileMovingThenSigmaCountsItAsNarrowBandNotWhite) 
   for (uint64_t seed = 1; seed <= 2; ++seed) {
     const Outcome narrow = oscillate(flutteringChirp(40, seed), {});
     const Outcome as_white = oscillate(flutteringChirp(40, seed), white);
-    // Sigma smaller (0.036° against 0.043° rms; without flutter 0.031°), the error no larger, still a promise.
+    // Sigma smaller (0.025° against 0.037° rms; without flutter 0.015°), the error no larger, still a promise.
     EXPECT_LT(narrow.sigma_rms_deg, 0.9 * as_white.sigma_rms_deg) << seed;
     EXPECT_LT(narrow.rmse_deg, 1.1 * as_white.rmse_deg) << seed;
     EXPECT_GE(narrow.coverage, 0.95) << seed;
