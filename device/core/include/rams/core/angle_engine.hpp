@@ -918,7 +918,10 @@ template <class S> class AngleEngine {
     if (st.rate_noise_pending) {
       // The last moving update's transition of u (lever_model.hpp), part of this sample's prediction.
       st.rate_noise_pending = false;
-      st.ekf.transformRateNoise(st.rate_noise_next.row, st.rate_noise_next.mean, st.rate_noise_next.variance);
+      st.ekf.transformRateNoise(st.rate_noise_next.row,
+                                st.rate_noise_next.input +
+                                    st.rate_noise_next.row.dot(st.ekf.state() - st.rate_noise_next.from),
+                                st.rate_noise_next.variance);
       st.trace.rate_noise_row = st.rate_noise_next.row;
     }
     if (predicted) st.ekf.predict(rate, v, step, rateNoiseDensity(), biasWalk());
@@ -1185,10 +1188,11 @@ template <class S> class AngleEngine {
     st.ekf.update(m.H[0], m.innovation[0], noise0);
     const S moved = m.H[1].dot(st.ekf.state() - before);  // the first update moved the second's prediction
     st.ekf.update(m.H[1], m.innovation[1] - moved, m.variance[1] + update_model);
-    // u := w at the next sample, from measurement 0's residual at the updated state (lever_model.hpp).
+    // u := w at the next sample, from measurement 0's residual at the sample's final state (lever_model.hpp).
     const S gain = -m.fresh_gain * mean_variance / noise0;  // D
     st.rate_noise_next.row = -gain * m.H[0];
-    st.rate_noise_next.mean = gain * (m.innovation[0] - m.H[0].dot(st.ekf.state() - before));
+    st.rate_noise_next.input = gain * m.innovation[0];
+    st.rate_noise_next.from = before;
     st.rate_noise_next.variance = std::max(S(0), mean_variance - gain * gain * noise0);
     st.rate_noise_pending = true;
     st.motion_after_first = m.after_first;

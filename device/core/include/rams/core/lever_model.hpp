@@ -81,11 +81,13 @@ template <class S> struct LeverMeasurement {
   S after_first{}, after_last{};  // s, times of the oldest and newest of the "after" samples (rateNoiseCarry)
 };
 
-// How u becomes the applied update's w at the next sample: u := row·x + mean + noise of this variance
-// (AngleEkf::transformRateNoise). mean holds the measurement's residual at the state after the update.
+// How u becomes the applied update's w at the next sample: u := row·(x - from) + input + noise of this variance
+// (AngleEkf::transformRateNoise), x the sample's state after all its updates: row = -D H, input = D times the
+// innovation at `from`, the state the measurement was linearised at (differences: no cancellation in float).
 template <class S> struct RateNoiseTransition {
   typename AngleEkf<S>::Vector row = AngleEkf<S>::Vector::Zero();
-  S mean{};      // rad/s
+  typename AngleEkf<S>::Vector from = AngleEkf<S>::Vector::Zero();
+  S input{};     // rad/s
   S variance{};  // (rad/s)²
 };
 
