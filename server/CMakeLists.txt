@@ -62,6 +62,7 @@ add_library(rams_server_lib
   # --nats: live data and presence between instances (libnats, a required Debian package: libnats-dev).
   src/nats_bus.cpp
   src/cluster_link.cpp
+  src/peer_interest.cpp
 )
 target_include_directories(rams_server_lib PUBLIC include PRIVATE src)
 # The default --web-root falls back to web/dist of this checkout (see defaultWebRoot()).

@@ -1,6 +1,7 @@
 # Framed JSON protocol (gateway <-> server <-> browser). Host only: it needs nlohmann-json.
 add_library(rams_proto_json
   src/batch_summary.cpp
+  src/interest.cpp
   src/command_args.cpp
   src/names.cpp
   src/parse.cpp

@@ -55,6 +55,8 @@ ClusterLink::ClusterLink(Context& context, Hub& hub)
       presence_timer_(boost::asio::make_strand(context.io)) {
   bus_.subscribe(std::string(kLivePrefix) + ">", [this](const NatsBus::Message& m) { return receivedLive(m); });
   bus_.subscribe(std::string(kPresencePrefix) + ">", [this](const NatsBus::Message& m) { return receivedPresence(m); });
+  bus_.subscribe(kInterestSubject, [this](const NatsBus::Message& m) { return receivedInterest(m); });
+  hub_.live.onInterestChange([this] { announceInterest(false); });
   hub_.devices.onHeldChange([this](const pj::DeviceUpdate& update) { heldChanged(update); });
   if (!isPostgresLocation(context.config.database)) {
     log(LogLevel::info, "commands_not_relayed",
@@ -95,13 +97,38 @@ void ClusterLink::start() {
 
 void ClusterLink::stop() {
   boost::asio::post(presence_timer_.get_executor(), [this] { presence_timer_.cancel(); });
+  {
+    // The others stop publishing whole batches for this instance's browsers now, not at expiry.
+    std::lock_guard lock(announce_mutex_);
+    if (!announced_.empty()) bus_.publish(kInterestSubject, pj::serializeInterest({}));
+    stopped_ = true;
+  }
   bus_.close(kCloseTimeout);
 }
 
 void ClusterLink::batchCommitted(const pj::MeasurementBatch& batch) {
-  NatsBus::Headers headers;
-  if (batch.samples.size() > 0) headers[kBatchSummaryHeader] = pj::serializeSummary(pj::summarize(batch));
-  bus_.publish(kLivePrefix + batch.device, pj::serialize(batch), headers);
+  if (batch.samples.size() == 0) return;  // nothing to show of it anywhere (Hub::showBatch)
+  const NatsBus::Headers headers{{kBatchSummaryHeader, pj::serializeSummary(pj::summarize(batch))}};
+  if (peer_interest_.watched(batch.device, std::chrono::steady_clock::now())) {
+    ++stats_.live_whole;
+    bus_.publish(kLivePrefix + batch.device, pj::serialize(batch), headers);
+  } else {
+    ++stats_.live_summary;
+    bus_.publish(kLivePrefix + batch.device, "", headers);
+  }
+}
+
+void ClusterLink::announceInterest(bool refresh) {
+  std::lock_guard lock(announce_mutex_);
+  if (stopped_) return;
+  auto interest = hub_.live.interest();
+  if (refresh ? interest.empty() : interest == announced_) return;
+  announced_ = std::move(interest);
+  bus_.publish(kInterestSubject, pj::serializeInterest(announced_));
+}
+
+std::string ClusterLink::receivedInterest(const NatsBus::Message& message) {
+  return peer_interest_.announced(message.origin, message.data, std::chrono::steady_clock::now());
 }
 
 void ClusterLink::heldChanged(const pj::DeviceUpdate& update) {
@@ -110,7 +137,8 @@ void ClusterLink::heldChanged(const pj::DeviceUpdate& update) {
 
 std::string ClusterLink::receivedLive(const NatsBus::Message& message) {
   // The batch is parsed only when a browser of this instance wants the device's samples: else its summary
-  // header gives all that is shown of it. A message without one (an older instance) is parsed in full.
+  // header gives all that is shown of it. A message without one (an older instance) is parsed in full. An empty
+  // payload is the summary alone (the sender did not know yet that a browser here watches the device).
   if (const auto header = message.headers.find(kBatchSummaryHeader); header != message.headers.end()) {
     const std::string serial = serialOf(message.subject, kLivePrefix);
     if (serial.empty()) return "the subject names no valid device";
@@ -118,7 +146,7 @@ std::string ClusterLink::receivedLive(const NatsBus::Message& message) {
     if (const auto* error = std::get_if<pj::ParseError>(&summary)) {
       return std::string("header ") + kBatchSummaryHeader + ": " + error->message;
     }
-    if (hub_.showSummary(serial, std::get<pj::BatchSummary>(summary))) return "";
+    if (hub_.showSummary(serial, std::get<pj::BatchSummary>(summary), !message.data.empty())) return "";
   }
   auto parsed = parseFor<pj::MeasurementBatch>(message, kLivePrefix);
   if (const auto* error = std::get_if<std::string>(&parsed)) return *error;
@@ -170,6 +198,11 @@ void ClusterLink::armPresence() {
   presence_timer_.async_wait([this](const boost::system::error_code& error) {
     if (error) return;
     for (const auto& update : hub_.devices.heldUpdates()) heldChanged(update);
+    announceInterest(true);
+    if (const size_t expired = peer_interest_.expire(std::chrono::steady_clock::now())) {
+      log(LogLevel::info, "interest_expired",
+          {{"instances", expired}, {"after_ms", kInterestExpiry.count()}, {"reason", "they stopped refreshing it"}});
+    }
     if (const size_t expired = hub_.devices.expireRemote(std::chrono::steady_clock::now())) {
       log(LogLevel::info, "presence_expired",
           {{"devices", expired}, {"after_ms", kPresenceExpiry.count()}, {"reason", "their instance stopped refreshing them"}});

@@ -43,8 +43,8 @@ void Hub::showBatch(const pj::MeasurementBatch& batch) {
   live.publishBatch(batch);
 }
 
-bool Hub::showSummary(const std::string& serial, const pj::BatchSummary& summary) {
-  if (!live.publishSummary(serial, summary)) return false;
+bool Hub::showSummary(const std::string& serial, const pj::BatchSummary& summary, bool whole_follows) {
+  if (!live.publishSummary(serial, summary, whole_follows)) return false;
   devices.sampleSeen(serial, summary.last_t_ns, summary.last_angle_rad, summary.last_stationary);
   return true;
 }

@@ -35,7 +35,9 @@ class Hub {
   void showBatch(const pj::MeasurementBatch& batch);
   // Another instance's batch known by its summary: when no browser wants the device, the summary does what
   // showBatch would (live status, live rate) and this returns true; else false, and the caller shows the batch.
-  bool showSummary(const std::string& serial, const pj::BatchSummary& summary);
+  // whole_follows false (the batch was published as its summary alone): the summary does that in any case, the
+  // browsers get no samples of it, and this returns true.
+  bool showSummary(const std::string& serial, const pj::BatchSummary& summary, bool whole_follows = true);
   // Closes every gateway and browser connection and stops the timers.
   void closeAll();
 

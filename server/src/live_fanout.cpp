@@ -60,13 +60,33 @@ bool LiveFanout::wanted(const std::string& serial) const {
   return false;
 }
 
-bool LiveFanout::publishSummary(const std::string& serial, const pj::BatchSummary& summary) {
+bool LiveFanout::publishSummary(const std::string& serial, const pj::BatchSummary& summary, bool whole_follows) {
   std::lock_guard lock(mutex_);
-  if (wanted(serial)) return false;
+  const bool is_wanted = wanted(serial);
+  if (is_wanted && whole_follows) return false;
   auto& device = sources_[serial];
   device.seen(summary.count, summary.first_t_ns, summary.last_t_ns);
-  device.last_interval.clear();  // as publishBatch does for intervals no browser uses
+  if (!is_wanted) device.last_interval.clear();  // as publishBatch does for intervals no browser uses
   return true;
+}
+
+pj::Interest LiveFanout::interest() {
+  pj::Interest out;
+  std::set<std::string_view> devices;
+  {
+    std::lock_guard lock(mutex_);
+    for (const auto& [key, browser] : browsers_) {
+      if (browser.all) return {true, {}};
+      devices.insert(browser.devices.begin(), browser.devices.end());
+      if (devices.size() > pj::kMaxInterestNames) return {true, {}};
+    }
+    out.devices.assign(devices.begin(), devices.end());  // sorted and unique, as the set is
+  }
+  return out;
+}
+
+LiveFanout::InterestNotice::~InterestNotice() {
+  if (fanout.interest_changed_) fanout.interest_changed_();
 }
 
 void LiveFanout::publishBatch(const pj::MeasurementBatch& batch) {
@@ -186,6 +206,7 @@ void LiveFanout::addBrowser(const std::shared_ptr<WebSocketPeer>& peer) {
 }
 
 void LiveFanout::removeBrowser(const WebSocketPeer* peer) {
+  const InterestNotice notice{*this};
   std::lock_guard lock(mutex_);
   const auto it = browsers_.find(peer);
   if (it == browsers_.end()) return;
@@ -200,6 +221,7 @@ size_t LiveFanout::subscribedNames() {
 
 LiveFanout::Subscribed LiveFanout::subscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices,
                                              double max_rate_hz) {
+  const InterestNotice notice{*this};
   std::lock_guard lock(mutex_);
   const auto it = browsers_.find(peer);
   if (it == browsers_.end()) return {};
@@ -235,6 +257,7 @@ LiveFanout::Subscribed LiveFanout::subscribe(const WebSocketPeer* peer, const st
 }
 
 void LiveFanout::unsubscribe(const WebSocketPeer* peer, const std::vector<std::string>& devices) {
+  const InterestNotice notice{*this};
   std::lock_guard lock(mutex_);
   const auto it = browsers_.find(peer);
   if (it == browsers_.end()) return;

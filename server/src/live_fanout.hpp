@@ -5,6 +5,7 @@
 #include <boost/asio.hpp>
 
 #include <chrono>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -14,6 +15,7 @@
 
 #include "context.hpp"
 #include "rams/proto/json/batch_summary.hpp"
+#include "rams/proto/json/interest.hpp"
 #include "rams/proto/json/messages.hpp"
 #include "sessions.hpp"
 
@@ -44,8 +46,16 @@ class LiveFanout {
   void publishBatch(const pj::MeasurementBatch& batch);
   // A batch known only by its summary (another instance's, cluster_link.hpp): when no browser wants the device,
   // does what publishBatch does then (the device's live rate estimate) and returns true; else does nothing and
-  // returns false, and the caller publishes the batch itself.
-  bool publishSummary(const std::string& serial, const pj::BatchSummary& summary);
+  // returns false, and the caller publishes the batch itself. whole_follows false (the sender published the
+  // summary alone: it did not know yet that a browser here wants the device): the live rate estimate is kept
+  // whether wanted or not, and true returned.
+  bool publishSummary(const std::string& serial, const pj::BatchSummary& summary, bool whole_follows = true);
+
+  // The devices this instance's browsers watch, over all of them ("*" past pj::kMaxInterestNames names).
+  pj::Interest interest();
+  // Called, outside the lock, after every subscribe, unsubscribe and browser removal (the interest may have
+  // changed). One listener (ClusterLink); set before the first browser connects.
+  void onInterestChange(std::function<void()> listener) { interest_changed_ = std::move(listener); }
 
   // Closes every browser and stops the live tick.
   void closeAll();
@@ -71,8 +81,15 @@ class LiveFanout {
   void armLiveTick();  // mutex_ held
   void sendLive();     // the live tick: one live message per browser with the samples gathered since the last
 
+  // Declared before the lock of a change to the subscriptions: tells the listener once the lock is released.
+  struct InterestNotice {
+    const LiveFanout& fanout;
+    ~InterestNotice();
+  };
+
   const ServerConfig& config_;
   Metrics& metrics_;
+  std::function<void()> interest_changed_;
   std::mutex mutex_;
   std::map<const WebSocketPeer*, Browser> browsers_;
   std::map<std::string, Source> sources_;

@@ -115,6 +115,14 @@ std::string metricsText(Context& context) {
          bus.durable_failed},
     };
     for (const auto& row : rows) metric(row.name, row.type, row.help, d(row.value));
+    const auto& link = context.cluster->stats();
+    metric("rams_nats_live_whole_total", "counter",
+           "Committed batches published whole: a browser of another instance watches the device.", d(link.live_whole));
+    metric("rams_nats_live_summary_total", "counter",
+           "Committed batches published as their summary alone: no other instance watches the device.",
+           d(link.live_summary));
+    metric("rams_nats_interested_instances", "gauge", "Other instances whose browsers watch some device now.",
+           static_cast<double>(context.cluster->interestedInstances()));
   }
   return out;
 }

@@ -48,7 +48,9 @@ struct NatsCallbacks {
     const char* origin = nullptr;
     if (natsMsgHeader_Get(msg, kInstanceHeader, &origin) != NATS_OK) origin = "";
     if (bus.instance_ != origin) {
-      NatsBus::Message message{natsMsg_GetSubject(msg), std::string(natsMsg_GetData(msg), static_cast<size_t>(natsMsg_GetDataLength(msg))),
+      const int length = natsMsg_GetDataLength(msg);  // 0: maybe no data pointer at all
+      NatsBus::Message message{natsMsg_GetSubject(msg),
+                               length > 0 ? std::string(natsMsg_GetData(msg), static_cast<size_t>(length)) : std::string(),
                                origin, {}};
       const char** keys = nullptr;
       int count = 0;

@@ -32,12 +32,13 @@ def cluster_script(*args):
 
 
 class Browser:
-    """A /ws/live client subscribed to every device: arrival time of each live sample, the latest device_update,
-    the phases of each command_update."""
+    """A /ws/live client subscribed to every device (or to some): arrival time of each live sample, the latest
+    device_update, the phases of each command_update."""
 
-    def __init__(self, s, name, port=None):
+    def __init__(self, s, name, port=None, devices=("*",)):
         """port: the instance's HTTP port (default: the server the System started last)."""
-        self.s, self.name, self.port = s, name, port
+        self.s, self.name, self.port, self.subscribe_to = s, name, port, list(devices)
+        self.subscribed_at = None  # monotonic time the subscribe was sent
         self.arrivals = {}   # (device, t_ns) -> (monotonic arrival, angle)
         self.devices = {}    # device -> its last device_update
         self.commands = {}   # command id -> its phases in the order they arrived
@@ -46,7 +47,8 @@ class Browser:
     async def run(self):
         url = self.s.url("ws", f"/ws/live?token={self.s.viewer}", port=self.port)
         async with websockets.connect(url, max_size=2**22) as ws:
-            await ws.send(json.dumps({"v": 1, "type": "subscribe", "devices": ["*"], "max_rate_hz": 1000}))
+            await ws.send(json.dumps({"v": 1, "type": "subscribe", "devices": self.subscribe_to, "max_rate_hz": 1000}))
+            self.subscribed_at = time.monotonic()
             async for text in ws:
                 now = time.monotonic()
                 message = json.loads(text)
@@ -61,6 +63,10 @@ class Browser:
 
     def samples_after(self, device, when):
         return sum(1 for (d, _), (arrived, _) in self.arrivals.items() if d == device and arrived > when)
+
+    def first_arrival(self, device):
+        """The monotonic arrival of the device's first live sample, or None."""
+        return min((arrived for (d, _), (arrived, _) in self.arrivals.items() if d == device), default=None)
 
     def held(self, device, gateway):
         update = self.devices.get(device, {})

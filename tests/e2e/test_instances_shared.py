@@ -1,6 +1,10 @@
 """Two rams-server instances on one PostgreSQL database and one 3-node NATS cluster, as deploy/README.md's
 multi-instance topology: gateway gw-1 (devices 1, 2) streams to instance A first, gw-2 (devices 3, 4) to B
-first, each given both URLs. A browser on A sees all four devices live, two of them through NATS. A calibrate
+first, each given both URLs. While no browser watches a device, its holder publishes its batches as their summary
+alone, and the other instance's REST live field still follows it. A browser on B that subscribes to one device
+behind A gets its samples within INTEREST_BOUND_S (B announces the interest on NATS), while the devices nobody
+watches stay summary-only (counted by rams_nats_live_whole_total and _summary_total). A browser on A sees all four
+devices live, two of them through NATS. A calibrate
 posted to B for a device behind A's gateway is relayed on JetStream and started by the device, then cancelled the
 same way; B's browser sees every phase A set, and the shared database holds them. kill -9 of the NATS node A is
 on: A reconnects to another node, live data keeps reaching B's browser, and a command posted to B still reaches
@@ -18,6 +22,9 @@ from harness import System, check, free_port, log, main, wait_until
 from test_instances import Browser, cluster_script, kill_node_of
 
 DEVICES = ["RAMS-SHARED-1", "RAMS-SHARED-2", "RAMS-SHARED-3", "RAMS-SHARED-4"]
+# A browser that starts watching a device another instance holds gets its first sample within this (cluster_link.hpp,
+# rams.interest: the announcement at once, then the holder's next committed batch, 20 ms apart from rams-gateway).
+INTEREST_BOUND_S = 1.0
 
 
 async def test():
@@ -41,10 +48,18 @@ async def test():
                          lambda: all(same_live(s, ports, d) for d in DEVICES), interval=0.05)
         check(all(s.server_metric("rams_nats_refused_total", port=p) == 0 for p in ports.values()),
               "an instance refused NATS messages")
-        browser_a = Browser(s, "A", port=ports["a"])
-        browser_b = Browser(s, "B", port=ports["b"])
+        # Nobody watches anything: no batch went out whole, every one as its summary alone.
+        for k, p in ports.items():
+            whole, summary = live_published(s, p)
+            check(whole == 0 and summary > 0, f"{k.upper()} published {whole} batches whole and {summary} as summaries "
+                  "while no browser watched")
+        browser_one = Browser(s, "B-one", port=ports["b"], devices=[DEVICES[0]])
+        browser_a = browser_b = None
         killed_node = None
         try:
+            await watch_one(s, ports, browser_one)
+            browser_a = Browser(s, "A", port=ports["a"])
+            browser_b = Browser(s, "B", port=ports["b"])
             await wait_until("A's browser to get live samples of all four devices", 40,
                              lambda: all(browser_a.samples_after(d, 0) >= 100 for d in DEVICES))
             check(all(browser_a.held(d, "gw-1") for d in DEVICES[:2]) and
@@ -87,11 +102,40 @@ async def test():
                 check(await gateway.stop() == 0, f"{gateway.name} exit status")
             check(await s.server.stop(timeout=10) == 0, f"B's exit status: {s.server.stderr_tail()}")
         finally:
-            for browser in (browser_a, browser_b):
+            browsers = [b for b in (browser_one, browser_a, browser_b) if b]
+            for browser in browsers:
                 browser.task.cancel()
-            await asyncio.gather(browser_a.task, browser_b.task, return_exceptions=True)
+            await asyncio.gather(*(browser.task for browser in browsers), return_exceptions=True)
             if killed_node:
                 cluster_script("restart", cluster, str(killed_node))
+
+
+def live_published(s, port):
+    """(batches published whole, batches published as their summary alone) by the instance on the port."""
+    return (s.server_metric("rams_nats_live_whole_total", port=port),
+            s.server_metric("rams_nats_live_summary_total", port=port))
+
+
+async def watch_one(s, ports, browser):
+    """The browser on B subscribes to DEVICES[0] (behind A): its samples come within INTEREST_BOUND_S, A publishes
+    that device's batches whole and goes on publishing DEVICES[1]'s as summaries, and B, whose devices nobody on A
+    watches, still publishes none whole."""
+    first = await wait_until("B's one-device browser to get a live sample of a device behind A", 20,
+                             lambda: browser.first_arrival(DEVICES[0]), interval=0.02)
+    took = first - browser.subscribed_at
+    log(f"first live sample at B {took * 1e3:.0f} ms after its browser subscribed to {DEVICES[0]} (behind A)")
+    check(took <= INTEREST_BOUND_S, f"B's browser got its first sample of {DEVICES[0]} {took:.2f} s after subscribing, "
+          f"over the bound of {INTEREST_BOUND_S} s")
+    check(s.server_metric("rams_nats_interested_instances", port=ports["a"]) == 1, "A does not know B's interest")
+    whole_a, summary_a = live_published(s, ports["a"])
+    check(whole_a > 0, "A published no batch whole for B's browser")
+    await wait_until("A to go on publishing the unwatched device's batches as summaries", 10,
+                     lambda: live_published(s, ports["a"])[1] > summary_a, interval=0.05)
+    await wait_until("each instance's REST live field of the unwatched device to agree", 20,
+                     lambda: same_live(s, ports, DEVICES[1]), interval=0.05)
+    check(live_published(s, ports["b"])[0] == 0, "B published batches whole though nobody on A watches its devices")
+    check(browser.samples_after(DEVICES[1], 0) == 0, "B's one-device browser got samples of a device it did not name")
+    browser.check_alive()
 
 
 def live_field(s, serial, port):

@@ -1,6 +1,7 @@
 // The hub's parts on their own, without sockets: the ingest ledger (exactly once per (device, seq), cumulative
-// acks), the command tracker (phases, timeouts, which gateway may report) and the device registry's presence of
-// devices held by other instances (cluster_link.hpp). The whole-server tests in
+// acks), the command tracker (phases, timeouts, which gateway may report), the device registry's presence of
+// devices held by other instances (cluster_link.hpp), other instances' batches known by their summary, and what
+// the browsers of this and other instances watch (LiveFanout::interest, PeerInterest). The whole-server tests in
 // test_ingest.cpp and test_live_commands.cpp cover them through the wire.
 #include <gtest/gtest.h>
 
@@ -13,6 +14,7 @@
 
 #include "hub.hpp"
 #include "ingest_ledger.hpp"
+#include "peer_interest.hpp"
 #include "server_fixture.hpp"
 
 namespace rams::server::testing {
@@ -512,6 +514,120 @@ TEST_F(PeerBatchTest, ASummaryOfADeviceABrowserWantsIsLeftToTheWholeBatch) {
   EXPECT_TRUE(hub().devices.liveStatus("dev-w").known);
   context_.io.run_for(std::chrono::milliseconds(100));
   EXPECT_NE(liveEntry("dev-w"), nullptr);
+}
+
+// Published as its summary alone (the holder did not know yet that a browser here watches the device): the live
+// status and rate still follow it, and the browser gets the samples of the next batch published whole.
+TEST_F(PeerBatchTest, ASummaryAloneOfADeviceABrowserWantsStillGivesItsLiveStatus) {
+  const auto b = batch("dev-w", 1, 1765584000000000000, 1'000'000, 10);
+  EXPECT_TRUE(hub().showSummary("dev-w", pj::summarize(b), false));
+  const auto status = hub().devices.liveStatus("dev-w");
+  EXPECT_TRUE(status.known);
+  EXPECT_EQ(status.last_t_ns, b.samples.t_ns.back());
+  context_.io.run_for(std::chrono::milliseconds(100));
+  EXPECT_EQ(liveEntry("dev-w"), nullptr);
+  hub().showBatch(batch("dev-w", 2, 1765584000010000000, 1'000'000, 10));
+  context_.io.restart();  // the run above ran out of work
+  context_.io.run_for(std::chrono::milliseconds(100));
+  EXPECT_NE(liveEntry("dev-w"), nullptr);
+}
+
+// What this instance's browsers watch, as ClusterLink announces it on rams.interest: the union of their
+// subscriptions, "*" when one watches everything or past the protocol's bound of names, and a notice after every
+// change to the subscriptions.
+TEST_F(PeerBatchTest, TheInterestIsTheUnionOfTheBrowsersSubscriptionsAndEveryChangeIsNoticed) {
+  int notices = 0;
+  hub().live.onInterestChange([&] { ++notices; });
+  EXPECT_EQ(hub().live.interest(), (pj::Interest{false, {"dev-w"}}));
+  auto other = std::make_shared<RecordingPeer>();
+  hub().live.addBrowser(other);
+  ASSERT_EQ(hub().subscribe(other.get(), {"dev-c", "dev-a"}), "");
+  EXPECT_EQ(notices, 1);
+  EXPECT_EQ(hub().live.interest(), (pj::Interest{false, {"dev-a", "dev-c", "dev-w"}}));
+  hub().live.unsubscribe(browser_.get(), {"dev-w"});
+  EXPECT_EQ(notices, 2);
+  EXPECT_EQ(hub().live.interest(), (pj::Interest{false, {"dev-a", "dev-c"}}));
+  ASSERT_EQ(hub().subscribe(browser_.get(), {"*"}), "");
+  EXPECT_EQ(hub().live.interest(), (pj::Interest{true, {}}));
+  hub().live.removeBrowser(browser_.get());
+  EXPECT_EQ(notices, 4);
+  EXPECT_EQ(hub().live.interest(), (pj::Interest{false, {"dev-a", "dev-c"}}));
+  hub().live.removeBrowser(other.get());
+  EXPECT_TRUE(hub().live.interest().empty());
+  hub().live.onInterestChange({});  // notices is about to go
+}
+
+TEST_F(PeerBatchTest, MoreDistinctDevicesThanTheProtocolBoundAreAnnouncedAsEveryDevice) {
+  std::vector<std::string> names;
+  for (size_t i = 0; i < pj::kMaxInterestNames; ++i) names.push_back("d" + std::to_string(i));
+  for (size_t first = 0; first < names.size(); first += 1000) {  // --max-subscriptions 1024 per subscribe
+    const auto end = names.begin() + static_cast<std::ptrdiff_t>(std::min(names.size(), first + 1000));
+    auto more = std::make_shared<RecordingPeer>();
+    hub().live.addBrowser(more);
+    ASSERT_EQ(hub().subscribe(more.get(), {names.begin() + static_cast<std::ptrdiff_t>(first), end}), "");
+  }
+  EXPECT_TRUE(hub().live.interest().all);  // dev-w and the 4096 others
+  hub().live.unsubscribe(browser_.get(), {"dev-w"});
+  EXPECT_EQ(hub().live.interest().devices.size(), pj::kMaxInterestNames);
+}
+
+// The other instances' announcements (PeerInterest): each holds until it expires unrefreshed or the instance
+// announces nothing; hostile ones are refused naming what is wrong, and the number of instances is bounded.
+TEST(PeerInterestTest, AnAnnouncementHoldsUntilItExpiresUnrefreshedOrNothingIsAnnounced) {
+  using namespace std::chrono_literals;
+  PeerInterest peers(3s);
+  const auto t0 = PeerInterest::Clock::time_point{} + 100s;
+  EXPECT_FALSE(peers.watched("dev-1", t0));
+  ASSERT_EQ(peers.announced("inst-b", "dev-2 dev-1", t0), "");
+  ASSERT_EQ(peers.announced("inst-c", "*", t0 + 2s), "");
+  EXPECT_TRUE(peers.watched("dev-1", t0));
+  EXPECT_TRUE(peers.watched("dev-2", t0 + 2999ms));
+  EXPECT_EQ(peers.instances(), 2u);
+  // inst-b's expired: only inst-c's "*" is left, until it expires too.
+  EXPECT_EQ(peers.expire(t0 + 3s), 1u);
+  EXPECT_TRUE(peers.watched("dev-9", t0 + 4s));
+  EXPECT_FALSE(peers.watched("dev-9", t0 + 5s));  // expired, even before expire() forgets it
+  // A refresh moves the expiry; "" forgets the instance at once.
+  ASSERT_EQ(peers.announced("inst-b", "dev-1", t0 + 10s), "");
+  ASSERT_EQ(peers.announced("inst-b", "dev-1", t0 + 12s), "");
+  EXPECT_TRUE(peers.watched("dev-1", t0 + 14s));
+  EXPECT_FALSE(peers.watched("dev-2", t0 + 14s));
+  ASSERT_EQ(peers.announced("inst-b", "", t0 + 14s), "");
+  EXPECT_FALSE(peers.watched("dev-1", t0 + 14s));
+  EXPECT_EQ(peers.instances(), 0u);  // inst-c's expired announcement went when inst-b came back
+}
+
+TEST(PeerInterestTest, HostileAnnouncementsAreRefusedNamingWhatIsWrongAndTheLastGoodOneStays) {
+  using namespace std::chrono_literals;
+  PeerInterest peers(3s);
+  const auto t0 = PeerInterest::Clock::time_point{} + 100s;
+  ASSERT_EQ(peers.announced("inst-b", "dev-1", t0), "");
+  EXPECT_EQ(peers.announced("inst-b", "dev-1 dev/2", t0).rfind("interest.devices: device 2 must be", 0), 0u);
+  EXPECT_EQ(peers.announced("inst-b", "* dev-2", t0).rfind("interest.devices: \"*\" stands alone", 0), 0u);
+  EXPECT_NE(peers.announced("inst-b", "dev-2 dev-2", t0).find("dev-2 named twice"), std::string::npos);
+  EXPECT_EQ(peers.announced("", "dev-2", t0).rfind("interest.instance:", 0), 0u);
+  EXPECT_EQ(peers.announced(std::string(PeerInterest::kMaxInstanceIdLength + 1, 'x'), "dev-2", t0)
+                .rfind("interest.instance:", 0), 0u);
+  EXPECT_TRUE(peers.watched("dev-1", t0 + 1s));
+  EXPECT_FALSE(peers.watched("dev-2", t0 + 1s));
+  EXPECT_EQ(peers.instances(), 1u);
+}
+
+TEST(PeerInterestTest, AtMostTheBoundOfInstancesAndAnExpiredOneMakesRoom) {
+  using namespace std::chrono_literals;
+  PeerInterest peers(3s);
+  const auto t0 = PeerInterest::Clock::time_point{} + 100s;
+  for (size_t i = 0; i < PeerInterest::kMaxInstances; ++i) {
+    ASSERT_EQ(peers.announced("inst-" + std::to_string(i), "dev-1", i == 0 ? t0 : t0 + 2s), "");
+  }
+  const std::string refused = peers.announced("inst-new", "dev-2", t0 + 2s);
+  EXPECT_NE(refused.find(std::to_string(PeerInterest::kMaxInstances) + " other instances"), std::string::npos) << refused;
+  EXPECT_FALSE(peers.watched("dev-2", t0 + 2s));
+  ASSERT_EQ(peers.announced("inst-1", "dev-1 dev-3", t0 + 2s), "");  // one already known is refreshed
+  // inst-0's announcement expired at t0 + 3 s: the newcomer takes its place.
+  ASSERT_EQ(peers.announced("inst-new", "dev-2", t0 + 3s), "");
+  EXPECT_TRUE(peers.watched("dev-2", t0 + 3s));
+  EXPECT_EQ(peers.instances(), PeerInterest::kMaxInstances);
 }
 
 }  // namespace
