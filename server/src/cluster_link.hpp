@@ -11,14 +11,6 @@
 //                                              (rams.interest); else the header alone with an empty payload. A
 //                                              receiver shows a whole batch to its browsers (Hub::showBatch) and
 //                                              parses it only when one of them wants the device
-// and one subject for all devices:
-//   rams.interest           interest.hpp text  the devices this instance's browsers watch ("*", serials, or ""),
-//                                              on every change and every kPresencePeriod while not ""; another
-//                                              instance publishes those devices' batches whole until
-//                                              kInterestExpiry after the last refresh (PeerInterest), or until ""
-//                                              (sent at stop). A browser here that starts watching a device gets
-//                                              its samples from the next batch its holder commits after the
-//                                              announcement (at most kPresencePeriod later if that one was lost)
 //   rams.presence.<serial>  device_update      a device this instance's gateways hold, on every change and every
 //                                              kPresencePeriod; another instance shows it held while refreshed,
 //                                              down kPresenceExpiry after the last refresh or at once on link down
@@ -27,6 +19,14 @@
 //                                          instance: the only one to act on it), Rams-Requested-By, Rams-Relayed-Ns
 //   rams.commands.update.<serial>   command_update  every phase this instance sets of any command; another
 //                                          instance shows it to its browsers and ends its wait for one it relayed
+// and one subject for all devices:
+//   rams.interest           interest.hpp text  the devices this instance's browsers watch ("*", serials, or ""),
+//                                              on every change and every kPresencePeriod while not ""; another
+//                                              instance publishes those devices' batches whole until
+//                                              kInterestExpiry after the last refresh (PeerInterest), or until ""
+//                                              (sent at stop). A browser here that starts watching a device gets
+//                                              its samples from the next batch its holder commits after the
+//                                              announcement (at most kPresencePeriod later if that one was lost)
 // An instance ignores its own messages (the bus drops them by instance id). Without --nats there is no link.
 #pragma once
 #include <boost/asio.hpp>

@@ -121,7 +121,7 @@ std::string metricsText(Context& context) {
     metric("rams_nats_live_summary_total", "counter",
            "Committed batches published as their summary alone: no other instance watches the device.",
            d(link.live_summary));
-    metric("rams_nats_interested_instances", "gauge", "Other instances whose browsers watch some device now.",
+    metric("rams_nats_interested_instances", "gauge", "Other instances announcing that their browsers watch some device (rams.interest).",
            static_cast<double>(context.cluster->interestedInstances()));
   }
   return out;
