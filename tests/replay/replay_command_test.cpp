@@ -2,6 +2,7 @@
 // and a simulate -> replay round trip within accuracy bounds.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -24,7 +25,9 @@ class ReplayCommand : public ::testing::Test {
  protected:
   void SetUp() override {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    directory_ = fs::path(::testing::TempDir()) / ("rams-replay-" + std::string(info->name()));
+    // The pid too: the same test run from two checkouts at once shared a directory and failed.
+    directory_ = fs::path(::testing::TempDir()) /
+                 ("rams-replay-" + std::string(info->name()) + "-" + std::to_string(::getpid()));
     fs::remove_all(directory_);
     fs::create_directories(directory_);
   }
