@@ -48,6 +48,12 @@ Eigen::Vector3d slope(const Sample& before, const Sample& at, const Sample& afte
   return (-h1 / (h0 * (h0 + h1))) * before.gyro + ((h1 - h0) / (h0 * h1)) * at.gyro +
          (h0 / (h1 * (h0 + h1))) * after.gyro;
 }
+// The second derivative of the parabola through three values at times t0 < t1 < t2 (per s²).
+Eigen::Vector3d curvature(double t0, const Eigen::Vector3d& y0, double t1, const Eigen::Vector3d& y1, double t2,
+                          const Eigen::Vector3d& y2) {
+  const double h0 = std::max(t1 - t0, 1e-9), h1 = std::max(t2 - t1, 1e-9);
+  return 2 * ((y2 - y1) / h1 - (y1 - y0) / h0) / (h0 + h1);
+}
 // The chord's slope where a row has no neighbour on one side.
 Eigen::Vector3d slope(const Sample& from, const Sample& to) {
   return (to.gyro - from.gyro) / std::max(to.t - from.t, 1e-9);
@@ -60,6 +66,7 @@ Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngin
   const std::size_t n = samples.size();
   // Held runs: [first, end) identical readings; the repeats (first+1 ..) are replaced when the run is 2-4 long.
   std::vector<Sample> rows(samples.begin(), samples.end());
+  std::vector<bool> accel_guessed(n, false);
   for (std::size_t first = 0; first < n;) {
     std::size_t end = first + 1;
     while (end < n && sameReading(samples[end], samples[first])) ++end;
@@ -73,10 +80,24 @@ Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngin
       // (The row before is taken repaired: it may end a held run of its own.)
       const Eigen::Vector3d da = first > 0 ? slope(rows[first - 1], a, b) : slope(a, b);
       const Eigen::Vector3d db = end + 1 < n ? slope(a, b, samples[end + 1]) : slope(a, b);
+      // The straight line's error in the middle, h² |f''| / 8, f'' from the parabolas through the run's ends and
+      // the rows beside them: above what the hinge model leaves out of a moving update, the filled-in force is
+      // no reading (Repaired::accel_guessed). At a stop, or in a slow swing, it is as good as one.
+      double curved = 0;
+      if (first > 0) {
+        const Sample& before = rows[first - 1];
+        curved = std::max(curved, curvature(before.t, before.accel, a.t, a.accel, b.t, b.accel).norm());
+      }
+      if (end + 1 < n) {
+        const Sample& after = samples[end + 1];
+        curved = std::max(curved, curvature(a.t, a.accel, b.t, b.accel, after.t, after.accel).norm());
+      }
+      const bool guessed = (b.t - a.t) * (b.t - a.t) * curved / 8 > params.improved.motion_model_sigma;
       for (std::size_t k = first + 1; k < end; ++k) {
         const double w = (b.t - a.t) > 0 ? (samples[k].t - a.t) / (b.t - a.t) : 0.0;
         rows[k].accel = a.accel + w * (b.accel - a.accel);
         rows[k].gyro = hermiteRate(a, b, da, db, w);
+        accel_guessed[k] = guessed;
       }
       out.held_rows += length - 1;
     }
@@ -85,6 +106,7 @@ Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngin
   const double step = 1.0 / params.sensor.sample_rate;
   out.samples.reserve(n);
   out.source.reserve(n);
+  out.accel_guessed.reserve(n);
   for (std::size_t k = 0; k < n; ++k) {
     if (k > 0) {
       const Sample& a = rows[k - 1];
@@ -104,6 +126,7 @@ Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngin
           filled.accel = a.accel + s * (b.accel - a.accel);
           out.samples.push_back(filled);
           out.source.push_back(Repaired::npos);
+          out.accel_guessed.push_back(true);
         }
         ++out.filled_gaps;
         out.filled_rows += static_cast<std::size_t>(std::max(count, 0));
@@ -111,6 +134,7 @@ Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngin
     }
     out.samples.push_back(rows[k]);
     out.source.push_back(k);
+    out.accel_guessed.push_back(accel_guessed[k]);
   }
   return out;
 }

@@ -231,6 +231,11 @@ template <class S> class AngleEngine {
   const AngleEngineState<S>& state() const { return state_; }
   void setState(const AngleEngineState<S>& s) { state_ = s; }
 
+  // Host tools (ramsctl replay): the sample just given to update() carried a specific force filled in between
+  // readings (a logger's held row, a filled gap), not one read: no moving update is centred on it (its lever
+  // terms and vibration are the interpolation's, not the sensor's). Unused on the device, so it costs no flash.
+  void accelNotRead() { state_.lever_window.dropNewestAccel(); }
+
   // Known axis (stored calibration, or --axis). Ends a running calibration. A zero centre means the paper model;
   // axis_sigma / centre_sigma tell online refinement how much better a refit must be to replace it
   // (0 = exact, never replaced).

@@ -62,6 +62,10 @@ template <class S> class LeverWindow {
     if (count_ < capacity) ++count_;
   }
   int count() const { return count_; }
+  // The newest row's specific force is no reading (AngleEngine::accelNotRead).
+  void dropNewestAccel() {
+    if (count_ > 0) items_[static_cast<std::size_t>(head_)].usable = false;
+  }
   // i samples back from the newest (0 = newest), i < count().
   const Row& back(int i) const { return items_[static_cast<std::size_t>((head_ - i + capacity) % capacity)]; }
 
