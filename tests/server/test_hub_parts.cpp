@@ -559,7 +559,7 @@ TEST_F(PeerBatchTest, TheInterestIsTheUnionOfTheBrowsersSubscriptionsAndEveryCha
 
 TEST_F(PeerBatchTest, MoreDistinctDevicesThanTheProtocolBoundAreAnnouncedAsEveryDevice) {
   std::vector<std::string> names;
-  for (size_t i = 0; i < pj::kMaxInterestNames; ++i) names.push_back("d" + std::to_string(i));
+  for (size_t i = 0; i < pj::kMaxInterestNames; ++i) names.push_back(std::string("d").append(std::to_string(i)));
   for (size_t first = 0; first < names.size(); first += 1000) {  // --max-subscriptions 1024 per subscribe
     const auto end = names.begin() + static_cast<std::ptrdiff_t>(std::min(names.size(), first + 1000));
     auto more = std::make_shared<RecordingPeer>();
