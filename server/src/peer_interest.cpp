@@ -20,7 +20,7 @@ std::string PeerInterest::announced(const std::string& instance, std::string_vie
   }
   auto it = entries_.find(instance);
   if (it == entries_.end()) {
-    std::erase_if(entries_, [now](const auto& entry) { return entry.second.expires <= now; });
+    eraseExpired(now);
     if (entries_.size() >= kMaxInstances) {
       return "interest.instance: " + std::to_string(kMaxInstances) +
              " other instances already announce what they watch (the bound of PeerInterest::kMaxInstances)";
@@ -41,6 +41,10 @@ bool PeerInterest::watched(const std::string& serial, Clock::time_point now) con
 
 size_t PeerInterest::expire(Clock::time_point now) {
   std::lock_guard lock(mutex_);
+  return eraseExpired(now);
+}
+
+size_t PeerInterest::eraseExpired(Clock::time_point now) {
   return std::erase_if(entries_, [now](const auto& entry) { return entry.second.expires <= now; });
 }
 

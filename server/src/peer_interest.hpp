@@ -36,6 +36,8 @@ class PeerInterest {
     Clock::time_point expires;
   };
   const Clock::duration expiry_;
+  size_t eraseExpired(Clock::time_point now);  // with mutex_ held
+
   mutable std::mutex mutex_;
   std::map<std::string, Entry, std::less<>> entries_;
 };
