@@ -19,6 +19,7 @@ if(RAMS_FUZZ)
 endif()
 
 add_library(rams_host STATIC
+  src/heap.cpp
   src/log.cpp
   src/options.cpp
   src/time_mapper.cpp

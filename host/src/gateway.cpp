@@ -6,6 +6,7 @@
 #include <boost/asio/use_awaitable.hpp>
 #include <cmath>
 
+#include "rams/host/heap.hpp"
 #include "rams/host/log.hpp"
 #include "rams/host/translate.hpp"
 #include "rams/proto/code_names.hpp"
@@ -30,6 +31,8 @@ Gateway::Gateway(asio::io_context& io, GatewayConfig config)
                             }}),
       batcher_(outbox_, config_),
       ticker_(io) {
+  // Process-wide (heap.hpp): a Gateway is what its process is for, as in the gateway benchmark.
+  if (!keepFreedHeap()) logWarning("heap_settings_refused", "mallopt failed: the heap is trimmed at every free");
   for (const auto& path : config_.devices) {
     auto& device = devices_.emplace_back();
     DeviceLinkOptions options;

@@ -13,6 +13,7 @@
 #include "cluster_link.hpp"
 #include "hub.hpp"
 #include "limits.hpp"
+#include "rams/host/heap.hpp"
 #include "rams/server/log.hpp"
 #include "storage.hpp"
 #include "sessions.hpp"
@@ -208,7 +209,12 @@ ServerConfig withDefaults(ServerConfig config) {
 }
 }  // namespace
 
-Server::Server(ServerConfig config) : impl_(std::make_unique<Impl>(withDefaults(std::move(config)))) {}
+// Process-wide, here rather than in main(): a Server is what its process is for, and the benchmarks that run one
+// in-process then measure it as rams-server runs.
+Server::Server(ServerConfig config) {
+  if (!host::keepFreedHeap()) log(LogLevel::warn, "heap_settings_refused", {{"detail", "mallopt failed"}});
+  impl_ = std::make_unique<Impl>(withDefaults(std::move(config)));
+}
 
 Server::~Server() { stop(); }
 
