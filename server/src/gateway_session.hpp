@@ -257,7 +257,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
       // What the server already has for every device the gateway owns, so it can trim its outbox.
       auto lease = context_.session_readers.acquire();
       welcome.committed = lease.db().committedFor(gateway_id_);
-      for (const auto& device : welcome.committed) context_.hub->ledger.catchUp(device.device, device.seq);
+      for (const auto& device : welcome.committed) context_.hub->ledger.catchUp({device.device, gateway_id_}, device.seq);
     } catch (const std::exception& error) {
       log(LogLevel::error, "gateway_welcome_failed", {{"reason", error.what()}});
     }
@@ -295,7 +295,7 @@ class GatewaySession : public WebSocketPeer, public std::enable_shared_from_this
       read();
       return;
     }
-    const auto decision = context_.hub->ledger.admit(batch.device, batch.seq);
+    const auto decision = context_.hub->ledger.admit({batch.device, gateway_id_}, batch.seq);
     const uint64_t committed = decision.committed_seq;
     switch (decision.admission) {
       case IngestLedger::Admission::already_committed:

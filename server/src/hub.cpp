@@ -16,7 +16,6 @@ Hub::Hub(Context& context)
       context_(context) {
   auto lease = context.readers.acquire();
   for (const auto& device : lease.db().listDevices()) {
-    ledger.seed(device.serial, device.last_batch_seq > 0 ? static_cast<uint64_t>(device.last_batch_seq) : 0);
     devices.seed(device.serial, device.gateway_id, device.name, device.firmware, device.last_seen_ns, device.axis);
   }
 }

@@ -13,8 +13,9 @@ namespace {
 
 // The ledger releases every reservation after the committed seq, and the gateway holding the device is asked to
 // send the rest again; a failure from an older epoch (a batch behind one that failed) changes nothing.
-void release(Context& context, const pj::MeasurementBatch& batch, uint64_t epoch, const std::string& reason) {
-  const auto committed = context.hub->ledger.failed(batch.device, epoch);
+void release(Context& context, const pj::MeasurementBatch& batch, const std::string& gateway_id, uint64_t epoch,
+             const std::string& reason) {
+  const auto committed = context.hub->ledger.failed({batch.device, gateway_id}, epoch);
   if (!committed) return;
   pj::Error error;
   error.code = pj::ErrorCode::internal;
@@ -24,7 +25,8 @@ void release(Context& context, const pj::MeasurementBatch& batch, uint64_t epoch
   context.hub->devices.sendToHolder(batch.device, error);
 }
 
-void storageFailed(Context& context, const pj::MeasurementBatch& batch, uint64_t epoch, const std::string& error) {
+void storageFailed(Context& context, const pj::MeasurementBatch& batch, const std::string& gateway_id, uint64_t epoch,
+                   const std::string& error) {
   if (context.storage.failed(error, nowNs())) {
     log(LogLevel::error, "storage_failing",
         {{"device", batch.device}, {"seq", batch.seq}, {"reason", error},
@@ -32,7 +34,7 @@ void storageFailed(Context& context, const pj::MeasurementBatch& batch, uint64_t
   } else {
     log(LogLevel::debug, "batch_write_failed", {{"device", batch.device}, {"seq", batch.seq}, {"reason", error}});
   }
-  release(context, batch, epoch, error);
+  release(context, batch, gateway_id, epoch, error);
 }
 
 // The event is written once space is back: the commit that ended the period just proved it.
@@ -48,19 +50,19 @@ void storageRecovered(Context& context, const StorageHealth::Period& period) {
 }
 
 // After the writer: the ledger settles the reservation, then the gateway holding the device gets the ack.
-void settle(Context& context, const pj::MeasurementBatch& batch, const BatchOutcome& outcome, uint64_t epoch, bool ok,
-            const std::string& error) {
+void settle(Context& context, const pj::MeasurementBatch& batch, const std::string& gateway_id,
+            const BatchOutcome& outcome, uint64_t epoch, bool ok, const std::string& error) {
   if (ok && outcome.gap) {
     // Behind a batch that failed: released by that failure, resent in order.
-    release(context, batch, epoch, "a batch before it was not stored");
+    release(context, batch, gateway_id, epoch, "a batch before it was not stored");
     return;
   }
   if (!ok && error == kNotQueued) {
-    release(context, batch, epoch, error);
+    release(context, batch, gateway_id, epoch, error);
     return;
   }
   if (!ok) {
-    storageFailed(context, batch, epoch, error);
+    storageFailed(context, batch, gateway_id, epoch, error);
     return;
   }
   if (auto ended = context.storage.committed(nowNs())) storageRecovered(context, *ended);
@@ -71,7 +73,13 @@ void settle(Context& context, const pj::MeasurementBatch& batch, const BatchOutc
   }
   context.metrics.rows += static_cast<uint64_t>(outcome.inserted);
   context.metrics.duplicate_rows += static_cast<uint64_t>(outcome.duplicates);
-  const uint64_t ack = context.hub->ledger.committed(batch.device, batch.seq);
+  if (outcome.lost_before > 0) {
+    log(LogLevel::warn, "batches_lost",
+        {{"device", batch.device}, {"gateway", gateway_id}, {"seq", batch.seq}, {"lost_batches", outcome.lost_before},
+         {"detail", "the first batch of this gateway's stream for the device that this database holds; the ones "
+                    "before it were acknowledged by a database that no longer has them"}});
+  }
+  const uint64_t ack = context.hub->ledger.committed({batch.device, gateway_id}, batch.seq);
   context.hub->devices.sendToHolder(batch.device, pj::Ack{batch.device, ack});
 }
 
@@ -87,8 +95,8 @@ Writer::Job storeBatch(Context& context, pj::MeasurementBatch batch, const std::
                                      gateway_id);
             if (outcome->duplicate_batch) db.deviceSeen(shared->device, gateway_id, nowNs());
           },
-          [where, shared, outcome, epoch](bool ok, const std::string& error) {
-            settle(*where, *shared, *outcome, epoch, ok, error);
+          [where, shared, outcome, gateway_id, epoch](bool ok, const std::string& error) {
+            settle(*where, *shared, gateway_id, *outcome, epoch, ok, error);
           }};
 }
 

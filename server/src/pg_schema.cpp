@@ -1,4 +1,4 @@
-// The PostgreSQL schema: the same tables and columns as SQLite's at its version 6 (schema.cpp), in PostgreSQL's
+// The PostgreSQL schema: the same tables and columns as SQLite's at its version 7 (schema.cpp), in PostgreSQL's
 // types (INTEGER -> bigint, REAL -> double precision; JSON documents stay text, as the store writes and reads
 // them), measurements partitioned by UTC day (pg_database.cpp makes each day's partition before its first row).
 #include <pqxx/pqxx>
@@ -136,6 +136,18 @@ CREATE TABLE audit (
   before text NOT NULL,
   after text NOT NULL
 );
+)sql",
+    // v2 (SQLite's v7): a batch's seq counts in its gateway's stream for the device (proto/README.md §2.1,
+    // "Exactly once"); the device's row stays the lock a batch is stored under.
+    R"sql(
+CREATE TABLE batch_streams (
+  device_id bigint NOT NULL REFERENCES devices(id),
+  gateway_id text NOT NULL,
+  last_batch_seq bigint NOT NULL,
+  PRIMARY KEY (device_id, gateway_id)
+);
+INSERT INTO batch_streams(device_id, gateway_id, last_batch_seq)
+  SELECT id, gateway_id, last_batch_seq FROM devices WHERE last_batch_seq > 0;
 )sql",
 };
 

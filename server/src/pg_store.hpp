@@ -11,7 +11,7 @@
 namespace rams::server {
 
 // Version of the PostgreSQL schema after migratePostgres() (pg_schema.cpp; SQLite's is kSchemaVersion).
-inline constexpr int kPgSchemaVersion = 1;
+inline constexpr int kPgSchemaVersion = 2;
 
 void migratePostgres(const std::string& uri);
 int64_t postgresSchemaVersion(const std::string& uri);

@@ -151,6 +151,19 @@ CREATE TABLE audit (
     R"sql(
 ALTER TABLE limits ADD COLUMN max_rate_radps REAL NOT NULL DEFAULT 0;
 )sql",
+    // v7: a batch's seq counts in its gateway's stream for the device (proto/README.md §2.1, "Exactly once"): a
+    // device moved to another gateway starts a stream of its own. devices.last_batch_seq stays the seq of the
+    // device's last stored batch, as its gateway numbered it.
+    R"sql(
+CREATE TABLE batch_streams (
+  device_id INTEGER NOT NULL REFERENCES devices(id),
+  gateway_id TEXT NOT NULL,
+  last_batch_seq INTEGER NOT NULL,  -- every batch of the stream up to this seq is stored (exactly-once ingest)
+  PRIMARY KEY (device_id, gateway_id)
+) WITHOUT ROWID;
+INSERT INTO batch_streams(device_id, gateway_id, last_batch_seq)
+  SELECT id, gateway_id, last_batch_seq FROM devices WHERE last_batch_seq > 0;
+)sql",
 };
 }  // namespace
 

@@ -102,7 +102,9 @@ std::optional<DeviceRow> device(Db& db, const std::string& serial) {
 
 template <class Db>
 std::vector<proto::json::CommittedSeq> committedFor(Db& db, const std::string& gateway_id) {
-  auto& query = db.cached("SELECT serial, last_batch_seq FROM devices WHERE gateway_id=? AND last_batch_seq>0 ORDER BY serial");
+  auto& query = db.cached(
+      "SELECT d.serial, s.last_batch_seq FROM batch_streams s JOIN devices d ON d.id = s.device_id "
+      "WHERE s.gateway_id=? AND s.last_batch_seq>0 ORDER BY d.serial");
   query.bind(1, gateway_id);
   std::vector<proto::json::CommittedSeq> out;
   while (query.step()) out.push_back({query.columnText(0), static_cast<uint64_t>(query.columnInt(1))});

@@ -129,8 +129,8 @@ BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const Me
   // batch waits here and then finds it committed (exactly once across instances). The same statement tells
   // whether any row of the device lies in the batch's time range (insertMeasurements).
   auto& last = db.cached(dialect<Db>(
-      "SELECT id, last_batch_seq, 0 FROM devices WHERE serial=?1",
-      "SELECT d.id, d.last_batch_seq, EXISTS (SELECT 1 FROM measurements m WHERE m.device_id = d.id AND "
+      "SELECT id, 0 FROM devices WHERE serial=?1",
+      "SELECT d.id, EXISTS (SELECT 1 FROM measurements m WHERE m.device_id = d.id AND "
       "m.t_ns BETWEEN ?2 AND ?3) FROM devices d WHERE d.serial=?1 FOR UPDATE OF d"));
   const auto lock = [&] {
     last.bind(1, serial);
@@ -146,18 +146,29 @@ BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const Me
     lock();
   }
   const int64_t device_id = last.columnInt(0);
-  const int64_t committed = std::max<int64_t>(0, last.columnInt(1));  // -1: a device with no batch yet
-  [[maybe_unused]] const bool rows_in_range = last.columnInt(2) != 0;
+  [[maybe_unused]] const bool rows_in_range = last.columnInt(1) != 0;
   last.reset();
-  outcome.committed_seq = committed;
-  if (seq <= committed) {
-    outcome.duplicate_batch = true;
-    return outcome;
-  }
-  // Exactly once by construction: last_batch_seq only ever steps by one, so every seq up to it is stored.
-  if (seq != committed + 1) {
-    outcome.gap = true;
-    return outcome;
+  // A statement of its own after the lock, so that PostgreSQL reads the stream as the instance that held the
+  // lock left it (a locking join would re-read only the locked row).
+  auto& stream = db.cached("SELECT last_batch_seq FROM batch_streams WHERE device_id=? AND gateway_id=?");
+  stream.bind(1, device_id).bind(2, gateway_id);
+  const std::optional<int64_t> committed = stream.step() ? std::optional(stream.columnInt(0)) : std::nullopt;
+  stream.reset();
+  if (committed) {
+    outcome.committed_seq = *committed;
+    if (seq <= *committed) {
+      outcome.duplicate_batch = true;
+      return outcome;
+    }
+    // Exactly once by construction: a stream's last_batch_seq only ever steps by one, so every seq up to it is
+    // stored.
+    if (seq != *committed + 1) {
+      outcome.gap = true;
+      return outcome;
+    }
+  } else {
+    // Its gateway sends its oldest batch first, so the seqs before it are no longer anywhere to be sent.
+    outcome.lost_before = seq - 1;
   }
   std::map<std::pair<int64_t, int64_t>, SummaryBucket> buckets;
   if constexpr (Db::kPostgres) {
@@ -203,7 +214,9 @@ BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const Me
       // PostgreSQL: every bucket of the batch in one statement, a column array each, with the device's update
       // (a data-modifying WITH runs whether or not the INSERT stores a row).
       "WITH device AS (UPDATE devices SET last_batch_seq=?9, last_seen_ns=greatest(last_seen_ns, ?10), "
-      "last_batch_ns=?10, gateway_id=coalesce(nullif(?11::text, ''), gateway_id) WHERE id=?1) "
+      "last_batch_ns=?10, gateway_id=coalesce(nullif(?11::text, ''), gateway_id) WHERE id=?1), "
+      "stream AS (INSERT INTO batch_streams(device_id, gateway_id, last_batch_seq) VALUES(?1, ?11, ?9) "
+      "ON CONFLICT(device_id, gateway_id) DO UPDATE SET last_batch_seq=excluded.last_batch_seq) "
       "INSERT INTO measurement_summary AS s(device_id, level_ns, bucket_ns, n, min_angle, min_t_ns, max_angle, "
       "max_t_ns) SELECT ?1, * FROM unnest(?2::bigint[], ?3::bigint[], ?4::bigint[], ?5::float8[], ?6::bigint[], "
       "?7::float8[], ?8::bigint[]) ON CONFLICT(device_id, level_ns, bucket_ns) DO UPDATE SET "
@@ -244,6 +257,19 @@ BatchOutcome writeBatch(Db& db, const std::string& serial, int64_t seq, const Me
     db.cached("UPDATE devices SET last_batch_seq=?1, last_seen_ns=max(last_seen_ns, ?2), last_batch_ns=?2, "
               "gateway_id=coalesce(nullif(?4, ''), gateway_id) WHERE id=?3")
         .bind(1, seq).bind(2, now_ns).bind(3, device_id).bind(4, gateway_id).run();
+    db.cached("INSERT INTO batch_streams(device_id, gateway_id, last_batch_seq) VALUES(?1, ?2, ?3) "
+              "ON CONFLICT(device_id, gateway_id) DO UPDATE SET last_batch_seq=excluded.last_batch_seq")
+        .bind(1, device_id).bind(2, gateway_id).bind(3, seq).run();
+  }
+  if (outcome.lost_before > 0) {
+    const nlohmann::json detail{
+        {"code", "not_in_server_database"},
+        {"count", outcome.lost_before},
+        {"message", std::string("batches 1..").append(std::to_string(outcome.lost_before))
+                        .append(" of gateway ").append(gateway_id)
+                        .append(" were acknowledged before, by a database that no longer holds them (restored from "
+                                "an older backup, or another server's); their samples are not here")}};
+    insertEvent(db, std::optional<std::string>(serial), "batches_lost", detail, now_ns);
   }
   // Excursions and the slip flag are stored in the batch's own transaction: an acknowledged batch has its events.
   if (outcome.inserted > 0) limits::observe(db, serial, columns);

@@ -33,7 +33,7 @@ foreach(fault server-kill gateway-kill link-cut replug corrupt failover)
   rams_e2e_test(fault.${fault} test_faults.py ${fault})
 endforeach()
 foreach(case server-disk-full gateway-disk-full gateway-kill-times resets small-outbox postgres-restart
-             restored-backup)
+             restored-backup restored-backup-before-device)
   rams_e2e_test(durability.${case} test_durability.py ${case})
 endforeach()
 rams_e2e_test(deploy test_deploy.py)

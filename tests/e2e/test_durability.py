@@ -2,9 +2,9 @@
 (a file size limit, RLIMIT_FSIZE, set on the running process: no mount, no root), true sample times after five
 kill -9s of the gateway, one device_reset event per device restart, an outage under a small
 --outbox_max_bytes, the server's PostgreSQL crashing and coming back under ingest, and the server's database
-restored from an older backup under ingest.
+restored from an older backup under ingest (one taken while the device streamed, one from before its first batch).
 Usage: test_durability.py server-disk-full|gateway-disk-full|gateway-kill-times|resets|small-outbox|postgres-restart|
-       restored-backup
+       restored-backup|restored-backup-before-device
 """
 import asyncio
 import json
@@ -62,8 +62,9 @@ async def stop_all(s, gateway):
     check(await s.server.stop() == 0, "server exit status")
 
 
-async def started(s, serials=(SERIAL,), server_extra=(), gateway_extra=()):
-    await s.start_server(server_extra)
+async def started(s, serials=(SERIAL,), server_extra=(), gateway_extra=(), server_running=False):
+    if not server_running:
+        await s.start_server(server_extra)
     sims = [s.start_sim(serial, seed=i + 1) for i, serial in enumerate(serials)]
     gateway = await s.start_gateway("gw-durable", list(serials), gateway_extra)
     for serial in serials:
@@ -286,16 +287,30 @@ def sqlite_value(path, query, *args):
         return db.execute(query, args).fetchone()[0]
 
 
-async def restored_backup(s):
+async def restored_backup(s, before_device=False):
     # The server's database goes back to a backup taken seconds earlier: the batches the gateway sent since, had
     # acknowledged and has deleted are not in it. The gateway sends those seqs again empty, after one batches_lost
     # event, and goes on: every sample outside them is stored, once (before, the device stayed behind a gap).
-    (sim,), gateway = await started(s)
-    await asyncio.sleep(2)
+    # before_device: the backup is older than the device's first batch, so the restored database does not know
+    # the device at all; the server starts its stream at the gateway's oldest batch and records the event itself.
     database, backup = s.path("server", "rams.db"), s.path("rams-backup.db")
-    with sqlite3.connect(database, timeout=10) as source, sqlite3.connect(backup) as target:
-        source.backup(target)
-    kept_seq = sqlite_value(backup, "SELECT last_batch_seq FROM devices WHERE serial=?", SERIAL)
+
+    def take_backup():
+        with sqlite3.connect(database, timeout=10) as source, sqlite3.connect(backup) as target:
+            source.backup(target)
+
+    if before_device:
+        await s.start_server()
+        s.gateway_token_file("gw-durable")  # the gateway's token is in the backup, as a real one's would be
+        take_backup()
+        (sim,), gateway = await started(s, server_running=True)
+        await asyncio.sleep(2)
+        kept_seq = 0
+    else:
+        (sim,), gateway = await started(s)
+        await asyncio.sleep(2)
+        take_backup()
+        kept_seq = sqlite_value(backup, "SELECT last_batch_seq FROM devices WHERE serial=?", SERIAL)
     await asyncio.sleep(3)  # acknowledged after the backup: lost with the restore
     s.proxy.cut()
     await asyncio.sleep(1)
@@ -325,14 +340,16 @@ async def restored_backup(s):
           and lost[0]["detail"]["code"] == "not_in_server_database",
           f"batches_lost for seqs {kept_seq + 1}..{acked_seq}: {lost}")
     check(s.get_json(f"/api/v1/devices/{SERIAL}")["last_batch_seq"] > acked_seq, "the device's seqs did not go on")
-    log(f"RESULT restored-backup sent={sent} stored={sent - lost_rows} lost_rows={lost_rows} "
+    log(f"RESULT restored-backup{'-before-device' if before_device else ''} sent={sent} stored={sent - lost_rows} "
+        f"lost_rows={lost_rows} "
         f"lost_batches={acked_seq - kept_seq} (seqs {kept_seq + 1}..{acked_seq}) duplicates=0")
     await stop_all(s, gateway)
 
 
 CASES = {"server-disk-full": server_disk_full, "gateway-disk-full": gateway_disk_full,
          "gateway-kill-times": gateway_kill_times, "resets": resets, "small-outbox": small_outbox,
-         "postgres-restart": postgres_restart, "restored-backup": restored_backup}
+         "postgres-restart": postgres_restart, "restored-backup": restored_backup,
+         "restored-backup-before-device": lambda s: restored_backup(s, before_device=True)}
 
 
 async def run():

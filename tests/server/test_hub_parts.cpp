@@ -1,5 +1,5 @@
-// The hub's parts on their own, without sockets: the ingest ledger (exactly once per (device, seq), cumulative
-// acks), the command tracker (phases, timeouts, which gateway may report), the device registry's presence of
+// The hub's parts on their own, without sockets: the ingest ledger (exactly once per (stream, seq), a stream being
+// one gateway's batches of one device; cumulative acks), the command tracker (phases, timeouts, which gateway may report), the device registry's presence of
 // devices held by other instances (cluster_link.hpp), other instances' batches known by their summary, and what
 // the browsers of this and other instances watch (LiveFanout::interest, PeerInterest). The whole-server tests in
 // test_ingest.cpp and test_live_commands.cpp cover them through the wire.
@@ -24,92 +24,126 @@ using Admission = IngestLedger::Admission;
 
 TEST(IngestLedgerTest, AcceptsInOrderAndAcksCumulatively) {
   IngestLedger ledger(100);
-  EXPECT_EQ(ledger.admit("dev-1", 1).admission, Admission::accept);
-  EXPECT_EQ(ledger.admit("dev-1", 2).admission, Admission::accept);
-  EXPECT_EQ(ledger.admit("dev-1", 3).admission, Admission::accept);
-  EXPECT_EQ(ledger.committed("dev-1", 1), 1u);
-  EXPECT_EQ(ledger.committed("dev-1", 2), 2u);
-  EXPECT_EQ(ledger.committedSeq("dev-1"), 2u);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 1).admission, Admission::accept);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 2).admission, Admission::accept);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 3).admission, Admission::accept);
+  EXPECT_EQ(ledger.committed({"dev-1", "gw-1"}, 1), 1u);
+  EXPECT_EQ(ledger.committed({"dev-1", "gw-1"}, 2), 2u);
+  EXPECT_EQ(ledger.committedSeq({"dev-1", "gw-1"}), 2u);
   // A late completion of an older seq never moves the ack back.
-  EXPECT_EQ(ledger.committed("dev-1", 3), 3u);
-  EXPECT_EQ(ledger.committed("dev-1", 2), 3u);
-  // Devices are independent.
-  EXPECT_EQ(ledger.committedSeq("dev-2"), 0u);
-  EXPECT_EQ(ledger.admit("dev-2", 1).admission, Admission::accept);
+  EXPECT_EQ(ledger.committed({"dev-1", "gw-1"}, 3), 3u);
+  EXPECT_EQ(ledger.committed({"dev-1", "gw-1"}, 2), 3u);
+  // Devices are independent, and so are a device's streams from two gateways.
+  EXPECT_EQ(ledger.committedSeq({"dev-2", "gw-1"}), 0u);
+  EXPECT_EQ(ledger.admit({"dev-2", "gw-1"}, 1).admission, Admission::accept);
 }
 
 TEST(IngestLedgerTest, DuplicatesAreAckedAgainOrFollowTheirCommit) {
   IngestLedger ledger(100);
-  ASSERT_EQ(ledger.admit("dev-1", 1).admission, Admission::accept);
-  ASSERT_EQ(ledger.admit("dev-1", 2).admission, Admission::accept);
+  ASSERT_EQ(ledger.admit({"dev-1", "gw-1"}, 1).admission, Admission::accept);
+  ASSERT_EQ(ledger.admit({"dev-1", "gw-1"}, 2).admission, Admission::accept);
   // Reserved, not committed yet: its ack follows the commit under way.
-  EXPECT_EQ(ledger.admit("dev-1", 2).admission, Admission::in_flight);
-  ledger.committed("dev-1", 1);
-  const auto again = ledger.admit("dev-1", 1);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 2).admission, Admission::in_flight);
+  ledger.committed({"dev-1", "gw-1"}, 1);
+  const auto again = ledger.admit({"dev-1", "gw-1"}, 1);
   EXPECT_EQ(again.admission, Admission::already_committed);
   EXPECT_EQ(again.committed_seq, 1u);  // the ack to send again
-  EXPECT_EQ(ledger.admit("dev-1", 0).admission, Admission::already_committed);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 0).admission, Admission::already_committed);
 }
 
 // Two instances on one database: a gateway fails over to this one after the other stored more of its batches.
 TEST(IngestLedgerTest, GivenAnotherInstanceStoredMoreWhenTheGatewayConnectsThenItsNextSeqIsAcceptedNotAGap) {
   IngestLedger ledger(100);
-  ledger.seed("dev-1", 3);
-  EXPECT_EQ(ledger.admit("dev-1", 8).admission, Admission::gap);
+  ledger.catchUp({"dev-1", "gw-1"}, 3);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 8).admission, Admission::gap);
   // WHEN the welcome reads seq 7 committed (by the other instance)
-  ledger.catchUp("dev-1", 7);
+  ledger.catchUp({"dev-1", "gw-1"}, 7);
   // THEN 8 follows on, 7 and before are acked again, and an older reading never moves it back
-  EXPECT_EQ(ledger.committedSeq("dev-1"), 7u);
-  EXPECT_EQ(ledger.admit("dev-1", 7).admission, Admission::already_committed);
-  EXPECT_EQ(ledger.admit("dev-1", 8).admission, Admission::accept);
-  ledger.catchUp("dev-1", 5);
-  EXPECT_EQ(ledger.committedSeq("dev-1"), 7u);
+  EXPECT_EQ(ledger.committedSeq({"dev-1", "gw-1"}), 7u);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 7).admission, Admission::already_committed);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 8).admission, Admission::accept);
+  ledger.catchUp({"dev-1", "gw-1"}, 5);
+  EXPECT_EQ(ledger.committedSeq({"dev-1", "gw-1"}), 7u);
   // A batch of its own still on its way to the writer: the ledger waits for it rather than jump over it.
-  ledger.catchUp("dev-1", 9);
-  EXPECT_EQ(ledger.committedSeq("dev-1"), 7u);
-  EXPECT_EQ(ledger.committed("dev-1", 8), 8u);
+  ledger.catchUp({"dev-1", "gw-1"}, 9);
+  EXPECT_EQ(ledger.committedSeq({"dev-1", "gw-1"}), 7u);
+  EXPECT_EQ(ledger.committed({"dev-1", "gw-1"}, 8), 8u);
 }
 
 TEST(IngestLedgerTest, AGapIsRefusedAndReservesNothing) {
   IngestLedger ledger(100);
-  ASSERT_EQ(ledger.admit("dev-1", 1).admission, Admission::accept);
-  const auto gap = ledger.admit("dev-1", 3);
+  ASSERT_EQ(ledger.admit({"dev-1", "gw-1"}, 1).admission, Admission::accept);
+  const auto gap = ledger.admit({"dev-1", "gw-1"}, 3);
   EXPECT_EQ(gap.admission, Admission::gap);
   EXPECT_EQ(gap.committed_seq, 0u);
   // The missing seq is still the next one.
-  EXPECT_EQ(ledger.admit("dev-1", 2).admission, Admission::accept);
-  EXPECT_EQ(ledger.admit("dev-1", 3).admission, Admission::accept);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 2).admission, Admission::accept);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 3).admission, Admission::accept);
 }
 
 TEST(IngestLedgerTest, ASeqTooFarAheadIsRefusedWhateverCameBefore) {
   IngestLedger ledger(10);
-  ledger.seed("dev-1", 5);
-  EXPECT_EQ(ledger.admit("dev-1", 16).admission, Admission::too_far);  // 11 past the committed 5
-  EXPECT_EQ(ledger.admit("dev-1", 15).admission, Admission::gap);      // within reach, but not the next
-  EXPECT_EQ(ledger.admit("dev-1", 6).admission, Admission::accept);
-  EXPECT_EQ(ledger.admit("dev-1", 5).admission, Admission::already_committed);  // seeded from the store
+  ledger.catchUp({"dev-1", "gw-1"}, 5);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 16).admission, Admission::too_far);  // 11 past the committed 5
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 15).admission, Admission::gap);      // within reach, but not the next
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 6).admission, Admission::accept);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 5).admission, Admission::already_committed);  // as the store read it
 }
 
 TEST(IngestLedgerTest, AFailureReleasesTheLaterReservationsOnce) {
   IngestLedger ledger(100);
-  const auto first = ledger.admit("dev-1", 1);
+  const auto first = ledger.admit({"dev-1", "gw-1"}, 1);
   ASSERT_EQ(first.admission, Admission::accept);
-  ledger.committed("dev-1", 1);
-  const auto second = ledger.admit("dev-1", 2);
-  const auto third = ledger.admit("dev-1", 3);
+  ledger.committed({"dev-1", "gw-1"}, 1);
+  const auto second = ledger.admit({"dev-1", "gw-1"}, 2);
+  const auto third = ledger.admit({"dev-1", "gw-1"}, 3);
   ASSERT_EQ(second.admission, Admission::accept);
   ASSERT_EQ(third.admission, Admission::accept);
   ASSERT_EQ(second.epoch, third.epoch);
   // Seq 2 failed: 2 and 3 are released, the gateway is told committed = 1.
-  EXPECT_EQ(ledger.failed("dev-1", second.epoch), std::optional<uint64_t>(1));
+  EXPECT_EQ(ledger.failed({"dev-1", "gw-1"}, second.epoch), std::optional<uint64_t>(1));
   // Seq 3, refused by the store behind the missing 2, reports a failure of the old epoch: nothing changes.
-  EXPECT_EQ(ledger.failed("dev-1", third.epoch), std::nullopt);
+  EXPECT_EQ(ledger.failed({"dev-1", "gw-1"}, third.epoch), std::nullopt);
   // The resends are accepted in order, in the new epoch.
-  const auto resent = ledger.admit("dev-1", 2);
+  const auto resent = ledger.admit({"dev-1", "gw-1"}, 2);
   EXPECT_EQ(resent.admission, Admission::accept);
   EXPECT_NE(resent.epoch, second.epoch);
-  EXPECT_EQ(ledger.admit("dev-1", 3).admission, Admission::accept);
-  EXPECT_EQ(ledger.committed("dev-1", 2), 2u);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 3).admission, Admission::accept);
+  EXPECT_EQ(ledger.committed({"dev-1", "gw-1"}, 2), 2u);
+}
+
+// A device moved to another gateway (released by an admin): that gateway numbers its batches from 1.
+TEST(IngestLedgerTest, GivenADeviceMovedToAnotherGatewayThenItsBatchesThereAreANewStreamNotDuplicates) {
+  IngestLedger ledger(100);
+  ledger.catchUp({"dev-1", "gw-1"}, 500);
+  // WHEN the new gateway sends its seq 1
+  const auto first = ledger.admit({"dev-1", "gw-2"}, 1);
+  // THEN it is stored (not acked as one of the 500 the first gateway sent), and both streams go on
+  EXPECT_EQ(first.admission, Admission::accept);
+  EXPECT_EQ(first.committed_seq, 0u);
+  EXPECT_EQ(ledger.committed({"dev-1", "gw-2"}, 1), 1u);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-2"}, 2).admission, Admission::accept);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 500).admission, Admission::already_committed);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 501).admission, Admission::accept);
+}
+
+// A database restored from before a stream began: the gateway's oldest batch is no longer seq 1.
+TEST(IngestLedgerTest, GivenAStreamTheStoreHoldsNothingOfThenItStartsAtItsFirstBatchWhateverItsSeq) {
+  IngestLedger ledger(10);
+  // WHEN the first batch is seq 301, far past any reach from 0
+  const auto first = ledger.admit({"dev-1", "gw-1"}, 301);
+  // THEN it is accepted, and the stream goes on from it in order, with the reach counted from its start
+  EXPECT_EQ(first.admission, Admission::accept);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 303).admission, Admission::gap);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 302).admission, Admission::accept);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 300).admission, Admission::in_flight);  // before it: never acked
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 312).admission, Admission::too_far);
+  // AND when that first batch fails in the store, its resend starts the stream again
+  EXPECT_EQ(ledger.failed({"dev-1", "gw-1"}, first.epoch), std::optional<uint64_t>(0));
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 301).admission, Admission::accept);
+  EXPECT_EQ(ledger.committed({"dev-1", "gw-1"}, 301), 301u);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 301).admission, Admission::already_committed);
+  EXPECT_EQ(ledger.admit({"dev-1", "gw-1"}, 303).admission, Admission::gap);
 }
 
 // A WebSocket as the hub sees it: records what it was sent.

@@ -7,6 +7,7 @@ namespace {
 class IngestTest : public ServerFixture {};
 
 constexpr int64_t kT0 = 1'765'000'000'000'000'000;
+constexpr int64_t kSecond = 1'000'000'000;
 
 TEST_F(IngestTest, BatchesAreAcknowledgedAfterCommitAndStored) {
   auto gateway = connectGateway();
@@ -43,6 +44,67 @@ TEST_F(IngestTest, DuplicatesAreIgnoredAndAckedWithTheCommittedSequence) {
   EXPECT_EQ(storedRows("dev-A"), 300);
   const auto metrics = get(port_, "/metrics", viewer_token_).body;
   EXPECT_NE(metrics.find("rams_ingest_duplicate_batches_total 5"), std::string::npos) << metrics;
+}
+
+// A sensor moved from one gateway to another (an admin released it): the new gateway numbers its batches from 1.
+TEST_F(IngestTest, GivenADeviceMovedToAnotherGatewayThenThatGatewaysFirstBatchesAreStoredNotTakenForDuplicates) {
+  auto first = connectGateway("gw-1");
+  for (uint64_t seq = 1; seq <= 5; ++seq) ASSERT_TRUE(first->send(makeBatch("dev-M", seq, kT0 + static_cast<int64_t>(seq) * kSecond, 100)));
+  ASSERT_TRUE(waitAck(*first, "dev-M", 5));
+  first.reset();
+  ASSERT_EQ(httpRequest(port_, "POST", "/api/v1/devices/dev-M/release", "", admin_token_).status, 200u);
+  // WHEN the second gateway sends its seqs 1..3, with samples after the first gateway's
+  auto second = connectGateway("gw-2");
+  for (uint64_t seq = 1; seq <= 3; ++seq) ASSERT_TRUE(second->send(makeBatch("dev-M", seq, kT0 + static_cast<int64_t>(seq + 10) * kSecond, 100)));
+  // THEN each is stored and acknowledged in that gateway's numbering
+  ASSERT_TRUE(waitAck(*second, "dev-M", 3));
+  EXPECT_EQ(storedRows("dev-M"), 800);
+  const auto device = get(port_, "/api/v1/devices/dev-M").parsed();
+  EXPECT_EQ(device["gateway_id"], "gw-2");
+  EXPECT_EQ(device["last_batch_seq"], 3);
+  // AND each gateway's welcome says where its own stream stands
+  second.reset();
+  for (const auto& [gateway, seq] : {std::pair{"gw-1", 5u}, std::pair{"gw-2", 3u}}) {
+    WsClient again(port_, "/ws/gateway");
+    pj::GatewayHello hello;
+    hello.gateway_id = gateway;
+    hello.token = gatewayToken(gateway);
+    ASSERT_TRUE(again.send(hello));
+    const auto welcome = again.readMessage();
+    ASSERT_TRUE(welcome && std::holds_alternative<pj::Welcome>(*welcome)) << gateway;
+    const auto& committed = std::get<pj::Welcome>(*welcome).committed;
+    ASSERT_EQ(committed.size(), 1u) << gateway;
+    EXPECT_EQ(committed[0].device, "dev-M");
+    EXPECT_EQ(committed[0].seq, seq) << gateway;
+  }
+  EXPECT_EQ(get(port_, "/api/v1/events?device=dev-M").parsed()["events"].dump().find("batches_lost"), std::string::npos);
+}
+
+// A database that never held the stream (a new one, or restored from a backup older than the device) while the
+// gateway deleted the batches an earlier database acknowledged: its oldest batch is not seq 1.
+TEST_F(IngestTest, GivenADatabaseThatNeverHeldTheStreamThenItStartsAtTheGatewaysOldestBatchAndRecordsTheLoss) {
+  auto gateway = connectGateway();
+  // WHEN the first batch the server sees is seq 301, then 302
+  ASSERT_TRUE(gateway->send(makeBatch("dev-R", 301, kT0, 100)));
+  ASSERT_TRUE(gateway->send(makeBatch("dev-R", 302, kT0 + kSecond, 100)));
+  // THEN both are stored and acknowledged, and one event says how many batches before them are not here
+  ASSERT_TRUE(waitAck(*gateway, "dev-R", 302));
+  EXPECT_EQ(storedRows("dev-R"), 200);
+  const json events = get(port_, "/api/v1/events?device=dev-R").parsed()["events"];
+  std::vector<json> lost;
+  for (const auto& e : events) {
+    if (e["kind"] == "batches_lost") lost.push_back(e);
+  }
+  ASSERT_EQ(lost.size(), 1u) << events.dump();
+  EXPECT_EQ(lost[0]["detail"]["code"], "not_in_server_database");
+  EXPECT_EQ(lost[0]["detail"]["count"], 300);
+  EXPECT_NE(lost[0]["detail"]["message"].get<std::string>().find("batches 1..300 of gateway gw-1"), std::string::npos);
+  // AND from then on the stream is held to its order as any other
+  ASSERT_TRUE(gateway->send(makeBatch("dev-R", 304, kT0 + 3 * kSecond, 100)));
+  const auto refused = gateway->readMessage(std::chrono::milliseconds(10000));
+  ASSERT_TRUE(refused && std::holds_alternative<pj::Error>(*refused));
+  EXPECT_EQ(std::get<pj::Error>(*refused).field, "seq");
+  EXPECT_EQ(storedRows("dev-R"), 200);
 }
 
 TEST_F(IngestTest, BadTokenIsRejectedAndClosed) {
@@ -210,8 +272,6 @@ uint64_t ackOf(const std::optional<pj::Message>& message, const std::string& dev
 const pj::Error* errorOf(const std::optional<pj::Message>& message) {
   return message ? std::get_if<pj::Error>(&*message) : nullptr;
 }
-
-constexpr int64_t kSecond = 1'000'000'000;
 
 TEST_F(IngestTest, GapHoldsTheAckBackUntilTheMissingBatchArrives) {
   auto gateway = connectGateway();

@@ -48,6 +48,27 @@ TEST_P(StoreTest, NewerSchemaIsRefused) {
   }
 }
 
+TEST_P(StoreTest, GivenADatabaseFromBeforeStreamsWhenMigratedThenEachDevicesCommittedSeqIsItsGatewaysStream) {
+  MeasurementColumns columns;
+  for (int i = 0; i < 10; ++i) columns.push(1000 + i, 0.1 * i, 0.01, true, 0.0, 0);
+  for (int64_t seq = 1; seq <= 3; ++seq) {
+    db_->writeBatch("dev-1", seq, columns, 5, "gw-1");
+    for (auto& t : columns.t_ns) t += 100;
+  }
+  db_.reset();
+  // GIVEN the schema as it was before batch_streams: the committed seq in the device's row only
+  const std::string before = "DROP TABLE batch_streams";
+  if (postgres()) {
+    PgDatabase(location_).exec(before + "; UPDATE schema_version SET version = " + std::to_string(kPgSchemaVersion - 1));
+  } else {
+    Database(location_, Database::Mode::read_write).exec(before + "; PRAGMA user_version=" + std::to_string(kSchemaVersion - 1));
+  }
+  migrateStore(location_);
+  EXPECT_EQ(scalar("SELECT s.last_batch_seq FROM batch_streams s JOIN devices d ON d.id = s.device_id "
+                   "WHERE d.serial='dev-1' AND s.gateway_id='gw-1'"), 3);
+  EXPECT_EQ(scalar("SELECT count(*) FROM batch_streams"), 1);
+}
+
 TEST_P(StoreTest, BatchWritesAreExactlyOnce) {
   MeasurementColumns columns;
   for (int i = 0; i < 10; ++i) columns.push(1000 + i, 0.1 * i, 0.01, true, 0.0, 0);
@@ -77,15 +98,15 @@ TEST_P(StoreTest, AStoredBatchRecordsItsGatewayInItsOwnDeviceUpdate) {
   EXPECT_EQ(gateway(), "gw-1");
   EXPECT_EQ(seen(), 5);
   columns.push(2000, 1.0, 0.01, false, 0.0, 0);
-  ASSERT_FALSE(db_->writeBatch("dev-g", 2, columns, 7, "gw-2").duplicate_batch);
+  ASSERT_FALSE(db_->writeBatch("dev-g", 1, columns, 7, "gw-2").duplicate_batch);  // gw-2's stream starts
   EXPECT_EQ(gateway(), "gw-2");
   EXPECT_EQ(seen(), 7);
-  ASSERT_TRUE(db_->writeBatch("dev-g", 2, columns, 9, "gw-3").duplicate_batch);
-  ASSERT_TRUE(db_->writeBatch("dev-g", 9, columns, 9, "gw-3").gap);
+  ASSERT_TRUE(db_->writeBatch("dev-g", 1, columns, 9, "gw-2").duplicate_batch);
+  ASSERT_TRUE(db_->writeBatch("dev-g", 9, columns, 9, "gw-2").gap);
   EXPECT_EQ(gateway(), "gw-2");
   EXPECT_EQ(seen(), 7);
   columns.push(3000, 1.0, 0.01, false, 0.0, 0);
-  ASSERT_EQ(db_->writeBatch("dev-g", 3, columns, 8).inserted, 1);
+  ASSERT_EQ(db_->writeBatch("dev-g", 1, columns, 8).inserted, 1);  // no gateway named: the device's stays
   EXPECT_EQ(gateway(), "gw-2");
   EXPECT_EQ(seen(), 8);
 }
@@ -306,8 +327,53 @@ TEST_P(StoreTest, BatchAfterAGapIsNotWrittenSoTheCommittedSeqNeverSkipsOne) {
   EXPECT_EQ(gap.committed_seq, 1);
   EXPECT_EQ(scalar("SELECT count(*) FROM measurements"), 10);
   EXPECT_EQ(scalar("SELECT last_batch_seq FROM devices WHERE serial='dev-1'"), 1);
-  // A device's first batch is seq 1 like every other: nothing is taken on trust.
-  EXPECT_TRUE(db_->writeBatch("dev-2", 7, columns, 7).gap);
+}
+
+// Seqs are numbered per gateway: a device's batches from two gateways are two streams, each exactly once.
+TEST_P(StoreTest, GivenADeviceWhoseGatewayChangedThenEachGatewaysStreamIsExactlyOnceOnItsOwn) {
+  MeasurementColumns columns;
+  for (int i = 0; i < 10; ++i) columns.push(1000 + i, 0.1 * i, 0.01, true, 0.0, 0);
+  for (int64_t seq = 1; seq <= 3; ++seq) {
+    EXPECT_EQ(db_->writeBatch("dev-1", seq, columns, 5, "gw-1").committed_seq, seq);
+    for (auto& t : columns.t_ns) t += 100;
+  }
+  // WHEN the other gateway sends its seq 1 and 2
+  const auto first = db_->writeBatch("dev-1", 1, columns, 6, "gw-2");
+  // THEN it is written, not taken for gw-1's seq 1, and is no loss
+  EXPECT_FALSE(first.duplicate_batch);
+  EXPECT_EQ(first.inserted, 10);
+  EXPECT_EQ(first.lost_before, 0);
+  EXPECT_TRUE(db_->writeBatch("dev-1", 1, columns, 6, "gw-2").duplicate_batch);
+  for (auto& t : columns.t_ns) t += 100;
+  EXPECT_TRUE(db_->writeBatch("dev-1", 3, columns, 7, "gw-2").gap);
+  EXPECT_EQ(db_->writeBatch("dev-1", 2, columns, 7, "gw-2").committed_seq, 2);
+  // AND gw-1's stream is where it was
+  EXPECT_TRUE(db_->writeBatch("dev-1", 3, columns, 8, "gw-1").duplicate_batch);
+  EXPECT_TRUE(db_->writeBatch("dev-1", 5, columns, 8, "gw-1").gap);
+  EXPECT_EQ(scalar("SELECT count(*) FROM measurements"), 50);
+  EXPECT_EQ(scalar("SELECT s.last_batch_seq FROM batch_streams s JOIN devices d ON d.id = s.device_id "
+                   "WHERE d.serial='dev-1' AND s.gateway_id='gw-1'"), 3);
+  EXPECT_EQ(scalar("SELECT last_batch_seq FROM devices WHERE serial='dev-1'"), 2);
+  EXPECT_EQ(scalar("SELECT count(*) FROM events WHERE kind='batches_lost'"), 0);
+}
+
+// A database that holds nothing of a stream (new, or restored from before it) cannot have the batches before the
+// gateway's oldest: the first one it sees starts the stream, and the loss is an event of the same transaction.
+TEST_P(StoreTest, GivenAStreamTheDatabaseNeverHeldThenItsFirstBatchStartsItAndTheBatchesBeforeAreRecordedLost) {
+  MeasurementColumns columns;
+  for (int i = 0; i < 10; ++i) columns.push(1000 + i, 0.1 * i, 0.01, true, 0.0, 0);
+  const auto first = db_->writeBatch("dev-2", 7, columns, 7, "gw-1");
+  EXPECT_FALSE(first.gap);
+  EXPECT_EQ(first.inserted, 10);
+  EXPECT_EQ(first.lost_before, 6);
+  EXPECT_EQ(first.committed_seq, 7);
+  EXPECT_EQ(scalar("SELECT count(*) FROM events WHERE kind='batches_lost' AND device_serial='dev-2'"), 1);
+  for (auto& t : columns.t_ns) t += 100;
+  const auto next = db_->writeBatch("dev-2", 8, columns, 8, "gw-1");
+  EXPECT_EQ(next.lost_before, 0);
+  EXPECT_EQ(next.committed_seq, 8);
+  EXPECT_TRUE(db_->writeBatch("dev-2", 10, columns, 9, "gw-1").gap);
+  EXPECT_EQ(scalar("SELECT count(*) FROM events WHERE kind='batches_lost'"), 1);
 }
 
 TEST(WriterTest, WalStaysWithinAFewMegabytes) {

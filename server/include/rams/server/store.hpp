@@ -22,7 +22,7 @@
 namespace rams::server {
 
 // Current schema version (PRAGMA user_version) after migrate().
-inline constexpr int kSchemaVersion = 6;
+inline constexpr int kSchemaVersion = 7;
 
 // Width of the two summary levels that make long-range history queries cheap (UTC nanoseconds).
 inline constexpr int64_t kSummaryFineNs = 100'000'000;     // 100 ms
@@ -39,10 +39,13 @@ struct BatchOutcome {
   int64_t inserted = 0;     // rows written
   int64_t duplicates = 0;   // rows whose (device, t_ns) already existed
   bool duplicate_batch = false;  // the batch sequence number was already committed: nothing written
-  // The batch is not the next one of its device (a batch before it is missing): nothing written, so the
+  // The batch is not the next one of its stream (a batch before it is missing): nothing written, so the
   // committed seq never steps over a batch the server does not have.
   bool gap = false;
-  int64_t committed_seq = -1;    // highest batch sequence number committed for the device afterwards
+  int64_t committed_seq = -1;    // highest batch sequence number committed for the stream afterwards
+  // The first batch of a stream this database held nothing of came with this many seqs before it (its gateway
+  // had them acknowledged, by a database that has lost them): recorded as a `batches_lost` event.
+  int64_t lost_before = 0;
 };
 
 enum class Role { viewer = 0, operator_ = 1, admin = 2, gateway = 3 };
@@ -70,7 +73,7 @@ struct DeviceRow {
   nlohmann::json info = nlohmann::json::object();  // the last hello's description: chip ids, rates, axis, zero, ...
   std::string gateway_id;  // the owning gateway ("" when released or never announced)
   int64_t first_seen_ns = 0, last_seen_ns = 0;
-  int64_t last_batch_seq = 0;  // highest batch sequence number committed
+  int64_t last_batch_seq = 0;  // seq of the device's last stored batch, as its gateway numbered it
   std::string positive_direction;
   nlohmann::json zero;      // null when the device has no zero
   nlohmann::json proposal;  // the calibration result waiting to be accepted; null when none
