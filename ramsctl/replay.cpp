@@ -59,6 +59,21 @@ Eigen::Vector3d slope(const Sample& from, const Sample& to) {
   return (to.gyro - from.gyro) / std::max(to.t - from.t, 1e-9);
 }
 
+// The held run [first, end) of identical readings that starts at `first`.
+std::size_t runEnd(std::span<const Sample> samples, std::size_t first) {
+  std::size_t end = first + 1;
+  while (end < samples.size() && sameReading(samples[end], samples[first])) ++end;
+  return end;
+}
+// A run of this many identical rows is a logger's stale register (its repeats are replaced); a longer one is kept.
+bool repairedRun(std::size_t length) { return length >= 2 && length <= 4; }
+// The first reading after row k: k + 1, or, where k starts a held run that is repaired, the run's end (its
+// repeats are no readings); samples.size() when there is none.
+std::size_t nextReading(std::span<const Sample> samples, std::size_t k) {
+  const std::size_t end = runEnd(samples, k);
+  return repairedRun(end - k) && end < samples.size() ? end : k + 1;
+}
+
 }  // namespace
 
 Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngineParams<double>& params) {
@@ -68,18 +83,20 @@ Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngin
   std::vector<Sample> rows(samples.begin(), samples.end());
   std::vector<bool> accel_guessed(n, false);
   for (std::size_t first = 0; first < n;) {
-    std::size_t end = first + 1;
-    while (end < n && sameReading(samples[end], samples[first])) ++end;
+    const std::size_t end = runEnd(samples, first);
     const std::size_t length = end - first;
-    if (length >= 2 && length <= 4 && end < n) {
+    if (repairedRun(length) && end < n) {
       // The repeats lie between the reading at `first` and the next distinct reading at `end`: the rate on the
       // cubic through both (slopes from the rows outside the run, or the chord where there is none), the
       // specific force on the straight line.
       const Sample& a = samples[first];
       const Sample& b = samples[end];
-      // (The row before is taken repaired: it may end a held run of its own.)
+      // The row after b: the next reading, not a repeat of b when b starts a held run of its own (a repeat is b's
+      // value at a later time: the parabola through it makes b's slope ~0 where the rate bends, and a 3 Hz swing's
+      // rate then leaves the cubic by 5-15 °/s). (The row before is taken repaired: it may end a held run.)
+      const std::size_t next = nextReading(samples, end);
       const Eigen::Vector3d da = first > 0 ? slope(rows[first - 1], a, b) : slope(a, b);
-      const Eigen::Vector3d db = end + 1 < n ? slope(a, b, samples[end + 1]) : slope(a, b);
+      const Eigen::Vector3d db = next < n ? slope(a, b, samples[next]) : slope(a, b);
       // The straight line's error in the middle, h² |f''| / 8, f'' from the parabolas through the run's ends and
       // the rows beside them: above what the hinge model leaves out of a moving update, the filled-in force is
       // no reading (Repaired::accel_guessed). At a stop, or in a slow swing, it is as good as one.
@@ -88,8 +105,8 @@ Repaired repairRecording(std::span<const Sample> samples, const core::AngleEngin
         const Sample& before = rows[first - 1];
         curved = std::max(curved, curvature(before.t, before.accel, a.t, a.accel, b.t, b.accel).norm());
       }
-      if (end + 1 < n) {
-        const Sample& after = samples[end + 1];
+      if (next < n) {
+        const Sample& after = samples[next];
         curved = std::max(curved, curvature(a.t, a.accel, b.t, b.accel, after.t, after.accel).norm());
       }
       const bool guessed = (b.t - a.t) * (b.t - a.t) * curved / 8 > params.improved.motion_model_sigma;

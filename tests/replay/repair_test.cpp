@@ -48,6 +48,44 @@ TEST(Repair, GivenHeldRowsAtTheRatesPeakWhenRepairedThenTheRepeatsFollowTheCurva
   EXPECT_LT(cubic_error, 0.1 * line_error);
 }
 
+TEST(Repair, GivenAHeldRunWhoseNextReadingIsHeldTooWhenRepairedThenItsCubicEndsOnTheNextReadingNotOnARepeat) {
+  // GIVEN two held runs back to back at the rate's peak: rows 45-46 repeat row 44, rows 48-49 repeat row 47 (row
+  // 47 ends the first run and starts the second), row 50 is the next reading
+  std::vector<Sample> rows;
+  for (int k = 0; k < 80; ++k) {
+    Sample s;
+    s.t = 0.001 + k * step;
+    s.gyro = Eigen::Vector3d(0, 0, trueRate(s.t));
+    s.accel = Eigen::Vector3d(0, 9.80665, 0);
+    rows.push_back(s);
+  }
+  for (int k = 45; k <= 46; ++k) rows[k].gyro = rows[44].gyro;
+  for (int k = 48; k <= 49; ++k) rows[k].gyro = rows[47].gyro;
+  core::AngleEngineParams<double> params;
+  params.sensor.sample_rate = 1 / step;
+  // WHEN repaired
+  const Repaired repaired = repairRecording(rows, params);
+  ASSERT_EQ(repaired.held_rows, 4u);
+  ASSERT_EQ(repaired.samples.size(), rows.size());
+  // THEN each run's repeats follow the rate's curvature, the first run's as well as the second's: the slope at
+  // row 47 comes from the parabola through rows 44, 47 and 50. Taken through row 48 (47's own value 7 ms later)
+  // it is ~0 at the peak's bend, and the first run's repeats leave the rate by ~5 °/s, as far as a straight line
+  // (the bench's chirp-rough: 0.11° of angle in one row where a 3 Hz turnaround fell on such runs).
+  for (const int first : {44, 47}) {
+    double cubic_error = 0, line_error = 0;
+    for (int k = first + 1; k <= first + 2; ++k) {
+      const double t = rows[k].t;
+      cubic_error = std::max(cubic_error, std::abs(repaired.samples[k].gyro.z() - trueRate(t)));
+      const double w = (t - rows[first].t) / (rows[first + 3].t - rows[first].t);
+      const double line = rows[first].gyro.z() + w * (rows[first + 3].gyro.z() - rows[first].gyro.z());
+      line_error = std::max(line_error, std::abs(line - trueRate(t)));
+    }
+    EXPECT_GT(line_error, 3 * pi / 180) << first;
+    EXPECT_LT(cubic_error, 0.1 * line_error) << first << ": " << cubic_error / deg << " °/s vs the line's "
+                                             << line_error / deg << " °/s";
+  }
+}
+
 // The bench's chirp (±15°, 0.2 → 3 Hz, no rest, 0.3 m lever arm, 0.2 m/s² flutter at 35 Hz), 60 s, as a rough
 // logger writes it (bench/accuracy: evaluation.hpp, roughen): each row the mean of 6-8 samples of the 1 kHz stream
 // (the truth too); `held`: about 2 % of the rows start a run of 2-3 rows that repeat its IMU values. The same random
