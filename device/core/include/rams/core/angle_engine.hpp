@@ -83,9 +83,9 @@ template <class S> struct ImprovedParams {
   // its share of shared samples and its variance (measured gyro noise over the window) taken from the window
   // itself, so no parameter sets it, whatever this interval
   S motion_interval = S(0.01);
-  // the largest anticorrelation of consecutive moving updates' innovations that lowers their excess noise's
-  // long-run variance ((1 + ρ)/(1 - ρ) at ρ = -0.5: a third; movingUpdate) (0.5)
-  S motion_max_anticorrelation = S(0.5);
+  // the largest |correlation| of moving updates' innovations at lag 1 and 2 that changes their excess noise's
+  // long-run variance (longRunRatio); 0 = white (0.95)
+  S motion_max_anticorrelation = S(0.95);
   S motion_gate = S(16);            // chi-square (2 degrees of freedom) beyond which a moving update is refused (16)
   S noise_time = S(1);              // s, time constant of the sensor noise measured at stops: the filter uses it
                                     //   where it exceeds SensorParams' densities (another sensor, vibration) (1)
@@ -181,10 +181,12 @@ template <class S> struct AngleEngineState {
   S motion_noise{};               // (m/s²)², excess variance of the moving update's innovations
   S motion_wait{};                // s, since the last moving update
   // (m/s²)², running mean of the moving updates' squared innovations and of their products with the previous
-  // update's (lag 1), both directions summed: how much of the excess noise cancels between updates (movingUpdate)
-  S motion_power{}, motion_lag{};
-  S motion_previous[2]{};         // m/s², the last update's innovations (tangential, radial), clipped at the gate
-  bool motion_consecutive = false;  // the last moving update was the previous one of this run of motion
+  // update's (lag 1) and the one before (lag 2), both directions summed: how much of the excess noise cancels
+  // between updates (movingUpdate)
+  S motion_power{}, motion_lag{}, motion_lag2{};
+  // m/s², the last two updates' innovations (tangential, radial), clipped at the gate
+  S motion_previous[2]{}, motion_previous2[2]{};
+  int motion_consecutive = 0;  // how many of those two are of this run of motion (0..2)
   // s, times of the oldest and newest "after" sample of the last applied moving update (rateNoiseCarry; none:
   // first > last), and how u becomes its "after" window's noise at the next sample (lever_model.hpp)
   S motion_after_first = S(1), motion_after_last = S(0);
@@ -827,7 +829,8 @@ template <class S> class AngleEngine {
     state_.motion_noise = S(0);
     state_.motion_power = S(0);
     state_.motion_lag = S(0);
-    state_.motion_consecutive = false;
+    state_.motion_lag2 = S(0);
+    state_.motion_consecutive = 0;
     state_.axis = axis;
     state_.axis.v = axis.v.normalized();
     if (params_.mode == EstimatorMode::paper) state_.axis.v = canonicalAxis<S>(state_.axis.v);
@@ -1126,7 +1129,7 @@ template <class S> class AngleEngine {
                                 LeverWindow<S>::max_half);
     st.motion_wait += st.lever_window.back(0).step;
     if (st.lever_window.count() < 2 * half + 1 || !st.lever_window.back(half).usable) {
-      st.motion_consecutive = false;  // the next update's innovations have no predecessor to be compared with
+      st.motion_consecutive = 0;  // the next update's innovations have no predecessor to be compared with
       return;
     }
     if (st.motion_wait < ip.motion_interval) return;
@@ -1156,7 +1159,7 @@ template <class S> class AngleEngine {
     const LeverMeasurement<S> m = leverMeasurement<S>(st.ekf, st.lever_window, half, st.axis.v, modelCentre(),
                                                       st.zero_accel, accel_sigma * accel_sigma, rate_sigma * rate_sigma);
     const S model = ip.motion_model_sigma * ip.motion_model_sigma + st.motion_noise;
-    S chi2{}, excess{}, power{}, lag{};
+    S chi2{}, excess{}, power{}, lag{}, lag2{};
     for (int k = 0; k < 2; ++k) {
       const S s = m.projected[k] + m.variance[k] + model;
       chi2 += m.innovation[k] * m.innovation[k] / s;
@@ -1165,13 +1168,16 @@ template <class S> class AngleEngine {
       excess += clipped * clipped - m.projected[k] - m.variance[k] - ip.motion_model_sigma * ip.motion_model_sigma;
       power += clipped * clipped;
       lag += clipped * st.motion_previous[k];
+      lag2 += clipped * st.motion_previous2[k];
+      st.motion_previous2[k] = st.motion_previous[k];
       st.motion_previous[k] = clipped;
     }
     const S weight = std::min(ip.motion_interval / ip.motion_noise_time, S(1));
     st.motion_noise = std::max(S(0), st.motion_noise + weight * (S(0.5) * excess - st.motion_noise));
     st.motion_power += weight * (power - st.motion_power);
-    if (st.motion_consecutive) st.motion_lag += weight * (lag - st.motion_lag);
-    st.motion_consecutive = true;
+    if (st.motion_consecutive >= 1) st.motion_lag += weight * (lag - st.motion_lag);
+    if (st.motion_consecutive >= 2) st.motion_lag2 += weight * (lag2 - st.motion_lag2);
+    st.motion_consecutive = std::min(st.motion_consecutive + 1, 2);
     if (!(chi2 <= ip.motion_gate)) {
       status |= accel_refused;
       out.refusal = UpdateRefusal::lever_model_misfit;
@@ -1180,14 +1186,9 @@ template <class S> class AngleEngine {
     // The excess is what the hinge model leaves out; where it is a vibration (flutter) it is narrow-band, and
     // consecutive updates see it with opposite signs (a 35 Hz flutter every 10 ms: lag-1 correlation cos(0.7π) ≈
     // -0.59). The filter's gain K on θ is small (it averages ~1/K updates), so what reaches θ is the excess's power
-    // near zero frequency, not its per-update variance: for a lag-1 correlation ρ of the innovations (AR(1)) the
-    // long-run variance is (1 + ρ)/(1 - ρ) times the variance. Only ρ < 0 lowers it; a positive ρ (an error the
-    // state carries, already in P) leaves the white figure. The gate above keeps the per-update variance.
-    const S rho = st.motion_power > S(0)
-                      ? std::clamp(st.motion_lag / st.motion_power, -ip.motion_max_anticorrelation, S(0))
-                      : S(0);
-    const S update_model =
-        ip.motion_model_sigma * ip.motion_model_sigma + st.motion_noise * (S(1) + rho) / (S(1) - rho);
+    // near zero frequency, not its per-update variance: its long-run variance, from the innovations' lag-1 and
+    // lag-2 correlations (longRunRatio). The gate above keeps the per-update variance.
+    const S update_model = ip.motion_model_sigma * ip.motion_model_sigma + st.motion_noise * longRunRatio();
     const typename AngleEkf<S>::Vector before = st.ekf.state();
     const S noise0 = m.variance[0] + update_model;  // R of measurement 0, w's share included
     st.ekf.update(m.H[0], m.innovation[0], noise0);
@@ -1202,6 +1203,26 @@ template <class S> class AngleEngine {
     st.rate_noise_pending = true;
     st.motion_after_first = m.after_first;
     st.motion_after_last = m.after_last;
+  }
+
+  // The long-run variance of the moving updates' innovations over their variance, from their lag-1 and lag-2
+  // correlations ρ₁, ρ₂ fitted as an AR(2) (Yule-Walker: φ₁ = ρ₁(1 - ρ₂)/(1 - ρ₁²), φ₂ = (ρ₂ - ρ₁²)/(1 - ρ₁²)):
+  // (1 - φ₁ρ₁ - φ₂ρ₂)/(1 - φ₁ - φ₂)². A narrow-band excess (a flutter's tone) is an AR(2) with its poles near the
+  // unit circle, whose long-run variance is near 0; an AR(1), (1 + ρ₁)/(1 - ρ₁) (the case ρ₂ = ρ₁²), cannot
+  // express it and charged a 35 Hz tone ~0.3 of its variance. At most 1: a slow error (the state's, already in P)
+  // leaves the white figure. Correlations beyond the AR(2)'s stationary region (a tone with little else) give 0.
+  S longRunRatio() const {
+    const AngleEngineState<S>& st = state_;
+    const ImprovedParams<S>& ip = params_.improved;
+    if (!(st.motion_power > S(0))) return S(1);
+    const S limit = ip.motion_max_anticorrelation;
+    const S r1 = std::clamp(st.motion_lag / st.motion_power, -limit, limit);
+    const S r2 = std::clamp(st.motion_lag2 / st.motion_power, -limit, limit);
+    const S d = S(1) - r1 * r1;
+    const S phi1 = r1 * (S(1) - r2) / d, phi2 = (r2 - r1 * r1) / d;
+    const S innovation = std::max(S(0), S(1) - phi1 * r1 - phi2 * r2);
+    const S root = S(1) - phi1 - phi2;
+    return innovation < root * root ? innovation / (root * root) : S(1);
   }
 
   // ---- online refinement and slip ----
