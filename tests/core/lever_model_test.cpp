@@ -185,7 +185,7 @@ TEST(LeverModel, GivenAFlutterWhileMovingThenSigmaCountsItAsNarrowBandNotWhite) 
 TEST(LeverModel, GivenAFlutterToneWhileMovingThenSigmaIsAboutWhatItIsWithoutTheFlutter) {
   // GIVEN the bench's chirp with its 35 Hz flutter and the same chirp (same seed) without it: a tone sampled by an
   // update every ~10 ms has almost no power near zero frequency, which is what the filter, averaging ~100 updates,
-  // passes to θ, so the flutter adds little to the error (0.011-0.017° rms with it, 0.012-0.014° without).
+  // passes to θ, so the flutter adds little to the error (0.013-0.017° rms with it, 0.012-0.014° without).
   for (uint64_t seed = 1; seed <= 3; ++seed) {
     Oscillation quiet = flutteringChirp(40, seed);
     quiet.flutter = 0;
@@ -195,7 +195,7 @@ TEST(LeverModel, GivenAFlutterToneWhileMovingThenSigmaIsAboutWhatItIsWithoutTheF
     // THEN σ with the flutter is at most 1.4 times σ without it (1.18-1.33 here: the innovations' lag-1 and lag-2
     // correlations as an AR(2), longRunRatio). As an AR(1) of the lag-1 correlation alone, which cannot express a
     // tone, the flutter was charged at ~0.3 of its variance and σ was 1.6-1.7 times that without it (0.025° rms
-    // against 0.0154°; NEES 0.34-0.48).
+    // against 0.0154°; NEES 0.36-0.48).
     EXPECT_LT(fluttering.sigma_rms_deg, 1.4 * without.sigma_rms_deg) << seed;
     // and it still covers the error
     EXPECT_GT(fluttering.sigma_rms_deg, fluttering.rmse_deg) << seed;
