@@ -18,8 +18,8 @@ constexpr double pi = 3.14159265358979323846, deg = pi / 180;
 constexpr double amplitude = 15 * pi / 180, frequency = 3, step = 1.0 / 135;
 double trueRate(double t) { return amplitude * 2 * pi * frequency * std::cos(2 * pi * frequency * t); }
 
-TEST(Repair, GivenHeldRowsAtTheRatesPeakWhenRepairedThenTheRepeatsFollowTheCurvatureNotAStraightLine) {
-  // Rows 45 and 46 repeat row 44's reading (a stale register), at t ≈ 1/3 s, where the rate peaks and bends most.
+// 80 rows of that oscillation, still (gravity along y), none held yet.
+std::vector<Sample> oscillationRows() {
   std::vector<Sample> rows;
   for (int k = 0; k < 80; ++k) {
     Sample s;
@@ -28,10 +28,20 @@ TEST(Repair, GivenHeldRowsAtTheRatesPeakWhenRepairedThenTheRepeatsFollowTheCurva
     s.accel = Eigen::Vector3d(0, 9.80665, 0);
     rows.push_back(s);
   }
-  for (int k = 45; k <= 46; ++k) rows[k].gyro = rows[44].gyro;
+  return rows;
+}
+
+Repaired repairedAtLoggerRate(const std::vector<Sample>& rows) {
   core::AngleEngineParams<double> params;
   params.sensor.sample_rate = 1 / step;
-  const Repaired repaired = repairRecording(rows, params);
+  return repairRecording(rows, params);
+}
+
+TEST(Repair, GivenHeldRowsAtTheRatesPeakWhenRepairedThenTheRepeatsFollowTheCurvatureNotAStraightLine) {
+  // Rows 45 and 46 repeat row 44's reading (a stale register), at t ≈ 1/3 s, where the rate peaks and bends most.
+  std::vector<Sample> rows = oscillationRows();
+  for (int k = 45; k <= 46; ++k) rows[k].gyro = rows[44].gyro;
+  const Repaired repaired = repairedAtLoggerRate(rows);
   ASSERT_EQ(repaired.held_rows, 2u);
   ASSERT_EQ(repaired.samples.size(), rows.size());
   double cubic_error = 0, line_error = 0;
@@ -51,20 +61,11 @@ TEST(Repair, GivenHeldRowsAtTheRatesPeakWhenRepairedThenTheRepeatsFollowTheCurva
 TEST(Repair, GivenAHeldRunWhoseNextReadingIsHeldTooWhenRepairedThenItsCubicEndsOnTheNextReadingNotOnARepeat) {
   // GIVEN two held runs back to back at the rate's peak: rows 45-46 repeat row 44, rows 48-49 repeat row 47 (row
   // 47 ends the first run and starts the second), row 50 is the next reading
-  std::vector<Sample> rows;
-  for (int k = 0; k < 80; ++k) {
-    Sample s;
-    s.t = 0.001 + k * step;
-    s.gyro = Eigen::Vector3d(0, 0, trueRate(s.t));
-    s.accel = Eigen::Vector3d(0, 9.80665, 0);
-    rows.push_back(s);
-  }
+  std::vector<Sample> rows = oscillationRows();
   for (int k = 45; k <= 46; ++k) rows[k].gyro = rows[44].gyro;
   for (int k = 48; k <= 49; ++k) rows[k].gyro = rows[47].gyro;
-  core::AngleEngineParams<double> params;
-  params.sensor.sample_rate = 1 / step;
   // WHEN repaired
-  const Repaired repaired = repairRecording(rows, params);
+  const Repaired repaired = repairedAtLoggerRate(rows);
   ASSERT_EQ(repaired.held_rows, 4u);
   ASSERT_EQ(repaired.samples.size(), rows.size());
   // THEN each run's repeats follow the rate's curvature, the first run's as well as the second's: the slope at
